@@ -18,7 +18,9 @@ instant, so F stays finite when every weight underflows far from all targets.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -46,6 +48,9 @@ def _stop_gradient(xp: Any, x: Array) -> Array:
 
 def safe_pow(xp: Any, x: Array, p: Array) -> Array:
     """``x ** p`` for ``x >= 0``, ``p > 0``, with 0 ** p = 0 and finite gradients at x = 0."""
+    if xp is np:  # no gradients here: exp(p log 0) = exp(-inf) = 0 already
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.exp(p * np.log(x))
     pos = x > 0
     safe_x = xp.where(pos, x, 1.0)
     return xp.where(pos, xp.exp(p * xp.log(safe_x)), 0.0)
@@ -117,6 +122,26 @@ def _side(xp: Any, neg: Array, bw: Array, fw: Array) -> Array:
     return xp.where(neg, bw, fw)
 
 
+def sided_log_weight(
+    xp: Any, at: Array, log_a: Array, q: Array, c: Array, h: Array, resistance: bool = True
+) -> tuple[Array, Array]:
+    """log(R D) = log a - q |tau|^c - 6 |tau/h|^4 and x = |tau| / h, for one side's values.
+
+    ``at`` = |tau|. An infinite extent ``h`` gives x = 0, so R = 1 and S = 1.
+    """
+    log_w = log_a - q * safe_pow(xp, at, c)
+    x = at / h
+    if resistance:
+        x2 = x * x
+        log_w = log_w - 6.0 * x2 * x2
+    return log_w, x
+
+
+def sided_shape(xp: Any, x: Array, b: Array, pe: Array) -> Array:
+    """S = b x^p + 1 for one side's values (x = |tau| / h)."""
+    return 1.0 + b * safe_pow(xp, x, pe)
+
+
 def log_weight_terms(
     xp: Any, tau: Array, p: Mapping[str, Array], h_bw: Array, h_fw: Array,
     resistance: bool = True,
@@ -126,24 +151,17 @@ def log_weight_terms(
     ``p`` values, ``h_bw`` and ``h_fw`` must broadcast against ``tau``.
     """
     neg = tau < 0
-    at = xp.abs(tau)
-    q = _side(xp, neg, p["q_bw"], p["q_fw"])
-    c = _side(xp, neg, p["c_bw"], p["c_fw"])
-    h = _side(xp, neg, h_bw, h_fw)
-    log_d = xp.log(p["a"]) - q * safe_pow(xp, at, c)
-    x = at / h  # 0 where h is infinite
-    if resistance:
-        x2 = x * x
-        log_d = log_d - 6.0 * x2 * x2
-    return log_d, x
+    return sided_log_weight(
+        xp, xp.abs(tau), xp.log(p["a"]), _side(xp, neg, p["q_bw"], p["q_fw"]),
+        _side(xp, neg, p["c_bw"], p["c_fw"]), _side(xp, neg, h_bw, h_fw), resistance,
+    )
 
 
 def shape_term(xp: Any, tau: Array, x: Array, p: Mapping[str, Array]) -> Array:
     """S = b |tau / h|^p + 1 on the side of tau (1 at tau = 0 and wherever h is infinite)."""
     neg = tau < 0
-    b = _side(xp, neg, p["b_bw"], p["b_fw"])
-    pe = _side(xp, neg, p["p_bw"], p["p_fw"])
-    return 1.0 + b * safe_pow(xp, x, pe)
+    return sided_shape(xp, x, _side(xp, neg, p["b_bw"], p["b_fw"]),
+                       _side(xp, neg, p["p_bw"], p["p_fw"]))
 
 
 def _combine(xp: Any, target: Array, shape: Array, log_w: Array) -> Array:
@@ -211,117 +229,229 @@ def components(
 # Fast path (section 5): each instant only sees the targets whose weight is not negligible.
 # ---------------------------------------------------------------------------------------
 
-def _negligible_cut(n: int, t_abs_max: float, tol: float = 1e-12) -> float:
-    """Log-weight margin below which dropping n terms changes F by less than ``tol`` mm."""
+#: the sided values the fast path gathers per (frame group, kept target)
+_SIDED = ("t", "log_a", "q", "c", "h", "b", "pe", "T")
+
+
+def _negligible_cut(n: int, t_abs_max: float, tol: float) -> float:
+    """Log-weight margin below which dropping n terms changes F by less than ``tol`` mm.
+
+    A dropped term has |S| R D at most exp(-cut) times the largest weight; n of them move the
+    weighted mean by at most 3 n exp(-cut) (max |T| + 1).
+    """
     return float(np.log(max(n, 1)) + np.log(4.0 * (t_abs_max + 1.0)) - np.log(tol))
 
 
 def evaluate_fast(
     times: np.ndarray, start: np.ndarray, end: np.ndarray, p: Mapping[str, np.ndarray],
-    variant: str = DEFAULT_VARIANT, *, chunk: int = 65536,
+    variant: str = DEFAULT_VARIANT, *, tol: float = 1e-11, threads: int | None = None,
 ) -> np.ndarray:
-    """Same result as :func:`evaluate` (to ~1e-12 mm), cost linear in the utterance's length.
+    """:func:`evaluate` (eq. 6) within ``tol`` mm, at a cost linear in the utterance's length.
 
-    Frames are grouped by their nearest target. For each group, a lower bound of the largest
-    weight is taken from its own target; a target elsewhere is kept only if an upper bound of
-    its weight over the group (its weight at the group's nearest instant: D and R fall
-    monotonically away from the target; the shape factor is bounded) comes within the
-    negligible margin of it. Blocking phonemes (k_R = 1) make R fall off one target away,
-    which is what keeps the groups small. Parameters with leading axes are evaluated per
-    leading index. numpy only.
+    Frames are grouped into half-cells: the frames nearest to target k on one side of it. For
+    each group a lower bound of the largest weight comes from its own target (its weight at
+    the group's far edge). A target is kept for the group only if an upper bound of its
+    weight there (its weight at the group's nearest instant: D and R fall monotonically away
+    from a target, and |S| R is bounded) comes within the negligible margin of that. Blocking
+    phonemes (k_R = 1) make R vanish about one target away, which keeps the groups small.
+    Leading parameter axes (channels) are evaluated in parallel threads. numpy only.
     """
     times = np.asarray(times, dtype=float)
+    start = np.asarray(start, dtype=float)
+    end = np.asarray(end, dtype=float)
+    if times.size > 1 and np.any(np.diff(times) < 0):
+        order = np.argsort(times, kind="stable")
+        out = evaluate_fast(times[order], start, end, p, variant, tol=tol, threads=threads)
+        res = np.empty_like(out)
+        res[..., order] = out
+        return res
     p = {k: np.asarray(v, dtype=float) for k, v in p.items()}
+    n = start.shape[-1]
     lead = np.broadcast_shapes(*(v.shape for v in p.values()))[:-1]
-    if lead:
-        out = np.empty(lead + times.shape)
-        for idx in np.ndindex(*lead):
-            sub = {k: np.broadcast_to(v, lead + v.shape[-1:])[idx] for k, v in p.items()}
-            out[idx] = evaluate_fast(times, start, end, sub, variant, chunk=chunk)
-        return out
-    n = np.asarray(start).shape[-1]
-    p = {k: np.broadcast_to(v, (n,)) for k, v in p.items()}
-    t_i, h_bw, h_fw = prepare(np.asarray(start, float), np.asarray(end, float), p, variant)
-    T = p["T"]
-    cut = _negligible_cut(n, float(np.max(np.abs(T))))
-    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        return _fast_eval(times, t_i, h_bw, h_fw, p, cut, chunk)
+    pb = {k: np.broadcast_to(v, lead + (n,)) for k, v in p.items()}
+    out = np.empty(lead + times.shape)
+    jobs = list(np.ndindex(*lead)) if lead else [()]
+
+    def one(idx: tuple) -> None:
+        sub = {k: v[idx] for k, v in pb.items()}
+        with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+            out[idx] = _fast_one(times, start, end, sub, variant, tol)
+
+    workers = min(len(jobs), threads or os.cpu_count() or 1)
+    if workers > 1:
+        with ThreadPoolExecutor(workers) as pool:
+            list(pool.map(one, jobs))
+    else:
+        for idx in jobs:
+            one(idx)
+    return out
 
 
-def _upper_log_weight(tau: np.ndarray, p: Mapping[str, np.ndarray], h_bw, h_fw) -> np.ndarray:
-    """Upper bound of log(|S| R D) at offsets at least |tau| on tau's side."""
-    log_w, x = log_weight_terms(np, tau, p, h_bw, h_fw, True)
-    neg = tau < 0
-    b_bw, b_fw = np.abs(p["b_bw"]), np.abs(p["b_fw"])
-    b = np.where(neg, b_bw, np.where(tau == 0, np.maximum(b_bw, b_fw), b_fw))
-    pe = np.where(neg, p["p_bw"], p["p_fw"])
-    # sup over x' >= x of |S| R = (1 + |b| x'^p) exp(-6 x'^4) is at most
-    # (1 + |b| max(x, 1)^p) exp(-6 x^4): the product falls for x' >= 1 (p <= 8 < 24), and
-    # below 1 the shape factor is at most 1 + |b|. D also falls with |tau|.
-    s_bound = 1.0 + b * np.maximum(x, 1.0) ** pe
-    return log_w + np.log(s_bound)
-
-
-def _fast_eval(times, t_i, h_bw, h_fw, p, cut, chunk):
-    n = t_i.shape[0]
+def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
+    n = start.shape[0]
     N = times.shape[0]
+    t_i, h_bw, h_fw = prepare(start, end, p, variant)
     if n == 1:
         return np.full(N, float(p["T"][0]))
-    # nearest target of every frame, and the frame range of every group
+    cut = _negligible_cut(n, float(np.max(np.abs(p["T"]))), tol)
+    log_a = np.log(p["a"])
+    # half-cells: group 2k = [mid_{k-1}, t_k) (backward side of k), 2k+1 = [t_k, mid_k)
     mids = 0.5 * (t_i[1:] + t_i[:-1])
-    group = np.searchsorted(mids, times, side="right")  # 0..n-1
-    counts = np.bincount(group, minlength=n)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    order = np.argsort(group, kind="stable")
-    gt = times[order]
-    has = counts > 0
-    g_lo = np.where(has, gt[np.minimum(first, N - 1)], t_i)
-    g_hi = np.where(has, gt[np.minimum(first + counts - 1, N - 1)], t_i)
-    # lower bound of the largest log-weight over each group: its own target's weight at the
-    # group's edges (the weight is unimodal around its target)
-    own = {k: v for k, v in p.items()}
-    lw_lo, _ = log_weight_terms(np, g_lo - t_i, own, h_bw, h_fw)
-    lw_hi, _ = log_weight_terms(np, g_hi - t_i, own, h_bw, h_fw)
-    m_low = np.minimum(lw_lo, lw_hi)
-    # a distance beyond which no target can matter (global bound: R <= 1, |S| <= 2,
-    # smallest q, and |tau|^c >= min(|tau|^c_min, |tau|^c_max))
-    q_min = float(min(p["q_bw"].min(), p["q_fw"].min()))
-    c_all = np.concatenate([p["c_bw"], p["c_fw"]])
-    c_min, c_max = float(c_all.min()), float(c_all.max())
-    budget = np.log(float(p["a"].max())) + np.log(2.0) - (m_low - cut)  # >= q_min g(dist)
-    ratio = np.maximum(budget, 0.0) / q_min
-    reach = np.where(ratio >= 1.0, ratio ** (1.0 / c_min), ratio ** (1.0 / c_max))
-    lo_idx = np.searchsorted(t_i, g_lo - reach, side="left")
-    hi_idx = np.searchsorted(t_i, g_hi + reach, side="right")
-    # candidate pairs (group k, target j) inside the distance window, then the exact bound
+    bounds = np.empty(2 * n - 1)
+    bounds[0::2] = t_i
+    bounds[1::2] = mids
+    edges = np.concatenate([[0], np.searchsorted(times, bounds, side="left"), [N]])
+    g_first, g_count = edges[:-1], np.diff(edges)
+    n_groups = 2 * n
+    owner = np.arange(n_groups) // 2
+    fw_group = (np.arange(n_groups) % 2) == 1
+    has = g_count > 0
+    lo_t = np.where(has, times[np.minimum(g_first, N - 1)], t_i[owner])
+    hi_t = np.where(has, times[np.minimum(g_first + g_count - 1, N - 1)], t_i[owner])
+    # lower bound of the largest log-weight in each group: its own target at the far edge
+    far = np.where(fw_group, hi_t, lo_t)
+    at_far = np.abs(far - t_i[owner])
+    sq = {s: np.where(fw_group, p[f"{s}_fw"][owner], p[f"{s}_bw"][owner]) for s in ("q", "c")}
+    h_own = np.where(fw_group, h_fw[owner], h_bw[owner])
+    m_low, _ = sided_log_weight(np, at_far, log_a[owner], sq["q"], sq["c"], h_own)
+    # the window of targets each group can need: from per-target reaches (see _reach),
+    # bounded on each side by a monotone search over prefix/suffix maxima of the reaches
+    level = _level_of(m_low)
+    lo_idx, hi_idx = _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level)
+    # candidate pairs (group g, target j) inside the window, each with its side fixed:
+    # targets before the group see it forwards, targets after it backwards
     width = hi_idx - lo_idx
-    pk = np.repeat(np.arange(n), width)
-    offs = np.arange(pk.size) - np.repeat(np.cumsum(width) - width, width)
-    pj = lo_idx[pk] + offs
-    tj = t_i[pj]
-    near = np.clip(tj, g_lo[pk], g_hi[pk])
-    tau = near - tj
-    # on the target's own group side, tau = 0 gives the maximum: fine as an upper bound
-    pp = {k: v[pj] for k, v in p.items()}
-    ub = _upper_log_weight(tau, pp, h_bw[pj], h_fw[pj])
-    keep = ub >= m_low[pk] - cut
-    keep |= pj == pk
-    pk, pj = pk[keep], pj[keep]
-    kcount = np.bincount(pk, minlength=n)
-    kmax = int(kcount.max())
-    table = np.full((n, kmax), -1, dtype=np.int64)
-    slot = np.arange(pk.size) - np.repeat(np.cumsum(kcount) - kcount, kcount)
-    table[pk, slot] = pj
+    pg = np.repeat(np.arange(n_groups), width)
+    pj = lo_idx[pg] + (np.arange(pg.size) - np.repeat(np.cumsum(width) - width, width))
+    fw = np.where(pj == owner[pg], fw_group[pg], pj < owner[pg])
+    sided = _sided_values(p, t_i, log_a, h_bw, h_fw, pj, fw)
+    near = np.clip(sided["t"], lo_t[pg], hi_t[pg])
+    at = np.abs(near - sided["t"])
+    ub, x = sided_log_weight(np, at, sided["log_a"], sided["q"], sided["c"], sided["h"])
+    # sup over x' >= x of |S| R is at most (1 + |b| max(x, 1)^p) exp(-6 x^4): the product
+    # falls for x' >= 1 (p <= 8 < 24), and below 1 the shape factor is at most 1 + |b|
+    ub = ub + np.log1p(np.abs(sided["b"]) * np.maximum(x, 1.0) ** sided["pe"])
+    keep = (ub >= m_low[pg] - cut) | (pj == owner[pg])
+    keep &= has[pg]
+    pg = pg[keep]
+    sided = {k: v[keep] for k, v in sided.items()}
+    kcount = np.bincount(pg, minlength=n_groups)
+    slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
-    for s0 in range(0, N, chunk):
-        sl = slice(s0, min(N, s0 + chunk))
-        idx = table[group[sl]]  # (m, kmax)
-        valid = idx >= 0
-        j = np.where(valid, idx, 0)
-        tau = times[sl, None] - t_i[j]
-        pj_ = {k: v[j] for k, v in p.items()}
-        log_w, x = log_weight_terms(np, tau, pj_, h_bw[j], h_fw[j])
-        log_w = np.where(valid, log_w, _NEG)
-        s = shape_term(np, tau, x, pj_)
-        out[sl] = _combine(np, pj_["T"], s, log_w)
+    # groups with the same number of kept targets are evaluated together as one rectangle,
+    # in chunks small enough to stay in cache
+    for k in np.unique(kcount[has]):
+        gs = np.flatnonzero(has & (kcount == k))
+        frames = _ranges(g_first[gs], g_count[gs])
+        pair0 = np.repeat(slot_start[gs], g_count[gs])  # first pair of each frame's group
+        step = max(256, _CHUNK_PAIRS // int(k))
+        for a in range(0, frames.size, step):
+            f = frames[a:a + step]
+            rows = pair0[a:a + step, None] + np.arange(k)
+            v = {name: arr[rows] for name, arr in sided.items()}
+            at = np.abs(times[f, None] - v["t"])
+            log_w, x = sided_log_weight(np, at, v["log_a"], v["q"], v["c"], v["h"])
+            s = sided_shape(np, x, v["b"], v["pe"]) if v["b"].any() else 1.0
+            out[f] = _combine(np, v["T"], s, log_w)
     return out
+
+
+#: pairs evaluated at once by the fast path (a few hundred kB of float64 per array)
+_CHUNK_PAIRS = 65536
+
+
+#: log-weight floors at which per-target reaches are tabulated (0, -1, -3, -7, ...)
+_LEVELS = -(2.0 ** np.arange(16) - 1.0)
+
+
+def _level_of(m_low: np.ndarray) -> np.ndarray:
+    """Index of the highest tabulated floor at or below each group's lower bound."""
+    idx = np.searchsorted(-_LEVELS, -m_low, side="left")
+    return np.minimum(idx, _LEVELS.size)  # == size: below every floor, reach everything
+
+
+def _reach(log_a, q, c, h, cut: float, floor: float) -> np.ndarray:
+    """Distance beyond which a target's |S| R D is below exp(floor - cut) on one side.
+
+    D alone gives it (R <= 1 and |S| R <= 2), and so does R alone with D <= a: for
+    x = |tau|/h >= 1, |S| R <= 2 x^8 exp(-6 x^4) <= 2 exp(-4 x^4). The smaller one holds.
+    """
+    budget = np.maximum(log_a + np.log(2.0) + cut - floor, 0.0)
+    by_d = (budget / q) ** (1.0 / c)
+    by_r = h * np.maximum((budget / 4.0) ** 0.25, 1.0)
+    return np.minimum(by_d, by_r)
+
+
+def _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level):
+    """[lo, hi) target indices each group must consider (a superset of the needed ones)."""
+    n = t_i.shape[0]
+    lo_idx = owner.copy()
+    hi_idx = owner + 1
+    for lev in np.unique(level):
+        sel = np.flatnonzero(level == lev)
+        if lev >= _LEVELS.size:
+            lo_idx[sel], hi_idx[sel] = 0, n
+            continue
+        floor = float(_LEVELS[lev])
+        # targets right of a group are seen backwards, left of it forwards
+        r_bw = _reach(log_a, p["q_bw"], p["c_bw"], h_bw, cut, floor)
+        r_fw = _reach(log_a, p["q_fw"], p["c_fw"], h_fw, cut, floor)
+        suffix = np.concatenate([np.maximum.accumulate(r_bw[::-1])[::-1], [-np.inf]])
+        prefix = np.concatenate([[-np.inf], np.maximum.accumulate(r_fw)])
+        hi_idx[sel] = _right_edge(t_i, suffix, owner[sel], hi_t[sel])
+        lo_idx[sel] = _left_edge(t_i, prefix, owner[sel], lo_t[sel])
+    return lo_idx, hi_idx
+
+
+def _right_edge(t_i, suffix, owner, hi_t):
+    """First J > owner with max_{j >= J} r_bw_j < t_J - hi_t (n if none): the targets from
+    J on are all too far to matter."""
+    n = t_i.shape[0]
+
+    def far(J):
+        return suffix[J] < np.where(J < n, t_i[np.minimum(J, n - 1)], np.inf) - hi_t
+
+    return _first_true(owner + 1, np.full(owner.shape, n), far)
+
+
+def _left_edge(t_i, prefix, owner, lo_t):
+    """Largest J <= owner with max_{j < J} r_fw_j < lo_t - t_{J-1}: the targets before J
+    are all too far to matter."""
+
+    def near(J):
+        return ~(prefix[J] < lo_t - np.where(J > 0, t_i[np.maximum(J - 1, 0)], -np.inf))
+
+    return _first_true(np.ones(owner.shape, dtype=np.int64), owner + 1, near) - 1
+
+
+def _first_true(lo: np.ndarray, hi: np.ndarray, pred) -> np.ndarray:
+    """Smallest J in [lo, hi] with pred(J) true, for a predicate false-then-true on it
+    (pred(hi) is taken as true). Vectorised bisection."""
+    lo = lo.astype(np.int64).copy()
+    hi = hi.astype(np.int64).copy()
+    while np.any(lo < hi):
+        mid = (lo + hi) // 2
+        ok = pred(mid)
+        hi = np.where(ok, mid, hi)
+        lo = np.where(ok, lo, mid + 1)
+        lo = np.minimum(lo, hi)
+    return hi
+
+
+def _ranges(first: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """Concatenation of arange(f, f + c) for each (f, c)."""
+    total = int(count.sum())
+    offsets = np.repeat(first - (np.cumsum(count) - count), count)
+    return np.arange(total) + offsets
+
+
+def _sided_values(p, t_i, log_a, h_bw, h_fw, j, fw) -> dict[str, np.ndarray]:
+    """The values of targets ``j`` on the side given by ``fw`` (forward) per pair."""
+    def pick(bw_arr, fw_arr):
+        return np.where(fw, fw_arr[j], bw_arr[j])
+
+    return {
+        "t": t_i[j], "log_a": log_a[j], "q": pick(p["q_bw"], p["q_fw"]),
+        "c": pick(p["c_bw"], p["c_fw"]), "h": pick(h_bw, h_fw),
+        "b": pick(p["b_bw"], p["b_fw"]), "pe": pick(p["p_bw"], p["p_fw"]), "T": p["T"][j],
+    }
