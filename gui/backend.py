@@ -1,0 +1,315 @@
+"""The one place where the GUI meets core's sessions, recordings, metrics and refinement.
+
+Everything else in :mod:`gui` calls these functions, so an API change in core is absorbed
+here. No model or fitting logic: each function forwards to core.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.errors import UserError
+
+
+def _module(*names: str) -> Any:
+    for name in names:
+        try:
+            return importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name not in {name, *name.split(".")[:1]} and not name.startswith(exc.name):
+                raise
+    return None
+
+
+def session_module() -> Any:
+    mod = _module("core.session")
+    if mod is None:
+        raise UserError("sessions are not available in this build (core.session is missing)")
+    return mod
+
+
+def load_session(path: str | Path) -> Any:
+    return session_module().Session.load(path)
+
+
+def new_session() -> Any:
+    mod = session_module()
+    factory = getattr(mod.Session, "new", None)
+    return factory() if factory else mod.Session()
+
+
+def load_session_recordings(session: Any) -> tuple[list[Any], list[str]]:
+    recs, problems = session.load_recordings()
+    return list(recs), [str(p) for p in problems]
+
+
+def load_recording(path: str | Path) -> Any:
+    mod = _module("core.recordings", "core.loaders", "core.recording")
+    if mod is None or not hasattr(mod, "load_recording"):
+        raise UserError("recordings cannot be read in this build (no loader)")
+    return mod.load_recording(path)
+
+
+def add_recording(session: Any, path: str | Path) -> Any:
+    """Add a recording file to the session; returns the loaded Recording."""
+    out = session.add_recording(path)
+    if isinstance(out, tuple):
+        out = out[0]
+    return out if hasattr(out, "channels") else load_recording(path)
+
+
+def recording_refs(session: Any) -> list[Any]:
+    return getattr(session, "recordings", [])
+
+
+def insert_recording_ref(session: Any, index: int, recording: Any, ref: Any | None) -> None:
+    refs = recording_refs(session)
+    if ref is None:
+        add_recording(session, recording.path)
+        if len(refs) > index + 1:
+            refs.insert(index, refs.pop())
+    else:
+        refs.insert(index, ref)
+
+
+def remove_recording_ref(session: Any, index: int) -> Any:
+    refs = recording_refs(session)
+    return refs.pop(index) if 0 <= index < len(refs) else None
+
+
+def get_bound(session: Any, phoneme: str, channel: str, name: str) -> Any:
+    return session.bound(phoneme, channel, name)
+
+
+def set_bound(session: Any, phoneme: str, channel: str, name: str, bound: Any) -> None:
+    setter = getattr(session, "set_bound", None)
+    if setter is None:
+        raise UserError("this session cannot change bounds")
+    setter(phoneme, channel, name, bound)
+
+
+def make_bound(template: Any, **changes: Any) -> Any:
+    """A copy of a ParamBound with some fields changed."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(template):
+        return dataclasses.replace(template, **changes)
+    return template._replace(**changes)
+
+
+def set_history(session: Any, entries: list[Any]) -> None:
+    session.history[:] = entries
+
+
+def save_session(session: Any, path: str | Path | None = None) -> None:
+    session.save(path)
+
+
+def session_json(session: Any, target: str | Path | None = None) -> Any:
+    """The session as JSON data, with recording paths valid from ``target``'s folder."""
+    to_json = session.to_json
+    try:
+        return to_json(base=Path(target).parent) if target is not None else to_json()
+    except TypeError:
+        return to_json()
+
+
+# -- metrics -------------------------------------------------------------------------
+def channel_errors(observed: np.ndarray, predicted: np.ndarray) -> tuple[float, float, int]:
+    """(rmse_mm, mae_mm, n) over the frames where both are finite (core.metrics)."""
+    from core import metrics
+
+    e = metrics.channel_errors(observed, predicted)
+    return float(e.rmse_mm), float(e.mae_mm), int(e.n)
+
+
+# -- refinement ----------------------------------------------------------------------
+def refine_module() -> Any:
+    mod = _module("core.refine")
+    if mod is None:
+        raise UserError("refinement is not available in this build (core.refine is missing)")
+    return mod
+
+
+def refine_options(session: Any, **overrides: Any) -> Any:
+    """The session's refinement options (its settings), with ``overrides``."""
+    import dataclasses
+
+    mod = refine_module()
+    opts_cls = mod.RefineOptions
+    factory = getattr(opts_cls, "from_session", None)
+    opts = factory(session) if factory else opts_cls()
+    if overrides:
+        opts = dataclasses.replace(opts, **overrides)
+    return opts
+
+
+def progress_text(info: Any) -> str:
+    """One line for a progress report (whatever shape core sends)."""
+    if info is None:
+        return ""
+    if isinstance(info, str):
+        return info
+    parts = []
+    for name, fmt in (("stage", "{}"), ("start", "start {}"), ("n_evals", "{} evaluations"),
+                      ("iteration", "iteration {}"), ("loss", "loss {:.4g}"),
+                      ("rmse_mm", "RMSE {:.3f} mm"), ("message", "{}")):
+        v = info.get(name) if isinstance(info, dict) else getattr(info, name, None)
+        if v is not None:
+            try:
+                parts.append(fmt.format(v))
+            except (ValueError, TypeError):
+                parts.append(f"{name} {v}")
+    return ", ".join(parts) if parts else str(info)
+
+
+def _rmse(x: Any) -> float:
+    v = getattr(x, "rmse_mm", None)
+    if v is None and isinstance(x, dict):
+        v = x.get("rmse_mm")
+    return float("nan") if v is None else float(v)
+
+
+def _mae(x: Any) -> float:
+    v = getattr(x, "mae_mm", None)
+    if v is None and isinstance(x, dict):
+        v = x.get("mae_mm")
+    return float("nan") if v is None else float(v)
+
+
+def _by_channel(errors: Any) -> dict[str, list[Any]]:
+    """Per-channel error stats from a result's ``before``/``after`` (per recording or not)."""
+    out: dict[str, list[Any]] = {}
+    if errors is None:
+        return out
+    items: list[Any]
+    if isinstance(errors, dict) and errors and all(
+        hasattr(v, "rmse_mm") or (isinstance(v, dict) and "rmse_mm" in v)
+        for v in errors.values()
+    ):
+        items = [errors]
+    elif isinstance(errors, dict):
+        items = list(errors.values())
+    else:
+        items = list(errors)
+    for per in items:
+        if isinstance(per, dict) and "channels" in per:
+            per = per["channels"]
+        for ch, st in per.items():
+            out.setdefault(ch, []).append(st)
+    return out
+
+
+def _pooled(stats: list[Any], kind: str) -> float:
+    vals, ns = [], []
+    for s in stats:
+        v = _rmse(s) if kind == "rmse" else _mae(s)
+        n = getattr(s, "n", None) or (s.get("n") if isinstance(s, dict) else 1) or 1
+        if np.isfinite(v):
+            vals.append(v)
+            ns.append(n)
+    if not vals:
+        return float("nan")
+    w = np.asarray(ns, float)
+    v = np.asarray(vals)
+    if kind == "rmse":
+        return float(np.sqrt(np.sum(w * v * v) / np.sum(w)))
+    return float(np.sum(w * v) / np.sum(w))
+
+
+def proposal_rows(result: Any) -> list[tuple[str, float, float, float]]:
+    """(channel, RMSE before, RMSE after, MAE after) over all recordings (frame-weighted)."""
+    before = _by_channel(getattr(result, "before", None))
+    after = _by_channel(getattr(result, "after", None))
+    rows = []
+    for ch in list(dict.fromkeys(list(before) + list(after))):
+        rows.append((ch, _pooled(before.get(ch, []), "rmse"), _pooled(after.get(ch, []), "rmse"),
+                     _pooled(after.get(ch, []), "mae")))
+    return rows
+
+
+def _describe(item: Any) -> str:
+    if isinstance(item, (tuple, list)):
+        return " ".join(str(x) for x in item)
+    if isinstance(item, dict):
+        return " ".join(str(v) for v in item.values())
+    for fields in (("phoneme", "channel", "name", "side"), ("phoneme", "channel", "param")):
+        if all(hasattr(item, f) for f in fields[:3]):
+            return " ".join(str(getattr(item, f)) for f in fields if hasattr(item, f))
+    return str(item)
+
+
+def proposal_warnings(result: Any) -> str:
+    lines = []
+    status = getattr(result, "status", "")
+    msg = getattr(result, "message", "")
+    if status and str(status) not in ("ok", "converged", "success"):
+        lines.append(f"status: {status}" + (f" \u2014 {msg}" if msg else ""))
+    at = list(getattr(result, "at_bound", None) or [])
+    if at:
+        lines.append("At a bound (widen it or fix the parameter): "
+                     + "; ".join(_describe(a) for a in at))
+    un = list(getattr(result, "unmoved", None) or [])
+    if un:
+        lines.append("Did not move (the data may not constrain them): "
+                     + "; ".join(_describe(u) for u in un[:12])
+                     + (f" and {len(un) - 12} more" if len(un) > 12 else ""))
+    return "\n".join(lines)
+
+
+def result_summary(result: Any) -> str:
+    n = getattr(result, "n_evals", None)
+    el = getattr(result, "elapsed_s", None)
+    seed = getattr(result, "seed", None)
+    status = getattr(result, "status", "")
+    bits = [f"Proposal ready ({status})" if status else "Proposal ready"]
+    if n is not None:
+        bits.append(f"{n} evaluations")
+    if el is not None:
+        bits.append(f"{el:.1f} s")
+    if seed is not None:
+        bits.append(f"seed {seed}")
+    return ", ".join(bits) + ". The dashed orange curve is the proposal: Accept or Reject."
+
+
+def history_text(entry: Any) -> str:
+    """One line per history entry (plain JSON data or an object)."""
+    get = (entry.get if isinstance(entry, dict) else lambda k, d=None: getattr(entry, k, d))
+    accepted = get("accepted")
+    mark = "\u2713 accepted" if accepted else ("\u2717 rejected" if accepted is False else "")
+    when = get("time") or get("timestamp") or get("when") or ""
+    seed = get("seed")
+    chans = get("channels") or get("fit_channels") or ""
+    if isinstance(chans, (list, tuple)):
+        chans = ",".join(chans)
+    before, after = get("before"), get("after")
+    rmse = ""
+    try:
+        rows_b, rows_a = _by_channel(before), _by_channel(after)
+        parts = [f"{ch} {_pooled(rows_b.get(ch, []), 'rmse'):.2f}\u2192"
+                 f"{_pooled(rows_a.get(ch, []), 'rmse'):.2f}" for ch in rows_a]
+        rmse = "RMSE " + ", ".join(parts) + " mm" if parts else ""
+    except Exception:
+        rmse = ""
+    bits = [str(when), mark, f"seed {seed}" if seed is not None else "", str(chans), rmse]
+    return "  ".join(b for b in bits if b)
+
+
+def set_session_path(session: Any, path: str | Path) -> None:
+    session.path = Path(path)
+
+
+def looks_like_session(path: str | Path) -> bool:
+    p = Path(path)
+    if p.suffix.lower() != ".json":
+        return False
+    try:
+        with p.open("r", encoding="utf-8") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return '"schema_version"' in head or '"coartic-session"' in head

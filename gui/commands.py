@@ -1,0 +1,166 @@
+"""Undo commands: every edit of the session is one of these on the document's QUndoStack.
+
+A slider drag pushes one :class:`SetParam` per step with the same ``stroke`` token; they merge
+into a single undo step. A target drag previews without the stack and pushes one
+:class:`MoveTarget` on release.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from PySide6 import QtGui
+
+from core.preset import Preset
+
+from .document import Document
+
+_SET_PARAM_ID = 1001
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+class SetParam(QtGui.QUndoCommand):
+    """Set one parameter of one phoneme on one channel."""
+
+    def __init__(self, doc: Document, phoneme: str, channel: str, name: str, old: float,
+                 new: float, stroke: int | None = None) -> None:
+        super().__init__(f"{name} of {phoneme} on {channel}: {_fmt(old)} \u2192 {_fmt(new)}")
+        self.doc, self.phoneme, self.channel, self.name = doc, phoneme, channel, name
+        self.old, self.new, self.stroke = old, new, stroke
+
+    def id(self) -> int:
+        return _SET_PARAM_ID if self.stroke is not None else -1
+
+    def mergeWith(self, other: QtGui.QUndoCommand) -> bool:
+        if not isinstance(other, SetParam) or other.stroke != self.stroke:
+            return False
+        if (other.phoneme, other.channel, other.name) != (self.phoneme, self.channel, self.name):
+            return False
+        self.new = other.new
+        self.setText(f"{self.name} of {self.phoneme} on {self.channel}: {_fmt(self.old)} "
+                     f"\u2192 {_fmt(self.new)}")
+        return True
+
+    def redo(self) -> None:
+        self.doc.apply_param(self.phoneme, self.channel, self.name, self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_param(self.phoneme, self.channel, self.name, self.old)
+
+
+class MoveTarget(QtGui.QUndoCommand):
+    """Move a target: its amplitude T and its time offset dt together."""
+
+    def __init__(self, doc: Document, phoneme: str, channel: str,
+                 old: tuple[float, float], new: tuple[float, float]) -> None:
+        super().__init__(f"move target of {phoneme} on {channel} to T = {new[0]:.2f} mm, "
+                         f"dt = {new[1] * 1000:.0f} ms")
+        self.doc, self.phoneme, self.channel = doc, phoneme, channel
+        self.old, self.new = old, new
+
+    def _apply(self, v: tuple[float, float]) -> None:
+        self.doc.apply_params(self.phoneme, self.channel, {"T": v[0], "dt": v[1]})
+
+    def redo(self) -> None:
+        self._apply(self.new)
+
+    def undo(self) -> None:
+        self._apply(self.old)
+
+
+class SetBound(QtGui.QUndoCommand):
+    """Change a parameter's refinement bounds or its free/fixed flag."""
+
+    def __init__(self, doc: Document, phoneme: str, channel: str, name: str, old: Any,
+                 new: Any, text: str) -> None:
+        super().__init__(text)
+        self.doc, self.phoneme, self.channel, self.name = doc, phoneme, channel, name
+        self.old, self.new = old, new
+
+    def redo(self) -> None:
+        self.doc.apply_bound(self.phoneme, self.channel, self.name, self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_bound(self.phoneme, self.channel, self.name, self.old)
+
+
+class SetVariant(QtGui.QUndoCommand):
+    def __init__(self, doc: Document, old: str, new: str) -> None:
+        super().__init__(f"model variant: {old} \u2192 {new}")
+        self.doc, self.old, self.new = doc, old, new
+
+    def redo(self) -> None:
+        self.doc.apply_variant(self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_variant(self.old)
+
+
+class ReplacePreset(QtGui.QUndoCommand):
+    """Swap the whole preset (import a preset file)."""
+
+    def __init__(self, doc: Document, new: Preset, text: str) -> None:
+        super().__init__(text)
+        self.doc = doc
+        self.old = doc.preset.copy()
+        self.new = new.copy()
+
+    def redo(self) -> None:
+        self.doc.apply_preset(self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_preset(self.old)
+
+
+class DecideProposal(QtGui.QUndoCommand):
+    """Accept a refinement (apply its preset) or reject it; both append to the history."""
+
+    def __init__(self, doc: Document, result: Any, accepted: bool) -> None:
+        super().__init__("accept refinement" if accepted else "reject refinement")
+        self.doc, self.accepted = doc, accepted
+        self.old_preset = doc.preset.copy()
+        self.new_preset = result.proposal.copy() if accepted else None
+        self.old_history = doc.history_snapshot()
+        entry = result.history_entry(accepted=accepted)
+        self.new_history = self.old_history + [entry]
+
+    def redo(self) -> None:
+        if self.new_preset is not None:
+            self.doc.apply_preset(self.new_preset)
+        self.doc.apply_history(list(self.new_history))
+
+    def undo(self) -> None:
+        if self.new_preset is not None:
+            self.doc.apply_preset(self.old_preset)
+        self.doc.apply_history(list(self.old_history))
+
+
+class AddRecording(QtGui.QUndoCommand):
+    def __init__(self, doc: Document, recording: Any) -> None:
+        super().__init__(f"add recording {getattr(recording, 'path', '')}")
+        self.doc, self.recording = doc, recording
+        self.index = len(doc.recordings)
+        self.ref: Any | None = None
+
+    def redo(self) -> None:
+        self.doc.insert_recording(self.index, self.recording, self.ref)
+
+    def undo(self) -> None:
+        _, self.ref = self.doc.remove_recording(self.index)
+
+
+class RemoveRecording(QtGui.QUndoCommand):
+    def __init__(self, doc: Document, index: int) -> None:
+        super().__init__(f"remove recording {getattr(doc.recordings[index], 'path', '')}")
+        self.doc, self.index = doc, index
+        self.recording: Any = None
+        self.ref: Any = None
+
+    def redo(self) -> None:
+        self.recording, self.ref = self.doc.remove_recording(self.index)
+
+    def undo(self) -> None:
+        self.doc.insert_recording(self.index, self.recording, self.ref)

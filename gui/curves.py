@@ -1,0 +1,122 @@
+"""What each plot draws, computed by core: recorded curve, model curve, dominances, targets.
+
+No model formula lives here: the numbers come from :func:`core.model.components` on the
+parameter arrays of :meth:`core.preset.Preset.segment_params`; this module only shifts them by
+the recording's rest value (the model's targets are displacements from rest) and packs the
+per-segment curves into one NaN-separated array per plot, which pyqtgraph draws as a single
+item (``connect="finite"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from core import metrics, model
+from core.preset import Preset
+
+
+@dataclass
+class ChannelCurves:
+    """Everything one channel plot of one recording shows (times already offset)."""
+
+    times: np.ndarray  # (N,) s
+    observed: np.ndarray | None  # (N,) mm, NaN where missing
+    model: np.ndarray  # (N,) mm, F + rest
+    dom_x: np.ndarray  # NaN-separated x of every segment's T*D + rest
+    dom_y: np.ndarray
+    rd_y: np.ndarray  # the same with R*D instead of D
+    sel_x: np.ndarray  # the selected phoneme's scaled dominances only
+    sel_y: np.ndarray
+    t_i: np.ndarray  # (n,) target times
+    targets: np.ndarray  # (n,) T + rest
+    phonemes: list[str]  # (n,) model phoneme of every segment
+    rest: float
+
+
+def rest_value(recording: Any, channel: str) -> float:
+    rest = getattr(recording, "rest", None) or {}
+    value = rest.get(channel, 0.0)
+    return float(value) if value is not None and np.isfinite(value) else 0.0
+
+
+def segments_of(recording: Any) -> list[Any]:
+    return list(getattr(recording, "phones", None) or [])
+
+
+def channel_curves(
+    preset: Preset, recording: Any, channel: str, *, selected: str | None = None,
+    offset: float = 0.0, preset_only: bool = False,
+) -> ChannelCurves:
+    """The curves of ``channel`` of ``recording`` under ``preset``.
+
+    ``offset`` (s) shifts every time (overlay alignment). ``preset_only`` skips the dominance
+    packing (the proposal curve and overlays need the model curve alone).
+    """
+    times = np.asarray(recording.times, dtype=float)
+    segs = segments_of(recording)
+    rest = rest_value(recording, channel)
+    obs = recording.channels.get(channel)
+    obs = None if obs is None else np.asarray(obs, dtype=float)
+    shifted = times + offset
+    empty = np.zeros(0)
+    if not segs:
+        return ChannelCurves(shifted, obs, np.full_like(times, rest), empty, empty, empty, empty,
+                             empty, empty, empty, [], rest)
+    labels = [s.label for s in segs]
+    start = np.asarray([s.start for s in segs], dtype=float)
+    end = np.asarray([s.end for s in segs], dtype=float)
+    p = preset.segment_params(labels, channel, metrics.recording_rate(recording, preset))
+    phon = preset.label_map.map_all(labels)
+    if preset_only:
+        f = model.evaluate(times, start, end, p, preset.variant)
+        return ChannelCurves(shifted, obs, f + rest, empty, empty, empty, empty, empty,
+                             empty, empty, phon, rest)
+    c = model.components(times, start, end, p, preset.variant)
+    T = np.asarray(p["T"], dtype=float)
+    n, N = c["D"].shape
+    sep = np.full((n, 1), np.nan)
+    xs = np.hstack([np.broadcast_to(shifted, (n, N)), sep])
+    dom = np.hstack([T[:, None] * c["D"] + rest, sep])
+    rd = np.hstack([T[:, None] * c["RD"] + rest, sep])
+    mask = np.asarray([ph == selected for ph in phon], dtype=bool)
+    return ChannelCurves(
+        times=shifted, observed=obs, model=c["F"] + rest,
+        dom_x=xs.ravel(), dom_y=dom.ravel(), rd_y=rd.ravel(),
+        sel_x=xs[mask].ravel(), sel_y=dom[mask].ravel(),
+        t_i=c["t_i"] + offset, targets=T + rest, phonemes=phon, rest=rest,
+    )
+
+
+def align_offset(reference: Any, other: Any, phone_index: int | None) -> float:
+    """Time shift (s) that puts ``other``'s phone ``phone_index`` at ``reference``'s.
+
+    The phone is matched by position when both label sequences agree there, else by the
+    first phone of ``other`` with the same label; no match (or no index) gives 0.
+    """
+    if phone_index is None:
+        return 0.0
+    ref = segments_of(reference)
+    oth = segments_of(other)
+    if not 0 <= phone_index < len(ref):
+        return 0.0
+    label = ref[phone_index].label
+    if phone_index < len(oth) and oth[phone_index].label == label:
+        match = oth[phone_index]
+    else:
+        match = next((s for s in oth if s.label == label), None)
+    if match is None:
+        return 0.0
+    return float(ref[phone_index].start - match.start)
+
+
+def channels_of(recordings: Sequence[Any], order: Sequence[str]) -> list[str]:
+    """Channels any of ``recordings`` has, in ``order`` first, then the rest sorted."""
+    names: set[str] = set()
+    for rec in recordings:
+        names.update(k for k, v in rec.channels.items() if v is not None)
+    known = [c for c in order if c in names]
+    return known + sorted(names - set(known))

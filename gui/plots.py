@@ -1,0 +1,485 @@
+"""Stacked channel plots with a linked time axis: data, model, dominances, targets, bands.
+
+Each plot keeps one item per kind of curve and updates it with ``setData``: all the
+dominance curves of a plot are one ``PlotDataItem`` with NaN separators (``connect="finite"``),
+the segmentation is one :class:`SegmentBands` item, targets are ``pg.TargetItem``. Only the
+plot of the channel that changed is redrawn.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from core.params import CHANNELS
+
+from .curves import ChannelCurves, align_offset, channel_curves, segments_of
+from .document import ALL, Document
+
+# colours (colour-blind safe pairs: dark grey data, blue model, vermilion proposal)
+DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
+MODEL_PEN = pg.mkPen((0, 90, 181), width=2.2)
+PROPOSAL_PEN = pg.mkPen((213, 94, 0), width=2.2, style=QtCore.Qt.PenStyle.DashLine)
+DOM_PEN = pg.mkPen((0, 90, 181, 120), width=1.0, style=QtCore.Qt.PenStyle.DotLine)
+RD_PEN = pg.mkPen((0, 140, 100, 140), width=1.0, style=QtCore.Qt.PenStyle.DashDotLine)
+SEL_PEN = pg.mkPen((230, 140, 0), width=2.0, style=QtCore.Qt.PenStyle.DotLine)
+OVERLAY_DATA_PEN = pg.mkPen((110, 110, 110, 150), width=1.2)
+OVERLAY_MODEL_PEN = pg.mkPen((86, 180, 233, 200), width=1.6)
+REST_PEN = pg.mkPen((150, 150, 150, 120), width=1, style=QtCore.Qt.PenStyle.DashLine)
+TARGET_PEN = pg.mkPen((0, 90, 181), width=2.4)
+TARGET_SEL_PEN = pg.mkPen((230, 120, 0), width=3.0)
+TARGET_HOVER_PEN = pg.mkPen((200, 0, 120), width=3.0)
+CURSOR_PEN = pg.mkPen((200, 0, 0), width=1.5)
+BAND_A = QtGui.QColor(0, 0, 0, 0)
+BAND_B = QtGui.QColor(0, 0, 0, 16)
+BAND_SEL = QtGui.QColor(255, 176, 0, 60)
+BAND_EDGE = QtGui.QColor(0, 0, 0, 60)
+LABEL_COLOUR = QtGui.QColor(60, 60, 60)
+LABEL_SEL_COLOUR = QtGui.QColor(170, 80, 0)
+
+
+class SegmentBands(pg.GraphicsObject):
+    """The phone segmentation of one plot: shaded bands with their labels, as one item."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.starts = np.zeros(0)
+        self.ends = np.zeros(0)
+        self.labels: list[str] = []
+        self.selected = np.zeros(0, dtype=bool)
+        self.font = QtGui.QFont()
+        self.font.setPointSizeF(8.0)
+        self.setZValue(-100)
+
+    def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
+                     selected: np.ndarray) -> None:
+        self.prepareGeometryChange()
+        self.starts, self.ends, self.labels = starts, ends, labels
+        self.selected = selected
+        self.update()
+
+    def set_selected(self, selected: np.ndarray) -> None:
+        self.selected = selected
+        self.update()
+
+    def segment_at(self, x: float) -> int | None:
+        hit = np.nonzero((self.starts <= x) & (x < self.ends))[0]
+        return int(hit[0]) if hit.size else None
+
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        vr = self.viewRect()
+        if vr is None or not len(self.starts):
+            return QtCore.QRectF()
+        x0, x1 = float(self.starts[0]), float(self.ends[-1])
+        return QtCore.QRectF(x0, vr.top(), x1 - x0, vr.height())
+
+    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
+        self.prepareGeometryChange()
+        self.update()
+
+    def paint(self, p: QtGui.QPainter, *args: Any) -> None:
+        vr = self.viewRect()
+        if vr is None or not len(self.starts):
+            return
+        top, h = vr.top(), vr.height()
+        p.setPen(QtCore.Qt.PenStyle.NoPen)
+        for i, (s, e) in enumerate(zip(self.starts, self.ends, strict=True)):
+            if self.selected[i]:
+                colour = BAND_SEL
+            else:
+                colour = BAND_B if i % 2 else BAND_A
+            if colour.alpha():
+                p.fillRect(QtCore.QRectF(s, top, e - s, h), colour)
+        edge = QtGui.QPen(BAND_EDGE)
+        edge.setCosmetic(True)
+        p.setPen(edge)
+        for s in self.starts:
+            p.drawLine(QtCore.QPointF(s, top), QtCore.QPointF(s, top + h))
+        # labels in device coordinates so they keep their size whatever the zoom
+        tr = p.transform()
+        p.save()
+        p.resetTransform()
+        p.setFont(self.font)
+        fm = QtGui.QFontMetricsF(self.font)
+        y_top = min(tr.map(QtCore.QPointF(0, top)).y(), tr.map(QtCore.QPointF(0, top + h)).y())
+        for i, (s, e) in enumerate(zip(self.starts, self.ends, strict=True)):
+            xs = tr.map(QtCore.QPointF(s, top)).x()
+            xe = tr.map(QtCore.QPointF(e, top)).x()
+            text = self.labels[i]
+            w = fm.horizontalAdvance(text)
+            if w + 2 > abs(xe - xs):
+                continue
+            p.setPen(LABEL_SEL_COLOUR if self.selected[i] else LABEL_COLOUR)
+            p.drawText(QtCore.QPointF(0.5 * (xs + xe) - 0.5 * w, y_top + fm.ascent() + 2), text)
+        p.restore()
+
+
+class Target(pg.TargetItem):
+    """A draggable target cross that also reports a press (to select its phoneme)."""
+
+    sigPressed = QtCore.Signal(object)
+
+    def __init__(self, index: int) -> None:
+        super().__init__(pos=(0, 0), size=13, symbol="x", pen=TARGET_PEN,
+                         hoverPen=TARGET_HOVER_PEN, brush=(0, 0, 0, 0),
+                         hoverBrush=(0, 0, 0, 0), movable=True)
+        self.index = index
+        self.info = ""
+        self.setZValue(50)
+
+    def mouseDragEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
+        if ev.isStart() and ev.button() == QtCore.Qt.MouseButton.LeftButton:
+            self.sigPressed.emit(self)
+        super().mouseDragEvent(ev)
+
+    def mouseClickEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
+        if ev.button() == QtCore.Qt.MouseButton.LeftButton and not self.moving:
+            ev.accept()
+            self.sigPressed.emit(self)
+            return
+        super().mouseClickEvent(ev)
+
+    def hoverEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
+        super().hoverEvent(ev)
+        if not ev.isExit():
+            self.setToolTip(self.info)
+
+
+class ChannelPlot(QtCore.QObject):
+    """One channel's plot of the current recording (and its overlays)."""
+
+    #: (channel, segment index, T, dt) while a target is dragged
+    targetDragged = QtCore.Signal(str, int, float, float)
+    #: (channel, segment index) when a target drag ends
+    targetReleased = QtCore.Signal(str, int)
+    #: (channel, segment index) a target was pressed or clicked
+    targetPressed = QtCore.Signal(str, int)
+
+    def __init__(self, doc: Document, channel: str) -> None:
+        super().__init__()
+        self.doc = doc
+        self.channel = channel
+        self.plot = pg.PlotItem()
+        self.plot.setMenuEnabled(True)
+        self.plot.showGrid(x=False, y=True, alpha=0.15)
+        self.plot.setLabel("left", f"{channel} (mm)")
+        self.plot.getAxis("left").setWidth(58)
+        self.plot.getAxis("left").setToolTip(CHANNELS.get(channel, channel))
+        self.plot.hideButtons()
+        self.bands = SegmentBands()
+        self.plot.addItem(self.bands, ignoreBounds=True)
+        self.rest_line = pg.InfiniteLine(angle=0, pen=REST_PEN, movable=False)
+        self.rest_line.setToolTip("rest value of the channel (targets are displacements "
+                                  "from it)")
+        self.plot.addItem(self.rest_line, ignoreBounds=True)
+        self.dominance = pg.PlotDataItem(pen=DOM_PEN, connect="finite", name="T\u00b7D")
+        self.rd = pg.PlotDataItem(pen=RD_PEN, connect="finite", name="T\u00b7R\u00b7D")
+        self.selected_dom = pg.PlotDataItem(pen=SEL_PEN, connect="finite")
+        self.observed = pg.PlotDataItem(pen=DATA_PEN, connect="finite", name="recorded")
+        self.model = pg.PlotDataItem(pen=MODEL_PEN, name="model")
+        self.proposal = pg.PlotDataItem(pen=PROPOSAL_PEN, name="proposal")
+        for item in (self.dominance, self.rd, self.selected_dom):
+            self.plot.addItem(item)
+            item.setZValue(1)
+        self.overlay_items: list[tuple[pg.PlotDataItem, pg.PlotDataItem]] = []
+        for item in (self.observed, self.model, self.proposal):
+            self.plot.addItem(item)
+            item.setZValue(10)
+        self.proposal.setZValue(12)
+        self.cursor = pg.InfiniteLine(angle=90, pen=CURSOR_PEN, movable=False)
+        self.cursor.setVisible(False)
+        self.plot.addItem(self.cursor, ignoreBounds=True)
+        self.targets: list[Target] = []
+        self.curves: ChannelCurves | None = None
+        self.offsets: dict[int, float] = {}
+        self._updating = False
+        self.show_targets = True
+        self.show_dominance = True
+        self.show_rd = False
+        self.rd.setVisible(False)
+
+    # -- drawing ------------------------------------------------------------------------
+    def redraw(self, structure: bool = False) -> None:
+        """Recompute this channel's curves from the document; ``structure`` also resets the
+        segmentation, the overlays and the view range."""
+        doc = self.doc
+        rec = doc.recording
+        self._updating = True
+        try:
+            if rec is None:
+                for item in (self.observed, self.model, self.dominance, self.rd,
+                             self.selected_dom, self.proposal):
+                    item.setData([], [])
+                self.bands.set_segments(np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
+                self._set_target_count(0)
+                return
+            c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme)
+            self.curves = c
+            if c.observed is not None:
+                self.observed.setData(c.times, c.observed)
+            else:
+                self.observed.setData([], [])
+            self.model.setData(c.times, c.model)
+            if self.show_dominance:
+                self.dominance.setData(c.dom_x, c.dom_y)
+                self.selected_dom.setData(c.sel_x, c.sel_y)
+            if self.show_rd:
+                self.rd.setData(c.dom_x, c.rd_y)
+            self.rest_line.setValue(c.rest)
+            self._place_targets(c)
+            if structure:
+                self._draw_structure(rec, c)
+            if structure or doc.proposal_preset is not None:
+                self.redraw_proposal()
+        finally:
+            self._updating = False
+
+    def _draw_structure(self, rec: Any, c: ChannelCurves) -> None:
+        segs = segments_of(rec)
+        starts = np.asarray([s.start for s in segs], dtype=float)
+        ends = np.asarray([s.end for s in segs], dtype=float)
+        labels = [s.label for s in segs]
+        self.bands.set_segments(starts, ends, labels, self._selected_mask(c))
+        self.redraw_overlays()
+        self.reset_view()
+
+    def redraw_overlays(self) -> None:
+        doc = self.doc
+        rec = doc.recording
+        others = doc.shown_recordings()[1:]
+        while len(self.overlay_items) < len(others):
+            d = pg.PlotDataItem(pen=OVERLAY_DATA_PEN, connect="finite")
+            m = pg.PlotDataItem(pen=OVERLAY_MODEL_PEN)
+            for item in (d, m):
+                item.setZValue(5)
+                self.plot.addItem(item)
+            self.overlay_items.append((d, m))
+        for k, (d, m) in enumerate(self.overlay_items):
+            if k >= len(others):
+                d.setData([], [])
+                m.setData([], [])
+                continue
+            other = doc.recordings[others[k]]
+            if self.channel not in other.channels:
+                d.setData([], [])
+                m.setData([], [])
+                continue
+            off = align_offset(rec, other, doc.align_phone)
+            oc = channel_curves(doc.preset, other, self.channel, offset=off, preset_only=True)
+            d.setData(oc.times, oc.observed if oc.observed is not None else [])
+            m.setData(oc.times, oc.model)
+
+    def redraw_proposal(self) -> None:
+        doc = self.doc
+        rec = doc.recording
+        if doc.proposal_preset is None or rec is None or self.curves is None:
+            self.proposal.setData([], [])
+            return
+        pc = channel_curves(doc.proposal_preset, rec, self.channel, preset_only=True)
+        if np.allclose(pc.model, self.curves.model, atol=1e-9):
+            self.proposal.setData([], [])
+        else:
+            self.proposal.setData(pc.times, pc.model)
+
+    def _selected_mask(self, c: ChannelCurves) -> np.ndarray:
+        return np.asarray([ph == self.doc.phoneme for ph in c.phonemes], dtype=bool)
+
+    def update_selection(self) -> None:
+        if self.curves is None:
+            return
+        mask = self._selected_mask(self.curves)
+        self.bands.set_selected(mask)
+        self.redraw()
+
+    def _set_target_count(self, n: int) -> None:
+        while len(self.targets) < n:
+            t = Target(len(self.targets))
+            t.sigPositionChanged.connect(self._on_target_moved)
+            t.sigPositionChangeFinished.connect(self._on_target_finished)
+            t.sigPressed.connect(lambda item: self.targetPressed.emit(self.channel, item.index))
+            self.plot.addItem(t)
+            self.targets.append(t)
+        for k, t in enumerate(self.targets):
+            t.setVisible(k < n and self.show_targets)
+
+    def _place_targets(self, c: ChannelCurves) -> None:
+        n = len(c.t_i)
+        self._set_target_count(n)
+        sel = self.doc.phoneme
+        for k in range(n):
+            t = self.targets[k]
+            if not t.moving:
+                t.setPos(float(c.t_i[k]), float(c.targets[k]))
+            is_sel = c.phonemes[k] == sel
+            pen = TARGET_SEL_PEN if is_sel else TARGET_PEN
+            if t.pen is not pen:
+                t.setPen(pen)
+            t.info = (f"{c.phonemes[k]} on {self.channel}: T = {c.targets[k] - c.rest:+.2f} mm "
+                      f"from rest, at {c.t_i[k]:.3f} s. Drag to move the target "
+                      f"(vertical: T, horizontal: dt).")
+
+    def reset_view(self) -> None:
+        items = [i for i in (self.observed, self.model) if i.xData is not None
+                 and len(i.xData)]
+        if items:
+            self.plot.autoRange(items=items, padding=0.08)
+        self.plot.disableAutoRange()
+
+    def set_visibility(self, targets: bool, dominance: bool, rd: bool) -> None:
+        self.show_targets, self.show_dominance, self.show_rd = targets, dominance, rd
+        self.dominance.setVisible(dominance)
+        self.selected_dom.setVisible(dominance)
+        self.rd.setVisible(rd)
+        n = 0 if self.curves is None else len(self.curves.t_i)
+        for k, t in enumerate(self.targets):
+            t.setVisible(targets and k < n)
+        self.redraw()
+
+    # -- target dragging ------------------------------------------------------------------
+    def segment_bounds(self, index: int) -> tuple[float, float]:
+        seg = segments_of(self.doc.recording)[index]
+        return float(seg.start), float(seg.end)
+
+    def _on_target_moved(self, item: Target) -> None:
+        if self._updating or not item.moving or self.curves is None:
+            return
+        start, end = self.segment_bounds(item.index)
+        pos = item.pos()
+        x = min(max(pos.x(), start), end)
+        if x != pos.x():
+            self._updating = True
+            try:
+                item.setPos(x, pos.y())
+            finally:
+                self._updating = False
+        T = float(pos.y() - self.curves.rest)
+        dt = float(x - 0.5 * (start + end))
+        self.targetDragged.emit(self.channel, item.index, T, dt)
+
+    def _on_target_finished(self, item: Target) -> None:
+        self.targetReleased.emit(self.channel, item.index)
+
+
+class PlotStack(pg.GraphicsLayoutWidget):
+    """One plot per channel, stacked, with a linked time axis."""
+
+    #: (phoneme, channel) the user clicked in a band or on a target
+    selectRequested = QtCore.Signal(str, str)
+
+    def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent=parent)
+        self.doc = doc
+        self.setBackground("w")
+        self.plots: dict[str, ChannelPlot] = {}
+        self.hidden: set[str] = set()
+        self.show_targets = True
+        self.show_dominance = True
+        self.show_rd = False
+        self.scene().sigMouseClicked.connect(self._on_click)
+        self.setToolTip("")
+        self.rebuild()
+
+    def set_document(self, doc: Document) -> None:
+        self.doc = doc
+        self.rebuild()
+
+    def rebuild(self) -> None:
+        """Recreate the plots for the document's channels (new recording or session)."""
+        self.ci.clear()
+        for cp in self.plots.values():
+            cp.deleteLater()
+        self.plots = {}
+        chans = [c for c in self.doc.channels() if c not in self.hidden]
+        first: pg.PlotItem | None = None
+        for k, ch in enumerate(chans):
+            cp = ChannelPlot(self.doc, ch)
+            cp.set_visibility(self.show_targets, self.show_dominance, self.show_rd)
+            self.addItem(cp.plot, row=k, col=0)
+            if first is None:
+                first = cp.plot
+            else:
+                cp.plot.setXLink(first)
+            last = k == len(chans) - 1
+            cp.plot.getAxis("bottom").setStyle(showValues=last)
+            if last:
+                cp.plot.setLabel("bottom", "time (s)")
+            cp.targetPressed.connect(self._on_target_pressed)
+            self.plots[ch] = cp
+            cp.redraw(structure=True)
+        if chans and self.doc.recording is not None:
+            self.plots[chans[0]].plot.setTitle(self._title(), size="10pt")
+
+    def _title(self) -> str:
+        rec = self.doc.recording
+        if rec is None:
+            return ""
+        name = getattr(rec, "path", "")
+        name = getattr(name, "name", None) or str(name)
+        words = " ".join(getattr(w, "label", str(w)) for w in (getattr(rec, "words", None) or [])
+                         if getattr(w, "label", "").strip())
+        extra = f" \u2014 \u201c{words}\u201d" if words else ""
+        n = len(self.doc.shown_recordings())
+        over = f"  (+{n - 1} overlaid)" if n > 1 else ""
+        return f"{name}{extra}{over}"
+
+    # -- document events ---------------------------------------------------------------
+    def on_changed(self, phoneme: str, channel: str) -> None:
+        if channel == ALL:
+            for cp in self.plots.values():
+                cp.redraw()
+                cp.redraw_overlays()
+        elif channel in self.plots:
+            cp = self.plots[channel]
+            cp.redraw()
+            if len(self.doc.shown_recordings()) > 1:
+                cp.redraw_overlays()
+
+    def on_selection(self, phoneme: str, channel: str) -> None:
+        for cp in self.plots.values():
+            cp.update_selection()
+
+    def on_proposal(self) -> None:
+        for cp in self.plots.values():
+            cp.redraw_proposal()
+
+    def set_visibility(self, targets: bool | None = None, dominance: bool | None = None,
+                       rd: bool | None = None) -> None:
+        if targets is not None:
+            self.show_targets = targets
+        if dominance is not None:
+            self.show_dominance = dominance
+        if rd is not None:
+            self.show_rd = rd
+        for cp in self.plots.values():
+            cp.set_visibility(self.show_targets, self.show_dominance, self.show_rd)
+
+    def reset_views(self) -> None:
+        for cp in self.plots.values():
+            cp.reset_view()
+
+    def set_cursor(self, t: float | None) -> None:
+        for cp in self.plots.values():
+            cp.cursor.setVisible(t is not None)
+            if t is not None:
+                cp.cursor.setValue(t)
+
+    # -- clicks -------------------------------------------------------------------------
+    def _on_target_pressed(self, channel: str, index: int) -> None:
+        cp = self.plots[channel]
+        if cp.curves is not None and index < len(cp.curves.phonemes):
+            self.selectRequested.emit(cp.curves.phonemes[index], channel)
+
+    def _on_click(self, ev: Any) -> None:
+        if ev.isAccepted() or ev.button() != QtCore.Qt.MouseButton.LeftButton:
+            return
+        for ch, cp in self.plots.items():
+            vb = cp.plot.getViewBox()
+            if vb.sceneBoundingRect().contains(ev.scenePos()) and cp.curves is not None:
+                x = vb.mapSceneToView(ev.scenePos()).x()
+                k = cp.bands.segment_at(x)
+                if k is not None and k < len(cp.curves.phonemes):
+                    self.selectRequested.emit(cp.curves.phonemes[k], ch)
+                return
