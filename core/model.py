@@ -33,6 +33,11 @@ Array = Any  # numpy or jax array
 #: in float64 anyway (exp(-745) underflows); used as the "masked" value.
 _NEG = -1e300
 
+#: the smallest temporal extent (s); coinciding targets would otherwise give h = 0
+H_MIN = 1e-6
+
+_TINY = 1e-300
+
 
 def _is_jax(xp: Any) -> bool:
     return getattr(xp, "__name__", "").startswith("jax")
@@ -90,7 +95,8 @@ def _forward_extents(xp: Any, t: Array, k_R: Array, variant: str) -> Array:
     k_next = k_R[..., 1:]
     blocked = k_next >= 1.0
     w = (1.0 - k_next) if variant == "monotone" else k_next
-    w = xp.where(blocked, 0.0, w)
+    # a subnormal weight counts as zero: XLA flushes subnormals to zero, numpy does not
+    w = xp.where(blocked | (w < _TINY), 0.0, w)
     h = _suffix_linear_scan(xp, d, w)
     # h_fw_{n-1} is infinite, so h_fw_i is infinite unless a zero weight (a block, or
     # k_R = 0 under "printed") cuts the chain between i and the end: 0 * inf = 0.
@@ -178,7 +184,8 @@ def prepare(
     """Target times and extents: (t_i, h_bw, h_fw), each shaped like the parameters."""
     t_i = target_times(start, end, p["dt"], xp)
     h_bw, h_fw = extents(t_i, p["k_R"] * xp.ones_like(t_i), variant, xp)
-    return t_i, h_bw, h_fw
+    # two targets at the same instant would give a zero extent (0/0 in R and S)
+    return t_i, xp.maximum(h_bw, H_MIN), xp.maximum(h_fw, H_MIN)
 
 
 def evaluate(
