@@ -18,6 +18,9 @@ import numpy as np
 from core import metrics, model
 from core.preset import Preset
 
+#: dominances below this fraction of full are not drawn
+DOMINANCE_SHOWN = 1e-2
+
 
 @dataclass
 class ChannelCurves:
@@ -82,13 +85,28 @@ def channel_curves(
     xs = np.hstack([np.broadcast_to(shifted, (n, N)), sep])
     dom = np.hstack([T[:, None] * c["D"] + rest, sep])
     rd = np.hstack([T[:, None] * c["RD"] + rest, sep])
+    # only where a dominance matters (> 1 % of full) and moves the curve (T != 0): a flat line
+    # on the rest value says nothing, and fewer points draw faster
+    show = np.hstack([(c["D"] > DOMINANCE_SHOWN) & (T[:, None] != 0.0),
+                      np.zeros((n, 1), dtype=bool)])
     mask = np.asarray([ph == selected for ph in phon], dtype=bool)
+    dom_x, dom_y, rd_y = _pack(xs, show, dom, rd)
+    sel_x, sel_y = _pack(xs[mask], show[mask], dom[mask])
     return ChannelCurves(
         times=shifted, observed=obs, model=c["F"] + rest,
-        dom_x=xs.ravel(), dom_y=dom.ravel(), rd_y=rd.ravel(),
-        sel_x=xs[mask].ravel(), sel_y=dom[mask].ravel(),
+        dom_x=dom_x, dom_y=dom_y, rd_y=rd_y, sel_x=sel_x, sel_y=sel_y,
         t_i=c["t_i"] + offset, targets=T + rest, phonemes=phon, rest=rest,
     )
+
+
+def _pack(xs: np.ndarray, show: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Flatten (n, N) curves, keeping the shown points and one NaN between runs."""
+    x = xs.ravel()
+    keep_pt = show.ravel()
+    prev = np.concatenate([[False], keep_pt[:-1]])
+    keep = keep_pt | prev  # a shown point, or the NaN gap right after a run
+    out_x = np.where(keep_pt, x, np.nan)[keep]
+    return (out_x, *(np.where(keep_pt, y.ravel(), np.nan)[keep] for y in ys))
 
 
 def align_offset(reference: Any, other: Any, phone_index: int | None) -> float:

@@ -307,14 +307,14 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.changed.connect(self.plots.on_changed)
         doc.changed.connect(self._on_changed)
         doc.selectionChanged.connect(self.plots.on_selection)
-        doc.selectionChanged.connect(lambda *_: self._show_selection())
+        doc.selectionChanged.connect(self._show_selection)
         doc.recordingsChanged.connect(self._on_recordings)
         doc.proposalChanged.connect(self.plots.on_proposal)
         doc.proposalChanged.connect(self._show_proposal)
         doc.historyChanged.connect(self._show_history)
         doc.undo_stack.cleanChanged.connect(self._update_title)
-        doc.undo_stack.indexChanged.connect(lambda *_: self._update_title())
-        self.plots.selectRequested.connect(lambda ph, ch: doc.select(ph, ch))
+        doc.undo_stack.indexChanged.connect(self._update_title)
+        self.plots.selectRequested.connect(self._on_select_request)
         for cp in self.plots.plots.values():
             self._bind_plot(cp)
         self._fill_recordings()
@@ -378,11 +378,14 @@ class MainWindow(QtWidgets.QMainWindow):
         self._update_audio()
         self._update_refine_buttons()
 
-    def _show_selection(self) -> None:
+    def _on_select_request(self, phoneme: str, channel: str) -> None:
+        self.doc.select(phoneme, channel)
+
+    def _show_selection(self, *_: Any) -> None:
         d = self.doc
         self.status.showMessage(f"selected: phoneme {d.phoneme} on channel {d.channel}", 4000)
 
-    def _update_title(self) -> None:
+    def _update_title(self, *_: Any) -> None:
         p = self.doc.path
         name = p.name if p else "untitled session"
         self.setWindowTitle(f"{name}[*] \u2014 coartic")

@@ -42,7 +42,12 @@ LABEL_SEL_COLOUR = QtGui.QColor(170, 80, 0)
 
 
 class SegmentBands(pg.GraphicsObject):
-    """The phone segmentation of one plot: shaded bands with their labels, as one item."""
+    """The phone segmentation of one plot: shaded bands with their labels, as one item.
+
+    Bands and edges are prebuilt paths (two fills and one stroke per paint); labels are
+    cached ``QStaticText`` drawn in device coordinates, so they keep their size at any zoom
+    and are left out where the band is too narrow for them.
+    """
 
     def __init__(self) -> None:
         super().__init__()
@@ -52,18 +57,33 @@ class SegmentBands(pg.GraphicsObject):
         self.selected = np.zeros(0, dtype=bool)
         self.font = QtGui.QFont()
         self.font.setPointSizeF(8.0)
+        self._texts: list[QtGui.QStaticText] = []
+        self._widths = np.zeros(0)
+        self._ascent = QtGui.QFontMetricsF(self.font).ascent()
+        self._paths: dict[str, QtGui.QPainterPath] = {}
+        self._top, self._height = 0.0, 1.0
         self.setZValue(-100)
 
     def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
                      selected: np.ndarray) -> None:
         self.prepareGeometryChange()
         self.starts, self.ends, self.labels = starts, ends, labels
+        fm = QtGui.QFontMetricsF(self.font)
+        self._texts = []
+        for lab in labels:
+            st = QtGui.QStaticText(lab)
+            st.prepare(QtGui.QTransform(), self.font)
+            self._texts.append(st)
+        self._widths = np.asarray([fm.horizontalAdvance(lab) for lab in labels], dtype=float)
         self.selected = selected
+        self._paths = {}
         self.update()
 
     def set_selected(self, selected: np.ndarray) -> None:
-        self.selected = selected
-        self.update()
+        if not np.array_equal(selected, self.selected):
+            self.selected = selected
+            self._paths.pop("sel", None)
+            self.update()
 
     def segment_at(self, x: float) -> int | None:
         hit = np.nonzero((self.starts <= x) & (x < self.ends))[0]
@@ -78,42 +98,56 @@ class SegmentBands(pg.GraphicsObject):
 
     def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
         self.prepareGeometryChange()
+        self._paths = {}
         self.update()
+
+    def _path(self, key: str, top: float, h: float) -> QtGui.QPainterPath:
+        if (top, h) != (self._top, self._height):
+            self._paths = {}
+            self._top, self._height = top, h
+        path = self._paths.get(key)
+        if path is None:
+            path = QtGui.QPainterPath()
+            if key == "edges":
+                for x in self.starts:
+                    path.moveTo(x, top)
+                    path.lineTo(x, top + h)
+            else:
+                odd = np.arange(len(self.starts)) % 2 == 1
+                mask = self.selected if key == "sel" else odd & ~self.selected
+                for x0, x1 in zip(self.starts[mask], self.ends[mask], strict=True):
+                    path.addRect(QtCore.QRectF(x0, top, x1 - x0, h))
+            self._paths[key] = path
+        return path
 
     def paint(self, p: QtGui.QPainter, *args: Any) -> None:
         vr = self.viewRect()
         if vr is None or not len(self.starts):
             return
         top, h = vr.top(), vr.height()
-        p.setPen(QtCore.Qt.PenStyle.NoPen)
-        for i, (s, e) in enumerate(zip(self.starts, self.ends, strict=True)):
-            if self.selected[i]:
-                colour = BAND_SEL
-            else:
-                colour = BAND_B if i % 2 else BAND_A
-            if colour.alpha():
-                p.fillRect(QtCore.QRectF(s, top, e - s, h), colour)
+        p.fillPath(self._path("odd", top, h), BAND_B)
+        p.fillPath(self._path("sel", top, h), BAND_SEL)
         edge = QtGui.QPen(BAND_EDGE)
         edge.setCosmetic(True)
         p.setPen(edge)
-        for s in self.starts:
-            p.drawLine(QtCore.QPointF(s, top), QtCore.QPointF(s, top + h))
+        p.drawPath(self._path("edges", top, h))
         # labels in device coordinates so they keep their size whatever the zoom
         tr = p.transform()
+        xs = tr.m11() * self.starts + tr.m31()
+        xe = tr.m11() * self.ends + tr.m31()
+        y_top = min(tr.map(QtCore.QPointF(0, top)).y(), tr.map(QtCore.QPointF(0, top + h)).y())
+        fits = np.nonzero(self._widths + 2 <= np.abs(xe - xs))[0]
         p.save()
         p.resetTransform()
         p.setFont(self.font)
-        fm = QtGui.QFontMetricsF(self.font)
-        y_top = min(tr.map(QtCore.QPointF(0, top)).y(), tr.map(QtCore.QPointF(0, top + h)).y())
-        for i, (s, e) in enumerate(zip(self.starts, self.ends, strict=True)):
-            xs = tr.map(QtCore.QPointF(s, top)).x()
-            xe = tr.map(QtCore.QPointF(e, top)).x()
-            text = self.labels[i]
-            w = fm.horizontalAdvance(text)
-            if w + 2 > abs(xe - xs):
-                continue
-            p.setPen(LABEL_SEL_COLOUR if self.selected[i] else LABEL_COLOUR)
-            p.drawText(QtCore.QPointF(0.5 * (xs + xe) - 0.5 * w, y_top + fm.ascent() + 2), text)
+        colour = None
+        for i in fits:
+            want = LABEL_SEL_COLOUR if self.selected[i] else LABEL_COLOUR
+            if want is not colour:
+                p.setPen(want)
+                colour = want
+            p.drawStaticText(QtCore.QPointF(0.5 * (xs[i] + xe[i]) - 0.5 * self._widths[i],
+                                            y_top + 2), self._texts[i])
         p.restore()
 
 
@@ -127,7 +161,7 @@ class Target(pg.TargetItem):
                          hoverPen=TARGET_HOVER_PEN, brush=(0, 0, 0, 0),
                          hoverBrush=(0, 0, 0, 0), movable=True)
         self.index = index
-        self.info = ""
+        self.describe: Any = None  # callable(index) -> tooltip text
         self.setZValue(50)
 
     def mouseDragEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
@@ -144,8 +178,8 @@ class Target(pg.TargetItem):
 
     def hoverEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
         super().hoverEvent(ev)
-        if not ev.isExit():
-            self.setToolTip(self.info)
+        if not ev.isExit() and self.describe is not None:
+            self.setToolTip(self.describe(self.index))
 
 
 class ChannelPlot(QtCore.QObject):
@@ -175,9 +209,9 @@ class ChannelPlot(QtCore.QObject):
         self.rest_line.setToolTip("rest value of the channel (targets are displacements "
                                   "from it)")
         self.plot.addItem(self.rest_line, ignoreBounds=True)
-        self.dominance = pg.PlotDataItem(pen=DOM_PEN, connect="finite", name="T\u00b7D")
-        self.rd = pg.PlotDataItem(pen=RD_PEN, connect="finite", name="T\u00b7R\u00b7D")
-        self.selected_dom = pg.PlotDataItem(pen=SEL_PEN, connect="finite")
+        self.dominance = pg.PlotDataItem(pen=DOM_PEN, connect="finite", antialias=False)
+        self.rd = pg.PlotDataItem(pen=RD_PEN, connect="finite", antialias=False)
+        self.selected_dom = pg.PlotDataItem(pen=SEL_PEN, connect="finite", antialias=False)
         self.observed = pg.PlotDataItem(pen=DATA_PEN, connect="finite", name="recorded")
         self.model = pg.PlotDataItem(pen=MODEL_PEN, name="model")
         self.proposal = pg.PlotDataItem(pen=PROPOSAL_PEN, name="proposal")
@@ -218,10 +252,11 @@ class ChannelPlot(QtCore.QObject):
                 return
             c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme)
             self.curves = c
-            if c.observed is not None:
-                self.observed.setData(c.times, c.observed)
-            else:
-                self.observed.setData([], [])
+            if structure:
+                if c.observed is not None:
+                    self.observed.setData(c.times, c.observed)
+                else:
+                    self.observed.setData([], [])
             self.model.setData(c.times, c.model)
             if self.show_dominance:
                 self.dominance.setData(c.dom_x, c.dom_y)
@@ -297,6 +332,7 @@ class ChannelPlot(QtCore.QObject):
     def _set_target_count(self, n: int) -> None:
         while len(self.targets) < n:
             t = Target(len(self.targets))
+            t.describe = self.describe_target
             t.sigPositionChanged.connect(self._on_target_moved)
             t.sigPositionChangeFinished.connect(self._on_target_finished)
             t.sigPressed.connect(lambda item: self.targetPressed.emit(self.channel, item.index))
@@ -317,9 +353,14 @@ class ChannelPlot(QtCore.QObject):
             pen = TARGET_SEL_PEN if is_sel else TARGET_PEN
             if t.pen is not pen:
                 t.setPen(pen)
-            t.info = (f"{c.phonemes[k]} on {self.channel}: T = {c.targets[k] - c.rest:+.2f} mm "
-                      f"from rest, at {c.t_i[k]:.3f} s. Drag to move the target "
-                      f"(vertical: T, horizontal: dt).")
+
+    def describe_target(self, k: int) -> str:
+        c = self.curves
+        if c is None or k >= len(c.t_i):
+            return ""
+        return (f"{c.phonemes[k]} on {self.channel}: T = {c.targets[k] - c.rest:+.2f} mm from "
+                f"rest, at {c.t_i[k]:.3f} s.\nDrag to move the target (vertical: T, "
+                f"horizontal: dt within the segment).")
 
     def reset_view(self) -> None:
         items = [i for i in (self.observed, self.model) if i.xData is not None

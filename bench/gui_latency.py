@@ -1,0 +1,116 @@
+"""Latency of one slider step in the GUI: from the slider's new value to the redrawn window.
+
+Opens the demo session (or SESSION) offscreen, selects the most frequent speech phoneme of the
+first recording on LO, and sweeps sliders (q_bw, c_fw, k_R, T, dt): each step sets the slider
+value as a drag would (slider held down) and then processes the events that repaint the
+window. Prints median and p95 (ms) per parameter and overall; the targets are median <= 8 ms
+and p95 <= 16 ms.
+
+    QT_QPA_PLATFORM=offscreen .venv/bin/python bench/gui_latency.py [SESSION] [--steps N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+PARAMS = ("q_bw", "c_fw", "k_R", "T", "dt")
+MEDIAN_MS, P95_MS = 8.0, 16.0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("session", nargs="?", help="session file (default: the demo session)")
+    ap.add_argument("--steps", type=int, default=120, help="slider steps per parameter")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args(argv)
+
+    from PySide6 import QtCore, QtWidgets
+
+    from gui.app import application, build_window
+
+    app = application()
+    tmp = tempfile.mkdtemp(prefix="coartic-bench-")
+    QtCore.QSettings.setPath(QtCore.QSettings.Format.IniFormat,
+                             QtCore.QSettings.Scope.UserScope, tmp)
+    app.setOrganizationName("coartic-bench")
+    win = build_window([args.session] if args.session else [], autosave=False,
+                       ask_recover=False)
+    win.resize(1600, 1000)
+    win.show()
+    for _ in range(5):
+        app.processEvents()
+    doc = win.doc
+    rec = doc.recording
+    if rec is None:
+        print("gui_latency: the session has no recording to draw", file=sys.stderr)
+        return 2
+    counts = Counter(doc.preset.label_map(s.label) for s in rec.phones)
+    counts.pop("#", None)
+    phoneme = counts.most_common(1)[0][0]
+    channel = "LO" if "LO" in doc.channels() else doc.channels()[0]
+    doc.select(phoneme, channel)
+    app.processEvents()
+
+    per: dict[str, list[float]] = {}
+    for name in PARAMS:
+        slider = win.panel.rows[name].slider
+        lo, hi = slider.minimum(), slider.maximum()
+        start = slider.value()
+        path = np.clip(start + np.round(40 * np.sin(np.linspace(0, 4 * np.pi, args.steps))),
+                       lo, hi).astype(int)
+        slider.setSliderDown(True)  # a drag: one undo step
+        win.panel.rows[name].stroke = 10_000 + len(per)
+        times = []
+        for k, pos in enumerate(path):
+            if pos == slider.value():
+                pos = pos + (1 if pos < hi else -1)
+            t0 = time.perf_counter()
+            slider.setValue(int(pos))
+            app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
+            dt = time.perf_counter() - t0
+            if k >= 3:  # the first steps warm caches
+                times.append(dt * 1000)
+        slider.setSliderDown(False)
+        per[name] = times
+    all_ms = np.concatenate([np.asarray(v) for v in per.values()])
+    out = {
+        "session": str(doc.path), "recording": str(getattr(rec, "path", "")),
+        "phoneme": phoneme, "channel": channel, "frames": int(len(rec.times)),
+        "segments": len(rec.phones), "channels": len(doc.channels()),
+        "per_param": {k: {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95))}
+                      for k, v in per.items()},
+        "median_ms": float(np.median(all_ms)), "p95_ms": float(np.percentile(all_ms, 95)),
+        "undo_steps": doc.undo_stack.count(),
+    }
+    out["meets_target"] = out["median_ms"] <= MEDIAN_MS and out["p95_ms"] <= P95_MS
+    doc.undo_stack.setClean()
+    win.close()
+    QtWidgets.QApplication.processEvents()
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"GUI slider latency on {out['recording']} ({out['frames']} frames, "
+              f"{out['segments']} segments, {out['channels']} channel plots), "
+              f"phoneme {phoneme} on {channel}:")
+        for k, v in out["per_param"].items():
+            print(f"  {k:5s} median {v['median_ms']:6.2f} ms   p95 {v['p95_ms']:6.2f} ms")
+        print(f"  all   median {out['median_ms']:6.2f} ms   p95 {out['p95_ms']:6.2f} ms   "
+              f"(target: median <= {MEDIAN_MS:g}, p95 <= {P95_MS:g}) "
+              f"{'OK' if out['meets_target'] else 'MISSED'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
