@@ -236,10 +236,6 @@ def components(
 # Fast path (section 5): each instant only sees the targets whose weight is not negligible.
 # ---------------------------------------------------------------------------------------
 
-#: the sided values the fast path gathers per (frame group, kept target)
-_SIDED = ("t", "log_a", "q", "c", "h", "b", "pe", "T")
-
-
 def _negligible_cut(n: int, t_abs_max: float, tol: float) -> float:
     """Log-weight margin below which dropping n terms changes F by less than ``tol`` mm.
 
@@ -331,17 +327,19 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     pg = np.repeat(np.arange(n_groups), width)
     pj = lo_idx[pg] + (np.arange(pg.size) - np.repeat(np.cumsum(width) - width, width))
     fw = np.where(pj == owner[pg], fw_group[pg], pj < owner[pg])
-    sided = _sided_values(p, t_i, log_a, h_bw, h_fw, pj, fw)
-    near = np.clip(sided["t"], lo_t[pg], hi_t[pg])
-    at = np.abs(near - sided["t"])
-    ub, x = sided_log_weight(np, at, sided["log_a"], sided["q"], sided["c"], sided["h"])
+    table = _sided_table(p, t_i, log_a, h_bw, h_fw)  # (8, 2n): backward, then forward
+    sided = table[:, pj + n * fw]
+    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = sided[:7]
+    at = np.abs(np.clip(t_j, lo_t[pg], hi_t[pg]) - t_j)
+    ub, x = sided_log_weight(np, at, la_j, q_j, c_j, h_j)
     # sup over x' >= x of |S| R is at most (1 + |b| max(x, 1)^p) exp(-6 x^4): the product
     # falls for x' >= 1 (p <= 8 < 24), and below 1 the shape factor is at most 1 + |b|
-    ub = ub + np.log1p(np.abs(sided["b"]) * np.maximum(x, 1.0) ** sided["pe"])
+    if b_j.any():
+        ub = ub + np.log1p(np.abs(b_j) * np.maximum(x, 1.0) ** pe_j)
     keep = (ub >= m_low[pg] - cut) | (pj == owner[pg])
     keep &= has[pg]
     pg = pg[keep]
-    sided = {k: v[keep] for k, v in sided.items()}
+    sided = sided[:, keep]
     kcount = np.bincount(pg, minlength=n_groups)
     slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
@@ -354,12 +352,11 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
         step = max(256, _CHUNK_PAIRS // int(k))
         for a in range(0, frames.size, step):
             f = frames[a:a + step]
-            rows = pair0[a:a + step, None] + np.arange(k)
-            v = {name: arr[rows] for name, arr in sided.items()}
-            at = np.abs(times[f, None] - v["t"])
-            log_w, x = sided_log_weight(np, at, v["log_a"], v["q"], v["c"], v["h"])
-            s = sided_shape(np, x, v["b"], v["pe"]) if v["b"].any() else 1.0
-            out[f] = _combine(np, v["T"], s, log_w)
+            rows = pair0[a:a + step, None] + np.arange(k)  # (frames, k)
+            t_j, la_j, q_j, c_j, h_j, b_j, pe_j, T_j = (col[rows] for col in sided)
+            log_w, x = sided_log_weight(np, np.abs(times[f, None] - t_j), la_j, q_j, c_j, h_j)
+            s = sided_shape(np, x, b_j, pe_j) if b_j.any() else 1.0
+            out[f] = _combine(np, T_j, s, log_w)
     return out
 
 
@@ -452,13 +449,11 @@ def _ranges(first: np.ndarray, count: np.ndarray) -> np.ndarray:
     return np.arange(total) + offsets
 
 
-def _sided_values(p, t_i, log_a, h_bw, h_fw, j, fw) -> dict[str, np.ndarray]:
-    """The values of targets ``j`` on the side given by ``fw`` (forward) per pair."""
-    def pick(bw_arr, fw_arr):
-        return np.where(fw, fw_arr[j], bw_arr[j])
+def _sided_table(p, t_i, log_a, h_bw, h_fw) -> np.ndarray:
+    """Per target and side, the values a frame needs: columns 0..n-1 backward, n..2n-1
+    forward; rows t_i, log a, q, c, h, b, p, T."""
+    def side(name, h):
+        return np.stack([t_i, log_a, p[f"q_{name}"], p[f"c_{name}"], h, p[f"b_{name}"],
+                         p[f"p_{name}"], p["T"]])
 
-    return {
-        "t": t_i[j], "log_a": log_a[j], "q": pick(p["q_bw"], p["q_fw"]),
-        "c": pick(p["c_bw"], p["c_fw"]), "h": pick(h_bw, h_fw),
-        "b": pick(p["b_bw"], p["b_fw"]), "pe": pick(p["p_bw"], p["p_fw"]), "T": p["T"][j],
-    }
+    return np.concatenate([side("bw", h_bw), side("fw", h_fw)], axis=1)

@@ -1,0 +1,83 @@
+"""Model evaluation cost: the dense formula (eq. 6) against the fast path (section 5).
+
+Synthetic utterances of 100 to 100,000 phones (see bench/_utterances.py), 6 channels, at
+100 Hz and 500 Hz. Prints seconds per evaluation of all 6 channels for each path, their
+ratio, the largest difference between them (mm), and the fast path's cost per frame and
+channel (flat when the cost grows linearly). The dense formula is only run where its
+(frames x phones) matrix stays below a memory budget; above that its time is extrapolated
+from the largest measured size (marked ~) — it grows with frames x phones.
+
+    .venv/bin/python bench/model_scaling.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench._utterances import CHANNELS6, inventory, utterance  # noqa: E402
+from core import model  # noqa: E402
+
+DENSE_PAIRS_MAX = 1.5e8  # frames x phones x channels evaluated densely at most
+
+
+def best_of(repeat: int, fn, *args) -> tuple[float, np.ndarray]:
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn(*args)
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def dense(times, start, end, p):
+    # one channel at a time, in frame chunks: the plain formula, without running out of memory
+    out = np.empty((len(CHANNELS6), times.size))
+    step = max(1, int(2e7 // start.size))
+    for c in range(len(CHANNELS6)):
+        pc = {k: v[c] for k, v in p.items()}
+        for a in range(0, times.size, step):
+            out[c, a:a + step] = model.evaluate(times[a:a + step], start, end, pc)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="only up to 10,000 phones")
+    args = ap.parse_args()
+    sizes = [100, 1_000, 10_000] + ([] if args.quick else [45_000, 100_000])
+    rng = np.random.default_rng(2026)
+    inv = inventory(rng)
+    print(f"{'phones':>8} {'rate':>5} {'frames':>9} {'speech':>8} {'dense s':>10} "
+          f"{'fast s':>9} {'ratio':>8} {'max |diff| mm':>14} {'fast us/frame/ch':>17}")
+    for rate in (100, 500):
+        ref = None  # (pairs, seconds) of the largest dense run, for extrapolation
+        for n in sizes:
+            start, end, p = utterance(rng, n, inv)
+            times = np.arange(0.0, end[-1], 1.0 / rate)
+            repeat = 3 if n <= 10_000 else 1
+            t_fast, f_fast = best_of(repeat, model.evaluate_fast, times, start, end, p)
+            pairs = times.size * n * len(CHANNELS6)
+            if pairs <= DENSE_PAIRS_MAX:
+                t_dense, f_dense = best_of(1 if pairs > 1e7 else 3, dense, times, start, end, p)
+                diff = f"{np.abs(f_dense - f_fast).max():.1e}"
+                dense_s = f"{t_dense:.4f}"
+                ref = (pairs, t_dense)
+            else:
+                t_dense = ref[1] * pairs / ref[0]
+                diff = "-"
+                dense_s = f"~{t_dense:.0f}"
+            per = t_fast / (times.size * len(CHANNELS6)) * 1e6
+            print(f"{n:>8} {rate:>5} {times.size:>9} {end[-1] / 60:>6.1f}mn {dense_s:>10} "
+                  f"{t_fast:>9.4f} {t_dense / t_fast:>7.0f}x {diff:>14} {per:>17.2f}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
