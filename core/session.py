@@ -1,0 +1,688 @@
+"""Sessions: the recordings, the preset being tuned, its bounds and the refinement history.
+
+A session is plain data (no Qt, no jax) and one JSON file (SPEC section 4)::
+
+    {"format": "coartic-session", "schema_version": 1,
+     "model": {"variant": "monotone"},
+     "label_map": {...},
+     "recordings": [{"path": "../data/hprc/F01.mat", "sha256": "...", "format": "hprc",
+                     "mapping": {...} | null, "rest_override": {"LO": 20.1},
+                     "labels": "F01.TextGrid" | null}],
+     "preset": {... a coartic-preset object ...},
+     "bounds": [{"phoneme": "B", "channel": "LO", "param": "k_R",
+                 "lower": 0, "upper": 1, "free": false, "trust": null}],
+     "fit_channels": ["LO"],
+     "settings": {"reg_lambda": 0.0, "max_iter": 200, ...},
+     "history": [{"id": "r1", "time": "...", "channels": [...], "options": {...},
+                  "seed": {preset}, "proposal": {preset}, "before": {...}, "after": {...},
+                  "accepted": true | false | null, "status": "converged", "message": "...",
+                  "random_seed": 0}],
+     "extras": {...}}
+
+Recording paths are relative to the session file's folder (``/`` separators); saving to
+another folder rewrites them. ``bounds`` lists only explicit entries; ``"*"`` as phoneme or
+channel makes an entry apply to all (see :meth:`Session.bound`). Files of an older
+``schema_version`` are migrated on load (the chain in :data:`MIGRATIONS`); a newer one is
+refused with a message. Saving is atomic (temporary file,
+fsync, rename), so a crash mid-save leaves the previous file intact.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import importlib
+import json
+import math
+import os
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import FormatError, UserError
+from .labels import REST, LabelMap
+from .params import CHANNELS, PARAM_SPECS, VARIANTS
+from .preset import Preset, write_json_atomic
+
+FORMAT = "coartic-session"
+SCHEMA_VERSION = 1
+
+#: parameters a refinement may change unless the session says otherwise (for every phoneme,
+#: except the rest class's target, which is the recording's rest value by definition)
+DEFAULT_FREE: tuple[str, ...] = ("T", "q_bw", "q_fw", "c_bw", "c_fw")
+
+#: default trust half-widths around the seed: in the parameter's unit, except for the
+#: log-scale rates ``q_bw``/``q_fw`` where it is a factor (the box is [q / f, q * f])
+DEFAULT_TRUST: dict[str, float] = {
+    "T": 15.0, "a": 1.0, "q_bw": 10.0, "q_fw": 10.0, "c_bw": 1.5, "c_fw": 1.5, "k_R": 1.0,
+    "b_bw": 1.0, "b_fw": 1.0, "p_bw": 4.0, "p_fw": 4.0, "dt": 0.05, "T_rate": 10.0,
+}
+
+#: refinement settings a session carries (see :class:`core.refine.RefineOptions`)
+DEFAULT_SETTINGS: dict[str, Any] = {
+    "backend": "jaxopt",
+    "max_iter": 200,
+    "max_time_s": 120.0,
+    "reg_lambda": 0.0,
+    "trust_scale": 1.0,
+    "n_starts": 1,
+    "random_seed": 0,
+    "perturb": 0.5,
+}
+
+BoundKey = tuple[str, str, str]  # (phoneme, channel, param); "*" = any phoneme / channel
+
+#: the phoneme or channel of a bound entry that applies to all
+WILDCARD = "*"
+
+
+def _num(v: Any, where: str, allow_none: bool = False) -> float | None:
+    if v is None and allow_none:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ValueError(f"{where} must be a finite number, not {v!r}")
+    return float(v)
+
+
+# -- bounds -------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ParamBound:
+    """Bounds of one parameter in a refinement, whether it may change, and its trust box.
+
+    ``trust``: half-width of the box around the seed the refinement may not leave (parameter
+    unit; a factor >= 1 for ``q_bw``/``q_fw``); ``None`` = the default rule
+    (:data:`DEFAULT_TRUST` times the settings' ``trust_scale``).
+    """
+
+    lower: float
+    upper: float
+    free: bool
+    trust: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"lower": self.lower, "upper": self.upper, "free": self.free,
+                "trust": self.trust}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any], where: str = "bound") -> ParamBound:
+        lo = _num(data.get("lower"), f"{where}.lower")
+        hi = _num(data.get("upper"), f"{where}.upper")
+        if lo > hi:
+            raise ValueError(f"{where}: lower {lo} is above upper {hi}")
+        free = data.get("free", False)
+        if not isinstance(free, bool):
+            raise ValueError(f"{where}.free must be true or false")
+        trust = _num(data.get("trust"), f"{where}.trust", allow_none=True)
+        if trust is not None and trust <= 0:
+            raise ValueError(f"{where}.trust must be positive")
+        return cls(lo, hi, free, trust)
+
+
+def default_bound(phoneme: str, channel: str, name: str) -> ParamBound:
+    """The SPEC table's bounds; free if ``name`` is in :data:`DEFAULT_FREE` (rest's T fixed)."""
+    if name not in PARAM_SPECS:
+        raise KeyError(f"unknown parameter {name!r}")
+    s = PARAM_SPECS[name]
+    free = name in DEFAULT_FREE and not (phoneme == REST and name == "T")
+    return ParamBound(s.lower, s.upper, free, None)
+
+
+def default_trust(name: str, scale: float = 1.0) -> float:
+    """The default trust half-width of a parameter (a factor for log-scale ones)."""
+    t = DEFAULT_TRUST[name]
+    return t ** scale if PARAM_SPECS[name].log_scale else t * scale
+
+
+# -- recordings -----------------------------------------------------------------------------
+
+@dataclass
+class RecordingRef:
+    """A recording as the session knows it: where it is, what it was, how it was read.
+
+    ``path`` (and ``labels``) are relative to the session file's folder once the session has
+    been saved (absolute before). ``mapping``: the loader's channel mapping as JSON (None =
+    the loader's default for the format); ``rest_override``: rest values (mm) set by the user.
+    """
+
+    path: str
+    sha256: str | None = None
+    format: str | None = None
+    mapping: dict[str, Any] | None = None
+    rest_override: dict[str, float] = field(default_factory=dict)
+    labels: str | None = None
+
+    @property
+    def name(self) -> str:
+        return Path(self.path).name
+
+    def to_json(self) -> dict[str, Any]:
+        return {"path": self.path, "sha256": self.sha256, "format": self.format,
+                "mapping": self.mapping, "rest_override": dict(self.rest_override),
+                "labels": self.labels}
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "recording") -> RecordingRef:
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where} must be an object")
+        path = data.get("path")
+        if not isinstance(path, str) or not path:
+            raise ValueError(f"{where}.path must be a non-empty string")
+        for k in ("sha256", "format", "labels"):
+            if data.get(k) is not None and not isinstance(data.get(k), str):
+                raise ValueError(f"{where}.{k} must be a string or null")
+        mapping = data.get("mapping")
+        if mapping is not None and not isinstance(mapping, Mapping):
+            raise ValueError(f"{where}.mapping must be an object or null")
+        rest = data.get("rest_override") or {}
+        if not isinstance(rest, Mapping):
+            raise ValueError(f"{where}.rest_override must map channels to mm")
+        return cls(
+            path=path, sha256=data.get("sha256"), format=data.get("format"),
+            mapping=None if mapping is None else json.loads(json.dumps(mapping)),
+            rest_override={str(k): _num(v, f"{where}.rest_override.{k}")
+                           for k, v in rest.items()},
+            labels=data.get("labels"),
+        )
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _recordings_module() -> Any:
+    for name in ("core.recordings", "core.loaders", "core.recording"):
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name and not name.startswith(str(exc.name)):
+                raise
+            continue
+        if hasattr(mod, "load_recording"):
+            return mod
+    raise UserError("recordings cannot be read in this build (no loader module)")
+
+
+def _mapping_from_json(data: Mapping[str, Any] | None) -> Any:
+    if data is None:
+        return None
+    for name in ("core.mapping", "core.recording", "core.recordings"):
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError:
+            continue
+        cls = getattr(mod, "ChannelMapping", None)
+        if cls is not None:
+            return cls.from_json(data)
+    return data
+
+
+# -- history ----------------------------------------------------------------------------------
+
+@dataclass
+class HistoryEntry:
+    """One refinement: what it started from, what it proposed, and whether it was accepted.
+
+    ``seed`` / ``proposal``: preset JSON objects. ``before`` / ``after``:
+    ``{recording name: {channel: {"rmse_mm", "mae_mm", "n"}}}``. ``accepted``: True (the
+    proposal became the session's values), False (rejected), None (not decided yet).
+    """
+
+    id: str
+    time: str
+    channels: list[str]
+    options: dict[str, Any]
+    seed: dict[str, Any]
+    proposal: dict[str, Any]
+    before: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    after: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    accepted: bool | None = None
+    status: str = ""
+    message: str = ""
+    random_seed: int = 0
+
+    def seed_preset(self) -> Preset:
+        return Preset.from_json(self.seed)
+
+    def proposal_preset(self) -> Preset:
+        return Preset.from_json(self.proposal)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id, "time": self.time, "channels": list(self.channels),
+            "options": json.loads(json.dumps(self.options)),
+            "seed": self.seed, "proposal": self.proposal,
+            "before": self.before, "after": self.after, "accepted": self.accepted,
+            "status": self.status, "message": self.message, "random_seed": self.random_seed,
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "history entry") -> HistoryEntry:
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where} must be an object")
+        for k in ("seed", "proposal"):
+            try:
+                Preset.from_json(data.get(k))
+            except ValueError as exc:
+                raise ValueError(f"{where}.{k}: {exc}") from None
+        acc = data.get("accepted")
+        if acc is not None and not isinstance(acc, bool):
+            raise ValueError(f"{where}.accepted must be true, false or null")
+        chans = data.get("channels", [])
+        if not isinstance(chans, list) or not all(isinstance(c, str) for c in chans):
+            raise ValueError(f"{where}.channels must be a list of channel names")
+        rs = data.get("random_seed", 0)
+        if isinstance(rs, bool) or not isinstance(rs, int):
+            raise ValueError(f"{where}.random_seed must be an integer")
+        for k in ("before", "after", "options"):
+            if not isinstance(data.get(k, {}), Mapping):
+                raise ValueError(f"{where}.{k} must be an object")
+        return cls(
+            id=str(data.get("id", "")), time=str(data.get("time", "")), channels=list(chans),
+            options=json.loads(json.dumps(data.get("options", {}))),
+            seed=json.loads(json.dumps(data["seed"])),
+            proposal=json.loads(json.dumps(data["proposal"])),
+            before=json.loads(json.dumps(data.get("before", {}))),
+            after=json.loads(json.dumps(data.get("after", {}))),
+            accepted=acc, status=str(data.get("status", "")),
+            message=str(data.get("message", "")), random_seed=rs,
+        )
+
+
+# -- migrations -------------------------------------------------------------------------------
+
+#: ``MIGRATIONS[v]`` turns a schema-``v`` session object into a schema-``v + 1`` one. Version 1
+#: is the first published schema, so the chain is empty for now; a change of the layout adds
+#: an entry here and bumps :data:`SCHEMA_VERSION`.
+MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {}
+
+
+def migrate(data: dict[str, Any]) -> dict[str, Any]:
+    """Bring a session object of any supported schema version to :data:`SCHEMA_VERSION`."""
+    version = data.get("schema_version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise ValueError(f"schema_version must be a positive integer, not {version!r}")
+    if version > SCHEMA_VERSION:
+        raise ValueError(
+            f"written by a newer coartic (schema_version {version}; this one reads up to "
+            f"{SCHEMA_VERSION})"
+        )
+    while version < SCHEMA_VERSION:
+        step = MIGRATIONS.get(version)
+        if step is None:
+            raise ValueError(f"no migration from schema_version {version}")
+        data = step(dict(data))
+        version += 1
+        data["schema_version"] = version
+    return data
+
+
+# -- the session --------------------------------------------------------------------------------
+
+_KNOWN_KEYS = {"format", "schema_version", "model", "label_map", "recordings", "preset",
+               "bounds", "fit_channels", "settings", "history", "extras"}
+
+
+@dataclass
+class Session:
+    """Everything a tuning session holds (plain data; the GUI and the command line share it).
+
+    ``bounds``: explicit per-parameter settings keyed by (phoneme, channel, param); use
+    :meth:`bound` to read them (it falls back to :func:`default_bound`). ``settings``:
+    refinement options (keys of :data:`DEFAULT_SETTINGS`). ``extras``: anything a front end
+    wants to keep in the file (kept as is). ``path``: where the session was loaded from or
+    last saved (not part of the data).
+    """
+
+    preset: Preset = field(default_factory=Preset)
+    recordings: list[RecordingRef] = field(default_factory=list)
+    bounds: dict[BoundKey, ParamBound] = field(default_factory=dict)
+    fit_channels: list[str] = field(default_factory=lambda: ["LO"])
+    settings: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_SETTINGS))
+    history: list[HistoryEntry] = field(default_factory=list)
+    extras: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = field(default=None, compare=False)
+
+    @classmethod
+    def new(cls, preset: Preset | None = None) -> Session:
+        return cls(preset=Preset() if preset is None else preset)
+
+    # -- model / labels ---------------------------------------------------------------------
+    @property
+    def label_map(self) -> LabelMap:
+        return self.preset.label_map
+
+    @label_map.setter
+    def label_map(self, value: LabelMap) -> None:
+        self.preset.label_map = value
+
+    @property
+    def variant(self) -> str:
+        return self.preset.variant
+
+    @variant.setter
+    def variant(self, value: str) -> None:
+        if value not in VARIANTS:
+            raise ValueError(f"unknown model variant {value!r}")
+        self.preset.variant = value
+
+    # -- bounds -----------------------------------------------------------------------------
+    def bound(self, phoneme: str, channel: str, name: str) -> ParamBound:
+        """The bounds, free flag and trust of one parameter.
+
+        Looked up as (phoneme, channel, name), then the wildcards (phoneme, "*", name),
+        ("*", channel, name), ("*", "*", name), then :func:`default_bound`.
+        """
+        for key in ((phoneme, channel, name), (phoneme, WILDCARD, name),
+                    (WILDCARD, channel, name), (WILDCARD, WILDCARD, name)):
+            b = self.bounds.get(key)
+            if b is not None:
+                return b
+        return default_bound(phoneme, channel, name)
+
+    def set_bound(self, phoneme: str, channel: str, name: str, bound: ParamBound) -> None:
+        """Set one parameter's bound (an explicit entry, unless it equals what the wildcards
+        and defaults already give)."""
+        if name not in PARAM_SPECS:
+            raise KeyError(f"unknown parameter {name!r}")
+        if bound.lower > bound.upper:
+            raise ValueError(f"lower {bound.lower} is above upper {bound.upper}")
+        key = (phoneme, channel, name)
+        self.bounds.pop(key, None)
+        if bound != self.bound(phoneme, channel, name):
+            self.bounds[key] = bound
+
+    def set_free(self, names: Iterable[str], free: bool = True,
+                 phonemes: Iterable[str] | None = None,
+                 channels: Iterable[str] | None = None) -> None:
+        """Mark parameters free or fixed for many phonemes/channels at once."""
+        phs = list(self.preset.phonemes) if phonemes is None else list(phonemes)
+        chs = list(CHANNELS) if channels is None else list(channels)
+        for ph in phs:
+            for ch in chs:
+                for n in names:
+                    b = self.bound(ph, ch, n)
+                    self.set_bound(ph, ch, n, ParamBound(b.lower, b.upper, free, b.trust))
+
+    # -- recordings -------------------------------------------------------------------------
+    @property
+    def folder(self) -> Path:
+        return Path.cwd() if self.path is None else Path(self.path).resolve().parent
+
+    def resolve(self, ref: RecordingRef | str) -> Path:
+        """The absolute path of a recording (or of any path stored in the session)."""
+        p = Path(ref.path if isinstance(ref, RecordingRef) else ref)
+        return p if p.is_absolute() else (self.folder / p).resolve()
+
+    def _relative(self, path: Path, folder: Path) -> str:
+        try:
+            return Path(os.path.relpath(path, folder)).as_posix()
+        except ValueError:  # another drive
+            return Path(path).as_posix()
+
+    def add_recording(self, path: str | Path, *, format: str | None = None,
+                      mapping: Any = None, labels: str | Path | None = None) -> Any:
+        """Load a recording, add a reference to it, and return the :class:`Recording`.
+
+        Raises :class:`UserError` (FormatError) when the file cannot be read.
+        """
+        path = Path(path).resolve()
+        mod = _recordings_module()
+        rec = mod.load_recording(path, format=format, mapping=mapping,
+                                 labels=None if labels is None else Path(labels),
+                                 label_map=self.label_map)
+        mp = getattr(rec, "mapping", None)
+        ref = RecordingRef(
+            path=self._relative(path, self.folder) if self.path else path.as_posix(),
+            sha256=file_sha256(path),
+            format=getattr(rec, "format", format),
+            mapping=mp.to_json() if hasattr(mp, "to_json") else None,
+            labels=None if labels is None else (
+                self._relative(Path(labels).resolve(), self.folder) if self.path
+                else Path(labels).resolve().as_posix()),
+        )
+        self.recordings.append(ref)
+        return rec
+
+    def load_recording(self, ref: RecordingRef, *, accept_changed: bool = False) -> Any:
+        """Load one referenced recording; UserError says what is wrong (missing, changed,
+        unreadable), naming the file."""
+        path = self.resolve(ref)
+        if not path.exists():
+            raise UserError(f"recording not found (moved or deleted?); the session expects it "
+                            f"at {path}", ref.path)
+        if ref.sha256 and not accept_changed:
+            try:
+                digest = file_sha256(path)
+            except OSError as exc:
+                raise UserError(f"cannot read the recording ({exc})", ref.path) from None
+            if digest != ref.sha256:
+                raise UserError("the recording changed since it was added to the session "
+                                "(checksum differs); add it again to use it", ref.path)
+        labels = None
+        if ref.labels:
+            labels = self.resolve(ref.labels)
+            if not labels.exists():
+                raise UserError(f"labels file not found: {labels}", ref.path)
+        mod = _recordings_module()
+        rec = mod.load_recording(path, format=ref.format, mapping=_mapping_from_json(ref.mapping),
+                                 labels=labels, label_map=self.label_map)
+        if ref.rest_override and hasattr(rec, "with_rest"):
+            rec = rec.with_rest(dict(ref.rest_override))
+        return rec
+
+    def load_recordings(self, *, accept_changed: bool = False) -> tuple[list[Any], list[str]]:
+        """The recordings that load, and one message per recording that does not (missing,
+        changed, unreadable). Never raises for one bad recording."""
+        recs: list[Any] = []
+        problems: list[str] = []
+        for ref in self.recordings:
+            try:
+                recs.append(self.load_recording(ref, accept_changed=accept_changed))
+            except UserError as exc:
+                problems.append(str(exc))
+            except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the session
+                problems.append(f"{ref.path}: cannot be read ({type(exc).__name__}: {exc})")
+        return recs, problems
+
+    # -- history ----------------------------------------------------------------------------
+    def record(self, entry: HistoryEntry) -> HistoryEntry:
+        """Append a refinement to the history (with a fresh id if it has none)."""
+        if not entry.id or any(e.id == entry.id for e in self.history):
+            entry.id = f"r{len(self.history) + 1}"
+            while any(e.id == entry.id for e in self.history):
+                entry.id += "_"
+        self.history.append(entry)
+        return entry
+
+    def entry(self, entry_id: str) -> HistoryEntry:
+        for e in self.history:
+            if e.id == entry_id:
+                return e
+        raise KeyError(f"no refinement {entry_id!r} in the history")
+
+    def accept(self, entry_id: str) -> None:
+        """Make a refinement's proposal the session's values and mark it accepted."""
+        e = self.entry(entry_id)
+        self.preset = e.proposal_preset()
+        e.accepted = True
+
+    def reject(self, entry_id: str) -> None:
+        self.entry(entry_id).accepted = False
+
+    # -- JSON -------------------------------------------------------------------------------
+    def to_json(self) -> dict[str, Any]:
+        """The session as a JSON object (recording paths as stored)."""
+        bounds = [
+            {"phoneme": ph, "channel": ch, "param": n, **b.to_json()}
+            for (ph, ch, n), b in sorted(self.bounds.items())
+        ]
+        out: dict[str, Any] = {
+            "format": FORMAT,
+            "schema_version": SCHEMA_VERSION,
+            "model": {"variant": self.preset.variant},
+            "label_map": self.preset.label_map.to_json(),
+            "recordings": [r.to_json() for r in self.recordings],
+            "preset": self.preset.to_json(),
+            "bounds": bounds,
+            "fit_channels": list(self.fit_channels),
+            "settings": json.loads(json.dumps(self.settings)),
+            "history": [h.to_json() for h in self.history],
+        }
+        if self.extras:
+            out["extras"] = json.loads(json.dumps(self.extras))
+        return out
+
+    @classmethod
+    def from_json(cls, data: Any, path: str | Path | None = None) -> Session:
+        """Validate and read a session object (any supported schema version); ValueError
+        names the field that is wrong."""
+        if not isinstance(data, Mapping):
+            raise ValueError("the session must be a JSON object")
+        if data.get("format") != FORMAT:
+            raise ValueError(f"format is {data.get('format')!r}, expected {FORMAT!r}")
+        data = migrate(dict(data))
+        try:
+            preset = Preset.from_json(data.get("preset", {}))
+        except ValueError as exc:
+            raise ValueError(f"preset: {exc}") from None
+        model = data.get("model", {}) or {}
+        if not isinstance(model, Mapping):
+            raise ValueError("model must be an object")
+        variant = model.get("variant", preset.variant)
+        if variant not in VARIANTS:
+            raise ValueError(f"model.variant is {variant!r}, expected one of {list(VARIANTS)}")
+        preset.variant = variant
+        if "label_map" in data:
+            try:
+                preset.label_map = LabelMap.from_json(data["label_map"])
+            except ValueError as exc:
+                raise ValueError(f"label_map: {exc}") from None
+        recs = data.get("recordings", [])
+        if not isinstance(recs, list):
+            raise ValueError("recordings must be a list")
+        recordings = [RecordingRef.from_json(r, f"recordings[{i}]") for i, r in enumerate(recs)]
+        bl = data.get("bounds", [])
+        if not isinstance(bl, list):
+            raise ValueError("bounds must be a list of {phoneme, channel, param, ...}")
+        bounds: dict[BoundKey, ParamBound] = {}
+        for i, b in enumerate(bl):
+            where = f"bounds[{i}]"
+            if not isinstance(b, Mapping):
+                raise ValueError(f"{where} must be an object")
+            ph, ch, n = b.get("phoneme"), b.get("channel"), b.get("param")
+            if not all(isinstance(v, str) for v in (ph, ch, n)):
+                raise ValueError(f"{where} needs phoneme, channel and param strings")
+            if n not in PARAM_SPECS:
+                raise ValueError(f"{where}: unknown parameter {n!r}")
+            bounds[(ph, ch, n)] = ParamBound.from_json(b, where)
+        fc = data.get("fit_channels", ["LO"])
+        if not isinstance(fc, list) or not all(isinstance(c, str) for c in fc):
+            raise ValueError("fit_channels must be a list of channel names")
+        unknown = [c for c in fc if c not in CHANNELS]
+        if unknown:
+            raise ValueError(f"fit_channels: unknown channel {unknown[0]!r} "
+                             f"(known: {', '.join(CHANNELS)})")
+        settings = data.get("settings", {})
+        if not isinstance(settings, Mapping):
+            raise ValueError("settings must be an object")
+        hist = data.get("history", [])
+        if not isinstance(hist, list):
+            raise ValueError("history must be a list")
+        history = [HistoryEntry.from_json(h, f"history[{i}]") for i, h in enumerate(hist)]
+        extras = data.get("extras", {})
+        if not isinstance(extras, Mapping):
+            raise ValueError("extras must be an object")
+        extras = dict(extras)
+        for k in data:
+            if k not in _KNOWN_KEYS:  # keep what a newer minor writer added
+                extras.setdefault(k, data[k])
+        return cls(
+            preset=preset, recordings=recordings, bounds=bounds, fit_channels=list(fc),
+            settings=json.loads(json.dumps(settings)), history=history,
+            extras=json.loads(json.dumps(extras)),
+            path=None if path is None else Path(path),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> Session:
+        """Read a session file; FormatError names the file and the problem."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise FormatError("no such file", path) from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise FormatError(f"cannot read the session ({exc})", path) from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise FormatError(f"not valid JSON (line {exc.lineno}: {exc.msg})", path) from None
+        try:
+            return cls.from_json(data, path=path)
+        except ValueError as exc:
+            raise FormatError(f"not a valid session: {exc}", path) from None
+
+    def save(self, path: str | Path | None = None) -> Path:
+        """Write the session atomically (to ``path``, else where it came from).
+
+        Saving to another folder rewrites the recordings' relative paths so they still point
+        at the same files. Returns the path written.
+        """
+        if path is None:
+            if self.path is None:
+                raise UserError("the session has no file yet: give a path to save it to")
+            path = self.path
+        target = Path(path).resolve()
+        folder = target.parent
+        moved = []
+        for r in self.recordings:
+            labels = r.labels
+            if labels is not None:
+                labels = self._relative(self.resolve(labels), folder)
+            moved.append(RecordingRef(
+                path=self._relative(self.resolve(r), folder), sha256=r.sha256,
+                format=r.format, mapping=r.mapping, rest_override=dict(r.rest_override),
+                labels=labels))
+        old = self.recordings
+        self.recordings = moved
+        try:
+            write_json_atomic(target, self.to_json())
+        except BaseException:
+            self.recordings = old
+            raise
+        self.path = Path(path)
+        return target
+
+
+def export_preset(session: Session) -> Preset:
+    """The session's current values as a stand-alone preset, with provenance."""
+    preset = session.preset.copy()
+    accepted = [e.id for e in session.history if e.accepted]
+    prov = dict(preset.provenance)
+    prov.pop("refined", None)
+    prov.update({
+        "exported_from": None if session.path is None else Path(session.path).name,
+        "exported": now_iso(),
+        "refinements_accepted": accepted,
+    })
+    preset.provenance = prov
+    return preset
+
+
+def now_iso() -> str:
+    """The current time as an ISO 8601 string (UTC, seconds)."""
+    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+
+
+__all__ = [
+    "DEFAULT_FREE", "DEFAULT_SETTINGS", "DEFAULT_TRUST", "FORMAT", "MIGRATIONS",
+    "SCHEMA_VERSION", "HistoryEntry", "ParamBound", "RecordingRef", "Session",
+    "default_bound", "default_trust", "export_preset", "file_sha256", "migrate", "now_iso",
+]
