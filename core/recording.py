@@ -1,0 +1,274 @@
+"""One recording type for every source: sensors, mapped channels, labels, audio, rest values.
+
+Every loader (``core.loaders``) returns a :class:`Recording`. Times are in seconds, positions
+in mm; NaN marks a missing sample (a dropout, a break, the EMU bundles' zero padding), and
+stays NaN: errors are computed over the finite samples only (:meth:`Recording.valid`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .labels import REST, LabelMap
+from .mapping import ChannelMapping
+from .params import CHANNELS
+
+#: Pause labels of corpora we read that core.labels.REST_LABELS does not list yet
+#: (``&p:`` is the pause of the EMU 'ema' demo database). Used for the rest value only, and
+#: only where the label map has no explicit entry for the label.
+EXTRA_REST_LABELS: frozenset[str] = frozenset({"&p:"})
+
+
+@dataclass
+class Segment:
+    """A labelled interval (phone or word), in seconds."""
+
+    label: str
+    start: float
+    end: float
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+    @property
+    def mid(self) -> float:
+        return 0.5 * (self.start + self.end)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"label": self.label, "start": self.start, "end": self.end}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> Segment:
+        return cls(str(data["label"]), float(data["start"]), float(data["end"]))
+
+
+def is_rest(label: str, label_map: LabelMap | None = None) -> bool:
+    """Whether ``label`` belongs to the rest class under ``label_map`` (default map if None)."""
+    lm = label_map if label_map is not None else LabelMap()
+    if lm(label) == REST:
+        return True
+    raw = label.strip()
+    return raw not in lm.groups and raw.lower() in EXTRA_REST_LABELS
+
+
+def file_checksum(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+@dataclass(eq=False)
+class Recording:
+    """A recording read from any source.
+
+    ``channels``: the mapped articulatory channels (keys from ``core.params.CHANNELS``, mm,
+    float64, NaN = missing), all on one time base: ``times = t0 + arange(n_frames) / rate``.
+    ``sensors``: raw sensor name -> ``(N, k)`` positions in mm with axis names in
+    ``sensor_axes`` (``("x", "y", "z")`` for most sources, ``("v",)`` for a single value).
+    ``phones`` / ``words``: raw labels (the label map is applied by the model), validated
+    against the signal by the loader. ``rest``: the effective rest value per channel: the
+    user's ``rest_override`` where given, else ``rest_default`` (the median over the frames
+    inside rest-class phones, or over the whole recording when there are none).
+    ``warnings``: everything the loader, the mapping and the rest computation noticed.
+    """
+
+    path: Path
+    format: str
+    rate: float
+    t0: float = 0.0
+    channels: dict[str, np.ndarray] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+    phones: list[Segment] = field(default_factory=list)
+    words: list[Segment] = field(default_factory=list)
+    audio: np.ndarray | None = None
+    audio_rate: float | None = None
+    sensors: dict[str, np.ndarray] = field(default_factory=dict)
+    sensor_axes: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    mapping: ChannelMapping = field(default_factory=ChannelMapping)
+    rest_override: dict[str, float] = field(default_factory=dict)
+    label_map: LabelMap | None = None
+    labels_path: Path | None = None
+    source: str = ""
+    meta: dict[str, str] = field(default_factory=dict)
+    load_warnings: list[str] = field(default_factory=list)
+    mapping_warnings: list[str] = field(default_factory=list)
+    # computed
+    rest_default: dict[str, float] = field(init=False)
+    rest: dict[str, float] = field(init=False)
+    warnings: list[str] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.path = Path(self.path)
+        self.rate = float(self.rate)
+        if not (self.rate > 0 and np.isfinite(self.rate)):
+            raise ValueError(f"{self.path}: sampling rate must be positive, got {self.rate}")
+        chans = {}
+        for c in CHANNELS:
+            if c in self.channels:
+                chans[c] = np.asarray(self.channels[c], dtype=np.float64)
+        extra = [c for c in self.channels if c not in CHANNELS]
+        if extra:
+            raise ValueError(f"{self.path}: unknown channel(s) {', '.join(extra)}")
+        lengths = {a.shape for a in chans.values()}
+        if len(lengths) > 1:
+            raise ValueError(f"{self.path}: channels have different lengths {sorted(lengths)}")
+        self.channels = chans
+        self.units = {c: self.units.get(c, "mm") for c in chans}
+        rest_default, rest_warnings = compute_rest(
+            self.channels, self.times, self.phones, self.label_map)
+        self.rest_default = rest_default
+        self.rest = {c: float(self.rest_override.get(c, rest_default[c])) for c in chans}
+        self.warnings = [*self.load_warnings, *self.mapping_warnings, *rest_warnings]
+
+    # -- time base ------------------------------------------------------------------------
+    @property
+    def n_frames(self) -> int:
+        for a in self.channels.values():
+            return int(a.shape[0])
+        for a in self.sensors.values():
+            return int(a.shape[0])
+        return 0
+
+    @property
+    def times(self) -> np.ndarray:
+        """Time of every frame (s)."""
+        return self.t0 + np.arange(self.n_frames) / self.rate
+
+    @property
+    def duration(self) -> float:
+        """Length of the signal (s): ``n_frames / rate``."""
+        return self.n_frames / self.rate
+
+    @property
+    def end(self) -> float:
+        """Time where the signal ends (s): ``t0 + duration``."""
+        return self.t0 + self.duration
+
+    # -- data helpers ---------------------------------------------------------------------
+    def valid(self, channel: str) -> np.ndarray:
+        """Boolean mask of the finite samples of ``channel`` (the ones errors count)."""
+        return np.isfinite(self.channels[channel])
+
+    def frames_in(self, seg: Segment) -> slice:
+        """The frames whose times fall in ``[seg.start, seg.end)``."""
+        lo = int(np.ceil((seg.start - self.t0) * self.rate - 1e-9))
+        hi = int(np.ceil((seg.end - self.t0) * self.rate - 1e-9))
+        n = self.n_frames
+        return slice(min(max(lo, 0), n), min(max(hi, 0), n))
+
+    @property
+    def speech_rate(self) -> float | None:
+        """Phones per second over the non-rest phones (their count over their total
+        duration), or None without phones."""
+        speech = [s for s in self.phones if not is_rest(s.label, self.label_map)]
+        total = sum(s.duration for s in speech)
+        if not speech or total <= 0:
+            return None
+        return len(speech) / total
+
+    def checksum(self) -> str:
+        """Hex SHA-256 of the recording file's bytes (as sessions store it)."""
+        return file_checksum(self.path)
+
+    # -- derived recordings ---------------------------------------------------------------
+    def remap(self, mapping: ChannelMapping | Mapping | str) -> Recording:
+        """A copy whose channels are recomputed from the sensors with ``mapping`` (an object,
+        its JSON form or a built-in name). Rest overrides of channels that remain are kept."""
+        from .mapping import resolve_mapping
+
+        mp = resolve_mapping(mapping, self.source or "generic")
+        channels, warnings = mp.apply(self.sensors, self.sensor_axes)
+        overrides = {c: v for c, v in self.rest_override.items() if c in channels}
+        return dataclasses.replace(self, channels=channels, mapping=mp,
+                                   mapping_warnings=warnings, rest_override=overrides,
+                                   units={c: "mm" for c in channels})
+
+    def with_rest(self, overrides: Mapping[str, float] | None) -> Recording:
+        """A copy whose rest overrides are ``overrides`` (replacing the current ones; ``{}``
+        or None returns to the defaults). Channels the recording lacks are ignored."""
+        clean = {str(c): float(v) for c, v in (overrides or {}).items()
+                 if c in self.channels and v is not None and np.isfinite(v)}
+        return dataclasses.replace(self, rest_override=clean)
+
+    def with_label_map(self, label_map: LabelMap | None) -> Recording:
+        """A copy whose default rest values use ``label_map`` to find the rest segments."""
+        return dataclasses.replace(self, label_map=label_map)
+
+    def summary(self) -> dict[str, Any]:
+        """A JSON-serialisable description (what ``coartic inspect --json`` prints)."""
+        chans = {}
+        for c, a in self.channels.items():
+            fin = a[np.isfinite(a)]
+            chans[c] = {
+                "unit": self.units.get(c, "mm"),
+                "from": self.mapping.describe(c),
+                "min": float(fin.min()) if fin.size else None,
+                "max": float(fin.max()) if fin.size else None,
+                "rest": self.rest[c],
+                "rest_overridden": c in self.rest_override,
+                "missing": int(a.size - fin.size),
+            }
+        return {
+            "path": str(self.path),
+            "format": self.format,
+            "source": self.source,
+            "rate_hz": self.rate,
+            "t0_s": self.t0,
+            "n_frames": self.n_frames,
+            "duration_s": self.duration,
+            "audio_rate_hz": self.audio_rate,
+            "audio_duration_s": (None if self.audio is None or not self.audio_rate
+                                 else len(self.audio) / self.audio_rate),
+            "mapping": self.mapping.name,
+            "sensors": {s: list(self.sensor_axes.get(s, ())) for s in self.sensors},
+            "channels": chans,
+            "phones": [s.to_json() for s in self.phones],
+            "words": [s.to_json() for s in self.words],
+            "speech_rate_per_s": self.speech_rate,
+            "labels_path": None if self.labels_path is None else str(self.labels_path),
+            "meta": dict(self.meta),
+            "warnings": list(self.warnings),
+        }
+
+
+def compute_rest(
+    channels: Mapping[str, np.ndarray],
+    times: np.ndarray,
+    phones: Iterable[Segment],
+    label_map: LabelMap | None = None,
+) -> tuple[dict[str, float], list[str]]:
+    """Default rest value per channel: the median over the frames inside rest-class phones;
+    the median over the whole recording when there are none (with a warning)."""
+    mask = np.zeros(times.shape, dtype=bool)
+    n_rest = 0
+    for seg in phones:
+        if is_rest(seg.label, label_map):
+            n_rest += 1
+            mask |= (times >= seg.start - 1e-9) & (times < seg.end - 1e-9)
+    out: dict[str, float] = {}
+    warnings: list[str] = []
+    fallback: list[str] = []
+    for c, a in channels.items():
+        vals = a[mask] if n_rest else a[:0]
+        vals = vals[np.isfinite(vals)]
+        if vals.size == 0:
+            fallback.append(c)
+            vals = a[np.isfinite(a)]
+        out[c] = float(np.median(vals)) if vals.size else 0.0
+    if fallback:
+        why = ("no rest segments (silence/pause labels)" if n_rest == 0
+               else "no valid samples inside the rest segments")
+        warnings.append(f"rest: {why} for {', '.join(fallback)}; rest value = median over "
+                        "the whole recording")
+    return out, warnings
