@@ -1,0 +1,273 @@
+"""Sessions: exact JSON round trip, atomic saves, versions, moved and changed recordings."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from core import session as session_mod
+from core.errors import FormatError
+from core.labels import LabelMap
+from core.params import CHANNELS, PARAM_NAMES, PARAM_SPECS
+from core.preset import Preset
+from core.session import (
+    SCHEMA_VERSION,
+    HistoryEntry,
+    ParamBound,
+    RecordingRef,
+    Session,
+    default_bound,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SESSIONS = ROOT / "sessions"
+HPRC = ROOT / "data" / "hprc" / "F01_B01_S01_R01_N.mat"
+MOCHA = ROOT / "data" / "mocha" / "fsew0_001.ema"
+
+# -- strategies ------------------------------------------------------------------------------
+
+names = st.text(alphabet="ABCDEFGHIKLMNOPRSTUVWZ@:#", min_size=1, max_size=3)
+channels = st.sampled_from(list(CHANNELS))
+finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e6, max_value=1e6)
+
+
+def value_for(name: str):
+    spec = PARAM_SPECS[name]
+    lo, hi = spec.lower, spec.upper
+    if name in ("T", "dt", "T_rate"):
+        return st.floats(min_value=-100, max_value=100, allow_nan=False)
+    return st.floats(min_value=lo, max_value=hi, allow_nan=False)
+
+
+@st.composite
+def presets(draw):
+    p = Preset(label_map=LabelMap(groups=draw(st.dictionaries(names, names, max_size=3)),
+                                  strip_stress=draw(st.booleans())),
+               variant=draw(st.sampled_from(["monotone", "printed"])),
+               rate_ref=draw(st.none() | st.floats(min_value=0.5, max_value=30)))
+    for _ in range(draw(st.integers(0, 4))):
+        ph, ch = draw(names), draw(channels)
+        for n in draw(st.lists(st.sampled_from(list(PARAM_NAMES)), max_size=4, unique=True)):
+            p.set(ph, ch, n, draw(value_for(n)))
+    return p
+
+
+@st.composite
+def bounds(draw):
+    lo = draw(finite)
+    hi = draw(st.floats(min_value=lo, max_value=lo + 1e6, allow_nan=False))
+    trust = draw(st.none() | st.floats(min_value=1e-3, max_value=100))
+    return ParamBound(lo, hi, draw(st.booleans()), trust)
+
+
+@st.composite
+def refs(draw):
+    return RecordingRef(
+        path=draw(st.sampled_from(["../data/a.mat", "rec/b.ema", "c d/e.json"])),
+        sha256=draw(st.none() | st.text("0123456789abcdef", min_size=64, max_size=64)),
+        format=draw(st.none() | st.sampled_from(["mview", "emu"])),
+        mapping=draw(st.none() | st.just({"name": "hprc", "channels": {}})),
+        rest_override=draw(st.dictionaries(channels, finite, max_size=2)),
+        labels=draw(st.none() | st.just("x.TextGrid")),
+    )
+
+
+@st.composite
+def entries(draw):
+    err = st.fixed_dictionaries({"rmse_mm": st.none() | finite, "mae_mm": st.none() | finite,
+                                 "n": st.integers(0, 1000)})
+    table = st.dictionaries(st.sampled_from(["a.mat", "b.ema"]), st.dictionaries(channels, err,
+                                                                                  max_size=2),
+                            max_size=2)
+    return HistoryEntry(
+        id=draw(st.text(min_size=1, max_size=4)), time="2026-01-01T00:00:00+00:00",
+        channels=draw(st.lists(channels, max_size=3)),
+        options={"reg_lambda": draw(finite), "backend": "jaxopt"},
+        seed=draw(presets()).to_json(), proposal=draw(presets()).to_json(),
+        before=draw(table), after=draw(table),
+        accepted=draw(st.none() | st.booleans()),
+        status=draw(st.sampled_from(["converged", "time", "cancelled"])),
+        message=draw(st.text(max_size=20)), random_seed=draw(st.integers(0, 2**31)),
+    )
+
+
+@st.composite
+def sessions(draw):
+    s = Session(preset=draw(presets()))
+    s.recordings = draw(st.lists(refs(), max_size=3))
+    for _ in range(draw(st.integers(0, 4))):
+        key = (draw(names | st.just("*")), draw(channels | st.just("*")),
+               draw(st.sampled_from(list(PARAM_NAMES))))
+        s.bounds[key] = draw(bounds())
+    s.fit_channels = draw(st.lists(channels, min_size=1, max_size=3, unique=True))
+    s.settings = {"reg_lambda": draw(finite), "n_starts": draw(st.integers(1, 8))}
+    s.history = draw(st.lists(entries(), max_size=2))
+    if draw(st.booleans()):
+        s.extras = {"gui": {"zoom": draw(finite)}}
+    return s
+
+
+@settings(max_examples=60, deadline=None)
+@given(sessions())
+def test_any_session_round_trips_exactly(s):
+    data = s.to_json()
+    text = json.dumps(data)
+    back = Session.from_json(json.loads(text))
+    assert back == s
+    assert back.to_json() == data
+
+
+@settings(max_examples=15, deadline=None)
+@given(sessions())
+def test_round_trip_through_a_file(tmp_path_factory, s):
+    path = tmp_path_factory.mktemp("s") / "session.json"
+    s.save(path)
+    back = Session.load(path)
+    assert back.preset == s.preset and back.bounds == s.bounds and back.history == s.history
+
+
+# -- atomic save --------------------------------------------------------------------------------
+
+def test_a_crash_while_saving_leaves_the_old_file(tmp_path, monkeypatch):
+    path = tmp_path / "s.json"
+    s = Session.new()
+    s.preset.set("B", "LO", "T", -8.0)
+    s.save(path)
+    before = path.read_bytes()
+    s.preset.set("B", "LO", "T", -3.0)
+
+    def boom(*a, **k):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError):
+        s.save(path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["s.json"]  # no temporary left behind
+    assert Session.load(path).preset.get("B", "LO", "T") == -8.0
+
+
+# -- versions and bad files ---------------------------------------------------------------------
+
+def test_a_newer_schema_is_refused_with_the_file_named(tmp_path):
+    data = Session.new().to_json()
+    data["schema_version"] = SCHEMA_VERSION + 1
+    path = tmp_path / "new.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(FormatError) as exc:
+        Session.load(path)
+    msg = str(exc.value)
+    assert "new.json" in msg and "newer" in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize("text,words", [
+    ("{not json", "not valid JSON"),
+    ('{"format": "coartic-preset"}', "format"),
+    ('{"format": "coartic-session", "schema_version": 1, "bounds": {"a": 1}}', "bounds"),
+    ('{"format": "coartic-session", "schema_version": 1, "preset": {"phonemes": '
+     '{"B": {"LO": {"a": 2}}}}}', "out of range"),
+    ('{"format": "coartic-session", "schema_version": 1, "fit_channels": ["XX"]}', "XX"),
+])
+def test_corrupt_files_give_a_clear_format_error(tmp_path, text, words):
+    path = tmp_path / "bad.json"
+    path.write_text(text)
+    with pytest.raises(FormatError) as exc:
+        Session.load(path)
+    assert "bad.json" in str(exc.value) and words in str(exc.value)
+
+
+def test_older_schema_versions_are_migrated(monkeypatch):
+    """The migration chain runs from the file's version to the current one."""
+    def v1_to_v2(data):
+        data["fit_channels"] = data.pop("channels_to_fit")
+        return data
+
+    monkeypatch.setattr(session_mod, "SCHEMA_VERSION", 2)
+    monkeypatch.setitem(session_mod.MIGRATIONS, 1, v1_to_v2)
+    old = Session.new().to_json()
+    old["schema_version"] = 1
+    old["channels_to_fit"] = ["ULP"]
+    del old["fit_channels"]
+    s = Session.from_json(old)
+    assert s.fit_channels == ["ULP"]
+    assert "channels_to_fit" not in s.extras
+
+
+# -- bounds ------------------------------------------------------------------------------------
+
+def test_bound_lookup_falls_back_through_wildcards_to_the_defaults():
+    s = Session.new()
+    assert s.bound("AA", "LO", "T") == default_bound("AA", "LO", "T")
+    assert s.bound("AA", "LO", "T").free and not s.bound("AA", "LO", "k_R").free
+    assert not s.bound("#", "LO", "T").free  # the rest target is the rest value
+    s.set_bound("*", "LO", "T", ParamBound(-25, 20, True))
+    s.set_bound("B", "*", "T", ParamBound(-30, 0, True))
+    assert s.bound("AA", "LO", "T") == ParamBound(-25, 20, True)
+    assert s.bound("B", "LO", "T") == ParamBound(-30, 0, True)
+    assert s.bound("AA", "JO", "T") == default_bound("AA", "JO", "T")
+    s.set_bound("AA", "LO", "T", ParamBound(-25, 20, True))  # equals the wildcard: no entry
+    assert ("AA", "LO", "T") not in s.bounds
+
+
+# -- recordings --------------------------------------------------------------------------------
+
+def test_demo_sessions_load_with_all_their_recordings():
+    for name in ("demo.json", "hprc.json"):
+        s = Session.load(SESSIONS / name)
+        recs, problems = s.load_recordings()
+        assert problems == [] and len(recs) == len(s.recordings) >= 1
+    demo = Session.load(SESSIONS / "demo.json")
+    assert {r.name for r in demo.recordings} >= {HPRC.name, MOCHA.name}
+    assert all(not r.path.startswith("/") for r in demo.recordings)
+
+
+def _copy_session(tmp_path):
+    d = tmp_path / "work"
+    d.mkdir()
+    shutil.copy(HPRC, d / HPRC.name)
+    shutil.copy(MOCHA, d / MOCHA.name)
+    shutil.copy(MOCHA.with_suffix(".lab"), d / MOCHA.with_suffix(".lab").name)
+    s = Session.new()
+    s.path = d / "s.json"
+    s.add_recording(d / HPRC.name)
+    s.add_recording(d / MOCHA.name)
+    s.save()
+    return d, s
+
+
+def test_moved_and_changed_recordings_give_messages_not_crashes(tmp_path):
+    d, s = _copy_session(tmp_path)
+    assert [r.path for r in s.recordings] == [HPRC.name, MOCHA.name]
+    os.rename(d / HPRC.name, d / "elsewhere.mat")
+    with open(d / MOCHA.name, "a") as fh:
+        fh.write("\n")
+    s = Session.load(d / "s.json")
+    recs, problems = s.load_recordings()
+    assert recs == [] and len(problems) == 2
+    assert HPRC.name in problems[0] and "not found" in problems[0]
+    assert MOCHA.name in problems[1] and "changed" in problems[1]
+    recs, problems = s.load_recordings(accept_changed=True)
+    assert len(recs) == 1 and len(problems) == 1
+
+
+def test_saving_elsewhere_rewrites_relative_paths(tmp_path):
+    d, s = _copy_session(tmp_path)
+    other = tmp_path / "other" / "deeper"
+    s.save(other / "s2.json")
+    raw = json.loads((other / "s2.json").read_text())
+    assert raw["recordings"][0]["path"] == f"../../work/{HPRC.name}"
+    recs, problems = Session.load(other / "s2.json").load_recordings()
+    assert problems == [] and len(recs) == 2
+
+
+def test_rest_overrides_are_applied(tmp_path):
+    d, s = _copy_session(tmp_path)
+    s.recordings[0].rest_override = {"LO": 21.5}
+    rec = s.load_recording(s.recordings[0])
+    assert rec.rest["LO"] == 21.5
