@@ -106,7 +106,7 @@ def detect_format(path: str | Path) -> str:
         if pstart + 4 <= len(head) and head[pstart + 3] in (84, 85, 86):
             return c3d.FORMAT
     text = _head_text(head)
-    if text is None:
+    if text is None or any(c < " " and c not in "\t\r\n\f" for c in text[:4096]):
         raise FormatError(f"not a recording format coartic reads ({_KNOWN})", path)
     stripped = text.lstrip()
     if stripped.startswith("{"):

@@ -113,7 +113,7 @@ def read(path: Path, **_: Any) -> RawRecording:
     try:
         bundle = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise fail(path, f"EMU bundle is not valid JSON ({exc.msg} at line {exc.lineno}); "
+        raise fail(path, f"EMU bundle is not valid JSON ({exc.msg}, line {exc.lineno}); "
                    "truncated?") from None
     if not isinstance(bundle, dict) or "ssffFiles" not in bundle or "annotation" not in bundle:
         raise fail(path, "not an EMU bundle (needs 'ssffFiles', 'mediaFile' and 'annotation')")

@@ -86,7 +86,7 @@ def _json(path: Path, text: str) -> LabelSet:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise fail(path, f"labels file is not valid JSON ({exc.msg} at line {exc.lineno})"
+        raise fail(path, f"labels file is not valid JSON ({exc.msg}, line {exc.lineno})"
                    ) from None
     if not isinstance(data, dict) or data.get("format", LABELS_FORMAT) != LABELS_FORMAT:
         raise fail(path, f"not a labels file (expected \"format\": \"{LABELS_FORMAT}\")")
