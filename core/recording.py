@@ -97,7 +97,7 @@ class Recording:
     sensor_axes: dict[str, tuple[str, ...]] = field(default_factory=dict)
     mapping: ChannelMapping = field(default_factory=ChannelMapping)
     rest_override: dict[str, float] = field(default_factory=dict)
-    label_map: LabelMap | None = None
+    label_map: LabelMap | Mapping[str, Any] | None = None
     labels_path: Path | None = None
     source: str = ""
     meta: dict[str, str] = field(default_factory=dict)
@@ -110,6 +110,8 @@ class Recording:
 
     def __post_init__(self) -> None:
         self.path = Path(self.path)
+        if isinstance(self.label_map, Mapping):
+            self.label_map = LabelMap.from_json(self.label_map)
         self.rate = float(self.rate)
         if not (self.rate > 0 and np.isfinite(self.rate)):
             raise ValueError(f"{self.path}: sampling rate must be positive, got {self.rate}")
