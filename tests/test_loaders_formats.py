@@ -345,3 +345,12 @@ def test_format_can_be_forced_and_must_exist(tmp_path):
         load_recording(HPRC, format="wav")
     rec = load_recording(MOCHA, format="mocha-ascii")
     assert rec.n_frames == 966
+
+
+def test_est_data_beyond_the_announced_frames_is_reported(tmp_path):
+    rows = np.loadtxt(MOCHA)
+    path = write_est(tmp_path / "x.ema", rows, "binary")
+    path.write_bytes(path.read_bytes() + bytes(88))
+    rec = load_recording(path)
+    assert rec.n_frames == 966
+    assert any("88 bytes after the 966 frames" in w for w in rec.warnings)

@@ -136,6 +136,7 @@ def read_est(path: Path, **_: Any) -> RawRecording:
                        f"({need} bytes), the file holds {len(body)} bytes "
                        f"({len(body) // (per * 4)} whole frames)")
         arr = np.frombuffer(body[:need], dtype=order + "f4").reshape(n_frames, per)
+        extra = len(body) - need
     elif kind == "ascii":
         try:
             text = body.decode("ascii")
@@ -149,6 +150,7 @@ def read_est(path: Path, **_: Any) -> RawRecording:
         if bad is not None:
             raise fail(path, f"EST frame {bad + 1} has {len(rows[bad])} values, expected {per} "
                        f"(time{', break' if breaks else ''} and {n_chan} channels)")
+        extra = len(rows) - n_frames
         try:
             arr = np.array(rows[:n_frames], dtype=np.float64)
         except ValueError:
@@ -156,7 +158,12 @@ def read_est(path: Path, **_: Any) -> RawRecording:
     else:
         raise fail(path, f"EST DataType {kind!r} is neither ascii nor binary")
     present = arr[:, 1] if breaks else None
-    return _finish(path, FORMAT_EST, arr[:, 0], present, arr[:, 1 + int(breaks):], names, header)
+    rec = _finish(path, FORMAT_EST, arr[:, 0], present, arr[:, 1 + int(breaks):], names, header)
+    if extra > 0:
+        unit = "bytes" if kind == "binary" else "lines"
+        rec.warnings.append(f"{extra} {unit} after the {n_frames} frames the header announces; "
+                            "ignored")
+    return rec
 
 
 def looks_numeric(line: str) -> bool:
