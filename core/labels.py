@@ -11,7 +11,8 @@ REST = "#"
 
 #: Labels that mean "no speech" in the corpora we read (compared case-insensitively).
 REST_LABELS: frozenset[str] = frozenset(
-    {"", "sil", "sp", "#", "<p:>", "<p>", "breath", "pau", "h#", "spn", "<sil>", "_", "silence"}
+    {"", "sil", "sp", "#", "<p:>", "<p>", "&p:", "breath", "pau", "h#", "spn", "<sil>", "_",
+     "silence"}
 )
 
 _STRESS = re.compile(r"^([A-Za-z]+)[012]$")

@@ -17,6 +17,7 @@ import numpy as np
 
 from . import synthesis
 from .preset import Preset
+from .recording import speech_rate
 
 
 @dataclass(frozen=True)
@@ -62,13 +63,9 @@ def channel_errors(observed: np.ndarray, predicted: np.ndarray) -> ErrorStats:
 
 
 def recording_rate(recording: Any, preset: Preset) -> float | None:
-    """The speech rate used for a recording: its own, or phones/s under the preset's map."""
-    rate = getattr(recording, "speech_rate", None)
-    if callable(rate):
-        rate = rate()
-    if rate is None:
-        rate = synthesis.speech_rate(recording.phones, preset)
-    return None if rate is None else float(rate)
+    """The speech rate of a recording: phones/s over its non-rest phones, under the preset's
+    label map (which decides what is a pause)."""
+    return speech_rate(recording.phones, preset.label_map)
 
 
 def predicted_channel(preset: Preset, recording: Any, channel: str) -> np.ndarray:

@@ -120,7 +120,7 @@ class Preset:
         model: dict[str, Any] = {"variant": self.variant}
         if self.rate_ref is not None:
             model["rate_ref"] = self.rate_ref
-        chans = {c: dict(self.channels.get(c, {"unit": "mm"})) for c in self._all_channels()}
+        chans = {c: dict(self.channels.get(c, {"unit": "mm"})) for c in self.channel_names()}
         return {
             "format": FORMAT,
             "version": VERSION,
@@ -134,7 +134,7 @@ class Preset:
             "provenance": dict(self.provenance),
         }
 
-    def _all_channels(self) -> list[str]:
+    def channel_names(self) -> list[str]:
         names = set(self.channels)
         for chs in self.phonemes.values():
             names.update(chs)

@@ -20,11 +20,6 @@ from .labels import REST, LabelMap
 from .mapping import ChannelMapping
 from .params import CHANNELS
 
-#: Pause labels of corpora we read that core.labels.REST_LABELS does not list yet
-#: (``&p:`` is the pause of the EMU 'ema' demo database). Used for the rest value only, and
-#: only where the label map has no explicit entry for the label.
-EXTRA_REST_LABELS: frozenset[str] = frozenset({"&p:"})
-
 
 @dataclass
 class Segment:
@@ -53,10 +48,17 @@ class Segment:
 def is_rest(label: str, label_map: LabelMap | None = None) -> bool:
     """Whether ``label`` belongs to the rest class under ``label_map`` (default map if None)."""
     lm = label_map if label_map is not None else LabelMap()
-    if lm(label) == REST:
-        return True
-    raw = label.strip()
-    return raw not in lm.groups and raw.lower() in EXTRA_REST_LABELS
+    return lm(label) == REST
+
+
+def speech_rate(phones: Iterable[Segment], label_map: LabelMap | None = None) -> float | None:
+    """Phones per second over the non-rest phones (their count over their total duration),
+    or None when there are none."""
+    speech = [s for s in phones if not is_rest(s.label, label_map)]
+    total = sum(s.end - s.start for s in speech)
+    if not speech or total <= 0:
+        return None
+    return len(speech) / total
 
 
 def file_checksum(path: str | Path) -> str:
@@ -171,13 +173,8 @@ class Recording:
 
     @property
     def speech_rate(self) -> float | None:
-        """Phones per second over the non-rest phones (their count over their total
-        duration), or None without phones."""
-        speech = [s for s in self.phones if not is_rest(s.label, self.label_map)]
-        total = sum(s.duration for s in speech)
-        if not speech or total <= 0:
-            return None
-        return len(speech) / total
+        """Phones per second over the non-rest phones under the recording's label map."""
+        return speech_rate(self.phones, self.label_map)
 
     def checksum(self) -> str:
         """Hex SHA-256 of the recording file's bytes (as sessions store it)."""

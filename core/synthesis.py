@@ -57,10 +57,3 @@ def trajectories(
     return {
         ch: trajectory(preset, segments, times, ch, speech_rate, fast) for ch in channels
     }
-
-
-def speech_rate(segments: Sequence[Labelled], preset: Preset) -> float | None:
-    """Phones per second over the non-rest segments (None when there are none)."""
-    speech = [s for s in segments if preset.label_map(s.label) != "#"]
-    total = sum(s.end - s.start for s in speech)
-    return len(speech) / total if total > 0 else None

@@ -49,8 +49,11 @@ def find_sidecar(recording: Path) -> Path | None:
     return None
 
 
-def read_labels(path: str | Path) -> LabelSet:
-    """Read a label file of any supported kind (chosen by content)."""
+def read_labels(path: str | Path, tier: str | None = None) -> LabelSet:
+    """Read a label file of any supported kind (chosen by content).
+
+    ``tier``: the TextGrid interval tier to take the phones from (default: chosen by name).
+    """
     path = Path(path)
     if not path.is_file():
         raise fail(path, "labels file not found")
@@ -60,7 +63,7 @@ def read_labels(path: str | Path) -> LabelSet:
     text = decode_text(path, data, "labels file")
     head = text.lstrip()
     if head.startswith('File type = "ooTextFile"') or head.startswith("File type = ooTextFile"):
-        return _textgrid(path, text)
+        return _textgrid(path, text, tier)
     if head.startswith("{"):
         return _json(path, text)
     return _lab(path, text)
@@ -98,7 +101,7 @@ def _json(path: Path, text: str) -> LabelSet:
     )
 
 
-def _textgrid(path: Path, text: str) -> LabelSet:
+def _textgrid(path: Path, text: str, tier: str | None = None) -> LabelSet:
     from praatio import textgrid
     from praatio.utilities import errors as tg_errors
 
@@ -115,7 +118,12 @@ def _textgrid(path: Path, text: str) -> LabelSet:
     by_name = {t.name.strip().lower(): t for t in intervals}
     words = next((by_name[n] for n in _WORD_TIERS if n in by_name), None)
     phones = next((by_name[n] for n in _PHONE_TIERS if n in by_name), None)
-    if phones is None:
+    if tier is not None:
+        phones = next((t for t in intervals if t.name == tier), None)
+        if phones is None:
+            names = ", ".join(repr(t.name) for t in intervals)
+            raise fail(path, f"the TextGrid has no interval tier {tier!r} (it has {names})")
+    elif phones is None:
         phones = next((t for t in intervals if t is not words), None)
     return LabelSet(
         phones=None if phones is None else [Segment(e.label, e.start, e.end)
