@@ -37,9 +37,7 @@ def load_session(path: str | Path) -> Any:
 
 
 def new_session() -> Any:
-    mod = session_module()
-    factory = getattr(mod.Session, "new", None)
-    return factory() if factory else mod.Session()
+    return session_module().Session.new()
 
 
 def load_session_recordings(session: Any) -> tuple[list[Any], list[str]]:
@@ -47,33 +45,27 @@ def load_session_recordings(session: Any) -> tuple[list[Any], list[str]]:
     return list(recs), [str(p) for p in problems]
 
 
-def load_recording(path: str | Path) -> Any:
-    mod = _module("core.recordings", "core.loaders", "core.recording")
-    if mod is None or not hasattr(mod, "load_recording"):
-        raise UserError("recordings cannot be read in this build (no loader)")
-    return mod.load_recording(path)
-
-
 def add_recording(session: Any, path: str | Path) -> Any:
-    """Add a recording file to the session; returns the loaded Recording."""
-    out = session.add_recording(path)
-    if isinstance(out, tuple):
-        out = out[0]
-    return out if hasattr(out, "channels") else load_recording(path)
+    """Load a recording file and add it to the session; returns the Recording."""
+    return session.add_recording(path)
+
+
+def detach_recording(session: Any, path: str | Path) -> tuple[Any, Any]:
+    """Load a recording as the session would add it, without adding it: (recording, ref).
+
+    The undo command then inserts both, and takes both out again on undo."""
+    rec = session.add_recording(path)
+    ref = session.recordings.pop()
+    return rec, ref
 
 
 def recording_refs(session: Any) -> list[Any]:
-    return getattr(session, "recordings", [])
+    return session.recordings
 
 
 def insert_recording_ref(session: Any, index: int, recording: Any, ref: Any | None) -> None:
-    refs = recording_refs(session)
-    if ref is None:
-        add_recording(session, recording.path)
-        if len(refs) > index + 1:
-            refs.insert(index, refs.pop())
-    else:
-        refs.insert(index, ref)
+    if ref is not None:
+        session.recordings.insert(index, ref)
 
 
 def remove_recording_ref(session: Any, index: int) -> Any:
@@ -86,10 +78,7 @@ def get_bound(session: Any, phoneme: str, channel: str, name: str) -> Any:
 
 
 def set_bound(session: Any, phoneme: str, channel: str, name: str, bound: Any) -> None:
-    setter = getattr(session, "set_bound", None)
-    if setter is None:
-        raise UserError("this session cannot change bounds")
-    setter(phoneme, channel, name, bound)
+    session.set_bound(phoneme, channel, name, bound)
 
 
 def make_bound(template: Any, **changes: Any) -> Any:
@@ -109,13 +98,18 @@ def save_session(session: Any, path: str | Path | None = None) -> None:
     session.save(path)
 
 
-def session_json(session: Any, target: str | Path | None = None) -> Any:
-    """The session as JSON data, with recording paths valid from ``target``'s folder."""
-    to_json = session.to_json
-    try:
-        return to_json(base=Path(target).parent) if target is not None else to_json()
-    except TypeError:
-        return to_json()
+def session_json(session: Any) -> Any:
+    """The session as JSON data (recording paths as stored: relative to the session's folder,
+    absolute for a session never saved), for an autosave beside the session."""
+    return session.to_json()
+
+
+def history_entry(session: Any, result: Any, accepted: bool) -> Any:
+    """The result as a history entry with a fresh id (not yet added to the session)."""
+    entry = result.history_entry(accepted=accepted)
+    session.record(entry)
+    session.history.pop()
+    return entry
 
 
 # -- metrics -------------------------------------------------------------------------
@@ -136,16 +130,10 @@ def refine_module() -> Any:
 
 
 def refine_options(session: Any, **overrides: Any) -> Any:
-    """The session's refinement options (its settings), with ``overrides``."""
-    import dataclasses
-
+    """The session's refinement options (its settings and fit channels), with ``overrides``."""
     mod = refine_module()
-    opts_cls = mod.RefineOptions
-    factory = getattr(opts_cls, "from_session", None)
-    opts = factory(session) if factory else opts_cls()
-    if overrides:
-        opts = dataclasses.replace(opts, **overrides)
-    return opts
+    return mod.RefineOptions.from_settings(session.settings, channels=session.fit_channels,
+                                           **overrides)
 
 
 def progress_text(info: Any) -> str:
@@ -155,9 +143,8 @@ def progress_text(info: Any) -> str:
     if isinstance(info, str):
         return info
     parts = []
-    for name, fmt in (("stage", "{}"), ("start", "start {}"), ("n_evals", "{} evaluations"),
-                      ("iteration", "iteration {}"), ("loss", "loss {:.4g}"),
-                      ("rmse_mm", "RMSE {:.3f} mm"), ("message", "{}")):
+    for name, fmt in (("iteration", "iteration {}"), ("n_evals", "{} evaluations"),
+                      ("best_cost", "cost {:.4g} mm\u00b2"), ("message", "{}")):
         v = info.get(name) if isinstance(info, dict) else getattr(info, name, None)
         if v is not None:
             try:
@@ -250,9 +237,15 @@ def proposal_warnings(result: Any) -> str:
     if status and str(status) not in ("ok", "converged", "success"):
         lines.append(f"status: {status}" + (f" \u2014 {msg}" if msg else ""))
     at = list(getattr(result, "at_bound", None) or [])
+    side = getattr(result, "bound_side", None) or {}
     if at:
-        lines.append("At a bound (widen it or fix the parameter): "
-                     + "; ".join(_describe(a) for a in at))
+        lines.append("At a bound (widen it, or fix the parameter): "
+                     + "; ".join(_describe(a) + (f" ({side[a].replace('_', ' ')})"
+                                                  if a in side else "") for a in at))
+    corr = list(getattr(result, "correlations", None) or [])
+    if corr:
+        lines.append("Strongly correlated (the data cannot tell them apart): " + "; ".join(
+            f"{_describe(a)} ~ {_describe(b)} (r = {r:+.2f})" for a, b, r in corr[:4]))
     un = list(getattr(result, "unmoved", None) or [])
     if un:
         lines.append("Did not move (the data may not constrain them): "

@@ -13,6 +13,7 @@ from PySide6 import QtGui
 
 from core.preset import Preset
 
+from . import backend
 from .document import Document
 
 _SET_PARAM_ID = 1001
@@ -123,8 +124,8 @@ class DecideProposal(QtGui.QUndoCommand):
         self.doc, self.accepted = doc, accepted
         self.old_preset = doc.preset.copy()
         self.new_preset = result.proposal.copy() if accepted else None
-        self.old_history = doc.history_snapshot()
-        entry = result.history_entry(accepted=accepted)
+        self.old_history = list(doc.history())
+        entry = backend.history_entry(doc.session, result, accepted)
         self.new_history = self.old_history + [entry]
 
     def redo(self) -> None:
@@ -139,11 +140,12 @@ class DecideProposal(QtGui.QUndoCommand):
 
 
 class AddRecording(QtGui.QUndoCommand):
-    def __init__(self, doc: Document, recording: Any) -> None:
+    """Add a loaded recording and its session reference (from :func:`backend.detach_recording`)."""
+
+    def __init__(self, doc: Document, recording: Any, ref: Any) -> None:
         super().__init__(f"add recording {getattr(recording, 'path', '')}")
-        self.doc, self.recording = doc, recording
+        self.doc, self.recording, self.ref = doc, recording, ref
         self.index = len(doc.recordings)
-        self.ref: Any | None = None
 
     def redo(self) -> None:
         self.doc.insert_recording(self.index, self.recording, self.ref)

@@ -75,6 +75,7 @@ class Document(QtCore.QObject):
         doc = cls(session, parent=parent)
         for p in paths:
             doc.recordings.append(backend.add_recording(session, p))
+        doc.undo_stack.resetClean()
         doc._reset_selection()
         return doc
 
@@ -181,11 +182,6 @@ class Document(QtCore.QObject):
 
     def apply_variant(self, variant: str) -> None:
         self.preset.variant = variant
-        if hasattr(self.session, "variant"):
-            try:
-                self.session.variant = variant
-            except AttributeError:
-                pass
         self.changed.emit(ALL, ALL)
 
     def apply_preset(self, preset: Preset) -> None:

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.errors import UserError
@@ -386,6 +387,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.status.showMessage(f"selected: phoneme {d.phoneme} on channel {d.channel}", 4000)
 
     def _update_title(self, *_: Any) -> None:
+        if not shiboken6.isValid(self) or not shiboken6.isValid(self.doc.undo_stack):
+            return
         p = self.doc.path
         name = p.name if p else "untitled session"
         self.setWindowTitle(f"{name}[*] \u2014 coartic")
@@ -703,14 +706,14 @@ class MainWindow(QtWidgets.QMainWindow):
         added = 0
         for p in paths:
             try:
-                rec = backend.load_recording(p)
+                rec, ref = backend.detach_recording(self.doc.session, p)
             except UserError as exc:
                 problems.append(str(exc))
                 continue
             except Exception as exc:
                 problems.append(f"{p}: {exc}")
                 continue
-            self.doc.undo_stack.push(AddRecording(self.doc, rec))
+            self.doc.undo_stack.push(AddRecording(self.doc, rec, ref))
             added += 1
         if added:
             self.doc.set_current(len(self.doc.recordings) - 1)
@@ -769,7 +772,7 @@ class MainWindow(QtWidgets.QMainWindow):
         path = Path(path)
         try:
             if path.suffix.lower() == ".svg":
-                exporters.SVGExporter(self.plots.ci).export(str(path))
+                self._export_svg(path)
             else:
                 ex = exporters.ImageExporter(self.plots.ci)
                 ex.parameters()["width"] = max(1600, self.plots.width())
@@ -779,6 +782,26 @@ class MainWindow(QtWidgets.QMainWindow):
             return False
         self.status.showMessage(f"plot written to {path}", 5000)
         return True
+
+    def _export_svg(self, path: Path) -> None:
+        """The plots as a vector drawing (Qt's SVG generator renders the scene as drawn)."""
+        from PySide6.QtSvg import QSvgGenerator
+
+        view = self.plots
+        gen = QSvgGenerator()
+        gen.setFileName(str(path))
+        gen.setSize(view.viewport().size())
+        gen.setViewBox(QtCore.QRect(QtCore.QPoint(0, 0), view.viewport().size()))
+        gen.setTitle("coartic plot")
+        painter = QtGui.QPainter()
+        if not painter.begin(gen):
+            raise OSError("cannot write the SVG file")
+        try:
+            view.render(painter)
+        finally:
+            painter.end()
+        if not path.exists() or path.stat().st_size == 0:
+            raise OSError("nothing was written")
 
     # ---- recent files
     def recent_files(self) -> list[str]:
@@ -817,7 +840,7 @@ class MainWindow(QtWidgets.QMainWindow):
             return None
         target = autosave_path(self.doc.path.resolve() if self.doc.path else None)
         try:
-            write_json_atomic(target, backend.session_json(self.doc.session, target))
+            write_json_atomic(target, backend.session_json(self.doc.session))
         except Exception as exc:  # autosave problems are reported once in the status bar
             self.status.showMessage(f"autosave failed: {exc}", 10000)
             return None
