@@ -15,7 +15,9 @@ def demo_session() -> Path:
     """The bundled demo session (``sessions/demo.json`` beside the package)."""
     import core
 
-    return Path(core.__file__).resolve().parents[1] / "sessions" / "demo.json"
+    # core.__file__ is None when the editable install exposes core as a namespace package
+    pkg = Path(core.__file__).parent if core.__file__ else Path(next(iter(core.__path__)))
+    return pkg.resolve().parent / "sessions" / "demo.json"
 
 
 def application(argv: list[str] | None = None) -> Any:

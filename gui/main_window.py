@@ -18,7 +18,7 @@ from .commands import AddRecording, DecideProposal, MoveTarget, RemoveRecording,
 from .curves import segments_of
 from .document import ALL, Document
 from .param_panel import ParamPanel
-from .plots import PlotStack
+from .plots import KEY_HTML, PlotStack
 from .refine_worker import RefineWorker
 
 APP_NAME = "coartic"
@@ -68,7 +68,19 @@ class MainWindow(QtWidgets.QMainWindow):
         self._autosaved_index = -2
         self.player = audio.AudioPlayer(self)
         self.plots = PlotStack(self.doc)
-        self.setCentralWidget(self.plots)
+        central = QtWidgets.QWidget()
+        cl = QtWidgets.QVBoxLayout(central)
+        cl.setContentsMargins(0, 0, 0, 0)
+        cl.setSpacing(0)
+        self.key = QtWidgets.QLabel(KEY_HTML)
+        self.key.setWordWrap(True)
+        self.key.setStyleSheet("background: white; padding: 3px 8px; font-size: 9pt")
+        self.key.setToolTip("Click a phone band or a cross to select that phoneme; drag a "
+                            "cross to move its target. Wheel: zoom; drag the background: pan; "
+                            "Ctrl+0: reset the zoom.")
+        cl.addWidget(self.key)
+        cl.addWidget(self.plots, 1)
+        self.setCentralWidget(central)
         self._build_docks()
         self._build_actions()
         self._build_menus()
@@ -120,11 +132,11 @@ class MainWindow(QtWidgets.QMainWindow):
         # live error
         self.error_table = QtWidgets.QTableWidget(0, 4)
         self.error_table.setObjectName("error_table")
-        self.error_table.setHorizontalHeaderLabels(["channel", "RMSE (mm)", "MAE (mm)", "frames"])
+        self.error_table.setHorizontalHeaderLabels(["channel", "RMSE mm", "MAE mm", "frames"])
         self.error_table.verticalHeader().setVisible(False)
         self.error_table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.error_table.horizontalHeader().setSectionResizeMode(
-            QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+            QtWidgets.QHeaderView.ResizeMode.Stretch)
         self.error_table.setToolTip("error of the model (F + rest) against the selected "
                                     "recording, per channel, updated with every change")
         self.err_dock = self._dock("Error (selected recording)", self.error_table,
@@ -159,12 +171,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.proposal_table = QtWidgets.QTableWidget(0, 4)
         self.proposal_table.setObjectName("proposal_table")
         self.proposal_table.setHorizontalHeaderLabels(
-            ["channel", "RMSE before (mm)", "RMSE after (mm)", "MAE after (mm)"])
+            ["channel", "RMSE before mm", "RMSE after mm", "MAE after mm"])
         self.proposal_table.verticalHeader().setVisible(False)
         self.proposal_table.setEditTriggers(
             QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.proposal_table.horizontalHeader().setSectionResizeMode(
-            QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+            QtWidgets.QHeaderView.ResizeMode.Stretch)
         self.warnings = QtWidgets.QLabel("")
         self.warnings.setWordWrap(True)
         self.warnings.setStyleSheet("color: #a04000")
@@ -192,7 +204,7 @@ class MainWindow(QtWidgets.QMainWindow):
         hl.addWidget(QtWidgets.QLabel("History"))
         hl.addWidget(self.history)
         g.addWidget(hist_box, 0, 3, 5, 1)
-        g.setColumnStretch(2, 1)
+        g.setColumnStretch(2, 2)
         g.setColumnStretch(3, 1)
         self.refine_btn.clicked.connect(self.start_refinement)
         self.cancel_btn.clicked.connect(self.cancel_refinement)
@@ -506,13 +518,14 @@ class MainWindow(QtWidgets.QMainWindow):
     def _update_refine_buttons(self) -> None:
         running = self.worker is not None
         have = self.doc.proposal is not None
+        usable = have and bool(getattr(self.doc.proposal, "ok", True))
         self.refine_btn.setEnabled(not running and bool(self.doc.recordings))
         self.act_refine.setEnabled(not running and bool(self.doc.recordings))
         self.cancel_btn.setEnabled(running)
         self.act_cancel.setEnabled(running)
-        self.accept_btn.setEnabled(have and not running)
+        self.accept_btn.setEnabled(usable and not running)
         self.reject_btn.setEnabled(have and not running)
-        self.act_accept.setEnabled(have and not running)
+        self.act_accept.setEnabled(usable and not running)
         self.act_reject.setEnabled(have and not running)
         self.progress.setVisible(running)
 
@@ -590,7 +603,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def accept_proposal(self) -> None:
         res = self.doc.proposal
-        if res is None or self.worker is not None:
+        if res is None or self.worker is not None or not getattr(res, "ok", True):
             return
         self.doc.undo_stack.push(DecideProposal(self.doc, res, accepted=True))
         self.doc.set_proposal(None)

@@ -23,7 +23,7 @@ from .document import ALL, Document
 DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
 MODEL_PEN = pg.mkPen((0, 90, 181), width=2.2)
 PROPOSAL_PEN = pg.mkPen((213, 94, 0), width=2.2, style=QtCore.Qt.PenStyle.DashLine)
-DOM_PEN = pg.mkPen((0, 90, 181, 120), width=1.0, style=QtCore.Qt.PenStyle.DotLine)
+DOM_PEN = pg.mkPen((0, 90, 181, 190), width=1.3, style=QtCore.Qt.PenStyle.DotLine)
 RD_PEN = pg.mkPen((0, 140, 100, 140), width=1.0, style=QtCore.Qt.PenStyle.DashDotLine)
 SEL_PEN = pg.mkPen((230, 140, 0), width=2.0, style=QtCore.Qt.PenStyle.DotLine)
 OVERLAY_DATA_PEN = pg.mkPen((110, 110, 110, 150), width=1.2)
@@ -151,8 +151,37 @@ class SegmentBands(pg.GraphicsObject):
         p.restore()
 
 
+_CROSS_CACHE: dict[tuple[int, float, int], QtGui.QPixmap] = {}
+
+
+def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
+    """An antialiased 'x' of ``size`` px drawn once per pen and reused by every target."""
+    key = (pen.color().rgba(), pen.widthF(), size, ratio)
+    pm = _CROSS_CACHE.get(key)
+    if pm is None:
+        full = size + int(pen.widthF() * 2) + 2
+        pm = QtGui.QPixmap(int(full * ratio), int(full * ratio))
+        pm.setDevicePixelRatio(ratio)
+        pm.fill(QtCore.Qt.GlobalColor.transparent)
+        q = QtGui.QPainter(pm)
+        q.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing)
+        pen = QtGui.QPen(pen)
+        pen.setCapStyle(QtCore.Qt.PenCapStyle.RoundCap)
+        q.setPen(pen)
+        c, h = full / 2, size / 2 * 0.72
+        q.drawLine(QtCore.QPointF(c - h, c - h), QtCore.QPointF(c + h, c + h))
+        q.drawLine(QtCore.QPointF(c - h, c + h), QtCore.QPointF(c + h, c - h))
+        q.end()
+        _CROSS_CACHE[key] = pm
+    return pm
+
+
 class Target(pg.TargetItem):
-    """A draggable target cross that also reports a press (to select its phoneme)."""
+    """A draggable target cross that also reports a press (to select its phoneme).
+
+    Painted from a cached pixmap: a plot has one cross per segment, and drawing each as an
+    antialiased path on every redraw costs more than the curves themselves.
+    """
 
     sigPressed = QtCore.Signal(object)
 
@@ -175,6 +204,16 @@ class Target(pg.TargetItem):
             self.sigPressed.emit(self)
             return
         super().mouseClickEvent(ev)
+
+    def paint(self, p: QtGui.QPainter, *args: Any) -> None:
+        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
+        pm = _cross_pixmap(self.currentPen, int(self.scale), ratio)
+        centre = p.transform().map(QtCore.QPointF(0.0, 0.0))
+        w = pm.width() / pm.devicePixelRatio()
+        p.save()
+        p.resetTransform()
+        p.drawPixmap(QtCore.QPointF(centre.x() - w / 2, centre.y() - w / 2), pm)
+        p.restore()
 
     def hoverEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
         super().hoverEvent(ev)
@@ -223,12 +262,18 @@ class ChannelPlot(QtCore.QObject):
             self.plot.addItem(item)
             item.setZValue(10)
         self.proposal.setZValue(12)
+        # the recorded curve and the bands change only with the recording or the view: keep
+        # them as pixmaps so a slider step repaints just the model's curves
+        cache = QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache
+        self.observed.curve.setCacheMode(cache)
+        self.bands.setCacheMode(cache)
         self.cursor = pg.InfiniteLine(angle=90, pen=CURSOR_PEN, movable=False)
         self.cursor.setVisible(False)
         self.plot.addItem(self.cursor, ignoreBounds=True)
         self.targets: list[Target] = []
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
+        self._placed: tuple[np.ndarray, np.ndarray] | None = None
         self._updating = False
         self.show_targets = True
         self.show_dominance = True
@@ -342,17 +387,22 @@ class ChannelPlot(QtCore.QObject):
             t.setVisible(k < n and self.show_targets)
 
     def _place_targets(self, c: ChannelCurves) -> None:
+        """Move (and recolour) only the crosses whose target changed."""
         n = len(c.t_i)
         self._set_target_count(n)
         sel = self.doc.phoneme
+        prev = self._placed
+        same = prev is not None and len(prev[0]) == n
         for k in range(n):
             t = self.targets[k]
-            if not t.moving:
-                t.setPos(float(c.t_i[k]), float(c.targets[k]))
+            x, y = float(c.t_i[k]), float(c.targets[k])
+            if not t.moving and not (same and prev[0][k] == x and prev[1][k] == y):
+                t.setPos(x, y)
             is_sel = c.phonemes[k] == sel
-            pen = TARGET_SEL_PEN if is_sel else TARGET_PEN
-            if t.pen is not pen:
-                t.setPen(pen)
+            if getattr(t, "is_selected", None) is not is_sel:
+                t.setPen(TARGET_SEL_PEN if is_sel else TARGET_PEN)
+                t.is_selected = is_sel
+        self._placed = (c.t_i.copy(), c.targets.copy())
 
     def describe_target(self, k: int) -> str:
         c = self.curves
@@ -402,6 +452,18 @@ class ChannelPlot(QtCore.QObject):
 
     def _on_target_finished(self, item: Target) -> None:
         self.targetReleased.emit(self.channel, item.index)
+
+
+KEY_HTML = (
+    "<span style='color:#282828'>\u2501 recorded</span> &nbsp; "
+    "<span style='color:#005ab5'>\u2501 model (F + rest)</span> &nbsp; "
+    "<span style='color:#005ab5'>\u2504 dominance \u00d7 target (T\u00b7D + rest)</span> &nbsp; "
+    "<span style='color:#005ab5'>\u2716 target (drag it)</span> &nbsp; "
+    "<span style='color:#e68c00'>\u2716 \u2504 selected phoneme</span> &nbsp; "
+    "<span style='color:#d55e00'>\u254c refinement proposal</span> &nbsp; "
+    "<span style='color:#56b4e9'>\u2501 overlaid recording</span> &nbsp; "
+    "<span style='color:#969696'>- - rest</span>"
+)
 
 
 class PlotStack(pg.GraphicsLayoutWidget):
@@ -459,8 +521,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
             return ""
         name = getattr(rec, "path", "")
         name = getattr(name, "name", None) or str(name)
-        words = " ".join(getattr(w, "label", str(w)) for w in (getattr(rec, "words", None) or [])
-                         if getattr(w, "label", "").strip())
+        lm = self.doc.preset.label_map
+        words = " ".join(w.label for w in (getattr(rec, "words", None) or [])
+                         if getattr(w, "label", "").strip() and lm(w.label) != "#")
         extra = f" \u2014 \u201c{words}\u201d" if words else ""
         n = len(self.doc.shown_recordings())
         over = f"  (+{n - 1} overlaid)" if n > 1 else ""
