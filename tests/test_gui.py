@@ -366,3 +366,77 @@ def test_audio_is_disabled_with_a_reason(qtbot):
     win = make_window(qtbot)
     assert not win.act_play.isEnabled()
     assert "unavailable" in win.act_play.toolTip()
+
+
+# -- the bundled demo session: real recordings ----------------------------------------------
+def _demo():
+    from gui.app import demo_session
+
+    path = demo_session()
+    if not path.exists():
+        pytest.skip("no demo session")
+    return path
+
+
+def test_demo_session_save_reopen_compare(qtbot, tmp_path):
+    import shutil
+
+    demo = _demo()
+    # a copy beside the original, so the recordings' relative paths still resolve
+    copy = demo.with_name(f"test-gui-{tmp_path.name}.json")
+    shutil.copy(demo, copy)
+    try:
+        win = make_window(qtbot, recordings=[])
+        assert win.open_session(copy)
+        doc = win.doc
+        assert doc.recordings and not doc.problems
+        assert "LO" in win.plots.plots and len(win.plots.plots) >= 3
+        ph = doc.phoneme
+        old_T = doc.value(ph, "LO", "T")
+        doc.select(ph, "LO")
+        win.panel.rows["T"].spin.setValue(old_T + 1.5)
+        win.panel.rows["k_R"].free.click()
+        assert win.isWindowModified()
+        out = tmp_path / "saved.json"
+        assert win._save_to(out)
+        assert not win.isWindowModified()
+        win2 = make_window(qtbot, recordings=[])
+        assert win2.open_session(out)
+        d2 = win2.doc
+        assert d2.preset.to_json() == doc.preset.to_json()
+        assert d2.bound(ph, "LO", "k_R") == doc.bound(ph, "LO", "k_R")
+        assert len(d2.recordings) == len(doc.recordings)
+        np.testing.assert_allclose(_model_curve(win2), _model_curve(win))
+    finally:
+        copy.unlink(missing_ok=True)
+
+
+def test_drop_recording_files_on_the_window(qtbot):
+    from PySide6 import QtGui
+
+    demo = _demo()
+    win = make_window(qtbot, recordings=[])
+    mocha = demo.parent.parent / "data" / "mocha" / "fsew0_001.ema"
+    if not mocha.exists():
+        pytest.skip("no MOCHA recording")
+    mime = QtCore.QMimeData()
+    mime.setUrls([QtCore.QUrl.fromLocalFile(str(mocha))])
+    pos = QtCore.QPointF(win.rect().center())
+    ev = QtGui.QDropEvent(pos, QtCore.Qt.DropAction.CopyAction, mime,
+                          QtCore.Qt.MouseButton.LeftButton, QtCore.Qt.KeyboardModifier.NoModifier)
+    win.dropEvent(ev)
+    assert len(win.doc.recordings) == 1
+    assert win.rec_list.count() == 1 and win.plots.plots
+    win.doc.undo_stack.undo()
+    assert win.doc.recordings == [] and win.doc.session.recordings == []
+
+
+def test_screenshot_command(tmp_path):
+    import argparse
+
+    _demo()
+    from gui import app
+
+    out = tmp_path / "shot.png"
+    assert app.main(argparse.Namespace(paths=[], screenshot=str(out))) == 0
+    assert out.stat().st_size > 10_000
