@@ -249,15 +249,15 @@ def proposal_warnings(result: Any) -> str:
     un = list(getattr(result, "unmoved", None) or [])
     if un:
         lines.append("Did not move (the data may not constrain them): "
-                     + "; ".join(_describe(u) for u in un[:12])
-                     + (f" and {len(un) - 12} more" if len(un) > 12 else ""))
+                     + "; ".join(_describe(u) for u in un[:6])
+                     + (f" and {len(un) - 6} more" if len(un) > 6 else ""))
     return "\n".join(lines)
 
 
 def result_summary(result: Any) -> str:
     n = getattr(result, "n_evals", None)
     el = getattr(result, "elapsed_s", None)
-    seed = getattr(result, "seed", None)
+    seed = getattr(result, "random_seed", None)
     status = getattr(result, "status", "")
     bits = [f"Proposal ready ({status})" if status else "Proposal ready"]
     if n is not None:
@@ -265,7 +265,9 @@ def result_summary(result: Any) -> str:
     if el is not None:
         bits.append(f"{el:.1f} s")
     if seed is not None:
-        bits.append(f"seed {seed}")
+        bits.append(f"random seed {seed}")
+    if not getattr(result, "ok", True):
+        return ", ".join(bits) + ". Nothing usable was found: see the message below."
     return ", ".join(bits) + ". The dashed orange curve is the proposal: Accept or Reject."
 
 
@@ -275,7 +277,7 @@ def history_text(entry: Any) -> str:
     accepted = get("accepted")
     mark = "\u2713 accepted" if accepted else ("\u2717 rejected" if accepted is False else "")
     when = get("time") or get("timestamp") or get("when") or ""
-    seed = get("seed")
+    seed = get("random_seed")
     chans = get("channels") or get("fit_channels") or ""
     if isinstance(chans, (list, tuple)):
         chans = ",".join(chans)
@@ -288,7 +290,8 @@ def history_text(entry: Any) -> str:
         rmse = "RMSE " + ", ".join(parts) + " mm" if parts else ""
     except Exception:
         rmse = ""
-    bits = [str(when), mark, f"seed {seed}" if seed is not None else "", str(chans), rmse]
+    bits = [str(when).replace("T", " ").replace("+00:00", " UTC"), mark,
+            f"random seed {seed}" if seed is not None else "", str(chans), rmse]
     return "  ".join(b for b in bits if b)
 
 

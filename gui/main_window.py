@@ -168,11 +168,13 @@ class MainWindow(QtWidgets.QMainWindow):
         self.progress.setVisible(False)
         self.refine_status = QtWidgets.QLabel("No refinement yet.")
         self.refine_status.setWordWrap(True)
+        self.refine_status.setMinimumWidth(10)
         self.proposal_table = QtWidgets.QTableWidget(0, 4)
         self.proposal_table.setObjectName("proposal_table")
         self.proposal_table.setHorizontalHeaderLabels(
             ["channel", "RMSE before mm", "RMSE after mm", "MAE after mm"])
         self.proposal_table.verticalHeader().setVisible(False)
+        self.proposal_table.setMinimumHeight(150)
         self.proposal_table.setEditTriggers(
             QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
         self.proposal_table.horizontalHeader().setSectionResizeMode(
@@ -180,6 +182,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.warnings = QtWidgets.QLabel("")
         self.warnings.setWordWrap(True)
         self.warnings.setStyleSheet("color: #a04000")
+        self.warnings.setMinimumWidth(10)
         self.accept_btn = QtWidgets.QPushButton("Accept")
         self.accept_btn.setObjectName("accept_button")
         self.accept_btn.setToolTip("apply the proposal (dashed orange) as one undo step "
@@ -260,7 +263,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.act_accept = self._action("&Accept Proposal", self.accept_proposal, "Ctrl+Return")
         self.act_reject = self._action("Re&ject Proposal", self.reject_proposal,
                                        "Ctrl+Backspace")
-        self.act_play = self._action("&Play / Stop Audio", self.toggle_play, "Space",
+        self.act_play = self._action("&Play / Stop Audio", self.toggle_play, "Ctrl+Space",
                                      "play the recording's audio with a moving cursor")
         self.act_targets = self._action("Show &Targets", lambda on: self.plots.set_visibility(
             targets=on), "Ctrl+T", checkable=True)
@@ -871,7 +874,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def _update_audio(self) -> None:
         ok, why = self.player.can_play(self.doc.recording)
         self.act_play.setEnabled(ok)
-        self.act_play.setToolTip("play the recording's audio with a moving cursor (Space)"
+        self.act_play.setToolTip("play the recording's audio with a moving cursor (Ctrl+Space)"
                                  if ok else f"audio playback unavailable: {why}")
         self.act_play.setStatusTip(self.act_play.toolTip())
 
