@@ -3,8 +3,9 @@
 Opens the demo session (or SESSION) offscreen, selects the most frequent speech phoneme of the
 first recording on LO, and sweeps sliders (q_bw, c_fw, k_R, T, dt): each step sets the slider
 value as a drag would (slider held down) and then processes the events that repaint the
-window. Prints median and p95 (ms) per parameter and overall; the targets are median <= 8 ms
-and p95 <= 16 ms.
+window. Prints median and p95 wall time (ms) per parameter and overall, and the main thread's
+CPU time per step (what the step costs when a core is free); the targets are median <= 8 ms
+and p95 <= 16 ms of wall time.
 
     QT_QPA_PLATFORM=offscreen .venv/bin/python bench/gui_latency.py [SESSION] [--steps N]
 """
@@ -64,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     app.processEvents()
 
     per: dict[str, list[float]] = {}
+    per_cpu: dict[str, list[float]] = {}
     for name in PARAMS:
         slider = win.panel.rows[name].slider
         lo, hi = slider.minimum(), slider.maximum()
@@ -73,18 +75,23 @@ def main(argv: list[str] | None = None) -> int:
         slider.setSliderDown(True)  # a drag: one undo step
         win.panel.rows[name].stroke = 10_000 + len(per)
         times = []
+        cpu = []
         for k, pos in enumerate(path):
             if pos == slider.value():
                 pos = pos + (1 if pos < hi else -1)
             t0 = time.perf_counter()
+            c0 = time.thread_time()
             slider.setValue(int(pos))
             app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
             dt = time.perf_counter() - t0
             if k >= 3:  # the first steps warm caches
                 times.append(dt * 1000)
+                cpu.append((time.thread_time() - c0) * 1000)
         slider.setSliderDown(False)
         per[name] = times
+        per_cpu[name] = cpu
     all_ms = np.concatenate([np.asarray(v) for v in per.values()])
+    cpu_ms = np.concatenate([np.asarray(v) for v in per_cpu.values()])
     out = {
         "session": str(doc.path), "recording": str(getattr(rec, "path", "")),
         "phoneme": phoneme, "channel": channel, "frames": int(len(rec.times)),
@@ -92,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         "per_param": {k: {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95))}
                       for k, v in per.items()},
         "median_ms": float(np.median(all_ms)), "p95_ms": float(np.percentile(all_ms, 95)),
+        "cpu_median_ms": float(np.median(cpu_ms)), "cpu_p95_ms": float(np.percentile(cpu_ms, 95)),
+        "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         "undo_steps": doc.undo_stack.count(),
     }
     out["meets_target"] = out["median_ms"] <= MEDIAN_MS and out["p95_ms"] <= P95_MS
@@ -109,6 +118,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  all   median {out['median_ms']:6.2f} ms   p95 {out['p95_ms']:6.2f} ms   "
               f"(target: median <= {MEDIAN_MS:g}, p95 <= {P95_MS:g}) "
               f"{'OK' if out['meets_target'] else 'MISSED'}")
+        print(f"  main-thread CPU per step: median {out['cpu_median_ms']:.2f} ms, p95 "
+              f"{out['cpu_p95_ms']:.2f} ms (wall minus CPU = waiting for a core; load "
+              f"average {out['load_average_1min']:.1f})")
     return 0
 
 

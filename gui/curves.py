@@ -52,7 +52,7 @@ def segments_of(recording: Any) -> list[Any]:
 
 def channel_curves(
     preset: Preset, recording: Any, channel: str, *, selected: str | None = None,
-    offset: float = 0.0, preset_only: bool = False,
+    offset: float = 0.0, preset_only: bool = False, with_rd: bool = True,
 ) -> ChannelCurves:
     """The curves of ``channel`` of ``recording`` under ``preset``.
 
@@ -84,13 +84,17 @@ def channel_curves(
     sep = np.full((n, 1), np.nan)
     xs = np.hstack([np.broadcast_to(shifted, (n, N)), sep])
     dom = np.hstack([T[:, None] * c["D"] + rest, sep])
-    rd = np.hstack([T[:, None] * c["RD"] + rest, sep])
+    rd = np.hstack([T[:, None] * c["RD"] + rest, sep]) if with_rd else None
     # only where a dominance matters (> 1 % of full) and moves the curve (T != 0): a flat line
     # on the rest value says nothing, and fewer points draw faster
     show = np.hstack([(c["D"] > DOMINANCE_SHOWN) & (T[:, None] != 0.0),
                       np.zeros((n, 1), dtype=bool)])
     mask = np.asarray([ph == selected for ph in phon], dtype=bool)
-    dom_x, dom_y, rd_y = _pack(xs, show, dom, rd)
+    if with_rd:
+        dom_x, dom_y, rd_y = _pack(xs, show, dom, rd)
+    else:
+        dom_x, dom_y = _pack(xs, show, dom)
+        rd_y = empty
     sel_x, sel_y = _pack(xs[mask], show[mask], dom[mask])
     return ChannelCurves(
         times=shifted, observed=obs, model=c["F"] + rest,

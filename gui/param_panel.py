@@ -126,6 +126,7 @@ class ParamRow(QtCore.QObject):
         self.lower.valueChanged.connect(lambda v: self._on_bound("lower", v))
         self.upper.valueChanged.connect(lambda v: self._on_bound("upper", v))
         self.stroke: int | None = None
+        self._shown: float | None = None
 
     def _value_limits(self) -> tuple[float, float]:
         s = PARAM_SPECS[self.name]
@@ -149,6 +150,9 @@ class ParamRow(QtCore.QObject):
 
     # -- model -> widgets -----------------------------------------------------------------
     def show_value(self, value: float) -> None:
+        if value == self._shown:
+            return  # nothing to repaint
+        self._shown = value
         with QtCore.QSignalBlocker(self.slider), QtCore.QSignalBlocker(self.spin):
             if not self.slider.isSliderDown():
                 self.slider.setValue(to_slider(self.name, value))
@@ -265,12 +269,14 @@ class ParamPanel(QtWidgets.QWidget):
                 if n else "not in this recording")
         self.setEnabled(bool(doc.phoneme))
         for name in PANEL_PARAMS:
-            self._show(name)
+            self._show(name, force=True)
             self._show_bound(name)
 
-    def _show(self, name: str) -> None:
+    def _show(self, name: str, force: bool = False) -> None:
         doc = self.doc
         row = self.rows[name]
+        if force:
+            row._shown = None
         row.show_value(doc.value(doc.phoneme, doc.channel, name))
         if name in ("q_bw", "q_fw"):
             side = name[2:]
@@ -313,7 +319,7 @@ class ParamPanel(QtWidgets.QWidget):
         try:
             check_value(name, value)
         except ValueError as exc:
-            self._show(name)
+            self._show(name, force=True)
             QtWidgets.QToolTip.showText(self.rows[name].spin.mapToGlobal(QtCore.QPoint()),
                                         str(exc), self.rows[name].spin)
             return

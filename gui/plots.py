@@ -295,7 +295,8 @@ class ChannelPlot(QtCore.QObject):
                 self.bands.set_segments(np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
                 self._set_target_count(0)
                 return
-            c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme)
+            c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme,
+                               with_rd=self.show_rd)
             self.curves = c
             if structure:
                 if c.observed is not None:
