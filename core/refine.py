@@ -85,6 +85,9 @@ class RefineOptions:
     ``perturb`` times the trust half-width, drawn with ``random_seed``; the best is kept.
     ``ftol``: relative cost decrease at which an accepted step counts as converged.
     ``corr_threshold``: |r| above which a parameter pair is reported as strongly correlated.
+    ``t_first``: first fit the targets alone (the trajectory is linear in them, so this stage
+    converges in a few iterations), then everything free from there; this keeps the full
+    fit from wandering off while the targets are still far off.
     """
 
     channels: list[str] = field(default_factory=lambda: ["LO"])
@@ -99,6 +102,7 @@ class RefineOptions:
     perturb: float = 0.5
     ftol: float = 1e-9
     corr_threshold: float = 0.9
+    t_first: bool = True
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -231,6 +235,12 @@ class Problem:
     @property
     def free(self) -> list[Key]:
         return [k for ks in self.keys for k in ks]
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """Parameter names with at least one free entry, in canonical order."""
+        names = {k[2] for k in self.free}
+        return tuple(n for n in PARAM_NAMES if n in names)
 
 
 def _rec_names(recordings: Sequence[Any]) -> list[str]:
@@ -450,16 +460,24 @@ def _seg_params(seg, drate):
     return p
 
 
-def _rows_eval(times, start, end, p, variant, use_shape):
-    """F(t) where frame t has its own copy of the segment parameters (arrays (N, n))."""
-    t_i, h_bw, h_fw = model.prepare(start, end, p, variant, jnp)
+def _rows_eval(times, start, end, p, variant, use_shape, pre=None):
+    """F(t) where frame t has its own copy of the segment parameters (arrays (N, n)).
+
+    ``pre``: (t_i, h_bw, h_fw) when they do not depend on the rows (neither ``dt`` nor
+    ``k_R`` is being differentiated)."""
+    t_i, h_bw, h_fw = model.prepare(start, end, p, variant, jnp) if pre is None else pre
     tau = times[:, None] - t_i
     log_w, x = model.log_weight_terms(jnp, tau, p, h_bw, h_fw, True)
     s = model.shape_term(jnp, tau, x, p) if use_shape else 1.0
     return model._combine(jnp, p["T"], s, log_w)
 
 
-def _make_fns(variant: str, use_shape: bool):
+def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
+    """Residual and Jacobian for one channel; ``kinds``: the parameter names with a free
+    entry (the Jacobian differentiates only those)."""
+    kind_idx = np.array([_IDX[n] for n in kinds], dtype=np.int64)
+    rows_prepare = bool({"dt", "k_R"} & set(kinds))
+
     def residual(g, b, s):
         table, _ = _table(g, b)
         out = []
@@ -481,16 +499,25 @@ def _make_fns(variant: str, use_shape: bool):
             times = rec["times"]
             N, n = times.shape[0], rec["ph"].shape[0]
             seg = table[:, rec["ph"]]  # (K, n)
-            spread = jnp.broadcast_to(seg[:, None, :], (seg.shape[0], N, n))
+            pre = None
+            if not rows_prepare:
+                pre = model.prepare(rec["start"], rec["end"], _seg_params(seg, rec["drate"]),
+                                    variant, jnp)
+            spread = jnp.broadcast_to(seg[kind_idx][:, None, :], (len(kinds), N, n))
 
-            def f_rows(sp, rec=rec, times=times):
+            def f_rows(sp, rec=rec, times=times, seg=seg, pre=pre, N=N, n=n):
+                full = [jnp.broadcast_to(seg[i][None, :], (N, n)) for i in range(_K)]
+                for j, i in enumerate(kind_idx):
+                    full[int(i)] = sp[j]
                 return _rows_eval(times, rec["start"], rec["end"],
-                                  _seg_params(sp, rec["drate"]), variant, use_shape)
+                                  _seg_params(full, rec["drate"]), variant, use_shape, pre)
 
             _, vjp = jax.vjp(f_rows, spread)
-            (G,) = vjp(jnp.ones((N,), g.dtype))  # (K, N, n): dF_t / d(param of segment)
-            onehot = jax.nn.one_hot(b["fidx"][:, rec["ph"]], P + 1, dtype=g.dtype)[..., :P]
-            Jx = jnp.einsum("ktn,knp->tp", G, onehot)
+            (G,) = vjp(jnp.ones((N,), g.dtype))  # (k, N, n): dF_t / d(param of segment)
+            # sum the per-segment derivatives into the free parameters (index P = fixed)
+            sel = b["fidx"][kind_idx][:, rec["ph"]].reshape(-1)  # (k * n,)
+            cols = jnp.transpose(G, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
+            Jx = jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T  # (N, P)
             rows.append((b["mask"][r] * b["wdata"])[:, None] * Jx * dx_dg[None, :])
         rows.append(jnp.diag(b["regw"]))
         return jnp.concatenate(rows, axis=0)
@@ -498,17 +525,18 @@ def _make_fns(variant: str, use_shape: bool):
     return residual, jacobian
 
 
-_FNS: dict[tuple[str, bool], tuple[Any, Any]] = {}
+_FNS: dict[tuple, tuple[Any, Any]] = {}
 _FNS_LOCK = threading.Lock()
 
 
-def problem_functions(variant: str, use_shape: bool) -> tuple[Any, Any]:
-    """The (residual, jacobian) functions for a model variant (cached: one compile per
-    problem structure)."""
-    key = (variant, use_shape)
+def problem_functions(variant: str, use_shape: bool, kinds: tuple[str, ...] = PARAM_NAMES
+                      ) -> tuple[Any, Any]:
+    """The (residual, jacobian) functions for a model variant and set of free parameter
+    names (cached, so each problem structure compiles once)."""
+    key = (variant, use_shape, tuple(kinds))
     with _FNS_LOCK:
         if key not in _FNS:
-            _FNS[key] = _make_fns(variant, use_shape)
+            _FNS[key] = _make_fns(variant, use_shape, tuple(kinds))
         return _FNS[key]
 
 
@@ -531,7 +559,7 @@ def warmup(problem: Problem, options: RefineOptions | None = None) -> None:
     options = options or RefineOptions(channels=problem.channels)
     if not problem.channels:
         return
-    res, jac = problem_functions(problem.variant, problem.use_shape)
+    res, jac = problem_functions(problem.variant, problem.use_shape, problem.kinds)
     S = max(1, options.n_starts)
     solvers.solve_least_squares(
         res, np.repeat(problem.g0, S, 0), np.repeat(problem.lo, S, 0),
@@ -699,7 +727,7 @@ def refine(
     if cancel is not None and cancel.is_set():
         return finish(seed.copy(), "cancelled", "cancelled before it started")
 
-    res_fn, jac_fn = problem_functions(problem.variant, problem.use_shape)
+    res_fn, jac_fn = problem_functions(problem.variant, problem.use_shape, problem.kinds)
     S = options.n_starts
     x0 = _starts(problem, options)
     lo = np.repeat(problem.lo, S, axis=0)
@@ -707,12 +735,39 @@ def refine(
     remaining = None
     if options.max_time_s is not None:
         remaining = max(options.max_time_s - (time.perf_counter() - t0), 1e-3)
+    batched, shared = _batch(problem, S), _shared(problem)
+    is_T = np.array([[k[2] == "T" for k in ks] + [False] * (problem.n_params - len(ks))
+                     for ks in problem.keys])
+    is_T = np.repeat(is_T, S, axis=0)
+    stage1 = None
     try:
-        sol = solvers.solve_least_squares(
-            res_fn, x0, lo, hi, jac_fn=jac_fn, batched=_batch(problem, S),
-            shared=_shared(problem), backend=options.backend, max_iter=options.max_iter,
-            max_time_s=remaining, ftol=options.ftol, cancel=cancel, progress=progress,
-        )
+        if options.t_first and is_T.any() and not is_T[np.isfinite(lo)].all():
+            # stage 1: the targets alone (same shapes: the others get an empty box)
+            lo1, hi1 = np.where(is_T, lo, x0), np.where(is_T, hi, x0)
+            stage1 = solvers.solve_least_squares(
+                res_fn, x0, lo1, hi1, jac_fn=jac_fn, batched=batched, shared=shared,
+                backend=options.backend, max_iter=min(options.max_iter, 20),
+                max_time_s=remaining, ftol=options.ftol, cancel=cancel, progress=progress,
+            )
+            if stage1.status in ("non_finite", "failed"):
+                return finish(seed.copy(), stage1.status, stage1.message, stage1)
+            if stage1.status in ("cancelled", "time"):
+                sol = stage1
+            else:
+                x0 = np.clip(stage1.x, lo, hi)
+                if remaining is not None:
+                    remaining = max(options.max_time_s - (time.perf_counter() - t0), 1e-3)
+        if stage1 is None or stage1.status not in ("cancelled", "time"):
+            sol = solvers.solve_least_squares(
+                res_fn, x0, lo, hi, jac_fn=jac_fn, batched=batched, shared=shared,
+                backend=options.backend, max_iter=options.max_iter, max_time_s=remaining,
+                ftol=options.ftol, cancel=cancel, progress=progress,
+            )
+            if stage1 is not None:
+                sol.n_evals = sol.n_evals + stage1.n_evals
+                sol.n_jac = sol.n_jac + stage1.n_jac
+                sol.n_iter = sol.n_iter + stage1.n_iter
+                sol.cost0 = stage1.cost0
     except Exception as exc:  # noqa: BLE001 - the caller gets a status, not a traceback
         return finish(seed.copy(), "failed", f"the solver failed: {exc}")
     if sol.status in ("non_finite", "failed"):

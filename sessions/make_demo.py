@@ -97,6 +97,10 @@ def make_session(preset: Preset, recordings: list[Path], path: Path) -> Session:
     for ch, (lo, hi) in T_RANGE.items():
         s.set_bound(WILDCARD, ch, "T", ParamBound(lo, hi, True, None))
     s.set_bound("#", WILDCARD, "T", ParamBound(-60, 60, False, None))
+    # targets need not sit at the segment's midpoint (a sentence's contexts are asymmetric):
+    # the offset is free within +-50 ms (the trust box); the model keeps it inside the segment
+    s.set_bound(WILDCARD, WILDCARD, "dt", ParamBound(-0.5, 0.5, True, 0.05))
+    s.set_bound("#", WILDCARD, "dt", ParamBound(-0.5, 0.5, False, 0.05))
     for name in ("q_bw", "q_fw"):
         s.set_bound(WILDCARD, WILDCARD, name, ParamBound(1.0, 500.0, True, None))
     for name in ("c_bw", "c_fw"):

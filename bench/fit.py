@@ -1,0 +1,179 @@
+"""Refinement benchmark: the bundled HPRC sentence's lip opening, from the demo seed.
+
+    .venv/bin/python bench/fit.py [--naive-max-nfev N] [--skip-naive] [--skip-demo]
+
+One channel (LO), every label free on T, q_bw, q_fw, c_bw, c_fw and k_R (the rest class
+keeps its target, the recording's rest value, and its k_R = 1, which ends the resistance
+chains at the utterance's edges), the demo session's bounds and the default trust boxes.
+Compared on the same data, seed and box:
+
+* ``jaxopt``: core.refine's default backend (Levenberg-Marquardt on a sin bound transform,
+  exact Jacobian from one reverse pass), cold (first call in the process: tracing and
+  compilation included) and warm (median of 3);
+* ``scipy-jax``: core.refine's second backend (scipy least_squares TRF, the same jax
+  residuals and Jacobian);
+* ``naive``: scipy least_squares TRF with 2-point finite differences on a plain dense numpy
+  evaluation of the model (core.model.evaluate with xp=numpy) over the physical parameters:
+  what one would write without this module.
+
+Cost is half the mean squared error (mm^2) of the data residuals, the same for all. "evals"
+counts model evaluations: residual calls (the naive peer's include its finite differences);
+"jac" counts exact Jacobians. Then the whole demo session (all recordings, all channels) is
+refined cold and warm with its own settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+FREE = ("T", "q_bw", "q_fw", "c_bw", "c_fw", "k_R")
+
+
+def bench_bounds(session):
+    from core.labels import REST
+    from core.session import ParamBound
+
+    def bound(ph, ch, name):
+        b = session.bound(ph, ch, name)
+        free = name in FREE and not (ph == REST and name in ("T", "k_R"))
+        return ParamBound(b.lower, b.upper, free, b.trust)
+
+    return bound
+
+
+def naive_fit(rec, preset, keys, lo, hi, x0, max_nfev):
+    """scipy TRF with finite differences on the dense numpy model."""
+    from scipy.optimize import least_squares
+
+    from core import metrics, model
+
+    labels = [s.label for s in rec.phones]
+    start = np.array([s.start for s in rec.phones])
+    end = np.array([s.end for s in rec.phones])
+    obs = rec.channels["LO"]
+    ok = ~np.isnan(obs)
+    rest = rec.rest["LO"]
+    rate = metrics.recording_rate(rec, preset)
+    w = 1.0 / math.sqrt(ok.sum())
+    count = [0]
+
+    def fun(x):
+        count[0] += 1
+        q = preset.copy()
+        for k, v in zip(keys, x, strict=True):
+            q.phonemes.setdefault(k[0], {}).setdefault(k[1], {})[k[2]] = float(v)
+        p = q.segment_params(labels, "LO", rate)
+        f = model.evaluate(rec.times, start, end, p, q.variant)
+        return np.where(ok, f + rest - np.where(ok, obs, 0.0), 0.0) * w
+
+    t0 = time.perf_counter()
+    sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", jac="2-point",
+                        max_nfev=max_nfev)
+    return time.perf_counter() - t0, count[0], float(sol.cost), sol
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--naive-max-nfev", type=int, default=None,
+                    help="cap the naive peer's iterations (default: run to its own stop)")
+    ap.add_argument("--skip-naive", action="store_true")
+    ap.add_argument("--skip-demo", action="store_true")
+    ap.add_argument("--max-iter", type=int, default=200)
+    args = ap.parse_args()
+
+    import jax  # noqa: F401  (imported before timing: the import is not compilation)
+
+    from core.refine import RefineOptions, prepare_problem, refine
+    from core.session import Session
+
+    session = Session.load(ROOT / "sessions" / "hprc.json")
+    recs, problems = session.load_recordings()
+    if problems:
+        print("\n".join(problems), file=sys.stderr)
+        return 2
+    rec = recs[0]
+    seed = session.preset
+    bounds = bench_bounds(session)
+    name = Path(rec.path).name
+    rows = []
+
+    def run(backend, label):
+        opts = RefineOptions(channels=["LO"], backend=backend, max_iter=args.max_iter,
+                             max_time_s=None)
+        t0 = time.perf_counter()
+        r = refine([rec], seed, bounds, opts)
+        cold = time.perf_counter() - t0
+        warm = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            r = refine([rec], seed, bounds, opts)
+            warm.append(time.perf_counter() - t0)
+        rows.append({"peer": label, "warm": statistics.median(warm), "cold": cold,
+                     "evals": r.n_evals, "jac": r.n_jac, "cost": r.per_channel["LO"]["cost"],
+                     "mae": r.after[name]["LO"].mae_mm, "status": r.status})
+        return r
+
+    res = run("jaxopt", "jaxopt (LM)")
+    n_free = len(res.free)
+    run("scipy", "scipy-jax (TRF)")
+
+    if not args.skip_naive:
+        problem = prepare_problem([rec], seed, bounds, RefineOptions(channels=["LO"]))
+        keys = problem.keys[0]
+        lo = np.array([problem.bound_info[k][2] for k in keys])
+        hi = np.array([problem.bound_info[k][3] for k in keys])
+        x0 = np.array([seed.get(*k) for k in keys])
+        t, n, cost, sol = naive_fit(rec, seed, keys, lo, hi, x0, args.naive_max_nfev)
+        q = seed.copy()
+        for k, v in zip(keys, sol.x, strict=True):
+            q.set(*k, float(v))
+        from core.metrics import recording_errors
+
+        mae = recording_errors(q, rec, ["LO"])["LO"].mae_mm
+        rows.append({"peer": "naive (TRF, FD, numpy)", "warm": t, "cold": t, "evals": n,
+                     "jac": 0, "cost": cost, "mae": mae,
+                     "status": "converged" if sol.status > 0 else "max_nfev"})
+
+    naive = rows[-1] if not args.skip_naive else None
+    print(f"HPRC {name}, LO, {n_free} free parameters "
+          f"({', '.join(FREE)}), {rec.channels['LO'].size} frames, {len(rec.phones)} phones")
+    print(f"{'peer':<24} {'warm s':>8} {'cold s':>8} {'evals':>7} {'jac':>5} "
+          f"{'cost mm^2':>11} {'MAE mm':>7} {'x naive':>8}  status")
+    for r in rows:
+        ratio = "" if naive is None else f"{naive['warm'] / r['warm']:8.0f}"
+        print(f"{r['peer']:<24} {r['warm']:8.3f} {r['cold']:8.3f} {r['evals']:7d} "
+              f"{r['jac']:5d} {r['cost']:11.5f} {r['mae']:7.3f} {ratio:>8}  {r['status']}")
+
+    if not args.skip_demo:
+        demo = Session.load(ROOT / "sessions" / "demo.json")
+        drecs, dprob = demo.load_recordings()
+        opts = RefineOptions.from_settings(demo.settings, demo.fit_channels, max_time_s=None)
+        times = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            dres = refine(drecs, demo.preset, demo, opts)
+            times.append(time.perf_counter() - t0)
+        maes = [e.mae_mm for chs in dres.after.values() for e in chs.values()
+                if math.isfinite(e.mae_mm)]
+        before = [e.mae_mm for chs in dres.before.values() for e in chs.values()
+                  if math.isfinite(e.mae_mm)]
+        print(f"whole demo session: {len(drecs)} recordings ({len(dres.before)} with phones), "
+              f"channels {' '.join(dres.options.channels)}, {len(dres.free)} free parameters: "
+              f"cold {times[0]:.2f} s, warm {times[1]:.2f} s, {dres.n_evals} evals, "
+              f"{dres.status}; mean MAE {statistics.mean(before):.3f} -> "
+              f"{statistics.mean(maes):.3f} mm")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
