@@ -85,9 +85,14 @@ class RefineOptions:
     ``perturb`` times the trust half-width, drawn with ``random_seed``; the best is kept.
     ``ftol``: relative cost decrease at which an accepted step counts as converged.
     ``corr_threshold``: |r| above which a parameter pair is reported as strongly correlated.
-    ``t_first``: first fit the targets alone (the trajectory is linear in them, so this stage
-    converges in a few iterations), then everything free from there; this keeps the full
-    fit from wandering off while the targets are still far off.
+    ``damping``: Levenberg-Marquardt's initial damping, relative to the largest diagonal
+    entry of J^T J (jaxopt backend). ``t_first``: first fit the targets alone (the
+    trajectory is linear in them, so this stage converges in a few iterations), then
+    everything free from there; this keeps the full fit from wandering off while the targets
+    are still far off. ``max_rate_hz``: the fit uses every k-th frame of a recording sampled
+    faster than this (lip movements have no energy above ~15 Hz, so 100 Hz loses nothing the
+    model can follow); the errors before and after are always reported on all frames. None =
+    every frame.
     """
 
     channels: list[str] = field(default_factory=lambda: ["LO"])
@@ -103,6 +108,8 @@ class RefineOptions:
     ftol: float = 1e-9
     corr_threshold: float = 0.9
     t_first: bool = True
+    damping: float = 1e-6
+    max_rate_hz: float | None = 100.0
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -131,6 +138,8 @@ class RefineOptions:
             raise ValueError("no channel to fit")
         if self.max_iter < 1:
             raise ValueError("max_iter must be at least 1")
+        if self.max_rate_hz is not None and not self.max_rate_hz > 0:
+            raise ValueError("max_rate_hz must be positive (or None for every frame)")
         if self.max_time_s is not None and not self.max_time_s > 0:
             raise ValueError("max_time_s must be positive")
         if not (self.reg_lambda >= 0 and math.isfinite(self.reg_lambda)):
@@ -392,7 +401,12 @@ def prepare_problem(
     shared_recs, obs_l, mask_l, rest_l = [], [], [], []
     n_data = np.zeros(len(channels))
     for r, pl in zip(recs, phon_lists, strict=True):
-        times = np.asarray(r.times, float)
+        times_all = np.asarray(r.times, float)
+        step = 1
+        if options.max_rate_hz is not None and times_all.size > 1:
+            rate = float(getattr(r, "rate", 0.0) or 1.0 / np.median(np.diff(times_all)))
+            step = max(1, int(math.floor(rate / options.max_rate_hz + 1e-9)))
+        times = times_all[::step]
         start = np.asarray([s.start for s in r.phones], float)
         end = np.asarray([s.end for s in r.phones], float)
         rate = metrics.recording_rate(r, preset)
@@ -407,7 +421,7 @@ def prepare_problem(
         for c, ch in enumerate(channels):
             if ch not in r.channels:
                 continue
-            y = np.asarray(r.channels[ch], float)
+            y = np.asarray(r.channels[ch], float)[::step]
             ok = ~np.isnan(y)
             ob[c] = np.where(ok, y, 0.0)
             mk[c] = ok
@@ -748,6 +762,7 @@ def refine(
                 res_fn, x0, lo1, hi1, jac_fn=jac_fn, batched=batched, shared=shared,
                 backend=options.backend, max_iter=min(options.max_iter, 20),
                 max_time_s=remaining, ftol=options.ftol, cancel=cancel, progress=progress,
+                damping=options.damping,
             )
             if stage1.status in ("non_finite", "failed"):
                 return finish(seed.copy(), stage1.status, stage1.message, stage1)
@@ -761,7 +776,7 @@ def refine(
             sol = solvers.solve_least_squares(
                 res_fn, x0, lo, hi, jac_fn=jac_fn, batched=batched, shared=shared,
                 backend=options.backend, max_iter=options.max_iter, max_time_s=remaining,
-                ftol=options.ftol, cancel=cancel, progress=progress,
+                ftol=options.ftol, cancel=cancel, progress=progress, damping=options.damping,
             )
             if stage1 is not None:
                 sol.n_evals = sol.n_evals + stage1.n_evals

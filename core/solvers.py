@@ -97,13 +97,13 @@ _CACHE: dict[tuple, Any] = {}
 _CACHE_LOCK = threading.Lock()
 
 
-def _jaxopt_fns(residual_fn: ResidualFn, jac_fn: ResidualFn | None, damping: float) -> Any:
+def _jaxopt_fns(residual_fn: ResidualFn, jac_fn: ResidualFn | None) -> Any:
     """(init, step) jitted and batched over the leading axis, in coordinates ``y = z * scale``.
 
     ``scale`` is all ones: scaling by the Jacobian's column norms (Marquardt's diagonal) was
     measured to converge worse on the model's problems, whose weakly determined directions
     then take large steps."""
-    key = ("jaxopt", residual_fn, jac_fn, damping)
+    key = ("jaxopt", residual_fn, jac_fn)
     with _CACHE_LOCK:
         hit = _CACHE.get(key)
         if hit is not None:
@@ -121,17 +121,19 @@ def _jaxopt_fns(residual_fn: ResidualFn, jac_fn: ResidualFn | None, damping: flo
 
     solver = jaxopt.LevenbergMarquardt(
         residual_fun=r_y, materialize_jac=True, solver="cholesky",
-        damping_parameter=damping, maxiter=1, jit=False,
+        damping_parameter=1.0, maxiter=1, jit=False,
     )
     # jaxopt 0.8.5 ignores ``jac_fun`` when the Jacobian is materialised: set it directly
     object.__setattr__(solver, "_jac_fun", j_y)
     axes = (0, 0, 0, 0, 0, None)
 
-    def init(y, lo, width, scale, b, s):
+    def init(y, lo, width, scale, damping, b, s):
         st = jax.vmap(solver.init_state, in_axes=axes)(y, lo, width, scale, b, s)
-        # the same dtypes as after an update, so the step compiles once
+        # the same dtypes as after an update, so the step compiles once; the initial
+        # damping is damping * max(diag(J^T J)) (an argument, so it needs no recompile)
         return st._replace(increase_factor=jnp.asarray(st.increase_factor, jnp.float64),
-                           iter_num=jnp.asarray(st.iter_num, jnp.int64))
+                           iter_num=jnp.asarray(st.iter_num, jnp.int64),
+                           damping_factor=st.damping_factor * damping)
 
     def step(y, st, done, lo, width, scale, b, s):
         y_new, st_new = jax.vmap(solver.update, in_axes=(0,) + axes)(
@@ -221,7 +223,7 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
                   max_time_s, ftol, cancel, progress, damping) -> LSQSolution:
     t0 = time.perf_counter()
     B, P = x0.shape
-    init, step = _jaxopt_fns(residual_fn, jac_fn, float(damping))
+    init, step = _jaxopt_fns(residual_fn, jac_fn)
     width = upper - lower
     z0 = _to_z(x0, lower, width)
     lo_j, w_j = jnp.asarray(lower), jnp.asarray(width)
@@ -238,7 +240,7 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
     try:
         scale = jnp.ones_like(jnp.asarray(z0))
         y = jnp.asarray(z0) * scale
-        state = init(y, lo_j, w_j, scale, batched, shared)
+        state = init(y, lo_j, w_j, scale, jnp.full((B,), float(damping)), batched, shared)
         value = np.asarray(state.value, dtype=float)
     except Exception as exc:  # noqa: BLE001 - reported, never raised
         nan = np.full(B, np.nan)
