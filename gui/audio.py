@@ -1,7 +1,8 @@
 """Audio playback of a recording with a moving cursor, through QtMultimedia when it is there.
 
-PySide6-Essentials ships no QtMultimedia; with PySide6-Addons installed (and an audio device)
-playback works, otherwise the action is disabled with a tooltip saying why.
+QtMultimedia comes with PySide6-Addons and needs the system's audio libraries (PulseAudio,
+VA-API); with them and an audio device playback works, otherwise the action is disabled
+with a tooltip saying why.
 """
 
 from __future__ import annotations
@@ -17,11 +18,14 @@ from PySide6 import QtCore
 from core.errors import UserError
 
 
-def _multimedia() -> Any | None:
+def _multimedia() -> tuple[Any | None, str]:
+    """QtMultimedia, or None and why not (not installed, or a system library missing)."""
     try:
-        return importlib.import_module("PySide6.QtMultimedia")
-    except ImportError:
-        return None
+        return importlib.import_module("PySide6.QtMultimedia"), ""
+    except ModuleNotFoundError:
+        return None, "Qt Multimedia is not installed (pip install PySide6-Addons)"
+    except ImportError as exc:  # e.g. libpulse.so.0 or libva-drm.so.2 missing
+        return None, f"Qt Multimedia cannot load: {exc}"
 
 
 class AudioPlayer(QtCore.QObject):
@@ -32,7 +36,7 @@ class AudioPlayer(QtCore.QObject):
 
     def __init__(self, parent: QtCore.QObject | None = None) -> None:
         super().__init__(parent)
-        self.mm = _multimedia()
+        self.mm, self._why_not = _multimedia()
         self._player: Any = None
         self._output: Any = None
         self._tmp: Path | None = None
@@ -45,7 +49,7 @@ class AudioPlayer(QtCore.QObject):
         if recording is None or getattr(recording, "audio", None) is None:
             return False, "this recording has no audio"
         if self.mm is None:
-            return False, "Qt Multimedia is not installed (pip install PySide6-Addons)"
+            return False, self._why_not
         try:
             devices = self.mm.QMediaDevices.audioOutputs()
         except Exception:  # pragma: no cover - backend specific

@@ -362,10 +362,13 @@ def test_overlay_aligned_at_a_phone(qtbot):
     assert d.xData[0] == pytest.approx(b.times[0] + shift)
 
 
-def test_audio_is_disabled_with_a_reason(qtbot):
+def test_audio_is_disabled_with_a_reason_where_it_cannot_play(qtbot):
     win = make_window(qtbot)
-    assert not win.act_play.isEnabled()
-    assert "unavailable" in win.act_play.toolTip()
+    ok, why = win.player.can_play(win.doc.recording)
+    if ok:
+        pytest.skip("this machine can play audio")
+    assert why and not win.act_play.isEnabled()
+    assert f"unavailable: {why}" in win.act_play.toolTip()
 
 
 # -- the bundled demo session: real recordings ----------------------------------------------
