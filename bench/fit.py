@@ -14,7 +14,9 @@ Compared on the same data, seed and box:
   residuals and Jacobian);
 * ``naive``: scipy least_squares TRF with 2-point finite differences on a plain dense numpy
   evaluation of the model (core.model.evaluate with xp=numpy) over the physical parameters:
-  what one would write without this module.
+  what one would write without this module. It runs until its cost reaches jaxopt's final
+  cost (so the ratio is at equal cost), its own convergence, or ``--naive-max-s``; its row
+  says which.
 
 Cost is half the mean squared error (mm^2) of the data residuals, the same for all. "evals"
 counts model evaluations: residual calls (the naive peer's include its finite differences);
@@ -51,8 +53,13 @@ def bench_bounds(session):
     return bound
 
 
-def naive_fit(rec, preset, keys, lo, hi, x0, max_nfev):
-    """scipy TRF with finite differences on the dense numpy model."""
+def naive_fit(rec, preset, keys, lo, hi, x0, target, max_s):
+    """scipy TRF with 2-point finite differences on the dense numpy model.
+
+    Parameters go straight into per-segment arrays (no preset objects in the loop). Stops at
+    its own convergence, when its cost reaches ``target``, or after ``max_s`` seconds;
+    returns (seconds, evaluations, cost, x, how it stopped, seconds to reach ``target``).
+    """
     from scipy.optimize import least_squares
 
     from core import metrics, model
@@ -62,30 +69,46 @@ def naive_fit(rec, preset, keys, lo, hi, x0, max_nfev):
     end = np.array([s.end for s in rec.phones])
     obs = rec.channels["LO"]
     ok = ~np.isnan(obs)
+    y = np.where(ok, obs, 0.0)
     rest = rec.rest["LO"]
     rate = metrics.recording_rate(rec, preset)
+    base = preset.segment_params(labels, "LO", rate)
+    phon = preset.label_map.map_all(labels)
+    where = [(k[2], np.array([i for i, p in enumerate(phon) if p == k[0]])) for k in keys]
     w = 1.0 / math.sqrt(ok.sum())
     count = [0]
+    best = {"cost": math.inf, "t_target": None}
+    t0 = time.perf_counter()
 
     def fun(x):
         count[0] += 1
-        q = preset.copy()
-        for k, v in zip(keys, x, strict=True):
-            q.phonemes.setdefault(k[0], {}).setdefault(k[1], {})[k[2]] = float(v)
-        p = q.segment_params(labels, "LO", rate)
-        f = model.evaluate(rec.times, start, end, p, q.variant)
-        return np.where(ok, f + rest - np.where(ok, obs, 0.0), 0.0) * w
+        p = {n: v.copy() for n, v in base.items()}
+        for (name, idx), v in zip(where, x, strict=True):
+            p[name][idx] = v
+        f = model.evaluate(rec.times, start, end, p, preset.variant)
+        r = np.where(ok, f + rest - y, 0.0) * w
+        c = 0.5 * float(r @ r)
+        if c < best["cost"]:
+            best["cost"] = c
+            if c <= target and best["t_target"] is None:
+                best["t_target"] = time.perf_counter() - t0
+        return r
 
-    t0 = time.perf_counter()
+    def callback(intermediate_result):
+        return best["t_target"] is not None or time.perf_counter() - t0 > max_s
+
     sol = least_squares(fun, x0, bounds=(lo, hi), method="trf", jac="2-point",
-                        max_nfev=max_nfev)
-    return time.perf_counter() - t0, count[0], float(sol.cost), sol
+                        callback=callback)
+    t = time.perf_counter() - t0
+    how = ("reached the target" if best["t_target"] is not None
+           else "time cap" if sol.status == -2 else "converged")
+    return t, count[0], float(sol.cost), sol.x, how, best["t_target"]
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--naive-max-nfev", type=int, default=None,
-                    help="cap the naive peer's iterations (default: run to its own stop)")
+    ap.add_argument("--naive-max-s", type=float, default=1800.0,
+                    help="wall-time cap of the naive peer (s)")
     ap.add_argument("--skip-naive", action="store_true")
     ap.add_argument("--skip-demo", action="store_true")
     ap.add_argument("--max-iter", type=int, default=200)
@@ -133,16 +156,17 @@ def main() -> int:
         lo = np.array([problem.bound_info[k][2] for k in keys])
         hi = np.array([problem.bound_info[k][3] for k in keys])
         x0 = np.array([seed.get(*k) for k in keys])
-        t, n, cost, sol = naive_fit(rec, seed, keys, lo, hi, x0, args.naive_max_nfev)
+        target = rows[0]["cost"]
+        t, n, cost, x, how, t_target = naive_fit(rec, seed, keys, lo, hi, x0, target,
+                                                 args.naive_max_s)
         q = seed.copy()
-        for k, v in zip(keys, sol.x, strict=True):
+        for k, v in zip(keys, x, strict=True):
             q.set(*k, float(v))
         from core.metrics import recording_errors
 
         mae = recording_errors(q, rec, ["LO"])["LO"].mae_mm
         rows.append({"peer": "naive (TRF, FD, numpy)", "warm": t, "cold": t, "evals": n,
-                     "jac": 0, "cost": cost, "mae": mae,
-                     "status": "converged" if sol.status > 0 else "max_nfev"})
+                     "jac": 0, "cost": cost, "mae": mae, "status": how})
 
     naive = rows[-1] if not args.skip_naive else None
     print(f"HPRC {name}, LO, {n_free} free parameters "
@@ -157,7 +181,8 @@ def main() -> int:
     if not args.skip_demo:
         demo = Session.load(ROOT / "sessions" / "demo.json")
         drecs, dprob = demo.load_recordings()
-        opts = RefineOptions.from_settings(demo.settings, demo.fit_channels, max_time_s=None)
+        opts = RefineOptions.from_settings(demo.settings, demo.fit_channels)
+        opts.max_time_s = None  # measure the whole fit, not the session's cap
         times = []
         for _ in range(2):
             t0 = time.perf_counter()
