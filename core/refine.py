@@ -27,8 +27,8 @@ Speed
     Parameters are optimised in internal coordinates (log for ``q``) through a bound transform
     (:mod:`core.solvers`). The Jacobian is exact and cheap: every frame gets its own copy of
     the per-segment parameters, so one reverse pass of the summed trajectory gives
-    dF(t)/d(segment parameter) for all frames and segments at once, which a one-hot matrix
-    then sums into the free parameters. Compiled functions are cached by problem structure
+    dF(t)/d(segment parameter) for all frames and segments at once, which a segment sum
+    then gathers into the free parameters. Compiled functions are cached by problem structure
     (segments and frames per recording, number of free parameters, batch size).
 """
 
