@@ -20,6 +20,22 @@ def demo_session() -> Path:
     return pkg.resolve().parent / "sessions" / "demo.json"
 
 
+def collect_garbage_on_the_main_thread() -> None:
+    """Move Python's cyclic garbage collection onto the GUI thread (once per application).
+
+    Collected in the refinement thread, a Qt object left in a reference cycle would be
+    destroyed there: Qt then holds its connection lock while PySide waits for the GIL that
+    the main thread holds, and both stop. pyqtgraph's collector disables automatic
+    collection and collects on a main-thread timer instead.
+    """
+    from pyqtgraph.util.garbage_collector import GarbageCollector
+    from PySide6 import QtWidgets
+
+    app = QtWidgets.QApplication.instance()
+    if app is not None and getattr(app, "_coartic_gc", None) is None:
+        app._coartic_gc = GarbageCollector(interval=0.5)
+
+
 def application(argv: list[str] | None = None) -> Any:
     """The QApplication (created once), with the names QSettings uses."""
     from PySide6 import QtWidgets
@@ -34,6 +50,7 @@ def application(argv: list[str] | None = None) -> Any:
     import pyqtgraph as pg
 
     pg.setConfigOptions(antialias=True, background="w", foreground="k")
+    collect_garbage_on_the_main_thread()
     return app
 
 

@@ -14,6 +14,7 @@ from core.errors import UserError
 from core.preset import Preset, write_json_atomic
 
 from . import audio, backend
+from .app import collect_garbage_on_the_main_thread
 from .commands import AddRecording, DecideProposal, MoveTarget, RemoveRecording, ReplacePreset
 from .curves import segments_of
 from .document import ALL, Document
@@ -57,6 +58,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def __init__(self, doc: Document | None = None, *, autosave: bool = True) -> None:
         super().__init__()
+        collect_garbage_on_the_main_thread()
         self.setAcceptDrops(True)
         self.setWindowIcon(self.style().standardIcon(
             QtWidgets.QStyle.StandardPixmap.SP_FileDialogContentsView))
