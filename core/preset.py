@@ -6,10 +6,7 @@ arrays that :mod:`core.model` evaluates, applying the label map and the speech r
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .errors import FormatError
+from .jsonio import read_json_file, write_json_atomic
 from .labels import REST, LabelMap
 from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, PARAM_SPECS, VARIANTS
 
@@ -201,17 +199,7 @@ class Preset:
     @classmethod
     def load(cls, path: str | Path) -> Preset:
         """Read a preset file; FormatError names the file and the problem."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise FormatError("no such file", path) from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise FormatError(f"cannot read the preset ({exc})", path) from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"not valid JSON (line {exc.lineno}: {exc.msg})", path) from None
+        data = read_json_file(path, "preset")
         try:
             return cls.from_json(data)
         except ValueError as exc:
@@ -219,42 +207,6 @@ class Preset:
 
     def save(self, path: str | Path) -> None:
         write_json_atomic(path, self.to_json())
-
-
-def _read_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()  # once, at import: os.umask is process-wide
-
-
-def write_json_atomic(path: str | Path, data: Any) -> None:
-    """Write JSON so that a crash never leaves a half-written file: temp file, fsync, rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        # mkstemp makes the file private; give it the mode an ordinary new file would get
-        # (or keep the mode of the file it replaces)
-        try:
-            mode = path.stat().st_mode & 0o777
-        except FileNotFoundError:
-            mode = 0o666 & ~_UMASK
-        os.chmod(tmp, mode)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=2, sort_keys=False, allow_nan=False)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def is_rest(phoneme: str) -> bool:

@@ -30,7 +30,6 @@ fsync, rename), so a crash mid-save leaves the previous file intact.
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import importlib
 import json
 import math
@@ -41,9 +40,11 @@ from pathlib import Path
 from typing import Any
 
 from .errors import FormatError, UserError
+from .jsonio import read_json_file, write_json_atomic
 from .labels import REST, LabelMap
 from .params import CHANNELS, PARAM_SPECS, VARIANTS
-from .preset import Preset, write_json_atomic
+from .preset import Preset
+from .recording import file_checksum
 
 FORMAT = "coartic-session"
 SCHEMA_VERSION = 1
@@ -187,13 +188,6 @@ class RecordingRef:
         )
 
 
-def file_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _recordings_module() -> Any:
@@ -440,7 +434,7 @@ class Session:
         mp = getattr(rec, "mapping", None)
         ref = RecordingRef(
             path=self._relative(path, self.folder) if self.path else path.as_posix(),
-            sha256=file_sha256(path),
+            sha256=file_checksum(path),
             format=getattr(rec, "format", format),
             mapping=mp.to_json() if hasattr(mp, "to_json") else None,
             labels=None if labels is None else (
@@ -459,7 +453,7 @@ class Session:
                             f"at {path}", ref.path)
         if ref.sha256 and not accept_changed:
             try:
-                digest = file_sha256(path)
+                digest = file_checksum(path)
             except OSError as exc:
                 raise UserError(f"cannot read the recording ({exc})", ref.path) from None
             if digest != ref.sha256:
@@ -613,19 +607,9 @@ class Session:
     @classmethod
     def load(cls, path: str | Path) -> Session:
         """Read a session file; FormatError names the file and the problem."""
-        path = Path(path)
+        data = read_json_file(path, "session")
         try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise FormatError("no such file", path) from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise FormatError(f"cannot read the session ({exc})", path) from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"not valid JSON (line {exc.lineno}: {exc.msg})", path) from None
-        try:
-            return cls.from_json(data, path=path)
+            return cls.from_json(data, path=Path(path))
         except ValueError as exc:
             raise FormatError(f"not a valid session: {exc}", path) from None
 
@@ -684,5 +668,5 @@ def now_iso() -> str:
 __all__ = [
     "DEFAULT_FREE", "DEFAULT_SETTINGS", "DEFAULT_TRUST", "FORMAT", "MIGRATIONS",
     "SCHEMA_VERSION", "HistoryEntry", "ParamBound", "RecordingRef", "Session",
-    "default_bound", "default_trust", "export_preset", "file_sha256", "migrate", "now_iso",
+    "default_bound", "default_trust", "export_preset", "migrate", "now_iso",
 ]

@@ -11,7 +11,8 @@ import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.errors import UserError
-from core.preset import Preset, write_json_atomic
+from core.jsonio import write_json_atomic
+from core.preset import Preset
 
 from . import audio, backend
 from .app import collect_garbage_on_the_main_thread
