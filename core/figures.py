@@ -48,6 +48,16 @@ def _panel(ax, t, start, end, p, labels, *, resistance=True, shape=True, title="
     return f
 
 
+def _save(fig, path: Path, title: str | None = None) -> None:
+    import matplotlib.pyplot as plt
+
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def figure_1(path: Path) -> None:
     """Three overlapping dominances (eq. 1) and the trajectory they make (eq. 2)."""
     import matplotlib.pyplot as plt
@@ -60,9 +70,7 @@ def figure_1(path: Path) -> None:
            title="Fig. 1 - dominance functions (dotted) and the resulting parameter curve")
     ax.set_ylabel("parameter value / dominance")
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def figure_2(path: Path) -> None:
@@ -81,11 +89,7 @@ def figure_2(path: Path) -> None:
                title=f"{name} speech rate ({dur * 1000:.0f} ms phones)")
     axes[0].set_ylabel("parameter value / dominance")
     axes[0].legend(fontsize=8, loc="upper right")
-    fig.suptitle("Fig. 2 - a peaked (c < 1) and a flat-topped (c > 1) dominance at three rates",
-                 fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, "Fig. 2 - a peaked (c < 1) and a flat-topped (c > 1) dominance at three rates")
 
 
 def figure_3(path: Path) -> None:
@@ -106,11 +110,8 @@ def figure_3(path: Path) -> None:
                     arrowprops={"arrowstyle": "->"}, fontsize=9)
     axes[0].set_ylabel("lip opening (normalised)")
     axes[0].legend(fontsize=8, loc="upper right")
-    fig.suptitle("Fig. 3 - temporal resistance lets bilabials reach their target at a fast rate",
-                 fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, "Fig. 3 - temporal resistance lets bilabials reach their target at a "
+          "fast rate")
 
 
 def figure_4(path: Path) -> None:
@@ -142,10 +143,7 @@ def figure_4(path: Path) -> None:
            title="(b) b_fw = -0.7, p_fw = 0.4 on /u/: strong fall-off, then slow release")
     ax.legend(fontsize=8, loc="upper right")
     axes[0].set_ylabel("parameter value")
-    fig.suptitle("Fig. 4 - the shape function", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, "Fig. 4 - the shape function")
 
 
 FIGURES = {
