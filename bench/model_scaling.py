@@ -3,9 +3,10 @@
 Synthetic utterances of 100 to 100,000 phones (see bench/_utterances.py), 6 channels, at
 100 Hz and 500 Hz. Prints seconds per evaluation of all 6 channels for each path, their
 ratio, the largest difference between them (mm), and the fast path's cost per frame and
-channel (flat when the cost grows linearly). The dense formula is only run where its
-(frames x phones) matrix stays below a memory budget; above that its time is extrapolated
-from the largest measured size (marked ~) — it grows with frames x phones.
+channel (flat when the cost grows linearly). Where the dense formula would take more than
+a few seconds it is run on an evenly spaced sample of the frames (its cost per frame does
+not depend on which frames) and its time scaled to all frames (marked ~); the difference
+is then taken on that sample.
 
     .venv/bin/python bench/model_scaling.py [--quick]
 """
@@ -24,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench._utterances import CHANNELS6, inventory, utterance  # noqa: E402
 from core import model  # noqa: E402
 
-DENSE_PAIRS_MAX = 1.5e8  # frames x phones x channels evaluated densely at most
+DENSE_PAIRS_MAX = 6e7  # frames x phones x channels evaluated densely at most
 
 
 def best_of(repeat: int, fn, *args) -> tuple[float, np.ndarray]:
@@ -57,7 +58,6 @@ def main() -> None:
     print(f"{'phones':>8} {'rate':>5} {'frames':>9} {'speech':>8} {'dense s':>10} "
           f"{'fast s':>9} {'ratio':>8} {'max |diff| mm':>14} {'fast us/frame/ch':>17}")
     for rate in (100, 500):
-        ref = None  # (pairs, seconds) of the largest dense run, for extrapolation
         for n in sizes:
             start, end, p = utterance(rng, n, inv)
             times = np.arange(0.0, end[-1], 1.0 / rate)
@@ -66,16 +66,18 @@ def main() -> None:
             pairs = times.size * n * len(CHANNELS6)
             if pairs <= DENSE_PAIRS_MAX:
                 t_dense, f_dense = best_of(1 if pairs > 1e7 else 3, dense, times, start, end, p)
-                diff = f"{np.abs(f_dense - f_fast).max():.1e}"
+                diff = np.abs(f_dense - f_fast).max()
                 dense_s = f"{t_dense:.4f}"
-                ref = (pairs, t_dense)
             else:
-                t_dense = ref[1] * pairs / ref[0]
-                diff = "-"
+                step = int(np.ceil(pairs / DENSE_PAIRS_MAX))
+                sample = np.arange(0, times.size, step)
+                t_part, f_dense = best_of(1, dense, times[sample], start, end, p)
+                t_dense = t_part * times.size / sample.size
+                diff = np.abs(f_dense - f_fast[:, sample]).max()
                 dense_s = f"~{t_dense:.0f}"
             per = t_fast / (times.size * len(CHANNELS6)) * 1e6
             print(f"{n:>8} {rate:>5} {times.size:>9} {end[-1] / 60:>6.1f}mn {dense_s:>10} "
-                  f"{t_fast:>9.4f} {t_dense / t_fast:>7.0f}x {diff:>14} {per:>17.2f}",
+                  f"{t_fast:>9.4f} {t_dense / t_fast:>7.0f}x {diff:>14.1e} {per:>17.2f}",
                   flush=True)
 
 
