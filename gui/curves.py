@@ -113,11 +113,14 @@ def _pack(xs: np.ndarray, show: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray
     return (out_x, *(np.where(keep_pt, y.ravel(), np.nan)[keep] for y in ys))
 
 
-def align_offset(reference: Any, other: Any, phone_index: int | None) -> float:
+def align_offset(reference: Any, other: Any, phone_index: int | None,
+                 label_map: Any = None) -> float:
     """Time shift (s) that puts ``other``'s phone ``phone_index`` at ``reference``'s.
 
-    The phone is matched by position when both label sequences agree there, else by the
-    first phone of ``other`` with the same label; no match (or no index) gives 0.
+    Phones are compared as model phonemes when a ``label_map`` is given (so HPRC's ``S`` and
+    MOCHA's ``s`` match), else by their raw labels. The phone is matched by position when both
+    sequences agree there, else by the first phone of ``other`` with the same phoneme; no
+    match (or no index) gives 0.
     """
     if phone_index is None:
         return 0.0
@@ -125,11 +128,12 @@ def align_offset(reference: Any, other: Any, phone_index: int | None) -> float:
     oth = segments_of(other)
     if not 0 <= phone_index < len(ref):
         return 0.0
-    label = ref[phone_index].label
-    if phone_index < len(oth) and oth[phone_index].label == label:
+    key = label_map if label_map is not None else (lambda label: label)
+    want = key(ref[phone_index].label)
+    if phone_index < len(oth) and key(oth[phone_index].label) == want:
         match = oth[phone_index]
     else:
-        match = next((s for s in oth if s.label == label), None)
+        match = next((s for s in oth if key(s.label) == want), None)
     if match is None:
         return 0.0
     return float(ref[phone_index].start - match.start)

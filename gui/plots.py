@@ -348,7 +348,7 @@ class ChannelPlot(QtCore.QObject):
                 d.setData([], [])
                 m.setData([], [])
                 continue
-            off = align_offset(rec, other, doc.align_phone)
+            off = align_offset(rec, other, doc.align_phone, doc.preset.label_map)
             oc = channel_curves(doc.preset, other, self.channel, offset=off, preset_only=True)
             d.setData(oc.times, oc.observed if oc.observed is not None else [])
             m.setData(oc.times, oc.model)
