@@ -1,11 +1,19 @@
-"""Shared pieces of the GUI tests: isolated settings, synthetic recordings, real mouse input.
+"""Shared pieces of the GUI tests: isolated settings, the bundled real recordings, real mouse
+input, and one synthetic recording for what only synthetic data can show.
 
 Imported by ``tests/test_gui*.py`` (``from conftest_gui import ...``); not a pytest conftest,
 so the rest of the suite never imports Qt.
+
+By default a window shows the real HPRC sentence ``data/hprc/F01_B01_S01_R01_N.mat`` ("the
+birch canoe slid on the smooth planks", ARPAbet labels ``DH AH0 B ER1 ...``) under the HPRC
+demo session ``sessions/hprc.json`` (the demo preset ``sessions/demo_preset.json``, its bounds
+and settings). Recordings are loaded once per test run and shared read-only.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,10 +28,54 @@ from PySide6 import QtCore, QtGui, QtWidgets  # noqa: E402
 from core import synthesis  # noqa: E402
 from core.preset import Preset  # noqa: E402
 
-#: the phone sequence of the synthetic recordings (ARPAbet, as HPRC labels it)
-LABELS = "sil DH AH0 B ER1 CH K AH0 N UW1 S L IH1 D sil".split()
+ROOT = Path(__file__).resolve().parent.parent
+HPRC = ROOT / "data" / "hprc" / "F01_B01_S01_R01_N.mat"
+MOCHA = ROOT / "data" / "mocha" / "fsew0_001.ema"
+HPRC_SESSION = ROOT / "sessions" / "hprc.json"
+DEMO_PRESET = ROOT / "sessions" / "demo_preset.json"
 
 
+@functools.cache
+def _load(path: Path) -> Any:
+    from core.loaders import load_recording
+
+    if not path.exists():
+        pytest.skip(f"{path} is not bundled")
+    return load_recording(path)
+
+
+def hprc_recording() -> Any:
+    """The real HPRC recording (loaded once; do not modify it)."""
+    return _load(HPRC)
+
+
+def mocha_recording() -> Any:
+    """The real MOCHA-TIMIT recording fsew0_001 (loaded once; do not modify it)."""
+    return _load(MOCHA)
+
+
+def demo_preset() -> Preset:
+    """A fresh copy of the demo preset (phonetic rules of thumb, not fitted)."""
+    return _demo_preset().copy()
+
+
+@functools.cache
+def _demo_preset() -> Preset:
+    return Preset.load(DEMO_PRESET)
+
+
+def hprc_session() -> Any:
+    """A fresh, unsaved copy of the HPRC demo session (its recording by absolute path, so a
+    test can never write over the bundled session file)."""
+    from core.session import Session
+
+    s = Session.load(HPRC_SESSION)
+    s.recordings = [dataclasses.replace(r, path=s.resolve(r).as_posix()) for r in s.recordings]
+    s.path = None
+    return s
+
+
+# -- synthetic data: only where a known answer is the point ---------------------------------
 @dataclass
 class Seg:
     label: str
@@ -36,7 +88,7 @@ class SynthRecording:
     """A recording made by the model itself plus noise: the shape core's Recording has."""
 
     path: Path
-    phones: list[Seg]
+    phones: list[Any]
     times: np.ndarray
     channels: dict[str, np.ndarray]
     rest: dict[str, float]
@@ -55,29 +107,18 @@ class SynthRecording:
         return float(self.times[-1] - self.times[0])
 
 
-def true_preset() -> Preset:
-    p = Preset()
-    for ph, T in {"B": -8.0, "AH": 6.0, "ER": 2.0, "UW": 1.0, "IH": 3.0, "DH": 1.5}.items():
-        p.set(ph, "LO", "T", T)
-        p.set(ph, "ULP", "T", T / 3)
-    p.set("B", "LO", "k_R", 1.0)
-    p.set("AH", "LO", "q_fw", 40.0)
-    return p
-
-
-def synth_recording(name: str = "synth_a", seed: int = 0) -> SynthRecording:
+def synthetic_on_hprc(truth: Preset, channels: tuple[str, ...] = ("LO",), noise_mm: float = 0.1,
+                      seed: int = 0) -> SynthRecording:
+    """The model's own trajectory under ``truth`` on the HPRC sentence's segmentation, time
+    base and rest values, plus Gaussian noise: a recording whose answer is known. It has the
+    real recording's shape, so a refinement of it reuses the real one's compiled functions."""
+    real = hprc_recording()
     rng = np.random.default_rng(seed)
-    d = rng.uniform(0.07, 0.12, len(LABELS))
-    d[0] = d[-1] = 0.25
-    e = np.cumsum(d)
-    s = e - d
-    phones = [Seg(lab, float(a), float(b)) for lab, a, b in zip(LABELS, s, e, strict=True)]
-    times = np.arange(0.0, e[-1], 0.01)
-    rest = {"LO": 22.0, "ULP": 8.0}
-    tp = true_preset()
-    chans = {ch: synthesis.trajectory(tp, phones, times, ch) + r
-             + rng.normal(0.0, 0.15, times.size) for ch, r in rest.items()}
-    return SynthRecording(Path(f"{name}.synthetic"), phones, times, chans, rest)
+    chans = {ch: synthesis.trajectory(truth, real.phones, real.times, ch) + real.rest[ch]
+             + rng.normal(0.0, noise_mm, real.times.size) for ch in channels}
+    return SynthRecording(Path("synthetic_on_hprc.synthetic"), list(real.phones),
+                          np.asarray(real.times), chans, {ch: real.rest[ch] for ch in channels},
+                          rate=real.rate)
 
 
 @pytest.fixture
@@ -96,15 +137,24 @@ def isolated_settings(tmp_path: Path, qapp: QtWidgets.QApplication,
 
 
 def make_window(qtbot: Any, recordings: list[Any] | None = None, session: Any = None) -> Any:
-    """A shown main window over ``recordings`` (synthetic ones by default)."""
+    """A shown main window.
+
+    By default: the real HPRC recording under the HPRC demo session. ``recordings=[]``: an
+    empty new session (to open files into). Other ``recordings`` go under ``session`` (by
+    default a new session with the demo preset).
+    """
     from core.session import Session
     from gui.app import application
     from gui.document import Document
     from gui.main_window import MainWindow
 
     application()
-    session = session or Session.new()
-    doc = Document(session, recordings if recordings is not None else [synth_recording()])
+    if recordings is None:
+        session = session or hprc_session()
+        recordings = [hprc_recording()]
+    elif session is None:
+        session = Session.new(demo_preset()) if recordings else Session.new()
+    doc = Document(session, recordings)
     doc._reset_selection()
     win = MainWindow(autosave=False)
     qtbot.addWidget(win)
