@@ -102,13 +102,13 @@ class Preset:
 
         The speech rate (phones/s) changes each target by ``T_rate * (rate - rate_ref)``.
         """
-        phon = self.label_map.map_all(labels)
-        table = {name: [] for name in PARAM_NAMES}
-        for ph in phon:
-            vals = self.params(ph, channel)
-            for name in PARAM_NAMES:
-                table[name].append(vals[name])
-        arrays = {k: np.asarray(v, dtype=float) for k, v in table.items()}
+        rows = {}  # one lookup per distinct label
+        for lab in labels:
+            if lab not in rows:
+                vals = self.params(self.label_map(lab), channel)
+                rows[lab] = [vals[name] for name in PARAM_NAMES]
+        table = np.asarray([rows[lab] for lab in labels], dtype=float).reshape(-1, len(PARAM_NAMES))
+        arrays = {name: table[:, i].copy() for i, name in enumerate(PARAM_NAMES)}
         if speech_rate is not None and self.rate_ref is not None:
             arrays["T"] = arrays["T"] + arrays["T_rate"] * (speech_rate - self.rate_ref)
         return {k: xp.asarray(v) for k, v in arrays.items()}
