@@ -64,6 +64,7 @@ class Document(QtCore.QObject):
         session = backend.load_session(path)
         doc = cls(session, parent=parent)
         doc.recordings, doc.problems = backend.load_session_recordings(session)
+        doc.phoneme = ""  # start on the recording's first phoneme, not the preset's first
         doc._reset_selection()
         return doc
 
@@ -76,6 +77,7 @@ class Document(QtCore.QObject):
         for p in paths:
             doc.recordings.append(backend.add_recording(session, p))
         doc.undo_stack.resetClean()
+        doc.phoneme = ""
         doc._reset_selection()
         return doc
 
@@ -200,6 +202,7 @@ class Document(QtCore.QObject):
         self.recordings.insert(index, recording)
         if len(self.recordings) == 1:
             self.current = 0
+            self.phoneme = ""  # the first recording: select its first phoneme
         self._reset_selection()
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)

@@ -26,7 +26,8 @@ SLIDER_STEPS = 1000
 _strokes = itertools.count(1)
 
 #: display scale and unit in the panel (dt in ms; stored in s)
-_DISPLAY = {"dt": (1000.0, "ms"), "T": (1.0, "mm")}
+_DISPLAY = {"dt": (1000.0, "ms"), "T": (1.0, "mm"), "q_bw": (1.0, "s\u207b\u1d9c"),
+            "q_fw": (1.0, "s\u207b\u1d9c")}
 _DECIMALS = {"T": 2, "dt": 1, "a": 3, "q_bw": 2, "q_fw": 2, "c_bw": 3, "c_fw": 3, "k_R": 3,
              "b_bw": 3, "b_fw": 3, "p_bw": 3, "p_fw": 3}
 _HELP = {
