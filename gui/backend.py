@@ -219,6 +219,32 @@ def proposal_rows(result: Any) -> list[tuple[str, float, float, float]]:
     return rows
 
 
+#: the recording column of a proposal's pooled row
+POOLED = "all (pooled)"
+
+
+def proposal_rows_by_recording(result: Any) -> list[tuple[str, str, float, float, float]]:
+    """(channel, recording, RMSE before, RMSE after, MAE after): for each fitted channel the
+    pooled row first (:data:`POOLED`, frame-weighted) when there are several recordings,
+    then one row per recording, so a fit that helps one recording and hurts another shows."""
+    before, after = getattr(result, "before", None), getattr(result, "after", None)
+    pooled = proposal_rows(result)
+    if not isinstance(after, dict) or not after or not all(
+            isinstance(v, dict) for v in after.values()):
+        return [(ch, "", b, a, m) for ch, b, a, m in pooled]
+    rows: list[tuple[str, str, float, float, float]] = []
+    for ch, b, a, m in pooled:
+        recs = [r for r, per in after.items() if ch in per]
+        if len(recs) > 1:
+            rows.append((ch, POOLED, b, a, m))
+        for r in recs:
+            st_b = (before or {}).get(r, {}).get(ch)
+            st_a = after[r][ch]
+            rows.append((ch, str(r), _rmse(st_b) if st_b is not None else float("nan"),
+                         _rmse(st_a), _mae(st_a)))
+    return rows
+
+
 def _describe(item: Any) -> str:
     if isinstance(item, (tuple, list)):
         return " ".join(str(x) for x in item)
@@ -268,31 +294,70 @@ def result_summary(result: Any) -> str:
         bits.append(f"random seed {seed}")
     if not getattr(result, "ok", True):
         return ", ".join(bits) + ". Nothing usable was found: see the message below."
-    return ", ".join(bits) + ". The dashed orange curve is the proposal: Accept or Reject."
+    return ", ".join(bits) + ". The dashed purple curve is the proposal: Accept or Reject."
+
+
+def _history_get(entry: Any) -> Any:
+    return entry.get if isinstance(entry, dict) else (lambda k, d=None: getattr(entry, k, d))
+
+
+def _history_when(entry: Any) -> str:
+    get = _history_get(entry)
+    when = str(get("time") or get("timestamp") or get("when") or "")
+    when = when.replace("T", " ").replace("+00:00", " UTC")
+    # to the minute: "2025-03-01 14:02:11 UTC" -> "2025-03-01 14:02 UTC"
+    head, sep, zone = when.partition(" UTC")
+    if head.count(":") == 2:
+        head = head.rsplit(":", 1)[0]
+    return head + sep + zone
+
+
+def _history_rmse(entry: Any) -> str:
+    get = _history_get(entry)
+    try:
+        rows_b, rows_a = _by_channel(get("before")), _by_channel(get("after"))
+        parts = [f"{ch} {_pooled(rows_b.get(ch, []), 'rmse'):.2f}\u2192"
+                 f"{_pooled(rows_a.get(ch, []), 'rmse'):.2f}" for ch in rows_a]
+    except Exception:
+        return ""
+    return "RMSE " + ", ".join(parts) + " mm" if parts else ""
 
 
 def history_text(entry: Any) -> str:
-    """One line per history entry (plain JSON data or an object)."""
-    get = (entry.get if isinstance(entry, dict) else lambda k, d=None: getattr(entry, k, d))
+    """One short line per history entry (plain JSON data or an object): the decision, the
+    fitted channels' RMSE before and after, when."""
+    get = _history_get(entry)
     accepted = get("accepted")
-    mark = "\u2713 accepted" if accepted else ("\u2717 rejected" if accepted is False else "")
-    when = get("time") or get("timestamp") or get("when") or ""
-    seed = get("random_seed")
+    mark = ("\u2713 accepted" if accepted else
+            "\u2717 rejected" if accepted is False else "\u2026 undecided")
     chans = get("channels") or get("fit_channels") or ""
     if isinstance(chans, (list, tuple)):
-        chans = ",".join(chans)
-    before, after = get("before"), get("after")
-    rmse = ""
-    try:
-        rows_b, rows_a = _by_channel(before), _by_channel(after)
-        parts = [f"{ch} {_pooled(rows_b.get(ch, []), 'rmse'):.2f}\u2192"
-                 f"{_pooled(rows_a.get(ch, []), 'rmse'):.2f}" for ch in rows_a]
-        rmse = "RMSE " + ", ".join(parts) + " mm" if parts else ""
-    except Exception:
-        rmse = ""
-    bits = [str(when).replace("T", " ").replace("+00:00", " UTC"), mark,
-            f"random seed {seed}" if seed is not None else "", str(chans), rmse]
+        chans = ", ".join(chans)
+    rmse = _history_rmse(entry) or (f"channels {chans}" if chans else "")
+    bits = [mark, rmse, _history_when(entry)]
     return "  ".join(b for b in bits if b)
+
+
+def history_details(entry: Any) -> str:
+    """Everything worth knowing about a history entry, for its tooltip."""
+    get = _history_get(entry)
+    lines = [history_text(entry)]
+    status, msg = get("status"), get("message")
+    if status:
+        lines.append(f"status: {status}" + (f" \u2014 {msg}" if msg else ""))
+    recs = list((get("after") or {}).keys()) if isinstance(get("after"), dict) else []
+    if recs:
+        lines.append("recordings: " + ", ".join(str(r) for r in recs))
+    opts = get("options") or {}
+    if isinstance(opts, dict):
+        shown = [f"{k} {opts[k]}" for k in ("backend", "max_iter", "n_starts", "reg_lambda",
+                                             "n_evals", "elapsed_s") if k in opts]
+        if shown:
+            lines.append("options: " + ", ".join(shown))
+    seed = get("random_seed")
+    if seed is not None:
+        lines.append(f"random seed {seed}")
+    return "\n".join(lines)
 
 
 def set_session_path(session: Any, path: str | Path) -> None:

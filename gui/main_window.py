@@ -28,6 +28,8 @@ MAX_RECENT = 8
 AUTOSAVE_MS = 30_000
 SESSION_FILTER = "coartic sessions (*.json);;All files (*)"
 PRESET_FILTER = "coartic presets (*.json);;All files (*)"
+REFINE_HINT = ("Refine fits the parameters ticked free (Parameters panel) to the recordings; "
+               "you then accept or reject the proposal.")
 RECORDING_FILTER = ("Recordings (*.mat *.json *.ema *.pos *.lab *.TextGrid *.c3d *.csv *.wav);;"
                     "All files (*)")
 
@@ -169,47 +171,70 @@ class MainWindow(QtWidgets.QMainWindow):
         self.progress = QtWidgets.QProgressBar()
         self.progress.setRange(0, 0)
         self.progress.setVisible(False)
-        self.refine_status = QtWidgets.QLabel("No refinement yet.")
+        self.refine_status = QtWidgets.QLabel(REFINE_HINT)
         self.refine_status.setWordWrap(True)
         self.refine_status.setMinimumWidth(10)
-        self.proposal_table = QtWidgets.QTableWidget(0, 4)
+        self.proposal_table = QtWidgets.QTableWidget(0, 5)
         self.proposal_table.setObjectName("proposal_table")
         self.proposal_table.setHorizontalHeaderLabels(
-            ["channel", "RMSE before mm", "RMSE after mm", "MAE after mm"])
+            ["channel", "recording", "RMSE before", "RMSE after", "MAE after"])
         self.proposal_table.verticalHeader().setVisible(False)
-        self.proposal_table.setMinimumHeight(150)
+        self.proposal_table.setToolTip(
+            "error of the seed (the values before the refinement) and of the proposal on the "
+            "fitted channels: per recording, and pooled over them (weighted by their frames) "
+            "when there are several; red: the proposal is worse there. The Error table on "
+            "the left is the selected recording alone, on every channel.")
+        # as tall as a few channels: Accept and Reject stay right under the numbers
+        self.proposal_table.setMinimumHeight(90)
+        self.proposal_table.setMaximumHeight(200)
+        self.proposal_caption = QtWidgets.QLabel(
+            "The proposal against the seed (the values it started from), in mm:")
+        self.proposal_caption.setWordWrap(True)
+        self.proposal_caption.setMinimumWidth(10)
         self.proposal_table.setEditTriggers(
             QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
-        self.proposal_table.horizontalHeader().setSectionResizeMode(
-            QtWidgets.QHeaderView.ResizeMode.Stretch)
+        header = self.proposal_table.horizontalHeader()
+        for col in range(5):
+            header.setSectionResizeMode(
+                col, QtWidgets.QHeaderView.ResizeMode.Stretch if col == 1
+                else QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+        self.proposal_table.setTextElideMode(QtCore.Qt.TextElideMode.ElideRight)
+        self.proposal_table.setWordWrap(False)
         self.warnings = QtWidgets.QLabel("")
         self.warnings.setWordWrap(True)
         self.warnings.setStyleSheet("color: #a04000")
         self.warnings.setMinimumWidth(10)
         self.accept_btn = QtWidgets.QPushButton("Accept")
         self.accept_btn.setObjectName("accept_button")
-        self.accept_btn.setToolTip("apply the proposal (dashed orange) as one undo step "
+        self.accept_btn.setToolTip("apply the proposal (dashed purple) as one undo step "
                                    "(Ctrl+Return)")
         self.reject_btn = QtWidgets.QPushButton("Reject")
         self.reject_btn.setObjectName("reject_button")
         self.reject_btn.setToolTip("discard the proposal; it is kept in the history as rejected")
         self.history = QtWidgets.QListWidget()
         self.history.setObjectName("history_list")
-        self.history.setToolTip("refinements of this session: seed, errors, accepted or not")
+        self.history.setWordWrap(True)
+        self.history.setAlternatingRowColors(True)
+        self.history.setToolTip("refinements of this session, newest first: accepted or "
+                                "rejected, the fitted channels' RMSE before\u2192after, when; "
+                                "saved with the session. Undo (Ctrl+Z) takes the last one back.")
+        self.history_label = QtWidgets.QLabel("History")
         g.addWidget(self.refine_btn, 0, 0)
         g.addWidget(self.cancel_btn, 0, 1)
         g.addWidget(self.progress, 0, 2)
         g.addWidget(self.refine_status, 1, 0, 1, 3)
-        g.addWidget(self.proposal_table, 2, 0, 1, 3)
-        g.addWidget(self.warnings, 3, 0, 1, 3)
-        g.addWidget(self.accept_btn, 4, 0)
-        g.addWidget(self.reject_btn, 4, 1)
+        g.addWidget(self.proposal_caption, 2, 0, 1, 3)
+        g.addWidget(self.proposal_table, 3, 0, 1, 3)
+        g.addWidget(self.warnings, 4, 0, 1, 3)
+        g.addWidget(self.accept_btn, 5, 0)
+        g.addWidget(self.reject_btn, 5, 1)
+        g.setRowStretch(6, 1)
         hist_box = QtWidgets.QWidget()
         hl = QtWidgets.QVBoxLayout(hist_box)
         hl.setContentsMargins(0, 0, 0, 0)
-        hl.addWidget(QtWidgets.QLabel("History"))
+        hl.addWidget(self.history_label)
         hl.addWidget(self.history)
-        g.addWidget(hist_box, 0, 3, 5, 1)
+        g.addWidget(hist_box, 0, 3, 7, 1)
         g.setColumnStretch(2, 2)
         g.setColumnStretch(3, 1)
         self.refine_btn.clicked.connect(self.start_refinement)
@@ -260,6 +285,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.act_quit = self._action("&Quit", self.close, K.Quit)
         self.act_undo = self.doc.undo_stack.createUndoAction(self, "&Undo")
         self.act_redo = self.doc.undo_stack.createRedoAction(self, "&Redo")
+        self.act_undo.setShortcut(QtGui.QKeySequence.StandardKey.Undo)
+        self.act_redo.setShortcut(QtGui.QKeySequence.StandardKey.Redo)
         self.act_refine = self._action("&Refine", self.start_refinement, "Ctrl+R",
                                        "run the guarded refinement in the background")
         self.act_cancel = self._action("&Cancel Refinement", self.cancel_refinement, "Esc")
@@ -381,6 +408,8 @@ class MainWindow(QtWidgets.QMainWindow):
         edit.addActions([self.act_undo, self.act_redo])
         self.panel.bind(doc)
         self._autosaved_index = -2
+        self._history_shown = None
+        self.refine_status.setText(REFINE_HINT)
         self._bind(doc)
         old.deleteLater()
 
@@ -594,16 +623,30 @@ class MainWindow(QtWidgets.QMainWindow):
     def _show_proposal(self) -> None:
         res = self.doc.proposal
         t = self.proposal_table
+        self.proposal_caption.setVisible(res is not None)
         if res is None:
             t.setRowCount(0)
             self.warnings.setText("")
             self._update_refine_buttons()
             return
-        rows = backend.proposal_rows(res)
+        rows = backend.proposal_rows_by_recording(res)
         t.setRowCount(len(rows))
-        for r, (ch, before, after, mae_after) in enumerate(rows):
-            for c, text in enumerate((ch, _fmt_mm(before), _fmt_mm(after), _fmt_mm(mae_after))):
-                t.setItem(r, c, QtWidgets.QTableWidgetItem(text))
+        for r, (ch, rec, before, after, mae_after) in enumerate(rows):
+            worse = math.isfinite(before) and math.isfinite(after) and after > before + 5e-3
+            for c, text in enumerate((ch, rec, _fmt_mm(before), _fmt_mm(after),
+                                      _fmt_mm(mae_after))):
+                item = QtWidgets.QTableWidgetItem(text)
+                if c == 1 and rec:
+                    item.setToolTip(rec if rec != backend.POOLED else
+                                    "all recordings, pooled (weighted by their frames)")
+                if rec == backend.POOLED:
+                    f = item.font()
+                    f.setBold(True)
+                    item.setFont(f)
+                if worse and c == 3:
+                    item.setForeground(QtGui.QColor(170, 0, 0))
+                    item.setToolTip("the proposal fits this recording worse than the seed")
+                t.setItem(r, c, item)
         self.warnings.setText(backend.proposal_warnings(res))
         self._update_refine_buttons()
 
@@ -625,8 +668,19 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _show_history(self) -> None:
         self.history.clear()
-        for entry in reversed(self.doc.history()):
-            self.history.addItem(backend.history_text(entry))
+        entries = self.doc.history()
+        for entry in reversed(entries):
+            item = QtWidgets.QListWidgetItem(backend.history_text(entry))
+            item.setToolTip(backend.history_details(entry))
+            self.history.addItem(item)
+        self.history_label.setText(f"History ({len(entries)})" if entries
+                                   else "History (no refinement yet)")
+        shown = getattr(self, "_history_shown", None)
+        if shown is not None and len(entries) < shown and self.doc.proposal is None \
+                and self.worker is None:
+            self.refine_status.setText("The last accept/reject was undone (Redo brings it "
+                                       "back).")
+        self._history_shown = len(entries)
 
     # ================================================================ files
     def confirm_discard(self) -> bool:
@@ -737,7 +791,8 @@ class MainWindow(QtWidgets.QMainWindow):
         if added:
             self.doc.set_current(len(self.doc.recordings) - 1)
         if problems:
-            self.show_error("Some files could not be opened as recordings",
+            self.show_error("Some files could not be opened as recordings"
+                            if len(problems) > 1 else "Cannot open the recording",
                             "\n".join(problems))
         return added
 
@@ -896,26 +951,60 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # ================================================================ dialogs, events
     def show_error(self, title: str, text: str) -> QtWidgets.QMessageBox:
-        """A non-blocking error dialog (the window stays alive behind it)."""
-        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Warning, title, text,
+        """A non-blocking error dialog (the window stays alive behind it).
+
+        ``title`` is repeated as the dialog's headline (some platforms show no window
+        titles); ``text`` (which names the file and the problem) is the detail."""
+        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Warning, title, title,
                                     QtWidgets.QMessageBox.StandardButton.Ok, self)
+        box.setTextFormat(QtCore.Qt.TextFormat.PlainText)
+        box.setInformativeText(text)
+        font = box.font()
+        font.setBold(True)
+        for label in box.findChildren(QtWidgets.QLabel, "qt_msgbox_label"):
+            label.setFont(font)
         box.setWindowModality(QtCore.Qt.WindowModality.WindowModal)
         box.setAttribute(QtCore.Qt.WidgetAttribute.WA_DeleteOnClose, False)
         self.last_message = box
         box.open()
         return box
 
-    def show_shortcuts(self) -> None:
-        lines = []
-        for a in self.actions():
-            if not a.shortcut().isEmpty():
-                lines.append(f"<tr><td><b>{a.shortcut().toString(QtGui.QKeySequence.SequenceFormat.NativeText)}"
-                             f"</b></td><td>{a.text().replace('&', '')}</td></tr>")
-        QtWidgets.QMessageBox.information(
-            self, "Keyboard shortcuts",
-            "<table>" + "".join(sorted(set(lines))) + "</table><p>Mouse: drag a target cross "
-            "(vertical: T, horizontal: dt); click a phone band to select its phoneme; wheel "
-            "zooms, right-drag scales, left-drag on the background pans.</p>")
+    def shortcuts_html(self) -> str:
+        """Every action with a shortcut, by menu, then the mouse."""
+        fmt = QtGui.QKeySequence.SequenceFormat.NativeText
+        parts: list[str] = []
+        listed: set[int] = set()
+        for menu_action in self.menuBar().actions():
+            menu = menu_action.menu()
+            if menu is None:
+                continue
+            rows = []
+            for a in menu.actions():
+                if a.shortcut().isEmpty() or id(a) in listed:
+                    continue
+                listed.add(id(a))
+                name = ("Undo" if a is self.act_undo else "Redo" if a is self.act_redo
+                        else a.text().replace("&", ""))
+                rows.append(f"<tr><td style='padding-right:16px'><b>"
+                            f"{a.shortcut().toString(fmt)}</b></td>"
+                            f"<td>{name}</td></tr>")
+            if rows:
+                parts.append(f"<tr><td colspan=2><i>{menu_action.text().replace('&', '')}"
+                             f"</i></td></tr>" + "".join(rows))
+        return ("<table>" + "".join(parts) + "</table><p><i>Mouse</i>: drag a target cross "
+                "(vertical: T, horizontal: dt); click a phone band or a cross to select its "
+                "phoneme; wheel zooms, right-drag scales an axis, left-drag on the background "
+                "pans.</p>")
+
+    def show_shortcuts(self) -> QtWidgets.QMessageBox:
+        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Information,
+                                    "Keyboard shortcuts", self.shortcuts_html(),
+                                    QtWidgets.QMessageBox.StandardButton.Ok, self)
+        box.setTextFormat(QtCore.Qt.TextFormat.RichText)
+        box.setAttribute(QtCore.Qt.WidgetAttribute.WA_DeleteOnClose, False)
+        self.last_message = box
+        box.open()
+        return box
 
     def show_about(self) -> None:
         QtWidgets.QMessageBox.about(

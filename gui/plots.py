@@ -19,10 +19,10 @@ from core.params import CHANNELS
 from .curves import ChannelCurves, align_offset, channel_curves, segments_of
 from .document import ALL, Document
 
-# colours (colour-blind safe pairs: dark grey data, blue model, vermilion proposal)
+# colours (colour-blind safe: dark grey data, blue model, orange selection, purple proposal)
 DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
 MODEL_PEN = pg.mkPen((0, 90, 181), width=2.2)
-PROPOSAL_PEN = pg.mkPen((213, 94, 0), width=2.2, style=QtCore.Qt.PenStyle.DashLine)
+PROPOSAL_PEN = pg.mkPen((170, 51, 119), width=2.4, style=QtCore.Qt.PenStyle.DashLine)
 DOM_PEN = pg.mkPen((0, 90, 181, 190), width=1.3, style=QtCore.Qt.PenStyle.DotLine)
 RD_PEN = pg.mkPen((0, 140, 100, 140), width=1.0, style=QtCore.Qt.PenStyle.DashDotLine)
 SEL_PEN = pg.mkPen((230, 140, 0), width=2.0, style=QtCore.Qt.PenStyle.DotLine)
@@ -455,16 +455,20 @@ class ChannelPlot(QtCore.QObject):
         self.targetReleased.emit(self.channel, item.index)
 
 
-KEY_HTML = (
-    "<span style='color:#282828'>\u2501 recorded</span> &nbsp; "
-    "<span style='color:#005ab5'>\u2501 model (F + rest)</span> &nbsp; "
-    "<span style='color:#005ab5'>\u2504 dominance \u00d7 target (T\u00b7D + rest)</span> &nbsp; "
-    "<span style='color:#005ab5'>\u2716 target (drag it)</span> &nbsp; "
-    "<span style='color:#e68c00'>\u2716 \u2504 selected phoneme</span> &nbsp; "
-    "<span style='color:#d55e00'>\u254c refinement proposal</span> &nbsp; "
-    "<span style='color:#56b4e9'>\u2501 overlaid recording</span> &nbsp; "
-    "<span style='color:#969696'>- - rest</span>"
+_KEY = (
+    ("#282828", "\u2501 recorded"),
+    ("#005ab5", "\u2501 model (F + rest)"),
+    ("#005ab5", "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
+    ("#005ab5", "\u2716 target (drag it)"),
+    ("#e68c00", "\u2716 \u2504 selected phoneme"),
+    ("#aa3377", "\u254c refinement proposal"),
+    ("#56b4e9", "\u2501 overlaid recording"),
+    ("#969696", "- - rest"),
 )
+#: the legend above the plots (an entry never breaks across lines)
+KEY_HTML = " &nbsp; ".join(
+    f"<span style='color:{colour}'>{text.replace(' ', '&nbsp;')}</span>"
+    for colour, text in _KEY)
 
 
 class PlotStack(pg.GraphicsLayoutWidget):

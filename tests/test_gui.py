@@ -107,6 +107,19 @@ def test_window_draws_every_channel_of_the_real_recording(qtbot):
     assert win.plots.plots["JO"].plot.getViewBox().linkedView(0) is cp.plot.getViewBox()
     # the error table is core's metrics for the document's preset, every channel
     assert _error_table(win) == _expected_errors(doc)
+    assert win.history_label.text() == "History (no refinement yet)"
+
+
+def test_help_lists_the_keyboard_shortcuts(qtbot):
+    win = make_window(qtbot)
+    box = win.show_shortcuts()
+    assert box.isVisible()
+    text = box.text()
+    for key, what in (("Ctrl+R", "Refine"), ("Ctrl+Z", "Undo"), ("Ctrl+Return", "Accept"),
+                      ("Ctrl+Space", "Play"), ("Ctrl+0", "Reset Zoom"), ("Ctrl+S", "Save")):
+        assert f"<b>{key}</b>" in text and what in text
+    assert "drag a target cross" in text
+    box.accept()
 
 
 def test_drag_target_moves_T_and_dt_and_the_curve_only_where_ER_dominates(qtbot):
@@ -335,8 +348,8 @@ def test_refine_on_the_real_recording_lowers_the_LO_error_accept_and_undo(qtbot)
     assert prop_lo.rmse_mm < seed_lo.rmse_mm - 0.1
     # the before/after table is the result's numbers, which are core's metrics
     assert win.proposal_table.rowCount() == 1
-    cells = [win.proposal_table.item(0, c).text() for c in range(4)]
-    assert cells == ["LO", f"{seed_lo.rmse_mm:.2f}", f"{prop_lo.rmse_mm:.2f}",
+    cells = [win.proposal_table.item(0, c).text() for c in range(5)]
+    assert cells == ["LO", HPRC.name, f"{seed_lo.rmse_mm:.2f}", f"{prop_lo.rmse_mm:.2f}",
                      f"{prop_lo.mae_mm:.2f}"]
     # the proposal is drawn (dashed), nothing applied yet
     np.testing.assert_allclose(win.plots.plots["LO"].proposal.yData,
@@ -351,13 +364,15 @@ def test_refine_on_the_real_recording_lowers_the_LO_error_accept_and_undo(qtbot)
     assert _error_table(win) == _expected_errors(doc)
     assert _error_table(win)["LO"][0] == f"{prop_lo.rmse_mm:.2f}"
     assert len(doc.history()) == 1 and doc.history()[0].accepted is True
-    assert win.history.count() == 1
+    assert win.history.count() == 1 and win.history_label.text() == "History (1)"
     text = win.history.item(0).text()
+    assert text.startswith("\u2713 accepted")
     assert "accepted" in text and f"LO {seed_lo.rmse_mm:.2f}\u2192{prop_lo.rmse_mm:.2f}" in text
     assert doc.undo_stack.count() == 1 and win.isWindowModified()
     doc.undo_stack.undo()
     assert doc.preset.to_json() == seed.to_json()
     assert doc.history() == [] and win.history.count() == 0
+    assert "undone" in win.refine_status.text()
     assert _error_table(win) == errors0
 
 
@@ -445,7 +460,8 @@ def test_bad_file_from_the_file_menu_gives_a_dialog_and_keeps_the_session(
     box = win.last_message
     assert box is not None and box.isVisible()
     assert box.icon() == QtWidgets.QMessageBox.Icon.Warning
-    assert name in box.text() and problem in box.text()
+    assert box.text() == box.windowTitle()  # the headline, also where titles are not shown
+    assert name in box.informativeText() and problem in box.informativeText()
     assert win.doc is doc and doc.preset.to_json() == preset
     assert doc.recordings == [hprc_recording()] and doc.session.recordings == refs
     assert doc.undo_stack.count() == 1 and win.isWindowModified()
