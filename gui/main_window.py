@@ -964,6 +964,10 @@ class MainWindow(QtWidgets.QMainWindow):
         for label in box.findChildren(QtWidgets.QLabel, "qt_msgbox_label"):
             label.setFont(font)
         box.setWindowModality(QtCore.Qt.WindowModality.WindowModal)
+        return self._open_message(box)
+
+    def _open_message(self, box: QtWidgets.QMessageBox) -> QtWidgets.QMessageBox:
+        """Show ``box`` without blocking, kept as ``last_message`` (tests read it)."""
         box.setAttribute(QtCore.Qt.WidgetAttribute.WA_DeleteOnClose, False)
         self.last_message = box
         box.open()
@@ -1001,10 +1005,7 @@ class MainWindow(QtWidgets.QMainWindow):
                                     "Keyboard shortcuts", self.shortcuts_html(),
                                     QtWidgets.QMessageBox.StandardButton.Ok, self)
         box.setTextFormat(QtCore.Qt.TextFormat.RichText)
-        box.setAttribute(QtCore.Qt.WidgetAttribute.WA_DeleteOnClose, False)
-        self.last_message = box
-        box.open()
-        return box
+        return self._open_message(box)
 
     def show_about(self) -> None:
         QtWidgets.QMessageBox.about(
