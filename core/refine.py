@@ -26,10 +26,15 @@ The guards
 Speed
     Parameters are optimised in internal coordinates (log for ``q``) through a bound transform
     (:mod:`core.solvers`). The Jacobian is exact and cheap: every frame gets its own copy of
-    the per-segment parameters, so one reverse pass of the summed trajectory gives
-    dF(t)/d(segment parameter) for all frames and segments at once, which a segment sum
-    then gathers into the free parameters. Compiled functions are cached by problem structure
-    (segments and frames per recording, number of free parameters, batch size).
+    the per-segment parameters and of the target times and extents, so one reverse pass of
+    the summed trajectory gives dF(t)/d(segment parameter) for all frames and segments at
+    once; ``dt`` and ``k_R``, which act through the target times and extents alone, are
+    chained through the small per-recording Jacobian of :func:`core.model.prepare`; a segment
+    sum then gathers everything into the free parameters. Recordings are padded to common
+    segment and frame counts (padding segments far past the end, blocking and weightless;
+    padded frames masked) and mapped over, so the model is compiled once however many
+    recordings there are. Compiled functions are cached by problem structure (padded
+    segments and frames, number of recordings, of frames, of free parameters, batch size).
 """
 
 from __future__ import annotations
@@ -397,44 +402,66 @@ def prepare_problem(
     fidx_all = np.stack(fidx_list) if fidx_list else np.zeros((0, _K, 1), np.int64)
     fidx_all = np.where(fidx_all < 0, P, fidx_all)  # P = "fixed" (one past the vector)
 
-    # data
-    shared_recs, obs_l, mask_l, rest_l = [], [], [], []
-    n_data = np.zeros(len(channels))
+    # data: every recording padded to the same number of segments and frames (padding
+    # segments carry no weight, padded frames have a zero mask), so the jax functions map over
+    # recordings and compile once whatever their number; the residual rows are then gathered
+    # back to the frames that exist, recording after recording
+    seg_l, frame_l = [], []
     for r, pl in zip(recs, phon_lists, strict=True):
         times_all = np.asarray(r.times, float)
         step = 1
         if options.max_rate_hz is not None and times_all.size > 1:
             rate = float(getattr(r, "rate", 0.0) or 1.0 / np.median(np.diff(times_all)))
             step = max(1, int(math.floor(rate / options.max_rate_hz + 1e-9)))
-        times = times_all[::step]
-        start = np.asarray([s.start for s in r.phones], float)
-        end = np.asarray([s.end for s in r.phones], float)
+        frame_l.append((times_all[::step], step))
         rate = metrics.recording_rate(r, preset)
         drate = 0.0 if (rate is None or preset.rate_ref is None) else rate - preset.rate_ref
-        shared_recs.append({
-            "times": times, "start": start, "end": end,
-            "ph": np.asarray([ph_index[p] for p in pl], np.int64), "drate": float(drate),
-        })
-        ob = np.zeros((len(channels), times.size))
-        mk = np.zeros((len(channels), times.size))
-        rs = np.zeros(len(channels))
+        seg_l.append((np.asarray([s.start for s in r.phones], float),
+                      np.asarray([s.end for s in r.phones], float),
+                      np.asarray([ph_index[p] for p in pl], np.int64), float(drate)))
+    R = len(recs)
+    n_max = max([s[0].size for s in seg_l] + [1])
+    N_max = max([f[0].size for f in frame_l] + [1])
+    start = np.zeros((R, n_max))
+    end = np.zeros((R, n_max))
+    ph = np.zeros((R, n_max), np.int64)
+    valid = np.zeros((R, n_max), bool)
+    times = np.zeros((R, N_max))
+    drates = np.zeros(R)
+    row_index = []
+    for i, ((st, en, pi, dr), (tm, _)) in enumerate(zip(seg_l, frame_l, strict=True)):
+        n, N = st.size, tm.size
+        # padding segments: far past the last one and from each other, blocking (k_R = 1),
+        # so the last real target's forward extent is ~_FAR instead of infinite, which
+        # changes neither R nor S in float64 (|tau| / _FAR underflows)
+        far = _FAR * np.arange(1, n_max - n + 1)
+        start[i] = np.concatenate([st, far])
+        end[i] = np.concatenate([en, far])
+        ph[i, :n] = pi
+        valid[i, :n] = True
+        times[i] = np.concatenate([tm, np.full(N_max - N, tm[-1] if N else 0.0)])
+        drates[i] = dr
+        row_index.append(i * N_max + np.arange(N))
+    row_index = np.concatenate(row_index) if row_index else np.zeros(0, np.int64)
+    obs = np.zeros((len(channels), R, N_max))
+    mask = np.zeros((len(channels), R, N_max))
+    rest = np.zeros((len(channels), R))
+    n_data = np.zeros(len(channels))
+    for i, (r, (tm, step)) in enumerate(zip(recs, frame_l, strict=True)):
         for c, ch in enumerate(channels):
             if ch not in r.channels:
                 continue
             y = np.asarray(r.channels[ch], float)[::step]
             ok = ~np.isnan(y)
-            ob[c] = np.where(ok, y, 0.0)
-            mk[c] = ok
-            rs[c] = float(r.rest.get(ch, 0.0)) if hasattr(r, "rest") else 0.0
-            if not math.isfinite(rs[c]):
-                rs[c] = 0.0
-                mk[c] = 0.0
+            obs[c, i, : tm.size] = np.where(ok, y, 0.0)
+            mask[c, i, : tm.size] = ok
+            rest[c, i] = float(r.rest.get(ch, 0.0)) if hasattr(r, "rest") else 0.0
+            if not math.isfinite(rest[c, i]):
+                rest[c, i] = 0.0
+                mask[c, i] = 0.0
                 messages.append(f"{ch}: the rest value of a recording is not finite; "
                                 "its frames are left out")
-            n_data[c] += mk[c].sum()
-        obs_l.append(ob)
-        mask_l.append(mk)
-        rest_l.append(rs)
+            n_data[c] += mask[c, i].sum()
     wdata = 1.0 / np.sqrt(np.maximum(n_data, 1.0))
     reg = math.sqrt(options.reg_lambda) / half
     reg = np.where(np.arange(P)[None, :] < np.array([[len(k)] for k in keys] or [[0]]), reg, 0.0)
@@ -445,13 +472,14 @@ def prepare_problem(
     batched = {
         "g0": g0, "islog": islog, "base": base, "fidx": fidx_all, "regw": reg,
         "wdata": wdata,
-        "obs": [o for o in obs_l], "mask": [m for m in mask_l],
-        "rest": np.stack(rest_l, axis=1) if rest_l else np.zeros((len(channels), 0)),
+        "obs": obs, "mask": mask, "rest": rest,
     }
+    shared = {"times": times, "start": start, "end": end, "ph": ph, "valid": valid,
+              "drate": drates, "rows": row_index}
     return Problem(
         channels=channels, keys=keys, recordings=list(recs), names=names, phonemes=inventory,
         variant=preset.variant, use_shape=use_shape, n_params=P, g0=g0, lo=lo, hi=hi,
-        half=half, batched=batched, shared={"recs": shared_recs}, n_data=n_data,
+        half=half, batched=batched, shared=shared, n_data=n_data,
         messages=messages, bound_info=infos,
     )
 
@@ -474,11 +502,19 @@ def _seg_params(seg, drate):
     return p
 
 
+#: spacing (s) of the padding segments past a recording's last one
+_FAR = 1e300
+#: the parameters of a padding segment: the defaults, blocking
+_PAD = np.array([1.0 if n == "k_R" else PARAM_SPECS[n].default for n in PARAM_NAMES])
+#: the parameters that act through the target times and extents (model.prepare) alone
+_PREPARED = ("dt", "k_R")
+
+
 def _rows_eval(times, start, end, p, variant, use_shape, pre=None):
     """F(t) where frame t has its own copy of the segment parameters (arrays (N, n)).
 
-    ``pre``: (t_i, h_bw, h_fw) when they do not depend on the rows (neither ``dt`` nor
-    ``k_R`` is being differentiated)."""
+    ``pre``: (t_i, h_bw, h_fw), each (N, n) or (n,), when they are given rather than computed
+    from the rows."""
     t_i, h_bw, h_fw = model.prepare(start, end, p, variant, jnp) if pre is None else pre
     tau = times[:, None] - t_i
     log_w, x = model.log_weight_terms(jnp, tau, p, h_bw, h_fw, True)
@@ -486,55 +522,89 @@ def _rows_eval(times, start, end, p, variant, use_shape, pre=None):
     return model._combine(jnp, p["T"], s, log_w)
 
 
+def _rec_segments(table, ph, valid):
+    """(K, n) parameters of one recording's segments (padding segments get :data:`_PAD`)."""
+    seg = table[:, ph]
+    return jnp.where(valid[None, :], seg, jnp.asarray(_PAD)[:, None])
+
+
 def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
     """Residual and Jacobian for one channel; ``kinds``: the parameter names with a free
-    entry (the Jacobian differentiates only those)."""
+    entry (the Jacobian differentiates only those).
+
+    Both map over the (padded) recordings, so the model appears once in the compiled graph.
+    The Jacobian differentiates the per-frame copies of the parameters that enter the weights
+    directly, and the per-frame copies of the target times and extents; the parameters that
+    act through those alone (``dt``, ``k_R``) are then chained through the small per-recording
+    Jacobian of :func:`core.model.prepare` (one forward pass per parameter), instead of
+    recomputing the extents for every frame."""
     kind_idx = np.array([_IDX[n] for n in kinds], dtype=np.int64)
-    rows_prepare = bool({"dt", "k_R"} & set(kinds))
+    direct = [i for i in kind_idx if PARAM_NAMES[i] not in _PREPARED]
+    via_pre = [i for i in kind_idx if PARAM_NAMES[i] in _PREPARED]
 
     def residual(g, b, s):
         table, _ = _table(g, b)
-        out = []
-        for r, rec in enumerate(s["recs"]):
-            seg = table[:, rec["ph"]]
-            p = _seg_params(seg, rec["drate"])
-            f = model.evaluate(rec["times"], rec["start"], rec["end"], p, variant,
-                               shape=use_shape, xp=jnp)
-            out.append(b["mask"][r] * (f + b["rest"][r] - b["obs"][r]) * b["wdata"])
-        out.append(b["regw"] * (g - b["g0"]))
-        return jnp.concatenate(out)
+
+        def one(times, start, end, ph, valid, drate):
+            p = _seg_params(_rec_segments(table, ph, valid), drate)
+            return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
+
+        f = jax.vmap(one)(s["times"], s["start"], s["end"], s["ph"], s["valid"], s["drate"])
+        r = b["mask"] * (f + b["rest"][:, None] - b["obs"]) * b["wdata"]
+        return jnp.concatenate([r.reshape(-1)[s["rows"]], b["regw"] * (g - b["g0"])])
 
     def jacobian(g, b, s):
         table, x = _table(g, b)
         P = g.shape[0]
         dx_dg = jnp.where(b["islog"], x, 1.0)
-        rows = []
-        for r, rec in enumerate(s["recs"]):
-            times = rec["times"]
-            N, n = times.shape[0], rec["ph"].shape[0]
-            seg = table[:, rec["ph"]]  # (K, n)
-            pre = None
-            if not rows_prepare:
-                pre = model.prepare(rec["start"], rec["end"], _seg_params(seg, rec["drate"]),
-                                    variant, jnp)
-            spread = jnp.broadcast_to(seg[kind_idx][:, None, :], (len(kinds), N, n))
 
-            def f_rows(sp, rec=rec, times=times, seg=seg, pre=pre, N=N, n=n):
+        def one(times, start, end, ph, valid, drate, mask):
+            N, n = times.shape[0], ph.shape[0]
+            seg = _rec_segments(table, ph, valid)  # (K, n)
+            p = _seg_params(seg, drate)
+            pre = model.prepare(start, end, p, variant, jnp)
+
+            def f_rows(sp, pr):
                 full = [jnp.broadcast_to(seg[i][None, :], (N, n)) for i in range(_K)]
-                for j, i in enumerate(kind_idx):
+                for j, i in enumerate(direct):
                     full[int(i)] = sp[j]
-                return _rows_eval(times, rec["start"], rec["end"],
-                                  _seg_params(full, rec["drate"]), variant, use_shape, pre)
+                return _rows_eval(times, start, end, _seg_params(full, drate), variant,
+                                  use_shape, pr)
 
-            _, vjp = jax.vjp(f_rows, spread)
-            (G,) = vjp(jnp.ones((N,), g.dtype))  # (k, N, n): dF_t / d(param of segment)
-            # sum the per-segment derivatives into the free parameters (index P = fixed)
-            sel = b["fidx"][kind_idx][:, rec["ph"]].reshape(-1)  # (k * n,)
-            cols = jnp.transpose(G, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
+            spread = jnp.broadcast_to(seg[np.array(direct, np.int64)][:, None, :],
+                                      (len(direct), N, n))
+            ones = jnp.ones((N,), g.dtype)
+            grads = {}
+            if via_pre:
+                pre_rows = tuple(jnp.broadcast_to(v[None, :], (N, n)) for v in pre)
+                _, vjp = jax.vjp(f_rows, spread, pre_rows)
+                G, G_pre = vjp(ones)  # (k, N, n) and 3 x (N, n)
+                for i in via_pre:
+                    name = PARAM_NAMES[i]
+
+                    def prep(v, name=name):
+                        return model.prepare(start, end, {**p, name: v}, variant, jnp)
+
+                    M = jax.jacfwd(prep)(p[name])  # 3 x (n, n): d(t_i, h_bw, h_fw) / d v_j
+                    grads[int(i)] = sum(
+                        jnp.where(jnp.isfinite(gp), gp, 0.0) @ jnp.where(jnp.isfinite(m), m, 0.0)
+                        for gp, m in zip(G_pre, M, strict=True))
+            else:
+                _, vjp = jax.vjp(lambda sp: f_rows(sp, pre), spread)
+                (G,) = vjp(ones)
+            for j, i in enumerate(direct):
+                grads[int(i)] = G[j]
+            Gk = jnp.stack([grads[int(i)] for i in kind_idx])  # (k, N, n): dF_t / d(segment)
+            # sum the per-segment derivatives into the free parameters (index P = fixed;
+            # padding segments are fixed)
+            sel = jnp.where(valid[None, :], b["fidx"][kind_idx][:, ph], P).reshape(-1)
+            cols = jnp.transpose(Gk, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
             Jx = jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T  # (N, P)
-            rows.append((b["mask"][r] * b["wdata"])[:, None] * Jx * dx_dg[None, :])
-        rows.append(jnp.diag(b["regw"]))
-        return jnp.concatenate(rows, axis=0)
+            return (mask * b["wdata"])[:, None] * Jx * dx_dg[None, :]
+
+        J = jax.vmap(one)(s["times"], s["start"], s["end"], s["ph"], s["valid"], s["drate"],
+                          b["mask"])
+        return jnp.concatenate([J.reshape(-1, P)[s["rows"]], jnp.diag(b["regw"])], axis=0)
 
     return residual, jacobian
 

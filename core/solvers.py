@@ -9,8 +9,9 @@ iteration cap, a cancellation are reported in ``status``. Two backends:
   ``z`` with the smooth periodic bound transform ``x = lower + (upper - lower) (1 + sin z) / 2``
   (as in MINUIT): every ``z`` is inside the box, and a bound is a smooth stationary point, so a
   parameter that wants to go past its bound converges onto it. A seed exactly on a bound
-  starts :data:`EDGE` of the box inside it. One jitted, ``vmap``-batched LM step is driven from a
-  Python loop, which is where time caps, cancellation and progress reports are checked. Jitted
+  starts :data:`EDGE` of the box inside it. One jitted LM step over the batch (elements in
+  turn, a finished one skipped) is driven from a Python loop, which is where time caps,
+  cancellation and progress reports are checked. Jitted
   functions are cached per residual function and array shapes, so repeated fits of problems
   of the same structure compile once.
 * ``"scipy"``: :func:`scipy.optimize.least_squares` (trust-region reflective) with the jax
@@ -125,29 +126,31 @@ def _jaxopt_fns(residual_fn: ResidualFn, jac_fn: ResidualFn | None) -> Any:
     )
     # jaxopt 0.8.5 ignores ``jac_fun`` when the Jacobian is materialised: set it directly
     object.__setattr__(solver, "_jac_fun", j_y)
-    axes = (0, 0, 0, 0, 0, None)
-
-    def init(y, lo, width, scale, damping, b, s):
-        st = jax.vmap(solver.init_state, in_axes=axes)(y, lo, width, scale, b, s)
-        # the same dtypes as after an update, so the step compiles once; the initial
-        # damping is damping * max(diag(J^T J)) (an argument, so it needs no recompile)
+    def typed(st):
+        # the same dtypes before and after an update, so the step compiles once
         return st._replace(increase_factor=jnp.asarray(st.increase_factor, jnp.float64),
-                           iter_num=jnp.asarray(st.iter_num, jnp.int64),
-                           damping_factor=st.damping_factor * damping)
+                           iter_num=jnp.asarray(st.iter_num, jnp.int64))
+
+    # The batch elements go one after the other (lax.map), not side by side (vmap): each
+    # element's Jacobian intermediates then stay in cache (measured ~2.5x faster on the demo
+    # session's seven channels), the body still compiles once, and an element that is done
+    # skips its update altogether (a real branch, which under vmap would be a select).
+    def init(y, lo, width, scale, damping, b, s):
+        st = jax.lax.map(lambda a: typed(solver.init_state(*a, s)), (y, lo, width, scale, b))
+        # the initial damping is damping * max(diag(J^T J)) (an argument: no recompile)
+        return st._replace(damping_factor=st.damping_factor * damping)
 
     def step(y, st, done, lo, width, scale, b, s):
-        y_new, st_new = jax.vmap(solver.update, in_axes=(0,) + axes)(
-            y, st, lo, width, scale, b, s
-        )
+        def one(a):
+            y, st, d, lo, width, scale, b = a
 
-        def keep(old, new):
-            d = done.reshape(done.shape + (1,) * (jnp.ndim(new) - 1))
-            return jnp.where(d, old, new)
+            def update():
+                y_new, st_new = solver.update(y, st, lo, width, scale, b, s)
+                return y_new, typed(st_new)
 
-        st_out = jax.tree.map(keep, st, st_new)
-        return keep(y, y_new), st_out._replace(
-            increase_factor=jnp.asarray(st_out.increase_factor, jnp.float64),
-            iter_num=jnp.asarray(st_out.iter_num, jnp.int64))
+            return jax.lax.cond(d, lambda: (y, st), update)
+
+        return jax.lax.map(one, (y, st, done, lo, width, scale, b))
 
     out = (jax.jit(init), jax.jit(step))
     with _CACHE_LOCK:
