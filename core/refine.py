@@ -656,6 +656,15 @@ def warmup(problem: Problem, options: RefineOptions | None = None) -> None:
 # The refinement
 # ---------------------------------------------------------------------------------------------
 
+#: the targets-first stage stops once an accepted step gains less than this (relative): it
+#: only places the targets for the full fit, whose first iterations move them again. Measured
+#: on the demo session: 1e-6 saves ~10 iterations of a plateau at the stage's end against
+#: options.ftol, at the same or lower final costs except one channel (LLP, +0.2%); 1e-4
+#: ended LLO at a higher cost. Levenberg-Marquardt only: scipy's TRF ended the HPRC bench
+#: fit at a higher cost with it.
+_STAGE1_FTOL = 1e-6
+
+
 def _starts(problem: Problem, options: RefineOptions) -> np.ndarray:
     """(C * S, P) starting points: the seed, then perturbed seeds inside the box."""
     C, P = problem.g0.shape
@@ -831,8 +840,9 @@ def refine(
             stage1 = solvers.solve_least_squares(
                 res_fn, x0, lo1, hi1, jac_fn=jac_fn, batched=batched, shared=shared,
                 backend=options.backend, max_iter=min(options.max_iter, 20),
-                max_time_s=remaining, ftol=options.ftol, cancel=cancel, progress=progress,
-                damping=options.damping,
+                max_time_s=remaining, cancel=cancel, progress=progress,
+                ftol=max(options.ftol, _STAGE1_FTOL) if options.backend == "jaxopt"
+                else options.ftol, damping=options.damping,
             )
             if stage1.status in ("non_finite", "failed"):
                 return finish(seed.copy(), stage1.status, stage1.message, stage1)
