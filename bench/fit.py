@@ -1,6 +1,7 @@
 """Refinement benchmark: the bundled HPRC sentence's lip opening, from the demo seed.
 
-    .venv/bin/python bench/fit.py [--naive-max-nfev N] [--skip-naive] [--skip-demo]
+    .venv/bin/python bench/fit.py [--naive-max-s S] [--skip-naive] [--skip-demo]
+                                  [--demo-repeats N]
 
 One channel (LO), every label free on T, q_bw, q_fw, c_bw, c_fw and k_R (the rest class
 keeps its target, the recording's rest value, and its k_R = 1, which ends the resistance
@@ -21,14 +22,19 @@ Compared on the same data, seed and box:
 Cost is half the mean squared error (mm^2) of the data residuals, the same for all. "evals"
 counts model evaluations: residual calls (the naive peer's include its finite differences);
 "jac" counts exact Jacobians. Then the whole demo session (all recordings, all channels) is
-refined cold and warm with its own settings.
+refined with its own settings (no time cap): cold in fresh processes (best of
+``--demo-repeats``, all listed), warm in this one, with the mean MAE per channel before and
+after. The load average is printed last: the machine may be shared.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -105,6 +111,37 @@ def naive_fit(rec, preset, keys, lo, hi, x0, target, max_s):
     return t, count[0], float(sol.cost), sol.x, how, best["t_target"]
 
 
+def demo_once(quiet: bool = False) -> dict:
+    """Refine the whole demo session once with its own settings (no time cap); a summary."""
+    from core.refine import RefineOptions, refine
+    from core.session import Session
+
+    demo = Session.load(ROOT / "sessions" / "demo.json")
+    drecs, _ = demo.load_recordings()
+    opts = RefineOptions.from_settings(demo.settings, demo.fit_channels)
+    opts.max_time_s = None  # measure the whole fit, not the session's cap
+    t0 = time.perf_counter()
+    dres = refine(drecs, demo.preset, demo, opts)
+    seconds = time.perf_counter() - t0
+    per = {}
+    for ch, pc in dres.per_channel.items():
+        b = [chs[ch].mae_mm for chs in dres.before.values() if ch in chs]
+        a = [chs[ch].mae_mm for chs in dres.after.values() if ch in chs]
+        per[ch] = {"mae_before": statistics.mean(b), "mae_after": statistics.mean(a),
+                   "cost": pc["cost"], "status": pc["status"]}
+    maes = [e.mae_mm for chs in dres.after.values() for e in chs.values()
+            if math.isfinite(e.mae_mm)]
+    before = [e.mae_mm for chs in dres.before.values() for e in chs.values()
+              if math.isfinite(e.mae_mm)]
+    out = {"seconds": seconds, "recordings": len(dres.before), "channels": list(dres.per_channel),
+           "n_free": len(dres.free), "n_iter": dres.n_iter, "n_evals": dres.n_evals,
+           "status": dres.status, "max_iter": opts.max_iter, "per_channel": per,
+           "mae_before": statistics.mean(before), "mae_after": statistics.mean(maes)}
+    if not quiet:
+        print(json.dumps(out))
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--naive-max-s", type=float, default=1800.0,
@@ -112,7 +149,15 @@ def main() -> int:
     ap.add_argument("--skip-naive", action="store_true")
     ap.add_argument("--skip-demo", action="store_true")
     ap.add_argument("--max-iter", type=int, default=200)
+    ap.add_argument("--demo-repeats", type=int, default=2,
+                    help="cold (fresh process) and warm runs of the whole demo session")
+    ap.add_argument("--demo-once", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.demo_once:
+        import jax  # noqa: F401  (imported before timing: the import is not compilation)
+
+        demo_once()
+        return 0
 
     import jax  # noqa: F401  (imported before timing: the import is not compilation)
 
@@ -179,24 +224,32 @@ def main() -> int:
               f"{r['jac']:5d} {r['cost']:11.5f} {r['mae']:7.3f} {ratio:>8}  {r['status']}")
 
     if not args.skip_demo:
-        demo = Session.load(ROOT / "sessions" / "demo.json")
-        drecs, dprob = demo.load_recordings()
-        opts = RefineOptions.from_settings(demo.settings, demo.fit_channels)
-        opts.max_time_s = None  # measure the whole fit, not the session's cap
-        times = []
-        for _ in range(2):
-            t0 = time.perf_counter()
-            dres = refine(drecs, demo.preset, demo, opts)
-            times.append(time.perf_counter() - t0)
-        maes = [e.mae_mm for chs in dres.after.values() for e in chs.values()
-                if math.isfinite(e.mae_mm)]
-        before = [e.mae_mm for chs in dres.before.values() for e in chs.values()
-                  if math.isfinite(e.mae_mm)]
-        print(f"whole demo session: {len(drecs)} recordings ({len(dres.before)} with phones), "
-              f"channels {' '.join(dres.options.channels)}, {len(dres.free)} free parameters: "
-              f"cold {times[0]:.2f} s, warm {times[1]:.2f} s, {dres.n_evals} evals, "
-              f"{dres.status}; mean MAE {statistics.mean(before):.3f} -> "
-              f"{statistics.mean(maes):.3f} mm")
+        demo_rows = []
+        # cold: a fresh process (imports done before the clock starts; tracing and
+        # compilation included), then warm in this process (after one untimed run)
+        for _ in range(args.demo_repeats):
+            out = subprocess.run([sys.executable, __file__, "--demo-once"], check=True,
+                                 capture_output=True, text=True).stdout
+            demo_rows.append(json.loads(out.strip().splitlines()[-1]))
+        cold = [r["seconds"] for r in demo_rows]
+        demo_once(quiet=True)
+        warm = [demo_once(quiet=True)["seconds"] for _ in range(args.demo_repeats)]
+        d = demo_rows[0]
+        print(f"whole demo session: {d['recordings']} recordings with phones, channels "
+              f"{' '.join(d['channels'])}, {d['n_free']} free parameters, max_iter "
+              f"{d['max_iter']} (no time cap)")
+        print(f"{'':<24} {'cold s':>8} {'warm s':>8} {'iter':>5} {'evals':>6}  status")
+        print(f"{'jaxopt (LM)':<24} {min(cold):8.2f} {min(warm):8.2f} {d['n_iter']:5d} "
+              f"{d['n_evals']:6d}  {d['status']}   (best of {args.demo_repeats}; all cold "
+              f"{', '.join(f'{c:.2f}' for c in cold)}; warm {', '.join(f'{w:.2f}' for w in warm)})")
+        print(f"{'channel':<8} {'MAE before':>11} {'MAE after':>10} {'cost':>9}  status "
+              "(MAE: mean over the recordings, mm)")
+        for ch, m in d["per_channel"].items():
+            print(f"{ch:<8} {m['mae_before']:11.3f} {m['mae_after']:10.3f} {m['cost']:9.5f}  "
+                  f"{m['status']}")
+        print(f"mean MAE {d['mae_before']:.3f} -> {d['mae_after']:.3f} mm")
+    print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} "
+          f"on {os.cpu_count()} cores (1, 5, 15 min)")
     return 0
 
 
