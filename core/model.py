@@ -61,6 +61,12 @@ def safe_pow(xp: Any, x: Array, p: Array) -> Array:
     return xp.where(pos, xp.exp(p * xp.log(safe_x)), 0.0)
 
 
+def rate_adjusted_targets(T: Array, T_rate: Array, drate: Array | float) -> Array:
+    """Targets at a speech rate ``drate`` away from the preset's reference rate (section 5):
+    T + T_rate * (rate - rate_ref). T_rate = 0 (the default) means "not at all"."""
+    return T + T_rate * drate
+
+
 def target_times(start: Array, end: Array, dt: Array, xp: Any = np) -> Array:
     """t_i = (start + end) / 2 + dt, kept inside the segment [start, end]."""
     return xp.clip(0.5 * (start + end) + dt, start, end)

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from . import model
 from .errors import FormatError
 from .jsonio import read_json_file, write_json_atomic
 from .labels import REST, LabelMap
@@ -110,7 +111,8 @@ class Preset:
         table = np.asarray([rows[lab] for lab in labels], dtype=float).reshape(-1, len(PARAM_NAMES))
         arrays = {name: table[:, i].copy() for i, name in enumerate(PARAM_NAMES)}
         if speech_rate is not None and self.rate_ref is not None:
-            arrays["T"] = arrays["T"] + arrays["T_rate"] * (speech_rate - self.rate_ref)
+            arrays["T"] = model.rate_adjusted_targets(arrays["T"], arrays["T_rate"],
+                                                      speech_rate - self.rate_ref)
         return {k: xp.asarray(v) for k, v in arrays.items()}
 
     # -- JSON --------------------------------------------------------------------------

@@ -498,7 +498,7 @@ def _table(g, b):
 
 def _seg_params(seg, drate):
     p = {n: seg[i] for i, n in enumerate(PARAM_NAMES)}
-    p["T"] = p["T"] + p["T_rate"] * drate
+    p["T"] = model.rate_adjusted_targets(p["T"], p["T_rate"], drate)
     return p
 
 
