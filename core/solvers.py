@@ -104,11 +104,10 @@ def _jaxopt_fns(residual_fn: ResidualFn, jac_fn: ResidualFn | None) -> Any:
     ``scale`` is all ones: scaling by the Jacobian's column norms (Marquardt's diagonal) was
     measured to converge worse on the model's problems, whose weakly determined directions
     then take large steps."""
-    key = ("jaxopt", residual_fn, jac_fn)
-    with _CACHE_LOCK:
-        hit = _CACHE.get(key)
-        if hit is not None:
-            return hit
+    return _cached(("jaxopt", residual_fn, jac_fn), lambda: _build_jaxopt(residual_fn, jac_fn))
+
+
+def _build_jaxopt(residual_fn: ResidualFn, jac_fn: ResidualFn | None) -> Any:
     import jaxopt
 
     jac = jac_fn if jac_fn is not None else jax.jacfwd(residual_fn, argnums=0)
@@ -152,23 +151,27 @@ def _jaxopt_fns(residual_fn: ResidualFn, jac_fn: ResidualFn | None) -> Any:
 
         return jax.lax.map(one, (y, st, done, lo, width, scale, b))
 
-    out = (jax.jit(init), jax.jit(step))
+    return jax.jit(init), jax.jit(step)
+
+
+def _cached(key: tuple, build: Callable[[], Any]) -> Any:
+    """The compiled functions for ``key``, built once (thread-safe: the GUI fits in a
+    worker thread while tests and the command line fit on the main one)."""
     with _CACHE_LOCK:
-        _CACHE[key] = out
-    return out
+        hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    out = build()
+    with _CACHE_LOCK:
+        return _CACHE.setdefault(key, out)
 
 
 def _scipy_fns(residual_fn: ResidualFn, jac_fn: ResidualFn | None) -> Any:
-    key = ("scipy", residual_fn, jac_fn)
-    with _CACHE_LOCK:
-        hit = _CACHE.get(key)
-        if hit is not None:
-            return hit
-    jac = jac_fn if jac_fn is not None else jax.jacfwd(residual_fn, argnums=0)
-    out = (jax.jit(residual_fn), jax.jit(jac))
-    with _CACHE_LOCK:
-        _CACHE[key] = out
-    return out
+    def build() -> Any:
+        jac = jac_fn if jac_fn is not None else jax.jacfwd(residual_fn, argnums=0)
+        return jax.jit(residual_fn), jax.jit(jac)
+
+    return _cached(("scipy", residual_fn, jac_fn), build)
 
 
 def _element(tree: Any, i: int) -> Any:
