@@ -329,23 +329,22 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     lo_idx, hi_idx = _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level)
     # candidate pairs (group g, target j) inside the window, each with its side fixed:
     # targets before the group see it forwards, targets after it backwards
-    width = hi_idx - lo_idx
+    width = np.where(has, hi_idx - lo_idx, 0)  # groups without frames need nothing
     pg = np.repeat(np.arange(n_groups), width)
     pj = lo_idx[pg] + (np.arange(pg.size) - np.repeat(np.cumsum(width) - width, width))
-    fw = np.where(pj == owner[pg], fw_group[pg], pj < owner[pg])
+    own = pj == owner[pg]
+    col = pj + n * np.where(own, fw_group[pg], pj < owner[pg])
     table = _sided_table(p, t_i, log_a, h_bw, h_fw)  # (8, 2n): backward, then forward
-    sided = table[:, pj + n * fw]
-    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = sided[:7]
+    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = (table[r, col] for r in range(7))
     at = np.abs(np.clip(t_j, lo_t[pg], hi_t[pg]) - t_j)
     ub, x = sided_log_weight(np, at, la_j, q_j, c_j, h_j)
     # sup over x' >= x of |S| R is at most (1 + |b| max(x, 1)^p) exp(-6 x^4): the product
     # falls for x' >= 1 (p <= 8 < 24), and below 1 the shape factor is at most 1 + |b|
     if b_j.any():
         ub = ub + np.log1p(np.abs(b_j) * np.maximum(x, 1.0) ** pe_j)
-    keep = (ub >= m_low[pg] - cut) | (pj == owner[pg])
-    keep &= has[pg]
+    keep = (ub >= m_low[pg] - cut) | own
     pg = pg[keep]
-    sided = sided[:, keep]
+    sided = table[:, col[keep]]
     kcount = np.bincount(pg, minlength=n_groups)
     slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
