@@ -348,20 +348,26 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     kcount = np.bincount(pg, minlength=n_groups)
     slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
-    # groups with the same number of kept targets are evaluated together as one rectangle,
+    # groups with the same number of kept targets and of frames are evaluated together as
+    # one (groups, frames, targets) block, the targets' values broadcast over the frames,
     # in chunks small enough to stay in cache
-    for k in np.unique(kcount[has]):
-        gs = np.flatnonzero(has & (kcount == k))
-        frames = _ranges(g_first[gs], g_count[gs])
-        pair0 = np.repeat(slot_start[gs], g_count[gs])  # first pair of each frame's group
-        step = max(256, _CHUNK_PAIRS // int(k))
-        for a in range(0, frames.size, step):
-            f = frames[a:a + step]
-            rows = pair0[a:a + step, None] + np.arange(k)  # (frames, k)
-            t_j, la_j, q_j, c_j, h_j, b_j, pe_j, T_j = (col[rows] for col in sided)
-            log_w, x = sided_log_weight(np, np.abs(times[f, None] - t_j), la_j, q_j, c_j, h_j)
-            s = sided_shape(np, x, b_j, pe_j) if b_j.any() else 1.0
-            out[f] = _combine(np, T_j, s, log_w)
+    gs_all = np.flatnonzero(has)
+    key = kcount[gs_all] * (N + 1) + g_count[gs_all]
+    order = np.argsort(key, kind="stable")
+    keys, starts = np.unique(key[order], return_index=True)
+    ends = np.append(starts[1:], order.size)
+    for kv, a0, a1 in zip(keys, starts, ends, strict=True):
+        k, c = int(kv // (N + 1)), int(kv % (N + 1))
+        gs = gs_all[order[a0:a1]]
+        step = max(1, _CHUNK_PAIRS // (k * c))
+        for b0 in range(0, gs.size, step):
+            g = gs[b0:b0 + step]
+            v = sided[:, slot_start[g][:, None] + np.arange(k)][:, :, None, :]  # (8, G, 1, k)
+            f = g_first[g][:, None] + np.arange(c)  # (G, c)
+            at = np.abs(times[f][:, :, None] - v[0])
+            log_w, x = sided_log_weight(np, at, v[1], v[2], v[3], v[4])
+            s = sided_shape(np, x, v[5], v[6]) if v[5].any() else 1.0
+            out[f] = _combine(np, v[7], s, log_w)
     return out
 
 
