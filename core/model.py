@@ -29,10 +29,6 @@ from .params import DEFAULT_VARIANT, VARIANTS
 
 Array = Any  # numpy or jax array
 
-#: log-weights below the largest one at an instant by more than this are exactly zero weight
-#: in float64 anyway (exp(-745) underflows); used as the "masked" value.
-_NEG = -1e300
-
 #: the smallest temporal extent (s); coinciding targets would otherwise give h = 0
 H_MIN = 1e-6
 

@@ -17,8 +17,8 @@ import numpy as np
 from . import model
 from .errors import FormatError
 from .jsonio import read_json_file, write_json_atomic
-from .labels import REST, LabelMap
-from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, PARAM_SPECS, VARIANTS
+from .labels import LabelMap
+from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, VARIANTS
 
 FORMAT = "coartic-preset"
 VERSION = 1
@@ -209,13 +209,3 @@ class Preset:
 
     def save(self, path: str | Path) -> None:
         write_json_atomic(path, self.to_json())
-
-
-def is_rest(phoneme: str) -> bool:
-    return phoneme == REST
-
-
-def default_bounds(name: str) -> tuple[float, float]:
-    """The default (lower, upper) bounds of a parameter in a refinement."""
-    s = PARAM_SPECS[name]
-    return s.lower, s.upper
