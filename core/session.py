@@ -30,7 +30,6 @@ fsync, rename), so a crash mid-save leaves the previous file intact.
 from __future__ import annotations
 
 import datetime as _dt
-import importlib
 import json
 import math
 import os
@@ -42,6 +41,8 @@ from typing import Any
 from .errors import FormatError, UserError
 from .jsonio import read_json_file, write_json_atomic
 from .labels import REST, LabelMap
+from .loaders import load_recording
+from .mapping import ChannelMapping
 from .params import CHANNELS, PARAM_SPECS, VARIANTS
 from .preset import Preset
 from .recording import file_checksum
@@ -188,33 +189,6 @@ class RecordingRef:
         )
 
 
-
-
-def _recordings_module() -> Any:
-    for name in ("core.recordings", "core.loaders", "core.recording"):
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name and not name.startswith(str(exc.name)):
-                raise
-            continue
-        if hasattr(mod, "load_recording"):
-            return mod
-    raise UserError("recordings cannot be read in this build (no loader module)")
-
-
-def _mapping_from_json(data: Mapping[str, Any] | None) -> Any:
-    if data is None:
-        return None
-    for name in ("core.mapping", "core.recording", "core.recordings"):
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError:
-            continue
-        cls = getattr(mod, "ChannelMapping", None)
-        if cls is not None:
-            return cls.from_json(data)
-    return data
 
 
 # -- history ----------------------------------------------------------------------------------
@@ -427,16 +401,14 @@ class Session:
         Raises :class:`UserError` (FormatError) when the file cannot be read.
         """
         path = Path(path).resolve()
-        mod = _recordings_module()
-        rec = mod.load_recording(path, format=format, mapping=mapping,
+        rec = load_recording(path, format=format, mapping=mapping,
                                  labels=None if labels is None else Path(labels),
                                  label_map=self.label_map)
-        mp = getattr(rec, "mapping", None)
         ref = RecordingRef(
             path=self._relative(path, self.folder) if self.path else path.as_posix(),
             sha256=file_checksum(path),
-            format=getattr(rec, "format", format),
-            mapping=mp.to_json() if hasattr(mp, "to_json") else None,
+            format=rec.format,
+            mapping=rec.mapping.to_json(),
             labels=None if labels is None else (
                 self._relative(Path(labels).resolve(), self.folder) if self.path
                 else Path(labels).resolve().as_posix()),
@@ -464,10 +436,10 @@ class Session:
             labels = self.resolve(ref.labels)
             if not labels.exists():
                 raise UserError(f"labels file not found: {labels}", ref.path)
-        mod = _recordings_module()
-        rec = mod.load_recording(path, format=ref.format, mapping=_mapping_from_json(ref.mapping),
-                                 labels=labels, label_map=self.label_map)
-        if ref.rest_override and hasattr(rec, "with_rest"):
+        mapping = None if ref.mapping is None else ChannelMapping.from_json(ref.mapping)
+        rec = load_recording(path, format=ref.format, mapping=mapping, labels=labels,
+                             label_map=self.label_map)
+        if ref.rest_override:
             rec = rec.with_rest(dict(ref.rest_override))
         return rec
 

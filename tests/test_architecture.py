@@ -28,7 +28,7 @@ def test_importing_all_of_core_loads_no_qt():
 
 
 def test_every_subcommand_has_help():
-    from core.cli import COMMANDS, build_parser
+    from cli.main import COMMANDS, build_parser
 
     parser = build_parser()
     for name in COMMANDS:
@@ -38,7 +38,7 @@ def test_every_subcommand_has_help():
 
 
 def test_figures_command_writes_the_four_pngs(tmp_path):
-    from core.cli import main
+    from cli.main import main
 
     assert main(["figures", "--out", str(tmp_path)]) == 0
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))

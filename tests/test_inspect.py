@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from core.commands import inspect as cmd
+from cli.commands import inspect as cmd
 from core.errors import UserError
 
 DATA = Path(__file__).resolve().parents[1] / "data"
@@ -22,7 +22,7 @@ BUNDLED = {
 
 
 def run(argv: list[str]) -> int:
-    """As core.cli runs a command: its own parser, UserError -> one line and status 2."""
+    """As cli.main runs a command: its own parser, UserError -> one line and status 2."""
     parser = argparse.ArgumentParser(prog="coartic inspect")
     cmd.add_arguments(parser)
     args = parser.parse_args(argv)
@@ -130,6 +130,6 @@ def test_inspect_bad_mapping_file_is_one_line(tmp_path, capsys):
 
 
 def test_inspect_is_registered_with_the_cli():
-    from core.cli import COMMANDS
+    from cli.main import COMMANDS
 
     assert "inspect" in COMMANDS and cmd.NAME == "inspect" and len(cmd.HELP) > 20

@@ -241,7 +241,7 @@ def test_broken_files_through_inspect_exit_non_zero_without_traceback(tmp_path):
         sub = folder / str(i)
         sub.mkdir()
         paths.append(str(CASES[name][0](sub)))
-    code = ("import sys, argparse\nfrom core.commands import inspect as m\n"
+    code = ("import sys, argparse\nfrom cli.commands import inspect as m\n"
             "p = argparse.ArgumentParser(); m.add_arguments(p)\n"
             "sys.exit(m.run(p.parse_args(sys.argv[1:])))\n")
     out = subprocess.run([sys.executable, "-c", code, *paths, str(HPRC)], capture_output=True,

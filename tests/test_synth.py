@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from praatio import textgrid
 
-from core.cli import main
+from cli.main import main
 from core.loaders import load_recording
 from core.preset import Preset
 from core.recording import speech_rate

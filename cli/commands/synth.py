@@ -15,14 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserError
-from ..labels import REST
-from ..loaders import read_labels
-from ..loaders._common import check_segments
-from ..params import CHANNELS
-from ..preset import Preset
-from ..recording import speech_rate
-from ..synthesis import trajectories
+from core.errors import UserError
+from core.labels import REST
+from core.loaders import read_labels
+from core.loaders._common import check_segments
+from core.params import CHANNELS
+from core.preset import Preset
+from core.recording import speech_rate
+from core.synthesis import trajectories
 
 NAME = "synth"
 HELP = "trajectories of a labelled phone sequence under a preset, as CSV"

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import UserError
+from core.errors import UserError
 
 NAME = "figures"
 HELP = "draw the behaviours of figures 1-4 of Cosi et al. (2002) as PNGs"
@@ -16,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..figures import write_all
+    from core.figures import write_all
 
     try:
         paths = write_all(args.out)

@@ -11,10 +11,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any
 
-from ..errors import UserError
-from ..params import CHANNELS
+from core.errors import UserError
+from core.params import CHANNELS
 
 NAME = "evaluate"
 HELP = "per-channel RMSE and MAE (mm) of a preset on recordings"
@@ -28,22 +27,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
 
 
-def _loader() -> Any:
-    from ..session import _recordings_module
-
-    return _recordings_module().load_recording
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..metrics import recording_errors
-    from ..preset import Preset
+    from core.metrics import recording_errors
+    from core.preset import Preset
 
     preset = Preset.load(args.preset)
     if args.channels:
         bad = [c for c in args.channels if c not in CHANNELS]
         if bad:
             raise UserError(f"unknown channel {bad[0]!r} (known: {', '.join(CHANNELS)})")
-    load = _loader()
+    from core.loaders import load_recording as load
+
     out = []
     notes: list[str] = []
     for path in args.recordings:

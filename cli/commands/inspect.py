@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import UserError
+from core.errors import UserError
 
 NAME = "inspect"
 HELP = "describe recordings: format, rate, duration, channels, labels"
@@ -61,7 +61,7 @@ def _labels_line(segs: list, limit: int = 40) -> str:
 
 
 def describe(rec: Any, segments: bool = False) -> str:
-    from ..loaders import describe_format
+    from core.loaders import describe_format
 
     s = rec.summary()
     out = [str(rec.path)]
@@ -113,7 +113,7 @@ def describe(rec: Any, segments: bool = False) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..loaders import load_recording
+    from core.loaders import load_recording
 
     mapping = _mapping_arg(args.mapping)
     results: list[dict] = []

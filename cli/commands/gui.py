@@ -8,7 +8,6 @@ window to a PNG and exits (works without a display).
 from __future__ import annotations
 
 import argparse
-import importlib
 
 NAME = "gui"
 HELP = "the desktop app (with no argument: the bundled demo session)"
@@ -22,6 +21,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # core never imports Qt statically: the GUI is loaded only when this command runs
-    app = importlib.import_module("gui.app")
-    return int(app.main(args))
+    from gui.app import main  # Qt is loaded only when the GUI is asked for
+
+    return int(main(args))

@@ -1,4 +1,4 @@
-"""The ``coartic`` command line: one program, one module per subcommand in ``core.commands``.
+"""The ``coartic`` command line: one program, one module per subcommand in ``cli.commands``.
 
 Each command module defines ``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``.
 Errors the user can fix (a bad file, a missing channel) are raised as :class:`UserError` and
@@ -8,14 +8,15 @@ printed as one line naming the file and the problem; the exit status is then 2.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from collections.abc import Sequence
 
-from .errors import UserError
+from cli.commands import evaluate, export, figures, fit, gui, inspect, synth
+from core.errors import UserError
 
 #: subcommand modules, in the order ``--help`` lists them
-COMMANDS = ("gui", "inspect", "fit", "evaluate", "synth", "export", "figures")
+MODULES = (gui, inspect, fit, evaluate, synth, export, figures)
+COMMANDS = tuple(m.NAME for m in MODULES)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,8 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         "articulatory recordings, refine it, and export presets.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMANDS:
-        mod = importlib.import_module(f"core.commands.{name}")
+    for mod in MODULES:
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.__doc__)
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)

@@ -18,7 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..session import Session, export_preset
+    from core.session import Session, export_preset
 
     session = Session.load(args.session)
     preset = export_preset(session)

@@ -19,8 +19,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import UserError
-from ..params import CHANNELS
+from core.errors import UserError
+from core.params import CHANNELS
 
 NAME = "fit"
 HELP = "refine a session's free parameters on its recordings (headless)"
@@ -59,7 +59,7 @@ def _fmt(v: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..session import Session
+    from core.session import Session
 
     session = Session.load(args.session)
     recordings, problems = session.load_recordings(accept_changed=args.accept_changed)
@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     if args.reg_lambda is not None and not args.reg_lambda >= 0:
         raise UserError("--lambda must be >= 0")
 
-    from ..refine import RefineOptions, refine
+    from core.refine import RefineOptions, refine
 
     try:
         options = RefineOptions.from_settings(

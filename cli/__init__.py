@@ -1,0 +1,1 @@
+"""The ``coartic`` command line (``cli.main``); it may use both ``core`` and ``gui``."""

@@ -1,0 +1,1 @@
+"""One module per ``coartic`` subcommand (see :mod:`cli.main`)."""

@@ -1,1 +1,0 @@
-"""One module per ``coartic`` subcommand (see :mod:`core.cli`)."""
