@@ -193,6 +193,17 @@ class Recording:
                                    mapping_warnings=warnings, rest_override=overrides,
                                    units={c: "mm" for c in channels})
 
+    def masked(self, keep: np.ndarray) -> Recording:
+        """A copy whose channels are missing (NaN) on the frames where ``keep`` is False, with
+        this recording's rest values (so a part of a recording is judged against the same
+        rest as the whole)."""
+        keep = np.asarray(keep, bool)
+        if keep.shape != (self.n_frames,):
+            raise ValueError(f"{self.path}: a frame mask of {keep.shape} for "
+                             f"{self.n_frames} frames")
+        channels = {c: np.where(keep, v, np.nan) for c, v in self.channels.items()}
+        return dataclasses.replace(self, channels=channels, rest_override=dict(self.rest))
+
     def with_rest(self, overrides: Mapping[str, float] | None) -> Recording:
         """A copy whose rest overrides are ``overrides`` (replacing the current ones; ``{}``
         or None returns to the defaults). Channels the recording lacks are ignored."""

@@ -29,6 +29,7 @@ fsync, rename), so a crash mid-save leaves the previous file intact.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 import math
@@ -45,10 +46,14 @@ from .loaders import load_recording
 from .mapping import ChannelMapping
 from .params import CHANNELS, PARAM_SPECS, VARIANTS
 from .preset import Preset
-from .recording import file_checksum
+from .recording import Recording, file_checksum
 
 FORMAT = "coartic-session"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+
+#: a recording's role in a session: fitted by the refinement, or only judging it
+FIT, VALIDATE = "fit", "validate"
+ROLES = (FIT, VALIDATE)
 
 #: parameters a refinement may change unless the session says otherwise (for every phoneme,
 #: except the rest class's target, which is the recording's rest value by definition)
@@ -146,6 +151,11 @@ class RecordingRef:
     ``path`` (and ``labels``) are relative to the session file's folder once the session has
     been saved (absolute before). ``mapping``: the loader's channel mapping as JSON (None =
     the loader's default for the format); ``rest_override``: rest values (mm) set by the user.
+    ``id``: the recording's name in this session, unique and stable (results and history
+    are keyed by it; the file name unless two recordings share one). ``role``: ``"fit"``
+    (the refinement fits it) or ``"validate"`` (it only judges the fit). ``fit_span``:
+    ``(start_s, end_s)`` of a fit recording's part used for fitting; the rest of it
+    validates (None = all of it is fitted).
     """
 
     path: str
@@ -154,15 +164,19 @@ class RecordingRef:
     mapping: dict[str, Any] | None = None
     rest_override: dict[str, float] = field(default_factory=dict)
     labels: str | None = None
+    id: str = ""
+    role: str = FIT
+    fit_span: tuple[float, float] | None = None
 
     @property
     def name(self) -> str:
         return Path(self.path).name
 
     def to_json(self) -> dict[str, Any]:
-        return {"path": self.path, "sha256": self.sha256, "format": self.format,
+        return {"id": self.id, "path": self.path, "sha256": self.sha256, "format": self.format,
                 "mapping": self.mapping, "rest_override": dict(self.rest_override),
-                "labels": self.labels}
+                "labels": self.labels, "role": self.role,
+                "fit_span": None if self.fit_span is None else list(self.fit_span)}
 
     @classmethod
     def from_json(cls, data: Any, where: str = "recording") -> RecordingRef:
@@ -180,12 +194,26 @@ class RecordingRef:
         rest = data.get("rest_override") or {}
         if not isinstance(rest, Mapping):
             raise ValueError(f"{where}.rest_override must map channels to mm")
+        rid = data.get("id", "")
+        if not isinstance(rid, str):
+            raise ValueError(f"{where}.id must be a string")
+        role = data.get("role", FIT)
+        if role not in ROLES:
+            raise ValueError(f"{where}.role is {role!r}, expected one of {', '.join(ROLES)}")
+        span = data.get("fit_span")
+        if span is not None:
+            if not isinstance(span, list) or len(span) != 2:
+                raise ValueError(f"{where}.fit_span must be [start_s, end_s] or null")
+            span = (_num(span[0], f"{where}.fit_span[0]"), _num(span[1], f"{where}.fit_span[1]"))
+            if not span[1] > span[0]:
+                raise ValueError(f"{where}.fit_span: the end {span[1]:g} s is not after the "
+                                 f"start {span[0]:g} s")
         return cls(
             path=path, sha256=data.get("sha256"), format=data.get("format"),
             mapping=None if mapping is None else json.loads(json.dumps(mapping)),
             rest_override={str(k): _num(v, f"{where}.rest_override.{k}")
                            for k, v in rest.items()},
-            labels=data.get("labels"),
+            labels=data.get("labels"), id=rid, role=role, fit_span=span,
         )
 
 
@@ -265,10 +293,36 @@ class HistoryEntry:
 
 # -- migrations -------------------------------------------------------------------------------
 
-#: ``MIGRATIONS[v]`` turns a schema-``v`` session object into a schema-``v + 1`` one. Version 1
-#: is the first published schema, so the chain is empty for now; a change of the layout adds
-#: an entry here and bumps :data:`SCHEMA_VERSION`.
-MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {}
+def _unique(name: str, taken: Iterable[str]) -> str:
+    """``name``, or ``name-2``, ``name-3``... if it is taken."""
+    taken = set(taken)
+    out, k = name, 2
+    while out in taken:
+        out, k = f"{name}-{k}", k + 1
+    return out
+
+
+def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
+    """Schema 2 gives every recording a stable id, a role and a fit span: a version-1
+    session's recordings are all fitted whole, named by their file names."""
+    recs, ids = [], []
+    for r in data.get("recordings", []) or []:
+        if isinstance(r, Mapping):
+            r = dict(r)
+            path = r.get("path")
+            r.setdefault("id", _unique(Path(path).name if isinstance(path, str) else "", ids))
+            r.setdefault("role", FIT)
+            r.setdefault("fit_span", None)
+            ids.append(r["id"])
+        recs.append(r)
+    if "recordings" in data:
+        data["recordings"] = recs
+    return data
+
+
+#: ``MIGRATIONS[v]`` turns a schema-``v`` session object into a schema-``v + 1`` one; a change
+#: of the layout adds an entry here and bumps :data:`SCHEMA_VERSION`.
+MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {1: _v1_to_v2}
 
 
 def migrate(data: dict[str, Any]) -> dict[str, Any]:
@@ -316,6 +370,11 @@ class Session:
     history: list[HistoryEntry] = field(default_factory=list)
     extras: dict[str, Any] = field(default_factory=dict)
     path: Path | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        refs, self.recordings = self.recordings, []
+        for ref in refs:  # every recording gets an id of its own
+            self.add(ref)
 
     @classmethod
     def new(cls, preset: Preset | None = None) -> Session:
@@ -394,26 +453,42 @@ class Session:
         except ValueError:  # another drive
             return Path(path).as_posix()
 
-    def add_recording(self, path: str | Path, *, format: str | None = None,
-                      mapping: Any = None, labels: str | Path | None = None) -> Any:
-        """Load a recording, add a reference to it, and return the :class:`Recording`.
-
-        Raises :class:`UserError` (FormatError) when the file cannot be read.
-        """
+    def open_recording(self, path: str | Path, *, format: str | None = None,
+                       mapping: ChannelMapping | None = None,
+                       labels: str | Path | None = None) -> tuple[RecordingRef, Recording]:
+        """Read a recording file as this session would hold it: its reference (with an id
+        not yet taken, role ``fit``) and the :class:`Recording`. Nothing is added: pass the
+        reference to :meth:`add`. Raises :class:`UserError` when the file cannot be read."""
         path = Path(path).resolve()
         rec = load_recording(path, format=format, mapping=mapping,
-                                 labels=None if labels is None else Path(labels),
-                                 label_map=self.label_map)
+                             labels=None if labels is None else Path(labels),
+                             label_map=self.label_map)
+
+        def stored(p: Path) -> str:
+            return self._relative(p, self.folder) if self.path else p.as_posix()
+
         ref = RecordingRef(
-            path=self._relative(path, self.folder) if self.path else path.as_posix(),
-            sha256=file_checksum(path),
-            format=rec.format,
+            path=stored(path), sha256=file_checksum(path), format=rec.format,
             mapping=rec.mapping.to_json(),
-            labels=None if labels is None else (
-                self._relative(Path(labels).resolve(), self.folder) if self.path
-                else Path(labels).resolve().as_posix()),
+            labels=None if labels is None else stored(Path(labels).resolve()),
+            id=_unique(path.name, (r.id for r in self.recordings)),
         )
-        self.recordings.append(ref)
+        return ref, rec
+
+    def add(self, ref: RecordingRef, index: int | None = None) -> RecordingRef:
+        """Put a reference into the session (at ``index``, else last); an id already taken
+        gets a suffix."""
+        if not ref.id or any(r.id == ref.id for r in self.recordings):
+            ref.id = _unique(ref.id or ref.name, (r.id for r in self.recordings))
+        self.recordings.insert(len(self.recordings) if index is None else index, ref)
+        return ref
+
+    def add_recording(self, path: str | Path, *, format: str | None = None,
+                      mapping: ChannelMapping | None = None,
+                      labels: str | Path | None = None) -> Recording:
+        """Read a recording file, add its reference, and return the :class:`Recording`."""
+        ref, rec = self.open_recording(path, format=format, mapping=mapping, labels=labels)
+        self.add(ref)
         return rec
 
     def load_recording(self, ref: RecordingRef, *, accept_changed: bool = False) -> Any:
@@ -443,19 +518,26 @@ class Session:
             rec = rec.with_rest(dict(ref.rest_override))
         return rec
 
-    def load_recordings(self, *, accept_changed: bool = False) -> tuple[list[Any], list[str]]:
-        """The recordings that load, and one message per recording that does not (missing,
-        changed, unreadable). Never raises for one bad recording."""
-        recs: list[Any] = []
+    def load_all(self, *, accept_changed: bool = False
+                 ) -> tuple[list[tuple[RecordingRef, Recording]], list[str]]:
+        """Every recording that loads, with its reference, and one message per recording
+        that does not (missing, changed, unreadable). Never raises for one bad recording."""
+        pairs: list[tuple[RecordingRef, Recording]] = []
         problems: list[str] = []
         for ref in self.recordings:
             try:
-                recs.append(self.load_recording(ref, accept_changed=accept_changed))
+                pairs.append((ref, self.load_recording(ref, accept_changed=accept_changed)))
             except UserError as exc:
                 problems.append(str(exc))
             except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the session
                 problems.append(f"{ref.path}: cannot be read ({type(exc).__name__}: {exc})")
-        return recs, problems
+        return pairs, problems
+
+    def load_recordings(self, *, accept_changed: bool = False
+                        ) -> tuple[list[Recording], list[str]]:
+        """The recordings that load (without their references; see :meth:`load_all`)."""
+        pairs, problems = self.load_all(accept_changed=accept_changed)
+        return [rec for _, rec in pairs], problems
 
     # -- history ----------------------------------------------------------------------------
     def record(self, entry: HistoryEntry) -> HistoryEntry:
@@ -473,14 +555,22 @@ class Session:
                 return e
         raise KeyError(f"no refinement {entry_id!r} in the history")
 
-    def accept(self, entry_id: str) -> None:
-        """Make a refinement's proposal the session's values and mark it accepted."""
-        e = self.entry(entry_id)
-        self.preset = e.proposal_preset()
-        e.accepted = True
+    def accept(self, entry: HistoryEntry) -> HistoryEntry:
+        """Make a refinement's proposal the session's values and mark it accepted (adding
+        it to the history if it is not there yet). The one way a proposal is accepted."""
+        if entry not in self.history:
+            self.record(entry)
+        self.preset = entry.proposal_preset()
+        entry.accepted = True
+        return entry
 
-    def reject(self, entry_id: str) -> None:
-        self.entry(entry_id).accepted = False
+    def reject(self, entry: HistoryEntry) -> HistoryEntry:
+        """Keep the session's values and mark the refinement rejected (adding it to the
+        history if it is not there yet)."""
+        if entry not in self.history:
+            self.record(entry)
+        entry.accepted = False
+        return entry
 
     # -- JSON -------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
@@ -597,15 +687,13 @@ class Session:
             path = self.path
         target = Path(path).resolve()
         folder = target.parent
-        moved = []
-        for r in self.recordings:
-            labels = r.labels
-            if labels is not None:
-                labels = self._relative(self.resolve(labels), folder)
-            moved.append(RecordingRef(
-                path=self._relative(self.resolve(r), folder), sha256=r.sha256,
-                format=r.format, mapping=r.mapping, rest_override=dict(r.rest_override),
-                labels=labels))
+        moved = [
+            dataclasses.replace(
+                r, path=self._relative(self.resolve(r), folder),
+                labels=None if r.labels is None else self._relative(self.resolve(r.labels),
+                                                                    folder))
+            for r in self.recordings
+        ]
         old = self.recordings
         self.recordings = moved
         try:
@@ -615,6 +703,34 @@ class Session:
             raise
         self.path = Path(path)
         return target
+
+
+#: what the validation part of a split recording is called: ``"<id> (held out)"``
+HELD_OUT = "{} (held out)"
+
+
+def fit_and_validation(pairs: Iterable[tuple[RecordingRef, Recording]]
+                       ) -> tuple[list[tuple[str, Recording]], list[tuple[str, Recording]]]:
+    """The named recordings a refinement fits, and those that judge it.
+
+    A ``fit`` recording is fitted whole, or, with a ``fit_span``, on the frames inside the
+    span while the frames outside validate (as ``"<id> (held out)"``); a ``validate``
+    recording only validates. Each part keeps all of the recording's labels and its rest
+    values (the other part's frames are missing data)."""
+    fit: list[tuple[str, Recording]] = []
+    val: list[tuple[str, Recording]] = []
+    for ref, rec in pairs:
+        if ref.role == VALIDATE:
+            val.append((ref.id, rec))
+        elif ref.fit_span is None:
+            fit.append((ref.id, rec))
+        else:
+            t = rec.times
+            inside = (t >= ref.fit_span[0]) & (t < ref.fit_span[1])
+            fit.append((ref.id, rec.masked(inside)))
+            if not inside.all():
+                val.append((HELD_OUT.format(ref.id), rec.masked(~inside)))
+    return fit, val
 
 
 def export_preset(session: Session) -> Preset:
@@ -638,7 +754,8 @@ def now_iso() -> str:
 
 
 __all__ = [
-    "DEFAULT_FREE", "DEFAULT_SETTINGS", "DEFAULT_TRUST", "FORMAT", "MIGRATIONS",
-    "SCHEMA_VERSION", "HistoryEntry", "ParamBound", "RecordingRef", "Session",
-    "default_bound", "default_trust", "export_preset", "migrate", "now_iso",
+    "DEFAULT_FREE", "DEFAULT_SETTINGS", "DEFAULT_TRUST", "FIT", "FORMAT", "HELD_OUT",
+    "MIGRATIONS", "ROLES", "SCHEMA_VERSION", "VALIDATE", "HistoryEntry", "ParamBound",
+    "RecordingRef", "Session", "default_bound", "default_trust", "export_preset",
+    "fit_and_validation", "migrate", "now_iso",
 ]

@@ -17,6 +17,7 @@ from core.labels import LabelMap
 from core.params import CHANNELS, PARAM_NAMES, PARAM_SPECS
 from core.preset import Preset
 from core.session import (
+    ROLES,
     SCHEMA_VERSION,
     HistoryEntry,
     ParamBound,
@@ -100,7 +101,11 @@ def entries(draw):
 @st.composite
 def sessions(draw):
     s = Session(preset=draw(presets()))
-    s.recordings = draw(st.lists(refs(), max_size=3))
+    for ref in draw(st.lists(refs(), max_size=3)):
+        s.add(ref)
+    for ref in s.recordings:
+        ref.role = draw(st.sampled_from(ROLES))
+        ref.fit_span = draw(st.none() | st.just((0.5, 1.25)))
     for _ in range(draw(st.integers(0, 4))):
         key = (draw(names | st.just("*")), draw(channels | st.just("*")),
                draw(st.sampled_from(list(PARAM_NAMES))))

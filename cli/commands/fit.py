@@ -92,8 +92,7 @@ def run(args: argparse.Namespace) -> int:
     written = None
     entry_id = None
     if args.out and result.ok:
-        entry = session.record(result.history_entry(accepted=True))
-        session.preset = result.proposal.copy()
+        entry = session.accept(result.history_entry())
         session.fit_channels = list(channels)
         written = session.save(args.out)
         entry_id = entry.id
