@@ -2,6 +2,10 @@
 
 A preset is plain data. ``Preset.segment_params`` turns it into the per-segment parameter
 arrays that :mod:`core.model` evaluates, applying the label map and the speech rate.
+
+A preset may carry a speaker profile: per channel an offset (mm) and a gain that map the
+model's trajectory F onto one speaker's movement, ``offset + gain * F`` (still a displacement
+from the recording's rest). :func:`core.synthesis.trajectory` applies it; absent = identity.
 """
 
 from __future__ import annotations
@@ -58,6 +62,55 @@ def check_value(name: str, value: Any, where: str = "") -> float:
     return v
 
 
+#: a speaker gain outside (1 / MAX_GAIN, MAX_GAIN) is refused as nonsense
+MAX_GAIN = 100.0
+
+
+@dataclass(frozen=True)
+class SpeakerChannel:
+    """One channel of a speaker profile: the model's displacement F becomes
+    ``offset_mm + gain * F`` (mm)."""
+
+    offset_mm: float = 0.0
+    gain: float = 1.0
+
+    def apply(self, f: np.ndarray) -> np.ndarray:
+        """``offset_mm + gain * f``; the identity profile returns ``f`` itself."""
+        if self.offset_mm == 0.0 and self.gain == 1.0:
+            return f
+        return self.offset_mm + self.gain * f
+
+    def then(self, offset_mm: float, gain: float) -> SpeakerChannel:
+        """The profile that applies this one and then ``offset_mm + gain * (...)``."""
+        return SpeakerChannel(offset_mm + gain * self.offset_mm, gain * self.gain)
+
+    def to_json(self) -> dict[str, float]:
+        return {"offset_mm": float(self.offset_mm), "gain": float(self.gain)}
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "speaker.") -> SpeakerChannel:
+        """Validate one channel's profile; ValueError names the field that is wrong."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where.rstrip('.')} must be an object {{\"offset_mm\", \"gain\"}}")
+        unknown = sorted(set(data) - {"offset_mm", "gain"})
+        if unknown:
+            raise ValueError(f"{where}{unknown[0]} is not a speaker field (offset_mm, gain)")
+        vals = {}
+        for name, default in (("offset_mm", 0.0), ("gain", 1.0)):
+            v = data.get(name, default)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{where}{name} must be a finite number, not {v!r}")
+            vals[name] = float(v)
+        g = vals["gain"]
+        if not 1.0 / MAX_GAIN < g < MAX_GAIN:
+            raise ValueError(f"{where}gain = {g} is out of range (must be between "
+                             f"{1.0 / MAX_GAIN} and {MAX_GAIN})")
+        return cls(vals["offset_mm"], g)
+
+
+IDENTITY = SpeakerChannel()
+
+
 @dataclass
 class Preset:
     """Values per phoneme per channel; parameters not given take the SPEC defaults."""
@@ -69,6 +122,8 @@ class Preset:
     #: reference speech rate (phones/s) at which T applies as given; T_rate scales from it
     rate_ref: float | None = None
     provenance: dict[str, Any] = field(default_factory=dict)
+    #: speaker profile per channel (offset, gain on F); a channel not named is the identity
+    speaker: dict[str, SpeakerChannel] = field(default_factory=dict)
 
     # -- values ------------------------------------------------------------------------
     def params(self, phoneme: str, channel: str) -> dict[str, float]:
@@ -84,6 +139,10 @@ class Preset:
         v = check_value(name, value)
         self.phonemes.setdefault(phoneme, {}).setdefault(channel, {})[name] = v
         self.channels.setdefault(channel, {"unit": "mm"})
+
+    def speaker_channel(self, channel: str) -> SpeakerChannel:
+        """The speaker profile of ``channel`` (the identity if the preset has none)."""
+        return self.speaker.get(channel, IDENTITY)
 
     def copy(self) -> Preset:
         return Preset.from_json(self.to_json())
@@ -121,7 +180,7 @@ class Preset:
         if self.rate_ref is not None:
             model["rate_ref"] = self.rate_ref
         chans = {c: dict(self.channels.get(c, {"unit": "mm"})) for c in self.channel_names()}
-        return {
+        out: dict[str, Any] = {
             "format": FORMAT,
             "version": VERSION,
             "model": model,
@@ -131,8 +190,16 @@ class Preset:
                 ph: {ch: {k: float(v) for k, v in vals.items()} for ch, vals in chs.items()}
                 for ph, chs in sorted(self.phonemes.items())
             },
-            "provenance": dict(self.provenance),
         }
+        if self.speaker:  # optional: a preset without a profile is written as before
+            order = list(CHANNELS)
+            out["speaker"] = {
+                ch: self.speaker[ch].to_json()
+                for ch in sorted(self.speaker, key=lambda c: (
+                    order.index(c) if c in order else len(order), c))
+            }
+        out["provenance"] = dict(self.provenance)
+        return out
 
     def channel_names(self) -> list[str]:
         names = set(self.channels)
@@ -189,6 +256,12 @@ class Preset:
         prov = data.get("provenance", {}) or {}
         if not isinstance(prov, Mapping):
             raise ValueError("provenance must be an object")
+        speaker_in = data.get("speaker", {}) or {}
+        if not isinstance(speaker_in, Mapping):
+            raise ValueError("speaker must be an object {channel: {\"offset_mm\", \"gain\"}}")
+        speaker = {
+            str(ch): SpeakerChannel.from_json(v, f"speaker.{ch}.") for ch, v in speaker_in.items()
+        }
         return cls(
             phonemes=phonemes,
             channels={k: dict(v) for k, v in channels.items()},
@@ -196,6 +269,7 @@ class Preset:
             variant=variant,
             rate_ref=None if rate_ref is None else float(rate_ref),
             provenance=dict(prov),
+            speaker=speaker,
         )
 
     @classmethod
