@@ -1,22 +1,35 @@
-"""How well a preset predicts recordings it was not fitted on: per-channel RMSE and MAE (mm).
+"""How well a preset predicts recordings it was not fitted on: per channel RMSE and MAE (mm),
+Pearson r, the RMSE of the constant rest baseline, and the errors after the least-squares
+offset and gain that map the model onto the data (the preset frozen).
 
 Each recording is compared with the model's trajectory plus that recording's own rest values
-(the median over its rest segments), over its finite samples. Channels default to those both
-the preset and the recording have. With ``--json`` prints one JSON object:
-``{"recordings": [{"path": ..., "channels": {"LO": {"rmse_mm", "mae_mm", "n"}}}]}``.
+(the median over its rest segments), over its finite samples. A speaker profile in the preset
+is applied; the adapted offset and gain are then on top of it. Channels default to those both
+the preset and the recording have. The text table ends with a pooled row per channel: the
+figures over the frames of all recordings together (one offset and gain for all, as
+``coartic adapt`` fits them). With ``--json`` prints one JSON object:
+``{"recordings": [{"path": ..., "channels": {"LO": {"rmse_mm", "mae_mm", "n", "corr",
+"baseline_rmse_mm", "adapted": {"rmse_mm", "mae_mm", "offset_mm", "gain"}}}}],
+"pooled": {"LO": {...}}}``, plus ``"speaker"`` (the preset's profile) when it has one.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 from core.errors import UserError
+from core.metrics import ChannelSamples, ErrorStats, channel_samples, pooled_figures
 from core.params import CHANNELS
+from core.preset import Preset
 
 NAME = "evaluate"
-HELP = "per-channel RMSE and MAE (mm) of a preset on recordings"
+HELP = "per-channel RMSE, MAE, r, rest baseline and adapted errors (mm) of a preset"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,28 +40,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
 
 
-def run(args: argparse.Namespace) -> int:
-    from core.metrics import recording_errors
-    from core.preset import Preset
+@dataclass
+class Compared:
+    """One recording under a preset: its path and, per compared channel, its samples."""
 
-    preset = Preset.load(args.preset)
-    if args.channels:
-        bad = [c for c in args.channels if c not in CHANNELS]
-        if bad:
-            raise UserError(f"unknown channel {bad[0]!r} (known: {', '.join(CHANNELS)})")
-    from core.loaders import load_recording as load
+    path: str
+    samples: dict[str, ChannelSamples]
 
+
+def check_channels(channels: Sequence[str] | None) -> None:
+    bad = [c for c in channels or () if c not in CHANNELS]
+    if bad:
+        raise UserError(f"unknown channel {bad[0]!r} (known: {', '.join(CHANNELS)})")
+
+
+def compare(preset: Preset, paths: Sequence[str], channels: Sequence[str] | None,
+            notes: list[str]) -> list[Compared]:
+    """Load each recording (under the preset's label map) and compute, per channel, the data
+    and the model's ``rest + trajectory``; what is odd goes to ``notes``. Channels: those
+    given, else every channel both the preset and the recording have."""
+    from core.loaders import load_recording
+
+    in_preset = {c for chs in preset.phonemes.values() for c in chs}
     out = []
-    notes: list[str] = []
-    for path in args.recordings:
-        rec = load(path, label_map=preset.label_map)
-        if args.channels:
-            chans = [c for c in args.channels if c in rec.channels]
-            for c in args.channels:
-                if c not in rec.channels:
-                    notes.append(f"{path}: no {c} channel")
+    for path in paths:
+        rec = load_recording(path, label_map=preset.label_map)
+        if channels:
+            chans = [c for c in channels if c in rec.channels]
+            notes.extend(f"{path}: no {c} channel" for c in channels if c not in rec.channels)
         else:
-            in_preset = {c for chs in preset.phonemes.values() for c in chs}
             chans = [c for c in CHANNELS if c in rec.channels and c in in_preset]
         if not rec.phones:
             notes.append(f"{path}: no phone labels; the model stays at rest")
@@ -56,23 +76,84 @@ def run(args: argparse.Namespace) -> int:
         if missing:
             notes.append(f"{path}: the preset has no entry for {', '.join(missing)} "
                          "(defaults used)")
-        errs = recording_errors(preset, rec, chans)
-        out.append({"path": str(path), "channels": {c: e.to_json() for c, e in errs.items()}})
+        samples = {}
+        for c in chans:
+            s = channel_samples(preset, rec, c)
+            if s is not None:
+                samples[c] = s
+        out.append(Compared(str(path), samples))
+    return out
+
+
+def pooled(compared: Sequence[Compared]) -> dict[str, ErrorStats]:
+    """Per channel, the figures over the frames of every recording that has the channel."""
+    order = [c for c in CHANNELS if any(c in r.samples for r in compared)]
+    return {c: pooled_figures([r.samples[c] for r in compared if c in r.samples])
+            for c in order}
+
+
+def profile_text(preset: Preset) -> str:
+    return ", ".join(f"{c} {p.offset_mm:+.3f} mm x {p.gain:.4f}"
+                     for c, p in preset.speaker.items())
+
+
+def _f(v: float, fmt: str = ".3f") -> str:
+    return "-" if v is None or math.isnan(v) else format(v, fmt)
+
+
+def table_rows(name: str, figs: dict[str, ErrorStats], w: int) -> list[str]:
+    rows = []
+    for c, e in figs.items():
+        a = e.adapted
+        rows.append(
+            f"{name:<{w}}  {c:<4}  {_f(e.rmse_mm):>7}  {_f(e.mae_mm):>6}  {_f(e.corr, '+.3f'):>6}"
+            f"  {_f(e.baseline_rmse_mm):>8}  {_f(a.rmse_mm if a else math.nan):>7}"
+            f"  {_f(a.offset_mm if a else math.nan, '+.3f'):>7}"
+            f"  {_f(a.gain if a else math.nan, '.3f'):>6}  {e.n:>6}")
+    return rows
+
+
+def table_header(w: int) -> str:
+    return (f"{'recording':<{w}}  ch       RMSE     MAE       r  baseline  adapted   offset"
+            f"    gain       n   (mm)")
+
+
+def run(args: argparse.Namespace) -> int:
+    preset = Preset.load(args.preset)
+    check_channels(args.channels)
+    notes: list[str] = []
+    compared = compare(preset, args.recordings, args.channels, notes)
+    per_rec = [(r.path, {c: s.figures() for c, s in r.samples.items()}) for r in compared]
+    pool = pooled(compared)
     if args.json:
-        print(json.dumps({"recordings": out}, allow_nan=False))
+        out: dict[str, Any] = {
+            "recordings": [{"path": p, "channels": {c: e.to_json() for c, e in figs.items()}}
+                           for p, figs in per_rec],
+            "pooled": {c: e.to_json() for c, e in pool.items()},
+        }
+        if preset.speaker:
+            out["speaker"] = {c: p.to_json() for c, p in preset.speaker.items()}
+        print(json.dumps(out, allow_nan=False))
         return 0
     for n in notes:
         print(f"note: {n}", file=sys.stderr)
-    w = max([len(r["path"]) for r in out] + [9])
-    print(f"{'recording':<{w}}  ch      RMSE     MAE      n   (mm)")
-    for r in out:
-        for c, e in r["channels"].items():
-            rm = "-" if e["rmse_mm"] is None else f"{e['rmse_mm']:.3f}"
-            ma = "-" if e["mae_mm"] is None else f"{e['mae_mm']:.3f}"
-            print(f"{r['path']:<{w}}  {c:<4}  {rm:>7}  {ma:>6}  {e['n']:>5}")
-        if not r["channels"]:
-            print(f"{r['path']:<{w}}  (no channel in common with the preset)")
-    mae = [e["mae_mm"] for r in out for e in r["channels"].values() if e["mae_mm"] is not None]
+    if preset.speaker:
+        print(f"the preset's speaker profile is applied ({profile_text(preset)}); "
+              "offset and gain below are on top of it")
+    pooled_name = f"pooled ({len(per_rec)})"
+    w = max([len(p) for p, _ in per_rec] + [9, len(pooled_name)])
+    print(table_header(w))
+    for p, figs in per_rec:
+        for row in table_rows(p, figs, w):
+            print(row)
+        if not figs:
+            print(f"{p:<{w}}  (no channel in common with the preset)")
+    if len(per_rec) > 1:
+        for row in table_rows(pooled_name, pool, w):
+            print(row)
+    mae = [e.mae_mm for _, figs in per_rec for e in figs.values() if not math.isnan(e.mae_mm)]
     if mae:
         print(f"mean MAE over {len(mae)} channel(s): {sum(mae) / len(mae):.3f} mm")
+    print("r: Pearson r of data and model; baseline: RMSE of the rest value (the model at "
+          "rest); adapted: RMSE after the least-squares offset + gain x model")
     return 0
