@@ -39,7 +39,8 @@ def test_fit_prints_one_json_object_before_and_after(fitted):
     for side in ("before", "after"):
         (rec,) = data[side]["recordings"]
         assert rec["path"].endswith(HPRC.name)
-        assert set(rec["channels"]["LO"]) == {"rmse_mm", "mae_mm", "n"}
+        assert set(rec["channels"]["LO"]) == {"rmse_mm", "mae_mm", "n", "corr",
+                                              "baseline_rmse_mm", "adapted"}
         assert rec["channels"]["LO"]["n"] == 262
     assert data["after"]["recordings"][0]["channels"]["LO"]["mae_mm"] <= 0.3
     assert data["before"]["recordings"][0]["channels"]["LO"]["mae_mm"] > 1.0
