@@ -3,7 +3,8 @@ needs them: a CSV with ``time_s`` and one column per channel, each naming its un
 
 The labels are a Praat TextGrid (the phone tier is chosen by name, or given with --tier) or
 a ``.lab`` file (``start end label`` lines in seconds, or HTK 100 ns units). The values are
-the model's displacements from rest (mm), or absolute positions with --rest."""
+the model's displacements from rest (mm; with the preset's speaker profile applied, if it has
+one), or absolute positions with --rest."""
 
 from __future__ import annotations
 
