@@ -62,8 +62,8 @@ def check_value(name: str, value: Any, where: str = "") -> float:
     return v
 
 
-#: a speaker gain outside (1 / MAX_GAIN, MAX_GAIN) is refused as nonsense
-MAX_GAIN = 100.0
+#: a speaker profile's gain must lie strictly inside (1 / SPEAKER_GAIN_LIMIT, SPEAKER_GAIN_LIMIT)
+SPEAKER_GAIN_LIMIT = 100.0
 
 
 @dataclass(frozen=True)
@@ -102,9 +102,10 @@ class SpeakerChannel:
                 raise ValueError(f"{where}{name} must be a finite number, not {v!r}")
             vals[name] = float(v)
         g = vals["gain"]
-        if not 1.0 / MAX_GAIN < g < MAX_GAIN:
+        lim = SPEAKER_GAIN_LIMIT
+        if not 1.0 / lim < g < lim:
             raise ValueError(f"{where}gain = {g} is out of range (must be between "
-                             f"{1.0 / MAX_GAIN} and {MAX_GAIN})")
+                             f"{1.0 / lim} and {lim})")
         return cls(vals["offset_mm"], g)
 
 

@@ -290,3 +290,11 @@ def test_adapt_bad_options_give_one_line(tmp_path, argv, words):
     code, _, err = _run(["adapt", "--preset", PRESET, HPRC, "--out", tmp_path / "p.json",
                          *argv])
     assert code == 2 and words in err and err.count("\n") == 1
+
+
+def test_adapt_to_an_unwritable_place_says_so(tmp_path):
+    folder = tmp_path / "a_folder"
+    folder.mkdir()
+    code, _, err = _run(["adapt", "--preset", PRESET, HPRC, "--out", folder])
+    assert code == 2 and str(folder) in err and "cannot write the preset" in err
+    assert err.count("\n") == 1 and list(tmp_path.iterdir()) == [folder]

@@ -82,7 +82,10 @@ def run(args: argparse.Namespace) -> int:
         "recordings": [Path(p).name for p in args.recordings],
         "channels": res.adapted,
     }}
-    out.save(args.out)
+    try:
+        out.save(args.out)
+    except OSError as exc:
+        raise UserError(f"cannot write the preset ({exc.strerror or exc})", args.out) from None
     if args.json:
         print(json.dumps({"out": str(args.out),
                           "channels": {c: a.to_json() for c, a in res.channels.items()}},
