@@ -2,6 +2,11 @@
 
 A preset is plain data. ``Preset.segment_params`` turns it into the per-segment parameter
 arrays that :mod:`core.model` evaluates, applying the label map and the speech rate.
+
+A phoneme the preset has no entry for (on a channel) takes the values of its nearest class
+(:mod:`core.phonemes`) that has at least one member in the preset on that channel: the mean
+of the members' values, geometric for log-scale parameters (``q_bw``, ``q_fw``). A phoneme
+with no such class (or outside the inventory) takes the SPEC defaults.
 """
 
 from __future__ import annotations
@@ -18,7 +23,8 @@ from . import model
 from .errors import FormatError
 from .jsonio import read_json_file, write_json_atomic
 from .labels import LabelMap
-from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, VARIANTS
+from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, PARAM_SPECS, VARIANTS
+from .phonemes import class_chain, class_members, describe
 
 FORMAT = "coartic-preset"
 VERSION = 1
@@ -58,6 +64,32 @@ def check_value(name: str, value: Any, where: str = "") -> float:
     return v
 
 
+@dataclass(frozen=True)
+class Resolution:
+    """Where a label's values come from: ``source`` is ``entry`` (the phoneme's own),
+    ``class`` (the mean over ``members``, the phonemes of class ``class_key`` that the preset
+    has) or ``default`` (the SPEC defaults)."""
+
+    label: str
+    phoneme: str
+    source: str
+    class_key: str | None = None
+    members: tuple[str, ...] = ()
+
+    def describe(self) -> str:
+        """One line for reports: ``m -> M (bilabial nasal)``, ``ZH -> class postalveolar
+        fricative (from SH)``, ``XX -> defaults``."""
+        head = self.label if self.label == self.phoneme else f"{self.label} -> {self.phoneme}"
+        if self.source == "entry":
+            kind = describe(self.phoneme)
+            if self.label == self.phoneme:
+                return f"{self.phoneme} ({kind})" if kind else self.phoneme
+            return f"{head} ({kind})" if kind else head
+        if self.source == "class":
+            return f"{head} -> class {self.class_key} (from {', '.join(self.members)})"
+        return f"{head} -> defaults"
+
+
 @dataclass
 class Preset:
     """Values per phoneme per channel; parameters not given take the SPEC defaults."""
@@ -72,17 +104,71 @@ class Preset:
 
     # -- values ------------------------------------------------------------------------
     def params(self, phoneme: str, channel: str) -> dict[str, float]:
-        """All parameters of one phoneme on one channel, defaults filled in."""
-        out = dict(DEFAULTS)
-        out.update(self.phonemes.get(phoneme, {}).get(channel, {}))
+        """All parameters of one phoneme on one channel: its own entry with the defaults
+        filled in; without one, its nearest class's mean (module text); else the defaults."""
+        own = self.phonemes.get(phoneme, {}).get(channel)
+        if own is not None:
+            return {**DEFAULTS, **own}
+        _, members = self._class_of(phoneme, channel)
+        if not members:
+            return dict(DEFAULTS)
+        rows = [{**DEFAULTS, **self.phonemes[m][channel]} for m in members]
+        out = {}
+        for name in PARAM_NAMES:
+            vals = np.array([r[name] for r in rows], dtype=float)
+            if np.all(vals == vals[0]):
+                out[name] = float(vals[0])  # exact, without a round trip through log
+            elif PARAM_SPECS[name].log_scale:
+                out[name] = float(np.exp(np.mean(np.log(vals))))
+            else:
+                out[name] = float(np.mean(vals))
         return out
 
+    def _class_of(self, phoneme: str, channel: str | None) -> tuple[str | None, tuple[str, ...]]:
+        """The nearest class of ``phoneme`` with members in the preset (on ``channel``, or on
+        any channel if None), and those members; ``(None, ())`` if there is none."""
+        for key in class_chain(phoneme):
+            members = tuple(
+                m for m in class_members(key)
+                if m != phoneme and m in self.phonemes
+                and (channel in self.phonemes[m] if channel is not None else self.phonemes[m])
+            )
+            if members:
+                return key, members
+        return None, ()
+
+    def resolve(self, label: str, channel: str | None = None) -> Resolution:
+        """Where the values of a raw ``label`` come from (on ``channel``, or on any channel
+        when None): its phoneme's own entry, a class, or the defaults."""
+        ph = self.label_map(label)
+        own = self.phonemes.get(ph)
+        if own is not None and (channel in own if channel is not None else True):
+            return Resolution(label, ph, "entry")
+        key, members = self._class_of(ph, channel)
+        if members:
+            return Resolution(label, ph, "class", key, members)
+        return Resolution(label, ph, "default")
+
+    def resolutions(self, labels: Iterable[str]) -> list[Resolution]:
+        """:meth:`resolve` for each distinct label of ``labels``, in order of appearance."""
+        seen: dict[str, Resolution] = {}
+        for lab in labels:
+            if lab not in seen:
+                seen[lab] = self.resolve(lab)
+        return list(seen.values())
+
     def get(self, phoneme: str, channel: str, name: str) -> float:
-        return float(self.phonemes.get(phoneme, {}).get(channel, {}).get(name, DEFAULTS[name]))
+        return float(self.params(phoneme, channel)[name])
 
     def set(self, phoneme: str, channel: str, name: str, value: float) -> None:
+        """Set one value. A phoneme that took its class's values on this channel first gets
+        them as its own entry, so the values not set stay where they were."""
         v = check_value(name, value)
-        self.phonemes.setdefault(phoneme, {}).setdefault(channel, {})[name] = v
+        entry = self.phonemes.setdefault(phoneme, {})
+        if channel not in entry:
+            _, members = self._class_of(phoneme, channel)
+            entry[channel] = self.params(phoneme, channel) if members else {}
+        entry[channel][name] = v
         self.channels.setdefault(channel, {"unit": "mm"})
 
     def copy(self) -> Preset:
@@ -92,8 +178,13 @@ class Preset:
         return sorted(self.phonemes)
 
     def missing(self, labels: Iterable[str]) -> list[str]:
-        """Model phonemes of ``labels`` (after the label map) that the preset has no entry for."""
-        return sorted({self.label_map(lab) for lab in labels} - set(self.phonemes))
+        """Model phonemes of ``labels`` (after the label map) that resolve to nothing at all:
+        no entry of their own and no class with a member in the preset (defaults used)."""
+        return sorted({r.phoneme for r in self.resolutions(labels) if r.source == "default"})
+
+    def from_classes(self, labels: Iterable[str]) -> list[Resolution]:
+        """The labels of ``labels`` whose values come from a class (for reports)."""
+        return [r for r in self.resolutions(labels) if r.source == "class"]
 
     def segment_params(
         self, labels: Sequence[str], channel: str, speech_rate: float | None = None,

@@ -29,9 +29,12 @@ def test_missing_fields_take_the_spec_defaults(tmp_path):
     for name in PARAM_NAMES:
         if name not in ("T", "k_R"):
             assert vals[name] == DEFAULTS[name]
-    # a phoneme the preset does not know gets the defaults too, and is reported
-    assert p.params("ZH", "LO") == DEFAULTS
-    assert p.missing(["B", "ZH1", "sil"]) == ["#", "ZH"]
+    # a phoneme with no class member in the preset (a vowel here, a name outside the
+    # inventory) gets the defaults too, and is reported; a consonant takes B's values
+    assert p.params("UW", "LO") == DEFAULTS
+    assert p.params("XQ", "LO") == DEFAULTS
+    assert p.params("ZH", "LO") == vals
+    assert p.missing(["B", "ZH1", "UW1", "XQ", "sil"]) == ["#", "UW", "XQ"]
 
 
 @pytest.mark.parametrize(

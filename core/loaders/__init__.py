@@ -180,7 +180,8 @@ def load_recording(
     source's built-in mapping). ``labels``: a TextGrid, .lab or .labels.json file whose
     tiers replace the recording's own (default: the recording's labels, else a labels file
     beside it with the same stem). ``label_map``: finds the rest segments for the default
-    rest values. ``rate``: the sampling rate of a CSV table without a time column (Hz).
+    rest values, and the phone labels it does not know (one warning naming them).
+    ``rate``: the sampling rate of a CSV table without a time column (Hz).
     """
     path = Path(path)
     if not path.exists():
@@ -233,6 +234,13 @@ def load_recording(
         raw.warnings.extend(f"{label_file.name}: {w}" if label_file != path else w
                             for w in warns)
         (phones if kind == "phone" else words).extend(checked)
+    unknown = (label_map or LabelMap()).unknown(s.label for s in phones)
+    if unknown:
+        alphabet = (label_map or LabelMap()).alphabet
+        raw.warnings.append(
+            f"{label_file.name}: phone label(s) {', '.join(repr(u) for u in unknown)} name no "
+            f"model phoneme (label map alphabet {alphabet}); they take the preset's entry of "
+            "that exact name, else its defaults")
     try:
         mp = resolve_mapping(mapping if mapping is not None else raw.mapping, raw.source)
     except ValueError as exc:
