@@ -52,10 +52,15 @@ def run(args: argparse.Namespace) -> int:
             chans = [c for c in CHANNELS if c in rec.channels and c in in_preset]
         if not rec.phones:
             notes.append(f"{path}: no phone labels; the model stays at rest")
-        missing = preset.missing([s.label for s in rec.phones])
+        labels = [s.label for s in rec.phones]
+        missing = preset.missing(labels)
         if missing:
-            notes.append(f"{path}: the preset has no entry for {', '.join(missing)} "
+            notes.append(f"{path}: the preset has no entry or class for {', '.join(missing)} "
                          "(defaults used)")
+        borrowed = preset.from_classes(labels)
+        if borrowed:
+            notes.append(f"{path}: values from classes: "
+                         f"{'; '.join(r.describe() for r in borrowed)}")
         errs = recording_errors(preset, rec, chans)
         out.append({"path": str(path), "channels": {c: e.to_json() for c, e in errs.items()}})
     if args.json:

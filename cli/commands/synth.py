@@ -71,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"unknown channel(s) {', '.join(unknown)} (known: {', '.join(CHANNELS)})")
     rest = _rest_values(args.rest)
     missing = [m for m in preset.missing(s.label for s in phones) if m != REST]
+    borrowed = preset.from_classes(s.label for s in phones)
     times = np.arange(start, end + 0.5 / args.rate, 1.0 / args.rate)
     rate = speech_rate(phones, preset.label_map)
     f = trajectories(preset, phones, times, channels, speech_rate=rate)
@@ -87,8 +88,11 @@ def run(args: argparse.Namespace) -> int:
     for w in warnings:
         print(f"warning: {labels}: {w}", file=sys.stderr)
     if missing:
-        print(f"warning: {args.preset}: no entry for {', '.join(missing)}; "
+        print(f"warning: {args.preset}: no entry or class for {', '.join(missing)}; "
               "their segments use the default parameters", file=sys.stderr)
+    if borrowed:
+        print(f"note: {args.preset}: values from classes: "
+              f"{'; '.join(r.describe() for r in borrowed)}", file=sys.stderr)
     if args.out != "-":
         print(f"{args.out}: {len(times)} frames at {args.rate:g} Hz, {len(phones)} phones, "
               f"channels {' '.join(channels)}")
