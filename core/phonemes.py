@@ -163,6 +163,13 @@ def phoneme_class(phoneme: str, level: int | str) -> str | None:
             f"{p.backness} {rounding} vowel", f"{rounding} vowel", "vowel")[lv - 1]
 
 
+def tie_key(phoneme: str, level: int | str) -> str:
+    """The key under which a fit ties ``phoneme``'s parameters at ``level``: its class there,
+    or the phoneme itself when it has none (a name outside the inventory, or level 0). Two
+    phonemes with one key share one set of values."""
+    return phoneme_class(phoneme, level) or phoneme
+
+
 def class_chain(phoneme: str) -> tuple[str, ...]:
     """The classes of ``phoneme`` from level 1 up to the most general (empty if unknown)."""
     if phoneme not in PHONEMES:
@@ -203,5 +210,5 @@ def describe(phoneme: str) -> str:
 __all__ = [
     "ALPHABETS", "AUTO_ORDER", "INVENTORY_PATH", "LEVELS", "PHONEMES", "REST_CLASS",
     "SYMBOL_TABLES", "Phoneme", "class_chain", "class_keys", "class_members", "describe",
-    "level_index", "phoneme_class", "to_model",
+    "level_index", "phoneme_class", "tie_key", "to_model",
 ]

@@ -20,6 +20,7 @@ from core.phonemes import (
     class_chain,
     class_members,
     phoneme_class,
+    tie_key,
     to_model,
 )
 from core.preset import Preset
@@ -108,6 +109,10 @@ def test_class_levels():
         assert all(name in class_members(k) for k in chain)
     with pytest.raises(ValueError, match="level"):
         phoneme_class("M", "family")
+    # tying: P and B share a key at the place level, M joins them there but not below
+    assert tie_key("P", "place") == tie_key("B", "place") == tie_key("M", "place")
+    assert tie_key("P", "narrow") == tie_key("B", "narrow") != tie_key("M", "narrow")
+    assert tie_key("BMP", "place") == "BMP" and tie_key("M", 0) == "M"
 
 
 def _hand_mean(phonemes: dict, members: list[str], channel: str, name: str) -> float:
