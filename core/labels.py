@@ -6,7 +6,7 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
-from .phonemes import ALPHABETS, to_model
+from .phonemes import ALPHABETS, AUTO_ORDER, to_model
 
 #: The one class every silence, pause and breath label maps to.
 REST = "#"
@@ -64,19 +64,46 @@ class LabelMap:
         return list(seen)
 
     def _map(self, label: str) -> tuple[str, bool]:
+        fixed, raw = self._before_tables(label)
+        if fixed is not None:
+            return fixed, True
+        model = to_model(raw, self.alphabet)
+        return (raw, False) if model is None else (model, True)
+
+    def _before_tables(self, label: str) -> tuple[str | None, str]:
+        """The phoneme the groups or the rest labels give (else None), and the label with its
+        stress digit stripped, as the symbol tables see it."""
         raw = label.strip()
         if raw in self.groups:
-            return self.groups[raw], True
+            return self.groups[raw], raw
         if raw.lower() in self.rest_labels:
-            return REST, True
+            return REST, raw
         if self.strip_stress:
             m = _STRESS.match(raw)
             if m:
                 raw = m.group(1)
-        if raw in self.groups:
-            return self.groups[raw], True
-        model = to_model(raw, self.alphabet)
-        return (raw, False) if model is None else (model, True)
+        return self.groups.get(raw), raw
+
+    def misread(self, labels: Iterable[str]) -> tuple[str | None, list[str]]:
+        """Under ``auto``: the first alphabet of :data:`core.phonemes.AUTO_ORDER` that knows
+        every label the groups and rest labels leave to the tables, and the labels that
+        alphabet reads differently from ``auto`` (``("mrpa", ["i"])`` for MOCHA's labels,
+        whose ``i`` is the lax vowel). ``(None, [])`` for another alphabet, or when no single
+        alphabet knows them all."""
+        if self.alphabet != "auto":
+            return None, []
+        symbols: dict[str, None] = {}
+        for lab in labels:
+            fixed, raw = self._before_tables(lab)
+            if fixed is None:
+                symbols.setdefault(raw, None)
+        if not symbols:
+            return None, []
+        for alphabet in AUTO_ORDER:
+            reads = {s: to_model(s, alphabet) for s in symbols}
+            if all(v is not None for v in reads.values()):
+                return alphabet, [s for s, v in reads.items() if v != to_model(s, "auto")]
+        return None, []
 
     def map_all(self, labels: Iterable[str]) -> list[str]:
         return [self(lab) for lab in labels]

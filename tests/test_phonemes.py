@@ -41,15 +41,30 @@ def test_every_bundled_phone_label_resolves_to_a_model_phoneme(path, demo_preset
     for lm in (LabelMap(), demo_preset.label_map):
         assert lm.unknown(labels) == []
         assert {lm(lab) for lab in labels} <= set(PHONEMES)
-    assert not [w for w in rec.warnings if "phone label" in w]
+    assert not [w for w in rec.warnings if "name no model phoneme" in w]
     # and the demo preset has values for each of them, its own or a class's
     assert demo_preset.missing(labels) == []
+
+
+def test_auto_says_when_it_reads_a_label_against_the_labels_own_alphabet(demo_preset):
+    # MOCHA's .lab is MRPA, whose i is the lax vowel of "bit"; auto reads SAMPA's tense i
+    assert LabelMap().misread([s.label for s in load_recording(MOCHA).phones]) == ("mrpa", ["i"])
+    hint = [w for w in load_recording(MOCHA).warnings if "look like mrpa" in w]
+    assert len(hint) == 1 and hint[0].startswith("fsew0_001.lab:") and "'i' as IY" in hint[0]
+    # the demo preset groups i -> IH; an explicit alphabet is never second-guessed
+    assert not [w for w in load_recording(MOCHA, label_map=demo_preset.label_map).warnings
+                if "look like" in w]
+    assert LabelMap(alphabet="sampa-de").misread(["S", "a:"]) == (None, [])
+    # German SAMPA with S (the postalveolar fricative): auto would read ARPAbet's S
+    assert LabelMap().misread(["S", "a:", "n", "&p:"]) == ("sampa-de", ["S"])
+    assert LabelMap().misread([s.label for s in load_recording(HPRC).phones]) == ("arpabet", [])
+    assert LabelMap().misread([s.label for s in load_recording(EMU).phones]) == ("sampa-de", [])
 
 
 def test_the_ag501_sweep_has_words_only():
     rec = load_recording(AG501)
     assert rec.words and not rec.phones
-    assert not [w for w in rec.warnings if "phone label" in w]
+    assert not [w for w in rec.warnings if "name no model phoneme" in w]
 
 
 def test_every_symbol_of_every_table_names_an_inventory_phoneme():

@@ -164,6 +164,26 @@ def _audio_beside(path: Path, raw: RawRecording) -> None:
             return
 
 
+def _label_notes(label_map: LabelMap, labels: list[str]) -> list[str]:
+    """One warning for the phone labels the label map does not know, one for those that
+    ``auto`` reads differently from the alphabet the labels appear to be in."""
+    notes = []
+    unknown = label_map.unknown(labels)
+    if unknown:
+        notes.append(f"phone label(s) {', '.join(repr(u) for u in unknown)} name no model "
+                     f"phoneme (label map alphabet {label_map.alphabet}); they take the "
+                     "preset's entry of that exact name, else its defaults")
+    alphabet, differ = label_map.misread(labels)
+    if differ:
+        shown = ", ".join(f"{s!r} as {label_map(s)} (in {alphabet}: "
+                          f"{LabelMap(strip_stress=label_map.strip_stress, alphabet=alphabet)(s)})"
+                          for s in differ)
+        notes.append(f"the phone labels look like {alphabet}, but the label map (alphabet "
+                     f"auto) reads {shown}; set the label map's alphabet to {alphabet} or "
+                     "group these labels")
+    return notes
+
+
 def load_recording(
     path: str | Path,
     *,
@@ -234,13 +254,8 @@ def load_recording(
         raw.warnings.extend(f"{label_file.name}: {w}" if label_file != path else w
                             for w in warns)
         (phones if kind == "phone" else words).extend(checked)
-    unknown = (label_map or LabelMap()).unknown(s.label for s in phones)
-    if unknown:
-        alphabet = (label_map or LabelMap()).alphabet
-        raw.warnings.append(
-            f"{label_file.name}: phone label(s) {', '.join(repr(u) for u in unknown)} name no "
-            f"model phoneme (label map alphabet {alphabet}); they take the preset's entry of "
-            "that exact name, else its defaults")
+    raw.warnings.extend(f"{label_file.name}: {w}" for w in _label_notes(
+        label_map or LabelMap(), [s.label for s in phones]))
     try:
         mp = resolve_mapping(mapping if mapping is not None else raw.mapping, raw.source)
     except ValueError as exc:
