@@ -174,7 +174,8 @@ def class_chain(phoneme: str) -> tuple[str, ...]:
     """The classes of ``phoneme`` from level 1 up to the most general (empty if unknown)."""
     if phoneme not in PHONEMES:
         return ()
-    return tuple(phoneme_class(phoneme, lv) for lv in range(1, len(LEVELS)))  # type: ignore[misc]
+    keys = (phoneme_class(phoneme, lv) for lv in range(1, len(LEVELS)))
+    return tuple(k for k in keys if k is not None)
 
 
 def _members() -> dict[str, tuple[str, ...]]:
