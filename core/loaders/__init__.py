@@ -164,6 +164,26 @@ def _audio_beside(path: Path, raw: RawRecording) -> None:
             return
 
 
+def _label_notes(label_map: LabelMap, labels: list[str]) -> list[str]:
+    """One warning for the phone labels the label map does not know, one for those that
+    ``auto`` reads differently from the alphabet the labels appear to be in."""
+    notes = []
+    unknown = label_map.unknown(labels)
+    if unknown:
+        notes.append(f"phone label(s) {', '.join(repr(u) for u in unknown)} name no model "
+                     f"phoneme (label map alphabet {label_map.alphabet}); they take the "
+                     "preset's entry of that exact name, else its defaults")
+    alphabet, differ = label_map.misread(labels)
+    if differ:
+        shown = ", ".join(f"{s!r} as {label_map(s)} (in {alphabet}: "
+                          f"{LabelMap(strip_stress=label_map.strip_stress, alphabet=alphabet)(s)})"
+                          for s in differ)
+        notes.append(f"the phone labels look like {alphabet}, but the label map (alphabet "
+                     f"auto) reads {shown}; set the label map's alphabet to {alphabet} or "
+                     "group these labels")
+    return notes
+
+
 def load_recording(
     path: str | Path,
     *,
@@ -180,7 +200,8 @@ def load_recording(
     source's built-in mapping). ``labels``: a TextGrid, .lab or .labels.json file whose
     tiers replace the recording's own (default: the recording's labels, else a labels file
     beside it with the same stem). ``label_map``: finds the rest segments for the default
-    rest values. ``rate``: the sampling rate of a CSV table without a time column (Hz).
+    rest values, and the phone labels it does not know (one warning naming them).
+    ``rate``: the sampling rate of a CSV table without a time column (Hz).
     """
     path = Path(path)
     if not path.exists():
@@ -233,6 +254,8 @@ def load_recording(
         raw.warnings.extend(f"{label_file.name}: {w}" if label_file != path else w
                             for w in warns)
         (phones if kind == "phone" else words).extend(checked)
+    raw.warnings.extend(f"{label_file.name}: {w}" for w in _label_notes(
+        label_map or LabelMap(), [s.label for s in phones]))
     try:
         mp = resolve_mapping(mapping if mapping is not None else raw.mapping, raw.source)
     except ValueError as exc:
