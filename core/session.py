@@ -226,8 +226,11 @@ class HistoryEntry:
     """One refinement: what it started from, what it proposed, and whether it was accepted.
 
     ``seed`` / ``proposal``: preset JSON objects. ``before`` / ``after``:
-    ``{recording name: {channel: {"rmse_mm", "mae_mm", "n"}}}``. ``accepted``: True (the
-    proposal became the session's values), False (rejected), None (not decided yet).
+    ``{recording id: {channel: {"rmse_mm", "mae_mm", "n", ...}}}`` on the fitted frames,
+    ``validation_before`` / ``validation_after`` the same on the validation frames.
+    ``accepted``: True (the proposal became the session's values), False (rejected), None
+    (not decided yet). ``selection``: the table of a model selection (empty for a plain
+    refinement).
     """
 
     id: str
@@ -242,6 +245,9 @@ class HistoryEntry:
     status: str = ""
     message: str = ""
     random_seed: int = 0
+    validation_before: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    validation_after: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    selection: dict[str, Any] = field(default_factory=dict)
 
     def seed_preset(self) -> Preset:
         return Preset.from_json(self.seed)
@@ -256,6 +262,8 @@ class HistoryEntry:
             "seed": self.seed, "proposal": self.proposal,
             "before": self.before, "after": self.after, "accepted": self.accepted,
             "status": self.status, "message": self.message, "random_seed": self.random_seed,
+            "validation_before": self.validation_before,
+            "validation_after": self.validation_after, "selection": self.selection,
         }
 
     @classmethod
@@ -276,7 +284,8 @@ class HistoryEntry:
         rs = data.get("random_seed", 0)
         if isinstance(rs, bool) or not isinstance(rs, int):
             raise ValueError(f"{where}.random_seed must be an integer")
-        for k in ("before", "after", "options"):
+        for k in ("before", "after", "options", "validation_before", "validation_after",
+                  "selection"):
             if not isinstance(data.get(k, {}), Mapping):
                 raise ValueError(f"{where}.{k} must be an object")
         return cls(
@@ -288,6 +297,9 @@ class HistoryEntry:
             after=json.loads(json.dumps(data.get("after", {}))),
             accepted=acc, status=str(data.get("status", "")),
             message=str(data.get("message", "")), random_seed=rs,
+            validation_before=json.loads(json.dumps(data.get("validation_before", {}))),
+            validation_after=json.loads(json.dumps(data.get("validation_after", {}))),
+            selection=json.loads(json.dumps(data.get("selection", {}))),
         )
 
 
