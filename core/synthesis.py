@@ -53,7 +53,17 @@ def trajectories(
     preset: Preset, segments: Sequence[Labelled], times: np.ndarray,
     channels: Iterable[str], speech_rate: float | None = None, fast: bool | None = None,
 ) -> dict[str, np.ndarray]:
-    """F(t) of several channels (displacements from rest, mm)."""
-    return {
-        ch: trajectory(preset, segments, times, ch, speech_rate, fast) for ch in channels
-    }
+    """F(t) of several channels (displacements from rest, mm). On the fast path the channels
+    are evaluated in one call (its threads share them out)."""
+    channels = list(channels)
+    times = np.asarray(times, dtype=float)
+    if fast is None:
+        fast = len(segments) * times.size > FAST_PATH_PAIRS
+    if not (fast and segments and len(channels) > 1):
+        return {ch: trajectory(preset, segments, times, ch, speech_rate, fast)
+                for ch in channels}
+    labels, start, end = segment_arrays(segments)
+    per = [preset.segment_params(labels, ch, speech_rate) for ch in channels]
+    p = {k: np.stack([q[k] for q in per]) for k in per[0]}
+    out = model.evaluate_fast(times, start, end, p, preset.variant)
+    return {ch: out[i] for i, ch in enumerate(channels)}

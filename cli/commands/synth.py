@@ -1,44 +1,64 @@
-"""Write the trajectories of a labelled phone sequence under a preset, as a talking head
-needs them: a CSV with ``time_s`` and one column per channel, each naming its unit.
+"""Animate a phone sequence under a preset, in a format a talking head reads.
 
-The labels are a Praat TextGrid (the phone tier is chosen by name, or given with --tier) or
-a ``.lab`` file (``start end label`` lines in seconds, or HTK 100 ns units). The values are
-the model's displacements from rest (mm), or absolute positions with --rest."""
+The phones come from --labels (an MBROLA .pho file, a Praat TextGrid whose phone tier is
+chosen by name or given with --tier, or a .lab file in seconds or HTK 100 ns units) or from
+--phones, a typed string of NAME:MS items ("_:200 b:80 a:120 _:200").
+
+--format csv (default): time_s and one column per channel, the model's displacements from
+rest in mm (absolute positions with --rest). --format fap: an MPEG-4 FAP file in FAP units
+(--mns0, --mw0: the head's mouth-nose separation and mouth width in mm). --format livelink:
+a Live Link Face CSV of ARKit blendshape weights 0-1. Which channel drives which FAP or
+blendshape is a mapping file (--mapping overrides the one shipped). See docs/formats.md.
+
+--rate-scale F speaks the phones F times as fast (durations divided by F) and applies the
+preset's speech-rate behaviour (T_rate from model.rate_ref)."""
 
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
 
-import numpy as np
-
+from core import animation
+from core.atomicfile import write_atomic
 from core.errors import UserError
-from core.labels import REST
-from core.loaders import read_labels
 from core.loaders._common import check_segments
-from core.params import CHANNELS
 from core.preset import Preset
-from core.recording import speech_rate
-from core.synthesis import trajectories
+from core.recording import Segment
+from core.timings import parse_phone_string, read_timings, scale_rate, unknown_symbols
 
 NAME = "synth"
-HELP = "trajectories of a labelled phone sequence under a preset, as CSV"
+HELP = "animate a phone sequence under a preset: CSV, MPEG-4 FAP or Live Link Face CSV"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", required=True, help="preset JSON file")
-    parser.add_argument("--labels", required=True, help="TextGrid or .lab file of the phones")
-    parser.add_argument("--out", required=True, help="CSV file to write ('-' for stdout)")
-    parser.add_argument("--rate", type=float, default=100.0, metavar="HZ",
-                        help="frame rate of the output (default 100 Hz)")
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--labels", help=".pho, TextGrid or .lab file of the phones")
+    src.add_argument("--phones", metavar="'NAME:MS ...'",
+                     help="typed phones with durations in ms: '_:200 b:80 a:120 _:200'")
+    parser.add_argument("--out", required=True, help="file to write ('-' for stdout)")
+    parser.add_argument("--format", choices=animation.FORMATS, default="csv",
+                        help="csv (mm), fap (MPEG-4 FAP file) or livelink (ARKit blendshapes)")
+    parser.add_argument("--fps", "--rate", dest="fps", type=float, default=100.0, metavar="N",
+                        help="frames per second of the output (default 100)")
+    parser.add_argument("--rate-scale", type=float, default=1.0, metavar="F",
+                        help="speak F times as fast (durations / F), with the preset's "
+                        "speech-rate behaviour (default 1)")
     parser.add_argument("--channels", nargs="+", metavar="CH",
-                        help="channels to write (default: every channel of the preset)")
+                        help="channels to animate (default: every channel of the preset)")
     parser.add_argument("--tier", help="TextGrid tier holding the phones")
     parser.add_argument("--rest", nargs="+", metavar="CH=MM", default=[],
-                        help="add a rest value to a channel (LO=25.2): absolute positions")
+                        help="csv: add a rest value to a channel (LO=25.2): absolute positions")
+    parser.add_argument("--mns0", type=float, default=animation.DEFAULT_MNS0_MM, metavar="MM",
+                        help="fap: the head's mouth-nose separation "
+                        f"(default {animation.DEFAULT_MNS0_MM:g} mm)")
+    parser.add_argument("--mw0", type=float, default=animation.DEFAULT_MW0_MM, metavar="MM",
+                        help="fap: the head's mouth width "
+                        f"(default {animation.DEFAULT_MW0_MM:g} mm)")
+    parser.add_argument("--mapping", metavar="JSON",
+                        help="fap/livelink: a mapping file replacing the shipped one")
 
 
 def _rest_values(items: list[str]) -> dict[str, float]:
@@ -52,56 +72,48 @@ def _rest_values(items: list[str]) -> dict[str, float]:
     return out
 
 
-def run(args: argparse.Namespace) -> int:
-    if not (math.isfinite(args.rate) and args.rate > 0):
-        raise UserError(f"--rate must be a positive number of frames per second, not {args.rate}")
-    preset = Preset.load(args.preset)
-    labels = Path(args.labels)
-    phones = read_labels(labels, tier=args.tier).phones
-    if not phones:
-        raise UserError("no phone segments to synthesise", labels)
+def _phones(args: argparse.Namespace) -> tuple[str, list[Segment], list[str]]:
+    if args.labels is not None:
+        where = args.labels
+        phones = read_timings(Path(args.labels), tier=args.tier)
+    else:
+        where = "--phones"
+        phones = parse_phone_string(args.phones)
     start = min(s.start for s in phones)
     end = max(s.end for s in phones)
-    phones, warnings = check_segments(labels, phones, start, end, "phone")
-    channels = args.channels or preset.channel_names()
-    if not channels:
-        raise UserError("the preset has no channels; give --channels", args.preset)
-    unknown = [c for c in channels if c not in CHANNELS]
-    if unknown:
-        raise UserError(f"unknown channel(s) {', '.join(unknown)} (known: {', '.join(CHANNELS)})")
+    phones, warnings = check_segments(Path(where), phones, start, end, "phone")
+    if not phones:
+        raise UserError("no phone segments to synthesise", where)
+    return where, phones, warnings
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.fps) and args.fps > 0):
+        raise UserError(f"--fps (--rate) must be a positive number of frames per second, not {args.fps}")
+    if not (math.isfinite(args.rate_scale) and args.rate_scale > 0):
+        raise UserError(f"--rate-scale must be a positive number, not {args.rate_scale}")
+    preset = Preset.load(args.preset)
     rest = _rest_values(args.rest)
-    missing = [m for m in preset.missing(s.label for s in phones) if m != REST]
-    times = np.arange(start, end + 0.5 / args.rate, 1.0 / args.rate)
-    rate = speech_rate(phones, preset.label_map)
-    f = trajectories(preset, phones, times, channels, speech_rate=rate)
-    header = ["time_s"] + [f"{c}_{preset.channels.get(c, {}).get('unit', 'mm')}" for c in channels]
-    rows = np.column_stack([times] + [f[c] + rest.get(c, 0.0) for c in channels])
-    try:
-        if args.out == "-":
-            _write(sys.stdout, header, rows)
-        else:
-            with open(args.out, "w", newline="", encoding="utf-8") as fh:
-                _write(fh, header, rows)
-    except OSError as exc:
-        raise UserError(f"cannot write ({exc.strerror or exc})", args.out) from None
+    where, phones, warnings = _phones(args)
+    if args.rate_scale != 1.0:
+        phones = scale_rate(phones, args.rate_scale)
+    name = "coartic" if args.out == "-" else Path(args.out).stem
+    anim = animation.animate(preset, phones, args.fps, args.channels, name=name, rest=rest)
+    settings = animation.ExportSettings(args.mns0, args.mw0, args.mapping)
+    text, out_warnings = animation.render(anim, args.format, settings)
+    if args.out == "-":
+        sys.stdout.write(text)
+    else:
+        write_atomic(args.out, text.encode("utf-8"))
     for w in warnings:
-        print(f"warning: {labels}: {w}", file=sys.stderr)
-    if missing:
-        print(f"warning: {args.preset}: no entry for {', '.join(missing)}; "
-              "their segments use the default parameters", file=sys.stderr)
+        print(f"warning: {where}: {w}", file=sys.stderr)
+    unknown = unknown_symbols(phones, preset.label_map, preset.phonemes)
+    if unknown:
+        print(f"warning: {args.preset}: no entry for {', '.join(unknown)} (after the label "
+              "map); their segments use the default parameters", file=sys.stderr)
+    for w in out_warnings:
+        print(f"warning: {args.format}: {w}", file=sys.stderr)
     if args.out != "-":
-        print(f"{args.out}: {len(times)} frames at {args.rate:g} Hz, {len(phones)} phones, "
-              f"channels {' '.join(channels)}")
+        print(f"{args.out}: {anim.times.size} frames at {args.fps:g} fps, {len(phones)} "
+              f"phones, {args.format}, channels {' '.join(anim.channels)}")
     return 0
-
-
-def _write(fh, header: list[str], rows: np.ndarray) -> None:
-    w = csv.writer(fh)
-    w.writerow(header)
-    for r in rows:
-        w.writerow([_fmt(v) for v in r])
-
-
-def _fmt(v: float) -> str:
-    s = f"{v:.6f}"
-    return "0.000000" if s == "-0.000000" else s

@@ -1,0 +1,203 @@
+"""Phone timings in: MBROLA ``.pho`` files, typed phone strings, TextGrids and ``.lab`` files.
+
+Every reader returns the project's :class:`~core.recording.Segment` list (raw labels, seconds,
+from 0 for ``.pho`` files and typed strings). The label map is applied later, by the model;
+:func:`unknown_symbols` names the symbols the preset has no entry for.
+
+``.pho`` (what Festival and eSpeak NG write for MBROLA voices)::
+
+    ; a comment
+    _   200
+    b    80
+    a   120   50 180   100 170     <- name, duration (ms), then (position %, f0 Hz) pairs
+
+``_`` is silence (the rest class). Times accumulate from 0. A line ``#`` (MBROLA's "flush")
+is skipped. Typed phone strings: ``"_:200 b:80 a:120"`` (name ``:`` duration in ms).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .atomicfile import write_atomic
+from .errors import FormatError, UserError
+from .labels import LabelMap
+from .loaders._common import decode_text, read_bytes
+from .loaders.labelfiles import read_labels
+from .recording import Segment
+
+PHO_SUFFIXES = (".pho",)
+
+
+def _segments(labels: Sequence[str], durations_ms: np.ndarray) -> list[Segment]:
+    edges = np.concatenate([[0.0], np.cumsum(durations_ms)]) / 1000.0
+    ends = edges[1:].tolist()
+    return [Segment(lab, a, b) for lab, a, b in zip(labels, edges[:-1].tolist(), ends,
+                                                     strict=True)]
+
+
+def _numbers(tokens: list[str]) -> np.ndarray | None:
+    """The tokens as floats in one conversion, or None if one of them is not a number."""
+    try:
+        return np.asarray(tokens, dtype=float)
+    except ValueError:
+        return None
+
+
+def parse_pho(text: str, path: str | Path = "<pho>") -> list[Segment]:
+    """Segments of an MBROLA ``.pho`` text; FormatError naming ``path`` and the line."""
+    rows = []  # (line number, fields)
+    for n, ln in enumerate(text.splitlines(), start=1):
+        body = ln.split(";", 1)[0].split()
+        if body and body != ["#"]:
+            rows.append((n, body))
+    if not rows:
+        raise FormatError("the .pho file has no phones", path)
+    names = [f[0] for _, f in rows]
+    durs_txt = [f[1] if len(f) > 1 else "" for _, f in rows]
+    durs = _numbers(durs_txt)
+    bad = None
+    if durs is None or not np.all(np.isfinite(durs)) or np.any(durs < 0):
+        for (n, f), d in zip(rows, durs_txt, strict=True):
+            v = _numbers([d])
+            if v is None or not (np.isfinite(v[0]) and v[0] >= 0):
+                bad = (n, f, "expected 'name duration_ms [position_% f0_Hz]...'"
+                       if len(f) < 2 else f"the duration {d!r} is not a number of ms >= 0")
+                break
+    if bad is None:
+        counts = np.fromiter((len(f) for _, f in rows), dtype=np.int64, count=len(rows))
+        odd = np.flatnonzero(counts % 2 == 1)
+        if odd.size:
+            n, f = rows[odd[0]]
+            bad = (n, f, "pitch points come in pairs 'position_% f0_Hz'")
+        else:
+            pitch_txt = [t for _, f in rows for t in f[2:]]
+            pitch = _numbers(pitch_txt)
+            if pitch is None or not np.all(np.isfinite(pitch)) or (
+                pitch.size and (np.any(pitch[0::2] < 0) or np.any(pitch[0::2] > 100)
+                                or np.any(pitch[1::2] < 0))):
+                bad = _first_bad_pitch(rows)
+    if bad is not None:
+        n, f, why = bad
+        raise FormatError(f"line {n}: {why}, got {' '.join(f)!r}", path)
+    return _segments(names, durs)
+
+
+def _first_bad_pitch(rows: list[tuple[int, list[str]]]) -> tuple[int, list[str], str]:
+    for n, f in rows:
+        vals = _numbers(f[2:])
+        if vals is None or not np.all(np.isfinite(vals)):
+            return n, f, "the pitch points must be numbers"
+        if np.any(vals[0::2] < 0) or np.any(vals[0::2] > 100):
+            return n, f, "a pitch point's position must be 0-100 %"
+        if np.any(vals[1::2] < 0):
+            return n, f, "a pitch point's f0 must be >= 0 Hz"
+    raise AssertionError("no bad pitch point found")  # pragma: no cover
+
+
+def read_pho(path: str | Path) -> list[Segment]:
+    """Segments of an MBROLA ``.pho`` file (seconds from 0)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FormatError("no such file", path)
+    data = read_bytes(path)
+    return parse_pho(decode_text(path, data, ".pho file"), path)
+
+
+def parse_phone_string(text: str) -> list[Segment]:
+    """Segments of a typed phone string ``"_:200 b:80 a:120"`` (durations in ms, from 0)."""
+    tokens = text.split()
+    if not tokens:
+        raise UserError("the phone string is empty (expected '_:200 b:80 a:120 ...')")
+    names, durs = [], []
+    for i, tok in enumerate(tokens, start=1):
+        name, sep, d = tok.rpartition(":")
+        v = _numbers([d]) if sep and name else None
+        if v is None or not (np.isfinite(v[0]) and v[0] >= 0):
+            raise UserError(f"phone {i} {tok!r}: expected NAME:DURATION_MS (b:80)")
+        names.append(name)
+        durs.append(v[0])
+    return _segments(names, np.asarray(durs))
+
+
+def is_pho(path: Path, text: str) -> bool:
+    """Whether a labels file is a ``.pho``: by its suffix, else by its first phone line
+    (a name and then a number, where ``.lab`` lines start with a time)."""
+    if path.suffix.lower() in PHO_SUFFIXES:
+        return True
+    head = text.lstrip()
+    if head.startswith(("File type", "{")):
+        return False
+    for ln in text.splitlines():
+        body = ln.split(";", 1)[0].split()
+        if body and body != ["#"]:
+            return (len(body) >= 2 and _numbers(body[:1]) is None
+                    and _numbers(body[1:2]) is not None)
+    return True  # nothing but comments: an empty .pho
+
+
+def read_timings(path: str | Path, tier: str | None = None) -> list[Segment]:
+    """The phone segments of a ``.pho`` file, a TextGrid, a ``.lab`` file (seconds or HTK
+    units) or a labels JSON sidecar, chosen by content (``.pho`` also by its suffix)."""
+    path = Path(path)
+    if path.is_file():
+        data = read_bytes(path)
+        if data.strip():
+            text = decode_text(path, data, "labels file")
+            if is_pho(path, text):
+                return parse_pho(text, path)
+    phones = read_labels(path, tier=tier).phones
+    if not phones:
+        raise FormatError("no phone segments", path)
+    return phones
+
+
+def scale_rate(segments: Iterable[Segment], factor: float) -> list[Segment]:
+    """The segments spoken ``factor`` times as fast: every time divided by ``factor``
+    (2 halves every duration; 0.5 doubles them)."""
+    if not (np.isfinite(factor) and factor > 0):
+        raise UserError(f"the rate scale must be a positive number, not {factor}")
+    return [Segment(s.label, s.start / factor, s.end / factor) for s in segments]
+
+
+def unknown_symbols(segments: Iterable[Segment], label_map: LabelMap,
+                    known: Iterable[str]) -> list[str]:
+    """The raw symbols whose phoneme (after ``label_map``) is not in ``known``, once each, in
+    order of first appearance (rest-class symbols are never unknown)."""
+    known = set(known)
+    seen: dict[str, None] = {}
+    for s in segments:
+        if s.label not in seen:
+            seen[s.label] = None
+    out = []
+    for lab in seen:
+        ph = label_map(lab)
+        if ph != "#" and ph not in known:
+            out.append(lab)
+    return out
+
+
+def pho_text(segments: Sequence[Segment]) -> str:
+    """Segments as ``.pho`` text: the edges rounded to the ms (so that the durations add up
+    to the rounded times), an empty label as ``_``, a gap before a segment as a ``_`` of its
+    length. Labels with spaces cannot be written (the format splits on spaces)."""
+    lines = []
+    t = 0
+    for s in segments:
+        a, b = round(s.start * 1000), round(s.end * 1000)
+        if a > t:
+            lines.append(f"_ {a - t}")
+        label = s.label.strip() or "_"
+        if len(label.split()) != 1:
+            raise UserError(f"the label {s.label!r} has spaces; a .pho file cannot hold it")
+        lines.append(f"{label} {b - max(a, t)}")
+        t = max(b, t)
+    return "\n".join(lines) + "\n"
+
+
+def write_pho(path: str | Path, segments: Sequence[Segment]) -> None:
+    """Write segments as a ``.pho`` file (see :func:`pho_text`), atomically."""
+    write_atomic(path, pho_text(segments).encode("utf-8"))
