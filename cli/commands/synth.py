@@ -89,7 +89,8 @@ def _phones(args: argparse.Namespace) -> tuple[str, list[Segment], list[str]]:
 
 def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.fps) and args.fps > 0):
-        raise UserError(f"--fps (--rate) must be a positive number of frames per second, not {args.fps}")
+        raise UserError("--fps (--rate) must be a positive number of frames per second, "
+                        f"not {args.fps}")
     if not (math.isfinite(args.rate_scale) and args.rate_scale > 0):
         raise UserError(f"--rate-scale must be a positive number, not {args.rate_scale}")
     preset = Preset.load(args.preset)
