@@ -103,13 +103,15 @@ class Preset:
 
         The speech rate (phones/s) changes each target by ``T_rate * (rate - rate_ref)``.
         """
-        rows = {}  # one lookup per distinct label
-        for lab in labels:
-            if lab not in rows:
-                vals = self.params(self.label_map(lab), channel)
-                rows[lab] = [vals[name] for name in PARAM_NAMES]
-        table = np.asarray([rows[lab] for lab in labels], dtype=float).reshape(-1, len(PARAM_NAMES))
-        arrays = {name: table[:, i].copy() for i, name in enumerate(PARAM_NAMES)}
+        index: dict[str, int] = {}  # one lookup per distinct label
+        idx = np.fromiter((index.setdefault(lab, len(index)) for lab in labels), dtype=np.intp,
+                          count=len(labels))
+        rows = []
+        for lab in index:
+            vals = self.params(self.label_map(lab), channel)
+            rows.append([vals[name] for name in PARAM_NAMES])
+        table = np.asarray(rows, dtype=float).reshape(-1, len(PARAM_NAMES))
+        arrays = {name: table[idx, i] for i, name in enumerate(PARAM_NAMES)}
         if speech_rate is not None and self.rate_ref is not None:
             arrays["T"] = model.rate_adjusted_targets(arrays["T"], arrays["T_rate"],
                                                       speech_rate - self.rate_ref)

@@ -54,11 +54,19 @@ def is_rest(label: str, label_map: LabelMap | None = None) -> bool:
 def speech_rate(phones: Iterable[Segment], label_map: LabelMap | None = None) -> float | None:
     """Phones per second over the non-rest phones (their count over their total duration),
     or None when there are none."""
-    speech = [s for s in phones if not is_rest(s.label, label_map)]
-    total = sum(s.end - s.start for s in speech)
-    if not speech or total <= 0:
+    lm = label_map if label_map is not None else LabelMap()
+    rest: dict[str, bool] = {}  # one lookup per distinct label
+    count, total = 0, 0.0
+    for s in phones:
+        r = rest.get(s.label)
+        if r is None:
+            r = rest[s.label] = lm(s.label) == REST
+        if not r:
+            count += 1
+            total += s.end - s.start
+    if not count or total <= 0:
         return None
-    return len(speech) / total
+    return count / total
 
 
 def file_checksum(path: str | Path) -> str:

@@ -25,7 +25,7 @@ import numpy as np
 from .atomicfile import write_atomic
 from .errors import FormatError, UserError
 from .labels import LabelMap
-from .loaders._common import decode_text, read_bytes
+from .loaders._common import check_segments, decode_text, read_bytes
 from .loaders.labelfiles import read_labels
 from .recording import Segment
 
@@ -42,7 +42,7 @@ def _segments(labels: Sequence[str], durations_ms: np.ndarray) -> list[Segment]:
 def _numbers(tokens: list[str]) -> np.ndarray | None:
     """The tokens as floats in one conversion, or None if one of them is not a number."""
     try:
-        return np.asarray(tokens, dtype=float)
+        return np.fromiter(map(float, tokens), dtype=float, count=len(tokens))
     except ValueError:
         return None
 
@@ -131,7 +131,13 @@ def is_pho(path: Path, text: str) -> bool:
     head = text.lstrip()
     if head.startswith(("File type", "{")):
         return False
-    for ln in text.splitlines():
+    lines = text.splitlines()
+    stripped = [ln.strip() for ln in lines]
+    if "#" in stripped:  # an xwaves .lab: a header, '#', then lines that start with a time
+        after = [ln.split() for ln in lines[stripped.index("#") + 1:] if ln.strip()]
+        if after and _numbers(after[0][:1]) is not None:
+            return False
+    for ln in lines:
         body = ln.split(";", 1)[0].split()
         if body and body != ["#"]:
             return (len(body) >= 2 and _numbers(body[:1]) is None
@@ -141,18 +147,54 @@ def is_pho(path: Path, text: str) -> bool:
 
 def read_timings(path: str | Path, tier: str | None = None) -> list[Segment]:
     """The phone segments of a ``.pho`` file, a TextGrid, a ``.lab`` file (seconds or HTK
-    units) or a labels JSON sidecar, chosen by content (``.pho`` also by its suffix)."""
+    units) or a labels JSON sidecar, chosen by content (``.pho`` also by its suffix), as
+    the file has them."""
+    return read_phones(path, tier, check=False)[0]
+
+
+def read_phones(
+    path: str | Path, tier: str | None = None, check: bool = True,
+) -> tuple[list[Segment], list[str]]:
+    """(phone segments in time order, warnings) of a file :func:`read_timings` reads, checked
+    as a labels file is: overlaps and backward segments are errors, zero-length ones are
+    dropped with a warning. ``tier``: the TextGrid's phone tier (default: chosen by name)."""
     path = Path(path)
     if path.is_file():
         data = read_bytes(path)
         if data.strip():
             text = decode_text(path, data, "labels file")
-            if is_pho(path, text):
-                return parse_pho(text, path)
+            if is_pho(path, text):  # contiguous from 0 by construction
+                segs = parse_pho(text, path)
+                return drop_empty(segs) if check else (segs, [])
     phones = read_labels(path, tier=tier).phones
     if not phones:
         raise FormatError("no phone segments", path)
-    return phones
+    if not check:
+        return phones, []
+    start = min(s.start for s in phones)
+    end = max(s.end for s in phones)
+    phones, warnings = check_segments(path, phones, start, end, "phone")
+    if not phones:
+        raise FormatError("no phone segments", path)
+    return phones, warnings
+
+
+def phones_from_string(text: str) -> tuple[list[Segment], list[str]]:
+    """(segments, warnings) of a typed phone string (see :func:`parse_phone_string`)."""
+    return drop_empty(parse_phone_string(text))
+
+
+def drop_empty(segments: Sequence[Segment]) -> tuple[list[Segment], list[str]]:
+    """The segments without the zero-length ones, and a warning naming those (phone timings
+    from a .pho file or a typed string are contiguous by construction: nothing else to check)."""
+    dur = np.fromiter((s.end - s.start for s in segments), dtype=float, count=len(segments))
+    empty = np.flatnonzero(dur <= 1e-6)
+    if not empty.size:
+        return list(segments), []
+    shown = ", ".join(f"{segments[i].label!r} at {segments[i].start:.3f} s" for i in empty[:5])
+    more = f" and {empty.size - 5} more" if empty.size > 5 else ""
+    keep = [s for s, d in zip(segments, dur, strict=True) if d > 1e-6]
+    return keep, [f"dropped {empty.size} empty (zero-length) phone(s): {shown}{more}"]
 
 
 def scale_rate(segments: Iterable[Segment], factor: float) -> list[Segment]:

@@ -23,10 +23,9 @@ from pathlib import Path
 from core import animation
 from core.atomicfile import write_atomic
 from core.errors import UserError
-from core.loaders._common import check_segments
 from core.preset import Preset
 from core.recording import Segment
-from core.timings import parse_phone_string, read_timings, scale_rate, unknown_symbols
+from core.timings import phones_from_string, read_phones, scale_rate, unknown_symbols
 
 NAME = "synth"
 HELP = "animate a phone sequence under a preset: CSV, MPEG-4 FAP or Live Link Face CSV"
@@ -73,18 +72,9 @@ def _rest_values(items: list[str]) -> dict[str, float]:
 
 
 def _phones(args: argparse.Namespace) -> tuple[str, list[Segment], list[str]]:
-    if args.labels is not None:
-        where = args.labels
-        phones = read_timings(Path(args.labels), tier=args.tier)
-    else:
-        where = "--phones"
-        phones = parse_phone_string(args.phones)
-    start = min(s.start for s in phones)
-    end = max(s.end for s in phones)
-    phones, warnings = check_segments(Path(where), phones, start, end, "phone")
-    if not phones:
-        raise UserError("no phone segments to synthesise", where)
-    return where, phones, warnings
+    if args.phones is not None:
+        return "--phones", *phones_from_string(args.phones)
+    return args.labels, *read_phones(Path(args.labels), tier=args.tier)
 
 
 def run(args: argparse.Namespace) -> int:
