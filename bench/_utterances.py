@@ -48,3 +48,35 @@ def utterance(rng: np.random.Generator, n: int, inv: dict[str, np.ndarray]):
     params = {k: inv[k][:, ids] for k in PARAM_NAMES}
     params["dt"] = rng.uniform(-0.2, 0.2, (len(CHANNELS6), n)) * dur
     return edges[:-1], edges[1:], params
+
+
+def phone_names(n_phon: int) -> list[str]:
+    """Names of the inventory's phonemes as a .pho file spells them: ``_`` (the pause), then
+    letters only (a trailing digit would read as an ARPAbet stress mark)."""
+    return ["_"] + [f"ph{chr(97 + i // 26)}{chr(97 + i % 26)}" for i in range(1, n_phon)]
+
+
+def preset_json(inv: dict[str, np.ndarray]) -> dict:
+    """The inventory as a preset object (the pause is the rest class ``#``)."""
+    names = phone_names(inv["T"].shape[1])
+    phonemes = {}
+    for j, name in enumerate(names):
+        phonemes["#" if j == 0 else name] = {
+            ch: {k: float(inv[k][c, j]) for k in PARAM_NAMES if k not in ("dt", "T_rate")}
+            for c, ch in enumerate(CHANNELS6)}
+    return {"format": "coartic-preset", "version": 1, "model": {"variant": "monotone"},
+            "channels": {ch: {"unit": "mm"} for ch in CHANNELS6}, "phonemes": phonemes}
+
+
+def pho_text(rng: np.random.Generator, n: int, inv: dict[str, np.ndarray]) -> str:
+    """A .pho text of n phones of the inventory (durations in whole ms, a pause every 8-20
+    phones), as :func:`utterance` draws them."""
+    n_phon = inv["T"].shape[1]
+    ids = rng.integers(1, n_phon, n)
+    gaps = np.cumsum(rng.integers(8, 21, n))
+    ids[gaps[gaps < n]] = 0
+    ids[0] = ids[-1] = 0
+    dur = np.rint(rng.uniform(45, 120, n))
+    dur[ids == 0] = np.rint(rng.uniform(100, 400, int((ids == 0).sum())))
+    names = phone_names(n_phon)
+    return "".join(f"{names[i]} {int(d)}\n" for i, d in zip(ids, dur, strict=True))

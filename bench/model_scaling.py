@@ -8,13 +8,21 @@ a few seconds it is run on an evenly spaced sample of the frames (its cost per f
 not depend on which frames) and its time scaled to all frames (marked ~); the difference
 is then taken on that sample.
 
-    .venv/bin/python bench/model_scaling.py [--quick]
+End to end: ``coartic synth`` run as a command (interpreter start, imports, reading a .pho
+file of 45,000 phones, the model, writing the file) for each output format at 100 fps, 6
+channels, from a preset made of the same synthetic inventory, beside the model alone on
+the same phones.
+
+    .venv/bin/python bench/model_scaling.py [--quick | --end-to-end]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,8 +30,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._utterances import CHANNELS6, inventory, utterance  # noqa: E402
+from bench._utterances import CHANNELS6, inventory, pho_text, preset_json, utterance  # noqa: E402
 from core import model  # noqa: E402
+from core.preset import Preset  # noqa: E402
+from core.synthesis import trajectories  # noqa: E402
+from core.timings import read_timings  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
 
 DENSE_PAIRS_MAX = 6e7  # frames x phones x channels evaluated densely at most
 
@@ -48,10 +61,40 @@ def dense(times, start, end, p):
     return out
 
 
+def end_to_end(n: int = 45_000, fps: float = 100.0) -> None:
+    rng = np.random.default_rng(2026)
+    inv = inventory(rng)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        (folder / "preset.json").write_text(json.dumps(preset_json(inv)))
+        (folder / "speech.pho").write_text(pho_text(rng, n, inv))
+        preset = Preset.load(folder / "preset.json")
+        phones = read_timings(folder / "speech.pho")
+        times = np.arange(0.0, phones[-1].end, 1.0 / fps)
+        t_model, _ = best_of(1, trajectories, preset, phones, times, CHANNELS6)
+        print(f"end to end: {n} phones ({phones[-1].end / 3600:.2f} h), {len(CHANNELS6)} "
+              f"channels, {fps:g} fps, {times.size} frames; model alone {t_model:.2f} s")
+        for fmt in ("csv", "fap", "livelink"):
+            out = folder / f"out.{fmt}"
+            cmd = [sys.executable, "-m", "cli.main", "synth", "--preset",
+                   str(folder / "preset.json"), "--labels", str(folder / "speech.pho"),
+                   "--out", str(out), "--format", fmt, "--fps", f"{fps:g}"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True)
+            t = time.perf_counter() - t0
+            print(f"  coartic synth --format {fmt:<8} {t:6.2f} s  "
+                  f"({out.stat().st_size / 1e6:.0f} MB)", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only up to 10,000 phones")
+    ap.add_argument("--end-to-end", action="store_true",
+                    help="only the end-to-end figures of coartic synth")
     args = ap.parse_args()
+    if args.end_to_end:
+        end_to_end()
+        return
     sizes = [100, 1_000, 10_000] + ([] if args.quick else [45_000, 100_000])
     rng = np.random.default_rng(2026)
     inv = inventory(rng)
@@ -79,6 +122,8 @@ def main() -> None:
             print(f"{n:>8} {rate:>5} {times.size:>9} {end[-1] / 60:>6.1f}mn {dense_s:>10} "
                   f"{t_fast:>9.4f} {t_dense / t_fast:>7.0f}x {diff:>14.1e} {per:>17.2f}",
                   flush=True)
+    print()
+    end_to_end()
 
 
 if __name__ == "__main__":

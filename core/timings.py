@@ -17,6 +17,7 @@ is skipped. Typed phone strings: ``"_:200 b:80 a:120"`` (name ``:`` duration in 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -30,6 +31,9 @@ from .loaders.labelfiles import read_labels
 from .recording import Segment
 
 PHO_SUFFIXES = (".pho",)
+_LINE = r"[ \t]*(?:\S+[ \t]+\S+[ \t]*)?"
+#: a text whose every line is blank or "name duration"
+_NAME_DURATION_LINES = re.compile(rf"(?:{_LINE}\r?\n)*{_LINE}")
 
 
 def _segments(labels: Sequence[str], durations_ms: np.ndarray) -> list[Segment]:
@@ -49,6 +53,12 @@ def _numbers(tokens: list[str]) -> np.ndarray | None:
 
 def parse_pho(text: str, path: str | Path = "<pho>") -> list[Segment]:
     """Segments of an MBROLA ``.pho`` text; FormatError naming ``path`` and the line."""
+    if ";" not in text and "#" not in text and _NAME_DURATION_LINES.fullmatch(text):
+        tokens = text.split()  # the common case, name and duration only: split all at once
+        if tokens:
+            durs = _numbers(tokens[1::2])
+            if durs is not None and np.all(np.isfinite(durs)) and np.all(durs >= 0):
+                return _segments(tokens[0::2], durs)
     rows = []  # (line number, fields)
     for n, ln in enumerate(text.splitlines(), start=1):
         body = ln.split(";", 1)[0].split()
