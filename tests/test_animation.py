@@ -282,3 +282,19 @@ def test_typed_phones_on_the_command_line_and_unknown_symbols_once(tmp_path, cap
     assert err.count("xx") == 1
     _, data = _read_csv(out)
     assert data[0, 0] == 0.0 and data[-1, 0] == pytest.approx(0.79)
+
+
+def test_a_failed_export_leaves_the_previous_file_untouched(tmp_path, capsys, mocha_pho):
+    out = tmp_path / "take1.fap"
+    out.write_text("the previous export\n")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"channels": {"JO": [{"fap": "open_jaw"}]}}')
+    assert main(["synth", "--preset", str(PRESET), "--labels", str(mocha_pho), "--out", str(out),
+                 "--format", "fap", "--mapping", str(bad)]) == 2
+    assert "channels.JO[0].fap" in capsys.readouterr().err
+    assert out.read_text() == "the previous export\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "take1.fap"]
+    assert main(["synth", "--preset", str(PRESET), "--labels", str(mocha_pho), "--out", str(out),
+                 "--format", "fap"]) == 0
+    assert out.read_text().startswith("2.1 take1 100 ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "take1.fap"]

@@ -98,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
         write_atomic(args.out, text.encode("utf-8"))
     for w in warnings:
         print(f"warning: {where}: {w}", file=sys.stderr)
+    if rest and args.format != "csv":
+        print(f"warning: --rest applies to the csv format only; the {args.format} file holds "
+              "displacements from rest", file=sys.stderr)
     unknown = unknown_symbols(phones, preset.label_map, preset.phonemes)
     if unknown:
         print(f"warning: {args.preset}: no entry for {', '.join(unknown)} (after the label "
