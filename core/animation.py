@@ -266,7 +266,7 @@ def fap_text(
     faps, vals = fap_values(anim, mapping, mns0_mm, mw0_mm)
     mask = np.zeros(N_FAPS, dtype=int)
     mask[np.asarray(faps, dtype=int) - 1] = 1
-    mask_line = " ".join(map(str, mask)).replace("%", "%%")
+    mask_line = " ".join(map(str, mask))
     n = anim.times.size
     name = "_".join(anim.name.split()) or "coartic"
     header = f"2.1 {name} {anim.fps:g} {n}\n"

@@ -298,3 +298,21 @@ def test_a_failed_export_leaves_the_previous_file_untouched(tmp_path, capsys, mo
                  "--format", "fap"]) == 0
     assert out.read_text().startswith("2.1 take1 100 ")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "take1.fap"]
+
+
+@pytest.mark.parametrize(
+    "name, content",
+    [
+        ("speech.txt", "_ 250\nsil 250\na 250\n"),  # a .pho under another suffix
+        ("xwaves.lab", "signal fsew0_001\nnfields 1\n#\n0.25 121 _\n0.5 121 sil\n"
+                       "0.75 121 a\n"),
+        ("htk.lab", "0 2500000 _\n2500000 5000000 sil\n5000000 7500000 a\n"),
+        ("seconds.lab", "0 0.25 _\n0.25 0.5 sil\n0.5 0.75 a\n"),
+    ],
+)
+def test_timings_files_are_told_apart_by_content(tmp_path, name, content):
+    path = tmp_path / name
+    path.write_text(content)
+    segs = read_timings(path)
+    assert [(s.label, round(s.start, 6), round(s.end, 6)) for s in segs] == [
+        ("_", 0.0, 0.25), ("sil", 0.25, 0.5), ("a", 0.5, 0.75)]
