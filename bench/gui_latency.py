@@ -46,8 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     QtCore.QSettings.setPath(QtCore.QSettings.Format.IniFormat,
                              QtCore.QSettings.Scope.UserScope, tmp)
     app.setOrganizationName("coartic-bench")
-    win = build_window([args.session] if args.session else [], autosave=False,
-                       ask_recover=False)
+    win = build_window([args.session] if args.session else [], autosave=False)
     win.resize(1600, 1000)
     win.show()
     for _ in range(5):

@@ -6,40 +6,29 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import Any
+
+import pyqtgraph as pg
+from PySide6 import QtWidgets
+
+import core
+
+from . import backend
+from .document import Document
+from .main_thread import collect_garbage_on_the_main_thread
+from .main_window import MainWindow
 
 APP_NAME = "coartic"
 
 
 def demo_session() -> Path:
     """The bundled demo session (``sessions/demo.json`` beside the package)."""
-    import core
-
     # core.__file__ is None when the editable install exposes core as a namespace package
     pkg = Path(core.__file__).parent if core.__file__ else Path(next(iter(core.__path__)))
     return pkg.resolve().parent / "sessions" / "demo.json"
 
 
-def collect_garbage_on_the_main_thread() -> None:
-    """Move Python's cyclic garbage collection onto the GUI thread (once per application).
-
-    Collected in the refinement thread, a Qt object left in a reference cycle would be
-    destroyed there: Qt then holds its connection lock while PySide waits for the GIL that
-    the main thread holds, and both stop. pyqtgraph's collector disables automatic
-    collection and collects on a main-thread timer instead.
-    """
-    from pyqtgraph.util.garbage_collector import GarbageCollector
-    from PySide6 import QtWidgets
-
-    app = QtWidgets.QApplication.instance()
-    if app is not None and getattr(app, "_coartic_gc", None) is None:
-        app._coartic_gc = GarbageCollector(interval=0.5)
-
-
-def application(argv: list[str] | None = None) -> Any:
+def application(argv: list[str] | None = None) -> QtWidgets.QApplication:
     """The QApplication (created once), with the names QSettings uses."""
-    from PySide6 import QtWidgets
-
     app = QtWidgets.QApplication.instance()
     if app is None:
         app = QtWidgets.QApplication(argv or [sys.argv[0]])
@@ -47,25 +36,21 @@ def application(argv: list[str] | None = None) -> Any:
         app.setOrganizationName(APP_NAME)
     if not app.applicationName():
         app.setApplicationName(APP_NAME)
-    import pyqtgraph as pg
-
     pg.setConfigOptions(antialias=True, background="w", foreground="k")
     collect_garbage_on_the_main_thread()
     return app
 
 
-def build_window(paths: list[str | Path], *, autosave: bool = True,
-                 ask_recover: bool = True) -> Any:
-    """The main window over ``paths``: a session file, or recordings (none = the demo)."""
-    from . import backend
-    from .document import Document
-    from .main_window import MainWindow
+def build_window(paths: list[str | Path], *, autosave: bool = True) -> MainWindow:
+    """The main window over ``paths``: a session file, or recordings (none = the demo).
 
-    win = MainWindow(Document(backend.new_session()), autosave=autosave)
+    ``autosave=False`` is a non-interactive run (a screenshot, a benchmark): no question is
+    asked, and the user's autosaves are neither written nor deleted."""
+    win = MainWindow(Document(backend.new_session()), autosave=autosave, interactive=autosave)
     if not paths:
         demo = demo_session()
         if demo.exists():
-            win.open_session(demo, ask_recover=ask_recover)
+            win.open_session(demo)
         else:
             win.show_error("No demo session", f"{demo} is missing; open a session or "
                            "recordings from the File menu.")
@@ -74,10 +59,9 @@ def build_window(paths: list[str | Path], *, autosave: bool = True,
     return win
 
 
-def screenshot(win: Any, path: str | Path, size: tuple[int, int] = (1600, 1000)) -> Path:
+def screenshot(win: MainWindow, path: str | Path,
+               size: tuple[int, int] = (1600, 1000)) -> Path:
     """Render the window and save it as PNG."""
-    from PySide6 import QtWidgets
-
     win.resize(*size)
     win.show()
     app = QtWidgets.QApplication.instance()
@@ -92,16 +76,15 @@ def screenshot(win: Any, path: str | Path, size: tuple[int, int] = (1600, 1000))
 
 def main(args: argparse.Namespace) -> int:
     """Run the GUI (``args.paths``, ``args.screenshot``); returns the exit status."""
-    paths = list(getattr(args, "paths", None) or [])
-    shot = getattr(args, "screenshot", None)
+    paths = list(args.paths or [])
+    shot = args.screenshot
     if shot and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     app = application()
-    win = build_window(paths, autosave=not shot, ask_recover=not shot)
+    win = build_window(paths, autosave=not shot)
     if shot:
         out = screenshot(win, shot)
         print(out)
-        win.doc.undo_stack.setClean()
         win.close()
         return 0
     win.show()

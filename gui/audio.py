@@ -7,21 +7,25 @@ with a tooltip saying why.
 
 from __future__ import annotations
 
-import importlib
+import os
 import tempfile
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 from PySide6 import QtCore
 
 from core.errors import UserError
+from core.recording import Recording
 
 
-def _multimedia() -> tuple[Any | None, str]:
+def _multimedia() -> tuple[ModuleType | None, str]:
     """QtMultimedia, or None and why not (not installed, or a system library missing)."""
     try:
-        return importlib.import_module("PySide6.QtMultimedia"), ""
+        from PySide6 import QtMultimedia
+
+        return QtMultimedia, ""
     except ModuleNotFoundError:
         return None, "Qt Multimedia is not installed (pip install PySide6-Addons)"
     except ImportError as exc:  # e.g. libpulse.so.0 or libva-drm.so.2 missing
@@ -45,8 +49,8 @@ class AudioPlayer(QtCore.QObject):
         self._timer.setInterval(30)
         self._timer.timeout.connect(self._tick)
 
-    def can_play(self, recording: Any) -> tuple[bool, str]:
-        if recording is None or getattr(recording, "audio", None) is None:
+    def can_play(self, recording: Recording | None) -> tuple[bool, str]:
+        if recording is None or recording.audio is None:
             return False, "this recording has no audio"
         if self.mm is None:
             return False, self._why_not
@@ -61,7 +65,7 @@ class AudioPlayer(QtCore.QObject):
     def playing(self) -> bool:
         return self._timer.isActive()
 
-    def play(self, recording: Any) -> None:
+    def play(self, recording: Recording | None) -> None:
         ok, why = self.can_play(recording)
         if not ok:
             raise UserError(why)
@@ -73,12 +77,10 @@ class AudioPlayer(QtCore.QObject):
         if peak > 1.0:
             audio = audio / peak
         fd, tmp = tempfile.mkstemp(suffix=".wav", prefix="coartic-audio-")
-        import os
-
         os.close(fd)
         self._tmp = Path(tmp)
         soundfile.write(tmp, audio, int(recording.audio_rate))
-        self._t0 = float(getattr(recording, "audio_t0", 0.0) or 0.0)
+        self._t0 = 0.0  # the audio starts with the recording's time axis
         self._output = self.mm.QAudioOutput(self)
         self._player = self.mm.QMediaPlayer(self)
         self._player.setAudioOutput(self._output)

@@ -9,14 +9,14 @@ item (``connect="finite"``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from core import metrics, model
 from core.preset import Preset
+from core.recording import Recording, Segment
 
 #: dominances below this fraction of full are not drawn
 DOMINANCE_SHOWN = 1e-2
@@ -40,18 +40,17 @@ class ChannelCurves:
     rest: float
 
 
-def rest_value(recording: Any, channel: str) -> float:
-    rest = getattr(recording, "rest", None) or {}
-    value = rest.get(channel, 0.0)
+def rest_value(recording: Recording, channel: str) -> float:
+    value = recording.rest.get(channel, 0.0)
     return float(value) if value is not None and np.isfinite(value) else 0.0
 
 
-def segments_of(recording: Any) -> list[Any]:
-    return list(getattr(recording, "phones", None) or [])
+def segments_of(recording: Recording) -> list[Segment]:
+    return list(recording.phones)
 
 
 def channel_curves(
-    preset: Preset, recording: Any, channel: str, *, selected: str | None = None,
+    preset: Preset, recording: Recording, channel: str, *, selected: str | None = None,
     offset: float = 0.0, preset_only: bool = False, with_rd: bool = True,
 ) -> ChannelCurves:
     """The curves of ``channel`` of ``recording`` under ``preset``.
@@ -113,8 +112,8 @@ def _pack(xs: np.ndarray, show: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray
     return (out_x, *(np.where(keep_pt, y.ravel(), np.nan)[keep] for y in ys))
 
 
-def align_offset(reference: Any, other: Any, phone_index: int | None,
-                 label_map: Any = None) -> float:
+def align_offset(reference: Recording, other: Recording, phone_index: int | None,
+                 label_map: Callable[[str], str] | None = None) -> float:
     """Time shift (s) that puts ``other``'s phone ``phone_index`` at ``reference``'s.
 
     Phones are compared as model phonemes when a ``label_map`` is given (so HPRC's ``S`` and
@@ -139,7 +138,7 @@ def align_offset(reference: Any, other: Any, phone_index: int | None,
     return float(ref[phone_index].start - match.start)
 
 
-def channels_of(recordings: Sequence[Any], order: Sequence[str]) -> list[str]:
+def channels_of(recordings: Sequence[Recording], order: Sequence[str]) -> list[str]:
     """Channels any of ``recordings`` has, in ``order`` first, then the rest sorted."""
     names: set[str] = set()
     for rec in recordings:

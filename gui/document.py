@@ -8,17 +8,21 @@ redraw. An empty string means "all".
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui
 
-from core.params import CHANNELS, PARAM_SPECS
+from core.params import CHANNELS
 from core.preset import Preset
+from core.recording import Recording
+from core.session import HistoryEntry, ParamBound, RecordingRef, Session
 
 from . import backend
 from .curves import channels_of, segments_of
+
+if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
+    from core.refine import RefineResult
 
 ALL = ""
 
@@ -40,46 +44,61 @@ class Document(QtCore.QObject):
     historyChanged = QtCore.Signal()
     #: the session's file path changed (Save As, Open)
     pathChanged = QtCore.Signal()
+    #: another session is about to replace this one (:meth:`reset`): stop what runs on it
+    aboutToReset = QtCore.Signal()
 
-    def __init__(self, session: Any, recordings: list[Any] | None = None,
+    def __init__(self, session: Session, recordings: list[Recording] | None = None,
                  parent: QtCore.QObject | None = None) -> None:
         super().__init__(parent)
         self.session = session
-        self.recordings: list[Any] = list(recordings or [])
+        self.recordings: list[Recording] = list(recordings or [])
         self.problems: list[str] = []
         self.current = 0
         self.overlays: set[int] = set()
         self.align_phone: int | None = None
-        self.proposal: Any | None = None
+        self.proposal: RefineResult | None = None
         self.proposal_preset: Preset | None = None
         self.undo_stack = QtGui.QUndoStack(self)
         self.phoneme = ""
         self.channel = ""
         self._reset_selection()
 
-    # -- construction -----------------------------------------------------------------
-    @classmethod
-    def open(cls, path: str | Path, parent: QtCore.QObject | None = None) -> Document:
-        """Load a session file and its recordings; FormatError/UserError for a bad file."""
-        session = backend.load_session(path)
-        doc = cls(session, parent=parent)
-        doc.recordings, doc.problems = backend.load_session_recordings(session)
-        doc.phoneme = ""  # start on the recording's first phoneme, not the preset's first
-        doc._reset_selection()
-        return doc
+    # -- another session, in place ----------------------------------------------------
+    def load(self, path: str | Path, *, as_path: Path | None = None) -> None:
+        """Replace the session by a session file and its recordings.
 
-    @classmethod
-    def from_recordings(cls, paths: list[str | Path],
-                        parent: QtCore.QObject | None = None) -> Document:
-        """An unsaved session over recordings opened directly."""
-        session = backend.new_session()
-        doc = cls(session, parent=parent)
-        for p in paths:
-            doc.recordings.append(backend.add_recording(session, p))
-        doc.undo_stack.resetClean()
-        doc.phoneme = ""
-        doc._reset_selection()
-        return doc
+        FormatError/UserError for a bad file, and then nothing has changed. ``as_path``: the
+        file the session belongs to when ``path`` is its autosave (a recovery: the document
+        starts modified)."""
+        session = backend.load_session(path)
+        recordings, problems = backend.load_session_recordings(session)
+        if as_path is not None:
+            backend.set_session_path(session, as_path)
+        self.reset(session, recordings, problems)
+        if as_path is not None:
+            self.undo_stack.resetClean()
+
+    def reset(self, session: Session, recordings: list[Recording],
+              problems: list[str] | None = None) -> None:
+        """Edit ``session`` from now on: the same document, its undo history cleared."""
+        self.aboutToReset.emit()
+        self.session = session
+        self.recordings = list(recordings)
+        self.problems = list(problems or [])
+        self.current = 0
+        self.overlays = set()
+        self.align_phone = None
+        self.proposal = None
+        self.proposal_preset = None
+        self.undo_stack.clear()
+        self.phoneme = ""  # start on the recording's first phoneme, not the preset's first
+        self._reset_selection()
+        self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
+        self.selectionChanged.emit(self.phoneme, self.channel)
+        self.proposalChanged.emit()
+        self.historyChanged.emit()
+        self.pathChanged.emit()
 
     # -- what the widgets read ---------------------------------------------------------
     @property
@@ -88,11 +107,11 @@ class Document(QtCore.QObject):
 
     @property
     def path(self) -> Path | None:
-        p = getattr(self.session, "path", None)
+        p = self.session.path
         return None if p is None else Path(p)
 
     @property
-    def recording(self) -> Any | None:
+    def recording(self) -> Recording | None:
         if 0 <= self.current < len(self.recordings):
             return self.recordings[self.current]
         return None
@@ -122,17 +141,17 @@ class Document(QtCore.QObject):
         return out
 
     def fit_channels(self) -> list[str]:
-        chans = list(getattr(self.session, "fit_channels", None) or [])
+        chans = list(self.session.fit_channels)
         return chans or [c for c in self.channels() if c == "LO"] or self.channels()[:1]
 
     def value(self, phoneme: str, channel: str, name: str) -> float:
         return self.preset.get(phoneme, channel, name)
 
-    def bound(self, phoneme: str, channel: str, name: str) -> Any:
+    def bound(self, phoneme: str, channel: str, name: str) -> ParamBound:
         return backend.get_bound(self.session, phoneme, channel, name)
 
-    def history(self) -> list[Any]:
-        return list(getattr(self.session, "history", None) or [])
+    def history(self) -> list[HistoryEntry]:
+        return list(self.session.history)
 
     # -- selection ---------------------------------------------------------------------
     def _reset_selection(self) -> None:
@@ -178,7 +197,7 @@ class Document(QtCore.QObject):
             self.preset.set(phoneme, channel, name, v)
         self.changed.emit(phoneme, channel)
 
-    def apply_bound(self, phoneme: str, channel: str, name: str, bound: Any) -> None:
+    def apply_bound(self, phoneme: str, channel: str, name: str, bound: ParamBound) -> None:
         backend.set_bound(self.session, phoneme, channel, name, bound)
         self.boundChanged.emit(phoneme, channel, name)
 
@@ -193,11 +212,12 @@ class Document(QtCore.QObject):
         self.changed.emit(ALL, ALL)
         self.selectionChanged.emit(self.phoneme, self.channel)
 
-    def apply_history(self, entries: list[Any]) -> None:
+    def apply_history(self, entries: list[HistoryEntry]) -> None:
         backend.set_history(self.session, entries)
         self.historyChanged.emit()
 
-    def insert_recording(self, index: int, recording: Any, ref: Any | None) -> None:
+    def insert_recording(self, index: int, recording: Recording,
+                         ref: RecordingRef | None) -> None:
         backend.insert_recording_ref(self.session, index, recording, ref)
         self.recordings.insert(index, recording)
         if len(self.recordings) == 1:
@@ -207,7 +227,7 @@ class Document(QtCore.QObject):
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
 
-    def remove_recording(self, index: int) -> tuple[Any, Any]:
+    def remove_recording(self, index: int) -> tuple[Recording, RecordingRef]:
         ref = backend.remove_recording_ref(self.session, index)
         rec = self.recordings.pop(index)
         self.overlays = {i - (i > index) for i in self.overlays if i != index}
@@ -218,17 +238,7 @@ class Document(QtCore.QObject):
         return rec, ref
 
     # -- proposal ---------------------------------------------------------------------
-    def set_proposal(self, result: Any | None) -> None:
+    def set_proposal(self, result: RefineResult | None) -> None:
         self.proposal = result
         self.proposal_preset = None if result is None else result.proposal.copy()
         self.proposalChanged.emit()
-
-    # -- snapshot for autosave / tests -------------------------------------------------
-    def preset_snapshot(self) -> Preset:
-        return self.preset.copy()
-
-    def history_snapshot(self) -> list[Any]:
-        return copy.deepcopy(self.history())
-
-    def spec(self, name: str) -> Any:
-        return PARAM_SPECS[name]

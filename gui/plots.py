@@ -8,217 +8,33 @@ plot of the channel that changed is redrawn.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtGui, QtWidgets
+from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
+from PySide6 import QtCore, QtWidgets
 
 from core.params import CHANNELS
+from core.recording import Recording
 
+from .commands import MoveTarget
 from .curves import ChannelCurves, align_offset, channel_curves, segments_of
 from .document import ALL, Document
-
-# colours (colour-blind safe: dark grey data, blue model, orange selection, purple proposal)
-DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
-MODEL_PEN = pg.mkPen((0, 90, 181), width=2.2)
-PROPOSAL_PEN = pg.mkPen((170, 51, 119), width=2.4, style=QtCore.Qt.PenStyle.DashLine)
-DOM_PEN = pg.mkPen((0, 90, 181, 190), width=1, style=QtCore.Qt.PenStyle.DotLine)
-RD_PEN = pg.mkPen((0, 140, 100, 140), width=1.0, style=QtCore.Qt.PenStyle.DashDotLine)
-SEL_PEN = pg.mkPen((230, 140, 0), width=2, style=QtCore.Qt.PenStyle.DotLine)
-OVERLAY_DATA_PEN = pg.mkPen((110, 110, 110, 150), width=1.2)
-OVERLAY_MODEL_PEN = pg.mkPen((86, 180, 233, 200), width=1.6)
-REST_PEN = pg.mkPen((150, 150, 150, 120), width=1, style=QtCore.Qt.PenStyle.DashLine)
-TARGET_PEN = pg.mkPen((0, 90, 181), width=2.4)
-TARGET_SEL_PEN = pg.mkPen((230, 120, 0), width=3.0)
-TARGET_HOVER_PEN = pg.mkPen((200, 0, 120), width=3.0)
-CURSOR_PEN = pg.mkPen((200, 0, 0), width=1.5)
-BAND_A = QtGui.QColor(0, 0, 0, 0)
-BAND_B = QtGui.QColor(0, 0, 0, 16)
-BAND_SEL = QtGui.QColor(255, 176, 0, 60)
-BAND_EDGE = QtGui.QColor(0, 0, 0, 60)
-LABEL_COLOUR = QtGui.QColor(60, 60, 60)
-LABEL_SEL_COLOUR = QtGui.QColor(170, 80, 0)
-
-
-class SegmentBands(pg.GraphicsObject):
-    """The phone segmentation of one plot: shaded bands with their labels, as one item.
-
-    Bands and edges are prebuilt paths (two fills and one stroke per paint); labels are
-    cached ``QStaticText`` drawn in device coordinates, so they keep their size at any zoom
-    and are left out where the band is too narrow for them.
-    """
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.starts = np.zeros(0)
-        self.ends = np.zeros(0)
-        self.labels: list[str] = []
-        self.selected = np.zeros(0, dtype=bool)
-        self.font = QtGui.QFont()
-        self.font.setPointSizeF(8.0)
-        self._texts: list[QtGui.QStaticText] = []
-        self._widths = np.zeros(0)
-        self._ascent = QtGui.QFontMetricsF(self.font).ascent()
-        self._paths: dict[str, QtGui.QPainterPath] = {}
-        self._top, self._height = 0.0, 1.0
-        self.setZValue(-100)
-
-    def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
-                     selected: np.ndarray) -> None:
-        self.prepareGeometryChange()
-        self.starts, self.ends, self.labels = starts, ends, labels
-        fm = QtGui.QFontMetricsF(self.font)
-        self._texts = []
-        for lab in labels:
-            st = QtGui.QStaticText(lab)
-            st.prepare(QtGui.QTransform(), self.font)
-            self._texts.append(st)
-        self._widths = np.asarray([fm.horizontalAdvance(lab) for lab in labels], dtype=float)
-        self.selected = selected
-        self._paths = {}
-        self.update()
-
-    def set_selected(self, selected: np.ndarray) -> None:
-        if not np.array_equal(selected, self.selected):
-            self.selected = selected
-            self._paths.pop("sel", None)
-            self.update()
-
-    def segment_at(self, x: float) -> int | None:
-        hit = np.nonzero((self.starts <= x) & (x < self.ends))[0]
-        return int(hit[0]) if hit.size else None
-
-    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
-        vr = self.viewRect()
-        if vr is None or not len(self.starts):
-            return QtCore.QRectF()
-        x0, x1 = float(self.starts[0]), float(self.ends[-1])
-        return QtCore.QRectF(x0, vr.top(), x1 - x0, vr.height())
-
-    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        self.prepareGeometryChange()
-        self._paths = {}
-        self.update()
-
-    def _path(self, key: str, top: float, h: float) -> QtGui.QPainterPath:
-        if (top, h) != (self._top, self._height):
-            self._paths = {}
-            self._top, self._height = top, h
-        path = self._paths.get(key)
-        if path is None:
-            path = QtGui.QPainterPath()
-            if key == "edges":
-                for x in self.starts:
-                    path.moveTo(x, top)
-                    path.lineTo(x, top + h)
-            else:
-                odd = np.arange(len(self.starts)) % 2 == 1
-                mask = self.selected if key == "sel" else odd & ~self.selected
-                for x0, x1 in zip(self.starts[mask], self.ends[mask], strict=True):
-                    path.addRect(QtCore.QRectF(x0, top, x1 - x0, h))
-            self._paths[key] = path
-        return path
-
-    def paint(self, p: QtGui.QPainter, *args: Any) -> None:
-        vr = self.viewRect()
-        if vr is None or not len(self.starts):
-            return
-        top, h = vr.top(), vr.height()
-        p.fillPath(self._path("odd", top, h), BAND_B)
-        p.fillPath(self._path("sel", top, h), BAND_SEL)
-        edge = QtGui.QPen(BAND_EDGE)
-        edge.setCosmetic(True)
-        p.setPen(edge)
-        p.drawPath(self._path("edges", top, h))
-        # labels in device coordinates so they keep their size whatever the zoom
-        tr = p.transform()
-        xs = tr.m11() * self.starts + tr.m31()
-        xe = tr.m11() * self.ends + tr.m31()
-        y_top = min(tr.map(QtCore.QPointF(0, top)).y(), tr.map(QtCore.QPointF(0, top + h)).y())
-        fits = np.nonzero(self._widths + 2 <= np.abs(xe - xs))[0]
-        p.save()
-        p.resetTransform()
-        p.setFont(self.font)
-        colour = None
-        for i in fits:
-            want = LABEL_SEL_COLOUR if self.selected[i] else LABEL_COLOUR
-            if want is not colour:
-                p.setPen(want)
-                colour = want
-            p.drawStaticText(QtCore.QPointF(0.5 * (xs[i] + xe[i]) - 0.5 * self._widths[i],
-                                            y_top + 2), self._texts[i])
-        p.restore()
-
-
-_CROSS_CACHE: dict[tuple[int, float, int], QtGui.QPixmap] = {}
-
-
-def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
-    """An antialiased 'x' of ``size`` px drawn once per pen and reused by every target."""
-    key = (pen.color().rgba(), pen.widthF(), size, ratio)
-    pm = _CROSS_CACHE.get(key)
-    if pm is None:
-        full = size + int(pen.widthF() * 2) + 2
-        pm = QtGui.QPixmap(int(full * ratio), int(full * ratio))
-        pm.setDevicePixelRatio(ratio)
-        pm.fill(QtCore.Qt.GlobalColor.transparent)
-        q = QtGui.QPainter(pm)
-        q.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing)
-        pen = QtGui.QPen(pen)
-        pen.setCapStyle(QtCore.Qt.PenCapStyle.RoundCap)
-        q.setPen(pen)
-        c, h = full / 2, size / 2 * 0.72
-        q.drawLine(QtCore.QPointF(c - h, c - h), QtCore.QPointF(c + h, c + h))
-        q.drawLine(QtCore.QPointF(c - h, c + h), QtCore.QPointF(c + h, c - h))
-        q.end()
-        _CROSS_CACHE[key] = pm
-    return pm
-
-
-class Target(pg.TargetItem):
-    """A draggable target cross that also reports a press (to select its phoneme).
-
-    Painted from a cached pixmap: a plot has one cross per segment, and drawing each as an
-    antialiased path on every redraw costs more than the curves themselves.
-    """
-
-    sigPressed = QtCore.Signal(object)
-
-    def __init__(self, index: int) -> None:
-        super().__init__(pos=(0, 0), size=13, symbol="x", pen=TARGET_PEN,
-                         hoverPen=TARGET_HOVER_PEN, brush=(0, 0, 0, 0),
-                         hoverBrush=(0, 0, 0, 0), movable=True)
-        self.index = index
-        self.describe: Any = None  # callable(index) -> tooltip text
-        self.setZValue(50)
-
-    def mouseDragEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
-        if ev.isStart() and ev.button() == QtCore.Qt.MouseButton.LeftButton:
-            self.sigPressed.emit(self)
-        super().mouseDragEvent(ev)
-
-    def mouseClickEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
-        if ev.button() == QtCore.Qt.MouseButton.LeftButton and not self.moving:
-            ev.accept()
-            self.sigPressed.emit(self)
-            return
-        super().mouseClickEvent(ev)
-
-    def paint(self, p: QtGui.QPainter, *args: Any) -> None:
-        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
-        pm = _cross_pixmap(self.currentPen, int(self.scale), ratio)
-        centre = p.transform().map(QtCore.QPointF(0.0, 0.0))
-        w = pm.width() / pm.devicePixelRatio()
-        p.save()
-        p.resetTransform()
-        p.drawPixmap(QtCore.QPointF(centre.x() - w / 2, centre.y() - w / 2), pm)
-        p.restore()
-
-    def hoverEvent(self, ev: Any) -> None:  # noqa: N802 (pyqtgraph API)
-        super().hoverEvent(ev)
-        if not ev.isExit() and self.describe is not None:
-            self.setToolTip(self.describe(self.index))
+from .plot_items import (
+    CURSOR_PEN,
+    DATA_PEN,
+    DOM_PEN,
+    MODEL_PEN,
+    OVERLAY_DATA_PEN,
+    OVERLAY_MODEL_PEN,
+    PROPOSAL_PEN,
+    RD_PEN,
+    REST_PEN,
+    SEL_PEN,
+    TARGET_PEN,
+    TARGET_SEL_PEN,
+    SegmentBands,
+    Target,
+)
 
 
 class ChannelPlot(QtCore.QObject):
@@ -318,7 +134,7 @@ class ChannelPlot(QtCore.QObject):
         finally:
             self._updating = False
 
-    def _draw_structure(self, rec: Any, c: ChannelCurves) -> None:
+    def _draw_structure(self, rec: Recording, c: ChannelCurves) -> None:
         segs = segments_of(rec)
         starts = np.asarray([s.start for s in segs], dtype=float)
         ends = np.asarray([s.end for s in segs], dtype=float)
@@ -400,7 +216,7 @@ class ChannelPlot(QtCore.QObject):
             if not t.moving and not (same and prev[0][k] == x and prev[1][k] == y):
                 t.setPos(x, y)
             is_sel = c.phonemes[k] == sel
-            if getattr(t, "is_selected", None) is not is_sel:
+            if t.is_selected is not is_sel:
                 t.setPen(TARGET_SEL_PEN if is_sel else TARGET_PEN)
                 t.is_selected = is_sel
         self._placed = (c.t_i.copy(), c.targets.copy())
@@ -486,12 +302,14 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.show_targets = True
         self.show_dominance = True
         self.show_rd = False
+        self._drag_old: tuple[str, str, float, float] | None = None
         self.scene().sigMouseClicked.connect(self._on_click)
+        self.selectRequested.connect(lambda ph, ch: self.doc.select(ph, ch))
+        doc.changed.connect(self.on_changed)
+        doc.selectionChanged.connect(self.on_selection)
+        doc.recordingsChanged.connect(self.rebuild)
+        doc.proposalChanged.connect(self.on_proposal)
         self.setToolTip("")
-        self.rebuild()
-
-    def set_document(self, doc: Document) -> None:
-        self.doc = doc
         self.rebuild()
 
     def rebuild(self) -> None:
@@ -515,6 +333,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
             if last:
                 cp.plot.setLabel("bottom", "time (s)")
             cp.targetPressed.connect(self._on_target_pressed)
+            cp.targetDragged.connect(self._on_target_dragged)
+            cp.targetReleased.connect(self._on_target_released)
             self.plots[ch] = cp
             cp.redraw(structure=True)
         if chans and self.doc.recording is not None:
@@ -524,11 +344,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
         rec = self.doc.recording
         if rec is None:
             return ""
-        name = getattr(rec, "path", "")
-        name = getattr(name, "name", None) or str(name)
+        name = rec.path.name
         lm = self.doc.preset.label_map
-        words = " ".join(w.label for w in (getattr(rec, "words", None) or [])
-                         if getattr(w, "label", "").strip() and lm(w.label) != "#")
+        words = " ".join(w.label for w in rec.words if w.label.strip() and lm(w.label) != "#")
         extra = f" \u2014 \u201c{words}\u201d" if words else ""
         n = len(self.doc.shown_recordings())
         over = f"  (+{n - 1} overlaid)" if n > 1 else ""
@@ -575,13 +393,32 @@ class PlotStack(pg.GraphicsLayoutWidget):
             if t is not None:
                 cp.cursor.setValue(t)
 
+    # -- target drags: live preview, one undo step on release ----------------------------
+    def _on_target_dragged(self, channel: str, index: int, T: float, dt: float) -> None:
+        ph = self.plots[channel].curves.phonemes[index]
+        d = self.doc
+        if self._drag_old is None:
+            self._drag_old = (ph, channel, d.value(ph, channel, "T"), d.value(ph, channel, "dt"))
+            d.select(ph, channel)
+        d.apply_params(ph, channel, {"T": T, "dt": dt})
+
+    def _on_target_released(self, channel: str, index: int) -> None:
+        if self._drag_old is None:
+            return
+        ph, ch, T0, dt0 = self._drag_old
+        self._drag_old = None
+        d = self.doc
+        new = (d.value(ph, ch, "T"), d.value(ph, ch, "dt"))
+        if new != (T0, dt0):
+            d.undo_stack.push(MoveTarget(d, ph, ch, (T0, dt0), new))
+
     # -- clicks -------------------------------------------------------------------------
     def _on_target_pressed(self, channel: str, index: int) -> None:
         cp = self.plots[channel]
         if cp.curves is not None and index < len(cp.curves.phonemes):
             self.selectRequested.emit(cp.curves.phonemes[index], channel)
 
-    def _on_click(self, ev: Any) -> None:
+    def _on_click(self, ev: MouseClickEvent) -> None:
         if ev.isAccepted() or ev.button() != QtCore.Qt.MouseButton.LeftButton:
             return
         for ch, cp in self.plots.items():

@@ -1,0 +1,345 @@
+"""The window's files: sessions (open, save, save as, autosave, recovery, recent files),
+recordings added from files, presets imported and exported, plots exported.
+
+Every problem with a file goes to one non-blocking dialog naming the file; the session being
+edited is kept. A non-interactive window (``--screenshot``, the benchmark) never asks a
+question, never writes an autosave and never deletes one.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import pyqtgraph.exporters as exporters
+from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6.QtSvg import QSvgGenerator
+
+from core.errors import UserError
+from core.jsonio import write_json_atomic
+from core.preset import Preset
+
+from . import backend
+from .commands import AddRecording, ReplacePreset
+from .document import Document
+from .messages import Messages
+from .plots import PlotStack
+
+APP_NAME = "coartic"
+MAX_RECENT = 8
+AUTOSAVE_MS = 30_000
+SESSION_FILTER = "coartic sessions (*.json);;All files (*)"
+PRESET_FILTER = "coartic presets (*.json);;All files (*)"
+RECORDING_FILTER = ("Recordings (*.mat *.json *.ema *.pos *.lab *.TextGrid *.c3d *.csv *.wav);;"
+                    "All files (*)")
+_BUTTON = QtWidgets.QMessageBox.StandardButton
+
+
+def settings() -> QtCore.QSettings:
+    """The user's settings (recent files, geometry): never inside a session."""
+    app = QtCore.QCoreApplication.instance()
+    org = (app.organizationName() if app else "") or APP_NAME
+    name = (app.applicationName() if app else "") or APP_NAME
+    return QtCore.QSettings(QtCore.QSettings.Format.IniFormat,
+                            QtCore.QSettings.Scope.UserScope, org, name)
+
+
+def autosave_path(session_path: Path | None) -> Path:
+    """Beside the session (``<name>.autosave.json``), or in the user's data folder."""
+    if session_path is not None:
+        session_path = session_path.resolve()
+        return session_path.with_name(session_path.stem + ".autosave.json")
+    base = QtCore.QStandardPaths.writableLocation(
+        QtCore.QStandardPaths.StandardLocation.AppLocalDataLocation)
+    return Path(base or Path.home() / ".coartic") / "unsaved.autosave.json"
+
+
+def newer_autosave(path: Path) -> Path | None:
+    """The autosave of the session file ``path`` when it is newer than the file."""
+    recover = autosave_path(path)
+    if recover.exists() and path.exists() and recover.stat().st_mtime > path.stat().st_mtime:
+        return recover
+    return None
+
+
+class Files(QtCore.QObject):
+    """File operations of one window on its document."""
+
+    def __init__(self, window: QtWidgets.QMainWindow, doc: Document, messages: Messages,
+                 plots: PlotStack, *, autosave: bool = True, interactive: bool = True) -> None:
+        super().__init__(window)
+        self.window, self.doc, self.messages, self.plots = window, doc, messages, plots
+        self.interactive = interactive
+        self._autosaved_index = -2
+        doc.aboutToReset.connect(self._forget_autosave)
+        self.autosave_timer = QtCore.QTimer(self)
+        self.autosave_timer.setInterval(AUTOSAVE_MS)
+        self.autosave_timer.timeout.connect(self.autosave)
+        if autosave and interactive:
+            self.autosave_timer.start()
+
+    def is_modified(self) -> bool:
+        return not self.doc.undo_stack.isClean()
+
+    def _forget_autosave(self) -> None:
+        self._autosaved_index = -2
+
+    # ---- sessions
+    def confirm_discard(self) -> bool:
+        """Ask before losing unsaved changes; True when it is fine to go on."""
+        if not self.is_modified() or not self.interactive:
+            return True
+        ans = QtWidgets.QMessageBox.question(
+            self.window, "Unsaved changes", "The session has unsaved changes. Save them first?",
+            _BUTTON.Save | _BUTTON.Discard | _BUTTON.Cancel, _BUTTON.Save)
+        if ans == _BUTTON.Save:
+            return self.save()
+        return ans == _BUTTON.Discard
+
+    def open_session_dialog(self) -> None:
+        start = str(self.doc.path.parent) if self.doc.path else ""
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(self.window, "Open session", start,
+                                                        SESSION_FILTER)
+        if path:
+            self.open_session(path)
+
+    def _recover_from(self, path: Path) -> Path | None:
+        """The autosave to open instead of ``path``, if the user wants it.
+
+        Not interactive: a newer autosave is left as it is and a note says so."""
+        recover = newer_autosave(path)
+        if recover is None:
+            return None
+        when = time.strftime("%Y-%m-%d %H:%M", time.localtime(recover.stat().st_mtime))
+        if not self.interactive:
+            print(f"note: {recover} holds changes to {path.name} autosaved at {when}, newer "
+                  "than the session file; left as it is (open the session in the window to "
+                  "recover them)", file=sys.stderr)
+            return None
+        ans = QtWidgets.QMessageBox.question(
+            self.window, "Recover unsaved changes?",
+            f"{recover.name} holds changes to this session autosaved at {when}, newer than "
+            "the session file (the program may have stopped before saving). Recover them?",
+            _BUTTON.Yes | _BUTTON.No, _BUTTON.Yes)
+        return recover if ans == _BUTTON.Yes else None
+
+    def open_session(self, path: str | Path) -> bool:
+        """Open a session file; a bad file gives a dialog and leaves the current one as is."""
+        if not self.confirm_discard():
+            return False
+        path = Path(path)
+        recover = self._recover_from(path)
+        try:
+            if recover is None:
+                self.doc.load(path)
+            else:
+                self.doc.load(recover, as_path=path)
+        except UserError as exc:
+            self.messages.error("Cannot open the session", str(exc))
+            return False
+        except Exception as exc:  # an unexpected problem must not kill the window
+            self.messages.error("Cannot open the session", f"{path}: {exc}")
+            return False
+        self.add_recent(path)
+        self.messages.status(f"opened {path}")
+        if self.doc.problems:
+            self.messages.error("Some recordings could not be opened",
+                                "\n".join(self.doc.problems))
+        return True
+
+    def save(self) -> bool:
+        if self.doc.path is None:
+            return self.save_as()
+        return self.save_to(self.doc.path)
+
+    def save_as(self) -> bool:
+        start = str(self.doc.path) if self.doc.path else "session.json"
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(self.window, "Save session as", start,
+                                                        SESSION_FILTER)
+        if not path:
+            return False
+        return self.save_to(Path(path))
+
+    def save_to(self, path: Path) -> bool:
+        """Save the session as ``path``; the autosaves of its old and new names go."""
+        old = self.doc.path
+        try:
+            backend.save_session(self.doc.session, path)
+        except (UserError, OSError, ValueError) as exc:
+            self.messages.error("Cannot save the session", f"{path}: {exc}")
+            return False
+        self.doc.undo_stack.setClean()
+        self.doc.pathChanged.emit()
+        self._autosaved_index = self.doc.undo_stack.index()
+        self._remove_autosave(old)
+        self._remove_autosave(path)
+        self.add_recent(path)
+        self.messages.status(f"saved {path}")
+        return True
+
+    # ---- recordings
+    def open_recordings_dialog(self) -> None:
+        paths, _ = QtWidgets.QFileDialog.getOpenFileNames(self.window, "Open recordings", "",
+                                                          RECORDING_FILTER)
+        if paths:
+            self.add_recordings(paths)
+
+    def add_recordings(self, paths: list[str | Path]) -> int:
+        """Add recordings to the session (one undo step each); errors go to one dialog."""
+        problems: list[str] = []
+        added = 0
+        for p in paths:
+            try:
+                rec, ref = backend.detach_recording(self.doc.session, p)
+            except UserError as exc:
+                problems.append(str(exc))
+                continue
+            except Exception as exc:
+                problems.append(f"{p}: {exc}")
+                continue
+            self.doc.undo_stack.push(AddRecording(self.doc, rec, ref))
+            added += 1
+        if added:
+            self.doc.set_current(len(self.doc.recordings) - 1)
+        if problems:
+            self.messages.error("Some files could not be opened as recordings"
+                                if len(problems) > 1 else "Cannot open the recording",
+                                "\n".join(problems))
+        return added
+
+    def open_paths(self, paths: list[str | Path]) -> None:
+        """Files dropped or given on the command line: a session opens, the rest are added."""
+        sessions = [p for p in paths if backend.looks_like_session(p)]
+        others = [p for p in paths if p not in sessions]
+        if sessions:
+            self.open_session(sessions[0])
+        if others:
+            self.add_recordings(others)
+
+    # ---- presets
+    def import_preset_dialog(self) -> None:
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(self.window, "Import preset", "",
+                                                        PRESET_FILTER)
+        if path:
+            self.import_preset(path)
+
+    def import_preset(self, path: str | Path) -> bool:
+        try:
+            preset = Preset.load(path)
+        except UserError as exc:
+            self.messages.error("Cannot import the preset", str(exc))
+            return False
+        self.doc.undo_stack.push(ReplacePreset(self.doc, preset, f"import preset {path}"))
+        return True
+
+    def export_preset_dialog(self) -> None:
+        start = (self.doc.path.with_suffix(".preset.json").name if self.doc.path
+                 else "preset.json")
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(self.window, "Export preset", start,
+                                                        PRESET_FILTER)
+        if path:
+            self.export_preset(path)
+
+    def export_preset(self, path: str | Path) -> bool:
+        try:
+            self.doc.preset.save(path)
+        except (OSError, ValueError) as exc:
+            self.messages.error("Cannot export the preset", f"{path}: {exc}")
+            return False
+        self.messages.status(f"preset written to {path}")
+        return True
+
+    # ---- plots
+    def export_plot_dialog(self) -> None:
+        path, flt = QtWidgets.QFileDialog.getSaveFileName(
+            self.window, "Export plot", "plot.png", "PNG image (*.png);;SVG drawing (*.svg)")
+        if path:
+            if not Path(path).suffix:
+                path += ".svg" if "SVG" in flt else ".png"
+            self.export_plot(path)
+
+    def export_plot(self, path: str | Path) -> bool:
+        path = Path(path)
+        try:
+            if path.suffix.lower() == ".svg":
+                self._export_svg(path)
+            else:
+                ex = exporters.ImageExporter(self.plots.ci)
+                ex.parameters()["width"] = max(1600, self.plots.width())
+                ex.export(str(path))
+        except Exception as exc:
+            self.messages.error("Cannot export the plot", f"{path}: {exc}")
+            return False
+        self.messages.status(f"plot written to {path}")
+        return True
+
+    def _export_svg(self, path: Path) -> None:
+        """The plots as a vector drawing (Qt's SVG generator renders the scene as drawn)."""
+        view = self.plots
+        gen = QSvgGenerator()
+        gen.setFileName(str(path))
+        gen.setSize(view.viewport().size())
+        gen.setViewBox(QtCore.QRect(QtCore.QPoint(0, 0), view.viewport().size()))
+        gen.setTitle("coartic plot")
+        painter = QtGui.QPainter()
+        if not painter.begin(gen):
+            raise OSError("cannot write the SVG file")
+        try:
+            view.render(painter)
+        finally:
+            painter.end()
+        if not path.exists() or path.stat().st_size == 0:
+            raise OSError("nothing was written")
+
+    # ---- recent files
+    def recent_files(self) -> list[str]:
+        v = settings().value("recent_files", [])
+        if isinstance(v, str):
+            v = [v]
+        return [str(x) for x in (v or [])]
+
+    def add_recent(self, path: str | Path) -> None:
+        p = str(Path(path).resolve())
+        files = [p] + [f for f in self.recent_files() if f != p]
+        settings().setValue("recent_files", files[:MAX_RECENT])
+
+    def fill_recent(self, menu: QtWidgets.QMenu) -> None:
+        menu.clear()
+        files = self.recent_files()
+        for f in files:
+            a = menu.addAction(f)
+            a.triggered.connect(lambda _c=False, f=f: self.open_session(f))
+        if not files:
+            menu.addAction("(none)").setEnabled(False)
+
+    # ---- autosave
+    def autosave(self) -> Path | None:
+        """Write the session beside itself (or to the user's data folder) if it changed.
+
+        Never in a non-interactive window: it must leave the user's autosaves alone."""
+        if not self.interactive or not self.is_modified() \
+                or self.doc.undo_stack.index() == self._autosaved_index:
+            return None
+        target = autosave_path(self.doc.path)
+        try:
+            write_json_atomic(target, backend.session_json(self.doc.session))
+        except Exception as exc:  # autosave problems are reported once in the status bar
+            self.messages.status(f"autosave failed: {exc}", 10000)
+            return None
+        self._autosaved_index = self.doc.undo_stack.index()
+        return target
+
+    def _remove_autosave(self, session_path: Path | None) -> None:
+        if not self.interactive:
+            return
+        try:
+            autosave_path(session_path).unlink(missing_ok=True)
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        """The window closes (its changes saved or discarded)."""
+        self.autosave_timer.stop()
+        if not self.is_modified():
+            self._remove_autosave(self.doc.path)

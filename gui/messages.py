@@ -1,0 +1,65 @@
+"""What the window tells the user: non-blocking dialogs and the status line."""
+
+from __future__ import annotations
+
+import math
+
+from PySide6 import QtCore, QtWidgets
+
+from .document import Document
+
+
+def fmt_mm(v: float | None) -> str:
+    """A length in mm as the tables show it (a dash for none)."""
+    return "\u2013" if v is None or not math.isfinite(v) else f"{v:.2f}"
+
+
+class Messages(QtCore.QObject):
+    """Dialogs that never block the window, and a status line that forgets stale news.
+
+    A message in the status line describes the state it was shown in ("saved ...",
+    "selected ..."); any step of the undo stack (an edit, Undo, Redo) makes it stale, so it
+    is dropped then.
+    """
+
+    def __init__(self, window: QtWidgets.QMainWindow, doc: Document) -> None:
+        super().__init__(window)
+        self.window = window
+        #: the dialog shown last (tests read it)
+        self.last: QtWidgets.QMessageBox | None = None
+        doc.undo_stack.indexChanged.connect(lambda _index: self.status_bar().clearMessage())
+
+    def status_bar(self) -> QtWidgets.QStatusBar:
+        return self.window.statusBar()
+
+    def status(self, text: str, ms: int = 5000) -> None:
+        self.status_bar().showMessage(text, ms)
+
+    def error(self, title: str, text: str) -> QtWidgets.QMessageBox:
+        """A non-blocking error dialog (the window stays alive behind it).
+
+        ``title`` is repeated as the dialog's headline (some platforms show no window
+        titles); ``text`` (which names the file and the problem) is the detail."""
+        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Warning, title, title,
+                                    QtWidgets.QMessageBox.StandardButton.Ok, self.window)
+        box.setTextFormat(QtCore.Qt.TextFormat.PlainText)
+        box.setInformativeText(text)
+        font = box.font()
+        font.setBold(True)
+        for label in box.findChildren(QtWidgets.QLabel, "qt_msgbox_label"):
+            label.setFont(font)
+        box.setWindowModality(QtCore.Qt.WindowModality.WindowModal)
+        return self._open(box)
+
+    def info(self, title: str, html: str) -> QtWidgets.QMessageBox:
+        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Information, title, html,
+                                    QtWidgets.QMessageBox.StandardButton.Ok, self.window)
+        box.setTextFormat(QtCore.Qt.TextFormat.RichText)
+        return self._open(box)
+
+    def _open(self, box: QtWidgets.QMessageBox) -> QtWidgets.QMessageBox:
+        """Show ``box`` without blocking, kept as :attr:`last`."""
+        box.setAttribute(QtCore.Qt.WidgetAttribute.WA_DeleteOnClose, False)
+        self.last = box
+        box.open()
+        return box
