@@ -8,31 +8,27 @@ target it was made with); that test says so in its name.
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
-sys.path.insert(0, str(Path(__file__).parent))
 
-from conftest_gui import (  # noqa: E402
-    HPRC,
+from PySide6 import QtCore, QtWidgets  # noqa: E402
+
+from core import metrics  # noqa: E402
+from tests.gui_support import (  # noqa: E402
     demo_preset,
     hprc_recording,
     hprc_session,
-    isolated_settings,  # noqa: F401 (fixture)
     make_window,
     mocha_recording,
     mouse_drag,
     synthetic_on_hprc,
     view_to_widget,
 )
-from PySide6 import QtCore, QtWidgets  # noqa: E402
-
-from core import metrics  # noqa: E402
+from tests.paths import HPRC  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
 
@@ -107,7 +103,7 @@ def test_window_draws_every_channel_of_the_real_recording(qtbot):
     assert win.plots.plots["JO"].plot.getViewBox().linkedView(0) is cp.plot.getViewBox()
     # the error table is core's metrics for the document's preset, every channel
     assert _error_table(win) == _expected_errors(doc)
-    assert win.history_label.text() == "History (no refinement yet)"
+    assert win.refinement.history_label.text() == "History (no refinement yet)"
 
 
 def test_help_lists_the_keyboard_shortcuts(qtbot):
@@ -323,12 +319,12 @@ def _refine_options(**kw):
 
 
 def _run_refinement(qtbot, win):
-    qtbot.mouseClick(win.refine_btn, QtCore.Qt.MouseButton.LeftButton)
-    assert win.worker is not None and win.cancel_btn.isEnabled()
-    assert not win.refine_btn.isEnabled()
-    qtbot.waitUntil(lambda: win.worker is None, timeout=120_000)
+    qtbot.mouseClick(win.refinement.refine_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert win.refinement.worker is not None and win.refinement.cancel_btn.isEnabled()
+    assert not win.refinement.refine_btn.isEnabled()
+    qtbot.waitUntil(lambda: win.refinement.worker is None, timeout=120_000)
     res = win.doc.proposal
-    assert res is not None, win.refine_status.text()
+    assert res is not None, win.refinement.refine_status.text()
     assert res.ok, res.message
     return res
 
@@ -338,7 +334,7 @@ def test_refine_on_the_real_recording_lowers_the_LO_error_accept_and_undo(qtbot)
     doc = win.doc
     rec = doc.recording
     _free_lo_targets(doc.session)
-    win.refine_options = _refine_options
+    win.refinement.refine_options = _refine_options
     seed = doc.preset.copy()
     errors0 = _error_table(win)
     res = _run_refinement(qtbot, win)
@@ -347,32 +343,33 @@ def test_refine_on_the_real_recording_lowers_the_LO_error_accept_and_undo(qtbot)
     prop_lo = metrics.recording_errors(res.proposal, rec, ["LO"])["LO"]
     assert prop_lo.rmse_mm < seed_lo.rmse_mm - 0.1
     # the before/after table is the result's numbers, which are core's metrics
-    assert win.proposal_table.rowCount() == 1
-    cells = [win.proposal_table.item(0, c).text() for c in range(5)]
+    assert win.refinement.proposal_table.rowCount() == 1
+    cells = [win.refinement.proposal_table.item(0, c).text() for c in range(5)]
     assert cells == ["LO", HPRC.name, f"{seed_lo.rmse_mm:.2f}", f"{prop_lo.rmse_mm:.2f}",
                      f"{prop_lo.mae_mm:.2f}"]
     # the proposal is drawn (dashed), nothing applied yet
     np.testing.assert_allclose(win.plots.plots["LO"].proposal.yData,
                                metrics.predicted_channel(res.proposal, rec, "LO"), atol=1e-9)
     assert doc.preset.to_json() == seed.to_json()
-    assert win.accept_btn.isEnabled() and win.reject_btn.isEnabled()
-    assert "Accept or Reject" in win.refine_status.text()
-    qtbot.mouseClick(win.accept_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert win.refinement.accept_btn.isEnabled() and win.refinement.reject_btn.isEnabled()
+    assert "Accept or Reject" in win.refinement.refine_status.text()
+    qtbot.mouseClick(win.refinement.accept_btn, QtCore.Qt.MouseButton.LeftButton)
     assert doc.preset.to_json() == res.proposal.to_json()
     assert doc.proposal is None and _points(win.plots.plots["LO"].proposal) == 0
-    assert not win.accept_btn.isEnabled()
+    assert not win.refinement.accept_btn.isEnabled()
     assert _error_table(win) == _expected_errors(doc)
     assert _error_table(win)["LO"][0] == f"{prop_lo.rmse_mm:.2f}"
     assert len(doc.history()) == 1 and doc.history()[0].accepted is True
-    assert win.history.count() == 1 and win.history_label.text() == "History (1)"
-    text = win.history.item(0).text()
+    assert (win.refinement.history.count() == 1
+            and win.refinement.history_label.text() == "History (1)")
+    text = win.refinement.history.item(0).text()
     assert text.startswith("\u2713 accepted")
     assert "accepted" in text and f"LO {seed_lo.rmse_mm:.2f}\u2192{prop_lo.rmse_mm:.2f}" in text
     assert doc.undo_stack.count() == 1 and win.isWindowModified()
     doc.undo_stack.undo()
     assert doc.preset.to_json() == seed.to_json()
-    assert doc.history() == [] and win.history.count() == 0
-    assert "undone" in win.refine_status.text()
+    assert doc.history() == [] and win.refinement.history.count() == 0
+    assert "undone" in win.refinement.refine_status.text()
     assert _error_table(win) == errors0
 
 
@@ -387,17 +384,17 @@ def test_refine_recovers_a_known_target_on_synthetic_data_accept_and_undo(qtbot)
     doc = win.doc
     assert doc.preset.get("AH", "LO", "T") == 3.0
     _free_lo_targets(doc.session)
-    win.refine_options = _refine_options
+    win.refinement.refine_options = _refine_options
     seed = doc.preset.copy()
     res = _run_refinement(qtbot, win)
     assert res.proposal.get("AH", "LO", "T") == pytest.approx(6.0, abs=0.3)
     assert res.proposal.get("IH", "LO", "T") == pytest.approx(4.0, abs=0.3)
     assert res.proposal.get("ER", "LO", "T") == pytest.approx(1.0, abs=0.3)  # unchanged truth
     assert doc.preset.get("AH", "LO", "T") == 3.0  # nothing applied yet
-    qtbot.mouseClick(win.accept_btn, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.mouseClick(win.refinement.accept_btn, QtCore.Qt.MouseButton.LeftButton)
     assert doc.preset.get("AH", "LO", "T") == res.proposal.get("AH", "LO", "T")
     assert len(doc.history()) == 1 and doc.history()[0].accepted is True
-    assert win.history.count() == 1
+    assert win.refinement.history.count() == 1
     assert doc.undo_stack.count() == 1
     doc.undo_stack.undo()
     assert doc.preset.to_json() == seed.to_json()
@@ -407,16 +404,16 @@ def test_refine_recovers_a_known_target_on_synthetic_data_accept_and_undo(qtbot)
 def test_refine_cancel_keeps_the_window_alive(qtbot):
     win = make_window(qtbot)
     _free_lo_targets(win.doc.session)
-    win.refine_options = lambda: _refine_options(max_iter=200)
+    win.refinement.refine_options = lambda: _refine_options(max_iter=200)
     seed = win.doc.preset.to_json()
-    win.start_refinement()
-    win.cancel_refinement()
-    qtbot.waitUntil(lambda: win.worker is None, timeout=120_000)
-    assert win.refine_btn.isEnabled() and not win.cancel_btn.isEnabled()
+    win.refinement.start()
+    win.refinement.cancel()
+    qtbot.waitUntil(lambda: win.refinement.worker is None, timeout=120_000)
+    assert win.refinement.refine_btn.isEnabled() and not win.refinement.cancel_btn.isEnabled()
     res = win.doc.proposal
     if res is not None:
         assert res.status in ("cancelled", "converged", "max_iter")
-    win.reject_proposal()
+    win.refinement.reject()
     assert win.doc.proposal is None
     assert win.doc.preset.to_json() == seed
 
@@ -436,11 +433,11 @@ def _bad_files(tmp_path):
 
 
 @pytest.mark.parametrize(("action", "name", "problem"), [
-    ("act_open", "broken.json", "not valid JSON"),
-    ("act_open", "empty.json", "not valid JSON"),
-    ("act_open_rec", "truncated.mat", "cannot read the MAT file"),
-    ("act_open_rec", "empty.json", "empty file"),
-    ("act_open_rec", "no_time.csv", "no time column"),
+    ("open", "broken.json", "not valid JSON"),
+    ("open", "empty.json", "not valid JSON"),
+    ("open_recordings", "truncated.mat", "cannot read the MAT file"),
+    ("open_recordings", "empty.json", "empty file"),
+    ("open_recordings", "no_time.csv", "no time column"),
 ])
 def test_bad_file_from_the_file_menu_gives_a_dialog_and_keeps_the_session(
         qtbot, tmp_path, monkeypatch, action, name, problem):
@@ -456,8 +453,8 @@ def test_bad_file_from_the_file_menu_gives_a_dialog_and_keeps_the_session(
                         lambda *a, **k: (str(bad), ""))
     monkeypatch.setattr(QtWidgets.QFileDialog, "getOpenFileNames",
                         lambda *a, **k: ([str(bad)], ""))
-    getattr(win, action).trigger()
-    box = win.last_message
+    win.action_set[action].trigger()
+    box = win.messages.last
     assert box is not None and box.isVisible()
     assert box.icon() == QtWidgets.QMessageBox.Icon.Warning
     assert box.text() == box.windowTitle()  # the headline, also where titles are not shown
@@ -478,13 +475,13 @@ def test_save_reopen_compare(qtbot, tmp_path, monkeypatch):
     path = tmp_path / "tuned.json"
     monkeypatch.setattr(QtWidgets.QFileDialog, "getSaveFileName",
                         lambda *a, **k: (str(path), ""))
-    win.act_save.trigger()  # no file yet: Save asks where (Save As)
+    win.action_set["save"].trigger()  # no file yet: Save asks where (Save As)
     assert path.exists() and not win.isWindowModified()
     assert win.doc.path == path
     assert win.windowTitle() == "tuned.json[*] \u2014 coartic"
     saved = json.loads(path.read_text())
     assert saved["format"] == "coartic-session"
-    assert win.recent_files()[0] == str(path.resolve())
+    assert win.files.recent_files()[0] == str(path.resolve())
     win2 = make_window(qtbot, recordings=[])
     assert win2.open_session(path)
     d2 = win2.doc
@@ -501,10 +498,10 @@ def test_autosave_and_recovery(qtbot, tmp_path, monkeypatch):
     win = make_window(qtbot)
     doc = win.doc
     path = tmp_path / "s.json"
-    win._save_to(path)
+    win.files.save_to(path)
     doc.select("AH", "LO")
     win.panel.rows["T"].spin.setValue(2.5)
-    auto = win.autosave()
+    auto = win.files.autosave()
     assert auto == tmp_path / "s.autosave.json" and auto.exists()
     # as if the program had stopped here: a new window opens the session and recovers
     monkeypatch.setattr(QtWidgets.QMessageBox, "question",
@@ -527,19 +524,19 @@ def test_import_export_preset_and_export_plot(qtbot, tmp_path):
     doc.select("AH", "LO")
     win.panel.rows["T"].spin.setValue(3.5)
     out = tmp_path / "p.json"
-    assert win.export_preset(out)
+    assert win.files.export_preset(out)
     assert json.loads(out.read_text())["phonemes"]["AH"]["LO"]["T"] == 3.5
     win.panel.rows["T"].spin.setValue(-1.0)
     curve = _model_curve(win)
-    assert win.import_preset(out)
+    assert win.files.import_preset(out)
     assert doc.value("AH", "LO", "T") == 3.5
     assert win.panel.rows["T"].spin.value() == 3.5
     assert not np.array_equal(_model_curve(win), curve)
     doc.undo_stack.undo()
     assert doc.value("AH", "LO", "T") == -1.0
     np.testing.assert_array_equal(_model_curve(win), curve)
-    assert win.export_plot(tmp_path / "plot.png") and (tmp_path / "plot.png").stat().st_size
-    assert win.export_plot(tmp_path / "plot.svg")
+    assert win.files.export_plot(tmp_path / "plot.png") and (tmp_path / "plot.png").stat().st_size
+    assert win.files.export_plot(tmp_path / "plot.svg")
     assert "<svg" in (tmp_path / "plot.svg").read_text()[:2000]
 
 
@@ -553,7 +550,7 @@ def test_overlay_of_two_real_recordings_aligned_at_a_shared_phone(qtbot):
                                            mocha.format))
     win = make_window(qtbot, recordings=[hprc, mocha], session=session)
     doc = win.doc
-    win.rec_list.item(1).setCheckState(QtCore.Qt.CheckState.Checked)
+    win.recordings.rec_list.item(1).setCheckState(QtCore.Qt.CheckState.Checked)
     assert doc.shown_recordings() == [0, 1]
     cp = win.plots.plots["LO"]
     d, m = cp.overlay_items[0]
@@ -563,8 +560,8 @@ def test_overlay_of_two_real_recordings_aligned_at_a_shared_phone(qtbot):
     # HPRC's "S" (the /s/ of "slid", 0.958 s) and MOCHA's "s" (0.50 s) are one phoneme
     k = next(i for i, s in enumerate(hprc.phones) if s.label == "S")
     m_s = next(s for s in mocha.phones if s.label == "s")
-    win.align.setCurrentIndex(win.align.findData(k))
-    assert "S" in win.align.currentText()
+    win.recordings.align.setCurrentIndex(win.recordings.align.findData(k))
+    assert "S" in win.recordings.align.currentText()
     shift = hprc.phones[k].start - m_s.start
     assert shift == pytest.approx(0.458, abs=1e-3)
     cp = win.plots.plots["LO"]  # the plots are rebuilt for a new alignment
@@ -574,7 +571,7 @@ def test_overlay_of_two_real_recordings_aligned_at_a_shared_phone(qtbot):
     # and at "IH1" of "slid" and MOCHA's "i" of "this"
     k = next(i for i, s in enumerate(hprc.phones) if s.label == "IH1")
     m_i = next(s for s in mocha.phones if s.label == "i")
-    win.align.setCurrentIndex(win.align.findData(k))
+    win.recordings.align.setCurrentIndex(win.recordings.align.findData(k))
     np.testing.assert_allclose(win.plots.plots["LO"].overlay_items[0][0].xData,
                                mocha.times + hprc.phones[k].start - m_i.start)
     # MOCHA has no lip-width sensor: nothing overlaid on LW
@@ -587,8 +584,8 @@ def test_audio_is_disabled_with_a_reason_where_it_cannot_play(qtbot):
     ok, why = win.player.can_play(win.doc.recording)
     if ok:
         pytest.skip("this machine can play audio")
-    assert why and not win.act_play.isEnabled()
-    assert f"unavailable: {why}" in win.act_play.toolTip()
+    assert why and not win.action_set["play"].isEnabled()
+    assert f"unavailable: {why}" in win.action_set["play"].toolTip()
 
 
 # -- the bundled demo session: four real recordings ------------------------------------------
@@ -622,7 +619,7 @@ def test_demo_session_save_reopen_compare(qtbot, tmp_path):
         win.panel.rows["k_R"].free.click()
         assert win.isWindowModified()
         out = tmp_path / "saved.json"
-        assert win._save_to(out)
+        assert win.files.save_to(out)
         assert not win.isWindowModified()
         win2 = make_window(qtbot, recordings=[])
         assert win2.open_session(out)
@@ -647,7 +644,8 @@ def test_drop_recording_files_on_the_window(qtbot):
                           QtCore.Qt.MouseButton.LeftButton, QtCore.Qt.KeyboardModifier.NoModifier)
     win.dropEvent(ev)
     assert len(win.doc.recordings) == 1
-    assert win.rec_list.count() == 1 and win.rec_list.item(0).text() == "fsew0_001.ema"
+    assert (win.recordings.rec_list.count() == 1
+            and win.recordings.rec_list.item(0).text() == "fsew0_001.ema")
     assert list(win.plots.plots) == list(mocha.channels)
     np.testing.assert_array_equal(win.plots.plots["LO"].observed.yData, mocha.channels["LO"])
     win.doc.undo_stack.undo()

@@ -1,8 +1,8 @@
-"""Shared pieces of the GUI tests: isolated settings, the bundled real recordings, real mouse
+"""Shared pieces of the GUI tests: the bundled real recordings, a shown window, real mouse
 input, and one synthetic recording for what only synthetic data can show.
 
-Imported by ``tests/test_gui*.py`` (``from conftest_gui import ...``); not a pytest conftest,
-so the rest of the suite never imports Qt.
+Imported by ``tests/test_gui*.py`` (``from tests.gui_support import ...``), so the rest of the
+suite never imports Qt; their fixture ``isolated_settings`` is in ``tests/conftest.py``.
 
 By default a window shows the real HPRC sentence ``data/hprc/F01_B01_S01_R01_N.mat`` ("the
 birch canoe slid on the smooth planks", ARPAbet labels ``DH AH0 B ER1 ...``) under the HPRC
@@ -27,12 +27,7 @@ from PySide6 import QtCore, QtGui, QtWidgets  # noqa: E402
 
 from core import synthesis  # noqa: E402
 from core.preset import Preset  # noqa: E402
-
-ROOT = Path(__file__).resolve().parent.parent
-HPRC = ROOT / "data" / "hprc" / "F01_B01_S01_R01_N.mat"
-MOCHA = ROOT / "data" / "mocha" / "fsew0_001.ema"
-HPRC_SESSION = ROOT / "sessions" / "hprc.json"
-DEMO_PRESET = ROOT / "sessions" / "demo_preset.json"
+from tests.paths import DEMO_PRESET, HPRC, HPRC_SESSION, MOCHA  # noqa: E402
 
 
 @functools.cache
@@ -121,21 +116,6 @@ def synthetic_on_hprc(truth: Preset, channels: tuple[str, ...] = ("LO",), noise_
                           rate=real.rate)
 
 
-@pytest.fixture
-def isolated_settings(tmp_path: Path, qapp: QtWidgets.QApplication,
-                      monkeypatch: pytest.MonkeyPatch) -> Path:
-    """QSettings and data folders in a temporary place (never the user's); questions (save
-    changes? recover?) answered "discard"/"no" unless a test says otherwise."""
-    monkeypatch.setattr(QtWidgets.QMessageBox, "question",
-                        lambda *a, **k: QtWidgets.QMessageBox.StandardButton.Discard)
-    QtCore.QStandardPaths.setTestModeEnabled(True)
-    QtCore.QSettings.setPath(QtCore.QSettings.Format.IniFormat,
-                             QtCore.QSettings.Scope.UserScope, str(tmp_path / "settings"))
-    qapp.setOrganizationName("coartic-test")
-    qapp.setApplicationName("coartic-test")
-    return tmp_path
-
-
 def make_window(qtbot: Any, recordings: list[Any] | None = None, session: Any = None) -> Any:
     """A shown main window.
 
@@ -156,9 +136,8 @@ def make_window(qtbot: Any, recordings: list[Any] | None = None, session: Any = 
         session = Session.new(demo_preset()) if recordings else Session.new()
     doc = Document(session, recordings)
     doc._reset_selection()
-    win = MainWindow(autosave=False)
+    win = MainWindow(doc, autosave=False)
     qtbot.addWidget(win)
-    win.set_document(doc)
     win.resize(1400, 900)
     win.show()
     qtbot.waitExposed(win)
