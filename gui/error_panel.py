@@ -30,9 +30,12 @@ class ErrorTable(QtWidgets.QTableWidget):
         self.setToolTip("error of the model (F + rest) against the selected recording, per "
                         "channel, updated with every change")
         # connected after the plots: their curves are already redrawn when these run
-        doc.changed.connect(lambda _ph, ch: self.refresh(None if ch == ALL else ch))
+        doc.changed.connect(self._on_changed)
         doc.recordingsChanged.connect(self.refresh)
         self.refresh()
+
+    def _on_changed(self, _phoneme: str, channel: str) -> None:
+        self.refresh(None if channel == ALL else channel)
 
     def refresh(self, channel: str | None = None) -> None:
         d = self.doc

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.errors import UserError
@@ -141,6 +142,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.status.showMessage(f"selected: phoneme {phoneme} on channel {channel}", 4000)
 
     def _update_title(self) -> None:
+        if not shiboken6.isValid(self):  # the document outlives a window being destroyed
+            return
         p = self.doc.path
         name = p.name if p else "untitled session"
         self.setWindowTitle(f"{name}[*] \u2014 coartic")

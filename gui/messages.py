@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import shiboken6
 from PySide6 import QtCore, QtWidgets
 
 from .document import Document
@@ -27,13 +28,16 @@ class Messages(QtCore.QObject):
         self.window = window
         #: the dialog shown last (tests read it)
         self.last: QtWidgets.QMessageBox | None = None
-        doc.undo_stack.indexChanged.connect(lambda _index: self.status_bar().clearMessage())
+        self.bar = window.statusBar()
+        doc.undo_stack.indexChanged.connect(self._drop_stale)
 
-    def status_bar(self) -> QtWidgets.QStatusBar:
-        return self.window.statusBar()
+    @QtCore.Slot(int)
+    def _drop_stale(self, _index: int) -> None:
+        if shiboken6.isValid(self.bar):  # not while the window is being destroyed
+            self.bar.clearMessage()
 
     def status(self, text: str, ms: int = 5000) -> None:
-        self.status_bar().showMessage(text, ms)
+        self.bar.showMessage(text, ms)
 
     def error(self, title: str, text: str) -> QtWidgets.QMessageBox:
         """A non-blocking error dialog (the window stays alive behind it).
