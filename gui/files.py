@@ -63,6 +63,13 @@ def newer_autosave(path: Path) -> Path | None:
     return None
 
 
+def _looks_like_session(path: str | Path) -> bool:
+    try:
+        return backend.looks_like_session(path)
+    except ValueError:  # not UTF-8 text: opened as a session, whose reader says what is wrong
+        return True
+
+
 class Files(QtCore.QObject):
     """File operations of one window on its document."""
 
@@ -210,7 +217,7 @@ class Files(QtCore.QObject):
 
     def open_paths(self, paths: list[str | Path]) -> None:
         """Files dropped or given on the command line: a session opens, the rest are added."""
-        sessions = [p for p in paths if backend.looks_like_session(p)]
+        sessions = [p for p in paths if _looks_like_session(p)]
         others = [p for p in paths if p not in sessions]
         if sessions:
             self.open_session(sessions[0])
