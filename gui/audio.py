@@ -11,13 +11,16 @@ import os
 import tempfile
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from PySide6 import QtCore
 
 from core.errors import UserError
 from core.recording import Recording
+
+if TYPE_CHECKING:  # loaded by _multimedia(), when the system's libraries are there
+    from PySide6.QtMultimedia import QAudioOutput, QMediaPlayer
 
 
 def _multimedia() -> tuple[ModuleType | None, str]:
@@ -41,8 +44,8 @@ class AudioPlayer(QtCore.QObject):
     def __init__(self, parent: QtCore.QObject | None = None) -> None:
         super().__init__(parent)
         self.mm, self._why_not = _multimedia()
-        self._player: Any = None
-        self._output: Any = None
+        self._player: QMediaPlayer | None = None
+        self._output: QAudioOutput | None = None
         self._tmp: Path | None = None
         self._t0 = 0.0
         self._timer = QtCore.QTimer(self)
