@@ -112,7 +112,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def _connect(self) -> None:
         doc = self.doc
         doc.selectionChanged.connect(self._show_selection)
-        doc.recordingsChanged.connect(self._on_recordings)
+        doc.recordingsChanged.connect(self._update_audio)
         doc.aboutToReset.connect(self.player.stop)
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
@@ -134,10 +134,6 @@ class MainWindow(QtWidgets.QMainWindow):
             self.restoreState(state)
 
     # ================================================================ reactions
-    def _on_recordings(self) -> None:
-        self._update_audio()
-        self.action_set.refresh()
-
     def _show_selection(self, phoneme: str, channel: str) -> None:
         self.status.showMessage(f"selected: phoneme {phoneme} on channel {channel}", 4000)
 

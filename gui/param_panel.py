@@ -234,10 +234,6 @@ class ParamPanel(QtWidgets.QWidget):
         self.phoneme.currentTextChanged.connect(lambda ph: ph and self.doc.select(phoneme=ph))
         self.channel.currentTextChanged.connect(lambda ch: ch and self.doc.select(channel=ch))
         self.variant.currentTextChanged.connect(self._on_variant)
-        self.bind(doc)
-
-    def bind(self, doc: Document) -> None:
-        self.doc = doc
         doc.changed.connect(self._on_changed)
         doc.boundChanged.connect(self._on_bound_changed)
         doc.selectionChanged.connect(lambda *_: self.refresh())
