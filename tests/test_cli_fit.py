@@ -4,19 +4,13 @@ from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
 
 import pytest
 
 from cli.main import main
 from core.preset import Preset
 from core.session import Session
-
-ROOT = Path(__file__).resolve().parents[1]
-SESSIONS = ROOT / "sessions"
-HPRC = ROOT / "data" / "hprc" / "F01_B01_S01_R01_N.mat"
-MOCHA = ROOT / "data" / "mocha" / "fsew0_001.ema"
-EMU = ROOT / "data" / "emu_ema" / "dfgspp_mo1_prosody_0020_bndl.json"
+from tests.paths import EMU, HPRC, MOCHA, SESSIONS
 
 
 @pytest.fixture(scope="module")

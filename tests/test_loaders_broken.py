@@ -17,13 +17,9 @@ import scipy.io
 
 from core.errors import FormatError, UserError
 from core.loaders import load_recording
+from tests.paths import DATA, EMU, HPRC, MOCHA, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "data"
-HPRC = DATA / "hprc" / "F01_B01_S01_R01_N.mat"
 EMU_DIR = DATA / "emu_ema"
-EMU = EMU_DIR / "dfgspp_mo1_prosody_0020_bndl.json"
-MOCHA = DATA / "mocha" / "fsew0_001.ema"
 AG501 = DATA / "ag501" / "0021.pos"
 
 

@@ -19,10 +19,8 @@ from core.labels import LabelMap
 from core.loaders import FORMATS, detect_format, load_recording, read_labels
 from core.mapping import BUILTIN_MAPPINGS, ChannelMapping, ChannelSpec, resolve_mapping
 from core.recording import Segment
+from tests.paths import HPRC, MOCHA
 
-DATA = Path(__file__).resolve().parents[1] / "data"
-HPRC = DATA / "hprc" / "F01_B01_S01_R01_N.mat"
-MOCHA = DATA / "mocha" / "fsew0_001.ema"
 MOCHA_NAMES = ("ui_x li_x ul_x ll_x tt_x ui_y li_y ul_y ll_y tt_y tb_x td_x v_x * bn_x tb_y "
                "td_y v_y * bn_y").split()
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,11 +11,8 @@ from core.labels import LabelMap
 from core.loaders import load_recording
 from core.mapping import BUILTIN_MAPPINGS, ChannelMapping
 from core.recording import Recording, Segment, compute_rest
+from tests.paths import DATA, EMU, HPRC, MOCHA
 
-DATA = Path(__file__).resolve().parents[1] / "data"
-HPRC = DATA / "hprc" / "F01_B01_S01_R01_N.mat"
-EMU = DATA / "emu_ema" / "dfgspp_mo1_prosody_0020_bndl.json"
-MOCHA = DATA / "mocha" / "fsew0_001.ema"
 AG501 = DATA / "ag501" / "0021.pos"
 
 

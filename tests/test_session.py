@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -24,11 +23,7 @@ from core.session import (
     Session,
     default_bound,
 )
-
-ROOT = Path(__file__).resolve().parents[1]
-SESSIONS = ROOT / "sessions"
-HPRC = ROOT / "data" / "hprc" / "F01_B01_S01_R01_N.mat"
-MOCHA = ROOT / "data" / "mocha" / "fsew0_001.ema"
+from tests.paths import HPRC, MOCHA, SESSIONS
 
 # -- strategies ------------------------------------------------------------------------------
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,9 +13,8 @@ from core.loaders import load_recording
 from core.preset import Preset
 from core.recording import speech_rate
 from core.synthesis import trajectory
+from tests.paths import HPRC, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-HPRC = ROOT / "data" / "hprc" / "F01_B01_S01_R01_N.mat"
 PRESET = ROOT / "sessions" / "demo_preset.json"
 
 
