@@ -134,3 +134,27 @@ def test_a_latin1_session_from_the_file_menu_gives_a_dialog_and_keeps_the_sessio
     win.open_paths([bad])
     assert win.messages.last is not box and bad.name in win.messages.last.informativeText()
     assert doc.session is session
+
+
+def test_opening_sessions_resets_the_one_document_in_place(qtbot, tmp_path):
+    from PySide6 import QtCore
+
+    session = hprc_session()
+    path = tmp_path / "s.json"
+    session.save(path)
+    win = make_window(qtbot)
+    doc = win.doc
+    changed = QtCore.SIGNAL("changed(QString,QString)")
+    listeners = doc.receivers(changed)
+    win.panel.rows["T"].spin.setValue(4.0)
+    for _ in range(2):
+        assert win.open_session(path)
+        assert win.doc is doc and doc.path == path and doc.undo_stack.count() == 0
+        assert not win.isWindowModified() and doc.receivers(changed) == listeners
+    assert [m.title() for m in win.menus.values()].count("&Edit") == 1
+    assert win.action_set["undo"] in win.menus["&Edit"].actions()
+    assert not win.action_set["undo"].isEnabled()
+    win.panel.rows["T"].spin.setValue(4.5)
+    assert win.action_set["undo"].isEnabled()
+    win.action_set["undo"].trigger()
+    assert not win.isWindowModified()
