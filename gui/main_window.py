@@ -145,9 +145,6 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setWindowTitle(f"{name}[*] \u2014 coartic")
         self.setWindowModified(self.files.is_modified())
 
-    def is_modified(self) -> bool:
-        return self.files.is_modified()
-
     def step_phoneme(self, step: int) -> None:
         phon = self.doc.phonemes()
         if phon:
