@@ -8,7 +8,6 @@ import io
 import json
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,9 +18,9 @@ from core.adapt import Outcome, adapt
 from core.loaders import load_recording
 from core.metrics import channel_figures, recording_errors
 from core.preset import Preset, SpeakerChannel
+from tests.paths import DEMO_PRESET, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-PRESET = ROOT / "sessions" / "demo_preset.json"
+PRESET = DEMO_PRESET
 HPRC = ROOT / "data" / "hprc" / "F01_B01_S01_R01_N.mat"
 MOCHA = ROOT / "data" / "mocha" / "fsew0_001.ema"
 EMU = ROOT / "data" / "emu_ema" / "dfgspp_mo1_prosody_0020_bndl.json"

@@ -9,7 +9,6 @@ import re
 
 import numpy as np
 import pytest
-from conftest import DATA, EMU, HPRC, SESSIONS
 
 from cli.main import main
 from core import animation
@@ -19,8 +18,9 @@ from core.preset import Preset
 from core.recording import Segment, speech_rate
 from core.synthesis import trajectory
 from core.timings import parse_phone_string, read_pho, read_timings, write_pho
+from tests.paths import DATA, DEMO_PRESET, EMU, HPRC
 
-PRESET = SESSIONS / "demo_preset.json"
+PRESET = DEMO_PRESET
 MOCHA_LAB = DATA / "mocha" / "fsew0_001.lab"
 
 #: ARKit's blendshapes in Apple's order (ARFaceAnchor.BlendShapeLocation), then Live Link

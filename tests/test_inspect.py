@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import re
-from pathlib import Path
 
 import pytest
 
 from cli.commands import inspect as cmd
 from core.errors import UserError
+from tests.paths import DATA
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 BUNDLED = {
     "hprc": DATA / "hprc" / "F01_B01_S01_R01_N.mat",
     "emu": DATA / "emu_ema" / "dfgspp_mo1_prosody_0020_bndl.json",

@@ -7,7 +7,6 @@ import math
 import shutil
 
 import pytest
-from conftest import DATA, EMU, HPRC, MOCHA, SESSIONS
 
 from core.errors import FormatError
 from core.labels import LabelMap
@@ -24,6 +23,7 @@ from core.phonemes import (
     to_model,
 )
 from core.preset import Preset
+from tests.paths import DATA, EMU, HPRC, MOCHA, SESSIONS
 
 AG501 = DATA / "ag501" / "0021.pos"
 LABELLED = [HPRC, EMU, MOCHA]
