@@ -449,13 +449,6 @@ def _first_true(lo: np.ndarray, hi: np.ndarray, pred) -> np.ndarray:
     return hi
 
 
-def _ranges(first: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """Concatenation of arange(f, f + c) for each (f, c)."""
-    total = int(count.sum())
-    offsets = np.repeat(first - (np.cumsum(count) - count), count)
-    return np.arange(total) + offsets
-
-
 def _sided_table(p, t_i, log_a, h_bw, h_fw) -> np.ndarray:
     """Per target and side, the values a frame needs: columns 0..n-1 backward, n..2n-1
     forward; rows t_i, log a, q, c, h, b, p, T."""

@@ -1,33 +1,34 @@
-"""Bounded nonlinear least squares behind one small interface of ours.
+"""Bounded nonlinear least squares as values: a solver object and one ``solve``.
 
-:func:`solve_least_squares` minimises ``0.5 * ||r(x)||^2`` for a batch of independent problems
-``x[b]`` (shape ``(B, P)``) inside boxes ``lower <= x <= upper``, and returns a
-:class:`LSQSolution`. It never raises for numerical trouble: a non-finite cost, a time or
-iteration cap, a cancellation are reported in ``status``. Two backends:
+A solver minimises ``0.5 * ||r(x)||^2`` for a batch of independent problems ``x[b]`` (shape
+``(B, P)``) inside boxes ``lower <= x <= upper`` and returns a frozen :class:`Solution`. It
+never raises for numerical trouble: a non-finite cost, a time or iteration cap, a
+cancellation are reported in its :class:`Status`. Two solvers:
 
-* ``"jaxopt"`` (default): :class:`jaxopt.LevenbergMarquardt` on unconstrained coordinates
-  ``z`` with the smooth periodic bound transform ``x = lower + (upper - lower) (1 + sin z) / 2``
-  (as in MINUIT): every ``z`` is inside the box, and a bound is a smooth stationary point, so a
-  parameter that wants to go past its bound converges onto it. A seed exactly on a bound
-  starts :data:`EDGE` of the box inside it. One jitted LM step over the batch (elements in
-  turn, a finished one skipped) is driven from a Python loop, which is where time caps,
-  cancellation and progress reports are checked. Jitted
-  functions are cached per residual function and array shapes, so repeated fits of problems
-  of the same structure compile once.
-* ``"scipy"``: :func:`scipy.optimize.least_squares` (trust-region reflective) with the jax
-  Jacobian, one batch element after the other.
+* :class:`LevenbergMarquardt` (backend ``"jaxopt"``, the default):
+  :class:`jaxopt.LevenbergMarquardt` on unconstrained coordinates ``z`` with the smooth
+  periodic bound transform ``x = lower + (upper - lower) (1 + sin z) / 2`` (as in MINUIT):
+  every ``z`` is inside the box, and a bound is a smooth stationary point, so a parameter
+  that wants to go past its bound converges onto it. A seed exactly on a bound starts
+  :data:`EDGE` of the box inside it. One jitted LM step over the batch (elements in turn, a
+  finished one skipped) is driven from a Python loop, which is where time caps,
+  cancellation and progress reports are checked. Jitted functions are cached per residual
+  function and array shapes, so repeated fits of problems of the same structure compile once.
+* :class:`TrustRegionReflective` (backend ``"scipy"``): :func:`scipy.optimize.least_squares`
+  (trust-region reflective) with the jax Jacobian, one batch element after the other.
 
-Nothing here knows about the coarticulation model: jaxopt could be replaced in this module
-alone.
+:func:`solver_for` maps a backend name to its solver. Nothing here knows about the
+coarticulation model: jaxopt could be replaced in this module alone.
 """
 
 from __future__ import annotations
 
+import enum
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -35,36 +36,131 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
-BACKENDS: tuple[str, ...] = ("jaxopt", "scipy")
-
-#: ``status`` values (shared with :mod:`core.refine`)
-STATUSES: tuple[str, ...] = ("converged", "max_iter", "time", "cancelled", "non_finite", "failed")
-
 ResidualFn = Callable[[Any, Any, Any], Any]  # (x (P,), batched args, shared args) -> r (M,)
+ProgressFn = Callable[[dict[str, Any]], Any]
 
 
-@dataclass
-class LSQSolution:
-    """Outcome of :func:`solve_least_squares`. Arrays have a leading batch axis ``B``.
+class Status(enum.StrEnum):
+    """How a solve ended. The value is what sessions and reports write."""
 
-    ``x``: final parameters (the seed ``x0`` when the status is ``non_finite`` or ``failed``);
-    ``cost`` / ``cost0``: ``0.5 ||r||^2`` at ``x`` / at ``x0``; ``n_evals``: residual
-    evaluations; ``n_jac``: Jacobian evaluations; ``n_iter``: iterations; ``status``: one of
-    :data:`STATUSES` for the whole batch, ``statuses`` per element.
+    CONVERGED = "converged"
+    MAX_ITER = "max_iter"
+    TIME = "time"
+    CANCELLED = "cancelled"
+    NON_FINITE = "non_finite"
+    FAILED = "failed"
+
+    @property
+    def usable(self) -> bool:
+        """True if the point reached is a usable fit (converged, or stopped by a cap or a
+        cancel); False when the seed had to be kept."""
+        return self not in (Status.NON_FINITE, Status.FAILED)
+
+    @property
+    def stopped_early(self) -> bool:
+        """True if stopped from outside the fit (time cap or cancel) before its end."""
+        return self in (Status.TIME, Status.CANCELLED)
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Outcome of a solve. Arrays have a leading batch axis ``B``.
+
+    ``x``: final parameters (the seed ``x0`` when the status is not usable); ``cost`` /
+    ``cost0``: ``0.5 ||r||^2`` at ``x`` / at ``x0``; ``n_evals``: residual evaluations;
+    ``n_jac``: Jacobian evaluations; ``n_iter``: iterations; ``status`` for the whole batch,
+    ``statuses`` per element; ``jac`` / ``residual``: the Jacobian (in ``x`` units) and the
+    residuals at ``x`` (None when not available).
     """
 
     x: np.ndarray
     cost: np.ndarray
     cost0: np.ndarray
-    status: str
-    statuses: list[str]
+    status: Status
+    statuses: tuple[Status, ...]
     n_iter: np.ndarray
     n_evals: np.ndarray
     n_jac: np.ndarray
     elapsed_s: float
     message: str
     backend: str
-    extra: dict[str, Any] = field(default_factory=dict)
+    jac: np.ndarray | None = field(default=None, repr=False)
+    residual: np.ndarray | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class LevenbergMarquardt:
+    """Levenberg-Marquardt (jaxopt) on the sin bound transform. ``damping``: the initial
+    damping, relative to the largest diagonal entry of J^T J."""
+
+    damping: float = 1e-6
+    backend: ClassVar[str] = "jaxopt"
+
+    def solve(self, residual_fn: ResidualFn, x0: np.ndarray, lower: np.ndarray,
+              upper: np.ndarray, *, jac_fn: ResidualFn | None = None, batched: Any = None,
+              shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
+              ftol: float = 1e-9, cancel: threading.Event | None = None,
+              progress: ProgressFn | None = None) -> Solution:
+        """Minimise ``0.5 ||residual_fn(x[b], batched[b], shared)||^2`` for every batch
+        element b; see :func:`_check_inputs` for the arguments. ``max_iter`` caps the
+        iterations."""
+        x0, lower, upper, batched, shared = _check_inputs(x0, lower, upper, batched, shared)
+        return _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared,
+                             max_iter, max_time_s, ftol, cancel, progress, self.damping)
+
+
+@dataclass(frozen=True)
+class TrustRegionReflective:
+    """scipy's trust-region reflective least squares with the jax Jacobian."""
+
+    backend: ClassVar[str] = "scipy"
+
+    def solve(self, residual_fn: ResidualFn, x0: np.ndarray, lower: np.ndarray,
+              upper: np.ndarray, *, jac_fn: ResidualFn | None = None, batched: Any = None,
+              shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
+              ftol: float = 1e-9, cancel: threading.Event | None = None,
+              progress: ProgressFn | None = None) -> Solution:
+        """As :meth:`LevenbergMarquardt.solve`; ``max_iter`` caps residual evaluations."""
+        x0, lower, upper, batched, shared = _check_inputs(x0, lower, upper, batched, shared)
+        return _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared,
+                            max_iter, max_time_s, ftol, cancel, progress)
+
+
+Solver = LevenbergMarquardt | TrustRegionReflective
+
+#: backend names (as sessions store them) and their solvers
+BACKENDS: dict[str, type[LevenbergMarquardt] | type[TrustRegionReflective]] = {
+    "jaxopt": LevenbergMarquardt,
+    "scipy": TrustRegionReflective,
+}
+
+
+def solver_for(backend: str, damping: float = 1e-6) -> Solver:
+    """The solver of a backend name (``"jaxopt"`` or ``"scipy"``); ValueError otherwise."""
+    if backend == "jaxopt":
+        return LevenbergMarquardt(damping=damping)
+    if backend == "scipy":
+        return TrustRegionReflective()
+    raise ValueError(f"unknown backend {backend!r} (expected one of {', '.join(BACKENDS)})")
+
+
+def _check_inputs(x0, lower, upper, batched, shared):
+    """Arrays of the common inputs. ``x0``, ``lower``, ``upper``: ``(B, P)`` (bounds may also
+    be ``(P,)``); ``x0`` must lie in the box. ``residual_fn`` (and ``jac_fn``, the ``(M, P)``
+    Jacobian, default ``jax.jacfwd``) must be jax-traceable and are best module-level
+    functions, so that the compiled solver is reused. ``batched``: pytree of arrays with
+    leading axis ``B``; ``shared``: pytree used as is by every element. ``max_time_s`` caps the
+    wall time; ``cancel`` is polled once per iteration; ``progress`` gets ``{"iteration",
+    "cost", "best_cost", "n_evals", "elapsed_s", "backend"}`` once per iteration."""
+    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+    B, P = x0.shape
+    lower = np.broadcast_to(np.asarray(lower, dtype=float), (B, P)).copy()
+    upper = np.broadcast_to(np.asarray(upper, dtype=float), (B, P)).copy()
+    if np.any(lower > upper) or np.any(x0 < lower) or np.any(x0 > upper):
+        raise ValueError("x0 must lie inside lower <= x <= upper")
+    batched = {} if batched is None else batched
+    shared = {} if shared is None else shared
+    return x0, lower, upper, batched, shared
 
 
 class _Stop(Exception):
@@ -178,55 +274,10 @@ def _element(tree: Any, i: int) -> Any:
     return jax.tree.map(lambda a: a[i], tree)
 
 
-# -- the interface ----------------------------------------------------------------------------
-
-def solve_least_squares(
-    residual_fn: ResidualFn,
-    x0: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    *,
-    jac_fn: ResidualFn | None = None,
-    batched: Any = None,
-    shared: Any = None,
-    backend: str = "jaxopt",
-    max_iter: int = 200,
-    max_time_s: float | None = None,
-    ftol: float = 1e-9,
-    cancel: threading.Event | None = None,
-    progress: Callable[[dict[str, Any]], None] | None = None,
-    damping: float = 1e-6,
-) -> LSQSolution:
-    """Minimise ``0.5 ||residual_fn(x[b], batched[b], shared)||^2`` for every batch element b.
-
-    ``x0``, ``lower``, ``upper``: ``(B, P)`` (bounds may also be ``(P,)``); ``x0`` must lie in
-    the box. ``residual_fn`` (and ``jac_fn``, the ``(M, P)`` Jacobian, default
-    ``jax.jacfwd``) must be jax-traceable and are best module-level functions, so that the
-    compiled solver is reused. ``batched``: pytree of arrays with leading axis ``B``;
-    ``shared``: pytree used as is by every element. ``max_iter`` caps iterations (jaxopt)
-    or residual evaluations (scipy); ``max_time_s`` the wall time; ``cancel`` is polled once
-    per iteration. ``progress`` gets ``{"iteration", "cost", "best_cost", "n_evals",
-    "elapsed_s", "backend"}`` once per iteration.
-    """
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r} (expected one of {BACKENDS})")
-    x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-    B, P = x0.shape
-    lower = np.broadcast_to(np.asarray(lower, dtype=float), (B, P)).copy()
-    upper = np.broadcast_to(np.asarray(upper, dtype=float), (B, P)).copy()
-    if np.any(lower > upper) or np.any(x0 < lower) or np.any(x0 > upper):
-        raise ValueError("x0 must lie inside lower <= x <= upper")
-    batched = {} if batched is None else batched
-    shared = {} if shared is None else shared
-    if backend == "scipy":
-        return _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_iter,
-                            max_time_s, ftol, cancel, progress)
-    return _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_iter,
-                         max_time_s, ftol, cancel, progress, damping)
-
+# -- the two solvers ----------------------------------------------------------------
 
 def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_iter,
-                  max_time_s, ftol, cancel, progress, damping) -> LSQSolution:
+                  max_time_s, ftol, cancel, progress, damping) -> Solution:
     t0 = time.perf_counter()
     B, P = x0.shape
     init, step = _jaxopt_fns(residual_fn, jac_fn)
@@ -237,11 +288,11 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
     n_jac = np.zeros(B, dtype=int)
     n_iter = np.zeros(B, dtype=int)
 
-    def result(x, cost, cost0, status, statuses, message, extra=None):
-        return LSQSolution(x=x, cost=cost, cost0=cost0, status=status, statuses=statuses,
-                           n_iter=n_iter, n_evals=n_evals, n_jac=n_jac,
-                           elapsed_s=time.perf_counter() - t0, message=message,
-                           backend="jaxopt", extra=extra or {})
+    def result(x, cost, cost0, status, statuses, message, jac=None, residual=None):
+        return Solution(x=x, cost=cost, cost0=cost0, status=status, statuses=tuple(statuses),
+                        n_iter=n_iter, n_evals=n_evals, n_jac=n_jac,
+                        elapsed_s=time.perf_counter() - t0, message=message,
+                        backend=LevenbergMarquardt.backend, jac=jac, residual=residual)
 
     try:
         scale = jnp.ones_like(jnp.asarray(z0))
@@ -250,27 +301,27 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
         value = np.asarray(state.value, dtype=float)
     except Exception as exc:  # noqa: BLE001 - reported, never raised
         nan = np.full(B, np.nan)
-        return result(x0.copy(), nan, nan, "failed", ["failed"] * B,
+        return result(x0.copy(), nan, nan, Status.FAILED, [Status.FAILED] * B,
                       f"the residuals could not be evaluated: {exc}")
     n_evals += 1
     n_jac += 1
     cost0 = value.copy()
     if not np.all(np.isfinite(cost0)):
-        return result(x0.copy(), cost0, cost0, "non_finite", ["non_finite"] * B,
+        return result(x0.copy(), cost0, cost0, Status.NON_FINITE, [Status.NON_FINITE] * B,
                       "the cost is not finite at the seed; nothing was changed")
     done = np.zeros(B, dtype=bool)
     rejected = np.zeros(B, dtype=int)
-    statuses = ["max_iter"] * B
-    status = "max_iter"
+    statuses = [Status.MAX_ITER] * B
+    status = Status.MAX_ITER
     message = f"stopped after {max_iter} iterations"
     hist: list[np.ndarray] = [value]
     window, window_ftol = 10, 1e-5
     for it in range(max_iter):
         if cancel is not None and cancel.is_set():
-            status, message = "cancelled", f"cancelled after {it} iterations"
+            status, message = Status.CANCELLED, f"cancelled after {it} iterations"
             break
         if max_time_s is not None and time.perf_counter() - t0 > max_time_s:
-            status, message = "time", f"stopped at the time cap ({max_time_s:g} s)"
+            status, message = Status.TIME, f"stopped at the time cap ({max_time_s:g} s)"
             break
         y_new, state_new = step(y, state, jnp.asarray(done), lo_j, w_j, scale, batched, shared)
         v_new = np.asarray(state_new.value, dtype=float)
@@ -279,7 +330,7 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
         n_jac[active] += 1
         n_iter[active] += 1
         if not np.all(np.isfinite(v_new[active])):
-            return result(x0.copy(), cost0, cost0, "non_finite", ["non_finite"] * B,
+            return result(x0.copy(), cost0, cost0, Status.NON_FINITE, [Status.NON_FINITE] * B,
                           f"the cost became non-finite at iteration {it + 1}; the seed is kept")
         accepted = v_new < value
         rel = np.where(value > 0, (value - v_new) / np.where(value > 0, value, 1.0), 0.0)
@@ -292,7 +343,7 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
         conv = active & ((accepted & (rel < ftol)) | (rejected >= 12) | (v_new <= 1e-30)
                          | slow)
         for b in np.flatnonzero(conv):
-            statuses[b] = "converged"
+            statuses[b] = Status.CONVERGED
         done |= conv
         y, state, value = y_new, state_new, v_new
         if progress is not None:
@@ -300,9 +351,9 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
                       "best_cost": float(np.min(value)), "n_evals": int(n_evals.sum()),
                       "elapsed_s": time.perf_counter() - t0, "backend": "jaxopt"})
         if done.all():
-            status, message = "converged", f"converged after {it + 1} iterations"
+            status, message = Status.CONVERGED, f"converged after {it + 1} iterations"
             break
-    if status in ("cancelled", "time"):
+    if status.stopped_early:
         statuses = [s if d else status for s, d in zip(statuses, done, strict=True)]
     z = np.asarray(y / scale, dtype=float)
     x = np.clip(np.asarray(_to_x(z, lo_j, w_j), dtype=float), lower, upper)
@@ -311,12 +362,12 @@ def _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_it
     with np.errstate(divide="ignore", invalid="ignore"):
         jac_x = np.asarray(state.jac, dtype=float) / np.where(
             np.abs(dxdy) > 0, dxdy, np.nan)[:, None, :]
-    extra = {"jac": jac_x, "residual": np.asarray(state.residual, dtype=float)}
-    return result(x, value, cost0, status, statuses, message, extra)
+    return result(x, value, cost0, status, statuses, message, jac_x,
+                  np.asarray(state.residual, dtype=float))
 
 
 def _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_iter,
-                 max_time_s, ftol, cancel, progress) -> LSQSolution:
+                 max_time_s, ftol, cancel, progress) -> Solution:
     from scipy.optimize import least_squares
 
     t0 = time.perf_counter()
@@ -328,8 +379,8 @@ def _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_ite
     n_evals = np.zeros(B, dtype=int)
     n_jac = np.zeros(B, dtype=int)
     n_iter = np.zeros(B, dtype=int)
-    statuses: list[str] = []
-    status = "converged"
+    statuses: list[Status] = []
+    status = Status.CONVERGED
     message = "converged"
     for b in range(B):
         bb = _element(batched, b)
@@ -351,10 +402,10 @@ def _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_ite
 
         def callback(intermediate_result, stop=stop, counter=counter):
             if cancel is not None and cancel.is_set():
-                stop["why"] = "cancelled"
+                stop["why"] = Status.CANCELLED
                 return True
             if max_time_s is not None and time.perf_counter() - t0 > max_time_s:
-                stop["why"] = "time"
+                stop["why"] = Status.TIME
                 return True
             if progress is not None:
                 progress({"iteration": counter["j"], "cost": [counter["best"]],
@@ -366,13 +417,13 @@ def _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_ite
             r0 = fun(x0[b])
             cost0[b] = 0.5 * float(r0 @ r0)
             if not np.isfinite(cost0[b]):
-                statuses.append("non_finite")
+                statuses.append(Status.NON_FINITE)
                 n_evals[b] = counter["f"]
                 continue
             width = upper[b] - lower[b]
             free = width > 0
             if not free.any():
-                statuses.append("converged")
+                statuses.append(Status.CONVERGED)
                 cost[b] = cost0[b]
                 continue
             # scipy wants strictly lower < upper: solve over the parameters with room only
@@ -399,53 +450,55 @@ def _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_ite
             r = np.asarray(fun_j(jnp.asarray(x_b), bb, shared), dtype=float)
             c = 0.5 * float(r @ r)
             if not np.isfinite(c):
-                statuses.append("non_finite")
+                statuses.append(Status.NON_FINITE)
                 continue
             xs[b], cost[b] = x_b, c
             n_iter[b] = sol.nfev
             if stop["why"]:
                 statuses.append(stop["why"])
             elif sol.status == 0:
-                statuses.append("max_iter")
+                statuses.append(Status.MAX_ITER)
             elif sol.status > 0:
-                statuses.append("converged")
+                statuses.append(Status.CONVERGED)
             else:
-                statuses.append("failed")
+                statuses.append(Status.FAILED)
         except Exception as exc:  # noqa: BLE001 - reported, never raised
-            statuses.append("failed")
+            statuses.append(Status.FAILED)
             message = f"scipy least_squares failed: {exc}"
         finally:
             n_evals[b] = counter["f"]
             n_jac[b] = counter["j"]
-        if statuses[-1] in ("cancelled", "time"):
+        if statuses[-1].stopped_early:
             statuses.extend([statuses[-1]] * (B - b - 1))
             break
-    for s in ("non_finite", "failed", "cancelled", "time", "max_iter"):
+    for s in (Status.NON_FINITE, Status.FAILED, Status.CANCELLED, Status.TIME,
+              Status.MAX_ITER):
         if s in statuses:
             status = s
             break
-    if status == "non_finite":
+    if status is Status.NON_FINITE:
         xs, cost = x0.copy(), cost0.copy()
         message = "the cost is not finite; the seed is kept"
-    elif status == "failed":
+    elif status is Status.FAILED:
         xs, cost = x0.copy(), cost0.copy()
-    elif status != "converged":
-        message = {"cancelled": "cancelled", "time": f"stopped at the time cap ({max_time_s} s)",
-                   "max_iter": f"stopped after {max_iter} evaluations"}[status]
+    elif status is not Status.CONVERGED:
+        message = {Status.CANCELLED: "cancelled",
+                   Status.TIME: f"stopped at the time cap ({max_time_s} s)",
+                   Status.MAX_ITER: f"stopped after {max_iter} evaluations"}[status]
     bad = np.isnan(cost)
     cost[bad] = cost0[bad]
-    extra: dict[str, Any] = {}
-    if status not in ("non_finite", "failed"):
+    jac_all = res_all = None
+    if status.usable:
         try:
             jacs, ress = [], []
             for b in range(B):
                 bb = _element(batched, b)
                 jacs.append(np.asarray(jac_j(jnp.asarray(xs[b]), bb, shared), dtype=float))
                 ress.append(np.asarray(fun_j(jnp.asarray(xs[b]), bb, shared), dtype=float))
-            extra = {"jac": np.stack(jacs), "residual": np.stack(ress)}
+            jac_all, res_all = np.stack(jacs), np.stack(ress)
         except Exception:  # noqa: BLE001 - statistics are optional
-            extra = {}
-    return LSQSolution(x=xs, cost=cost, cost0=cost0, status=status, statuses=statuses,
-                       n_iter=n_iter, n_evals=n_evals, n_jac=n_jac,
-                       elapsed_s=time.perf_counter() - t0, message=message, backend="scipy",
-                       extra=extra)
+            jac_all = res_all = None
+    return Solution(x=xs, cost=cost, cost0=cost0, status=status, statuses=tuple(statuses),
+                    n_iter=n_iter, n_evals=n_evals, n_jac=n_jac,
+                    elapsed_s=time.perf_counter() - t0, message=message,
+                    backend=TrustRegionReflective.backend, jac=jac_all, residual=res_all)

@@ -13,6 +13,7 @@ from core import metrics, synthesis
 from core.params import PARAM_NAMES
 from core.refine import RefineOptions, prepare_problem, refine
 from core.session import ParamBound, Session, default_bound
+from core.solvers import LevenbergMarquardt, Status, TrustRegionReflective
 
 
 def _within(result, session_or_fn):
@@ -63,9 +64,9 @@ def test_the_fit_respects_bounds_trust_boxes_and_fixed_parameters(hprc_fit, hprc
     for k in hprc_fit.free:  # the trust box around the seed
         lo, hi = hprc_fit.seed.get(*k), hprc_fit.proposal.get(*k)
         b = hprc_session.bound(*k)
-        if k[2] in ("q_bw", "q_fw"):
+        if k.name in ("q_bw", "q_fw"):
             assert hi / lo <= 10.0 * (1 + 1e-9) and lo / hi <= 10.0 * (1 + 1e-9)
-        elif k[2] == "T":
+        elif k.name == "T":
             assert abs(hi - lo) <= 15.0 + 1e-9
         assert b.free
     assert all(k in hprc_fit.free for k in hprc_fit.at_bound + hprc_fit.unmoved)
@@ -168,23 +169,19 @@ def synthetic(demo_preset, hprc_recording):
     return truth, seed, synth
 
 
-def test_synthetic_exact_parameter_recovery(synthetic):
+SOLVERS = [LevenbergMarquardt(), TrustRegionReflective()]
+
+
+@pytest.mark.parametrize("solver", SOLVERS, ids=lambda s: type(s).__name__)
+def test_synthetic_exact_parameter_recovery(synthetic, solver):
     truth, seed, rec = synthetic
     options = RefineOptions(channels=["LO"], max_iter=300, ftol=1e-15)
-    result = refine([rec], seed, _synthetic_bounds, options)
+    result = refine([rec], seed, _synthetic_bounds, options, solver=solver)
+    assert result.backend == solver.backend and result.ok
     assert result.after[rec.path.name]["LO"].rmse_mm < 1e-6
     for k in result.free:
         assert result.proposal.get(*k) == pytest.approx(truth.get(*k), rel=1e-5, abs=1e-6), k
     _fixed_unchanged(result)
-
-
-def test_synthetic_recovery_with_the_scipy_backend(synthetic):
-    truth, seed, rec = synthetic
-    options = RefineOptions(channels=["LO"], backend="scipy", max_iter=300, ftol=1e-15)
-    result = refine([rec], seed, _synthetic_bounds, options)
-    assert result.backend == "scipy" and result.ok
-    for k in result.free:
-        assert result.proposal.get(*k) == pytest.approx(truth.get(*k), rel=1e-5, abs=1e-6), k
 
 
 def test_bounds_hold_when_the_truth_lies_outside_them(synthetic):
@@ -209,7 +206,7 @@ def test_regularisation_keeps_the_proposal_nearer_the_seed(synthetic):
 
     def moved(result):
         return sum(abs(math.log(result.proposal.get(*k) / result.seed.get(*k)))
-                   if k[2].startswith("q") else abs(result.proposal.get(*k) - result.seed.get(*k))
+                   if k.name.startswith("q") else abs(result.proposal.get(*k) - result.seed.get(*k))
                    for k in result.free)
 
     free = refine([rec], seed, _synthetic_bounds, RefineOptions(channels=["LO"], max_iter=100))
@@ -237,3 +234,29 @@ def test_the_time_cap_stops_the_fit(synthetic):
     assert result.status == "time" and result.ok
     _within(result, _synthetic_bounds)
     _fixed_unchanged(result)
+
+
+def test_options_round_trip_through_json_and_refuse_bad_fields():
+    opts = RefineOptions(channels=["LO", "LW"], backend="scipy", n_starts=4, random_seed=3,
+                         trust={"T": 5.0}, max_time_s=None)
+    assert RefineOptions.from_json(opts.to_json()) == opts
+    assert RefineOptions.from_json({}) == RefineOptions()
+    bad = {"n_starts": 0, "random_seed": -1, "trust_scale": 11.0, "max_iter": 100_001,
+           "reg_lambda": math.inf, "max_time_s": True, "t_first": 1, "backend": "nope",
+           "channels": ["XX"], "trust": {"T": -1.0}, "unknown": 1}
+    for name, value in bad.items():
+        with pytest.raises(ValueError, match=name if name != "channels" else "XX"):
+            RefineOptions.from_json({name: value})
+    with pytest.raises(ValueError, match="n_starts"):
+        RefineOptions.from_json({"n_starts": 2.0})  # an integer, not a float
+
+
+def test_a_failed_fit_is_not_usable_and_keeps_its_status_string(hprc_session, hprc_recording):
+    def fixed(ph, ch, n):
+        return ParamBound(-1.0, 1.0, False, None)
+
+    result = refine([hprc_recording], hprc_session.preset, fixed, RefineOptions())
+    assert result.status is Status.FAILED and not result.status.usable and not result.ok
+    assert result.history_entry().status == "failed"
+    assert [s for s in Status if s.usable] == [Status.CONVERGED, Status.MAX_ITER, Status.TIME,
+                                                Status.CANCELLED]

@@ -16,7 +16,13 @@ import numpy as np
 import pytest
 
 from core.labels import REST
-from core.refine import RefineOptions, _batch, _shared, prepare_problem, problem_functions
+from core.refine import (
+    RefineOptions,
+    batch_arrays,
+    prepare_problem,
+    problem_functions,
+    shared_arrays,
+)
 from core.session import ParamBound, Session
 
 SESSIONS = Path(__file__).resolve().parents[1] / "sessions"
@@ -71,7 +77,7 @@ def test_the_jacobian_is_the_derivative_of_the_residuals(demo, variant):
     problem = prepare_problem(recs, preset, _bounds(session), opts)
     assert problem.use_shape and {"dt", "k_R", "b_fw", "p_fw"} <= set(problem.kinds)
     res, jac = _functions(problem)
-    b, s = _batch(problem, 1), _shared(problem)
+    b, s = batch_arrays(problem, 1), shared_arrays(problem)
     g = jnp.asarray(_inside(problem))
     J = np.asarray(jac(g, b, s))
     res1 = problem_functions(problem.variant, problem.use_shape, problem.kinds)[0]
@@ -96,14 +102,16 @@ def test_padding_the_recordings_changes_no_residual(demo):
     opts = RefineOptions(channels=["LO"])
     joint = prepare_problem(recs, session.preset, bounds, opts)
     res, _ = _functions(joint)
-    r_joint = np.asarray(res(jnp.asarray(joint.g0), _batch(joint, 1), _shared(joint)))[0]
-    r_joint = r_joint[: r_joint.size - joint.n_params] / joint.batched["wdata"][0]
+    b, s = batch_arrays(joint, 1), shared_arrays(joint)
+    r_joint = np.asarray(res(jnp.asarray(joint.g0), b, s))[0]
+    r_joint = r_joint[: r_joint.size - joint.n_params] / joint.batched.wdata[0]
     offset = 0
     for rec in recs:
         alone = prepare_problem([rec], session.preset, bounds, opts)
         res1, _ = _functions(alone)
-        r1 = np.asarray(res1(jnp.asarray(alone.g0), _batch(alone, 1), _shared(alone)))[0]
-        r1 = r1[: r1.size - alone.n_params] / alone.batched["wdata"][0]
+        b1, s1 = batch_arrays(alone, 1), shared_arrays(alone)
+        r1 = np.asarray(res1(jnp.asarray(alone.g0), b1, s1))[0]
+        r1 = r1[: r1.size - alone.n_params] / alone.batched.wdata[0]
         # the joint problem's seed is the same preset: compare on the same parameter values
         np.testing.assert_allclose(r_joint[offset: offset + r1.size], r1, rtol=0, atol=1e-12)
         offset += r1.size

@@ -1,0 +1,259 @@
+"""Guarded refinement: hand-tuned values seed a local least-squares fit that cannot run away.
+
+:func:`refine` fits the free parameters of a preset to recordings and returns a
+:class:`RefineResult` holding the untouched seed and the proposal; nothing changes until the
+caller accepts (keeps ``result.proposal``). It never mutates its inputs and never raises for
+numerical trouble: the outcome is in ``result.status`` (a :class:`core.solvers.Status`).
+
+The problem (:mod:`.problem`)
+    Residuals ``F(t) + rest - x(t)`` over every recording and chosen channel, NaN samples left
+    out, each channel's residuals scaled by ``1 / sqrt(n)`` (so the cost is half the mean
+    squared error, mm^2). Parameters are shared by model phoneme (after the label map) across
+    recordings. Channels do not share parameters, so each channel is its own problem; all are
+    solved together as one batch (and, with several starts, channels x starts).
+
+The guards (:mod:`.params`, :mod:`.options`)
+    * bounds (the session's, defaults from the SPEC table) and free/fixed flags;
+    * a trust box around the seed: each parameter stays within its trust half-width of the
+      seed (a factor for the log-scale rates ``q``), see :data:`core.session.DEFAULT_TRUST`;
+    * optional regularisation ``reg_lambda``: adds ``lambda * sum(((g - g_seed) / w)^2)`` to
+      the cost (``g`` = the parameter, or its log for ``q``; ``w`` = its trust half-width), so
+      ``lambda`` is the mean-squared-error price (mm^2) of moving one parameter to the edge of
+      its trust box;
+    * iteration and time caps, cancellation through a :class:`threading.Event` polled once per
+      iteration, and an abort (the seed is kept) when the cost is not finite.
+
+Speed (:mod:`.functions`, :mod:`core.solvers`)
+    Parameters are optimised in internal coordinates (log for ``q``) through a bound
+    transform. The Jacobian is exact and cheap (see :mod:`.functions`). Recordings are padded
+    to common segment and frame counts and mapped over, so the model is compiled once however
+    many recordings there are. Compiled functions are cached by problem structure.
+
+The steps of :func:`refine`: prepare the problem, draw the starts, solve (the targets first,
+then everything), keep each channel's best start, then report (:mod:`.result`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from .. import metrics, solvers
+from ..metrics import ErrorStats
+from ..preset import Preset
+from ..session import now_iso
+from ..solvers import Solution, Solver, Status
+from .functions import batch_arrays, problem_functions, shared_arrays
+from .options import RefineOptions
+from .params import FreeParam, ParamKey
+from .problem import Batched, Bounds, BoundsFn, Problem, Shared, prepare_problem
+from .result import BOUND_SIDES, RefineResult, statistics, where_they_ended
+
+__all__ = [
+    "BOUND_SIDES", "Batched", "Bounds", "BoundsFn", "FreeParam", "ParamKey", "Problem",
+    "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "prepare_problem",
+    "problem_functions", "refine", "shared_arrays",
+]
+
+ProgressFn = Callable[[dict[str, Any]], Any]
+
+#: the targets-first stage stops once an accepted step gains less than this (relative): it
+#: only places the targets for the full fit, whose first iterations move them again. Measured
+#: on the demo session: 1e-6 saves ~10 iterations of a plateau at the stage's end against
+#: options.ftol, at the same or lower final costs except one channel (LLP, +0.2%); 1e-4
+#: ended LLO at a higher cost. Levenberg-Marquardt only: scipy's TRF ended the HPRC bench
+#: fit at a higher cost with it.
+_STAGE1_FTOL = 1e-6
+
+
+def refine(
+    recordings: Sequence[Any],
+    preset: Preset,
+    bounds: Bounds,
+    options: RefineOptions | None = None,
+    progress: ProgressFn | None = None,
+    cancel: threading.Event | None = None,
+    problem: Problem | None = None,
+    solver: Solver | None = None,
+) -> RefineResult:
+    """Refine ``preset``'s free parameters on ``recordings``; returns seed and proposal.
+
+    ``bounds``: a :class:`Session` (its :meth:`Session.bound`), a function
+    ``(phoneme, channel, name) -> ParamBound``, a mapping of explicit bounds, or None for the
+    defaults. ``progress`` is called from the calling thread about once per iteration with a
+    dict (``iteration``, ``cost``, ``best_cost``, ``n_evals``, ``elapsed_s``, ``backend``).
+    ``cancel``: set it from another thread to stop at the next iteration (status
+    ``CANCELLED``; the proposal is the best point so far). ``problem``: a
+    :func:`prepare_problem` result for these same arguments, to skip the set-up. ``solver``:
+    a :mod:`core.solvers` solver; default the one of ``options.backend``.
+
+    Raises ValueError only for invalid ``options``; numerical trouble is in the status.
+    """
+    t0 = time.perf_counter()
+    options = options or RefineOptions()
+    seed = preset.copy()
+    if problem is None:
+        problem = prepare_problem(recordings, seed, bounds, options)
+    if solver is None:
+        solver = options.solver()
+    run = _Run(problem, options, seed, t0, solver.backend)
+    if not problem.channels or not problem.free:
+        why = "nothing to fit: no free parameter on a channel with data"
+        return run.finish(seed.copy(), Status.FAILED, why)
+    if cancel is not None and cancel.is_set():
+        return run.finish(seed.copy(), Status.CANCELLED, "cancelled before it started")
+    try:
+        sol = _solve(problem, options, solver, t0, cancel, progress)
+    except Exception as exc:  # noqa: BLE001 - the caller gets a status, not a traceback
+        return run.finish(seed.copy(), Status.FAILED, f"the solver failed: {exc}")
+    if not sol.status.usable:
+        return run.finish(seed.copy(), sol.status, sol.message, sol)
+    proposal, g_best, rows, per_channel = _best_starts(problem, options, seed, sol)
+    channels = problem.channels
+    message = (f"{sol.message}; {len(problem.free)} free parameters on {', '.join(channels)}, "
+               f"{len(problem.recordings)} recording(s)")
+    if options.n_starts > 1:
+        message += f", best of {options.n_starts} starts (random seed {options.random_seed})"
+    proposal.provenance = dict(proposal.provenance)
+    proposal.provenance["refined"] = {"time": now_iso(), "status": sol.status.value,
+                                      "channels": list(channels), "backend": solver.backend}
+    return run.finish(proposal, sol.status, message, sol, g_best, per_channel, rows)
+
+
+def _starts(problem: Problem, options: RefineOptions) -> np.ndarray:
+    """(C * S, P) starting points: the seed, then perturbed seeds inside the box."""
+    C, P = problem.g0.shape
+    S = options.n_starts
+    out = np.repeat(problem.g0, S, axis=0).reshape(C, S, P)
+    if S > 1:
+        rng = np.random.default_rng(options.random_seed)
+        u = rng.uniform(-1.0, 1.0, size=(C, S - 1, P))
+        pert = problem.g0[:, None, :] + u * options.perturb * problem.half[:, None, :]
+        out[:, 1:, :] = np.clip(pert, problem.lo[:, None, :], problem.hi[:, None, :])
+    return out.reshape(C * S, P)
+
+
+def _solve(problem: Problem, options: RefineOptions, solver: Solver, t0: float,
+           cancel: threading.Event | None, progress: ProgressFn | None) -> Solution:
+    """Solve every channel x start: first the targets alone (if asked and useful), then
+    everything free from there. The counts of the two stages are added up."""
+    res_fn, jac_fn = problem_functions(problem.variant, problem.use_shape, problem.kinds)
+    S = options.n_starts
+    x0 = _starts(problem, options)
+    lo = np.repeat(problem.lo, S, axis=0)
+    hi = np.repeat(problem.hi, S, axis=0)
+
+    def remaining() -> float | None:
+        if options.max_time_s is None:
+            return None
+        return max(options.max_time_s - (time.perf_counter() - t0), 1e-3)
+
+    common = dict(jac_fn=jac_fn, batched=batch_arrays(problem, S),
+                  shared=shared_arrays(problem), cancel=cancel, progress=progress)
+    is_T = np.array([[k.name == "T" for k in ks] + [False] * (problem.n_params - len(ks))
+                     for ks in problem.keys])
+    is_T = np.repeat(is_T, S, axis=0)
+    stage1 = None
+    if options.t_first and is_T.any() and not is_T[np.isfinite(lo)].all():
+        # stage 1: the targets alone (same shapes: the others get an empty box)
+        ftol = options.ftol
+        if isinstance(solver, solvers.LevenbergMarquardt):
+            ftol = max(ftol, _STAGE1_FTOL)
+        stage1 = solver.solve(res_fn, x0, np.where(is_T, lo, x0), np.where(is_T, hi, x0),
+                              max_iter=min(options.max_iter, 20), max_time_s=remaining(),
+                              ftol=ftol, **common)
+        if not stage1.status.usable or stage1.status.stopped_early:
+            return stage1
+        x0 = np.clip(stage1.x, lo, hi)
+    sol = solver.solve(res_fn, x0, lo, hi, max_iter=options.max_iter,
+                       max_time_s=remaining(), ftol=options.ftol, **common)
+    if stage1 is None:
+        return sol
+    return dataclasses.replace(sol, n_evals=sol.n_evals + stage1.n_evals,
+                               n_jac=sol.n_jac + stage1.n_jac, n_iter=sol.n_iter + stage1.n_iter,
+                               cost0=stage1.cost0)
+
+
+def _best_starts(problem: Problem, options: RefineOptions, seed: Preset, sol: Solution
+                 ) -> tuple[Preset, np.ndarray, np.ndarray, dict[str, dict[str, Any]]]:
+    """The proposal from each channel's best start; its internal coordinates (C, P), the
+    batch row of each best start, and the per-channel summary."""
+    C, P = problem.g0.shape
+    S = options.n_starts
+    cost = sol.cost.reshape(C, S)
+    best = np.nanargmin(np.where(np.isfinite(cost), cost, np.inf), axis=1)
+    g_best = sol.x.reshape(C, S, P)[np.arange(C), best]
+    proposal = seed.copy()
+    per_channel: dict[str, dict[str, Any]] = {}
+    for c, ch in enumerate(problem.channels):
+        for j, p in enumerate(problem.params[c]):
+            v = min(max(p.from_internal(float(g_best[c, j])), p.trust_lower), p.trust_upper)
+            if abs(v - seed.get(*p.key)) <= p.tolerance():
+                v = seed.get(*p.key)  # did not move: keep the seed's exact value
+                g_best[c, j] = p.to_internal(v)
+            proposal.set(*p.key, v)
+        per_channel[ch] = {
+            "cost": float(cost[c, best[c]]), "cost_seed": float(sol.cost0[c * S]),
+            "status": sol.statuses[c * S + int(best[c])].value, "best_start": int(best[c]),
+            "n_free": len(problem.params[c]), "start_costs": [float(v) for v in cost[c]],
+        }
+    return proposal, g_best, np.arange(C) * S + best, per_channel
+
+
+class _Run:
+    """What :func:`refine` knows before it solves, to build the result at any exit."""
+
+    def __init__(self, problem: Problem, options: RefineOptions, seed: Preset, t0: float,
+                 backend: str) -> None:
+        self.problem, self.options, self.seed, self.t0 = problem, options, seed, t0
+        self.backend = backend
+        self.before = _errors(seed, problem, options.channels)
+
+    def finish(self, proposal: Preset, status: Status, message: str,
+               sol: Solution | None = None, g_best: np.ndarray | None = None,
+               per_channel: dict[str, dict[str, Any]] | None = None,
+               rows: np.ndarray | None = None) -> RefineResult:
+        problem, options = self.problem, self.options
+        unmoved, at_bound, side = where_they_ended(problem.free_params, self.seed, proposal,
+                                                   status.usable)
+        stderr: dict[ParamKey, float] = {}
+        corr: list[tuple[ParamKey, ParamKey, float]] = []
+        if sol is not None and g_best is not None and rows is not None and status.usable:
+            try:
+                stderr, corr = statistics(problem, sol, rows, g_best, set(at_bound),
+                                          options.corr_threshold)
+            except Exception:  # noqa: BLE001 - statistics are optional, never fatal
+                stderr, corr = {}, []
+        if problem.messages:
+            message = message + " (" + "; ".join(problem.messages) + ")"
+        per_channel = per_channel or {}
+        return RefineResult(
+            seed=self.seed, proposal=proposal, before=self.before,
+            after=_errors(proposal, problem, options.channels), at_bound=at_bound,
+            unmoved=unmoved, stderr=stderr, correlations=corr,
+            n_evals=int(sol.n_evals.sum()) if sol is not None else 0,
+            n_jac=int(sol.n_jac.sum()) if sol is not None else 0,
+            n_iter=int(sol.n_iter.max()) if sol is not None and sol.n_iter.size else 0,
+            elapsed_s=time.perf_counter() - self.t0, status=status, message=message,
+            random_seed=options.random_seed, options=options, free=problem.free,
+            bound_side=side,
+            cost_before=(float(np.sum(sol.cost0[:: options.n_starts])) if sol is not None
+                         else math.nan),
+            cost_after=(float(sum(pc["cost"] for pc in per_channel.values())) if per_channel
+                        else math.nan),
+            per_channel=per_channel, backend=self.backend,
+        )
+
+
+def _errors(preset: Preset, problem: Problem, channels: Sequence[str]
+            ) -> dict[str, dict[str, ErrorStats]]:
+    out = {}
+    for r, nm in zip(problem.recordings, problem.names, strict=True):
+        out[nm] = metrics.recording_errors(preset, r, [c for c in channels if c in r.channels])
+    return out

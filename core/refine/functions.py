@@ -1,0 +1,174 @@
+"""The residuals and the exact Jacobian of a refinement problem (jax), compiled once per
+problem structure.
+
+Residuals ``F(t) + rest - x(t)`` over every recording, NaN samples masked, scaled by
+``1 / sqrt(n)``, then the regularisation rows. The Jacobian is exact and cheap: every frame
+gets its own copy of the per-segment parameters and of the target times and extents, so one
+reverse pass of the summed trajectory gives dF(t)/d(segment parameter) for all frames and
+segments at once; ``dt`` and ``k_R``, which act through the target times and extents alone,
+are chained through the small per-recording Jacobian of :func:`core.model.prepare`; a
+segment sum then gathers everything into the free parameters.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import model
+from ..params import PARAM_NAMES, PARAM_SPECS
+from .problem import IDX, Batched, K, Problem, Shared
+
+jax.config.update("jax_enable_x64", True)
+
+ResidualFn = Callable[[Any, Batched, Shared], Any]
+
+
+def _table(g, b):
+    """The (K, n_phonemes) parameter table of one channel, free entries from ``g``."""
+    x = jnp.where(b.islog, jnp.exp(g), g)
+    xpad = jnp.concatenate([x, jnp.zeros((1,), x.dtype)])
+    fidx = b.fidx
+    return jnp.where(fidx < x.shape[0], xpad[jnp.minimum(fidx, x.shape[0])], b.base), x
+
+
+def _seg_params(seg, drate):
+    p = {n: seg[i] for i, n in enumerate(PARAM_NAMES)}
+    p["T"] = model.rate_adjusted_targets(p["T"], p["T_rate"], drate)
+    return p
+
+
+#: the parameters of a padding segment: the defaults, blocking
+_PAD = np.array([1.0 if n == "k_R" else PARAM_SPECS[n].default for n in PARAM_NAMES])
+#: the parameters that act through the target times and extents (model.prepare) alone
+_PREPARED = ("dt", "k_R")
+
+
+def _rows_eval(times, start, end, p, variant, use_shape, pre=None):
+    """F(t) where frame t has its own copy of the segment parameters (arrays (N, n)).
+
+    ``pre``: (t_i, h_bw, h_fw), each (N, n) or (n,), when they are given rather than computed
+    from the rows."""
+    t_i, h_bw, h_fw = model.prepare(start, end, p, variant, jnp) if pre is None else pre
+    tau = times[:, None] - t_i
+    log_w, x = model.log_weight_terms(jnp, tau, p, h_bw, h_fw, True)
+    s = model.shape_term(jnp, tau, x, p) if use_shape else 1.0
+    return model._combine(jnp, p["T"], s, log_w)
+
+
+def _rec_segments(table, ph, valid):
+    """(K, n) parameters of one recording's segments (padding segments get :data:`_PAD`)."""
+    seg = table[:, ph]
+    return jnp.where(valid[None, :], seg, jnp.asarray(_PAD)[:, None])
+
+
+def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
+    """Residual and Jacobian for one channel; ``kinds``: the parameter names with a free
+    entry (the Jacobian differentiates only those).
+
+    Both map over the (padded) recordings, so the model appears once in the compiled graph.
+    The Jacobian differentiates the per-frame copies of the parameters that enter the weights
+    directly, and the per-frame copies of the target times and extents; the parameters that
+    act through those alone (``dt``, ``k_R``) are then chained through the small per-recording
+    Jacobian of :func:`core.model.prepare` (one forward pass per parameter), instead of
+    recomputing the extents for every frame."""
+    kind_idx = np.array([IDX[n] for n in kinds], dtype=np.int64)
+    direct = [i for i in kind_idx if PARAM_NAMES[i] not in _PREPARED]
+    via_pre = [i for i in kind_idx if PARAM_NAMES[i] in _PREPARED]
+
+    def residual(g, b, s):
+        table, _ = _table(g, b)
+
+        def one(times, start, end, ph, valid, drate):
+            p = _seg_params(_rec_segments(table, ph, valid), drate)
+            return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
+
+        f = jax.vmap(one)(s.times, s.start, s.end, s.ph, s.valid, s.drate)
+        r = b.mask * (f + b.rest[:, None] - b.obs) * b.wdata
+        return jnp.concatenate([r.reshape(-1)[s.rows], b.regw * (g - b.g0)])
+
+    def jacobian(g, b, s):
+        table, x = _table(g, b)
+        P = g.shape[0]
+        dx_dg = jnp.where(b.islog, x, 1.0)
+
+        def one(times, start, end, ph, valid, drate, mask):
+            N, n = times.shape[0], ph.shape[0]
+            seg = _rec_segments(table, ph, valid)  # (K, n)
+            p = _seg_params(seg, drate)
+            pre = model.prepare(start, end, p, variant, jnp)
+
+            def f_rows(sp, pr):
+                full = [jnp.broadcast_to(seg[i][None, :], (N, n)) for i in range(K)]
+                for j, i in enumerate(direct):
+                    full[int(i)] = sp[j]
+                return _rows_eval(times, start, end, _seg_params(full, drate), variant,
+                                  use_shape, pr)
+
+            spread = jnp.broadcast_to(seg[np.array(direct, np.int64)][:, None, :],
+                                      (len(direct), N, n))
+            ones = jnp.ones((N,), g.dtype)
+            grads = {}
+            if via_pre:
+                pre_rows = tuple(jnp.broadcast_to(v[None, :], (N, n)) for v in pre)
+                _, vjp = jax.vjp(f_rows, spread, pre_rows)
+                G, G_pre = vjp(ones)  # (k, N, n) and 3 x (N, n)
+                for i in via_pre:
+                    name = PARAM_NAMES[i]
+
+                    def prep(v, name=name):
+                        return model.prepare(start, end, {**p, name: v}, variant, jnp)
+
+                    M = jax.jacfwd(prep)(p[name])  # 3 x (n, n): d(t_i, h_bw, h_fw) / d v_j
+                    grads[int(i)] = sum(
+                        jnp.where(jnp.isfinite(gp), gp, 0.0) @ jnp.where(jnp.isfinite(m), m, 0.0)
+                        for gp, m in zip(G_pre, M, strict=True))
+            else:
+                _, vjp = jax.vjp(lambda sp: f_rows(sp, pre), spread)
+                (G,) = vjp(ones)
+            for j, i in enumerate(direct):
+                grads[int(i)] = G[j]
+            Gk = jnp.stack([grads[int(i)] for i in kind_idx])  # (k, N, n): dF_t / d(segment)
+            # sum the per-segment derivatives into the free parameters (index P = fixed;
+            # padding segments are fixed)
+            sel = jnp.where(valid[None, :], b.fidx[kind_idx][:, ph], P).reshape(-1)
+            cols = jnp.transpose(Gk, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
+            Jx = jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T  # (N, P)
+            return (mask * b.wdata)[:, None] * Jx * dx_dg[None, :]
+
+        J = jax.vmap(one)(s.times, s.start, s.end, s.ph, s.valid, s.drate,
+                          b.mask)
+        return jnp.concatenate([J.reshape(-1, P)[s.rows], jnp.diag(b.regw)], axis=0)
+
+    return residual, jacobian
+
+
+_FNS: dict[tuple, tuple[ResidualFn, ResidualFn]] = {}
+_FNS_LOCK = threading.Lock()
+
+
+def problem_functions(variant: str, use_shape: bool, kinds: tuple[str, ...] = PARAM_NAMES
+                      ) -> tuple[ResidualFn, ResidualFn]:
+    """The (residual, jacobian) functions for a model variant and set of free parameter
+    names (cached, so each problem structure compiles once)."""
+    key = (variant, use_shape, tuple(kinds))
+    with _FNS_LOCK:
+        if key not in _FNS:
+            _FNS[key] = _make_fns(variant, use_shape, tuple(kinds))
+        return _FNS[key]
+
+
+def batch_arrays(problem: Problem, n_starts: int) -> Batched:
+    """The problem's :class:`Batched` rows, each repeated ``n_starts`` times, as jax arrays."""
+    return jax.tree.map(lambda a: jnp.asarray(np.repeat(np.asarray(a), n_starts, axis=0)),
+                        problem.batched)
+
+
+def shared_arrays(problem: Problem) -> Shared:
+    """The problem's :class:`Shared` arrays as jax arrays."""
+    return jax.tree.map(jnp.asarray, problem.shared)

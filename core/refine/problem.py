@@ -1,0 +1,340 @@
+"""A refinement problem as arrays: the free parameters per channel and the padded data.
+
+:func:`prepare_problem` turns recordings, a seed preset and bounds into a :class:`Problem`:
+the free parameters of every fitted channel (:class:`FreeParam`) and two pytrees for the
+compiled functions, :class:`Batched` (one row per channel, later per channel x start) and
+:class:`Shared` (the recordings' segments and frames, the same for every row).
+
+Every recording is padded to the same number of segments and frames (padding segments carry
+no weight, padded frames have a zero mask), so the compiled functions map over recordings
+and compile once whatever their number; the residual rows are gathered back to the frames
+that exist, recording after recording.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .. import metrics
+from ..params import PARAM_NAMES, PARAM_SPECS
+from ..preset import Preset
+from ..session import ParamBound, Session, default_bound, default_trust
+from .options import RefineOptions
+from .params import FreeParam, ParamKey, to_internal
+
+BoundsFn = Callable[[str, str, str], ParamBound]
+Bounds = Session | BoundsFn | Mapping[tuple[str, str, str], ParamBound] | None
+
+K = len(PARAM_NAMES)
+IDX = {n: i for i, n in enumerate(PARAM_NAMES)}
+
+#: spacing (s) of the padding segments past a recording's last one
+FAR = 1e300
+
+
+class Batched(NamedTuple):
+    """Arrays with a leading row axis (channel, or channel x start); P = padded vector length.
+
+    ``g0`` (P,) the seed (internal coordinates); ``islog`` (P,) log-scale entries; ``base``
+    (K, n_phonemes) the seed's parameter table; ``fidx`` (K, n_phonemes) the vector index of
+    each free entry (P = fixed); ``regw`` (P,) regularisation weights; ``wdata`` the data
+    weight 1 / sqrt(n); ``obs``, ``mask`` (R, N) observations and their mask; ``rest`` (R,)."""
+
+    g0: Any
+    islog: Any
+    base: Any
+    fidx: Any
+    regw: Any
+    wdata: Any
+    obs: Any
+    mask: Any
+    rest: Any
+
+
+class Shared(NamedTuple):
+    """The recordings' padded segments and frames, the same for every row.
+
+    ``times`` (R, N); ``start``, ``end``, ``ph`` (phoneme index), ``valid`` (R, n);
+    ``drate`` (R,) speech rate minus the preset's reference; ``rows``: the residual rows of
+    the frames that exist in the flattened (R * N) order."""
+
+    times: Any
+    start: Any
+    end: Any
+    ph: Any
+    valid: Any
+    drate: Any
+    rows: Any
+
+
+@dataclass
+class Problem:
+    """A prepared refinement (built by :func:`prepare_problem`).
+
+    ``channels``: the channels actually fitted; ``params[c]``: the free parameters of channel
+    c in vector order; ``g0``, ``lo``, ``hi``, ``half`` (C, P): their seeds, boxes and trust
+    half-widths in internal coordinates, padded to P; ``messages``: what was left out and why.
+    """
+
+    channels: list[str]
+    params: list[list[FreeParam]]
+    recordings: list[Any]
+    names: list[str]
+    phonemes: list[str]
+    variant: str
+    use_shape: bool
+    n_params: int  # padded length P of every channel's vector
+    g0: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    half: np.ndarray
+    batched: Batched
+    shared: Shared
+    n_data: np.ndarray  # (C,) frames with data per channel
+    messages: list[str]
+
+    @property
+    def keys(self) -> list[list[ParamKey]]:
+        """The keys of :attr:`params`, per channel."""
+        return [[p.key for p in ps] for ps in self.params]
+
+    @property
+    def free(self) -> list[ParamKey]:
+        return [p.key for ps in self.params for p in ps]
+
+    @property
+    def free_params(self) -> list[FreeParam]:
+        return [p for ps in self.params for p in ps]
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """Parameter names with at least one free entry, in canonical order."""
+        names = {k.name for k in self.free}
+        return tuple(n for n in PARAM_NAMES if n in names)
+
+
+def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
+                    options: RefineOptions) -> Problem:
+    """Turn recordings, seed and bounds into arrays; ValueError only for bad options."""
+    options.check()
+    bound_of = resolve_bounds(bounds)
+    messages: list[str] = []
+    recs, names = _labelled(recordings, messages)
+    phon_lists = [preset.label_map.map_all([s.label for s in r.phones]) for r in recs]
+    inventory = sorted({p for pl in phon_lists for p in pl})
+    channels = _fitted_channels(options.channels, recs, messages)
+
+    n_ph = max(len(inventory), 1)
+    base = np.zeros((len(channels), K, n_ph))
+    fidx = np.full((len(channels), K, n_ph), -1, dtype=np.int64)
+    params: list[list[FreeParam]] = []
+    for c, ch in enumerate(channels):
+        present = {p for r, pl in zip(recs, phon_lists, strict=True) if _has_data(r, ch)
+                   for p in pl}
+        params.append(_channel_params(ch, inventory, present, preset, bound_of, options,
+                                      base[c], fidx[c], messages))
+    P = max([len(ps) for ps in params] + [1])
+    fidx = np.where(fidx < 0, P, fidx)  # P = "fixed" (one past the vector)
+    g0 = _pad([[p.g0 for p in ps] for ps in params], P, 0.0)
+    lo = _pad([[p.box[0] for p in ps] for ps in params], P, 0.0)
+    hi = _pad([[p.box[1] for p in ps] for ps in params], P, 0.0)
+    half = _pad([[p.half for p in ps] for ps in params], P, 1.0)
+    islog = _pad([[p.log_scale for p in ps] for ps in params], P, 0.0).astype(bool)
+
+    shared, steps = _segments(recs, phon_lists, {p: i for i, p in enumerate(inventory)},
+                              preset, options)
+    obs, mask, rest, n_data = _observations(recs, channels, steps, shared.times.shape[1],
+                                            messages)
+    reg = math.sqrt(options.reg_lambda) / half
+    n_free = np.array([[len(ps)] for ps in params] or [[0]])
+    reg = np.where(np.arange(P)[None, :] < n_free, reg, 0.0)
+    use_shape = bool(
+        any(p.name in ("b_bw", "b_fw") for ps in params for p in ps)
+        or np.any(base[:, [IDX["b_bw"], IDX["b_fw"]], :] != 0.0)
+    )
+    batched = Batched(g0=g0, islog=islog, base=base, fidx=fidx, regw=reg,
+                      wdata=1.0 / np.sqrt(np.maximum(n_data, 1.0)), obs=obs, mask=mask,
+                      rest=rest)
+    return Problem(
+        channels=channels, params=params, recordings=recs, names=names, phonemes=inventory,
+        variant=preset.variant, use_shape=use_shape, n_params=P, g0=g0, lo=lo, hi=hi,
+        half=half, batched=batched, shared=shared, n_data=n_data, messages=messages,
+    )
+
+
+def resolve_bounds(bounds: Bounds) -> BoundsFn:
+    """A function ``(phoneme, channel, name) -> ParamBound`` from any accepted form."""
+    if bounds is None:
+        return default_bound
+    if isinstance(bounds, Session):
+        return bounds.bound
+    if isinstance(bounds, Mapping):
+        table = dict(bounds)
+        return lambda ph, ch, n: table.get((ph, ch, n)) or default_bound(ph, ch, n)
+    if callable(bounds):
+        return bounds
+    raise TypeError("bounds must be a Session, a mapping or a function (phoneme, channel, name)")
+
+
+def recording_names(recordings: Sequence[Any]) -> list[str]:
+    """File names of the recordings, made unique with ``#2``, ``#3``... suffixes."""
+    names: list[str] = []
+    for i, r in enumerate(recordings):
+        base = Path(str(getattr(r, "path", f"recording{i + 1}"))).name or f"recording{i + 1}"
+        name, k = base, 2
+        while name in names:
+            name, k = f"{base}#{k}", k + 1
+        names.append(name)
+    return names
+
+
+def _labelled(recordings: Sequence[Any], messages: list[str]) -> tuple[list[Any], list[str]]:
+    """The recordings with phone labels, and their names."""
+    recs, names = [], []
+    for r, nm in zip(recordings, recording_names(recordings), strict=True):
+        if not getattr(r, "phones", None):
+            messages.append(f"{nm}: no phone labels; left out of the fit")
+            continue
+        recs.append(r)
+        names.append(nm)
+    return recs, names
+
+
+def _has_data(recording: Any, channel: str) -> bool:
+    return (channel in recording.channels
+            and bool(np.isfinite(np.asarray(recording.channels[channel], float)).any()))
+
+
+def _fitted_channels(wanted: Sequence[str], recs: Sequence[Any], messages: list[str]
+                     ) -> list[str]:
+    channels = []
+    for ch in wanted:
+        if any(_has_data(r, ch) for r in recs):
+            channels.append(ch)
+        else:
+            messages.append(f"{ch}: no recording has data on this channel; not fitted")
+    return channels
+
+
+def _trust_half(name: str, b: ParamBound, options: RefineOptions) -> float:
+    """Trust half-width in internal coordinates."""
+    if b.trust is not None:
+        t = b.trust
+    elif name in options.trust:
+        t = options.trust[name]
+    else:
+        t = default_trust(name, options.trust_scale)
+    if PARAM_SPECS[name].log_scale:
+        return math.log(max(t, 1.0 + 1e-9))
+    return t
+
+
+def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset: Preset,
+                    bound_of: BoundsFn, options: RefineOptions, base: np.ndarray,
+                    fidx: np.ndarray, messages: list[str]) -> list[FreeParam]:
+    """The free parameters of one channel, in vector order; fills the channel's seed table
+    ``base`` (K, n_phonemes) and vector indices ``fidx`` (K, n_phonemes) in place."""
+    out: list[FreeParam] = []
+    for j, ph in enumerate(inventory):
+        vals = preset.params(ph, ch)
+        for name in PARAM_NAMES:
+            base[IDX[name], j] = vals[name]
+        if ph not in present:
+            continue
+        for name in PARAM_NAMES:
+            b = bound_of(ph, ch, name)
+            if not b.free or (name == "T_rate" and preset.rate_ref is None):
+                continue
+            seed = min(max(vals[name], b.lower), b.upper)
+            if seed != vals[name]:
+                messages.append(f"{ph}/{ch}/{name}: seed {vals[name]:g} is outside its "
+                                f"bounds [{b.lower:g}, {b.upper:g}]; started from {seed:g}")
+            g = to_internal(name, seed)
+            half = _trust_half(name, b, options)
+            box = (max(to_internal(name, b.lower), g - half),
+                   min(to_internal(name, b.upper), g + half))
+            if not box[1] > box[0]:
+                continue  # nothing to move in
+            fidx[IDX[name], j] = len(out)
+            out.append(FreeParam(key=ParamKey(ph, ch, name), seed=seed, lower=b.lower,
+                                 upper=b.upper, g0=g, box=box, half=half))
+    return out
+
+
+def _pad(rows: Sequence[Sequence[float]], P: int, fill: float) -> np.ndarray:
+    return np.array([list(r) + [fill] * (P - len(r)) for r in rows], dtype=float).reshape(
+        len(rows), P)
+
+
+def _frame_step(recording: Any, max_rate_hz: float | None) -> int:
+    """Every how many frames the fit uses (see ``RefineOptions.max_rate_hz``)."""
+    times = np.asarray(recording.times, float)
+    if max_rate_hz is None or times.size <= 1:
+        return 1
+    rate = float(getattr(recording, "rate", 0.0) or 1.0 / np.median(np.diff(times)))
+    return max(1, int(math.floor(rate / max_rate_hz + 1e-9)))
+
+
+def _segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
+              ph_index: Mapping[str, int], preset: Preset, options: RefineOptions
+              ) -> tuple[Shared, list[int]]:
+    """The recordings' segments and (decimated) frames, padded; and each one's frame step."""
+    steps = [_frame_step(r, options.max_rate_hz) for r in recs]
+    frames = [np.asarray(r.times, float)[::k] for r, k in zip(recs, steps, strict=True)]
+    R = len(recs)
+    n_max = max([len(r.phones) for r in recs] + [1])
+    N_max = max([f.size for f in frames] + [1])
+    start, end = np.zeros((R, n_max)), np.zeros((R, n_max))
+    ph = np.zeros((R, n_max), np.int64)
+    valid = np.zeros((R, n_max), bool)
+    times = np.zeros((R, N_max))
+    drates = np.zeros(R)
+    row_index = []
+    for i, (r, pl, tm) in enumerate(zip(recs, phon_lists, frames, strict=True)):
+        n, N = len(r.phones), tm.size
+        # padding segments: far past the last one and from each other, blocking (k_R = 1),
+        # so the last real target's forward extent is ~FAR instead of infinite, which
+        # changes neither R nor S in float64 (|tau| / FAR underflows)
+        far = FAR * np.arange(1, n_max - n + 1)
+        start[i] = np.concatenate([[s.start for s in r.phones], far])
+        end[i] = np.concatenate([[s.end for s in r.phones], far])
+        ph[i, :n] = [ph_index[p] for p in pl]
+        valid[i, :n] = True
+        times[i] = np.concatenate([tm, np.full(N_max - N, tm[-1] if N else 0.0)])
+        rate = metrics.recording_rate(r, preset)
+        drates[i] = 0.0 if (rate is None or preset.rate_ref is None) else rate - preset.rate_ref
+        row_index.append(i * N_max + np.arange(N))
+    rows = np.concatenate(row_index) if row_index else np.zeros(0, np.int64)
+    return Shared(times=times, start=start, end=end, ph=ph, valid=valid, drate=drates,
+                  rows=rows), steps
+
+
+def _observations(recs: Sequence[Any], channels: Sequence[str], steps: Sequence[int],
+                  N_max: int, messages: list[str]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(C, R, N) observations and mask, (C, R) rest values, (C,) frames with data."""
+    C, R = len(channels), len(recs)
+    obs, mask = np.zeros((C, R, N_max)), np.zeros((C, R, N_max))
+    rest, n_data = np.zeros((C, R)), np.zeros(C)
+    for i, (r, step) in enumerate(zip(recs, steps, strict=True)):
+        for c, ch in enumerate(channels):
+            if ch not in r.channels:
+                continue
+            y = np.asarray(r.channels[ch], float)[::step]
+            ok = ~np.isnan(y)
+            obs[c, i, : y.size] = np.where(ok, y, 0.0)
+            mask[c, i, : y.size] = ok
+            rest[c, i] = float(r.rest.get(ch, 0.0)) if hasattr(r, "rest") else 0.0
+            if not math.isfinite(rest[c, i]):
+                rest[c, i] = 0.0
+                mask[c, i] = 0.0
+                messages.append(f"{ch}: the rest value of a recording is not finite; "
+                                "its frames are left out")
+            n_data[c] += mask[c, i].sum()
+    return obs, mask, rest, n_data
