@@ -80,7 +80,7 @@ def naive_fit(rec, preset, keys, lo, hi, x0, target, max_s):
     rate = metrics.recording_rate(rec, preset)
     base = preset.segment_params(labels, "LO", rate)
     phon = preset.label_map.map_all(labels)
-    where = [(k[2], np.array([i for i, p in enumerate(phon) if p == k[0]])) for k in keys]
+    where = [(k.name, np.array([i for i, p in enumerate(phon) if p == k.phoneme])) for k in keys]
     w = 1.0 / math.sqrt(ok.sum())
     count = [0]
     best = {"cost": math.inf, "t_target": None}
@@ -135,7 +135,7 @@ def demo_once(quiet: bool = False) -> dict:
               if math.isfinite(e.mae_mm)]
     out = {"seconds": seconds, "recordings": len(dres.before), "channels": list(dres.per_channel),
            "n_free": len(dres.free), "n_iter": dres.n_iter, "n_evals": dres.n_evals,
-           "status": dres.status, "max_iter": opts.max_iter, "per_channel": per,
+           "status": dres.status.value, "max_iter": opts.max_iter, "per_channel": per,
            "mae_before": statistics.mean(before), "mae_after": statistics.mean(maes)}
     if not quiet:
         print(json.dumps(out))
@@ -188,7 +188,7 @@ def main() -> int:
             warm.append(time.perf_counter() - t0)
         rows.append({"peer": label, "warm": statistics.median(warm), "cold": cold,
                      "evals": r.n_evals, "jac": r.n_jac, "cost": r.per_channel["LO"]["cost"],
-                     "mae": r.after[name]["LO"].mae_mm, "status": r.status})
+                     "mae": r.after[name]["LO"].mae_mm, "status": r.status.value})
         return r
 
     res = run("jaxopt", "jaxopt (LM)")
@@ -198,8 +198,8 @@ def main() -> int:
     if not args.skip_naive:
         problem = prepare_problem([rec], seed, bounds, RefineOptions(channels=["LO"]))
         keys = problem.keys[0]
-        lo = np.array([problem.bound_info[k][2] for k in keys])
-        hi = np.array([problem.bound_info[k][3] for k in keys])
+        lo = np.array([p.trust_lower for p in problem.params[0]])
+        hi = np.array([p.trust_upper for p in problem.params[0]])
         x0 = np.array([seed.get(*k) for k in keys])
         target = rows[0]["cost"]
         t, n, cost, x, how, t_target = naive_fit(rec, seed, keys, lo, hi, x0, target,

@@ -23,7 +23,6 @@ coarticulation model: jaxopt could be replaced in this module alone.
 
 from __future__ import annotations
 
-import enum
 import threading
 import time
 from collections.abc import Callable
@@ -34,32 +33,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .status import Status
+
 jax.config.update("jax_enable_x64", True)
+
+__all__ = ["BACKENDS", "EDGE", "LevenbergMarquardt", "Solution", "Solver", "Status",
+           "TrustRegionReflective", "solver_for"]
 
 ResidualFn = Callable[[Any, Any, Any], Any]  # (x (P,), batched args, shared args) -> r (M,)
 ProgressFn = Callable[[dict[str, Any]], Any]
-
-
-class Status(enum.StrEnum):
-    """How a solve ended. The value is what sessions and reports write."""
-
-    CONVERGED = "converged"
-    MAX_ITER = "max_iter"
-    TIME = "time"
-    CANCELLED = "cancelled"
-    NON_FINITE = "non_finite"
-    FAILED = "failed"
-
-    @property
-    def usable(self) -> bool:
-        """True if the point reached is a usable fit (converged, or stopped by a cap or a
-        cancel); False when the seed had to be kept."""
-        return self not in (Status.NON_FINITE, Status.FAILED)
-
-    @property
-    def stopped_early(self) -> bool:
-        """True if stopped from outside the fit (time cap or cancel) before its end."""
-        return self in (Status.TIME, Status.CANCELLED)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from core.errors import UserError
+from core.status import Status
 
 
 def _module(*names: str) -> Any:
@@ -258,9 +259,9 @@ def _describe(item: Any) -> str:
 
 def proposal_warnings(result: Any) -> str:
     lines = []
-    status = getattr(result, "status", "")
+    status = result.status
     msg = getattr(result, "message", "")
-    if status and str(status) not in ("ok", "converged", "success"):
+    if status is not Status.CONVERGED:
         lines.append(f"status: {status}" + (f" \u2014 {msg}" if msg else ""))
     at = list(getattr(result, "at_bound", None) or [])
     side = getattr(result, "bound_side", None) or {}

@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
             "session": str(args.session),
             "before": errors_json(rec_by_name, names, result.before),
             "after": errors_json(rec_by_name, names, result.after),
-            "status": result.status, "message": result.message,
+            "status": result.status.value, "message": result.message,
             "n_free": len(result.free), "n_evals": result.n_evals,
             "elapsed_s": result.elapsed_s, "random_seed": result.random_seed,
             "at_bound": ["/".join(k) for k in result.at_bound],
@@ -137,7 +137,7 @@ def _print_text(args, result, problems, written, entry_id) -> None:
             a = result.after.get(nm, {}).get(ch)
             print(f"{nm:<{w}}  {ch:<4}  {_fmt(b.rmse_mm):>11}  {_fmt(b.mae_mm):>10}  "
                   f"{_fmt(a.rmse_mm if a else None):>10}  {_fmt(a.mae_mm if a else None):>9}")
-    print(f"status: {result.status}: {result.message}")
+    print(f"status: {result.status.value}: {result.message}")
     print(f"{result.n_evals} residual and {result.n_jac} Jacobian evaluations in "
           f"{result.elapsed_s:.2f} s")
     if result.at_bound:
