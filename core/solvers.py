@@ -27,7 +27,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import jax
 import jax.numpy as jnp
@@ -70,10 +70,33 @@ class Solution:
     residual: np.ndarray | None = field(default=None, repr=False)
 
 
+class Solver(Protocol):
+    """A bounded least-squares solver: a value whose :meth:`solve` runs one batch.
+
+    ``residual_fn(x, batched, shared)`` (and ``jac_fn``, the ``(M, P)`` Jacobian, default
+    ``jax.jacfwd``) must be jax-traceable and are best module-level functions, so that the
+    compiled solver is reused. ``x0``, ``lower``, ``upper``: ``(B, P)`` (bounds may also be
+    ``(P,)``); ``x0`` must lie in the box. ``batched``: pytree of arrays with leading axis
+    ``B``; ``shared``: pytree used as is by every element. ``max_iter`` caps the iterations
+    (or evaluations, see the solver), ``max_time_s`` the wall time; ``ftol`` is the relative
+    cost decrease counted as converged; ``cancel`` is polled once per iteration;
+    ``progress`` gets ``{"iteration", "cost", "best_cost", "n_evals", "elapsed_s",
+    "backend"}`` once per iteration.
+    """
+
+    backend: ClassVar[str]
+
+    def solve(self, residual_fn: ResidualFn, x0: np.ndarray, lower: np.ndarray,
+              upper: np.ndarray, *, jac_fn: ResidualFn | None = None, batched: Any = None,
+              shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
+              ftol: float = 1e-9, cancel: threading.Event | None = None,
+              progress: ProgressFn | None = None) -> Solution: ...
+
+
 @dataclass(frozen=True)
 class LevenbergMarquardt:
-    """Levenberg-Marquardt (jaxopt) on the sin bound transform. ``damping``: the initial
-    damping, relative to the largest diagonal entry of J^T J."""
+    """Levenberg-Marquardt (jaxopt) on the sin bound transform; ``max_iter`` caps iterations.
+    ``damping``: the initial damping, relative to the largest diagonal entry of J^T J."""
 
     damping: float = 1e-6
     backend: ClassVar[str] = "jaxopt"
@@ -83,9 +106,7 @@ class LevenbergMarquardt:
               shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
               ftol: float = 1e-9, cancel: threading.Event | None = None,
               progress: ProgressFn | None = None) -> Solution:
-        """Minimise ``0.5 ||residual_fn(x[b], batched[b], shared)||^2`` for every batch
-        element b; see :func:`_check_inputs` for the arguments. ``max_iter`` caps the
-        iterations."""
+        """See :class:`Solver`."""
         x0, lower, upper, batched, shared = _check_inputs(x0, lower, upper, batched, shared)
         return _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared,
                              max_iter, max_time_s, ftol, cancel, progress, self.damping)
@@ -93,7 +114,8 @@ class LevenbergMarquardt:
 
 @dataclass(frozen=True)
 class TrustRegionReflective:
-    """scipy's trust-region reflective least squares with the jax Jacobian."""
+    """scipy's trust-region reflective least squares with the jax Jacobian; ``max_iter`` caps
+    residual evaluations."""
 
     backend: ClassVar[str] = "scipy"
 
@@ -102,38 +124,29 @@ class TrustRegionReflective:
               shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
               ftol: float = 1e-9, cancel: threading.Event | None = None,
               progress: ProgressFn | None = None) -> Solution:
-        """As :meth:`LevenbergMarquardt.solve`; ``max_iter`` caps residual evaluations."""
+        """See :class:`Solver`."""
         x0, lower, upper, batched, shared = _check_inputs(x0, lower, upper, batched, shared)
         return _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared,
                             max_iter, max_time_s, ftol, cancel, progress)
 
 
-Solver = LevenbergMarquardt | TrustRegionReflective
-
 #: backend names (as sessions store them) and their solvers
 BACKENDS: dict[str, type[LevenbergMarquardt] | type[TrustRegionReflective]] = {
-    "jaxopt": LevenbergMarquardt,
-    "scipy": TrustRegionReflective,
+    cls.backend: cls for cls in (LevenbergMarquardt, TrustRegionReflective)
 }
 
 
 def solver_for(backend: str, damping: float = 1e-6) -> Solver:
-    """The solver of a backend name (``"jaxopt"`` or ``"scipy"``); ValueError otherwise."""
-    if backend == "jaxopt":
+    """The solver of a backend name (a key of :data:`BACKENDS`); ValueError otherwise."""
+    if backend == LevenbergMarquardt.backend:
         return LevenbergMarquardt(damping=damping)
-    if backend == "scipy":
+    if backend == TrustRegionReflective.backend:
         return TrustRegionReflective()
     raise ValueError(f"unknown backend {backend!r} (expected one of {', '.join(BACKENDS)})")
 
 
 def _check_inputs(x0, lower, upper, batched, shared):
-    """Arrays of the common inputs. ``x0``, ``lower``, ``upper``: ``(B, P)`` (bounds may also
-    be ``(P,)``); ``x0`` must lie in the box. ``residual_fn`` (and ``jac_fn``, the ``(M, P)``
-    Jacobian, default ``jax.jacfwd``) must be jax-traceable and are best module-level
-    functions, so that the compiled solver is reused. ``batched``: pytree of arrays with
-    leading axis ``B``; ``shared``: pytree used as is by every element. ``max_time_s`` caps the
-    wall time; ``cancel`` is polled once per iteration; ``progress`` gets ``{"iteration",
-    "cost", "best_cost", "n_evals", "elapsed_s", "backend"}`` once per iteration."""
+    """The common inputs as float arrays of shape (B, P); ValueError if x0 is outside."""
     x0 = np.atleast_2d(np.asarray(x0, dtype=float))
     B, P = x0.shape
     lower = np.broadcast_to(np.asarray(lower, dtype=float), (B, P)).copy()
@@ -143,10 +156,6 @@ def _check_inputs(x0, lower, upper, batched, shared):
     batched = {} if batched is None else batched
     shared = {} if shared is None else shared
     return x0, lower, upper, batched, shared
-
-
-class _Stop(Exception):
-    pass
 
 
 # -- the bound transform ---------------------------------------------------------------------
