@@ -44,6 +44,7 @@ from .jsonio import read_json_file, write_json_atomic
 from .labels import REST, LabelMap
 from .loaders import load_recording
 from .mapping import ChannelMapping
+from .options import RefineOptions
 from .params import CHANNELS, PARAM_SPECS, VARIANTS
 from .preset import Preset
 from .recording import Recording, file_checksum
@@ -64,18 +65,6 @@ DEFAULT_FREE: tuple[str, ...] = ("T", "q_bw", "q_fw", "c_bw", "c_fw")
 DEFAULT_TRUST: dict[str, float] = {
     "T": 15.0, "a": 1.0, "q_bw": 10.0, "q_fw": 10.0, "c_bw": 1.5, "c_fw": 1.5, "k_R": 1.0,
     "b_bw": 1.0, "b_fw": 1.0, "p_bw": 4.0, "p_fw": 4.0, "dt": 0.05, "T_rate": 10.0,
-}
-
-#: refinement settings a session carries (see :class:`core.refine.RefineOptions`)
-DEFAULT_SETTINGS: dict[str, Any] = {
-    "backend": "jaxopt",
-    "max_iter": 200,
-    "max_time_s": 120.0,
-    "reg_lambda": 0.0,
-    "trust_scale": 1.0,
-    "n_starts": 1,
-    "random_seed": 0,
-    "perturb": 0.5,
 }
 
 BoundKey = tuple[str, str, str]  # (phoneme, channel, param); "*" = any phoneme / channel
@@ -368,8 +357,9 @@ class Session:
     """Everything a tuning session holds (plain data; the GUI and the command line share it).
 
     ``bounds``: explicit per-parameter settings keyed by (phoneme, channel, param); use
-    :meth:`bound` to read them (it falls back to :func:`default_bound`). ``settings``:
-    refinement options (keys of :data:`DEFAULT_SETTINGS`). ``extras``: anything a front end
+    :meth:`bound` to read them (it falls back to :func:`default_bound`). ``settings``: the
+    refinement options (their ``channels`` are the channels to fit, :attr:`fit_channels`,
+    written as ``fit_channels`` in the file). ``extras``: anything a front end
     wants to keep in the file (kept as is). ``path``: where the session was loaded from or
     last saved (not part of the data).
     """
@@ -377,8 +367,7 @@ class Session:
     preset: Preset = field(default_factory=Preset)
     recordings: list[RecordingRef] = field(default_factory=list)
     bounds: dict[BoundKey, ParamBound] = field(default_factory=dict)
-    fit_channels: list[str] = field(default_factory=lambda: ["LO"])
-    settings: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_SETTINGS))
+    settings: RefineOptions = field(default_factory=RefineOptions)
     history: list[HistoryEntry] = field(default_factory=list)
     extras: dict[str, Any] = field(default_factory=dict)
     path: Path | None = field(default=None, compare=False)
@@ -387,6 +376,15 @@ class Session:
         refs, self.recordings = self.recordings, []
         for ref in refs:  # every recording gets an id of its own
             self.add(ref)
+
+    @property
+    def fit_channels(self) -> list[str]:
+        """The channels a refinement fits (``settings.channels``)."""
+        return self.settings.channels
+
+    @fit_channels.setter
+    def fit_channels(self, channels: Iterable[str]) -> None:
+        self.settings.channels = list(channels)
 
     @classmethod
     def new(cls, preset: Preset | None = None) -> Session:
@@ -600,7 +598,7 @@ class Session:
             "preset": self.preset.to_json(),
             "bounds": bounds,
             "fit_channels": list(self.fit_channels),
-            "settings": json.loads(json.dumps(self.settings)),
+            "settings": {k: v for k, v in self.settings.to_json().items() if k != "channels"},
             "history": [h.to_json() for h in self.history],
         }
         if self.extras:
@@ -660,6 +658,12 @@ class Session:
         settings = data.get("settings", {})
         if not isinstance(settings, Mapping):
             raise ValueError("settings must be an object")
+        if "channels" in settings:
+            raise ValueError("settings.channels: the channels to fit are fit_channels")
+        try:
+            options = RefineOptions.from_json({**settings, "channels": list(fc)})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"settings: {exc}") from None
         hist = data.get("history", [])
         if not isinstance(hist, list):
             raise ValueError("history must be a list")
@@ -672,8 +676,8 @@ class Session:
             if k not in _KNOWN_KEYS:  # keep what a newer minor writer added
                 extras.setdefault(k, data[k])
         return cls(
-            preset=preset, recordings=recordings, bounds=bounds, fit_channels=list(fc),
-            settings=json.loads(json.dumps(settings)), history=history,
+            preset=preset, recordings=recordings, bounds=bounds, settings=options,
+            history=history,
             extras=json.loads(json.dumps(extras)),
             path=None if path is None else Path(path),
         )
@@ -766,7 +770,7 @@ def now_iso() -> str:
 
 
 __all__ = [
-    "DEFAULT_FREE", "DEFAULT_SETTINGS", "DEFAULT_TRUST", "FIT", "FORMAT", "HELD_OUT",
+    "DEFAULT_FREE", "DEFAULT_TRUST", "FIT", "FORMAT", "HELD_OUT",
     "MIGRATIONS", "ROLES", "SCHEMA_VERSION", "VALIDATE", "HistoryEntry", "ParamBound",
     "RecordingRef", "Session", "default_bound", "default_trust", "export_preset",
     "fit_and_validation", "migrate", "now_iso",

@@ -106,7 +106,7 @@ def make_session(preset: Preset, recordings: list[Path], path: Path) -> Session:
     for name in ("c_bw", "c_fw"):
         s.set_bound(WILDCARD, WILDCARD, name, ParamBound(0.5, 3.0, True, None))
     s.fit_channels = ["LO"]
-    s.settings.update({"max_iter": 200, "max_time_s": 60.0})
+    s.settings.max_time_s = 60.0
     return s
 
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from core import session as session_mod
 from core.errors import FormatError
 from core.labels import LabelMap
+from core.options import RefineOptions
 from core.params import CHANNELS, PARAM_NAMES, PARAM_SPECS
 from core.preset import Preset
 from core.session import (
@@ -106,7 +107,9 @@ def sessions(draw):
                draw(st.sampled_from(list(PARAM_NAMES))))
         s.bounds[key] = draw(bounds())
     s.fit_channels = draw(st.lists(channels, min_size=1, max_size=3, unique=True))
-    s.settings = {"reg_lambda": draw(finite), "n_starts": draw(st.integers(1, 8))}
+    s.settings = RefineOptions.from_json({
+        "channels": s.fit_channels, "reg_lambda": draw(finite.map(abs)),
+        "n_starts": draw(st.integers(1, 8))})
     s.history = draw(st.lists(entries(), max_size=2))
     if draw(st.booleans()):
         s.extras = {"gui": {"zoom": draw(finite)}}

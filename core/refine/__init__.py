@@ -46,11 +46,11 @@ import numpy as np
 
 from .. import metrics, solvers
 from ..metrics import ErrorStats
+from ..options import RefineOptions
 from ..preset import Preset
 from ..session import now_iso
 from ..solvers import Solution, Solver, Status
 from .functions import batch_arrays, problem_functions, shared_arrays
-from .options import RefineOptions
 from .params import FreeParam, ParamKey
 from .problem import Batched, Bounds, BoundsFn, Problem, Shared, prepare_problem
 from .result import BOUND_SIDES, RefineResult, statistics, where_they_ended

@@ -22,10 +22,10 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import metrics
+from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
 from ..preset import Preset
 from ..session import ParamBound, Session, default_bound, default_trust
-from .options import RefineOptions
 from .params import FreeParam, ParamKey, to_internal
 
 BoundsFn = Callable[[str, str, str], ParamBound]

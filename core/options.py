@@ -6,11 +6,19 @@ import math
 import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .. import solvers
-from ..params import CHANNELS, PARAM_SPECS
-from ..session import DEFAULT_SETTINGS
+from .params import CHANNELS, PARAM_SPECS
+from .phonemes import LEVELS
+
+if TYPE_CHECKING:
+    from .solvers import Solver
+
+#: the solver backends (see :func:`core.solvers.solver_for`)
+BACKENDS = ("jaxopt", "scipy")
+
+#: how a refinement shares values between phonemes: each its own, or per phoneme class
+TIES = ("phoneme", "class")
 
 
 @dataclass
@@ -25,8 +33,13 @@ class RefineOptions:
     defaults (log-scale ones: raises the factor to that power); a session's per-parameter
     ``trust`` wins over both. ``n_starts``: 1 = the seed only; more adds starts perturbed
     uniformly within ``perturb`` times the trust half-width, drawn with ``random_seed``; the
-    best is kept. ``ftol``: relative cost decrease at which an accepted step counts as
-    converged. ``corr_threshold``: |r| above which a parameter pair is reported as strongly
+    best is kept. ``tie``: ``"phoneme"`` (every phoneme its own values) or ``"class"``
+    (phonemes of one class at ``tie_level``, see :mod:`core.phonemes`, share them; the
+    preset's other members of a fitted class take them too). ``adapt_offset``: every recording
+    gets its own offset per channel, fitted with the phonemes' values (speaker-adaptive
+    fitting; the phonemes then describe the phonemes, not a recording's rest error); None =
+    when there are several recordings. ``ftol``: relative cost decrease at which an accepted
+    step counts as converged. ``corr_threshold``: |r| above which a parameter pair is reported as strongly
     correlated. ``damping``: Levenberg-Marquardt's initial damping, relative to the largest
     diagonal entry of J^T J (jaxopt backend). ``t_first``: first fit the targets alone (the
     trajectory is linear in them, so this stage converges in a few iterations), then
@@ -52,9 +65,17 @@ class RefineOptions:
     t_first: bool = True
     damping: float = 1e-6
     max_rate_hz: float | None = 100.0
+    tie: str = "phoneme"
+    tie_level: str = "narrow"
+    adapt_offset: bool | None = None
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
+
+    def offsets_fitted(self, n_recordings: int) -> bool:
+        """Whether the fit gives every recording its own offset per channel
+        (:attr:`adapt_offset`; None = when there are several recordings)."""
+        return n_recordings > 1 if self.adapt_offset is None else self.adapt_offset
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> RefineOptions:
@@ -78,20 +99,24 @@ class RefineOptions:
         return options
 
     @classmethod
-    def from_settings(cls, settings: Mapping[str, Any] | None = None,
+    def from_settings(cls, settings: RefineOptions | Mapping[str, Any] | None = None,
                       channels: Sequence[str] | None = None, **overrides: Any) -> RefineOptions:
-        """Options from a session's ``settings`` (unknown keys ignored), then ``overrides``."""
+        """Options from a session's ``settings`` (unknown keys ignored), then ``overrides``
+        (None = keep) and ``channels``."""
         known = {f.name for f in fields(cls)}
-        merged = dict(DEFAULT_SETTINGS)
-        merged.update(settings or {})
+        if isinstance(settings, RefineOptions):
+            settings = settings.to_json()
+        merged = dict(settings or {})
         merged.update({k: v for k, v in overrides.items() if v is not None})
         if channels is not None:
             merged["channels"] = list(channels)
         return cls(**{k: v for k, v in merged.items() if k in known})
 
-    def solver(self) -> solvers.Solver:
+    def solver(self) -> Solver:
         """The solver of :attr:`backend` (with this :attr:`damping`)."""
-        return solvers.solver_for(self.backend, damping=self.damping)
+        from .solvers import solver_for  # jax is loaded only when a fit runs
+
+        return solver_for(self.backend, damping=self.damping)
 
     def check(self) -> None:
         """ValueError naming the field for options that make no sense (wrong type, out of
@@ -104,9 +129,17 @@ class RefineOptions:
             raise ValueError(f"unknown channel {bad[0]!r} (known: {', '.join(CHANNELS)})")
         if not self.channels:
             raise ValueError("no channel to fit")
-        if not isinstance(self.backend, str) or self.backend not in solvers.BACKENDS:
+        if not isinstance(self.backend, str) or self.backend not in BACKENDS:
             raise ValueError(f"unknown backend {self.backend!r} (expected one of "
-                             f"{', '.join(solvers.BACKENDS)})")
+                             f"{', '.join(BACKENDS)})")
+        if self.tie not in TIES:
+            raise ValueError(f"tie must be one of {', '.join(TIES)}, not {self.tie!r}")
+        if self.tie_level not in LEVELS:
+            raise ValueError(f"tie_level must be one of {', '.join(LEVELS)}, "
+                             f"not {self.tie_level!r}")
+        if self.adapt_offset is not None and not isinstance(self.adapt_offset, bool):
+            raise ValueError(f"adapt_offset must be true, false or null, "
+                             f"not {self.adapt_offset!r}")
         _integer("max_iter", self.max_iter, 1, 100_000)
         _integer("n_starts", self.n_starts, 1, 64)
         _integer("random_seed", self.random_seed, 0, None)
