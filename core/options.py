@@ -39,8 +39,8 @@ class RefineOptions:
     gets its own offset per channel, fitted with the phonemes' values (speaker-adaptive
     fitting; the phonemes then describe the phonemes, not a recording's rest error); None =
     when there are several recordings. ``ftol``: relative cost decrease at which an accepted
-    step counts as converged. ``corr_threshold``: |r| above which a parameter pair is reported as strongly
-    correlated. ``damping``: Levenberg-Marquardt's initial damping, relative to the largest
+    step counts as converged. ``corr_threshold``: |r| above which a parameter pair is
+    reported as strongly correlated. ``damping``: Levenberg-Marquardt's initial damping, relative to the largest
     diagonal entry of J^T J (jaxopt backend). ``t_first``: first fit the targets alone (the
     trajectory is linear in them, so this stage converges in a few iterations), then
     everything free from there; this keeps the full fit from wandering off while the targets
