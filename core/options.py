@@ -33,21 +33,20 @@ class RefineOptions:
     defaults (log-scale ones: raises the factor to that power); a session's per-parameter
     ``trust`` wins over both. ``n_starts``: 1 = the seed only; more adds starts perturbed
     uniformly within ``perturb`` times the trust half-width, drawn with ``random_seed``; the
-    best is kept. ``tie``: ``"phoneme"`` (every phoneme its own values) or ``"class"``
-    (phonemes of one class at ``tie_level``, see :mod:`core.phonemes`, share them; the
-    preset's other members of a fitted class take them too). ``adapt_offset``: every recording
-    gets its own offset per channel, fitted with the phonemes' values (speaker-adaptive
-    fitting; the phonemes then describe the phonemes, not a recording's rest error); None =
-    when there are several recordings. ``ftol``: relative cost decrease at which an accepted
-    step counts as converged. ``corr_threshold``: |r| above which a parameter pair is
-    reported as strongly correlated. ``damping``: Levenberg-Marquardt's initial damping, relative to the largest
-    diagonal entry of J^T J (jaxopt backend). ``t_first``: first fit the targets alone (the
-    trajectory is linear in them, so this stage converges in a few iterations), then
-    everything free from there; this keeps the full fit from wandering off while the targets
-    are still far off. ``max_rate_hz``: the fit uses every k-th frame of a recording sampled
-    faster than this (lip movements have no energy above ~15 Hz, so 100 Hz loses nothing the
-    model can follow); the errors before and after are always reported on all frames. None =
-    every frame.
+    best is kept. ``tie``: ``"phoneme"`` (every phoneme its own values) or ``"class"`` (phonemes
+    of one class at ``tie_level``, see :mod:`core.phonemes`, share them; the preset's other
+    members of a fitted class take them too). ``adapt_offset``: every recording gets its own
+    offset per channel, fitted with the phonemes' values (speaker-adaptive fitting; the phonemes
+    then describe the phonemes, not a recording's rest error); None = when there are several
+    recordings. ``ftol``: relative cost decrease at which an accepted step counts as converged.
+    ``corr_threshold``: |r| above which a parameter pair is reported as strongly correlated.
+    ``damping``: Levenberg-Marquardt's initial damping, relative to the largest diagonal entry
+    of J^T J (jaxopt backend). ``t_first``: first fit the targets alone (the trajectory is
+    linear in them, so this stage converges in a few iterations), then everything free from
+    there; this keeps the full fit from wandering off while the targets are still far off.
+    ``max_rate_hz``: the fit uses every k-th frame of a recording sampled faster than this (lip
+    movements have no energy above ~15 Hz, so 100 Hz loses nothing the model can follow); the
+    errors before and after are always reported on all frames. None = every frame.
     """
 
     channels: list[str] = field(default_factory=lambda: ["LO"])
