@@ -99,7 +99,7 @@ def _steps(recs, opts):
 def test_padding_the_recordings_changes_no_residual(demo):
     session, recs = demo
     bounds = _bounds(session)
-    opts = RefineOptions(channels=["LO"])
+    opts = RefineOptions(channels=["LO"], adapt_offset=False)  # the raw residuals
     joint = prepare_problem(recs, session.preset, bounds, opts)
     res, _ = _functions(joint)
     b, s = batch_arrays(joint, 1), shared_arrays(joint)

@@ -48,6 +48,7 @@ from .. import metrics, solvers
 from ..metrics import ErrorStats
 from ..options import RefineOptions
 from ..preset import Preset
+from ..recording import Recording
 from ..session import now_iso
 from ..solvers import Solution, Solver, Status
 from .functions import batch_arrays, problem_functions, shared_arrays
@@ -81,6 +82,9 @@ def refine(
     cancel: threading.Event | None = None,
     problem: Problem | None = None,
     solver: Solver | None = None,
+    names: Sequence[str] | None = None,
+    validation: Sequence[tuple[str, Recording]] = (),
+    anchor: Preset | None = None,
 ) -> RefineResult:
     """Refine ``preset``'s free parameters on ``recordings``; returns seed and proposal.
 
@@ -91,7 +95,12 @@ def refine(
     ``cancel``: set it from another thread to stop at the next iteration (status
     ``CANCELLED``; the proposal is the best point so far). ``problem``: a
     :func:`prepare_problem` result for these same arguments, to skip the set-up. ``solver``:
-    a :mod:`core.solvers` solver; default the one of ``options.backend``.
+    a :mod:`core.solvers` solver; default the one of ``options.backend``. ``names``: the
+    recordings' names in the result (default: their file names). ``validation``: named
+    recordings (or parts of recordings, :func:`core.session.fit_and_validation`) the fit
+    does not see, judged before and after (``result.validation_before`` / ``_after``).
+    ``anchor``: the preset the trust box and the regularisation are centred on, when the fit
+    goes on from ``preset`` (a staged refinement); default ``preset``.
 
     Raises ValueError only for invalid ``options``; numerical trouble is in the status.
     """
@@ -99,10 +108,10 @@ def refine(
     options = options or RefineOptions()
     seed = preset.copy()
     if problem is None:
-        problem = prepare_problem(recordings, seed, bounds, options)
+        problem = prepare_problem(recordings, seed, bounds, options, names, anchor)
     if solver is None:
         solver = options.solver()
-    run = _Run(problem, options, seed, t0, solver.backend)
+    run = _Run(problem, options, seed, t0, solver.backend, list(validation))
     if not problem.channels or not problem.free:
         why = "nothing to fit: no free parameter on a channel with data"
         return run.finish(seed.copy(), Status.FAILED, why)
@@ -128,13 +137,13 @@ def refine(
 
 def _starts(problem: Problem, options: RefineOptions) -> np.ndarray:
     """(C * S, P) starting points: the seed, then perturbed seeds inside the box."""
-    C, P = problem.g0.shape
+    C, P = problem.x0.shape
     S = options.n_starts
-    out = np.repeat(problem.g0, S, axis=0).reshape(C, S, P)
+    out = np.repeat(problem.x0, S, axis=0).reshape(C, S, P)
     if S > 1:
         rng = np.random.default_rng(options.random_seed)
         u = rng.uniform(-1.0, 1.0, size=(C, S - 1, P))
-        pert = problem.g0[:, None, :] + u * options.perturb * problem.half[:, None, :]
+        pert = problem.x0[:, None, :] + u * options.perturb * problem.half[:, None, :]
         out[:, 1:, :] = np.clip(pert, problem.lo[:, None, :], problem.hi[:, None, :])
     return out.reshape(C * S, P)
 
@@ -197,7 +206,8 @@ def _best_starts(problem: Problem, options: RefineOptions, seed: Preset, sol: So
             if abs(v - seed.get(*p.key)) <= p.tolerance():
                 v = seed.get(*p.key)  # did not move: keep the seed's exact value
                 g_best[c, j] = p.to_internal(v)
-            proposal.set(*p.key, v)
+            for ph in p.phonemes:
+                proposal.set(ph, ch, p.name, v)
         per_channel[ch] = {
             "cost": float(cost[c, best[c]]), "cost_seed": float(sol.cost0[c * S]),
             "status": sol.statuses[c * S + int(best[c])].value, "best_start": int(best[c]),
@@ -210,10 +220,12 @@ class _Run:
     """What :func:`refine` knows before it solves, to build the result at any exit."""
 
     def __init__(self, problem: Problem, options: RefineOptions, seed: Preset, t0: float,
-                 backend: str) -> None:
+                 backend: str, validation: list[tuple[str, Recording]]) -> None:
         self.problem, self.options, self.seed, self.t0 = problem, options, seed, t0
-        self.backend = backend
-        self.before = _errors(seed, problem, options.channels)
+        self.backend, self.validation = backend, validation
+        named = list(zip(problem.names, problem.recordings, strict=True))
+        self.before = _errors(seed, named, options.channels)
+        self.validation_before = _errors(seed, validation, options.channels)
 
     def finish(self, proposal: Preset, status: Status, message: str,
                sol: Solution | None = None, g_best: np.ndarray | None = None,
@@ -233,9 +245,12 @@ class _Run:
         if problem.messages:
             message = message + " (" + "; ".join(problem.messages) + ")"
         per_channel = per_channel or {}
+        named = list(zip(problem.names, problem.recordings, strict=True))
+        offsets = (_offsets(proposal, named, problem.channels)
+                   if problem.batched.adapt.any() else {})
         return RefineResult(
             seed=self.seed, proposal=proposal, before=self.before,
-            after=_errors(proposal, problem, options.channels), at_bound=at_bound,
+            after=_errors(proposal, named, options.channels), at_bound=at_bound,
             unmoved=unmoved, stderr=stderr, correlations=corr,
             n_evals=int(sol.n_evals.sum()) if sol is not None else 0,
             n_jac=int(sol.n_jac.sum()) if sol is not None else 0,
@@ -248,12 +263,27 @@ class _Run:
             cost_after=(float(sum(pc["cost"] for pc in per_channel.values())) if per_channel
                         else math.nan),
             per_channel=per_channel, backend=self.backend,
+            validation_before=self.validation_before,
+            validation_after=_errors(proposal, self.validation, options.channels),
+            offsets=offsets,
         )
 
 
-def _errors(preset: Preset, problem: Problem, channels: Sequence[str]
-            ) -> dict[str, dict[str, ErrorStats]]:
-    out = {}
-    for r, nm in zip(problem.recordings, problem.names, strict=True):
-        out[nm] = metrics.recording_errors(preset, r, [c for c in channels if c in r.channels])
+def _offsets(preset: Preset, named: Sequence[tuple[str, Recording]], channels: Sequence[str]
+             ) -> dict[str, dict[str, float]]:
+    """Each recording's offset per channel (mm): its mean of data minus model, the offset a
+    speaker-adaptive fit gives it."""
+    out: dict[str, dict[str, float]] = {}
+    for nm, r in named:
+        for c in channels:
+            if c in r.channels:
+                d = np.asarray(r.channels[c], float) - metrics.predicted_channel(preset, r, c)
+                if np.isfinite(d).any():
+                    out.setdefault(nm, {})[c] = float(np.nanmean(d))
     return out
+
+
+def _errors(preset: Preset, named: Sequence[tuple[str, Recording]], channels: Sequence[str]
+            ) -> dict[str, dict[str, ErrorStats]]:
+    return {nm: metrics.recording_errors(preset, r, [c for c in channels if c in r.channels])
+            for nm, r in named}

@@ -67,6 +67,17 @@ def _rec_segments(table, ph, valid):
     return jnp.where(valid[None, :], seg, jnp.asarray(_PAD)[:, None])
 
 
+def _project(x, b):
+    """Residuals (R, N) or Jacobian rows (R, N, P) with each recording's mean over its data
+    frames taken out where ``b.adapt`` is 1: the per-recording offsets, fitted in closed form
+    for every value of the other parameters (variable projection; exact for the Jacobian too,
+    since an offset enters linearly with a constant basis)."""
+    n = jnp.maximum(b.mask.sum(axis=1), 1.0)
+    mean = x.sum(axis=1) / (n if x.ndim == 2 else n[:, None])
+    m = b.mask if x.ndim == 2 else b.mask[:, :, None]
+    return x - b.adapt * m * mean[:, None]
+
+
 def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
     """Residual and Jacobian for one channel; ``kinds``: the parameter names with a free
     entry (the Jacobian differentiates only those).
@@ -89,7 +100,7 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
 
         f = jax.vmap(one)(s.times, s.start, s.end, s.ph, s.valid, s.drate)
-        r = b.mask * (f + b.rest[:, None] - b.obs) * b.wdata
+        r = _project(b.mask * (f + b.rest[:, None] - b.obs) * b.wdata, b)
         return jnp.concatenate([r.reshape(-1)[s.rows], b.regw * (g - b.g0)])
 
     def jacobian(g, b, s):
@@ -141,8 +152,8 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             Jx = jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T  # (N, P)
             return (mask * b.wdata)[:, None] * Jx * dx_dg[None, :]
 
-        J = jax.vmap(one)(s.times, s.start, s.end, s.ph, s.valid, s.drate,
-                          b.mask)
+        J = _project(jax.vmap(one)(s.times, s.start, s.end, s.ph, s.valid, s.drate, b.mask),
+                     b)
         return jnp.concatenate([J.reshape(-1, P)[s.rows], jnp.diag(b.regw)], axis=0)
 
     return residual, jacobian

@@ -36,10 +36,14 @@ def from_internal(name: str, g: float) -> float:
 class FreeParam:
     """One free parameter of a prepared refinement.
 
-    ``seed``: its starting value (the preset's, moved into the bounds if it was outside);
-    ``lower`` / ``upper``: its bounds; ``g0``: the seed in internal coordinates; ``box``: the
-    interval (internal coordinates) the fit may explore, the trust box around the seed
-    intersected with the bounds; ``half``: the trust half-width (internal coordinates).
+    ``seed``: the value the trust box and the regularisation are centred on (the seed
+    preset's, moved into the bounds if it was outside); ``lower`` / ``upper``: its bounds;
+    ``g0``: the seed in internal coordinates; ``box``: the interval (internal coordinates) the
+    fit may explore, the trust box around the seed intersected with the bounds; ``half``: the
+    trust half-width (internal coordinates); ``start``: where the fit starts (internal
+    coordinates; the seed unless a refinement goes on from another preset). ``members``: the
+    phonemes whose value this parameter is, when phonemes of a class share one (``tie``);
+    empty = the key's phoneme alone.
     """
 
     key: ParamKey
@@ -49,6 +53,18 @@ class FreeParam:
     g0: float
     box: tuple[float, float]
     half: float
+    start: float | None = None
+    members: tuple[str, ...] = ()
+
+    @property
+    def phonemes(self) -> tuple[str, ...]:
+        """Every phoneme this parameter sets."""
+        return self.members or (self.key.phoneme,)
+
+    @property
+    def x0(self) -> float:
+        """The starting point (internal coordinates)."""
+        return self.g0 if self.start is None else self.start
 
     @property
     def name(self) -> str:

@@ -24,9 +24,10 @@ import numpy as np
 from .. import metrics
 from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
+from ..phonemes import tie_key
 from ..preset import Preset
 from ..session import ParamBound, Session, default_bound, default_trust
-from .params import FreeParam, ParamKey, to_internal
+from .params import FreeParam, ParamKey, from_internal, to_internal
 
 BoundsFn = Callable[[str, str, str], ParamBound]
 Bounds = Session | BoundsFn | Mapping[tuple[str, str, str], ParamBound] | None
@@ -44,7 +45,9 @@ class Batched(NamedTuple):
     ``g0`` (P,) the seed (internal coordinates); ``islog`` (P,) log-scale entries; ``base``
     (K, n_phonemes) the seed's parameter table; ``fidx`` (K, n_phonemes) the vector index of
     each free entry (P = fixed); ``regw`` (P,) regularisation weights; ``wdata`` the data
-    weight 1 / sqrt(n); ``obs``, ``mask`` (R, N) observations and their mask; ``rest`` (R,)."""
+    weight 1 / sqrt(n); ``obs``, ``mask`` (R, N) observations and their mask; ``rest`` (R,);
+    ``adapt``: 1 where every recording gets its own offset (projected out of the residuals),
+    else 0."""
 
     g0: Any
     islog: Any
@@ -55,6 +58,7 @@ class Batched(NamedTuple):
     obs: Any
     mask: Any
     rest: Any
+    adapt: Any
 
 
 class Shared(NamedTuple):
@@ -91,6 +95,7 @@ class Problem:
     use_shape: bool
     n_params: int  # padded length P of every channel's vector
     g0: np.ndarray
+    x0: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
     half: np.ndarray
@@ -120,12 +125,17 @@ class Problem:
 
 
 def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
-                    options: RefineOptions) -> Problem:
-    """Turn recordings, seed and bounds into arrays; ValueError only for bad options."""
+                    options: RefineOptions, names: Sequence[str] | None = None,
+                    anchor: Preset | None = None) -> Problem:
+    """Turn recordings, seed and bounds into arrays; ValueError only for bad options.
+
+    ``names``: the recordings' names in results (default: their file names, made unique).
+    ``anchor``: the preset the trust box and the regularisation are centred on, when the fit
+    goes on from ``preset`` rather than starting at the seed (default: ``preset``)."""
     options.check()
     bound_of = resolve_bounds(bounds)
     messages: list[str] = []
-    recs, names = _labelled(recordings, messages)
+    recs, names = _labelled(recordings, names, messages)
     phon_lists = [preset.label_map.map_all([s.label for s in r.phones]) for r in recs]
     inventory = sorted({p for pl in phon_lists for p in pl})
     channels = _fitted_channels(options.channels, recs, messages)
@@ -137,11 +147,12 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     for c, ch in enumerate(channels):
         present = {p for r, pl in zip(recs, phon_lists, strict=True) if _has_data(r, ch)
                    for p in pl}
-        params.append(_channel_params(ch, inventory, present, preset, bound_of, options,
-                                      base[c], fidx[c], messages))
+        params.append(_channel_params(ch, inventory, present, preset, anchor or preset,
+                                      bound_of, options, base[c], fidx[c], messages))
     P = max([len(ps) for ps in params] + [1])
     fidx = np.where(fidx < 0, P, fidx)  # P = "fixed" (one past the vector)
     g0 = _pad([[p.g0 for p in ps] for ps in params], P, 0.0)
+    x0 = _pad([[p.x0 for p in ps] for ps in params], P, 0.0)
     lo = _pad([[p.box[0] for p in ps] for ps in params], P, 0.0)
     hi = _pad([[p.box[1] for p in ps] for ps in params], P, 0.0)
     half = _pad([[p.half for p in ps] for ps in params], P, 1.0)
@@ -160,10 +171,11 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     )
     batched = Batched(g0=g0, islog=islog, base=base, fidx=fidx, regw=reg,
                       wdata=1.0 / np.sqrt(np.maximum(n_data, 1.0)), obs=obs, mask=mask,
-                      rest=rest)
+                      rest=rest,
+                      adapt=np.full(len(channels), float(options.offsets_fitted(len(recs)))))
     return Problem(
         channels=channels, params=params, recordings=recs, names=names, phonemes=inventory,
-        variant=preset.variant, use_shape=use_shape, n_params=P, g0=g0, lo=lo, hi=hi,
+        variant=preset.variant, use_shape=use_shape, n_params=P, g0=g0, x0=x0, lo=lo, hi=hi,
         half=half, batched=batched, shared=shared, n_data=n_data, messages=messages,
     )
 
@@ -194,10 +206,14 @@ def recording_names(recordings: Sequence[Any]) -> list[str]:
     return names
 
 
-def _labelled(recordings: Sequence[Any], messages: list[str]) -> tuple[list[Any], list[str]]:
+def _labelled(recordings: Sequence[Any], names: Sequence[str] | None, messages: list[str]
+              ) -> tuple[list[Any], list[str]]:
     """The recordings with phone labels, and their names."""
+    given = recording_names(recordings) if names is None else list(names)
+    if len(given) != len(recordings) or len(set(given)) != len(given):
+        raise ValueError("every recording needs a name of its own")
     recs, names = [], []
-    for r, nm in zip(recordings, recording_names(recordings), strict=True):
+    for r, nm in zip(recordings, given, strict=True):
         if not getattr(r, "phones", None):
             messages.append(f"{nm}: no phone labels; left out of the fit")
             continue
@@ -236,11 +252,14 @@ def _trust_half(name: str, b: ParamBound, options: RefineOptions) -> float:
 
 
 def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset: Preset,
-                    bound_of: BoundsFn, options: RefineOptions, base: np.ndarray,
-                    fidx: np.ndarray, messages: list[str]) -> list[FreeParam]:
-    """The free parameters of one channel, in vector order; fills the channel's seed table
-    ``base`` (K, n_phonemes) and vector indices ``fidx`` (K, n_phonemes) in place."""
-    out: list[FreeParam] = []
+                    anchor: Preset, bound_of: BoundsFn, options: RefineOptions,
+                    base: np.ndarray, fidx: np.ndarray, messages: list[str]) -> list[FreeParam]:
+    """The free parameters of one channel, in vector order; fills the channel's table of
+    starting values ``base`` (K, n_phonemes) and vector indices ``fidx`` (K, n_phonemes) in
+    place. With ``options.tie == "class"`` the phonemes of one class share a parameter (its
+    seed the mean of theirs in internal coordinates), which also sets the preset's other
+    members of that class."""
+    groups: dict[tuple[str, str], list[tuple[int, str]]] = {}  # (group, name) -> members
     for j, ph in enumerate(inventory):
         vals = preset.params(ph, ch)
         for name in PARAM_NAMES:
@@ -251,20 +270,46 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset
             b = bound_of(ph, ch, name)
             if not b.free or (name == "T_rate" and preset.rate_ref is None):
                 continue
-            seed = min(max(vals[name], b.lower), b.upper)
-            if seed != vals[name]:
-                messages.append(f"{ph}/{ch}/{name}: seed {vals[name]:g} is outside its "
-                                f"bounds [{b.lower:g}, {b.upper:g}]; started from {seed:g}")
-            g = to_internal(name, seed)
-            half = _trust_half(name, b, options)
-            box = (max(to_internal(name, b.lower), g - half),
-                   min(to_internal(name, b.upper), g + half))
-            if not box[1] > box[0]:
-                continue  # nothing to move in
+            groups.setdefault((_group(ph, options), name), []).append((j, ph))
+    out: list[FreeParam] = []
+    for (group, name), members in groups.items():
+        ph0 = members[0][1]
+        b = bound_of(ph0, ch, name)
+        seeds = [_inside(anchor.get(ph, ch, name), b, f"{ph}/{ch}/{name}", messages)
+                 for _, ph in members]
+        g = float(np.mean([to_internal(name, v) for v in seeds]))
+        start = float(np.mean([to_internal(name, min(max(preset.get(ph, ch, name), b.lower),
+                                                     b.upper)) for _, ph in members]))
+        half = _trust_half(name, b, options)
+        box = (max(to_internal(name, b.lower), g - half), min(to_internal(name, b.upper), g + half))
+        if not box[1] > box[0]:
+            continue  # nothing to move in
+        names = [ph for _, ph in members]
+        if options.tie == "class":  # the preset's members of the class not in the data
+            names += [ph for ph in sorted(preset.phonemes) if ph not in names
+                      and ph not in inventory and _group(ph, options) == group
+                      and bound_of(ph, ch, name).free]
+        for j, _ in members:
             fidx[IDX[name], j] = len(out)
-            out.append(FreeParam(key=ParamKey(ph, ch, name), seed=seed, lower=b.lower,
-                                 upper=b.upper, g0=g, box=box, half=half))
+        out.append(FreeParam(key=ParamKey(ph0, ch, name), seed=from_internal(name, g),
+                             lower=b.lower, upper=b.upper, g0=g, box=box, half=half,
+                             start=min(max(start, box[0]), box[1]),
+                             members=tuple(names) if len(names) > 1 else ()))
     return out
+
+
+def _group(phoneme: str, options: RefineOptions) -> str:
+    """The name of the parameter group a phoneme's values belong to."""
+    return tie_key(phoneme, options.tie_level) if options.tie == "class" else phoneme
+
+
+def _inside(value: float, b: ParamBound, where: str, messages: list[str]) -> float:
+    """``value`` moved into its bounds (saying so when it was outside)."""
+    v = min(max(value, b.lower), b.upper)
+    if v != value:
+        messages.append(f"{where}: seed {value:g} is outside its bounds "
+                        f"[{b.lower:g}, {b.upper:g}]; started from {v:g}")
+    return v
 
 
 def _pad(rows: Sequence[Sequence[float]], P: int, fill: float) -> np.ndarray:

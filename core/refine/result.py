@@ -3,6 +3,7 @@ correlations."""
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -58,6 +59,10 @@ class RefineResult:
     cost_after: float = math.nan
     per_channel: dict[str, dict[str, Any]] = field(default_factory=dict)
     backend: str = "jaxopt"
+    validation_before: dict[str, dict[str, ErrorStats]] = field(default_factory=dict)
+    validation_after: dict[str, dict[str, ErrorStats]] = field(default_factory=dict)
+    offsets: dict[str, dict[str, float]] = field(default_factory=dict)
+    selection: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -77,6 +82,9 @@ class RefineResult:
             seed=self.seed.to_json(), proposal=self.proposal.to_json(),
             before=errs(self.before), after=errs(self.after), accepted=accepted,
             status=self.status.value, message=self.message, random_seed=self.random_seed,
+            validation_before=errs(self.validation_before),
+            validation_after=errs(self.validation_after),
+            selection=json.loads(json.dumps(self.selection)),
         )
 
 
