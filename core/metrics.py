@@ -205,6 +205,18 @@ def pooled_figures(samples: Sequence[ChannelSamples]) -> ErrorStats:
     return channel_figures(obs, pred, rest)
 
 
+def pooled_errors(stats: Iterable[ErrorStats]) -> ErrorStats | None:
+    """RMSE and MAE over the frames of several recordings, from their per-recording figures
+    (exact: weighted by frames); None when no recording has frames. r, baseline and adapted
+    figures cannot be pooled from figures: use :func:`pooled_figures` on the samples."""
+    use = [s for s in stats if s.n > 0]
+    n = sum(s.n for s in use)
+    if n == 0:
+        return None
+    return ErrorStats(math.sqrt(sum(s.n * s.rmse_mm ** 2 for s in use) / n),
+                      sum(s.n * s.mae_mm for s in use) / n, n)
+
+
 def recording_rate(recording: Any, preset: Preset) -> float | None:
     """The speech rate of a recording: phones/s over its non-rest phones, under the preset's
     label map (which decides what is a pause)."""

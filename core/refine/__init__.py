@@ -58,8 +58,8 @@ from .result import BOUND_SIDES, RefineResult, statistics, where_they_ended
 
 __all__ = [
     "BOUND_SIDES", "Batched", "Bounds", "BoundsFn", "FreeParam", "ParamKey", "Problem",
-    "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "prepare_problem",
-    "problem_functions", "refine", "shared_arrays",
+    "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "errors_on",
+    "prepare_problem", "problem_functions", "refine", "shared_arrays",
 ]
 
 ProgressFn = Callable[[dict[str, Any]], Any]
@@ -224,8 +224,8 @@ class _Run:
         self.problem, self.options, self.seed, self.t0 = problem, options, seed, t0
         self.backend, self.validation = backend, validation
         named = list(zip(problem.names, problem.recordings, strict=True))
-        self.before = _errors(seed, named, options.channels)
-        self.validation_before = _errors(seed, validation, options.channels)
+        self.before = errors_on(seed, named, options.channels)
+        self.validation_before = errors_on(seed, validation, options.channels)
 
     def finish(self, proposal: Preset, status: Status, message: str,
                sol: Solution | None = None, g_best: np.ndarray | None = None,
@@ -250,7 +250,7 @@ class _Run:
                    if problem.batched.adapt.any() else {})
         return RefineResult(
             seed=self.seed, proposal=proposal, before=self.before,
-            after=_errors(proposal, named, options.channels), at_bound=at_bound,
+            after=errors_on(proposal, named, options.channels), at_bound=at_bound,
             unmoved=unmoved, stderr=stderr, correlations=corr,
             n_evals=int(sol.n_evals.sum()) if sol is not None else 0,
             n_jac=int(sol.n_jac.sum()) if sol is not None else 0,
@@ -264,7 +264,7 @@ class _Run:
                         else math.nan),
             per_channel=per_channel, backend=self.backend,
             validation_before=self.validation_before,
-            validation_after=_errors(proposal, self.validation, options.channels),
+            validation_after=errors_on(proposal, self.validation, options.channels),
             offsets=offsets,
         )
 
@@ -283,7 +283,7 @@ def _offsets(preset: Preset, named: Sequence[tuple[str, Recording]], channels: S
     return out
 
 
-def _errors(preset: Preset, named: Sequence[tuple[str, Recording]], channels: Sequence[str]
+def errors_on(preset: Preset, named: Sequence[tuple[str, Recording]], channels: Sequence[str]
             ) -> dict[str, dict[str, ErrorStats]]:
-    return {nm: metrics.recording_errors(preset, r, [c for c in channels if c in r.channels])
+    return {nm: metrics.recordingerrors_on(preset, r, [c for c in channels if c in r.channels])
             for nm, r in named}

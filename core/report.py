@@ -1,0 +1,282 @@
+"""Reports of refinements, rendered once for every front end (after lmfit's ``fit_report``).
+
+The command line prints :func:`fit_report`; the window shows :func:`error_rows` in its
+proposal table, :func:`warning_rows` in its warnings table, and :func:`history_line` /
+:func:`history_details` in its history. All numbers come from :mod:`core.metrics`; this
+module only arranges and words them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .metrics import ErrorStats
+from .metrics import pooled_errors as pooled
+from .refine import RefineResult
+from .session import HistoryEntry
+
+#: the recording column of a channel's pooled row
+POOLED = "all (pooled)"
+
+#: the two parts a refinement is judged on
+FIT_PART, VALIDATION_PART = "fit", "validation"
+
+ErrorTable = Mapping[str, Mapping[str, ErrorStats]]
+
+
+@dataclass(frozen=True)
+class ErrorRow:
+    """One row of a proposal's error table: a channel on one recording (or pooled over the
+    recordings, :data:`POOLED`), on the fitted frames or on the validation frames, before and
+    after the refinement."""
+
+    channel: str
+    recording: str
+    part: str
+    before: ErrorStats | None
+    after: ErrorStats | None
+
+    @property
+    def worse(self) -> bool:
+        """True if the proposal's RMSE is higher than the seed's."""
+        return (self.before is not None and self.after is not None
+                and self.after.rmse_mm > self.before.rmse_mm)
+
+
+@dataclass(frozen=True)
+class WarningRow:
+    """Something a user should look at in a proposal: the parameter (``B/LO/q_bw``), what
+    happened, its value, and the bound involved (None where there is none)."""
+
+    parameter: str
+    what: str
+    value: float
+    bound: float | None
+
+
+def _channels(*tables: ErrorTable) -> list[str]:
+    return list(dict.fromkeys(c for t in tables for per in t.values() for c in per))
+
+
+def _part_rows(part: str, before: ErrorTable, after: ErrorTable) -> dict[str, list[ErrorRow]]:
+    rows: dict[str, list[ErrorRow]] = {}
+    for ch in _channels(before, after):
+        recs = [r for r in dict.fromkeys([*before, *after])
+                if ch in before.get(r, {}) or ch in after.get(r, {})]
+        out = []
+        if len(recs) > 1:
+            out.append(ErrorRow(ch, POOLED, part,
+                                pooled(before[r][ch] for r in recs if ch in before.get(r, {})),
+                                pooled(after[r][ch] for r in recs if ch in after.get(r, {}))))
+        out += [ErrorRow(ch, r, part, before.get(r, {}).get(ch), after.get(r, {}).get(ch))
+                for r in recs]
+        rows[ch] = out
+    return rows
+
+
+def error_rows(result: RefineResult | HistoryEntry) -> list[ErrorRow]:
+    """Per fitted channel: the pooled row (with several recordings) and one row per
+    recording, first on the fitted frames, then on the validation frames."""
+    fit = _part_rows(FIT_PART, _table(result, "before"), _table(result, "after"))
+    val = _part_rows(VALIDATION_PART, _table(result, "validation_before"),
+                     _table(result, "validation_after"))
+    return [row for ch in dict.fromkeys([*fit, *val])
+            for row in [*fit.get(ch, []), *val.get(ch, [])]]
+
+
+def _table(source: RefineResult | HistoryEntry, which: str
+           ) -> dict[str, dict[str, ErrorStats]]:
+    table = {"before": source.before, "after": source.after,
+             "validation_before": source.validation_before,
+             "validation_after": source.validation_after}[which]
+    if isinstance(source, HistoryEntry):  # stored as JSON
+        return {r: {c: ErrorStats.from_json(e) for c, e in per.items()}
+                for r, per in table.items()}
+    return table
+
+
+def channel_summary(result: RefineResult | HistoryEntry, part: str
+                    ) -> dict[str, tuple[float, float]]:
+    """Per channel (RMSE before, RMSE after), pooled over the recordings of ``part``."""
+    out = {}
+    for row in error_rows(result):
+        if row.part != part or row.before is None or row.after is None:
+            continue
+        if row.recording == POOLED or row.channel not in out:
+            out[row.channel] = (row.before.rmse_mm, row.after.rmse_mm)
+    return out
+
+
+def overfit_verdicts(result: RefineResult | HistoryEntry) -> list[str]:
+    """Plain words for each channel whose fit error fell while its validation error rose:
+    ``"LO overfits: validation RMSE 2.90 → 3.60 mm"``."""
+    fit = channel_summary(result, FIT_PART)
+    val = channel_summary(result, VALIDATION_PART)
+    out = []
+    for ch, (vb, va) in val.items():
+        fb, fa = fit.get(ch, (math.nan, math.nan))
+        if va > vb and not fa > fb:
+            out.append(f"{ch} overfits: validation RMSE {vb:.2f} → {va:.2f} mm "
+                       f"(fit {fb:.2f} → {fa:.2f} mm)")
+    return out
+
+
+def warning_rows(result: RefineResult) -> list[WarningRow]:
+    """Parameters at a bound or trust edge, strongly correlated pairs, parameters that did
+    not move."""
+    rows: list[WarningRow] = []
+    for key in result.at_bound:
+        side = result.bound_side.get(key, "")
+        value = result.proposal.get(*key)
+        rows.append(WarningRow("/".join(key), f"at its {side.replace('_', ' ')} bound",
+                               value, value))
+    for a, b, r in result.correlations:
+        rows.append(WarningRow("/".join(a), f"correlated with {'/'.join(b)} (r = {r:+.2f})",
+                               result.proposal.get(*a), None))
+    for key in result.unmoved:
+        rows.append(WarningRow("/".join(key), "did not move", result.proposal.get(*key), None))
+    return rows
+
+
+def _mm(v: float | None, width: int = 7) -> str:
+    return f"{'-':>{width}}" if v is None or not math.isfinite(v) else f"{v:{width}.3f}"
+
+
+def _cells(e: ErrorStats | None) -> tuple[float | None, ...]:
+    """(RMSE, MAE, r, baseline, adapted RMSE) of a figure, None where there is none."""
+    if e is None:
+        return (None,) * 5
+    return (e.rmse_mm, e.mae_mm, e.corr, e.baseline_rmse_mm,
+            None if e.adapted is None else e.adapted.rmse_mm)
+
+
+def error_table_text(rows: list[ErrorRow]) -> list[str]:
+    """The error rows as aligned text: RMSE before and after, then the proposal's MAE, r,
+    rest baseline and adapted RMSE (mm)."""
+    w = max([len(r.recording) for r in rows] + [9])
+    lines = [f"{'recording':<{w}}  ch    part        RMSE before  RMSE after  MAE after"
+             f"       r  baseline  adapted   (mm)"]
+    for r in rows:
+        rmse, mae, corr, base, adapted = _cells(r.after)
+        lines.append(
+            f"{r.recording:<{w}}  {r.channel:<4}  {r.part:<10}  {_mm(_cells(r.before)[0], 11)}"
+            f"  {_mm(rmse, 10)}  {_mm(mae, 9)}  {_mm(corr, 6)}  {_mm(base, 8)}"
+            f"  {_mm(adapted, 7)}" + ("   worse" if r.worse else ""))
+    return lines
+
+
+def fit_report(result: RefineResult, title: str = "") -> str:
+    """Everything worth knowing about a refinement, as text."""
+    lines = []
+    if title:
+        lines.append(f"{title}: {len(result.free)} free parameters, channels "
+                     f"{' '.join(result.options.channels)}, backend {result.backend}")
+    lines += error_table_text(error_rows(result))
+    lines += overfit_verdicts(result)
+    lines.append(f"status: {result.status.value}: {result.message}")
+    lines.append(f"{result.n_evals} residual and {result.n_jac} Jacobian evaluations in "
+                 f"{result.elapsed_s:.2f} s")
+    if result.selection:
+        lines += selection_text(result.selection)
+    warnings = warning_rows(result)
+    if warnings:
+        lines.append(f"look at ({len(warnings)}):")
+        lines += [f"  {w.parameter}: {w.what} ({w.value:.4g})" for w in warnings[:25]]
+        if len(warnings) > 25:
+            lines.append(f"  ... and {len(warnings) - 25} more")
+    return "\n".join(lines)
+
+
+def selection_text(selection: Mapping[str, Any]) -> list[str]:
+    """The model-selection table: validation RMSE of every candidate per channel."""
+    cands = selection.get("candidates", [])
+    seed = selection.get("seed_validation_rmse_mm", {})
+    chans = list(seed)
+    w = max([len(c["label"]) for c in cands] + [10])
+    lines = ["model selection (validation RMSE, mm):",
+             f"  {'candidate':<{w}}  " + "  ".join(f"{c:>6}" for c in chans) + "    time"]
+    lines.append(f"  {'seed':<{w}}  " + "  ".join(_mm(seed.get(c), 6) for c in chans))
+    for c in cands:
+        v = c["validation_rmse_mm"]
+        lines.append(f"  {c['label']:<{w}}  " + "  ".join(_mm(v.get(ch), 6) for ch in chans)
+                     + f"  {c['elapsed_s']:5.1f} s")
+    chosen = selection.get("chosen", {})
+    lines.append("  kept: " + ", ".join(f"{c} {chosen[c]}" for c in chosen))
+    return lines
+
+
+def summary_line(result: RefineResult) -> str:
+    """One line for the window when a proposal arrives."""
+    bits = [f"Proposal ready ({result.status.value})", f"{result.n_evals} evaluations",
+            f"{result.elapsed_s:.1f} s", f"random seed {result.random_seed}"]
+    if not result.ok:
+        return ", ".join(bits) + ". Nothing usable was found: see the message below."
+    verdicts = overfit_verdicts(result)
+    tail = (" " + "; ".join(verdicts) + ".") if verdicts else ""
+    return ", ".join(bits) + ". The dashed purple curve is the proposal: Accept or Reject." + tail
+
+
+def progress_line(info: Mapping[str, Any]) -> str:
+    """One line for a progress report of :func:`core.refine.refine` or the selection."""
+    parts = []
+    if "candidate" in info:
+        parts.append(f"candidate {info['candidate']} of {info['of']} ({info['label']})")
+    if "iteration" in info:
+        parts.append(f"iteration {info['iteration']}")
+    if "n_evals" in info:
+        parts.append(f"{info['n_evals']} evaluations")
+    if info.get("best_cost") is not None:
+        parts.append(f"cost {info['best_cost']:.4g} mm²")
+    return ", ".join(parts)
+
+
+def _when(entry: HistoryEntry) -> str:
+    when = entry.time.replace("T", " ").replace("+00:00", " UTC")
+    head, sep, zone = when.partition(" UTC")
+    if head.count(":") == 2:  # to the minute
+        head = head.rsplit(":", 1)[0]
+    return head + sep + zone
+
+
+def history_line(entry: HistoryEntry) -> str:
+    """One short line per history entry: the decision, the channels' RMSE before → after on
+    the fit (and validation) frames, when."""
+    mark = ("✓ accepted" if entry.accepted else
+            "✗ rejected" if entry.accepted is False else "… undecided")
+    fit = channel_summary(entry, FIT_PART)
+    val = channel_summary(entry, VALIDATION_PART)
+    parts = [f"{ch} {b:.2f}→{a:.2f}" + (f" (val {val[ch][0]:.2f}→{val[ch][1]:.2f})"
+                                        if ch in val else "")
+             for ch, (b, a) in fit.items()]
+    rmse = ("RMSE " + ", ".join(parts) + " mm" if parts
+            else f"channels {', '.join(entry.channels)}")
+    return "  ".join(b for b in (mark, rmse, _when(entry)) if b)
+
+
+def history_details(entry: HistoryEntry) -> str:
+    """Everything worth knowing about a history entry, for its tooltip."""
+    lines = [history_line(entry)]
+    if entry.status:
+        lines.append(f"status: {entry.status}" + (f" — {entry.message}" if entry.message else ""))
+    recs = list(entry.after)
+    if recs:
+        lines.append("recordings: " + ", ".join(recs))
+    shown = [f"{k} {entry.options[k]}" for k in ("backend", "max_iter", "n_starts",
+                                                 "reg_lambda", "tie", "n_evals", "elapsed_s")
+             if k in entry.options]
+    if shown:
+        lines.append("options: " + ", ".join(shown))
+    lines += overfit_verdicts(entry)
+    if entry.selection:
+        lines += selection_text(entry.selection)
+    lines.append(f"random seed {entry.random_seed}")
+    return "\n".join(lines)
+
+
+__all__ = ["FIT_PART", "POOLED", "VALIDATION_PART", "ErrorRow", "WarningRow",
+           "channel_summary", "error_rows", "error_table_text", "fit_report", "history_details",
+           "history_line", "overfit_verdicts", "progress_line", "selection_text",
+           "summary_line", "warning_rows"]
