@@ -2,7 +2,31 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+
+def shown(path: str | Path | bytes) -> str:
+    """A file name safe to print under any locale: bytes that are not UTF-8 (kept by Python
+    as surrogates) and control characters are shown as escapes."""
+    raw = os.fsencode(path) if isinstance(path, str | Path) else bytes(path)
+    text = raw.decode("utf-8", "backslashreplace")
+    if any(c < " " or c == "\x7f" for c in text):
+        text = "".join(c if c >= " " and c != "\x7f" else ascii(c)[1:-1] for c in text)
+    return text
+
+
+def _printable(text: str) -> str:
+    """``text`` with any lone surrogate (an undecodable byte of a file name) escaped."""
+    try:
+        text.encode("utf-8")
+        return text
+    except UnicodeEncodeError:
+        pass
+    try:
+        return text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    except UnicodeEncodeError:
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 class UserError(Exception):
@@ -10,7 +34,8 @@ class UserError(Exception):
 
     def __init__(self, message: str, path: str | Path | None = None):
         self.path = None if path is None else str(path)
-        super().__init__(f"{self.path}: {message}" if self.path else message)
+        message = _printable(" ".join(str(message).split()))  # one line, printable
+        super().__init__(f"{shown(self.path)}: {message}" if self.path else message)
         self.message = message
 
 

@@ -208,4 +208,5 @@ class Preset:
             raise FormatError(f"not a valid preset: {exc}", path) from None
 
     def save(self, path: str | Path) -> None:
-        write_json_atomic(path, self.to_json())
+        """Write the preset atomically; its folder must exist (UserError otherwise)."""
+        write_json_atomic(path, self.to_json(), make_folders=False)

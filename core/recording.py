@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import UserError
+from .files import MAX_RECORDING_BYTES, open_regular
 from .labels import REST, LabelMap
 from .mapping import ChannelMapping
 from .params import CHANNELS
@@ -62,11 +64,19 @@ def speech_rate(phones: Iterable[Segment], label_map: LabelMap | None = None) ->
 
 
 def file_checksum(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
+    """Hex SHA-256 of a file's bytes. Only a regular file is read, and only as many bytes as
+    its size (UserError for a FIFO, a device, a folder or a file over the size limit)."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
+    with open_regular(path, "recording") as (fh, size):
+        if size > MAX_RECORDING_BYTES:
+            raise UserError(f"too large for a recording ({size:,} bytes)", path)
+        left = size
+        while left > 0:
+            block = fh.read(min(left, 1 << 20))
+            if not block:
+                break
             h.update(block)
+            left -= len(block)
     return h.hexdigest()
 
 

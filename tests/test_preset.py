@@ -67,7 +67,7 @@ def test_unreadable_and_missing_files(tmp_path):
         Preset.load(tmp_path / "nope.json")
     bad = tmp_path / "latin1.json"
     bad.write_bytes(b'{"provenance": {"by": "\xe9"}}')
-    with pytest.raises(FormatError, match="cannot read"):
+    with pytest.raises(FormatError, match="not UTF-8 text .byte 0xe9"):
         Preset.load(bad)
 
 

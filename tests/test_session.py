@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from core import session as session_mod
-from core.errors import FormatError
+from core.errors import FormatError, UserError
 from core.labels import LabelMap
 from core.params import CHANNELS, PARAM_NAMES, PARAM_SPECS
 from core.preset import Preset
@@ -146,7 +146,7 @@ def test_a_crash_while_saving_leaves_the_old_file(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", boom)
-    with pytest.raises(OSError):
+    with pytest.raises(UserError, match="cannot write .disk full"):
         s.save(path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["s.json"]  # no temporary left behind

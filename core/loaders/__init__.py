@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FormatError, UserError
+from ..files import check_regular, excerpt, open_regular, os_reason
 from ..labels import LabelMap
 from ..mapping import BUILTIN_MAPPINGS, ChannelMapping, resolve_mapping
 from ..recording import Recording, Segment
@@ -73,15 +74,11 @@ def _head_text(head: bytes) -> str | None:
 def detect_format(path: str | Path) -> str:
     """The format name of a recording file, from its content (FormatError if unknown)."""
     path = Path(path)
-    if not path.exists():
-        raise UserError("no such file", path)
-    if path.is_dir():
-        raise UserError("is a folder, not a recording file", path)
-    try:
-        with open(path, "rb") as fh:
+    with open_regular(path, "recording file") as (fh, _size):
+        try:
             head = fh.read(8192)
-    except OSError as exc:
-        raise UserError(f"cannot read the file ({exc.strerror or exc})", path) from None
+        except OSError as exc:
+            raise UserError(f"cannot read the file ({os_reason(exc)})", path) from None
     if not head.strip():
         raise FormatError("empty file", path)
     if mview.sniff(head):
@@ -91,8 +88,8 @@ def detect_format(path: str | Path) -> str:
     if est.sniff(head):
         return est.FORMAT_EST
     if head.startswith(b"EST_File"):
-        kind = head.split(b"\n", 1)[0].decode("ascii", "replace")
-        raise FormatError(f"an EST file but not a track ({kind!r})", path)
+        kind = head.split(b"\n", 1)[0]
+        raise FormatError(f"an EST file but not a track ({excerpt(kind)})", path)
     if head.startswith(b"SSFF -- (c) SHLRC"):
         raise FormatError("a single SSFF track: open the EMU bundle (_bndl.json) it belongs "
                           "to", path)
@@ -153,7 +150,11 @@ def _audio_beside(path: Path, raw: RawRecording) -> None:
     stem = path.with_suffix("")
     for suffix in _AUDIO_SUFFIXES:
         cand = stem.with_suffix(suffix)
-        if cand.is_file() and cand != path:
+        try:
+            found = cand.is_file() and cand != path
+        except OSError:
+            found = False
+        if found:
             try:
                 a, sr = soundfile.read(str(cand), dtype="float32", always_2d=True)
             except (soundfile.LibsndfileError, RuntimeError, OSError) as exc:
@@ -183,25 +184,25 @@ def load_recording(
     rest values. ``rate``: the sampling rate of a CSV table without a time column (Hz).
     """
     path = Path(path)
-    if not path.exists():
-        raise UserError("no such file", path)
-    fmt = format or detect_format(path)
-    if fmt not in FORMATS:
-        raise UserError(f"unknown format {fmt!r} (formats: {', '.join(FORMATS)})", path)
-    if path.is_dir():
-        raise UserError("is a folder, not a recording file", path)
-    if path.stat().st_size == 0:
+    st = check_regular(path, "recording file")
+    if format is not None and format not in FORMATS:
+        raise UserError(f"unknown format {excerpt(format)} (formats: {', '.join(FORMATS)})",
+                        path)
+    if st.st_size == 0:
         raise FormatError("empty file", path)
+    fmt = format or detect_format(path)
     try:
         raw = FORMATS[fmt].reader(path, rate=rate)
     except UserError:
         raise
     except MemoryError:
         raise fail(path, f"too large to read as {fmt}") from None
+    except OSError as exc:
+        raise fail(path, f"cannot read as {fmt} ({os_reason(exc)})") from None
     except Exception as exc:  # a reader bug or a damaged file we did not foresee
         msg = str(exc).splitlines()[0] if str(exc) else ""
-        raise fail(path, f"cannot read as {fmt} ({type(exc).__name__}{': ' if msg else ''}"
-                   f"{msg})") from None
+        raise fail(path, f"cannot read as {fmt} ({type(exc).__name__}"
+                   f"{': ' + excerpt(msg, 60) if msg else ''})") from None
     notes, dropped = blank_zero_padding(raw)
     raw.warnings.extend(notes)
     if dropped:

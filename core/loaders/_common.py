@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FormatError
+from ..files import MAX_RECORDING_BYTES, excerpt, read_bounded
 from ..mapping import ChannelMapping
 from ..recording import Segment
 
@@ -52,11 +53,22 @@ def fail(path: Path, message: str) -> FormatError:
     return FormatError(" ".join(str(message).split()), path)
 
 
-def read_bytes(path: Path) -> bytes:
+def read_bytes(path: Path, limit: int = MAX_RECORDING_BYTES, what: str = "recording") -> bytes:
+    """The bytes of a regular file, at most ``limit`` of them (else a FormatError)."""
+    return read_bounded(path, limit, what)
+
+
+def check_rate(path: Path, rate: object, what: str = "sampling rate") -> float:
+    """A sampling rate (Hz) that is a finite positive number, else a FormatError."""
     try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise fail(path, f"cannot read the file ({exc.strerror or exc})") from None
+        r = float(rate)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        raise fail(path, f"{what} is not a number") from None
+    if not (math.isfinite(r) and r > 0):
+        raise fail(path, f"{what} must be a finite positive number of Hz, not {r:g}")
+    if r > 1e7:
+        raise fail(path, f"{what} of {r:g} Hz is not plausible for a recording of movements")
+    return r
 
 
 def decode_text(path: Path, data: bytes, what: str = "text") -> str:
@@ -81,7 +93,10 @@ def nice_rate(rate: float) -> float:
 
 def rate_from_times(path: Path, t: np.ndarray, what: str = "time column") -> tuple[float, float]:
     """``(rate, t0)`` of evenly spaced time stamps; FormatError if they are not."""
-    t = np.asarray(t, dtype=np.float64)
+    t_in = np.asarray(t)
+    # time stamps stored as float32 (EST tracks) are rounded to a few ulp of their magnitude
+    res = (float(np.finfo(t_in.dtype).eps) if t_in.dtype.kind == "f" else 0.0)
+    t = t_in.astype(np.float64)
     if t.size < 2:
         raise fail(path, f"{what}: need at least 2 frames to know the sampling rate")
     if not np.isfinite(t).all():
@@ -93,7 +108,8 @@ def rate_from_times(path: Path, t: np.ndarray, what: str = "time column") -> tup
     if (d <= 0).any():
         i = int(np.argmax(d <= 0))
         raise fail(path, f"{what} does not increase at frame {i + 2} ({t[i]:g} then {t[i + 1]:g})")
-    if np.abs(d - step).max() > 0.01 * step + 1e-9:
+    rounding = 4.0 * res * float(np.abs(t).max()) if res > 1e-12 else 0.0
+    if np.abs(d - step).max() > 0.01 * step + 1e-9 + rounding:
         raise fail(path, f"{what} is not evenly spaced (steps {d.min():g} to {d.max():g} s); "
                    "resample it to a constant rate first")
     # least-squares step over the whole column (robust to rounding of printed times)
@@ -162,29 +178,29 @@ def check_segments(
     for s in sorted(segs, key=lambda s: (s.start, s.end)):
         label = s.label
         if not (math.isfinite(s.start) and math.isfinite(s.end)):
-            raise fail(path, f"{what} {label!r} has a non-finite time ({s.start}, {s.end})")
+            raise fail(path, f"{what} {excerpt(label)} has a non-finite time ({s.start}, {s.end})")
         if s.end < s.start - TIME_EPS:
-            raise fail(path, f"{what} {label!r} ends before it starts "
+            raise fail(path, f"{what} {excerpt(label)} ends before it starts "
                        f"({s.start:.4f} to {s.end:.4f} s)")
         if s.end - s.start <= TIME_EPS:
-            empty.append(f"{label!r} at {s.start:.3f} s")
+            empty.append(f"{excerpt(label)} at {s.start:.3f} s")
             continue
         if s.start >= end - TIME_EPS or s.end <= start + TIME_EPS:
-            raise fail(path, f"{what} {label!r} {s.start:.3f}-{s.end:.3f} s lies outside the "
-                       f"signal ({start:.3f}-{end:.3f} s)")
+            raise fail(path, f"{what} {excerpt(label)} {s.start:.3f}-{s.end:.3f} s lies outside "
+                       f"the signal ({start:.3f}-{end:.3f} s)")
         a, b = s.start, s.end
         if a < start - TIME_EPS:
-            warnings.append(f"{what} {label!r} {a:.3f}-{b:.3f} s starts before the signal "
+            warnings.append(f"{what} {excerpt(label)} {a:.3f}-{b:.3f} s starts before the signal "
                             f"({start:.3f} s); clipped")
             a = start
         if b > end + TIME_EPS:
-            warnings.append(f"{what} {label!r} {a:.3f}-{b:.3f} s runs past the end of the "
+            warnings.append(f"{what} {excerpt(label)} {a:.3f}-{b:.3f} s runs past the end of the "
                             f"signal ({end:.3f} s); clipped")
             b = end
         if out and a < out[-1].end - 1e-4:
             p = out[-1]
-            raise fail(path, f"{what}s overlap: {p.label!r} {p.start:.3f}-{p.end:.3f} s and "
-                       f"{label!r} {s.start:.3f}-{s.end:.3f} s")
+            raise fail(path, f"{what}s overlap: {excerpt(p.label)} {p.start:.3f}-{p.end:.3f} s and "
+                       f"{excerpt(label)} {s.start:.3f}-{s.end:.3f} s")
         if out and a < out[-1].end:
             a = out[-1].end  # rounding of adjacent boundaries
         out.append(Segment(label, float(a), float(b)))

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import RawRecording, fail, read_bytes
+from ._common import RawRecording, check_rate, fail, read_bytes
 
 FORMAT = "ag50x"
 DESCRIPTION = "Carstens AG50x .pos (AG50xDATA_V00x header, float32)"
@@ -52,8 +52,9 @@ def read(path: Path, **_: Any) -> RawRecording:
     except ValueError:
         raise fail(path, "AG50x header: NumberOfChannels/SamplingFrequencyHz are not "
                    "numbers") from None
-    if n_chan <= 0 or not rate > 0:
-        raise fail(path, f"AG50x header: {n_chan} channels at {rate:g} Hz")
+    if not 0 < n_chan <= 4096:
+        raise fail(path, f"AG50x header: {n_chan} channels")
+    rate = check_rate(path, rate, "AG50x header: SamplingFrequencyHz")
     body = data[hlen:]
     frame = n_chan * _VALUES * 4
     if len(body) == 0:

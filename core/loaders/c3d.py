@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import RawRecording, fail, read_bytes
+from ._common import RawRecording, check_rate, fail, read_bytes
 
 FORMAT = "c3d"
 DESCRIPTION = "C3D motion capture (markers as sensors)"
@@ -43,22 +43,60 @@ def check_structure(path: Path, data: bytes) -> None:
         raise fail(path, f"C3D file is truncated inside its parameter section ({nblocks} "
                    f"blocks from byte {pstart}, the file has {len(data)} bytes)")
     pos = pstart + 4
+    f32 = ">f" if big else "<f"
+    groups: dict[int, str] = {}
+    values: dict[tuple[int, str], float] = {}
     for _ in range(nblocks * _BLOCK):
         nchar = struct.unpack_from("b", data, pos)[0]
         if nchar == 0:
             break
+        gid = struct.unpack_from("b", data, pos + 1)[0]
+        name = data[pos + 2: pos + 2 + abs(nchar)].decode("ascii", "replace").upper()
         off_at = pos + 2 + abs(nchar)
         if off_at + 2 > pend:
             raise fail(path, "C3D parameter section is damaged (an entry runs past its end)")
         offset = struct.unpack_from(i16, data, off_at)[0]
+        nxt = off_at + offset
+        if offset != 0 and (offset < 0 or nxt <= pos or nxt + 2 > pend):
+            raise fail(path, "C3D parameter section is damaged (bad link between entries)")
+        limit = nxt if offset else pend
+        if gid < 0:
+            groups[-gid] = name
+        elif gid > 0:  # a parameter: type, dimensions, data, description must fit the entry
+            if off_at + 4 > limit:
+                raise fail(path, f"C3D parameter {name} is damaged (cut short)")
+            kind, ndims = struct.unpack_from("bB", data, off_at + 2)
+            if kind not in (-1, 1, 2, 4):
+                raise fail(path, f"C3D parameter {name} has an unknown type {kind}")
+            dims = data[off_at + 4: off_at + 4 + ndims]
+            size = abs(kind)
+            for d in dims:
+                size *= d
+            at = off_at + 4 + ndims
+            if len(dims) != ndims or at + size + 1 > limit:
+                raise fail(path, f"C3D parameter {name} is damaged (its dimensions "
+                           f"{'x'.join(map(str, dims))} do not fit its entry)")
+            if ndims == 0 and kind == 2:
+                values[(gid, name)] = float(struct.unpack_from(i16, data, at)[0])
+            elif ndims == 0 and kind == 4:
+                v = struct.unpack_from(f32, data, at)[0]
+                values[(gid, name)] = v / 4.0 if proc == 85 else v
         if offset == 0:
             break
-        nxt = off_at + offset
-        if offset < 0 or nxt <= pos or nxt + 2 > pend:
-            raise fail(path, "C3D parameter section is damaged (bad link between entries)")
         pos = nxt
     else:
         raise fail(path, "C3D parameter section is damaged (no end of the entry list)")
+    by_name = {(groups.get(g, ""), n): v for (g, n), v in values.items()}
+    bytes_data = len(data) - max(pend, 0)
+    p_used = by_name.get(("POINT", "USED"), 0.0)
+    p_frames = by_name.get(("POINT", "FRAMES"), 0.0)
+    a_used = by_name.get(("ANALOG", "USED"), 0.0)
+    for key, v in (("POINT:USED", p_used), ("POINT:FRAMES", p_frames), ("ANALOG:USED", a_used)):
+        if not (v == v and 0 <= v < 2**31):  # NaN or absurd
+            raise fail(path, f"C3D parameter {key} is damaged ({v:g})")
+    if p_used * max(p_frames, 1) * 8 > bytes_data * 2 + _BLOCK * 16:
+        raise fail(path, f"C3D parameters announce {int(p_frames)} frames of {int(p_used)} "
+                   f"points, more than the file's {len(data)} bytes can hold (damaged)")
     n_points, n_analog = struct.unpack_from(u16, data, 2)[0], struct.unpack_from(u16, data, 4)[0]
     first, last = struct.unpack_from(u16, data, 6)[0], struct.unpack_from(u16, data, 8)[0]
     dstart = (struct.unpack_from(u16, data, 16)[0] - 1) * _BLOCK
@@ -92,8 +130,7 @@ def read(path: Path, **_: Any) -> RawRecording:
         rate = float(np.asarray(params["RATE"]["value"]).reshape(-1)[0])
     except (KeyError, IndexError, ValueError):
         rate = float(c["header"]["points"]["frame_rate"])
-    if not rate > 0:
-        raise fail(path, "the C3D file has no point rate")
+    rate = check_rate(path, rate, "C3D POINT:RATE")
     unit_vals = list(params.get("UNITS", {}).get("value", []) or [])
     unit = str(unit_vals[0]).strip().lower() if unit_vals else ""
     warnings: list[str] = []

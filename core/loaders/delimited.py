@@ -12,9 +12,18 @@ from typing import Any
 
 import numpy as np
 
+from ..files import excerpt, open_regular
 from ..mapping import ChannelMapping, ChannelSpec
 from ..params import CHANNELS
-from ._common import RawRecording, decode_text, fail, nice_rate, rate_from_times, read_bytes
+from ._common import (
+    RawRecording,
+    check_rate,
+    decode_text,
+    fail,
+    nice_rate,
+    rate_from_times,
+    read_bytes,
+)
 
 FORMAT = "csv"
 DESCRIPTION = "CSV/TSV table with a header row"
@@ -63,9 +72,11 @@ def sniff(lines: list[str]) -> bool:
     return True
 
 
-def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
-    text = decode_text(path, read_bytes(path), "table")
-    lines = text.splitlines()
+_HEAD_BYTES = 1 << 20
+
+
+def _header(path: Path, lines: list[str]) -> tuple[int, float | None]:
+    """The index of the header row among ``lines`` and the rate of a ``# rate =`` comment."""
     comment_rate = None
     i = 0
     while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
@@ -78,12 +89,29 @@ def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
         i += 1
     if i >= len(lines):
         raise fail(path, "the table has no header row")
-    delim = _delimiter(lines[i])
-    header = [h.strip().strip('"') for h in
-              (lines[i].split(delim) if delim else lines[i].split())]
-    if len(set(header)) != len(header):
-        dup = sorted({h for h in header if header.count(h) > 1})
-        raise fail(path, f"the header repeats column(s) {', '.join(dup)}")
+    return i, comment_rate
+
+
+def _fast_table(path: Path, skip: int, delim: str | None, width: int) -> np.ndarray | None:
+    """The table's numbers read by numpy in C (no row-by-row Python), or None when the table
+    has anything numpy does not read (missing cells, ragged rows): then the careful reader
+    says what is wrong."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            data = np.loadtxt(path, delimiter=delim, comments="#", skiprows=skip,
+                              encoding="utf-8-sig", ndmin=2, quotechar='"', dtype=np.float64)
+    except (ValueError, UnicodeDecodeError, IndexError):
+        return None
+    if data.ndim != 2 or data.shape[0] == 0 or data.shape[1] != width:
+        return None
+    return data
+
+
+def _slow_table(path: Path, lines: list[str], i: int, delim: str | None,
+                header: list[str]) -> np.ndarray:
     rows = []
     for n, line in enumerate(lines[i + 1:], start=i + 2):
         if not line.strip() or line.lstrip().startswith("#"):
@@ -105,8 +133,39 @@ def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
             try:
                 data[r, c] = float(cell)
             except ValueError:
-                raise fail(path, f"line {n}, column {header[c]!r}: {cell!r} is not a "
-                           "number") from None
+                raise fail(path, f"line {n}, column {excerpt(header[c])}: {excerpt(cell)} is "
+                           "not a number") from None
+    return data
+
+
+def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
+    head = read_bytes(path, _HEAD_BYTES) if path.stat().st_size <= _HEAD_BYTES else None
+    data = None
+    if head is None:  # a large table: the header from its first megabyte, numbers by numpy
+        with open_regular(path, "recording") as (fh, _size):
+            first = fh.read(_HEAD_BYTES)
+        if not first.startswith((b"\xff\xfe", b"\xfe\xff")):
+            cut = first.rfind(b"\n")
+            head_text = decode_text(path, first[: cut + 1] if cut >= 0 else first, "table")
+            head_lines = head_text.splitlines()
+            i, comment_rate = _header(path, head_lines)
+            if i < len(head_lines) - 1 and "\r" not in head_text.replace("\r\n", ""):
+                delim = _delimiter(head_lines[i])
+                header = [h.strip().strip('"') for h in
+                          (head_lines[i].split(delim) if delim else head_lines[i].split())]
+                data = _fast_table(path, i + 1, delim, len(header))
+    if data is None:
+        text = decode_text(path, head if head is not None else read_bytes(path), "table")
+        lines = text.splitlines()
+        i, comment_rate = _header(path, lines)
+        delim = _delimiter(lines[i])
+        header = [h.strip().strip('"') for h in
+                  (lines[i].split(delim) if delim else lines[i].split())]
+    if len(set(header)) != len(header):
+        dup = sorted({h for h in header if header.count(h) > 1})
+        raise fail(path, f"the header repeats column(s) {', '.join(excerpt(d) for d in dup)}")
+    if data is None:
+        data = _slow_table(path, lines, i, delim, header)
     names_units = [_split_unit(h) for h in header]
     tcol = next((j for j, (nm, u) in enumerate(names_units)
                  if nm.lower() in _TIME_NAMES or (nm.lower() == "time" and u in ("s", "ms"))),
@@ -127,8 +186,7 @@ def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
         if rate is None:
             raise fail(path, "no time column (time, time_s, t, time_ms) and no sampling rate: "
                        "add a time column or give the rate")
-        if not rate > 0:
-            raise fail(path, f"sampling rate must be positive, got {rate:g}")
+        rate = check_rate(path, rate)
     groups: dict[str, dict[str, np.ndarray]] = {}
     skipped = []
     for j, (nm, unit) in enumerate(names_units):

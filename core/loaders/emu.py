@@ -8,6 +8,7 @@ import base64
 import binascii
 import io
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -15,8 +16,10 @@ from typing import Any
 import numpy as np
 import soundfile
 
+from ..files import MAX_JSON_BYTES, excerpt
+from ..jsonio import JsonValueError, parse_json
 from ..recording import Segment
-from ._common import RawRecording, decode_text, fail, mono_float32, read_bytes
+from ._common import RawRecording, check_rate, decode_text, fail, mono_float32, read_bytes
 
 FORMAT = "emu"
 DESCRIPTION = "EMU bundle (_bndl.json) with its _DBconfig.json"
@@ -57,10 +60,20 @@ def parse_ssff(data: bytes, where: str) -> tuple[dict[str, Any], dict[str, np.nd
         key = parts[0]
         if key == "Column":
             if len(parts) < 4 or parts[2].upper() not in _SSFF_TYPES:
-                raise ValueError(f"{where}: bad SSFF column line {line.strip()!r}")
-            header["columns"].append((parts[1], parts[2].upper(), int(parts[3])))
+                raise ValueError(f"{where}: bad SSFF column line {excerpt(line.strip())}")
+            try:
+                count = int(parts[3])
+            except ValueError:
+                count = 0
+            if not 1 <= count <= 4096:
+                raise ValueError(f"{where}: SSFF column {excerpt(parts[1])} has a bad value "
+                                 "count")
+            header["columns"].append((parts[1], parts[2].upper(), count))
         elif key in ("Record_Freq", "Start_Time"):
-            header[key] = float(parts[1])
+            try:
+                header[key] = float(parts[1])
+            except (IndexError, ValueError):
+                raise ValueError(f"{where}: SSFF {key} is not a number") from None
         elif key == "Machine":
             header[key] = parts[1]
     if "Record_Freq" not in header or not header["columns"]:
@@ -86,12 +99,27 @@ def _b64(path: Path, s: Any, what: str) -> bytes:
 
 
 def find_dbconfig(path: Path) -> Path | None:
-    """``*_DBconfig.json`` in the bundle's folder or up to two folders above it."""
+    """The bundle's own database config.
+
+    In an EMU database (``NAME_emuDB/SESSION_ses/BUNDLE_bndl/BUNDLE_bndl.json``) it is
+    ``NAME_emuDB/NAME_DBconfig.json``; a bundle outside that structure takes the one
+    ``*_DBconfig.json`` of its own folder (or of the nearest of the two folders above it).
+    Several candidates in one folder are refused (FormatError naming them) rather than one
+    guessed.
+    """
+    for folder in list(path.parents)[:4]:
+        if folder.name.endswith("_emuDB"):
+            own = folder / (folder.name[: -len("_emuDB")] + "_DBconfig.json")
+            return own if own.is_file() else None
     folder = path.parent
     for _ in range(3):
-        found = sorted(folder.glob("*_DBconfig.json"))
-        if found:
+        found = sorted(p for p in folder.glob("*_DBconfig.json") if p.is_file())
+        if len(found) == 1:
             return found[0]
+        if len(found) > 1:
+            names = ", ".join(p.name for p in found[:4])
+            raise fail(path, f"several EMU database configs in {folder.name or folder} "
+                       f"({names}): put the bundle in its database's folder")
         if folder.parent == folder:
             break
         folder = folder.parent
@@ -111,7 +139,9 @@ def _pick_level(levels: list[dict], prefs: tuple[str, ...], kinds: tuple[str, ..
 def read(path: Path, **_: Any) -> RawRecording:
     text = decode_text(path, read_bytes(path), "EMU bundle")
     try:
-        bundle = json.loads(text)
+        bundle = parse_json(text)
+    except JsonValueError as exc:
+        raise fail(path, f"EMU bundle refused: {exc}") from None
     except json.JSONDecodeError as exc:
         raise fail(path, f"EMU bundle is not valid JSON ({exc.msg}, line {exc.lineno}); "
                    "truncated?") from None
@@ -122,7 +152,10 @@ def read(path: Path, **_: Any) -> RawRecording:
         raise fail(path, "EMU bundle without its database config: put the database's "
                    "*_DBconfig.json in the same folder (or a folder above)")
     try:
-        config = json.loads(decode_text(cfg_path, read_bytes(cfg_path), "DBconfig"))
+        config = parse_json(decode_text(cfg_path, read_bytes(cfg_path, MAX_JSON_BYTES),
+                                        "DBconfig"))
+    except JsonValueError as exc:
+        raise fail(cfg_path, f"database config refused: {exc}") from None
     except json.JSONDecodeError as exc:
         raise fail(cfg_path, f"database config is not valid JSON ({exc.msg})") from None
     if not isinstance(config, dict) or "levelDefinitions" not in config:
@@ -165,8 +198,10 @@ def read(path: Path, **_: Any) -> RawRecording:
             order = tuple(a for a in ("x", "y", "z") if a in ax)
             sensors[name] = np.column_stack([ax[a] for a in order])
             axes[name] = order
-            rates[name] = float(hdr["Record_Freq"])
+            rates[name] = check_rate(path, hdr["Record_Freq"], f"track {ext}: Record_Freq")
             starts[name] = float(hdr.get("Start_Time", 0.0))
+            if not math.isfinite(starts[name]):
+                raise fail(path, f"track {ext}: Start_Time is not finite")
     if not sensors:
         raise fail(path, "the bundle has no sensor tracks (SSFF columns named like ul_posz)")
     if len(set(rates.values())) > 1:
@@ -270,7 +305,8 @@ def read(path: Path, **_: Any) -> RawRecording:
                                      max(s.end for s in spans)))
             else:
                 warnings.append(f"word {label!r} is linked to no timed item; left out")
-    meta = {"dbconfig": cfg_path.name, "bundle": str(ann.get("name", ""))}
+    own = cfg_path.parent == path.parent
+    meta = {"dbconfig": cfg_path.name if own else str(cfg_path), "bundle": str(ann.get("name", ""))}
     if phone_lv is not None:
         meta["phone_level"] = str(phone_lv.get("name"))
     return RawRecording(sensors=sensors, axes=axes, rate=rate, t0=t0, source="emu",

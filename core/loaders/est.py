@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..files import excerpt
 from ._common import RawRecording, decode_text, fail, rate_from_times, read_bytes
 
 FORMAT_EST = "est"
@@ -108,7 +109,7 @@ def read_est(path: Path, **_: Any) -> RawRecording:
             try:
                 channels[int(key[len("Channel_"):])] = value
             except ValueError:
-                raise fail(path, f"bad EST header line {line.strip()!r}") from None
+                raise fail(path, f"bad EST header line {excerpt(line.strip())}") from None
         else:
             header[key] = value
     try:
@@ -129,7 +130,8 @@ def read_est(path: Path, **_: Any) -> RawRecording:
     if kind == "binary":
         order = {"01": "<", "10": ">"}.get(header.get("ByteOrder", "01"))
         if order is None:
-            raise fail(path, f"EST ByteOrder {header.get('ByteOrder')!r} is neither 01 nor 10")
+            raise fail(path, f"EST ByteOrder {excerpt(header.get('ByteOrder', ''))} is neither "
+                       "01 nor 10")
         need = n_frames * per * 4
         if len(body) < need:
             raise fail(path, f"EST track is truncated: header says {n_frames} frames "

@@ -16,9 +16,12 @@ tier is named words, word, ort, ... Empty TextGrid intervals are kept (they are 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..files import MAX_JSON_BYTES, excerpt
+from ..jsonio import JsonValueError, parse_json
 from ..recording import Segment
 from ._common import decode_text, fail, read_bytes
 
@@ -43,9 +46,12 @@ def find_sidecar(recording: Path) -> Path | None:
             stem = stem[: -len(suffix)]
             break
     for suffix in SIDECAR_SUFFIXES:
-        cand = recording.with_name(stem + suffix)
-        if cand.is_file() and cand != recording:
-            return cand
+        try:
+            cand = recording.with_name(stem + suffix)
+            if cand.is_file() and cand != recording:
+                return cand
+        except (OSError, ValueError):  # a name too long for the file system: no sidecar
+            continue
     return None
 
 
@@ -55,9 +61,9 @@ def read_labels(path: str | Path, tier: str | None = None) -> LabelSet:
     ``tier``: the TextGrid interval tier to take the phones from (default: chosen by name).
     """
     path = Path(path)
-    if not path.is_file():
+    if not os.path.exists(path):
         raise fail(path, "labels file not found")
-    data = read_bytes(path)
+    data = read_bytes(path, MAX_JSON_BYTES, "labels file")
     if not data.strip():
         raise fail(path, "the labels file is empty")
     text = decode_text(path, data, "labels file")
@@ -87,7 +93,9 @@ def _segments_json(path: Path, items: object, what: str) -> list[Segment]:
 
 def _json(path: Path, text: str) -> LabelSet:
     try:
-        data = json.loads(text)
+        data = parse_json(text)
+    except JsonValueError as exc:
+        raise fail(path, f"labels file refused: {exc}") from None
     except json.JSONDecodeError as exc:
         raise fail(path, f"labels file is not valid JSON ({exc.msg}, line {exc.lineno})"
                    ) from None
@@ -145,7 +153,7 @@ def _lab(path: Path, text: str) -> LabelSet:
             try:
                 end = float(parts[0])
             except ValueError:
-                raise fail(path, f"line {n}: {parts[0]!r} is not a time") from None
+                raise fail(path, f"line {n}: {excerpt(parts[0])} is not a time") from None
             label = parts[2].strip() if len(parts) > 2 else ""
             out.append(Segment(label, prev, end))
             prev = end
@@ -158,12 +166,12 @@ def _lab(path: Path, text: str) -> LabelSet:
         if not parts:
             continue
         if len(parts) < 2:
-            raise fail(path, f"line {n}: expected 'start end label', got {ln.strip()!r}")
+            raise fail(path, f"line {n}: expected 'start end label', got {excerpt(ln.strip())}")
         try:
             a, b = float(parts[0]), float(parts[1])
         except ValueError:
             raise fail(path, f"line {n}: expected 'start end label' with times, got "
-                       f"{ln.strip()!r}") from None
+                       f"{excerpt(ln.strip())}") from None
         rows.append((parts[0], parts[1], a, b, parts[2].strip() if len(parts) > 2 else ""))
     if not rows:
         raise fail(path, "the .lab file has no segments")

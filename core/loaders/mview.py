@@ -9,8 +9,9 @@ from typing import Any
 import numpy as np
 import scipy.io
 
+from ..files import excerpt
 from ..recording import Segment
-from ._common import RawRecording, fail, mono_float32
+from ._common import RawRecording, check_rate, fail, mono_float32, read_bytes
 
 FORMAT = "mview"
 DESCRIPTION = "MVIEW MATLAB struct (.mat)"
@@ -57,9 +58,17 @@ def _segments(path: Path, v: Any, what: str) -> list[Segment] | None:
     return out
 
 
+def _stored_shapes(path: Path, var: str) -> list[tuple[int, ...]]:
+    """The SIGNAL shapes of the struct array ``var`` as stored (not squeezed)."""
+    try:
+        raw = scipy.io.loadmat(str(path), variable_names=[var], squeeze_me=False)[var]
+        return [tuple(np.asarray(r["SIGNAL"]).shape) for r in raw.reshape(-1)]
+    except Exception:  # noqa: BLE001 - then the squeezed shapes are all there is
+        return []
+
+
 def read(path: Path, **_: Any) -> RawRecording:
-    with open(path, "rb") as fh:
-        head = fh.read(128)
+    head = read_bytes(path)[:128]
     if head.startswith(b"MATLAB 7.3"):
         raise fail(path, "MATLAB v7.3 (HDF5) files are not supported; save it with "
                    "save(..., '-v7')")
@@ -86,14 +95,14 @@ def read(path: Path, **_: Any) -> RawRecording:
     rates: dict[str, float] = {}
     audio = audio_rate = None
     warnings: list[str] = []
+    raw_shapes: list[tuple[int, ...]] | None = None
     for i, r in enumerate(records):
         name = _text(r["NAME"]).strip() or f"S{i + 1}"
         try:
             rate = float(np.asarray(r["SRATE"], dtype=np.float64).reshape(-1)[0])
         except (TypeError, ValueError, IndexError):
             raise fail(path, f"record {name}: SRATE is not a number") from None
-        if not rate > 0:
-            raise fail(path, f"record {name}: SRATE must be positive, got {rate:g}")
+        rate = check_rate(path, rate, f"record {excerpt(name)}: SRATE")
         sig = np.asarray(r["SIGNAL"])
         if sig.dtype.kind not in "fiu":
             raise fail(path, f"record {name}: SIGNAL is not numeric")
@@ -102,8 +111,18 @@ def read(path: Path, **_: Any) -> RawRecording:
             if audio is None:
                 audio, audio_rate = mono_float32(sig), rate
             continue
-        sig = sig.astype(np.float64).reshape(sig.shape[0], -1) if sig.ndim else sig
-        if sig.ndim != 2 or sig.shape[0] == 0:
+        if sig.ndim < 2:
+            # simplify_cells squeezes both (N, 1) and (1, k) to 1-D: look at the stored shape
+            if raw_shapes is None:
+                raw_shapes = _stored_shapes(path, var)
+            stored = raw_shapes[i] if i < len(raw_shapes) else sig.shape
+            if len(stored) != 2 or stored[0] < 2:
+                raise fail(path, f"record {excerpt(name)}: SIGNAL is "
+                           f"{' x '.join(map(str, stored)) or 'a scalar'}; a sensor needs a "
+                           "(frames x axes) matrix of at least 2 frames")
+            sig = sig.reshape(stored)
+        sig = sig.astype(np.float64).reshape(sig.shape[0], -1)
+        if sig.shape[0] == 0:
             warnings.append(f"record {name} has no samples; left out")
             continue
         k = min(sig.shape[1], 3)
