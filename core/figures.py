@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import model
+from .files import atomic_write
 from .params import DEFAULTS
 
 
@@ -54,8 +55,11 @@ def _save(fig, path: Path, title: str | None = None) -> None:
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        with atomic_write(path, "wb") as fh:
+            fig.savefig(fh, dpi=120, format=Path(path).suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
 
 
 def figure_1(path: Path) -> None:

@@ -70,9 +70,15 @@ class LabelMap:
             ):
                 raise ValueError("label_map.groups must map label strings to phoneme strings")
             rest = data.get("rest_labels")
+            if rest is not None and (not isinstance(rest, list | tuple) or not all(
+                    isinstance(s, str) for s in rest)):
+                raise ValueError("label_map.rest_labels must be a list of label strings")
+            strip = data.get("strip_stress", True)
+            if not isinstance(strip, bool):
+                raise ValueError("label_map.strip_stress must be true or false")
             return cls(
                 groups=dict(groups),
-                strip_stress=bool(data.get("strip_stress", True)),
+                strip_stress=strip,
                 rest_labels=frozenset(s.lower() for s in rest) if rest else REST_LABELS,
             )
         if not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .jsonio import JsonValueError, parse_json
 from .params import CHANNELS
 
 MAPPING_FORMAT = "coartic-mapping"
@@ -150,9 +151,13 @@ class ChannelMapping:
             return data
         if isinstance(data, str | bytes):
             try:
-                data = json.loads(data)
+                data = parse_json(data)
             except json.JSONDecodeError as exc:
                 raise ValueError(f"mapping is not valid JSON ({exc.msg})") from None
+            except UnicodeDecodeError:
+                raise ValueError("mapping is not UTF-8 text") from None
+            except JsonValueError as exc:
+                raise ValueError(f"mapping refused: {exc}") from None
         if not isinstance(data, Mapping):
             raise ValueError("mapping must be an object")
         if "channels" not in data:

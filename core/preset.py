@@ -40,6 +40,14 @@ _VALID: dict[str, tuple[float | None, float | None, bool, bool]] = {
 }
 
 
+#: magnitudes beyond which a value is a damaged file, not a choice (the SPEC leaves T, dt and
+#: the rates open-ended; these keep the model's arithmetic finite)
+_MAGNITUDE: dict[str, float] = {
+    "T": 1e4, "dt": 60.0, "T_rate": 1e4, "q_bw": 1e8, "q_fw": 1e8, "c_bw": 50.0, "c_fw": 50.0,
+    "p_bw": 100.0, "p_fw": 100.0,
+}
+
+
 def check_value(name: str, value: Any, where: str = "") -> float:
     """A parameter value as float, or ValueError saying what is wrong with it."""
     if name not in DEFAULTS:
@@ -49,6 +57,10 @@ def check_value(name: str, value: Any, where: str = "") -> float:
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{where}{name} must be finite, not {value!r}")
+    cap = _MAGNITUDE.get(name)
+    if cap is not None and abs(v) > cap:
+        raise ValueError(f"{where}{name} = {v:g} is absurdly large (|{name}| must be at most "
+                         f"{cap:g})")
     lo, hi, lo_open, hi_open = _VALID.get(name, (None, None, False, False))
     if lo is not None and (v < lo or (lo_open and v == lo)):
         raise ValueError(f"{where}{name} = {v} is out of range (must be {'>' if lo_open else '>='}"
@@ -160,7 +172,7 @@ class Preset:
         rate_ref = model.get("rate_ref")
         if rate_ref is not None and (
             isinstance(rate_ref, bool) or not isinstance(rate_ref, (int, float))
-            or not rate_ref > 0
+            or not 0 < rate_ref <= 1e3
         ):
             raise ValueError(f"model.rate_ref must be a positive number, not {rate_ref!r}")
         channels = data.get("channels", {}) or {}

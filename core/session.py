@@ -38,13 +38,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import FormatError, UserError
+from .errors import FormatError, UserError, shown
+from .files import check_regular, excerpt, os_reason
 from .jsonio import read_json_file, write_json_atomic
 from .labels import REST, LabelMap
 from .loaders import load_recording
 from .mapping import ChannelMapping
 from .params import CHANNELS, PARAM_SPECS, VARIANTS
-from .preset import Preset
+from .preset import Preset, check_value
 from .recording import file_checksum
 
 FORMAT = "coartic-session"
@@ -73,6 +74,10 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "perturb": 0.5,
 }
 
+#: the widest trust half-width (parameter unit) and trust factor (log-scale rates) accepted
+_MAX_TRUST = 1e4
+_MAX_TRUST_FACTOR = 1e8
+
 BoundKey = tuple[str, str, str]  # (phoneme, channel, param); "*" = any phoneme / channel
 
 #: the phoneme or channel of a bound entry that applies to all
@@ -83,7 +88,7 @@ def _num(v: Any, where: str, allow_none: bool = False) -> float | None:
     if v is None and allow_none:
         return None
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ValueError(f"{where} must be a finite number, not {v!r}")
+        raise ValueError(f"{where} must be a finite number, not {excerpt(repr(v))}")
     return float(v)
 
 
@@ -109,16 +114,32 @@ class ParamBound:
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any], where: str = "bound") -> ParamBound:
+        """Validate one bounds entry; ValueError names the field. With a known ``param`` in
+        ``data``, lower and upper must be values the parameter may take (a log-scale rate's
+        lower bound above 0, ``k_R`` within [0, 1], ...: :func:`core.preset.check_value`)."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where} must be an object")
         lo = _num(data.get("lower"), f"{where}.lower")
         hi = _num(data.get("upper"), f"{where}.upper")
+        name = data.get("param")
+        spec = PARAM_SPECS.get(name) if isinstance(name, str) else None
+        if spec is not None:
+            check_value(spec.name, lo, f"{where}.lower: ")
+            check_value(spec.name, hi, f"{where}.upper: ")
         if lo > hi:
-            raise ValueError(f"{where}: lower {lo} is above upper {hi}")
+            raise ValueError(f"{where}: lower {lo:g} is above upper {hi:g}")
         free = data.get("free", False)
         if not isinstance(free, bool):
             raise ValueError(f"{where}.free must be true or false")
         trust = _num(data.get("trust"), f"{where}.trust", allow_none=True)
-        if trust is not None and trust <= 0:
-            raise ValueError(f"{where}.trust must be positive")
+        if trust is not None:
+            if spec is not None and spec.log_scale:
+                if not 1.0 <= trust <= _MAX_TRUST_FACTOR:
+                    raise ValueError(f"{where}.trust of {spec.name} is a factor: it must be "
+                                     f"between 1 and {_MAX_TRUST_FACTOR:g}, not {trust:g}")
+            elif not 0.0 < trust <= _MAX_TRUST:
+                raise ValueError(f"{where}.trust must be positive and at most {_MAX_TRUST:g}, "
+                                 f"not {trust:g}")
         return cls(lo, hi, free, trust)
 
 
@@ -138,6 +159,44 @@ def default_trust(name: str, scale: float = 1.0) -> float:
 
 
 # -- recordings -----------------------------------------------------------------------------
+
+#: the longest recording or labels path a session may store (characters)
+_MAX_PATH = 4096
+
+#: environment variable naming folders (separated by ``os.pathsep``) whose files a session
+#: may reference although they lie outside the session's folder tree; ``*`` allows any folder
+ALLOW_PATHS_ENV = "COARTIC_ALLOW_PATHS"
+
+#: the recordings bundled with coartic: every session may reference them
+BUNDLED_DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def allowed_roots(session_folder: Path) -> list[Path] | None:
+    """The folders whose trees a session in ``session_folder`` may reference: its own, the
+    bundled data and those of :data:`ALLOW_PATHS_ENV`; None when that variable is ``*``."""
+    roots = [session_folder.resolve(), BUNDLED_DATA]
+    for item in os.environ.get(ALLOW_PATHS_ENV, "").split(os.pathsep):
+        item = item.strip()
+        if item == "*":
+            return None
+        if item:
+            roots.append(Path(item).expanduser().resolve())
+    return roots
+
+
+def check_inside(path: Path, session_folder: Path, stored: str, what: str) -> None:
+    """UserError unless ``path`` (resolved, symbolic links followed) lies in a folder tree
+    the session may reference (:func:`allowed_roots`)."""
+    roots = allowed_roots(session_folder)
+    if roots is None:
+        return
+    real = path.resolve()
+    if any(real == r or r in real.parents for r in roots):
+        return
+    raise UserError(f"the session's {what} path {shown(excerpt(stored, 80))} leads outside the "
+                    f"session's folder ({shown(session_folder)}); refused. To allow it, add its "
+                    f"folder to the environment variable {ALLOW_PATHS_ENV} (or open the file "
+                    "directly)", stored)
 
 @dataclass
 class RecordingRef:
@@ -174,6 +233,11 @@ class RecordingRef:
         for k in ("sha256", "format", "labels"):
             if data.get(k) is not None and not isinstance(data.get(k), str):
                 raise ValueError(f"{where}.{k} must be a string or null")
+        for k in ("path", "labels"):
+            v = data.get(k)
+            if isinstance(v, str) and ("\x00" in v or len(v) > _MAX_PATH):
+                raise ValueError(f"{where}.{k} is not a usable path (a NUL character, or "
+                                 f"longer than {_MAX_PATH} characters)")
         mapping = data.get("mapping")
         if mapping is not None and not isinstance(mapping, Mapping):
             raise ValueError(f"{where}.mapping must be an object or null")
@@ -384,9 +448,21 @@ class Session:
         return Path.cwd() if self.path is None else Path(self.path).resolve().parent
 
     def resolve(self, ref: RecordingRef | str) -> Path:
-        """The absolute path of a recording (or of any path stored in the session)."""
-        p = Path(ref.path if isinstance(ref, RecordingRef) else ref)
-        return p if p.is_absolute() else (self.folder / p).resolve()
+        """The absolute path of a recording (or of any path stored in the session), relative
+        to the session's folder."""
+        p = Path(ref.path if isinstance(ref, RecordingRef) else ref).expanduser()
+        try:
+            return p if p.is_absolute() else (self.folder / p).resolve()
+        except (OSError, RuntimeError):  # a symbolic-link loop, a name too long
+            return self.folder / p
+
+    def resolve_checked(self, stored: str, what: str = "recording") -> Path:
+        """:meth:`resolve`, refusing (UserError) a path outside the session's folder tree
+        for a session read from a file (see :func:`check_inside`)."""
+        path = self.resolve(stored)
+        if self.path is not None:
+            check_inside(path, self.folder, stored, what)
+        return path
 
     def _relative(self, path: Path, folder: Path) -> str:
         try:
@@ -419,23 +495,27 @@ class Session:
     def load_recording(self, ref: RecordingRef, *, accept_changed: bool = False) -> Any:
         """Load one referenced recording; UserError says what is wrong (missing, changed,
         unreadable), naming the file."""
-        path = self.resolve(ref)
-        if not path.exists():
+        path = self.resolve_checked(ref.path, "recording")
+        labels = None
+        if ref.labels:
+            labels = self.resolve_checked(ref.labels, "labels")
+        if not os.path.lexists(path):
             raise UserError(f"recording not found (moved or deleted?); the session expects it "
-                            f"at {path}", ref.path)
+                            f"at {shown(path)}", ref.path)
+        check_regular(path, "recording")  # a FIFO or a device would block or never end
         if ref.sha256 and not accept_changed:
             try:
                 digest = file_checksum(path)
             except OSError as exc:
-                raise UserError(f"cannot read the recording ({exc})", ref.path) from None
+                raise UserError(f"cannot read the recording ({os_reason(exc)})",
+                                ref.path) from None
             if digest != ref.sha256:
                 raise UserError("the recording changed since it was added to the session "
                                 "(checksum differs); add it again to use it", ref.path)
-        labels = None
-        if ref.labels:
-            labels = self.resolve(ref.labels)
-            if not labels.exists():
-                raise UserError(f"labels file not found: {labels}", ref.path)
+        if labels is not None:
+            if not os.path.lexists(labels):
+                raise UserError(f"labels file not found: {shown(labels)}", ref.path)
+            check_regular(labels, "labels file")
         mapping = None if ref.mapping is None else ChannelMapping.from_json(ref.mapping)
         rec = load_recording(path, format=ref.format, mapping=mapping, labels=labels,
                              label_map=self.label_map)
@@ -639,6 +719,7 @@ def now_iso() -> str:
 
 __all__ = [
     "DEFAULT_FREE", "DEFAULT_SETTINGS", "DEFAULT_TRUST", "FORMAT", "MIGRATIONS",
-    "SCHEMA_VERSION", "HistoryEntry", "ParamBound", "RecordingRef", "Session",
-    "default_bound", "default_trust", "export_preset", "migrate", "now_iso",
+    "SCHEMA_VERSION", "ALLOW_PATHS_ENV", "BUNDLED_DATA", "HistoryEntry", "ParamBound",
+    "RecordingRef", "Session", "allowed_roots", "check_inside", "default_bound",
+    "default_trust", "export_preset", "migrate", "now_iso",
 ]

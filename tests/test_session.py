@@ -40,8 +40,10 @@ finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e6, max_va
 def value_for(name: str):
     spec = PARAM_SPECS[name]
     lo, hi = spec.lower, spec.upper
-    if name in ("T", "dt", "T_rate"):
+    if name in ("T", "T_rate"):
         return st.floats(min_value=-100, max_value=100, allow_nan=False)
+    if name == "dt":
+        return st.floats(min_value=-10, max_value=10, allow_nan=False)
     return st.floats(min_value=lo, max_value=hi, allow_nan=False)
 
 
@@ -59,10 +61,11 @@ def presets(draw):
 
 
 @st.composite
-def bounds(draw):
-    lo = draw(finite)
-    hi = draw(st.floats(min_value=lo, max_value=lo + 1e6, allow_nan=False))
-    trust = draw(st.none() | st.floats(min_value=1e-3, max_value=100))
+def bounds(draw, name: str):
+    """Valid bounds of one parameter: values it may take, a trust factor >= 1 for rates."""
+    lo, hi = sorted((draw(value_for(name)), draw(value_for(name))))
+    low_trust = 1.0 if PARAM_SPECS[name].log_scale else 1e-3
+    trust = draw(st.none() | st.floats(min_value=low_trust, max_value=100))
     return ParamBound(lo, hi, draw(st.booleans()), trust)
 
 
@@ -104,7 +107,7 @@ def sessions(draw):
     for _ in range(draw(st.integers(0, 4))):
         key = (draw(names | st.just("*")), draw(channels | st.just("*")),
                draw(st.sampled_from(list(PARAM_NAMES))))
-        s.bounds[key] = draw(bounds())
+        s.bounds[key] = draw(bounds(key[2]))
     s.fit_channels = draw(st.lists(channels, min_size=1, max_size=3, unique=True))
     s.settings = {"reg_lambda": draw(finite), "n_starts": draw(st.integers(1, 8))}
     s.history = draw(st.lists(entries(), max_size=2))
@@ -256,12 +259,19 @@ def test_moved_and_changed_recordings_give_messages_not_crashes(tmp_path):
     assert len(recs) == 1 and len(problems) == 1
 
 
-def test_saving_elsewhere_rewrites_relative_paths(tmp_path):
+def test_saving_elsewhere_rewrites_relative_paths(tmp_path, monkeypatch):
     d, s = _copy_session(tmp_path)
     other = tmp_path / "other" / "deeper"
     s.save(other / "s2.json")
     raw = json.loads((other / "s2.json").read_text())
     assert raw["recordings"][0]["path"] == f"../../work/{HPRC.name}"
+    # outside the session's folder tree: refused unless the user allows that folder
+    monkeypatch.delenv(session_mod.ALLOW_PATHS_ENV, raising=False)
+    recs, problems = Session.load(other / "s2.json").load_recordings()
+    assert recs == [] and len(problems) == 2
+    assert all("outside the session's folder" in p and session_mod.ALLOW_PATHS_ENV in p
+               for p in problems)
+    monkeypatch.setenv(session_mod.ALLOW_PATHS_ENV, str(d))
     recs, problems = Session.load(other / "s2.json").load_recordings()
     assert problems == [] and len(recs) == 2
 

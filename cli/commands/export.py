@@ -18,12 +18,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from core.errors import shown
     from core.session import Session, export_preset
 
     session = Session.load(args.session)
     preset = export_preset(session)
     preset.save(args.out)
     n = len(preset.phonemes)
-    print(f"wrote {args.out}: {n} phonemes, channels "
+    print(f"wrote {shown(args.out)}: {n} phonemes, channels "
           f"{' '.join(preset.to_json()['channels']) or '-'}")
     return 0

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import UserError
+from core.jsonio import read_json_file
 
 NAME = "inspect"
 HELP = "describe recordings: format, rate, duration, channels, labels"
@@ -45,12 +46,7 @@ def _mapping_arg(value: str | None) -> Any:
         return None
     p = Path(value)
     if p.suffix.lower() == ".json" or p.is_file():
-        try:
-            return json.loads(p.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise UserError(f"cannot read the mapping ({exc.strerror or exc})", p) from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise UserError(f"the mapping is not valid JSON ({exc})", p) from None
+        return read_json_file(p, "mapping")
     return value
 
 

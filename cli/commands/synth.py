@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import UserError
+from core.errors import UserError, shown
+from core.files import atomic_write
 from core.labels import REST
 from core.loaders import read_labels
 from core.loaders._common import check_segments
@@ -76,21 +77,18 @@ def run(args: argparse.Namespace) -> int:
     f = trajectories(preset, phones, times, channels, speech_rate=rate)
     header = ["time_s"] + [f"{c}_{preset.channels.get(c, {}).get('unit', 'mm')}" for c in channels]
     rows = np.column_stack([times] + [f[c] + rest.get(c, 0.0) for c in channels])
-    try:
-        if args.out == "-":
-            _write(sys.stdout, header, rows)
-        else:
-            with open(args.out, "w", newline="", encoding="utf-8") as fh:
-                _write(fh, header, rows)
-    except OSError as exc:
-        raise UserError(f"cannot write ({exc.strerror or exc})", args.out) from None
+    if args.out == "-":
+        _write(sys.stdout, header, rows)
+    else:
+        with atomic_write(args.out, "w", newline="") as fh:  # never a half-written CSV
+            _write(fh, header, rows)
     for w in warnings:
-        print(f"warning: {labels}: {w}", file=sys.stderr)
+        print(f"warning: {shown(labels)}: {w}", file=sys.stderr)
     if missing:
-        print(f"warning: {args.preset}: no entry for {', '.join(missing)}; "
+        print(f"warning: {shown(args.preset)}: no entry for {', '.join(missing)}; "
               "their segments use the default parameters", file=sys.stderr)
     if args.out != "-":
-        print(f"{args.out}: {len(times)} frames at {args.rate:g} Hz, {len(phones)} phones, "
+        print(f"{shown(args.out)}: {len(times)} frames at {args.rate:g} Hz, {len(phones)} phones, "
               f"channels {' '.join(channels)}")
     return 0
 
