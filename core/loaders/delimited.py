@@ -30,8 +30,8 @@ DESCRIPTION = "CSV/TSV table with a header row"
 _UNIT = re.compile(r"^(?P<name>.*?)\s*(?:[\(\[](?P<u1>[^\)\]]*)[\)\]]|_(?P<u2>mm|cm|m|s|ms))$",
                    re.IGNORECASE)
 _AXIS = re.compile(r"^(?P<sensor>.+?)[_.](?P<axis>[xyz])$", re.IGNORECASE)
-_RATE = re.compile(r"^#\s*(?:sampling[ _]?)?rate(?:_hz)?\s*[:=]\s*(?P<r>[0-9.eE+-]+)",
-                   re.IGNORECASE)
+_RATE = re.compile(r"^#\s*(?:sampling[ _]?)?rate(?:_hz)?\s*[:=]\s*"
+                   r"(?P<r>[0-9.eE+-]+|[+-]?inf(?:inity)?|nan)", re.IGNORECASE)
 _TIME_NAMES = {"time", "t", "times", "sec", "seconds", "ms"}
 _MISSING = {"", "nan", "na", "n/a", "-", "null", "none"}
 _LENGTH = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "": 1.0}
