@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 
@@ -29,12 +30,24 @@ def _printable(text: str) -> str:
         return text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
+#: the longest message a UserError carries, and the longest quotation inside it
+MAX_MESSAGE = 400
+_QUOTED = re.compile("'[^']{40,}'|\"[^\"]{40,}\"")
+
+
+def _bounded(text: str) -> str:
+    """``text`` with long quotations (of file content) cut to a short excerpt, and at most
+    :data:`MAX_MESSAGE` characters long."""
+    text = _QUOTED.sub(lambda m: m.group(0)[:25] + "..." + m.group(0)[0], text)
+    return text if len(text) <= MAX_MESSAGE else text[: MAX_MESSAGE - 3] + "..."
+
+
 class UserError(Exception):
     """A problem with the user's input, reported as one line (no traceback)."""
 
     def __init__(self, message: str, path: str | Path | None = None):
         self.path = None if path is None else str(path)
-        message = _printable(" ".join(str(message).split()))  # one line, printable
+        message = _bounded(_printable(" ".join(str(message).split())))  # one line, printable
         super().__init__(f"{shown(self.path)}: {message}" if self.path else message)
         self.message = message
 

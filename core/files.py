@@ -22,7 +22,7 @@ from typing import IO, Any
 from .errors import FormatError, UserError, shown
 
 __all__ = [
-    "MAX_JSON_BYTES", "MAX_RECORDING_BYTES", "atomic_write", "check_regular", "excerpt",
+    "MAX_JSON_BYTES", "MAX_RECORDING_BYTES", "atomic_write", "brief", "check_regular", "excerpt",
     "os_reason", "read_bounded", "shown",
 ]
 
@@ -47,6 +47,15 @@ def excerpt(text: str | bytes, limit: int = 24) -> str:
     cut = text[:limit]
     quoted = ascii(cut)
     return quoted + ("..." if len(text) > limit else "")
+
+
+def brief(value: object, limit: int = 24) -> str:
+    """A value read from a file, for a message: strings as :func:`excerpt`, anything else as
+    its (shortened) repr."""
+    if isinstance(value, str | bytes):
+        return excerpt(value, limit)
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def check_regular(path: str | Path, what: str = "file") -> os.stat_result:

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import model
 from .errors import FormatError
+from .files import brief
 from .jsonio import read_json_file, write_json_atomic
 from .labels import LabelMap
 from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, VARIANTS
@@ -51,9 +52,10 @@ _MAGNITUDE: dict[str, float] = {
 def check_value(name: str, value: Any, where: str = "") -> float:
     """A parameter value as float, or ValueError saying what is wrong with it."""
     if name not in DEFAULTS:
-        raise ValueError(f"{where}unknown parameter {name!r} (known: {', '.join(PARAM_NAMES)})")
+        raise ValueError(f"{where}unknown parameter {brief(name)} "
+                         f"(known: {', '.join(PARAM_NAMES)})")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where}{name} must be a number, not {value!r}")
+        raise ValueError(f"{where}{name} must be a number, not {brief(value)}")
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{where}{name} must be finite, not {value!r}")
@@ -159,22 +161,25 @@ class Preset:
         if not isinstance(data, Mapping):
             raise ValueError("the preset must be a JSON object")
         if data.get("format", FORMAT) != FORMAT:
-            raise ValueError(f"format is {data.get('format')!r}, expected {FORMAT!r}")
+            raise ValueError(f"format is {brief(data.get('format'))}, expected {FORMAT!r}")
         version = data.get("version", VERSION)
         if not isinstance(version, int) or version > VERSION or version < 1:
-            raise ValueError(f"version {version!r} is not supported (this program reads 1)")
+            raise ValueError(f"version {brief(version)} is not supported (this program "
+                             "reads 1)")
         model = data.get("model", {}) or {}
         if not isinstance(model, Mapping):
             raise ValueError("model must be an object")
         variant = model.get("variant", DEFAULT_VARIANT)
         if variant not in VARIANTS:
-            raise ValueError(f"model.variant is {variant!r}, expected one of {list(VARIANTS)}")
+            raise ValueError(f"model.variant is {brief(variant)}, expected one of "
+                             f"{list(VARIANTS)}")
         rate_ref = model.get("rate_ref")
         if rate_ref is not None and (
             isinstance(rate_ref, bool) or not isinstance(rate_ref, (int, float))
             or not 0 < rate_ref <= 1e3
         ):
-            raise ValueError(f"model.rate_ref must be a positive number, not {rate_ref!r}")
+            raise ValueError("model.rate_ref must be a positive number up to 1000, not "
+                             f"{brief(rate_ref)}")
         channels = data.get("channels", {}) or {}
         if not isinstance(channels, Mapping) or not all(
             isinstance(v, Mapping) for v in channels.values()

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import FormatError, UserError, shown
-from .files import check_regular, excerpt, os_reason
+from .files import brief, check_regular, excerpt, os_reason
 from .jsonio import read_json_file, write_json_atomic
 from .labels import REST, LabelMap
 from .loaders import load_recording
@@ -88,7 +88,7 @@ def _num(v: Any, where: str, allow_none: bool = False) -> float | None:
     if v is None and allow_none:
         return None
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ValueError(f"{where} must be a finite number, not {excerpt(repr(v))}")
+        raise ValueError(f"{where} must be a finite number, not {brief(v)}")
     return float(v)
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.io
+from conftest import DATA, EMU, HPRC, MOCHA, ROOT, SESSIONS
 
 from core import session as session_mod
 from core.errors import FormatError, UserError
@@ -25,8 +26,6 @@ from core.loaders import load_recording, read_labels
 from core.preset import Preset
 from core.recording import file_checksum
 from core.session import Session
-
-from conftest import DATA, EMU, HPRC, MOCHA, ROOT, SESSIONS
 
 AG501 = DATA / "ag501" / "0021.pos"
 EMU_CFG = DATA / "emu_ema" / "ema_DBconfig.json"
@@ -60,7 +59,8 @@ def _clean(exc: BaseException, path: Path | str) -> str:
     return msg
 
 
-def _run_cli(*args: str, env: dict | None = None, timeout: float = 60) -> subprocess.CompletedProcess:
+def _run_cli(*args: str, env: dict | None = None, timeout: float = 60
+             ) -> subprocess.CompletedProcess:
     return subprocess.run([PY, "-m", "cli.main", *args], capture_output=True, cwd=ROOT,
                           timeout=timeout, env={**os.environ, **(env or {})})
 
@@ -384,7 +384,8 @@ def test_the_csv_fast_path_reads_what_the_careful_reader_reads(tmp_path, monkeyp
 
     rows = np.loadtxt(MOCHA)[:, 2:8]
     t = np.arange(len(rows)) / 500.0
-    body = "".join(f"{a:.4f}," + ",".join(f"{v:g}" for v in r) + "\n" for a, r in zip(t, rows))
+    body = "".join(f"{a:.4f}," + ",".join(f"{v:g}" for v in r) + "\n"
+                   for a, r in zip(t, rows, strict=True))
     path = tmp_path / "x.csv"
     path.write_text("# from MOCHA\ntime,UL_x,UL_y,LL_x,LL_y,JW_x,JW_y\n" + body)
     monkeypatch.setattr(delimited, "_HEAD_BYTES", 512)  # force the numpy path on a small file
