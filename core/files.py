@@ -67,6 +67,9 @@ def check_regular(path: str | Path, what: str = "file") -> os.stat_result:
         raise FormatError("no such file", path) from None
     except OSError as exc:
         raise FormatError(f"cannot read the {what} ({os_reason(exc)})", path) from None
+    except ValueError:  # a NUL character in the name
+        raise FormatError(f"cannot read the {what} (the name holds a NUL character)",
+                          path) from None
     if stat.S_ISDIR(st.st_mode):
         raise FormatError(f"is a folder, not a {what}", path)
     if not stat.S_ISREG(st.st_mode):

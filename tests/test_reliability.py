@@ -522,3 +522,24 @@ def test_writes_keep_the_permissions_and_leave_no_temporary(tmp_path):
         raise RuntimeError("interrupted")
     assert target.read_text() == "new\n"
     assert [p.name for p in tmp_path.iterdir()] == ["t.csv"]
+
+
+@pytest.mark.parametrize("frames, channels", [(966, 10**9), (10**12, 20)])
+def test_an_est_header_announcing_absurd_sizes_is_refused_before_allocating(tmp_path, frames,
+                                                                            channels):
+    rows = np.loadtxt(MOCHA)
+    hdr = (f"EST_File Track\nDataType binary\nByteOrder 01\nNumFrames {frames}\n"
+           f"NumChannels {channels}\nEqualSpace 1\nBreaksPresent true\n".encode()
+           + b"".join(f"Channel_{i} c{i}\n".encode() for i in range(20)) + b"EST_Header_End\n")
+    out = tmp_path / "x.ema"
+    out.write_bytes(hdr + rows.astype("<f4").tobytes())
+    with pytest.raises(UserError) as info:
+        _within(10, load_recording, out)
+    assert "does not fit a file of" in _clean(info.value, out)
+
+
+def test_a_nul_character_in_a_session_path_is_refused(tmp_path):
+    path = _session_with(tmp_path, lambda d: d["recordings"][0].update(path="a\u0000b.mat"))
+    with pytest.raises(FormatError) as info:
+        Session.load(path)
+    assert "recordings[0].path is not a usable path" in _clean(info.value, path)

@@ -119,8 +119,9 @@ def read_est(path: Path, **_: Any) -> RawRecording:
         raise fail(path, f"EST track header lacks {exc.args[0]}") from None
     except ValueError:
         raise fail(path, "EST track header: NumFrames/NumChannels are not integers") from None
-    if n_frames < 0 or n_chan <= 0:
-        raise fail(path, f"EST track header: {n_frames} frames of {n_chan} channels")
+    if n_frames < 0 or not 0 < n_chan <= 4096 or n_frames > len(body):
+        raise fail(path, f"EST track header: {n_frames} frames of {n_chan} channels does not "
+                   f"fit a file of {len(data)} bytes")
     if int(header.get("NumAuxChannels", "0") or 0):
         raise fail(path, "EST tracks with aux channels are not supported")
     names = [channels.get(j, f"ch{j}") for j in range(n_chan)]
