@@ -516,7 +516,11 @@ class Session:
             if not os.path.lexists(labels):
                 raise UserError(f"labels file not found: {shown(labels)}", ref.path)
             check_regular(labels, "labels file")
-        mapping = None if ref.mapping is None else ChannelMapping.from_json(ref.mapping)
+        try:
+            mapping = None if ref.mapping is None else ChannelMapping.from_json(ref.mapping)
+        except ValueError as exc:
+            raise UserError(f"the session's channel mapping is not valid ({exc})",
+                            ref.path) from None
         rec = load_recording(path, format=ref.format, mapping=mapping, labels=labels,
                              label_map=self.label_map)
         if ref.rest_override:

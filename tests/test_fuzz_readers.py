@@ -161,3 +161,28 @@ def test_mutated_mappings_read_cleanly(tmp_path_factory, data):
             raise UserError(f"not a valid mapping: {exc}", p) from None
 
     _check(path, read)
+
+
+_REF_SESSION = json.loads(_SESSION)
+_REF_SESSION["recordings"][0]["path"] = str(DATA / "hprc" / "F01_B01_S01_R01_N.mat")
+_REF = json.dumps(_REF_SESSION["recordings"][0]).encode()
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(ref=mutated(_REF))
+def test_mutated_recording_entries_load_or_give_one_line_per_recording(tmp_path_factory, ref):
+    try:
+        entry = json.loads(ref)
+    except ValueError:
+        return  # byte-level damage: the session reader's part (above)
+    data = dict(_REF_SESSION, recordings=[entry])
+    path = tmp_path_factory.mktemp("r") / "s.json"
+    path.write_text(json.dumps(data))
+    s = _check(path, Session.load)
+    if s is None:
+        return
+    recs, problems = s.load_recordings()
+    assert len(recs) + len(problems) == 1
+    for p in problems:
+        assert "\n" not in p and len(p) < 600 and "Error:" not in p, p

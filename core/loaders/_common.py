@@ -115,7 +115,7 @@ def rate_from_times(path: Path, t: np.ndarray, what: str = "time column") -> tup
     # least-squares step over the whole column (robust to rounding of printed times)
     n = t.size
     step = float((t[-1] - t[0]) / (n - 1))
-    return nice_rate(1.0 / step), float(t[0])
+    return check_rate(path, nice_rate(1.0 / step), f"{what}: sampling rate"), float(t[0])
 
 
 def blank_zero_padding(raw: RawRecording) -> tuple[list[str], list[str]]:
