@@ -43,6 +43,8 @@ bench: $(STAMP)
 	$(BIN)/python bench/model_scaling.py
 	$(BIN)/python bench/fit.py
 	QT_QPA_PLATFORM=offscreen $(BIN)/python bench/gui_latency.py
+	QT_QPA_PLATFORM=offscreen $(BIN)/python bench/gui_soak.py
+	$(BIN)/python bench/long_csv.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

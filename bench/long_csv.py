@@ -1,5 +1,5 @@
 """Reading a long CSV recording: a 2-hour table at 500 Hz (3.6 million rows, the MOCHA
-recording's lip and jaw coils tiled) through ``load_recording``, as ``coartic inspect`` does.
+recording's lip and jaw coils tiled) through ``coartic inspect``.
 Prints the wall time and the growth of the peak resident memory (the targets: well under
 10 s and a few hundred MB).
 
@@ -29,7 +29,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=2.0)
     args = ap.parse_args(argv)
-    from core.loaders import load_recording
+    import contextlib
+    import io
+
+    from cli.main import main as coartic
 
     rows = np.loadtxt(ROOT / "data" / "mocha" / "fsew0_001.ema")[:, 2:8] / 100.0
     n = int(args.hours * 3600 * 500)
@@ -45,11 +48,18 @@ def main(argv: list[str] | None = None) -> int:
         size_mb = path.stat().st_size / 1e6
         before = peak_mb()
         t0 = time.perf_counter()
-        rec = load_recording(path)
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            status = coartic(["inspect", str(path)])
         elapsed = time.perf_counter() - t0
         growth = peak_mb() - before
-    print(f"{n:,} rows ({size_mb:.0f} MB of CSV) read in {elapsed:.1f} s, peak memory "
-          f"+{growth:.0f} MB; {rec.rate:g} Hz, {rec.n_frames:,} frames")
+    if status != 0:
+        print(f"inspect failed (status {status})", file=sys.stderr)
+        return 1
+    first = out.getvalue().splitlines()[:3]
+    print(f"coartic inspect: {n:,} rows ({size_mb:.0f} MB of CSV) in {elapsed:.1f} s, peak "
+          f"memory +{growth:.0f} MB")
+    print("\n".join("  " + ln for ln in first))
     return 0
 
 

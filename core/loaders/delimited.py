@@ -187,7 +187,7 @@ def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
             raise fail(path, "no time column (time, time_s, t, time_ms) and no sampling rate: "
                        "add a time column or give the rate")
         rate = check_rate(path, rate)
-    groups: dict[str, dict[str, np.ndarray]] = {}
+    groups: dict[str, dict[str, tuple[int, float]]] = {}  # sensor -> axis -> (column, scale)
     skipped = []
     for j, (nm, unit) in enumerate(names_units):
         if j == tcol:
@@ -197,7 +197,7 @@ def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
             continue
         m = _AXIS.match(nm)
         sensor, axis = (m["sensor"], m["axis"].lower()) if m else (nm, "v")
-        groups.setdefault(sensor, {})[axis] = data[:, j] * _LENGTH[unit]
+        groups.setdefault(sensor, {})[axis] = (j, _LENGTH[unit])
     if skipped:
         warnings.append(f"column(s) {', '.join(skipped)} are not in a length unit; left out")
     if not groups:
@@ -205,8 +205,13 @@ def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
     sensors, axes = {}, {}
     for sensor, cols in groups.items():
         order = tuple(sorted(cols, key=lambda a: "xyzv".index(a)))
-        sensors[sensor] = np.column_stack([cols[a] for a in order])
+        block = data[:, [cols[a][0] for a in order]]  # one copy per sensor, scaled in place
+        scales = np.array([cols[a][1] for a in order])
+        if (scales != 1.0).any():
+            block *= scales
+        sensors[sensor] = block
         axes[sensor] = order
+    del data
     direct = [c for c in CHANNELS if c in sensors and axes[c] == ("v",)]
     mapping = None
     source = "generic"
