@@ -137,14 +137,14 @@ def atomic_write(path: str | Path, mode: str = "w", *, newline: str | None = Non
     """
     path = Path(path)
     folder = path.parent
-    if make_folders and not folder.is_dir():
+    if make_folders and not os.path.isdir(folder):
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UserError(f"cannot create its folder ({os_reason(exc)})", path) from None
-    if not folder.is_dir():
+    if not os.path.isdir(folder):  # (os.path never raises for a name too long)
         raise UserError(f"the folder {shown(folder)} does not exist (create it first)", path)
-    if path.is_dir():
+    if os.path.isdir(path):
         raise UserError("is a folder: give a file name to write", path)
     try:
         fd, tmp = tempfile.mkstemp(prefix=".coartic.", suffix=".tmp", dir=folder)

@@ -543,3 +543,15 @@ def test_a_nul_character_in_a_session_path_is_refused(tmp_path):
     with pytest.raises(FormatError) as info:
         Session.load(path)
     assert "recordings[0].path is not a usable path" in _clean(info.value, path)
+
+
+def test_writing_a_name_too_long_is_a_clean_error(tmp_path):
+    from core.files import atomic_write
+
+    target = tmp_path / ("n" * 300 + ".csv")
+    with pytest.raises(UserError, match="too long"), atomic_write(target) as fh:
+        fh.write("x")
+    assert list(tmp_path.iterdir()) == []
+    s = Session.load(SESSIONS / "hprc.json")
+    with pytest.raises(UserError, match="too long"):
+        s.save(tmp_path / ("s" * 300 + ".json"))
