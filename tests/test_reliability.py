@@ -364,9 +364,9 @@ def test_a_c3d_with_corrupted_parameters_is_refused_before_ezc3d(tmp_path, targe
     assert "C3D" in _clean(info.value, bad)
 
 
-def test_an_est_track_of_five_minutes_in_float32_loads(tmp_path):
+def test_an_est_track_of_twelve_minutes_in_float32_loads(tmp_path):
     rows = np.loadtxt(MOCHA)[:, 2:22]
-    n = 500 * 300  # 5 minutes at 500 Hz
+    n = 500 * 720  # 12 minutes at 500 Hz: float32 time stamps are no longer evenly spaced
     data = np.tile(rows, (n // len(rows) + 1, 1))[:n]
     t = (np.arange(n) / 500.0).astype(np.float32)
     frames = np.column_stack([t, np.ones(n, np.float32), data.astype(np.float32)])
@@ -424,7 +424,7 @@ def test_an_over_long_path_is_a_clean_error(tmp_path):
 def test_a_non_utf8_file_name_prints_under_a_strict_utf8_locale(tmp_path):
     name = os.fsdecode(b"caf\xe9.ema")
     shutil.copy(MOCHA, os.path.join(os.fsencode(tmp_path), b"caf\xe9.ema"))
-    env = {"PYTHONIOENCODING": "utf-8:strict", "LC_ALL": "C.UTF-8", "PYTHONUTF8": "1"}
+    env = {"PYTHONIOENCODING": "utf-8:strict", "LC_ALL": "C.UTF-8", "PYTHONUTF8": "0"}
     ok = _run_cli("inspect", str(tmp_path / name), env=env)
     assert ok.returncode == 0 and b"Traceback" not in ok.stderr, ok.stderr
     assert b"caf\\udce9.ema" in ok.stdout or b"caf\\xe9.ema" in ok.stdout

@@ -108,7 +108,7 @@ def rate_from_times(path: Path, t: np.ndarray, what: str = "time column") -> tup
     if (d <= 0).any():
         i = int(np.argmax(d <= 0))
         raise fail(path, f"{what} does not increase at frame {i + 2} ({t[i]:g} then {t[i + 1]:g})")
-    rounding = 4.0 * res * float(np.abs(t).max()) if res > 1e-12 else 0.0
+    rounding = 2.0 * res * float(np.abs(t).max()) if res > 1e-12 else 0.0  # 2 ulp
     if np.abs(d - step).max() > 0.01 * step + 1e-9 + rounding:
         raise fail(path, f"{what} is not evenly spaced (steps {d.min():g} to {d.max():g} s); "
                    "resample it to a constant rate first")
