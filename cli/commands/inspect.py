@@ -100,7 +100,7 @@ def describe(rec: Any, segments: bool = False) -> str:
         for kind, segs in (("phone", rec.phones), ("word", rec.words)):
             for seg in segs:
                 out.append(f"    {kind:<5} {seg.start:8.3f} {seg.end:8.3f}  {seg.label}")
-    for key in ("sentence",):
+    for key in ("sentence", "dbconfig"):
         if rec.meta.get(key):
             out.append(f"  {key:<9} {rec.meta[key]}")
     for w in rec.warnings:
