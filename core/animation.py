@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .atomicfile import write_atomic
 from .errors import FormatError, UserError
+from .files import write_atomic
 from .jsonio import read_json_file
 from .params import CHANNELS
 from .preset import Preset

@@ -24,6 +24,7 @@ import numpy as np
 
 from . import model
 from .errors import FormatError
+from .files import brief
 from .jsonio import read_json_file, write_json_atomic
 from .labels import LabelMap
 from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, PARAM_SPECS, VARIANTS
@@ -49,15 +50,28 @@ _VALID: dict[str, tuple[float | None, float | None, bool, bool]] = {
 }
 
 
+#: magnitudes beyond which a value is a damaged file, not a choice (the SPEC leaves T, dt and
+#: the rates open-ended; these keep the model's arithmetic finite)
+_MAGNITUDE: dict[str, float] = {
+    "T": 1e4, "dt": 60.0, "T_rate": 1e4, "q_bw": 1e8, "q_fw": 1e8, "c_bw": 50.0, "c_fw": 50.0,
+    "p_bw": 100.0, "p_fw": 100.0,
+}
+
+
 def check_value(name: str, value: Any, where: str = "") -> float:
     """A parameter value as float, or ValueError saying what is wrong with it."""
     if name not in DEFAULTS:
-        raise ValueError(f"{where}unknown parameter {name!r} (known: {', '.join(PARAM_NAMES)})")
+        raise ValueError(f"{where}unknown parameter {brief(name)} "
+                         f"(known: {', '.join(PARAM_NAMES)})")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where}{name} must be a number, not {value!r}")
+        raise ValueError(f"{where}{name} must be a number, not {brief(value)}")
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{where}{name} must be finite, not {value!r}")
+    cap = _MAGNITUDE.get(name)
+    if cap is not None and abs(v) > cap:
+        raise ValueError(f"{where}{name} = {v:g} is absurdly large (|{name}| must be at most "
+                         f"{cap:g})")
     lo, hi, lo_open, hi_open = _VALID.get(name, (None, None, False, False))
     if lo is not None and (v < lo or (lo_open and v == lo)):
         raise ValueError(f"{where}{name} = {v} is out of range (must be {'>' if lo_open else '>='}"
@@ -305,22 +319,25 @@ class Preset:
         if not isinstance(data, Mapping):
             raise ValueError("the preset must be a JSON object")
         if data.get("format", FORMAT) != FORMAT:
-            raise ValueError(f"format is {data.get('format')!r}, expected {FORMAT!r}")
+            raise ValueError(f"format is {brief(data.get('format'))}, expected {FORMAT!r}")
         version = data.get("version", VERSION)
         if not isinstance(version, int) or version > VERSION or version < 1:
-            raise ValueError(f"version {version!r} is not supported (this program reads 1)")
+            raise ValueError(f"version {brief(version)} is not supported (this program "
+                             "reads 1)")
         model = data.get("model", {}) or {}
         if not isinstance(model, Mapping):
             raise ValueError("model must be an object")
         variant = model.get("variant", DEFAULT_VARIANT)
         if variant not in VARIANTS:
-            raise ValueError(f"model.variant is {variant!r}, expected one of {list(VARIANTS)}")
+            raise ValueError(f"model.variant is {brief(variant)}, expected one of "
+                             f"{list(VARIANTS)}")
         rate_ref = model.get("rate_ref")
         if rate_ref is not None and (
             isinstance(rate_ref, bool) or not isinstance(rate_ref, (int, float))
-            or not rate_ref > 0
+            or not 0 < rate_ref <= 1e3
         ):
-            raise ValueError(f"model.rate_ref must be a positive number, not {rate_ref!r}")
+            raise ValueError("model.rate_ref must be a positive number up to 1000, not "
+                             f"{brief(rate_ref)}")
         channels = data.get("channels", {}) or {}
         if not isinstance(channels, Mapping) or not all(
             isinstance(v, Mapping) for v in channels.values()
@@ -373,4 +390,5 @@ class Preset:
             raise FormatError(f"not a valid preset: {exc}", path) from None
 
     def save(self, path: str | Path) -> None:
-        write_json_atomic(path, self.to_json())
+        """Write the preset atomically; its folder must exist (UserError otherwise)."""
+        write_json_atomic(path, self.to_json(), make_folders=False)

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomicfile import write_atomic
 from .errors import FormatError, UserError
+from .files import write_atomic
 from .loaders._common import check_segments, decode_text, read_bytes
 from .loaders.labelfiles import read_labels
 from .recording import Segment

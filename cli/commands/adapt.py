@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
     }}
     try:
         out.save(args.out)
-    except OSError as exc:
-        raise UserError(f"cannot write the preset ({exc.strerror or exc})", args.out) from None
+    except UserError as exc:
+        raise UserError(f"cannot write the preset ({exc.message})", args.out) from None
     if args.json:
         print(json.dumps({"out": str(args.out),
                           "channels": {c: a.to_json() for c, a in res.channels.items()}},

@@ -21,8 +21,8 @@ import sys
 from pathlib import Path
 
 from core import animation
-from core.atomicfile import write_atomic
-from core.errors import UserError
+from core.errors import UserError, shown
+from core.files import write_atomic
 from core.labels import REST
 from core.preset import Preset
 from core.recording import Segment
@@ -114,6 +114,6 @@ def run(args: argparse.Namespace) -> int:
     for w in out_warnings:
         print(f"warning: {args.format}: {w}", file=sys.stderr)
     if args.out != "-":
-        print(f"{args.out}: {anim.times.size} frames at {args.fps:g} fps, {len(phones)} "
+        print(f"{shown(args.out)}: {anim.times.size} frames at {args.fps:g} fps, {len(phones)} "
               f"phones, {args.format}, channels {' '.join(anim.channels)}")
     return 0

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..files import excerpt
 from ._common import RawRecording, decode_text, fail, rate_from_times, read_bytes
 
 FORMAT_EST = "est"
@@ -108,7 +109,7 @@ def read_est(path: Path, **_: Any) -> RawRecording:
             try:
                 channels[int(key[len("Channel_"):])] = value
             except ValueError:
-                raise fail(path, f"bad EST header line {line.strip()!r}") from None
+                raise fail(path, f"bad EST header line {excerpt(line.strip())}") from None
         else:
             header[key] = value
     try:
@@ -118,8 +119,9 @@ def read_est(path: Path, **_: Any) -> RawRecording:
         raise fail(path, f"EST track header lacks {exc.args[0]}") from None
     except ValueError:
         raise fail(path, "EST track header: NumFrames/NumChannels are not integers") from None
-    if n_frames < 0 or n_chan <= 0:
-        raise fail(path, f"EST track header: {n_frames} frames of {n_chan} channels")
+    if n_frames < 0 or not 0 < n_chan <= 4096 or n_frames > len(body):
+        raise fail(path, f"EST track header: {n_frames} frames of {n_chan} channels does not "
+                   f"fit a file of {len(data)} bytes")
     if int(header.get("NumAuxChannels", "0") or 0):
         raise fail(path, "EST tracks with aux channels are not supported")
     names = [channels.get(j, f"ch{j}") for j in range(n_chan)]
@@ -129,7 +131,8 @@ def read_est(path: Path, **_: Any) -> RawRecording:
     if kind == "binary":
         order = {"01": "<", "10": ">"}.get(header.get("ByteOrder", "01"))
         if order is None:
-            raise fail(path, f"EST ByteOrder {header.get('ByteOrder')!r} is neither 01 nor 10")
+            raise fail(path, f"EST ByteOrder {excerpt(header.get('ByteOrder', ''))} is neither "
+                       "01 nor 10")
         need = n_frames * per * 4
         if len(body) < need:
             raise fail(path, f"EST track is truncated: header says {n_frames} frames "

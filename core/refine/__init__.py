@@ -285,5 +285,5 @@ def _offsets(preset: Preset, named: Sequence[tuple[str, Recording]], channels: S
 
 def errors_on(preset: Preset, named: Sequence[tuple[str, Recording]], channels: Sequence[str]
             ) -> dict[str, dict[str, ErrorStats]]:
-    return {nm: metrics.recordingerrors_on(preset, r, [c for c in channels if c in r.channels])
+    return {nm: metrics.recording_errors(preset, r, [c for c in channels if c in r.channels])
             for nm, r in named}
