@@ -164,7 +164,8 @@ def error_table_text(rows: list[ErrorRow]) -> list[str]:
         lines.append(
             f"{r.recording:<{w}}  {r.channel:<4}  {r.part:<10}  {_mm(_cells(r.before)[0], 11)}"
             f"  {_mm(rmse, 10)}  {_mm(mae, 9)}  {_mm(corr, 6)}  {_mm(base, 8)}"
-            f"  {_mm(adapted, 7)}" + ("   worse" if r.worse else ""))
+            f"  {_mm(adapted, 7)}" + ("   worse" if r.worse and r.part == VALIDATION_PART
+                                      else ""))
     return lines
 
 
