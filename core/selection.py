@@ -54,12 +54,20 @@ class Candidate:
         return {"reg_lambda": self.reg_lambda, "tie": self.tie, "free": list(self.free)}
 
 
-#: the candidates :func:`select` tries by default
-GRID: tuple[Candidate, ...] = tuple(
-    Candidate(lam, tie, free)
-    for lam in (0.0, 0.1, 0.3, 1.0, 3.0, 10.0)
-    for tie in ("phoneme", "class")
-    for free in (DOMINANCE, TARGETS)
+#: the candidates :func:`select` tries by default. Not the full product of lambda x tie x
+#: free parameters (24 fits, several minutes on two cores): measured on the bundled
+#: recordings (bench/generalise.py), what carries over to unseen speech is a strong pull
+#: towards the seed and targets-only fits; freeing the dominance rates and exponents, or dt,
+#: without a strong pull, or lambda = 0, made every held-out recording worse. So the grid
+#: covers the pull around that region, with and without class tying, and two candidates
+#: that free the dominance under a strong pull.
+GRID: tuple[Candidate, ...] = (
+    Candidate(1.0, "phoneme", TARGETS),
+    Candidate(10.0, "phoneme", TARGETS),
+    Candidate(1.0, "class", TARGETS),
+    Candidate(10.0, "class", TARGETS),
+    Candidate(3.0, "class", DOMINANCE),
+    Candidate(10.0, "phoneme", DOMINANCE),
 )
 
 #: iteration counts of the early-stopping stages (cumulative)

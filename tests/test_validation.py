@@ -1,0 +1,177 @@
+"""Fits judged on what they were not fitted on: roles, fit spans, speaker offsets, tied classes,
+model selection, and the schema that carries them."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from core import metrics, report, synthesis
+from core.options import RefineOptions
+from core.phonemes import tie_key
+from core.refine import prepare_problem, refine
+from core.selection import TARGETS, Candidate, select
+from core.session import HELD_OUT, SCHEMA_VERSION, VALIDATE, Session, fit_and_validation
+from tests.paths import HPRC_SESSION, SESSIONS
+
+LO = ["LO"]
+
+
+@pytest.fixture(scope="module")
+def hprc_halves(hprc_session):
+    """The HPRC session with its sentence split: the first half fitted, the second held out."""
+    session = Session.load(HPRC_SESSION)
+    pairs, problems = session.load_all()
+    assert not problems and len(pairs) == 1
+    ref, rec = pairs[0]
+    mid = float(rec.times[0] + rec.times[-1]) / 2
+    ref.fit_span = (float(rec.times[0]), mid)
+    fit, val = fit_and_validation(pairs)
+    return session, fit, val, mid
+
+
+def test_a_fit_span_splits_a_recording_into_fit_and_held_out_frames(hprc_halves):
+    _, fit, val, mid = hprc_halves
+    (fname, frec), (vname, vrec) = fit[0], val[0]
+    assert vname == HELD_OUT.format(fname)
+    t = frec.times
+    lo_fit, lo_val = frec.channels["LO"], vrec.channels["LO"]
+    assert np.all(np.isnan(lo_fit[t >= mid])) and np.isfinite(lo_fit[t < mid]).all()
+    assert np.all(np.isnan(lo_val[t < mid])) and np.isfinite(lo_val[t >= mid]).all()
+    assert frec.rest == vrec.rest  # both parts against the whole recording's rest
+    assert len(frec.phones) == len(vrec.phones)  # every label stays: the model needs them
+
+
+@pytest.fixture(scope="module")
+def plain_fit(hprc_halves):
+    """The plain refinement (per phoneme, lambda = 0, the session's free parameters)."""
+    session, fit, val, _ = hprc_halves
+    options = replace(RefineOptions.from_settings(session.settings, LO), reg_lambda=0.0)
+    return refine([r for _, r in fit], session.preset, session, options,
+                  names=[n for n, _ in fit], validation=val)
+
+
+def test_split_half_validation_catches_an_overfit_fit(plain_fit):
+    name = next(iter(plain_fit.before))
+    fit_b, fit_a = plain_fit.before[name]["LO"], plain_fit.after[name]["LO"]
+    vname = HELD_OUT.format(name)
+    val_b, val_a = plain_fit.validation_before[vname]["LO"], plain_fit.validation_after[vname]["LO"]
+    assert fit_a.rmse_mm < 0.5 * fit_b.rmse_mm  # the fitted half: far better
+    assert val_a.rmse_mm > val_b.rmse_mm  # the half it did not see: worse
+    verdicts = report.overfit_verdicts(plain_fit)
+    assert len(verdicts) == 1 and verdicts[0].startswith("LO overfits: validation RMSE")
+    assert f"{val_b.rmse_mm:.2f} → {val_a.rmse_mm:.2f} mm" in verdicts[0]
+    rows = [r for r in report.error_rows(plain_fit) if r.part == report.VALIDATION_PART]
+    assert rows and rows[0].worse
+    # the history keeps the validation figures, and the report reads them back
+    entry = plain_fit.history_entry()
+    assert report.overfit_verdicts(entry) == verdicts
+
+
+def test_model_selection_never_keeps_what_validation_rejects(hprc_halves, plain_fit):
+    session, fit, val, _ = hprc_halves
+    options = RefineOptions.from_settings(session.settings, LO)
+    grid = [Candidate(0.0, "phoneme", ("T", "q_bw", "q_fw", "c_bw", "c_fw")),
+            Candidate(10.0, "phoneme", TARGETS)]
+    result = select(session, fit, val, options, grid=grid, stages=(5, 20))
+    table = result.selection
+    assert [c["label"] for c in table["candidates"]] == [c.label for c in grid]
+    seed_val = table["seed_validation_rmse_mm"]["LO"]
+    kept = metrics.pooled_errors(per["LO"] for per in result.validation_after.values())
+    assert kept.rmse_mm <= seed_val + 1e-6  # never worse than the seed on validation
+    chosen = table["chosen"]["LO"]
+    vals = {c["label"]: c["validation_rmse_mm"].get("LO") for c in table["candidates"]}
+    best = min((v, k) for k, v in vals.items() if v is not None)
+    assert chosen == (best[1] if best[0] < seed_val else "seed")
+    assert math.isclose(kept.rmse_mm, min(best[0], seed_val), abs_tol=1e-6)
+    # the unregularised candidate is the plain fit's setting: its validation error is worse
+    assert vals[grid[0].label] > seed_val or chosen != grid[0].label
+    assert "model selection" in report.fit_report(result)
+
+
+def test_tied_classes_share_one_value_and_pass_it_to_the_class_mates(hprc_session,
+                                                                     hprc_recording):
+    options = replace(RefineOptions.from_settings(hprc_session.settings, LO), tie="class",
+                      tie_level="place", max_iter=5)
+    problem = prepare_problem([hprc_recording], hprc_session.preset, hprc_session, options)
+    groups = {}
+    for p in problem.params[0]:
+        if p.name == "T":
+            for ph in p.phonemes:
+                groups[ph] = p.key
+    # the bilabials of the sentence (B, P, M) share one target; Z, which the preset has and
+    # the sentence has not, follows its class mates S, D, N, L
+    assert tie_key("B", "place") == tie_key("P", "place") == tie_key("M", "place")
+    assert groups["B"] == groups["P"] == groups["M"]
+    assert tie_key("Z", "place") == tie_key("S", "place") and groups["Z"] == groups["S"]
+    result = refine([hprc_recording], hprc_session.preset, hprc_session, options,
+                    problem=problem)
+    assert result.ok
+    t = {ph: result.proposal.get(ph, "LO", "T") for ph in ("B", "P", "M", "S", "Z")}
+    assert t["B"] == t["P"] == t["M"] and t["S"] == t["Z"]
+    assert t["Z"] != hprc_session.preset.get("Z", "LO", "T")
+
+
+def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hprc_recording):
+    """SYNTHETIC: two copies of the HPRC sentence whose lip opening is the seed's model plus
+    a known offset each (+2 and -3 mm): the speaker-adaptive fit finds both offsets and leaves
+    the targets where they were, where a fit without offsets bends them."""
+    seed = hprc_session.preset
+    rec = hprc_recording
+    rate = metrics.recording_rate(rec, seed)
+    f = synthesis.trajectory(seed, rec.phones, rec.times, "LO", speech_rate=rate)
+    recs = []
+    for off in (2.0, -3.0):
+        chans = dict(rec.channels)
+        chans["LO"] = rec.rest["LO"] + f + off
+        recs.append(replace(rec, channels=chans, rest_override=dict(rec.rest)))
+    options = replace(RefineOptions.from_settings(hprc_session.settings, LO),
+                      adapt_offset=True, max_iter=30)
+    result = refine(recs, seed, hprc_session, options, names=["plus", "minus"])
+    assert result.ok
+    assert result.offsets["plus"]["LO"] == pytest.approx(2.0, abs=1e-6)
+    assert result.offsets["minus"]["LO"] == pytest.approx(-3.0, abs=1e-6)
+    moved = [abs(result.proposal.get(*k) - seed.get(*k)) for k in result.free]
+    assert max(moved) < 1e-6
+    plain = refine(recs, seed, hprc_session, replace(options, adapt_offset=False),
+                   names=["plus", "minus"])
+    assert max(abs(plain.proposal.get(*k) - seed.get(*k)) for k in plain.free) > 0.1
+
+
+def test_a_schema_1_session_opens_with_ids_roles_and_no_spans(tmp_path):
+    data = json.loads((SESSIONS / "demo.json").read_text())
+    data["schema_version"] = 1
+    for r in data["recordings"]:
+        for k in ("id", "role", "fit_span"):
+            r.pop(k, None)
+    data["recordings"].append(dict(data["recordings"][0]))  # the same file twice
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(data))
+    s = Session.load(old)
+    ids = [r.id for r in s.recordings]
+    assert len(set(ids)) == len(ids) and ids[0] == "F01_B01_S01_R01_N.mat"
+    assert ids[-1] == "F01_B01_S01_R01_N.mat-2"
+    assert all(r.role == "fit" and r.fit_span is None for r in s.recordings)
+    s.recordings[1].role = VALIDATE
+    s.save(tmp_path / "new.json")
+    again = json.loads((tmp_path / "new.json").read_text())
+    assert again["schema_version"] == SCHEMA_VERSION == 2
+    assert [r["role"] for r in again["recordings"]][:2] == ["fit", "validate"]
+    assert Session.load(tmp_path / "new.json").recordings[1].role == VALIDATE
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("role", "train", "role"), ("fit_span", [2.0, 1.0], "fit_span"),
+    ("fit_span", [0, "x"], "fit_span[1]"), ("id", 3, "id")])
+def test_bad_roles_and_spans_are_refused_with_the_field_named(tmp_path, field, value, words):
+    data = json.loads((SESSIONS / "demo.json").read_text())
+    data["recordings"][0][field] = value
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    with pytest.raises(Exception) as exc:
+        Session.load(bad)
+    assert words in str(exc.value) and "bad.json" in str(exc.value)
