@@ -38,7 +38,7 @@ from core.options import RefineOptions  # noqa: E402
 from core.preset import Preset  # noqa: E402
 from core.recording import Recording  # noqa: E402
 from core.refine import refine  # noqa: E402
-from core.selection import select  # noqa: E402
+from core.selection import MARGIN, select  # noqa: E402
 from core.session import Session  # noqa: E402
 
 Part = tuple[str, Recording]
@@ -92,6 +92,8 @@ def judge(preset: Preset, parts: list[Part], channels: list[str]
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--channels", nargs="+", default=["LO", "LLO", "JO"])
+    ap.add_argument("--margin", type=float, default=MARGIN,
+                    help="how much a candidate must beat the seed on validation (relative)")
     args = ap.parse_args()
     session = Session.load(ROOT / "sessions" / "demo.json")
     pairs, problems = session.load_all()
@@ -118,7 +120,7 @@ def main() -> int:
             (label, n, c, e) for n, c, e in judge(res.proposal, test, channels))
         inner_fit, inner_val = inner_split(fit)
         t0 = time.perf_counter()
-        sel = select(session, inner_fit, inner_val, product)
+        sel = select(session, inner_fit, inner_val, product, margin=args.margin)
         times["selected"].append(time.perf_counter() - t0)
         results.setdefault("selected", []).extend(
             (label, n, c, e) for n, c, e in judge(sel.proposal, test, channels))

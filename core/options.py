@@ -67,6 +67,7 @@ class RefineOptions:
     tie: str = "phoneme"
     tie_level: str = "narrow"
     adapt_offset: bool | None = None
+    guard_validation: bool = True
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -136,6 +137,9 @@ class RefineOptions:
         if self.tie_level not in LEVELS:
             raise ValueError(f"tie_level must be one of {', '.join(LEVELS)}, "
                              f"not {self.tie_level!r}")
+        if not isinstance(self.guard_validation, bool):
+            raise ValueError(f"guard_validation must be true or false, "
+                             f"not {self.guard_validation!r}")
         if self.adapt_offset is not None and not isinstance(self.adapt_offset, bool):
             raise ValueError(f"adapt_offset must be true, false or null, "
                              f"not {self.adapt_offset!r}")

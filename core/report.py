@@ -112,10 +112,12 @@ def channel_summary(result: RefineResult | HistoryEntry, part: str
 
 def overfit_verdicts(result: RefineResult | HistoryEntry) -> list[str]:
     """Plain words for each channel whose fit error fell while its validation error rose:
-    ``"LO overfits: validation RMSE 2.90 → 3.60 mm"``."""
+    ``"LO overfits: validation RMSE 2.90 → 3.60 mm"`` (and ``"...; kept at the seed"`` for a
+    channel the validation guard took back)."""
     fit = channel_summary(result, FIT_PART)
     val = channel_summary(result, VALIDATION_PART)
-    out = []
+    out = [f"{ch} overfits: validation RMSE {vb:.2f} → {va:.2f} mm; kept at the seed"
+           for ch, (vb, va) in result.kept_seed.items()]
     for ch, (vb, va) in val.items():
         fb, fa = fit.get(ch, (math.nan, math.nan))
         if va > vb and not fa > fb:

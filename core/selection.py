@@ -70,6 +70,10 @@ GRID: tuple[Candidate, ...] = (
     Candidate(10.0, "phoneme", DOMINANCE),
 )
 
+#: how much lower (relative) a candidate's validation RMSE must be than the seed's to be kept
+#: instead of it: a small validation set cannot tell apart differences smaller than that
+MARGIN = 0.02
+
 #: iteration counts of the early-stopping stages (cumulative)
 STAGES: tuple[int, ...] = (10, 40, 200)
 
@@ -147,6 +151,7 @@ def select(
     stages: Sequence[int] = STAGES,
     progress: Callable[[dict[str, Any]], Any] | None = None,
     cancel: threading.Event | None = None,
+    margin: float = MARGIN,
 ) -> RefineResult:
     """Refine under every candidate of ``grid`` and keep, per channel, the best on
     ``validation`` (see the module docstring). ``options`` gives everything a candidate
@@ -160,7 +165,9 @@ def select(
     seed = session.preset.copy()
     names, recs = [n for n, _ in fit], [r for _, r in fit]
     val_seed = errors_on(seed, validation, channels)
-    best = {c: _Best(v) for c, v in _rmse(val_seed, channels).items() if math.isfinite(v)}
+    # the seed's score carries the margin: a candidate must beat it by that much
+    best = {c: _Best(v * (1.0 - margin)) for c, v in _rmse(val_seed, channels).items()
+            if math.isfinite(v)}
     rows: list[CandidateRow] = []
     last: RefineResult | None = None
     for k, cand in enumerate(grid):
@@ -181,7 +188,8 @@ def select(
             if left is not None and left <= 0:
                 break
             opts = replace(options, reg_lambda=cand.reg_lambda, tie=cand.tie,
-                           max_iter=max(1, it - done), max_time_s=left)
+                           max_iter=max(1, it - done), max_time_s=left,
+                           guard_validation=False)  # the selection judges on validation
             res = refine(recs, current, bounds, opts, progress=report, cancel=cancel,
                          names=names, validation=validation, anchor=seed)
             last, done, current = res, it, res.proposal
@@ -246,4 +254,5 @@ def _combined(last: RefineResult, seed: Preset, fit: Sequence[tuple[str, Recordi
     )
 
 
-__all__ = ["DOMINANCE", "GRID", "STAGES", "TARGETS", "Candidate", "CandidateRow", "select"]
+__all__ = ["DOMINANCE", "GRID", "MARGIN", "STAGES", "TARGETS", "Candidate", "CandidateRow",
+           "select"]

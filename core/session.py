@@ -283,7 +283,8 @@ class HistoryEntry:
     ``validation_before`` / ``validation_after`` the same on the validation frames.
     ``accepted``: True (the proposal became the session's values), False (rejected), None
     (not decided yet). ``selection``: the table of a model selection (empty for a plain
-    refinement).
+    refinement). ``kept_seed``: channels the validation guard kept at the seed, with their
+    validation RMSE ``[seed, fit]``.
     """
 
     id: str
@@ -301,6 +302,7 @@ class HistoryEntry:
     validation_before: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
     validation_after: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
     selection: dict[str, Any] = field(default_factory=dict)
+    kept_seed: dict[str, list[float]] = field(default_factory=dict)
 
     def seed_preset(self) -> Preset:
         return Preset.from_json(self.seed)
@@ -317,6 +319,7 @@ class HistoryEntry:
             "status": self.status, "message": self.message, "random_seed": self.random_seed,
             "validation_before": self.validation_before,
             "validation_after": self.validation_after, "selection": self.selection,
+            "kept_seed": self.kept_seed,
         }
 
     @classmethod
@@ -338,7 +341,7 @@ class HistoryEntry:
         if isinstance(rs, bool) or not isinstance(rs, int):
             raise ValueError(f"{where}.random_seed must be an integer")
         for k in ("before", "after", "options", "validation_before", "validation_after",
-                  "selection"):
+                  "selection", "kept_seed"):
             if not isinstance(data.get(k, {}), Mapping):
                 raise ValueError(f"{where}.{k} must be an object")
         return cls(
@@ -353,6 +356,7 @@ class HistoryEntry:
             validation_before=json.loads(json.dumps(data.get("validation_before", {}))),
             validation_after=json.loads(json.dumps(data.get("validation_after", {}))),
             selection=json.loads(json.dumps(data.get("selection", {}))),
+            kept_seed=json.loads(json.dumps(data.get("kept_seed", {}))),
         )
 
 
@@ -815,11 +819,14 @@ def fit_and_validation(pairs: Iterable[tuple[RecordingRef, Recording]]
 
     A ``fit`` recording is fitted whole, or, with a ``fit_span``, on the frames inside the
     span while the frames outside validate (as ``"<id> (held out)"``); a ``validate``
-    recording only validates. Each part keeps all of the recording's labels and its rest
+    recording only validates; recordings without phone labels are in neither. Each part
+    keeps all of the recording's labels and its rest
     values (the other part's frames are missing data)."""
     fit: list[tuple[str, Recording]] = []
     val: list[tuple[str, Recording]] = []
     for ref, rec in pairs:
+        if not rec.phones:
+            continue  # nothing to fit, nothing to judge: the model stays at rest
         if ref.role == VALIDATE:
             val.append((ref.id, rec))
         elif ref.fit_span is None:

@@ -50,7 +50,8 @@ def test_a_fit_span_splits_a_recording_into_fit_and_held_out_frames(hprc_halves)
 def plain_fit(hprc_halves):
     """The plain refinement (per phoneme, lambda = 0, the session's free parameters)."""
     session, fit, val, _ = hprc_halves
-    options = replace(RefineOptions.from_settings(session.settings, LO), reg_lambda=0.0)
+    options = replace(RefineOptions.from_settings(session.settings, LO), reg_lambda=0.0,
+                      guard_validation=False)
     return refine([r for _, r in fit], session.preset, session, options,
                   names=[n for n, _ in fit], validation=val)
 
@@ -72,12 +73,27 @@ def test_split_half_validation_catches_an_overfit_fit(plain_fit):
     assert report.overfit_verdicts(entry) == verdicts
 
 
+def test_the_validation_guard_keeps_the_seed_where_the_fit_overfits(hprc_halves, plain_fit):
+    session, fit, val, _ = hprc_halves
+    options = replace(RefineOptions.from_settings(session.settings, LO), reg_lambda=0.0)
+    guarded = refine([r for _, r in fit], session.preset, session, options,
+                     names=[n for n, _ in fit], validation=val)
+    assert set(guarded.kept_seed) == {"LO"}
+    seed_val, fit_val = guarded.kept_seed["LO"]
+    assert fit_val > seed_val
+    for k in guarded.free:
+        assert guarded.proposal.get(*k) == session.preset.get(*k)
+    assert report.overfit_verdicts(guarded) == [
+        f"LO overfits: validation RMSE {seed_val:.2f} → {fit_val:.2f} mm; kept at the seed"]
+    assert report.overfit_verdicts(guarded.history_entry()) == report.overfit_verdicts(guarded)
+
+
 def test_model_selection_never_keeps_what_validation_rejects(hprc_halves, plain_fit):
     session, fit, val, _ = hprc_halves
     options = RefineOptions.from_settings(session.settings, LO)
     grid = [Candidate(0.0, "phoneme", ("T", "q_bw", "q_fw", "c_bw", "c_fw")),
             Candidate(10.0, "phoneme", TARGETS)]
-    result = select(session, fit, val, options, grid=grid, stages=(5, 20))
+    result = select(session, fit, val, options, grid=grid, stages=(5, 20), margin=0.0)
     table = result.selection
     assert [c["label"] for c in table["candidates"]] == [c.label for c in grid]
     seed_val = table["seed_validation_rmse_mm"]["LO"]

@@ -232,6 +232,7 @@ class _Run:
                per_channel: dict[str, dict[str, Any]] | None = None,
                rows: np.ndarray | None = None) -> RefineResult:
         problem, options = self.problem, self.options
+        kept = self._guard(proposal) if status.usable else {}
         unmoved, at_bound, side = where_they_ended(problem.free_params, self.seed, proposal,
                                                    status.usable)
         stderr: dict[ParamKey, float] = {}
@@ -265,8 +266,28 @@ class _Run:
             per_channel=per_channel, backend=self.backend,
             validation_before=self.validation_before,
             validation_after=errors_on(proposal, self.validation, options.channels),
-            offsets=offsets,
+            offsets=offsets, kept_seed=kept,
         )
+
+    def _guard(self, proposal: Preset) -> dict[str, tuple[float, float]]:
+        """With ``options.guard_validation``: every channel whose pooled validation RMSE the
+        proposal raises goes back to the seed's values (in place). Returns those channels
+        with their validation RMSE (seed, proposal)."""
+        if not (self.options.guard_validation and self.validation):
+            return {}
+        after = errors_on(proposal, self.validation, self.options.channels)
+        kept = {}
+        for c, params in zip(self.problem.channels, self.problem.params, strict=True):
+            b = metrics.pooled_errors(per[c] for per in self.validation_before.values()
+                                      if c in per)
+            a = metrics.pooled_errors(per[c] for per in after.values() if c in per)
+            if b is None or a is None or not a.rmse_mm > b.rmse_mm:
+                continue
+            kept[c] = (b.rmse_mm, a.rmse_mm)
+            for p in params:
+                for ph in p.phonemes:
+                    proposal.set(ph, c, p.name, self.seed.get(ph, c, p.name))
+        return kept
 
 
 def _offsets(preset: Preset, named: Sequence[tuple[str, Recording]], channels: Sequence[str]

@@ -63,6 +63,7 @@ class RefineResult:
     validation_after: dict[str, dict[str, ErrorStats]] = field(default_factory=dict)
     offsets: dict[str, dict[str, float]] = field(default_factory=dict)
     selection: dict[str, Any] = field(default_factory=dict)
+    kept_seed: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -85,6 +86,7 @@ class RefineResult:
             validation_before=errs(self.validation_before),
             validation_after=errs(self.validation_after),
             selection=json.loads(json.dumps(self.selection)),
+            kept_seed={c: list(v) for c, v in self.kept_seed.items()},
         )
 
 
