@@ -55,24 +55,21 @@ class Candidate:
 
 
 #: the candidates :func:`select` tries by default. Not the full product of lambda x tie x
-#: free parameters (24 fits, several minutes on two cores): measured on the bundled
-#: recordings (bench/generalise.py), what carries over to unseen speech is a strong pull
-#: towards the seed and targets-only fits; freeing the dominance rates and exponents, or dt,
-#: without a strong pull, or lambda = 0, made every held-out recording worse. So the grid
-#: covers the pull around that region, with and without class tying, and two candidates
-#: that free the dominance under a strong pull.
-GRID: tuple[Candidate, ...] = (
-    Candidate(1.0, "phoneme", TARGETS),
-    Candidate(10.0, "phoneme", TARGETS),
-    Candidate(1.0, "class", TARGETS),
-    Candidate(10.0, "class", TARGETS),
-    Candidate(3.0, "class", DOMINANCE),
-    Candidate(10.0, "phoneme", DOMINANCE),
-)
+#: free parameters (24 fits, minutes on two cores): measured on the bundled recordings
+#: (bench/generalise.py: leave one recording out and split halves), what carries over to
+#: unseen speech is a strong pull towards the seed on the targets alone. Freeing the dominance
+#: rates and exponents or dt, or lambda = 0, made held-out recordings worse (a plain
+#: lambda = 0 fit: +50 to +150 % raw RMSE); a grid with them (lambda 0.1-10, dominance free
+#: or not) kept them on some channels and ended 4 % worse than the seed on average, this one
+#: 1 % better, in less than half the time. So: targets only, the pull from 3 to 100, with
+#: and without class tying.
+GRID: tuple[Candidate, ...] = tuple(
+    Candidate(lam, tie, TARGETS) for lam in (3.0, 10.0, 30.0, 100.0)
+    for tie in ("phoneme", "class"))
 
 #: how much lower (relative) a candidate's validation RMSE must be than the seed's to be kept
 #: instead of it: a small validation set cannot tell apart differences smaller than that
-MARGIN = 0.02
+MARGIN = 0.05
 
 #: iteration counts of the early-stopping stages (cumulative)
 STAGES: tuple[int, ...] = (10, 40, 200)

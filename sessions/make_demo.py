@@ -13,7 +13,14 @@ ARPAbet names of the HPRC sentence, so the three speakers share one inventory.
 
 Writes ``demo_preset.json`` (the seed), ``demo.json`` (all bundled recordings; the AG501
 sweep has no phone labels, so it is shown but not fitted) and ``hprc.json`` (the HPRC
-sentence alone).
+sentence alone, every frame fitted: the paper's in-sample accuracy).
+
+The demo session judges every refinement on what it was not fitted on: the HPRC and EMU
+sentences are fitted on their first two thirds (their last thirds validate), and the MOCHA
+sentence, another speaker, only validates. Its settings are the ones the model selection
+keeps on the bundled recordings (``bench/generalise.py``): the targets alone, pulled towards
+the seed (lambda = 10), an offset per recording, and the validation guard (a channel the fit
+makes worse on validation keeps the seed).
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ sys.path.insert(0, str(HERE.parent))
 
 from core.labels import LabelMap  # noqa: E402
 from core.preset import Preset  # noqa: E402
-from core.session import WILDCARD, ParamBound, Session  # noqa: E402
+from core.session import VALIDATE, WILDCARD, ParamBound, Session  # noqa: E402
 
 DATA = HERE.parent / "data"
 RECORDINGS = [
@@ -110,12 +117,32 @@ def make_session(preset: Preset, recordings: list[Path], path: Path) -> Session:
     return s
 
 
+#: the share of a fitted demo sentence that is fitted (from its start); the rest validates
+FIT_SHARE = 2 / 3
+
+
+def make_demo(preset: Preset) -> Session:
+    demo = make_session(preset, RECORDINGS, HERE / "demo.json")
+    demo.fit_channels = list(CHANNELS)
+    pairs, problems = demo.load_all()
+    assert not problems, problems
+    for ref, rec in pairs:
+        if rec.format.startswith("mocha"):
+            ref.role = VALIDATE
+        elif rec.phones:
+            t0, t1 = float(rec.times[0]), float(rec.end)
+            ref.fit_span = (t0, round(t0 + FIT_SHARE * (t1 - t0), 3))
+    for name in ("q_bw", "q_fw", "c_bw", "c_fw", "dt"):
+        b = demo.bound(WILDCARD, WILDCARD, name)
+        demo.set_bound(WILDCARD, WILDCARD, name, ParamBound(b.lower, b.upper, False, b.trust))
+    demo.settings.reg_lambda = 10.0
+    return demo
+
+
 def main() -> None:
     preset = seed_preset()
     preset.save(HERE / "demo_preset.json")
-    demo = make_session(preset, RECORDINGS, HERE / "demo.json")
-    demo.fit_channels = list(CHANNELS)
-    demo.save(HERE / "demo.json")
+    make_demo(preset).save(HERE / "demo.json")
     make_session(preset, RECORDINGS[:1], HERE / "hprc.json").save(HERE / "hprc.json")
     print("wrote", ", ".join(p.name for p in (HERE / "demo_preset.json", HERE / "demo.json",
                                               HERE / "hprc.json")))
