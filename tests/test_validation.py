@@ -191,3 +191,53 @@ def test_bad_roles_and_spans_are_refused_with_the_field_named(tmp_path, field, v
     with pytest.raises(Exception) as exc:
         Session.load(bad)
     assert words in str(exc.value) and "bad.json" in str(exc.value)
+
+
+def _tiled(rec, times):
+    """The real recording repeated ``times`` times end to end (its labels shifted along)."""
+    from core.recording import Segment
+
+    dur = rec.n_frames / rec.rate
+    phones = [Segment(s.label, s.start + k * dur, s.end + k * dur)
+              for k in range(times) for s in rec.phones]
+    chans = {c: np.tile(v, times) for c, v in rec.channels.items()}
+    return replace(rec, channels=chans, phones=phones, words=[], sensors={}, audio=None,
+                   rest_override=dict(rec.rest))
+
+
+def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_session,
+                                                                   hprc_recording,
+                                                                   monkeypatch):
+    from core.refine import batch_arrays, problem, problem_functions, shared_arrays
+
+    long = _tiled(hprc_recording, 12)  # 31 s, 336 phones: two windows of the fit
+    pieces = problem.windows(long)
+    assert len(pieces) == 2
+    assert sum(p.n_frames for p in pieces) == long.n_frames  # every frame once
+    np.testing.assert_array_equal(np.concatenate([p.channels["LO"] for p in pieces]),
+                                  long.channels["LO"])
+    assert all(p.rest == long.rest for p in pieces)
+    options = replace(RefineOptions.from_settings(hprc_session.settings, LO),
+                      adapt_offset=False, max_iter=5)
+
+    def residuals(prob):
+        res, _ = problem_functions(prob.variant, prob.use_shape, prob.kinds)
+        r = np.asarray(res(prob.g0[0], jax_rows(batch_arrays(prob, 1)),
+                           shared_arrays(prob)))
+        return r[: r.size - prob.n_params] / prob.batched.wdata[0]
+
+    def jax_rows(b):
+        import jax
+        return jax.tree.map(lambda a: a[0], b)
+
+    windowed = prepare_problem([long], hprc_session.preset, hprc_session, options)
+    monkeypatch.setattr(problem, "WINDOW", 10_000)
+    whole = prepare_problem([long], hprc_session.preset, hprc_session, options)
+    assert windowed.shared.times.shape[0] == 2 and whole.shared.times.shape[0] == 1
+    # the context segments stand in for the rest of the recording: to well below the
+    # sensors' noise (0.01 mm)
+    np.testing.assert_allclose(residuals(windowed), residuals(whole), rtol=0, atol=1e-2)
+    monkeypatch.undo()
+    result = refine([long], hprc_session.preset, hprc_session, options)
+    name = next(iter(result.after))
+    assert result.ok and result.after[name]["LO"].rmse_mm < result.before[name]["LO"].rmse_mm

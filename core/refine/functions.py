@@ -67,6 +67,19 @@ def _rec_segments(table, ph, valid):
     return jnp.where(valid[None, :], seg, jnp.asarray(_PAD)[:, None])
 
 
+#: recordings (or windows of a long one) evaluated together; more are taken in turn, in
+#: groups of this many, so that memory is bounded by a group and not by the recording count
+RECORDINGS_AT_ONCE = 8
+
+
+def _over_recordings(fn, *args):
+    """``fn`` mapped over the leading (recording) axis of ``args``: all at once (vmap) for a
+    few recordings, in groups of :data:`RECORDINGS_AT_ONCE` for many."""
+    if args[0].shape[0] <= RECORDINGS_AT_ONCE:
+        return jax.vmap(fn)(*args)
+    return jax.lax.map(lambda a: fn(*a), args, batch_size=RECORDINGS_AT_ONCE)
+
+
 def _project(x, b):
     """Residuals (R, N) or Jacobian rows (R, N, P) with each recording's mean over its data
     frames taken out where ``b.adapt`` is 1: the per-recording offsets, fitted in closed form
@@ -99,7 +112,7 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             p = _seg_params(_rec_segments(table, ph, valid), drate)
             return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
 
-        f = jax.vmap(one)(s.times, s.start, s.end, s.ph, s.valid, s.drate)
+        f = _over_recordings(one, s.times, s.start, s.end, s.ph, s.valid, s.drate)
         r = _project(b.mask * (f + b.rest[:, None] - b.obs) * b.wdata, b)
         return jnp.concatenate([r.reshape(-1)[s.rows], b.regw * (g - b.g0)])
 
@@ -152,8 +165,8 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             Jx = jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T  # (N, P)
             return (mask * b.wdata)[:, None] * Jx * dx_dg[None, :]
 
-        J = _project(jax.vmap(one)(s.times, s.start, s.end, s.ph, s.valid, s.drate, b.mask),
-                     b)
+        J = _project(_over_recordings(one, s.times, s.start, s.end, s.ph, s.valid, s.drate,
+                                      b.mask), b)
         return jnp.concatenate([J.reshape(-1, P)[s.rows], jnp.diag(b.regw)], axis=0)
 
     return residual, jacobian

@@ -13,6 +13,7 @@ that exist, recording after recording.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
 from ..phonemes import tie_key
 from ..preset import Preset
+from ..recording import Recording
 from ..session import ParamBound, Session, default_bound, default_trust
 from .params import FreeParam, ParamKey, from_internal, to_internal
 
@@ -158,9 +160,11 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     half = _pad([[p.half for p in ps] for ps in params], P, 1.0)
     islog = _pad([[p.log_scale for p in ps] for ps in params], P, 0.0).astype(bool)
 
-    shared, steps = _segments(recs, phon_lists, {p: i for i, p in enumerate(inventory)},
+    pieces = [w for r in recs for w in windows(r)]
+    piece_phons = [preset.label_map.map_all([s.label for s in r.phones]) for r in pieces]
+    shared, steps = _segments(pieces, piece_phons, {p: i for i, p in enumerate(inventory)},
                               preset, options)
-    obs, mask, rest, n_data = _observations(recs, channels, steps, shared.times.shape[1],
+    obs, mask, rest, n_data = _observations(pieces, channels, steps, shared.times.shape[1],
                                             messages)
     reg = math.sqrt(options.reg_lambda) / half
     n_free = np.array([[len(ps)] for ps in params] or [[0]])
@@ -178,6 +182,40 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
         variant=preset.variant, use_shape=use_shape, n_params=P, g0=g0, x0=x0, lo=lo, hi=hi,
         half=half, batched=batched, shared=shared, n_data=n_data, messages=messages,
     )
+
+
+#: a recording with more segments than this is fitted in windows of this many segments
+WINDOW = 300
+#: segments of context on each side of a window: they shape the trajectory inside it
+#: (the dominance of a target a few segments away is not yet negligible) but have no frames
+CONTEXT = 12
+
+
+def windows(recording: Recording) -> list[Recording]:
+    """A long recording as windows of :data:`WINDOW` segments for the fit, so that its
+    memory is bounded by a window and not by the recording: each window has the frames of
+    its own segments (every frame in exactly one window) and :data:`CONTEXT` segments of
+    context on each side; all keep the recording's rest. Shorter recordings: themselves.
+    The speaker offset of a windowed recording is fitted per window."""
+    phones = recording.phones
+    if len(phones) <= WINDOW:
+        return [recording]
+    out = []
+    times = recording.times
+    for a in range(0, len(phones), WINDOW):
+        b = min(a + WINDOW, len(phones))
+        t_lo = -math.inf if a == 0 else phones[a].start
+        t_hi = math.inf if b == len(phones) else phones[b].start
+        inside = np.flatnonzero((times >= t_lo) & (times < t_hi))
+        if inside.size == 0:
+            continue
+        i0, i1 = int(inside[0]), int(inside[-1]) + 1
+        out.append(dataclasses.replace(
+            recording, t0=float(times[i0]), channels={c: v[i0:i1] for c, v in
+                                                      recording.channels.items()},
+            sensors={}, audio=None, phones=phones[max(0, a - CONTEXT): b + CONTEXT],
+            words=[], rest_override=dict(recording.rest)))
+    return out
 
 
 def resolve_bounds(bounds: Bounds) -> BoundsFn:
