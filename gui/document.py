@@ -46,6 +46,8 @@ class Document(QtCore.QObject):
     pathChanged = QtCore.Signal()
     #: another session is about to replace this one (:meth:`reset`): stop what runs on it
     aboutToReset = QtCore.Signal()
+    #: the time cursor moved (s, on the current recording's time axis)
+    cursorMoved = QtCore.Signal(float)
 
     def __init__(self, session: Session, recordings: list[Recording] | None = None,
                  parent: QtCore.QObject | None = None) -> None:
@@ -61,6 +63,7 @@ class Document(QtCore.QObject):
         self.undo_stack = QtGui.QUndoStack(self)
         self.phoneme = ""
         self.channel = ""
+        self._cursor_time = 0.0
         self._reset_selection()
 
     # -- another session, in place ----------------------------------------------------
@@ -152,6 +155,23 @@ class Document(QtCore.QObject):
 
     def history(self) -> list[HistoryEntry]:
         return list(self.session.history)
+
+    # -- the time cursor ---------------------------------------------------------------
+    @property
+    def cursor_time(self) -> float:
+        """Where the time cursor is (s, on the current recording's time axis)."""
+        return self._cursor_time
+
+    def set_cursor(self, t: float) -> None:
+        """Move the cursor to ``t``, clamped to the current recording's span; emits
+        :attr:`cursorMoved` only when it moves."""
+        rec = self.recording
+        if rec is not None:
+            t = min(max(float(t), float(rec.t0)), max(float(rec.t0), float(rec.end)))
+        t = float(t)
+        if t != self._cursor_time:
+            self._cursor_time = t
+            self.cursorMoved.emit(t)
 
     # -- selection ---------------------------------------------------------------------
     def _reset_selection(self) -> None:
