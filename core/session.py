@@ -46,7 +46,8 @@ from .loaders import load_recording
 from .mapping import ChannelMapping
 from .params import CHANNELS, PARAM_SPECS, VARIANTS
 from .preset import Preset
-from .recording import Recording, file_checksum
+from .recording import Recording, Segment, file_checksum
+from .timings import PHONES_FORMAT, phones_recording
 
 FORMAT = "coartic-session"
 SCHEMA_VERSION = 2
@@ -155,7 +156,9 @@ class RecordingRef:
     are keyed by it; the file name unless two recordings share one). ``role``: ``"fit"``
     (the refinement fits it) or ``"validate"`` (it only judges the fit). ``fit_span``:
     ``(start_s, end_s)`` of a fit recording's part used for fitting; the rest of it
-    validates (None = all of it is fitted).
+    validates (None = all of it is fitted). ``phones``: a phone sequence synthesised in the
+    session (format ``"phones"``), held inline with no file: ``path`` is then only its name,
+    and the recording has no data (see :func:`core.timings.phones_recording`).
     """
 
     path: str
@@ -167,16 +170,20 @@ class RecordingRef:
     id: str = ""
     role: str = FIT
     fit_span: tuple[float, float] | None = None
+    phones: list[Segment] | None = None
 
     @property
     def name(self) -> str:
         return Path(self.path).name
 
     def to_json(self) -> dict[str, Any]:
-        return {"id": self.id, "path": self.path, "sha256": self.sha256, "format": self.format,
-                "mapping": self.mapping, "rest_override": dict(self.rest_override),
-                "labels": self.labels, "role": self.role,
-                "fit_span": None if self.fit_span is None else list(self.fit_span)}
+        out = {"id": self.id, "path": self.path, "sha256": self.sha256, "format": self.format,
+               "mapping": self.mapping, "rest_override": dict(self.rest_override),
+               "labels": self.labels, "role": self.role,
+               "fit_span": None if self.fit_span is None else list(self.fit_span)}
+        if self.phones is not None:
+            out["phones"] = [[s.label, s.start, s.end] for s in self.phones]
+        return out
 
     @classmethod
     def from_json(cls, data: Any, where: str = "recording") -> RecordingRef:
@@ -208,13 +215,32 @@ class RecordingRef:
             if not span[1] > span[0]:
                 raise ValueError(f"{where}.fit_span: the end {span[1]:g} s is not after the "
                                  f"start {span[0]:g} s")
+        phones = data.get("phones")
+        if phones is not None:
+            phones = _phones_json(phones, f"{where}.phones")
         return cls(
             path=path, sha256=data.get("sha256"), format=data.get("format"),
             mapping=None if mapping is None else json.loads(json.dumps(mapping)),
             rest_override={str(k): _num(v, f"{where}.rest_override.{k}")
                            for k, v in rest.items()},
-            labels=data.get("labels"), id=rid, role=role, fit_span=span,
+            labels=data.get("labels"), id=rid, role=role, fit_span=span, phones=phones,
         )
+
+
+def _phones_json(data: Any, where: str) -> list[Segment]:
+    """Inline phones ``[[label, start_s, end_s], ...]``, in time order and not overlapping."""
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"{where} must be a non-empty list of [label, start_s, end_s]")
+    out: list[Segment] = []
+    for i, item in enumerate(data):
+        if (not isinstance(item, list) or len(item) != 3 or not isinstance(item[0], str)):
+            raise ValueError(f"{where}[{i}] must be [label, start_s, end_s]")
+        a, b = _num(item[1], f"{where}[{i}][1]"), _num(item[2], f"{where}[{i}][2]")
+        if not b > a or (out and a < out[-1].end - 1e-9):
+            raise ValueError(f"{where}[{i}]: {a:g}-{b:g} s is empty, backwards or overlaps "
+                             "the phone before")
+        out.append(Segment(item[0], a, b))
+    return out
 
 
 
@@ -503,9 +529,20 @@ class Session:
         self.add(ref)
         return rec
 
+    def open_phones(self, phones: list[Segment], name: str) -> tuple[RecordingRef, Recording]:
+        """A phone sequence as this session would hold it (inline, see
+        :attr:`RecordingRef.phones`): its reference (an id not yet taken) and the recording
+        without data. Nothing is added: pass the reference to :meth:`add`."""
+        rec = phones_recording(phones, name)
+        ref = RecordingRef(path=name, format=PHONES_FORMAT, phones=list(phones),
+                           id=_unique(name, (r.id for r in self.recordings)))
+        return ref, rec
+
     def load_recording(self, ref: RecordingRef, *, accept_changed: bool = False) -> Any:
         """Load one referenced recording; UserError says what is wrong (missing, changed,
         unreadable), naming the file."""
+        if ref.phones is not None:
+            return phones_recording(ref.phones, ref.path)
         path = self.resolve(ref)
         if not path.exists():
             raise UserError(f"recording not found (moved or deleted?); the session expects it "
@@ -700,7 +737,7 @@ class Session:
         target = Path(path).resolve()
         folder = target.parent
         moved = [
-            dataclasses.replace(
+            r if r.phones is not None else dataclasses.replace(
                 r, path=self._relative(self.resolve(r), folder),
                 labels=None if r.labels is None else self._relative(self.resolve(r.labels),
                                                                     folder))

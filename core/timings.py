@@ -27,7 +27,8 @@ from .atomicfile import write_atomic
 from .errors import FormatError, UserError
 from .loaders._common import check_segments, decode_text, read_bytes
 from .loaders.labelfiles import read_labels
-from .recording import Segment
+from .params import CHANNELS
+from .recording import Recording, Segment
 
 PHO_SUFFIXES = (".pho",)
 _LINE = r"[ \t]*(?:\S+[ \t]+\S+[ \t]*)?"
@@ -235,3 +236,30 @@ def pho_text(segments: Sequence[Segment]) -> str:
 def write_pho(path: str | Path, segments: Sequence[Segment]) -> None:
     """Write segments as a ``.pho`` file (see :func:`pho_text`), atomically."""
     write_atomic(path, pho_text(segments).encode("utf-8"))
+
+
+#: ``Recording.format`` of a phone sequence shown without recorded data
+PHONES_FORMAT = "phones"
+#: frames per second of such a recording's (empty) time base: where its model curves are drawn
+PHONES_RATE = 100.0
+
+
+def phones_recording(
+    phones: Sequence[Segment], name: str, channels: Iterable[str] = CHANNELS,
+    rate: float = PHONES_RATE,
+) -> Recording:
+    """A recording of ``phones`` without data, for synthesis: every channel in ``channels``
+    missing (NaN) on frames 1 / ``rate`` apart from 0 to the last phone's end, the rest
+    values 0 (the model's curves are its displacements from rest)."""
+    if not phones:
+        raise UserError("no phone segments to synthesise")
+    end = max(s.end for s in phones)
+    n = int(np.floor(end * rate + 1e-9)) + 1
+    chans = list(channels)
+    rec = Recording(
+        path=Path(name), format=PHONES_FORMAT, rate=rate,
+        channels={c: np.full(n, np.nan) for c in chans},
+        phones=list(phones), rest_override={c: 0.0 for c in chans}, source=PHONES_FORMAT)
+    rec.warnings = ["synthesised from phones: no recorded data; rest values 0 mm (the "
+                    "curves are the model's displacements from rest)"]
+    return rec
