@@ -145,3 +145,34 @@ def channels_of(recordings: Sequence[Recording], order: Sequence[str]) -> list[s
         names.update(k for k, v in rec.channels.items() if v is not None)
     known = [c for c in order if c in names]
     return known + sorted(names - set(known))
+
+
+def model_at(preset: Preset, recording: Recording, t: float,
+             channels: Sequence[str]) -> dict[str, float]:
+    """The model's displacement from rest (mm, F as the plots draw it) of each channel at
+    the instant ``t``."""
+    segs = segments_of(recording)
+    if not segs:
+        return {ch: 0.0 for ch in channels}
+    labels = [s.label for s in segs]
+    start = np.asarray([s.start for s in segs], dtype=float)
+    end = np.asarray([s.end for s in segs], dtype=float)
+    rate = metrics.recording_rate(recording, preset)
+    at = np.asarray([float(t)])
+    return {ch: float(model.evaluate(at, start, end, preset.segment_params(labels, ch, rate),
+                                     preset.variant)[0]) for ch in channels}
+
+
+def data_at(recording: Recording, t: float) -> dict[str, float]:
+    """The recorded displacement from rest (mm) of each channel at the frame nearest ``t``;
+    a channel missing there (NaN) is left out."""
+    n = recording.n_frames
+    if n == 0:
+        return {}
+    i = min(max(int(round((float(t) - recording.t0) * recording.rate)), 0), n - 1)
+    out = {}
+    for ch, values in recording.channels.items():
+        v = float(values[i])
+        if np.isfinite(v):
+            out[ch] = v - rest_value(recording, ch)
+    return out

@@ -24,6 +24,7 @@ from .error_panel import ErrorTable
 from .files import Files, settings
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
+from .mouth_preview import MouthPreview
 from .param_panel import ParamPanel
 from .plots import KEY_HTML, PlotStack
 from .recordings_panel import RecordingsPanel
@@ -61,10 +62,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.error_table = ErrorTable(self.doc, self.plots)
         self.panel = ParamPanel(self.doc)
         self.refinement = RefinePanel(self.doc, self.messages)
+        self.mouth = MouthPreview(self.doc)
         docks = [self._dock("Recordings", self.recordings, _LEFT),
                  self._dock("Error (selected recording)", self.error_table, _LEFT),
                  self._dock("Parameters", self._scrolled(self.panel), _RIGHT),
-                 self._dock("Refinement", self.refinement, _RIGHT)]
+                 self._dock("Refinement", self.refinement, _RIGHT),
+                 self._dock("Mouth preview", self.mouth, _LEFT)]
         self.action_set = ActionSet(self, self)
         follow_undo_stack(self.action_set, self.doc.undo_stack)
         self.recent_menu = QtWidgets.QMenu("Open Recent", self)

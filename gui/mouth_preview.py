@@ -1,0 +1,177 @@
+"""The mouth preview: the model's mouth and the recorded one at the document's time cursor.
+
+Two columns, *model* and *recorded*, each a frontal lip contour (opening LO, width LW) above a
+midsagittal profile (lip protrusion ULP / LLP and height ULO / LLO, jaw JO), drawn from
+:func:`core.mouth.mouth_shape` on the channels' displacements from rest at
+:attr:`Document.cursor_time`. It follows :attr:`Document.cursorMoved`, so it moves with
+whatever moves the cursor (the scrub slider under it, playback); channels the recording lacks
+are drawn at rest and named under the drawing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from core.mouth import MouthShape, mouth_shape
+from core.params import CHANNELS
+from core.timings import PHONES_FORMAT
+
+from .curves import data_at, model_at, segments_of
+from .document import Document
+
+#: the mouth opening's fill, the same in both columns (tests look for it)
+OPENING_COLOR = QtGui.QColor(70, 16, 24)
+#: (outline, lip fill) of each column: the plots' model blue and recorded dark grey
+MODEL_COLORS = (QtGui.QColor(0, 90, 181), QtGui.QColor(158, 202, 240))
+DATA_COLORS = (QtGui.QColor(40, 40, 40), QtGui.QColor(200, 200, 200))
+COLUMNS = ("model", "recorded")
+#: what each view shows (mm, x and y ranges)
+FRONTAL_RANGE = ((-36.0, 36.0), (-22.0, 22.0))
+PROFILE_RANGE = ((-20.0, 24.0), (-44.0, 36.0))
+
+
+def _polygon(points: np.ndarray) -> QtGui.QPolygonF:
+    return QtGui.QPolygonF([QtCore.QPointF(float(x), float(y)) for x, y in points])
+
+
+def _path(points: np.ndarray) -> QtGui.QPainterPath:
+    path = QtGui.QPainterPath()
+    path.addPolygon(_polygon(points))
+    return path
+
+
+class MouthView:
+    """One column: the frontal and profile views of one mouth, redrawn from a shape."""
+
+    def __init__(self, layout: pg.GraphicsLayout, column: int, title: str,
+                 colors: tuple[QtGui.QColor, QtGui.QColor]) -> None:
+        line, fill = colors
+        self.title = layout.addLabel(title, row=0, col=column, color=line.name(), size="10pt")
+        self.frontal = self._view(layout, 2, column, FRONTAL_RANGE)
+        self.profile = self._view(layout, 4, column, PROFILE_RANGE)
+        pen = QtGui.QPen(line, 0)
+        pen.setCosmetic(True)
+        pen.setWidthF(1.6)
+        self.lips = self._item(self.frontal, pen, fill)
+        self.opening = self._item(self.frontal, QtGui.QPen(QtCore.Qt.PenStyle.NoPen),
+                                  OPENING_COLOR)
+        self.upper = self._item(self.profile, pen, fill)
+        self.lower = self._item(self.profile, pen, fill)
+        self.nose = QtWidgets.QGraphicsPathItem()
+        self.nose.setPen(pen)
+        self.profile.addItem(self.nose)
+
+    @staticmethod
+    def _view(layout: pg.GraphicsLayout, row: int, col: int,
+              ranges: tuple[tuple[float, float], tuple[float, float]]) -> pg.ViewBox:
+        vb = layout.addViewBox(row=row, col=col, lockAspect=True, enableMouse=False)
+        vb.setRange(xRange=ranges[0], yRange=ranges[1], padding=0.0)
+        vb.setBackgroundColor((250, 247, 244))
+        vb.setMenuEnabled(False)
+        return vb
+
+    @staticmethod
+    def _item(vb: pg.ViewBox, pen: QtGui.QPen, fill: QtGui.QColor
+              ) -> QtWidgets.QGraphicsPolygonItem:
+        item = QtWidgets.QGraphicsPolygonItem()
+        item.setPen(pen)
+        item.setBrush(QtGui.QBrush(fill))
+        vb.addItem(item)
+        return item
+
+    def draw(self, shape: MouthShape) -> None:
+        self.lips.setPolygon(_polygon(shape.lips))
+        self.opening.setPolygon(_polygon(shape.opening))
+        self.upper.setPolygon(_polygon(shape.upper_lip))
+        self.lower.setPolygon(_polygon(shape.lower_lip))
+        self.nose.setPath(_path(shape.nose))
+
+
+class MouthPreview(QtWidgets.QWidget):
+    """The dockable preview; ``view`` is the drawing, ``slider`` scrubs the cursor (ms)."""
+
+    def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.doc = doc
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(4, 4, 4, 4)
+        self.view = pg.GraphicsLayoutWidget()
+        self.view.setBackground("w")
+        self.view.setMinimumSize(300, 300)
+        self.view.setToolTip("the mouth at the time cursor: the model (left) and the "
+                             "recording (right), each from the front and from the side; "
+                             "displacements from rest applied to a neutral mouth")
+        layout = self.view.ci
+        self.model_view = MouthView(layout, 0, "model", MODEL_COLORS)
+        self.data_view = MouthView(layout, 1, "recorded", DATA_COLORS)
+        for row, text in ((1, "front"), (3, "side (facing right)")):
+            layout.addLabel(text, row=row, col=0, colspan=2, color="#777", size="8pt")
+        lay.addWidget(self.view, 1)
+        row = QtWidgets.QHBoxLayout()
+        self.slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+        self.slider.setToolTip("move the time cursor (ms)")
+        self.time_label = QtWidgets.QLabel()
+        self.time_label.setMinimumWidth(150)
+        row.addWidget(self.slider, 1)
+        row.addWidget(self.time_label)
+        lay.addLayout(row)
+        self.note = QtWidgets.QLabel()
+        self.note.setWordWrap(True)
+        self.note.setStyleSheet("color: #555; font-size: 9pt")
+        lay.addWidget(self.note)
+        self.slider.valueChanged.connect(lambda ms: self.doc.set_cursor(ms / 1000.0))
+        doc.cursorMoved.connect(self._on_cursor)
+        doc.changed.connect(lambda _ph, _ch: self.redraw())
+        doc.recordingsChanged.connect(self._on_recordings)
+        self._on_recordings()
+
+    # -- reactions ------------------------------------------------------------------------
+    def _on_recordings(self) -> None:
+        rec = self.doc.recording
+        with QtCore.QSignalBlocker(self.slider):
+            if rec is None:
+                self.slider.setRange(0, 0)
+            else:
+                self.slider.setRange(int(round(rec.t0 * 1000)), int(round(rec.end * 1000)))
+        self.doc.set_cursor(self.doc.cursor_time)  # clamp to this recording
+        self._on_cursor(self.doc.cursor_time)
+
+    def _on_cursor(self, t: float) -> None:
+        with QtCore.QSignalBlocker(self.slider):
+            self.slider.setValue(int(round(t * 1000)))
+        self.redraw()
+
+    def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802 (Qt API)
+        super().showEvent(ev)
+        self.redraw()
+
+    # -- drawing --------------------------------------------------------------------------
+    def redraw(self) -> None:
+        """Draw both mouths at the cursor (skipped while the preview is hidden)."""
+        if not self.isVisible():
+            return
+        rec = self.doc.recording
+        t = self.doc.cursor_time
+        if rec is None:
+            self.model_view.draw(mouth_shape({}))
+            self.data_view.draw(mouth_shape({}))
+            self.time_label.setText("no recording")
+            self.note.setText("")
+            return
+        model = model_at(self.doc.preset, rec, t, CHANNELS)
+        data = data_at(rec, t)
+        self.model_view.draw(mouth_shape(model))
+        self.data_view.draw(mouth_shape(data))
+        phone = next((s.label for s in segments_of(rec) if s.start <= t < s.end), "")
+        self.time_label.setText(f"{t:.3f} s" + (f"  {phone}" if phone else ""))
+        self.note.setText(self._missing_text(rec, data))
+
+    def _missing_text(self, rec: object, data: dict[str, float]) -> str:
+        if getattr(rec, "format", "") == PHONES_FORMAT:
+            return "recorded: none (synthesised from phones): drawn at rest"
+        lacking = [c for c in CHANNELS if c not in data]
+        if not lacking:
+            return ""
+        return f"recorded: no {', '.join(lacking)} here: drawn at rest"
