@@ -21,6 +21,7 @@ from . import audio, backend
 from .actions import ActionSet, follow_undo_stack
 from .document import Document
 from .error_panel import ErrorTable
+from .export_dialog import ExportDialog, open_export_dialog
 from .files import Files, settings
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
@@ -29,6 +30,7 @@ from .param_panel import ParamPanel
 from .plots import KEY_HTML, PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
+from .synth_dialog import SynthDialog, open_synth_dialog
 
 _LEFT = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
 _RIGHT = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
@@ -116,6 +118,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc = self.doc
         doc.selectionChanged.connect(self._show_selection)
         doc.recordingsChanged.connect(self._update_audio)
+        doc.recordingsChanged.connect(self.action_set.refresh)
         doc.aboutToReset.connect(self.player.stop)
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
@@ -177,6 +180,14 @@ class MainWindow(QtWidgets.QMainWindow):
             self.plots.set_cursor(None)
 
     # ================================================================ dialogs, events
+    def synthesise(self) -> SynthDialog:
+        """*File -> Synthesise from phones...* (the dialog is returned open)."""
+        return open_synth_dialog(self, self.doc, self.messages)
+
+    def export_animation(self) -> ExportDialog:
+        """*File -> Export animation...* (the dialog is returned open)."""
+        return open_export_dialog(self, self.doc, self.messages)
+
     def open_session(self, path: str | Path) -> bool:
         """Open a session file (see :meth:`Files.open_session`)."""
         return self.files.open_session(path)
