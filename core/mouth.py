@@ -33,7 +33,6 @@ class NeutralMouth:
     upper_lip_mm: float = 9.0  # upper lip's height (vermilion) at the centre
     lower_lip_mm: float = 10.0
     edge_x_mm: float = 10.0  # profile: how far forward the lips' edges are
-    lip_depth_mm: float = 8.0  # profile: from a lip's edge back into the mouth
     chin_x_mm: float = 8.0
     chin_y_mm: float = -30.0
 
@@ -41,6 +40,8 @@ class NeutralMouth:
 NEUTRAL = NeutralMouth()
 
 #: the nose in the profile (mm, x forward, y up), down to the subnasale
+#: the profile's cut through the head (mm behind the face)
+CUT_X = -6.0
 NOSE = np.array([[-2.0, 34.0], [9.0, 28.0], [15.0, 22.0], [12.0, 19.0], [6.0, 18.0]])
 
 
@@ -91,16 +92,16 @@ def mouth_shape(displacement: Mapping[str, float], neutral: NeutralMouth = NEUTR
     ux = n.edge_x_mm + _d(displacement, "ULP")
     lx = n.edge_x_mm + _d(displacement, "LLP")
     cx, cy = n.chin_x_mm, n.chin_y_mm - _d(displacement, "JO")
-    back = ux - n.lip_depth_mm  # where the cut through the head is drawn
+    back = CUT_X  # where the profile's cut through the head is drawn
     hu, hl = n.upper_lip_mm, n.lower_lip_mm
     sub = NOSE[-1]  # the upper lip hangs from the nose (subnasale), which does not move
     upper = np.array([
         sub, [0.5 * (sub[0] + ux) + 1.0, uy + 1.1 * hu], [ux + 1.5, uy + 0.5 * hu],
         [ux, uy], [back, uy], [back, sub[1]], sub])
-    lback = lx - n.lip_depth_mm
+    lback = CUT_X
     lower = np.array([
         [lback, ly], [lx, ly], [lx + 1.5, ly - 0.5 * hl], [lx - 1.0, ly - hl],
         [0.5 * (lx + cx) - 3.0, 0.5 * (ly - hl + cy)], [cx + 1.0, cy + 4.0], [cx, cy],
-        [cx - 4.0, cy - 5.0], [cx - 14.0, cy - 7.0], [lback, cy - 7.0], [lback, ly]])
+        [cx - 4.0, cy - 5.0], [cx - 12.0, cy - 7.0], [lback, cy - 7.0], [lback, ly]])
     return MouthShape(opening, width, lips, hole, NOSE.copy(), upper, lower, (ux, uy),
                       (lx, ly), (cx, cy))

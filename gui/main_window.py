@@ -125,6 +125,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.undo_stack.indexChanged.connect(self._update_title)
         self.refinement.stateChanged.connect(self.action_set.refresh)
         self.player.positionChanged.connect(self.plots.set_cursor)
+        doc.cursorMoved.connect(self.plots.set_cursor)
         self.player.stateChanged.connect(self._on_play_state)
         self._update_title()
         self._update_audio()

@@ -29,7 +29,7 @@ DATA_COLORS = (QtGui.QColor(40, 40, 40), QtGui.QColor(200, 200, 200))
 COLUMNS = ("model", "recorded")
 #: what each view shows (mm, x and y ranges)
 FRONTAL_RANGE = ((-36.0, 36.0), (-22.0, 22.0))
-PROFILE_RANGE = ((-20.0, 24.0), (-44.0, 36.0))
+PROFILE_RANGE = ((-8.0, 20.0), (-40.0, 35.0))
 
 
 def _polygon(points: np.ndarray) -> QtGui.QPolygonF:
@@ -51,6 +51,15 @@ class MouthView:
         self.title = layout.addLabel(title, row=0, col=column, color=line.name(), size="10pt")
         self.frontal = self._view(layout, 2, column, FRONTAL_RANGE)
         self.profile = self._view(layout, 4, column, PROFILE_RANGE)
+        rest_pen = QtGui.QPen(QtGui.QColor(150, 150, 150), 0, QtCore.Qt.PenStyle.DashLine)
+        rest_pen.setCosmetic(True)
+        rest = mouth_shape({})  # the neutral mouth, dashed behind: what moved from rest
+        for vb, outline in ((self.frontal, rest.lips), (self.profile, rest.upper_lip),
+                            (self.profile, rest.lower_lip)):
+            ghost = QtWidgets.QGraphicsPathItem(_path(outline))
+            ghost.setPen(rest_pen)
+            ghost.setZValue(10)
+            vb.addItem(ghost)
         pen = QtGui.QPen(line, 0)
         pen.setCosmetic(True)
         pen.setWidthF(1.6)
@@ -99,7 +108,7 @@ class MouthPreview(QtWidgets.QWidget):
         lay.setContentsMargins(4, 4, 4, 4)
         self.view = pg.GraphicsLayoutWidget()
         self.view.setBackground("w")
-        self.view.setMinimumSize(300, 300)
+        self.view.setMinimumSize(250, 300)
         self.view.setToolTip("the mouth at the time cursor: the model (left) and the "
                              "recording (right), each from the front and from the side; "
                              "displacements from rest applied to a neutral mouth")
@@ -108,6 +117,8 @@ class MouthPreview(QtWidgets.QWidget):
         self.data_view = MouthView(layout, 1, "recorded", DATA_COLORS)
         for row, text in ((1, "front"), (3, "side (facing right)")):
             layout.addLabel(text, row=row, col=0, colspan=2, color="#777", size="8pt")
+        layout.layout.setRowStretchFactor(2, 2)
+        layout.layout.setRowStretchFactor(4, 3)
         lay.addWidget(self.view, 1)
         row = QtWidgets.QHBoxLayout()
         self.slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
