@@ -138,6 +138,10 @@ class MouthPreview(QtWidgets.QWidget):
         doc.recordingsChanged.connect(self._on_recordings)
         self._on_recordings()
 
+    def sizeHint(self) -> QtCore.QSize:  # noqa: N802 (Qt API)
+        """A fixed hint: the dock's width never waits on the drawing's own layout."""
+        return QtCore.QSize(260, 380)
+
     # -- reactions ------------------------------------------------------------------------
     def _on_recordings(self) -> None:
         rec = self.doc.recording
