@@ -21,13 +21,16 @@ from . import audio, backend
 from .actions import ActionSet, follow_undo_stack
 from .document import Document
 from .error_panel import ErrorTable
+from .export_dialog import ExportDialog, open_export_dialog
 from .files import Files, settings
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
+from .mouth_preview import MouthPreview
 from .param_panel import ParamPanel
 from .plots import KEY_HTML, PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
+from .synth_dialog import SynthDialog, open_synth_dialog
 
 _LEFT = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
 _RIGHT = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
@@ -61,10 +64,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.error_table = ErrorTable(self.doc, self.plots)
         self.panel = ParamPanel(self.doc)
         self.refinement = RefinePanel(self.doc, self.messages)
+        self.mouth = MouthPreview(self.doc)
         docks = [self._dock("Recordings", self.recordings, _LEFT),
                  self._dock("Error (selected recording)", self.error_table, _LEFT),
                  self._dock("Parameters", self._scrolled(self.panel), _RIGHT),
-                 self._dock("Refinement", self.refinement, _RIGHT)]
+                 self._dock("Refinement", self.refinement, _RIGHT),
+                 self._dock("Mouth preview", self.mouth, _LEFT)]
         self.action_set = ActionSet(self, self)
         follow_undo_stack(self.action_set, self.doc.undo_stack)
         self.recent_menu = QtWidgets.QMenu("Open Recent", self)
@@ -113,12 +118,14 @@ class MainWindow(QtWidgets.QMainWindow):
         doc = self.doc
         doc.selectionChanged.connect(self._show_selection)
         doc.recordingsChanged.connect(self._update_audio)
+        doc.recordingsChanged.connect(self.action_set.refresh)
         doc.aboutToReset.connect(self.player.stop)
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
         doc.undo_stack.indexChanged.connect(self._update_title)
         self.refinement.stateChanged.connect(self.action_set.refresh)
         self.player.positionChanged.connect(self.plots.set_cursor)
+        doc.cursorMoved.connect(self.plots.set_cursor)
         self.player.stateChanged.connect(self._on_play_state)
         self._update_title()
         self._update_audio()
@@ -174,6 +181,14 @@ class MainWindow(QtWidgets.QMainWindow):
             self.plots.set_cursor(None)
 
     # ================================================================ dialogs, events
+    def synthesise(self) -> SynthDialog:
+        """*File -> Synthesise from phones...* (the dialog is returned open)."""
+        return open_synth_dialog(self, self.doc, self.messages)
+
+    def export_animation(self) -> ExportDialog:
+        """*File -> Export animation...* (the dialog is returned open)."""
+        return open_export_dialog(self, self.doc, self.messages)
+
     def open_session(self, path: str | Path) -> bool:
         """Open a session file (see :meth:`Files.open_session`)."""
         return self.files.open_session(path)
