@@ -10,7 +10,7 @@ Folds over the bundled labelled recordings (HPRC F01, EMU 0020, MOCHA fsew0 001)
   other way round (the same speakers, speech not seen).
 
 Per fold three presets are judged on the test part: the unrefined seed (the demo preset),
-the plain refinement (per-phoneme values, lambda = 0, the session's free parameters, no
+the plain refinement (per-phoneme values, lambda = 0, targets and dominance free, no
 speaker adaptation, no selection) and the selected refinement (what Refine gives with the
 demo session's settings: speaker-adaptive, model selection on validation parts held out of
 the fold's training recordings, :mod:`core.selection`). Reported per channel: the raw RMSE
@@ -39,7 +39,7 @@ from core.preset import Preset  # noqa: E402
 from core.recording import Recording  # noqa: E402
 from core.refine import refine  # noqa: E402
 from core.selection import MARGIN, select  # noqa: E402
-from core.session import Session  # noqa: E402
+from core.session import Session, default_bound  # noqa: E402
 
 Part = tuple[str, Recording]
 
@@ -80,6 +80,16 @@ def folds(pairs: list[Part]) -> list[tuple[str, list[Part], list[Part]]]:
     return out
 
 
+def plain_bounds(session: Session):
+    """The session's bounds with the default free parameters (targets, dominance rates and
+    exponents) free: what a plain refinement fits."""
+    def bound(phoneme: str, channel: str, name: str):
+        return replace(session.bound(phoneme, channel, name),
+                       free=default_bound(phoneme, channel, name).free)
+
+    return bound
+
+
 def judge(preset: Preset, parts: list[Part], channels: list[str]
           ) -> list[tuple[str, str, metrics.ErrorStats]]:
     rows = []
@@ -102,8 +112,8 @@ def main() -> int:
     labelled = [(ref.id, rec) for ref, rec in pairs if rec.phones]
     channels = list(args.channels)
     settings = session.settings
-    plain = replace(RefineOptions.from_settings(settings, channels),
-                    reg_lambda=0.0, tie="phoneme", adapt_offset=False)
+    plain = replace(RefineOptions.from_settings(settings, channels), reg_lambda=0.0,
+                    tie="phoneme", adapt_offset=False, guard_validation=False)
     product = RefineOptions.from_settings(settings, channels)
     results: dict[str, list[tuple[str, str, str, metrics.ErrorStats]]] = {}
     times: dict[str, list[float]] = {"plain": [], "selected": []}
@@ -113,7 +123,7 @@ def main() -> int:
         results.setdefault("seed", []).extend(
             (label, n, c, e) for n, c, e in judge(session.preset, test, channels))
         t0 = time.perf_counter()
-        res = refine([r for _, r in fit], session.preset, session, plain,
+        res = refine([r for _, r in fit], session.preset, plain_bounds(session), plain,
                      names=[n for n, _ in fit])
         times["plain"].append(time.perf_counter() - t0)
         results.setdefault("plain", []).extend(
