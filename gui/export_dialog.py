@@ -17,7 +17,7 @@ from core.recording import Recording
 
 from .document import Document
 from .messages import Messages
-from .synth_dialog import unknown_symbols
+from .synth_dialog import add_footer, unknown_symbols
 
 #: the file suffix and dialog filter of each format
 SUFFIXES = {"csv": ".csv", "fap": ".fap", "livelink": ".csv"}
@@ -61,15 +61,7 @@ class ExportDialog(QtWidgets.QDialog):
         form.addRow("Mapping", self._with_browse(self.mapping, self._browse_mapping))
         self.out = QtWidgets.QLineEdit()
         form.addRow("File", self._with_browse(self.out, self._browse_out))
-        self.message = QtWidgets.QLabel()
-        self.message.setWordWrap(True)
-        form.addRow(self.message)
-        self.buttons = QtWidgets.QDialogButtonBox(
-            QtWidgets.QDialogButtonBox.StandardButton.Ok
-            | QtWidgets.QDialogButtonBox.StandardButton.Cancel)
-        self.buttons.accepted.connect(self.accept)
-        self.buttons.rejected.connect(self.reject)
-        form.addRow(self.buttons)
+        self.message, self.buttons = add_footer(self, form)
         self.format.currentIndexChanged.connect(self._on_format)
         self._on_format()
         self.resize(560, self.sizeHint().height())

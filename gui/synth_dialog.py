@@ -29,6 +29,21 @@ def unknown_symbols(preset: Preset, labels: list[str]) -> list[str]:
     return [m for m in preset.missing(labels) if m != REST]
 
 
+def add_footer(dialog: QtWidgets.QDialog, form: QtWidgets.QFormLayout
+               ) -> tuple[QtWidgets.QLabel, QtWidgets.QDialogButtonBox]:
+    """A dialog's last rows: a wrapping message line (what is wrong with the input) and
+    OK / Cancel wired to accept and reject."""
+    message = QtWidgets.QLabel()
+    message.setWordWrap(True)
+    form.addRow(message)
+    buttons = QtWidgets.QDialogButtonBox(QtWidgets.QDialogButtonBox.StandardButton.Ok
+                                         | QtWidgets.QDialogButtonBox.StandardButton.Cancel)
+    buttons.accepted.connect(dialog.accept)
+    buttons.rejected.connect(dialog.reject)
+    form.addRow(buttons)
+    return message, buttons
+
+
 @dataclass
 class Phones:
     """What the dialog read: the phones (rate scale applied), a name, the notes to show."""
@@ -75,15 +90,7 @@ class SynthDialog(QtWidgets.QDialog):
         self.name = QtWidgets.QLineEdit()
         self.name.setPlaceholderText("default: the file's name, or 'typed phones'")
         form.addRow("Name", self.name)
-        self.message = QtWidgets.QLabel()
-        self.message.setWordWrap(True)
-        form.addRow(self.message)
-        self.buttons = QtWidgets.QDialogButtonBox(
-            QtWidgets.QDialogButtonBox.StandardButton.Ok
-            | QtWidgets.QDialogButtonBox.StandardButton.Cancel)
-        self.buttons.accepted.connect(self.accept)
-        self.buttons.rejected.connect(self.reject)
-        form.addRow(self.buttons)
+        self.message, self.buttons = add_footer(self, form)
         self.resize(560, self.sizeHint().height())
 
     def _browse(self) -> None:
