@@ -17,6 +17,9 @@ if TYPE_CHECKING:
 #: the solver backends (see :func:`core.solvers.solver_for`)
 BACKENDS = ("jaxopt", "scipy")
 
+#: the relative spread of speech rates over which a fit frees the targets' rate dependence
+RATE_SPREAD = 0.1
+
 #: how a refinement shares values between phonemes: each its own, or per phoneme class
 TIES = ("phoneme", "class")
 
@@ -68,6 +71,17 @@ class RefineOptions:
     tie_level: str = "narrow"
     adapt_offset: bool | None = None
     guard_validation: bool = True
+    fit_rate: bool | None = None
+
+    def rates_fitted(self, rates: list[float]) -> bool:
+        """Whether the fit frees every phoneme's ``T_rate`` (how its target follows the speech
+        rate, SPEC section 1): :attr:`fit_rate`, or (None) when the fitted recordings' rates
+        differ by more than :data:`RATE_SPREAD` of their mean."""
+        if self.fit_rate is not None:
+            return self.fit_rate
+        if len(rates) < 2:
+            return False
+        return (max(rates) - min(rates)) > RATE_SPREAD * (sum(rates) / len(rates))
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -137,6 +151,8 @@ class RefineOptions:
         if self.tie_level not in LEVELS:
             raise ValueError(f"tie_level must be one of {', '.join(LEVELS)}, "
                              f"not {self.tie_level!r}")
+        if self.fit_rate is not None and not isinstance(self.fit_rate, bool):
+            raise ValueError(f"fit_rate must be true, false or null, not {self.fit_rate!r}")
         if not isinstance(self.guard_validation, bool):
             raise ValueError(f"guard_validation must be true or false, "
                              f"not {self.guard_validation!r}")

@@ -136,6 +136,10 @@ def make_demo(preset: Preset) -> Session:
         b = demo.bound(WILDCARD, WILDCARD, name)
         demo.set_bound(WILDCARD, WILDCARD, name, ParamBound(b.lower, b.upper, False, b.trust))
     demo.settings.reg_lambda = 10.0
+    # the three speakers' rates differ (12.2, 8.3 and 10.6 phones/s) mostly by language and
+    # by EMU's long final /n/, not by how fast one speaker talks: the targets' rate
+    # dependence is not fitted (on it: validation LO 2.75 mm instead of 2.70, twice the time)
+    demo.settings.fit_rate = False
     return demo
 
 

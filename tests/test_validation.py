@@ -241,3 +241,30 @@ def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_
     result = refine([long], hprc_session.preset, hprc_session, options)
     name = next(iter(result.after))
     assert result.ok and result.after[name]["LO"].rmse_mm < result.before[name]["LO"].rmse_mm
+
+
+def test_recordings_at_different_rates_fit_how_the_targets_follow_the_rate(hprc_session,
+                                                                          hprc_recording):
+    """The real sentence and the same sentence spoken 25 % faster (its labels and frames
+    compressed): their rates differ, so the fit frees T_rate and sets the preset's rate_ref
+    to the mean rate; at one rate it does not."""
+    rec = hprc_recording
+    fast_phones = [replace(s, start=s.start / 1.25, end=s.end / 1.25) for s in rec.phones]
+    fast = replace(rec, rate=rec.rate * 1.25, phones=fast_phones, words=[], sensors={},
+                   audio=None, rest_override=dict(rec.rest))
+    from core.refine import with_rate_reference
+
+    options = RefineOptions.from_settings(hprc_session.settings, LO)
+    assert hprc_session.preset.rate_ref is None
+    seed = with_rate_reference(hprc_session.preset, [rec, fast], options)
+    rates = [metrics.recording_rate(r, hprc_session.preset) for r in (rec, fast)]
+    assert rates[1] == pytest.approx(1.25 * rates[0])
+    assert seed.rate_ref == pytest.approx(sum(rates) / 2, abs=1e-3)
+    prob = prepare_problem([rec, fast], seed, hprc_session, options, names=["normal", "fast"])
+    free = {k.name for k in prob.free}
+    assert {"T", "T_rate"} <= free
+    assert all(k.phoneme != "#" for k in prob.free if k.name == "T_rate")
+    one = with_rate_reference(hprc_session.preset, [rec], options)
+    assert one.rate_ref is None
+    alone = prepare_problem([rec], one, hprc_session, options)
+    assert "T_rate" not in {k.name for k in alone.free}

@@ -59,7 +59,7 @@ from .result import BOUND_SIDES, RefineResult, statistics, where_they_ended
 __all__ = [
     "BOUND_SIDES", "Batched", "Bounds", "BoundsFn", "FreeParam", "ParamKey", "Problem",
     "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "errors_on",
-    "prepare_problem", "problem_functions", "refine", "shared_arrays",
+    "prepare_problem", "problem_functions", "refine", "shared_arrays", "with_rate_reference",
 ]
 
 ProgressFn = Callable[[dict[str, Any]], Any]
@@ -106,7 +106,7 @@ def refine(
     """
     t0 = time.perf_counter()
     options = options or RefineOptions()
-    seed = preset.copy()
+    seed = with_rate_reference(preset, recordings, options)
     if problem is None:
         problem = prepare_problem(recordings, seed, bounds, options, names, anchor)
     if solver is None:
@@ -133,6 +133,20 @@ def refine(
     proposal.provenance["refined"] = {"time": now_iso(), "status": sol.status.value,
                                       "channels": list(channels), "backend": solver.backend}
     return run.finish(proposal, sol.status, message, sol, g_best, per_channel, rows)
+
+
+def with_rate_reference(preset: Preset, recordings: Sequence[Recording],
+                        options: RefineOptions) -> Preset:
+    """A copy of ``preset``; when the fit frees ``T_rate`` (``options.rates_fitted``) and the
+    preset has no ``rate_ref``, the recordings' mean speech rate becomes it (the rate at
+    which the targets are the preset's ``T``)."""
+    seed = preset.copy()
+    if seed.rate_ref is None:
+        rates = [r for r in (metrics.recording_rate(x, seed) for x in recordings if x.phones)
+                 if r is not None]
+        if options.rates_fitted(rates):
+            seed.rate_ref = round(sum(rates) / len(rates), 3)
+    return seed
 
 
 def _starts(problem: Problem, options: RefineOptions) -> np.ndarray:

@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import metrics
+from ..labels import REST
 from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
 from ..phonemes import tie_key
@@ -142,6 +143,8 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     inventory = sorted({p for pl in phon_lists for p in pl})
     channels = _fitted_channels(options.channels, recs, messages)
 
+    rates = [r for r in (metrics.recording_rate(x, preset) for x in recs) if r is not None]
+    free_rate = options.rates_fitted(rates) and preset.rate_ref is not None
     n_ph = max(len(inventory), 1)
     base = np.zeros((len(channels), K, n_ph))
     fidx = np.full((len(channels), K, n_ph), -1, dtype=np.int64)
@@ -150,7 +153,8 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
         present = {p for r, pl in zip(recs, phon_lists, strict=True) if _has_data(r, ch)
                    for p in pl}
         params.append(_channel_params(ch, inventory, present, preset, anchor or preset,
-                                      bound_of, options, base[c], fidx[c], messages))
+                                      bound_of, options, base[c], fidx[c], messages,
+                                      free_rate))
     P = max([len(ps) for ps in params] + [1])
     fidx = np.where(fidx < 0, P, fidx)  # P = "fixed" (one past the vector)
     g0 = _pad([[p.g0 for p in ps] for ps in params], P, 0.0)
@@ -291,12 +295,13 @@ def _trust_half(name: str, b: ParamBound, options: RefineOptions) -> float:
 
 def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset: Preset,
                     anchor: Preset, bound_of: BoundsFn, options: RefineOptions,
-                    base: np.ndarray, fidx: np.ndarray, messages: list[str]) -> list[FreeParam]:
+                    base: np.ndarray, fidx: np.ndarray, messages: list[str],
+                    free_rate: bool = False) -> list[FreeParam]:
     """The free parameters of one channel, in vector order; fills the channel's table of
     starting values ``base`` (K, n_phonemes) and vector indices ``fidx`` (K, n_phonemes) in
     place. With ``options.tie == "class"`` the phonemes of one class share a parameter (its
     seed the mean of theirs in internal coordinates), which also sets the preset's other
-    members of that class."""
+    members of that class. ``free_rate``: every phoneme's ``T_rate`` is free too."""
     groups: dict[tuple[str, str], list[tuple[int, str]]] = {}  # (group, name) -> members
     for j, ph in enumerate(inventory):
         vals = preset.params(ph, ch)
@@ -306,7 +311,9 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset
             continue
         for name in PARAM_NAMES:
             b = bound_of(ph, ch, name)
-            if not b.free or (name == "T_rate" and preset.rate_ref is None):
+            if name == "T_rate" and (preset.rate_ref is None or ph == REST):
+                continue
+            if not (b.free or (name == "T_rate" and free_rate)):
                 continue
             groups.setdefault((_group(ph, options), name), []).append((j, ph))
     out: list[FreeParam] = []
