@@ -93,41 +93,46 @@ class Solver(Protocol):
               progress: ProgressFn | None = None) -> Solution: ...
 
 
+class _BoxSolver:
+    """What the solvers share: :meth:`solve` checks the inputs, then runs :meth:`_run`."""
+
+    backend: ClassVar[str]
+
+    def solve(self, residual_fn: ResidualFn, x0: np.ndarray, lower: np.ndarray,
+              upper: np.ndarray, *, jac_fn: ResidualFn | None = None, batched: Any = None,
+              shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
+              ftol: float = 1e-9, cancel: threading.Event | None = None,
+              progress: ProgressFn | None = None) -> Solution:
+        """See :class:`Solver`."""
+        x0, lower, upper, batched, shared = _check_inputs(x0, lower, upper, batched, shared)
+        return self._run(residual_fn, jac_fn, x0, lower, upper, batched, shared, max_iter,
+                         max_time_s, ftol, cancel, progress)
+
+    def _run(self, *args: Any) -> Solution:
+        raise NotImplementedError
+
+
 @dataclass(frozen=True)
-class LevenbergMarquardt:
+class LevenbergMarquardt(_BoxSolver):
     """Levenberg-Marquardt (jaxopt) on the sin bound transform; ``max_iter`` caps iterations.
     ``damping``: the initial damping, relative to the largest diagonal entry of J^T J."""
 
     damping: float = 1e-6
     backend: ClassVar[str] = "jaxopt"
 
-    def solve(self, residual_fn: ResidualFn, x0: np.ndarray, lower: np.ndarray,
-              upper: np.ndarray, *, jac_fn: ResidualFn | None = None, batched: Any = None,
-              shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
-              ftol: float = 1e-9, cancel: threading.Event | None = None,
-              progress: ProgressFn | None = None) -> Solution:
-        """See :class:`Solver`."""
-        x0, lower, upper, batched, shared = _check_inputs(x0, lower, upper, batched, shared)
-        return _solve_jaxopt(residual_fn, jac_fn, x0, lower, upper, batched, shared,
-                             max_iter, max_time_s, ftol, cancel, progress, self.damping)
+    def _run(self, *args: Any) -> Solution:
+        return _solve_jaxopt(*args, self.damping)
 
 
 @dataclass(frozen=True)
-class TrustRegionReflective:
+class TrustRegionReflective(_BoxSolver):
     """scipy's trust-region reflective least squares with the jax Jacobian; ``max_iter`` caps
     residual evaluations."""
 
     backend: ClassVar[str] = "scipy"
 
-    def solve(self, residual_fn: ResidualFn, x0: np.ndarray, lower: np.ndarray,
-              upper: np.ndarray, *, jac_fn: ResidualFn | None = None, batched: Any = None,
-              shared: Any = None, max_iter: int = 200, max_time_s: float | None = None,
-              ftol: float = 1e-9, cancel: threading.Event | None = None,
-              progress: ProgressFn | None = None) -> Solution:
-        """See :class:`Solver`."""
-        x0, lower, upper, batched, shared = _check_inputs(x0, lower, upper, batched, shared)
-        return _solve_scipy(residual_fn, jac_fn, x0, lower, upper, batched, shared,
-                            max_iter, max_time_s, ftol, cancel, progress)
+    def _run(self, *args: Any) -> Solution:
+        return _solve_scipy(*args)
 
 
 #: backend names (as sessions store them) and their solvers
