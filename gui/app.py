@@ -11,8 +11,8 @@ import pyqtgraph as pg
 from PySide6 import QtWidgets
 
 import core
+from core.session import Session
 
-from . import backend
 from .document import Document
 from .main_thread import collect_garbage_on_the_main_thread
 from .main_window import MainWindow
@@ -46,7 +46,7 @@ def build_window(paths: list[str | Path], *, autosave: bool = True) -> MainWindo
 
     ``autosave=False`` is a non-interactive run (a screenshot, a benchmark): no question is
     asked, and the user's autosaves are neither written nor deleted."""
-    win = MainWindow(Document(backend.new_session()), autosave=autosave, interactive=autosave)
+    win = MainWindow(Document(Session.new()), autosave=autosave, interactive=autosave)
     if not paths:
         demo = demo_session()
         if demo.exists():

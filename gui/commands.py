@@ -7,14 +7,20 @@ into a single undo step. A target drag previews without the stack and pushes one
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
+from typing import TYPE_CHECKING
 
 from PySide6 import QtGui
 
+from core.options import RefineOptions
 from core.preset import Preset
+from core.recording import Recording
+from core.session import ParamBound, RecordingRef
 
-from . import backend
 from .document import Document
+
+if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
+    from core.refine import RefineResult
 
 _SET_PARAM_ID = 1001
 
@@ -75,8 +81,8 @@ class MoveTarget(QtGui.QUndoCommand):
 class SetBound(QtGui.QUndoCommand):
     """Change a parameter's refinement bounds or its free/fixed flag."""
 
-    def __init__(self, doc: Document, phoneme: str, channel: str, name: str, old: Any,
-                 new: Any, text: str) -> None:
+    def __init__(self, doc: Document, phoneme: str, channel: str, name: str, old: ParamBound,
+                 new: ParamBound, text: str) -> None:
         super().__init__(text)
         self.doc, self.phoneme, self.channel, self.name = doc, phoneme, channel, name
         self.old, self.new = old, new
@@ -117,52 +123,81 @@ class ReplacePreset(QtGui.QUndoCommand):
 
 
 class DecideProposal(QtGui.QUndoCommand):
-    """Accept a refinement (apply its preset) or reject it; both append to the history."""
+    """Accept a refinement (its proposal becomes the session's values) or reject it, through
+    :meth:`core.session.Session.accept` / :meth:`~core.session.Session.reject`; undo restores
+    the preset and the history as they were."""
 
-    def __init__(self, doc: Document, result: Any, accepted: bool) -> None:
+    def __init__(self, doc: Document, result: RefineResult, accepted: bool) -> None:
         super().__init__("accept refinement" if accepted else "reject refinement")
         self.doc, self.accepted = doc, accepted
+        self.entry = result.history_entry()
         self.old_preset = doc.preset.copy()
-        self.new_preset = result.proposal.copy() if accepted else None
         self.old_history = list(doc.history())
-        entry = backend.history_entry(doc.session, result, accepted)
-        self.new_history = self.old_history + [entry]
 
     def redo(self) -> None:
-        if self.new_preset is not None:
-            self.doc.apply_preset(self.new_preset)
-        self.doc.apply_history(list(self.new_history))
+        self.doc.decide(self.entry, self.accepted)
 
     def undo(self) -> None:
-        if self.new_preset is not None:
-            self.doc.apply_preset(self.old_preset)
+        self.entry.accepted = None
+        self.doc.apply_preset(self.old_preset)
         self.doc.apply_history(list(self.old_history))
 
 
 class AddRecording(QtGui.QUndoCommand):
-    """Add a loaded recording and its session reference (from :func:`backend.detach_recording`)."""
+    """Add a recording and its session reference (from
+    :meth:`core.session.Session.open_recording`)."""
 
-    def __init__(self, doc: Document, recording: Any, ref: Any) -> None:
-        super().__init__(f"add recording {getattr(recording, 'path', '')}")
-        self.doc, self.recording, self.ref = doc, recording, ref
-        self.index = len(doc.recordings)
+    def __init__(self, doc: Document, ref: RecordingRef, recording: Recording) -> None:
+        super().__init__(f"add recording {recording.path.name}")
+        self.doc, self.ref, self.recording = doc, ref, recording
+        self.index = len(doc.pairs)
 
     def redo(self) -> None:
-        self.doc.insert_recording(self.index, self.recording, self.ref)
+        self.doc.insert_recording(self.index, self.ref, self.recording)
 
     def undo(self) -> None:
-        _, self.ref = self.doc.remove_recording(self.index)
+        self.ref, self.recording = self.doc.remove_recording(self.index)
 
 
 class RemoveRecording(QtGui.QUndoCommand):
     def __init__(self, doc: Document, index: int) -> None:
-        super().__init__(f"remove recording {getattr(doc.recordings[index], 'path', '')}")
         self.doc, self.index = doc, index
-        self.recording: Any = None
-        self.ref: Any = None
+        self.ref, self.recording = doc.pairs[index]
+        super().__init__(f"remove recording {self.recording.path.name}")
 
     def redo(self) -> None:
-        self.recording, self.ref = self.doc.remove_recording(self.index)
+        self.ref, self.recording = self.doc.remove_recording(self.index)
 
     def undo(self) -> None:
-        self.doc.insert_recording(self.index, self.recording, self.ref)
+        self.doc.insert_recording(self.index, self.ref, self.recording)
+
+
+class SetRecordingRef(QtGui.QUndoCommand):
+    """Change how the session uses a recording: its role (fit / validate), its fit span."""
+
+    def __init__(self, doc: Document, index: int, new: RecordingRef, text: str) -> None:
+        super().__init__(text)
+        self.doc, self.index = doc, index
+        self.old, self.new = doc.pairs[index][0], new
+
+    def redo(self) -> None:
+        self.doc.apply_ref(self.index, self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_ref(self.index, self.old)
+
+
+class SetSettings(QtGui.QUndoCommand):
+    """Change the session's refinement settings (fit channels, λ, tie, caps, starts)."""
+
+    def __init__(self, doc: Document, new: RefineOptions, text: str) -> None:
+        super().__init__(text)
+        self.doc = doc
+        self.old = dataclasses.replace(doc.session.settings)
+        self.new = dataclasses.replace(new)
+
+    def redo(self) -> None:
+        self.doc.apply_settings(self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_settings(self.old)

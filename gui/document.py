@@ -8,17 +8,18 @@ redraw. An empty string means "all".
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui
 
+from core.options import RefineOptions
 from core.params import CHANNELS
 from core.preset import Preset
 from core.recording import Recording
 from core.session import HistoryEntry, ParamBound, RecordingRef, Session
 
-from . import backend
 from .curves import channels_of, segments_of
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
@@ -42,16 +43,20 @@ class Document(QtCore.QObject):
     proposalChanged = QtCore.Signal()
     #: the refinement history changed
     historyChanged = QtCore.Signal()
+    #: the session's refinement settings changed
+    settingsChanged = QtCore.Signal()
     #: the session's file path changed (Save As, Open)
     pathChanged = QtCore.Signal()
     #: another session is about to replace this one (:meth:`reset`): stop what runs on it
     aboutToReset = QtCore.Signal()
 
-    def __init__(self, session: Session, recordings: list[Recording] | None = None,
+    def __init__(self, session: Session,
+                 pairs: list[tuple[RecordingRef, Recording]] | None = None,
                  parent: QtCore.QObject | None = None) -> None:
         super().__init__(parent)
         self.session = session
-        self.recordings: list[Recording] = list(recordings or [])
+        #: the loaded recordings with their session references, in the session's order
+        self.pairs: list[tuple[RecordingRef, Recording]] = list(pairs or [])
         self.problems: list[str] = []
         self.current = 0
         self.overlays: set[int] = set()
@@ -70,20 +75,20 @@ class Document(QtCore.QObject):
         FormatError/UserError for a bad file, and then nothing has changed. ``as_path``: the
         file the session belongs to when ``path`` is its autosave (a recovery: the document
         starts modified)."""
-        session = backend.load_session(path)
-        recordings, problems = backend.load_session_recordings(session)
+        session = Session.load(path)
+        pairs, problems = session.load_all()
         if as_path is not None:
-            backend.set_session_path(session, as_path)
-        self.reset(session, recordings, problems)
+            session.path = Path(as_path)
+        self.reset(session, pairs, problems)
         if as_path is not None:
             self.undo_stack.resetClean()
 
-    def reset(self, session: Session, recordings: list[Recording],
+    def reset(self, session: Session, pairs: list[tuple[RecordingRef, Recording]],
               problems: list[str] | None = None) -> None:
         """Edit ``session`` from now on: the same document, its undo history cleared."""
         self.aboutToReset.emit()
         self.session = session
-        self.recordings = list(recordings)
+        self.pairs = list(pairs)
         self.problems = list(problems or [])
         self.current = 0
         self.overlays = set()
@@ -98,6 +103,7 @@ class Document(QtCore.QObject):
         self.selectionChanged.emit(self.phoneme, self.channel)
         self.proposalChanged.emit()
         self.historyChanged.emit()
+        self.settingsChanged.emit()
         self.pathChanged.emit()
 
     # -- what the widgets read ---------------------------------------------------------
@@ -111,9 +117,19 @@ class Document(QtCore.QObject):
         return None if p is None else Path(p)
 
     @property
+    def recordings(self) -> list[Recording]:
+        """The loaded recordings (without their references)."""
+        return [rec for _, rec in self.pairs]
+
+    @property
+    def refs(self) -> list[RecordingRef]:
+        """The loaded recordings' session references."""
+        return [ref for ref, _ in self.pairs]
+
+    @property
     def recording(self) -> Recording | None:
-        if 0 <= self.current < len(self.recordings):
-            return self.recordings[self.current]
+        if 0 <= self.current < len(self.pairs):
+            return self.pairs[self.current][1]
         return None
 
     def shown_recordings(self) -> list[int]:
@@ -148,7 +164,7 @@ class Document(QtCore.QObject):
         return self.preset.get(phoneme, channel, name)
 
     def bound(self, phoneme: str, channel: str, name: str) -> ParamBound:
-        return backend.get_bound(self.session, phoneme, channel, name)
+        return self.session.bound(phoneme, channel, name)
 
     def history(self) -> list[HistoryEntry]:
         return list(self.session.history)
@@ -168,6 +184,14 @@ class Document(QtCore.QObject):
         if (ph, ch) != (self.phoneme, self.channel):
             self.phoneme, self.channel = ph, ch
             self.selectionChanged.emit(ph, ch)
+
+    def apply_ref(self, index: int, ref: RecordingRef) -> None:
+        """Replace the session reference of the recording at ``index`` (its role, its fit
+        span) by ``ref``."""
+        old, rec = self.pairs[index]
+        self.session.recordings[self._session_index(old)] = ref
+        self.pairs[index] = (ref, rec)
+        self.recordingsChanged.emit()
 
     def set_current(self, index: int) -> None:
         if index != self.current and 0 <= index < len(self.recordings):
@@ -198,7 +222,7 @@ class Document(QtCore.QObject):
         self.changed.emit(phoneme, channel)
 
     def apply_bound(self, phoneme: str, channel: str, name: str, bound: ParamBound) -> None:
-        backend.set_bound(self.session, phoneme, channel, name, bound)
+        self.session.set_bound(phoneme, channel, name, bound)
         self.boundChanged.emit(phoneme, channel, name)
 
     def apply_variant(self, variant: str) -> None:
@@ -212,30 +236,53 @@ class Document(QtCore.QObject):
         self.changed.emit(ALL, ALL)
         self.selectionChanged.emit(self.phoneme, self.channel)
 
-    def apply_history(self, entries: list[HistoryEntry]) -> None:
-        backend.set_history(self.session, entries)
+    def apply_settings(self, settings: RefineOptions) -> None:
+        """Replace the session's refinement settings (fit channels, λ, caps, ...)."""
+        self.session.settings = dataclasses.replace(settings, channels=list(settings.channels))
+        self.settingsChanged.emit()
+
+    def decide(self, entry: HistoryEntry, accepted: bool) -> None:
+        """Accept or reject a refinement (:meth:`Session.accept` / :meth:`Session.reject`)."""
+        if accepted:
+            self.session.accept(entry)
+            self._reset_selection()
+            self.changed.emit(ALL, ALL)
+            self.selectionChanged.emit(self.phoneme, self.channel)
+        else:
+            self.session.reject(entry)
         self.historyChanged.emit()
 
-    def insert_recording(self, index: int, recording: Recording,
-                         ref: RecordingRef | None) -> None:
-        backend.insert_recording_ref(self.session, index, recording, ref)
-        self.recordings.insert(index, recording)
-        if len(self.recordings) == 1:
+    def apply_history(self, entries: list[HistoryEntry]) -> None:
+        self.session.history[:] = entries
+        self.historyChanged.emit()
+
+    def _session_index(self, ref: RecordingRef) -> int:
+        """Where ``ref`` itself (not an equal one) is in the session's list."""
+        return next(k for k, r in enumerate(self.session.recordings) if r is ref)
+
+    def insert_recording(self, index: int, ref: RecordingRef, recording: Recording) -> None:
+        """Put a recording and its reference at ``index`` of the list (and before the
+        reference now there in the session, or last)."""
+        at = (self._session_index(self.pairs[index][0]) if index < len(self.pairs) else None)
+        self.session.add(ref, at)
+        self.pairs.insert(index, (ref, recording))
+        if len(self.pairs) == 1:
             self.current = 0
             self.phoneme = ""  # the first recording: select its first phoneme
         self._reset_selection()
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
 
-    def remove_recording(self, index: int) -> tuple[Recording, RecordingRef]:
-        ref = backend.remove_recording_ref(self.session, index)
-        rec = self.recordings.pop(index)
+    def remove_recording(self, index: int) -> tuple[RecordingRef, Recording]:
+        """Take the recording at ``index`` out of the list and of the session."""
+        ref, rec = self.pairs.pop(index)
+        del self.session.recordings[self._session_index(ref)]
         self.overlays = {i - (i > index) for i in self.overlays if i != index}
         self.current = min(self.current, max(0, len(self.recordings) - 1))
         self._reset_selection()
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
-        return rec, ref
+        return ref, rec
 
     # -- proposal ---------------------------------------------------------------------
     def set_proposal(self, result: RefineResult | None) -> None:

@@ -8,7 +8,6 @@ from PySide6 import QtWidgets
 
 from core import metrics
 
-from . import backend
 from .document import ALL, Document
 from .messages import fmt_mm
 from .plots import PlotStack
@@ -60,7 +59,8 @@ class ErrorTable(QtWidgets.QTableWidget):
         """Live error of a channel on the selected recording: (rmse_mm, mae_mm, n)."""
         cp = self.plots.plots.get(channel)
         if cp is not None and cp.curves is not None and cp.curves.observed is not None:
-            return backend.channel_errors(cp.curves.observed, cp.curves.model)
+            e = metrics.channel_errors(cp.curves.observed, cp.curves.model)
+            return e.rmse_mm, e.mae_mm, e.n
         rec = self.doc.recording
         if rec is None or channel not in rec.channels:
             return math.nan, math.nan, 0

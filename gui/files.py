@@ -20,7 +20,6 @@ from core.errors import UserError
 from core.jsonio import write_json_atomic
 from core.preset import Preset
 
-from . import backend
 from .commands import AddRecording, ReplacePreset
 from .document import Document
 from .messages import Messages
@@ -64,10 +63,18 @@ def newer_autosave(path: Path) -> Path | None:
 
 
 def _looks_like_session(path: str | Path) -> bool:
+    """Whether a dropped or opened ``.json`` file is a session (not a recording bundle)."""
+    p = Path(path)
+    if p.suffix.lower() != ".json":
+        return False
     try:
-        return backend.looks_like_session(path)
+        with p.open("r", encoding="utf-8") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
     except ValueError:  # not UTF-8 text: opened as a session, whose reader says what is wrong
         return True
+    return '"schema_version"' in head or '"coartic-session"' in head
 
 
 class Files(QtCore.QObject):
@@ -172,7 +179,7 @@ class Files(QtCore.QObject):
         """Save the session as ``path``; the autosaves of its old and new names go."""
         old = self.doc.path
         try:
-            backend.save_session(self.doc.session, path)
+            self.doc.session.save(path)
         except (UserError, OSError, ValueError) as exc:
             self.messages.error("Cannot save the session", f"{path}: {exc}")
             return False
@@ -198,14 +205,14 @@ class Files(QtCore.QObject):
         added = 0
         for p in paths:
             try:
-                rec, ref = backend.detach_recording(self.doc.session, p)
+                ref, rec = self.doc.session.open_recording(p)
             except UserError as exc:
                 problems.append(str(exc))
                 continue
             except Exception as exc:
                 problems.append(f"{p}: {exc}")
                 continue
-            self.doc.undo_stack.push(AddRecording(self.doc, rec, ref))
+            self.doc.undo_stack.push(AddRecording(self.doc, ref, rec))
             added += 1
         if added:
             self.doc.set_current(len(self.doc.recordings) - 1)
@@ -330,7 +337,7 @@ class Files(QtCore.QObject):
             return None
         target = autosave_path(self.doc.path)
         try:
-            write_json_atomic(target, backend.session_json(self.doc.session))
+            write_json_atomic(target, self.doc.session.to_json())
         except Exception as exc:  # autosave problems are reported once in the status bar
             self.messages.status(f"autosave failed: {exc}", 10000)
             return None

@@ -16,8 +16,9 @@ import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.errors import UserError
+from core.session import Session
 
-from . import audio, backend
+from . import audio
 from .actions import ActionSet, follow_undo_stack
 from .document import Document
 from .error_panel import ErrorTable
@@ -48,7 +49,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setAcceptDrops(True)
         self.setWindowIcon(self.style().standardIcon(
             QtWidgets.QStyle.StandardPixmap.SP_FileDialogContentsView))
-        self.doc = doc if doc is not None else Document(backend.new_session())
+        self.doc = doc if doc is not None else Document(Session.new())
         self.doc.setParent(self)
         self.messages = Messages(self, self.doc)
         self.player = audio.AudioPlayer(self)

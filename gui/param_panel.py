@@ -7,6 +7,7 @@ One slider drag is one undo step (its commands share a stroke token and merge).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -15,7 +16,6 @@ from PySide6 import QtCore, QtWidgets
 from core.params import PARAM_SPECS, VARIANTS, half_dominance_time
 from core.preset import check_value
 
-from . import backend
 from .commands import SetBound, SetParam, SetVariant
 from .document import ALL, Document
 
@@ -325,7 +325,7 @@ class ParamPanel(QtWidgets.QWidget):
     def push_bound(self, name: str, **change: object) -> None:
         doc = self.doc
         old = doc.bound(doc.phoneme, doc.channel, name)
-        new = backend.make_bound(old, **change)
+        new = dataclasses.replace(old, **change)
         if new == old:
             return
         what = ", ".join(f"{k} = {v}" for k, v in change.items())

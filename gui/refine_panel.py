@@ -3,22 +3,25 @@ seed, Accept and Reject, and the session's history of refinements."""
 
 from __future__ import annotations
 
-import math
+import dataclasses
+import threading
 import time
 from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from core import report
 from core.errors import UserError
+from core.options import RefineOptions
+from core.session import fit_and_validation
 
-from . import backend
 from .commands import DecideProposal
 from .document import Document
 from .messages import Messages, fmt_mm
-from .refine_worker import RefineWorker
+from .refine_worker import Progress, RefineWorker
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
-    from core.refine import RefineOptions, RefineResult
+    from core.refine import RefineResult
 
 REFINE_HINT = ("Refine fits the parameters ticked free (Parameters panel) to the recordings; "
                "you then accept or reject the proposal.")
@@ -160,7 +163,7 @@ class RefinePanel(QtWidgets.QWidget):
     # ---- the worker's lifetime
     def refine_options(self) -> RefineOptions:
         """Options of the next refinement (tests and the bench may replace this)."""
-        return backend.refine_options(self.doc.session)
+        return dataclasses.replace(self.doc.session.settings)
 
     def start(self) -> None:
         if not self.can_refine():
@@ -171,7 +174,16 @@ class RefinePanel(QtWidgets.QWidget):
             self.messages.error("Cannot refine", str(exc))
             return
         self.doc.set_proposal(None)
-        w = RefineWorker(self.doc.recordings, self.doc.preset, self.doc.session, options, self)
+        fit, validation = fit_and_validation(self.doc.pairs)
+        preset, session = self.doc.preset.copy(), self.doc.session
+
+        def job(progress: Progress, cancel: threading.Event) -> RefineResult:
+            from core.refine import refine
+
+            return refine([r for _, r in fit], preset, session, options, progress=progress,
+                          cancel=cancel, names=[n for n, _ in fit], validation=validation)
+
+        w = RefineWorker(job, session, self)
         w.progressed.connect(self._on_progress)
         w.done.connect(self._on_done)
         w.failed.connect(self._on_failed)
@@ -206,16 +218,16 @@ class RefinePanel(QtWidgets.QWidget):
         """Whether the reporting worker still runs on the document's session."""
         return self.worker is not None and self.worker.session is self.doc.session
 
-    def _on_progress(self, info: object) -> None:
+    def _on_progress(self, info: dict) -> None:
         if self._current():
             el = time.monotonic() - self._t0
             self.refine_status.setText(f"Refining\u2026 {el:.0f} s  "
-                                       f"{backend.progress_text(info)}")
+                                       f"{report.progress_line(info)}")
 
     def _on_done(self, result: RefineResult) -> None:
         if self._current():
             self.doc.set_proposal(result)
-            self.refine_status.setText(backend.result_summary(result))
+            self.refine_status.setText(report.summary_line(result))
 
     def _on_failed(self, message: str) -> None:
         if self._current():
@@ -245,25 +257,28 @@ class RefinePanel(QtWidgets.QWidget):
             self.warnings.setText("")
             self._update_buttons()
             return
-        rows = backend.proposal_rows_by_recording(res)
+        rows = report.error_rows(res)
         t.setRowCount(len(rows))
-        for r, (ch, rec, before, after, mae_after) in enumerate(rows):
-            worse = math.isfinite(before) and math.isfinite(after) and after > before + 5e-3
-            for c, text in enumerate((ch, rec, fmt_mm(before), fmt_mm(after),
-                                      fmt_mm(mae_after))):
+        for r, row in enumerate(rows):
+            b, a = row.before, row.after
+            for c, text in enumerate((row.channel, row.recording,
+                                      fmt_mm(None if b is None else b.rmse_mm),
+                                      fmt_mm(None if a is None else a.rmse_mm),
+                                      fmt_mm(None if a is None else a.mae_mm))):
                 item = QtWidgets.QTableWidgetItem(text)
-                if c == 1 and rec:
-                    item.setToolTip(rec if rec != backend.POOLED else
+                if c == 1:
+                    item.setToolTip(row.recording if row.recording != report.POOLED else
                                     "all recordings, pooled (weighted by their frames)")
-                if rec == backend.POOLED:
+                if row.recording == report.POOLED:
                     f = item.font()
                     f.setBold(True)
                     item.setFont(f)
-                if worse and c == 3:
+                if row.worse and c == 3:
                     item.setForeground(QtGui.QColor(170, 0, 0))
                     item.setToolTip("the proposal fits this recording worse than the seed")
                 t.setItem(r, c, item)
-        self.warnings.setText(backend.proposal_warnings(res))
+        self.warnings.setText("\n".join(f"{w.parameter}: {w.what}"
+                                          for w in report.warning_rows(res)))
         self._update_buttons()
 
     def accept(self) -> None:
@@ -286,8 +301,8 @@ class RefinePanel(QtWidgets.QWidget):
         self.history.clear()
         entries = self.doc.history()
         for entry in reversed(entries):
-            item = QtWidgets.QListWidgetItem(backend.history_text(entry))
-            item.setToolTip(backend.history_details(entry))
+            item = QtWidgets.QListWidgetItem(report.history_line(entry))
+            item.setToolTip(report.history_details(entry))
             self.history.addItem(item)
         self.history_label.setText(f"History ({len(entries)})" if entries
                                    else "History (no refinement yet)")

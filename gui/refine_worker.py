@@ -13,11 +13,20 @@ from __future__ import annotations
 import threading
 import time
 import traceback
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
 from PySide6 import QtCore
 
-from . import backend
+from core.session import Session
+
+if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
+    from core.refine import RefineResult
+
+#: a progress callback: gets the solver's report, returns True to stop
+Progress = Callable[[Mapping[str, Any]], bool]
+#: what the worker runs off the main thread: a refinement or a model selection
+Job = Callable[[Progress, threading.Event], "RefineResult"]
 
 _POLL_MS = 50
 
@@ -31,18 +40,16 @@ class RefineWorker(QtCore.QObject):
     failed = QtCore.Signal(str)
     finished = QtCore.Signal()
 
-    def __init__(self, recordings: list[Any], preset: Any, session: Any, options: Any,
+    def __init__(self, job: Job, session: Session,
                  parent: QtCore.QObject | None = None) -> None:
         super().__init__(parent)
-        self.recordings = list(recordings)
-        self.preset = preset.copy()
+        self.job = job
         self.session = session
-        self.options = options
         self.cancel_event = threading.Event()
         self.started_at = 0.0
         self._lock = threading.Lock()
-        self._progress_info: Any = None
-        self._outcome: tuple[str, Any] | None = None
+        self._progress_info: Mapping[str, Any] | None = None
+        self._outcome: tuple[str, object] | None = None
         self._thread = threading.Thread(target=self._run, name="coartic-refine", daemon=True)
         self._timer = QtCore.QTimer(self)
         self._timer.setInterval(_POLL_MS)
@@ -83,17 +90,14 @@ class RefineWorker(QtCore.QObject):
         self.finished.emit()
 
     # -- refinement thread (no Qt here) --------------------------------------------------
-    def _progress(self, info: Any = None, *rest: Any) -> bool:
+    def _progress(self, info: Mapping[str, Any]) -> bool:
         with self._lock:
-            self._progress_info = info if not rest else (info, *rest)
+            self._progress_info = info
         return self.cancel_event.is_set()
 
     def _run(self) -> None:
         try:
-            refine = backend.refine_module().refine
-            result = refine(self.recordings, self.preset, self.session, self.options,
-                            progress=self._progress, cancel=self.cancel_event)
-            outcome: tuple[str, Any] = ("done", result)
+            outcome: tuple[str, object] = ("done", self.job(self._progress, self.cancel_event))
         except Exception as exc:  # reported in a dialog; never kills the window
             detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
             outcome = ("failed", detail)

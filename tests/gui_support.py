@@ -134,7 +134,11 @@ def make_window(qtbot: Any, recordings: list[Any] | None = None, session: Any = 
         recordings = [hprc_recording()]
     elif session is None:
         session = Session.new(demo_preset()) if recordings else Session.new()
-    doc = Document(session, recordings)
+    from core.session import RecordingRef
+
+    for rec in recordings[len(session.recordings):]:  # a synthetic recording has no file
+        session.add(RecordingRef(rec.path.as_posix()))
+    doc = Document(session, list(zip(session.recordings, recordings, strict=True)))
     doc._reset_selection()
     win = MainWindow(doc, autosave=False)
     qtbot.addWidget(win)
