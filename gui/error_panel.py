@@ -1,13 +1,20 @@
-"""The live error of the model against the selected recording, per channel."""
+"""The live error of the model: on the selected recording, per channel (:class:`ErrorTable`),
+and on the session's fit and validation parts side by side (:class:`PartsTable`)."""
 
 from __future__ import annotations
 
 import math
 
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from core import metrics
+from core.metrics import ErrorStats
+from core.params import CHANNELS
+from core.preset import Preset
+from core.recording import Recording
+from core.session import fit_and_validation
 
+from .curves import channels_of
 from .document import ALL, Document
 from .messages import fmt_mm
 from .plots import PlotStack
@@ -66,3 +73,116 @@ class ErrorTable(QtWidgets.QTableWidget):
             return math.nan, math.nan, 0
         e = metrics.recording_errors(self.doc.preset, rec, [channel])[channel]
         return e.rmse_mm, e.mae_mm, e.n
+
+
+#: the figures the fit/validation table shows for each part: (header, figure of ErrorStats)
+_FIGURES = (("RMSE", lambda e: e.rmse_mm), ("r", lambda e: e.corr),
+            ("rest", lambda e: e.baseline_rmse_mm),
+            ("adapt", lambda e: math.nan if e.adapted is None else e.adapted.rmse_mm))
+
+
+def part_figures(preset: Preset, parts: list[tuple[str, Recording]], channel: str
+                 ) -> ErrorStats | None:
+    """The figures of ``preset`` on one channel pooled over the frames of ``parts`` (None
+    when no part has the channel)."""
+    samples = [s for _, rec in parts
+               if (s := metrics.channel_samples(preset, rec, channel)) is not None]
+    return metrics.pooled_figures(samples) if samples else None
+
+
+class PartsTable(QtWidgets.QTableWidget):
+    """Per channel, the current values on the fit parts and on the validation parts side by
+    side (see :func:`core.session.fit_and_validation`): RMSE, Pearson r, the RMSE of the
+    rest baseline (doing nothing) and the RMSE after a per-recording offset and gain."""
+
+    def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(0, 1 + 2 * len(_FIGURES), parent)
+        self.doc = doc
+        self.setObjectName("parts_table")
+        self.setHorizontalHeaderLabels(
+            ["ch"] + [f"{name}\n{part}" for name, _ in _FIGURES for part in ("fit", "val")])
+        self.verticalHeader().setVisible(False)
+        self.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
+        header = self.horizontalHeader()
+        header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Stretch)
+        header.setMinimumSectionSize(30)
+        f = self.font()
+        f.setPointSizeF(f.pointSizeF() * 0.85)
+        self.setFont(f)
+        header.setFont(f)
+        self.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 4)
+        self.setToolTip("the current values on the parts the refinement fits (fit) and on "
+                        "those that judge it (val: recordings with the role validate, and "
+                        "what lies outside a fit span), pooled over their frames; rest: the "
+                        "error of doing nothing (the rest position); adapt: after the best "
+                        "offset and gain (mm; r: Pearson correlation)")
+        self._fit: list[tuple[str, Recording]] = []
+        self._val: list[tuple[str, Recording]] = []
+        self._stale: set[str] = set()
+        self._timer = QtCore.QTimer(self)  # a slider drag redraws the plots first
+        self._timer.setSingleShot(True)
+        self._timer.setInterval(150)
+        self._timer.timeout.connect(self._update)
+        doc.changed.connect(self._on_changed)
+        doc.recordingsChanged.connect(self._on_recordings)
+        self._parts_key: tuple[object, ...] = ()
+        self.refresh()
+
+    def _on_recordings(self) -> None:
+        """Recompute only when the recordings or their roles changed (not the selection)."""
+        if self._key() != self._parts_key:
+            self.refresh()
+
+    def _key(self) -> tuple[object, ...]:
+        return tuple((id(rec), ref.role, ref.fit_span) for ref, rec in self.doc.pairs)
+
+    def _on_changed(self, _phoneme: str, channel: str) -> None:
+        self._stale |= set(self.doc.channels()) if channel == ALL else {channel}
+        self._timer.start()
+
+    def refresh(self) -> None:
+        """Split the recordings into their parts again (roles and spans) and recompute."""
+        self._parts_key = self._key()
+        self._fit, self._val = fit_and_validation(self.doc.pairs)
+        chans = channels_of([rec for _, rec in self._fit + self._val], list(CHANNELS))
+        self.setRowCount(len(chans))
+        for r, ch in enumerate(chans):
+            self.setItem(r, 0, QtWidgets.QTableWidgetItem(ch))
+            for c in range(1, self.columnCount()):
+                self.setItem(r, c, QtWidgets.QTableWidgetItem(""))
+        self._stale = set(chans)
+        self._update()
+
+    def figures(self, channel: str) -> tuple[ErrorStats | None, ErrorStats | None]:
+        """(fit, validation) figures of the current values on ``channel``."""
+        preset = self.doc.preset
+        return part_figures(preset, self._fit, channel), part_figures(preset, self._val, channel)
+
+    def _update(self) -> None:
+        for r in range(self.rowCount()):
+            ch = self.item(r, 0).text()
+            if ch not in self._stale:
+                continue
+            for k, e in enumerate(self.figures(ch)):
+                for f, (name, get) in enumerate(_FIGURES):
+                    v = None if e is None else get(e)
+                    text = ("\u2013" if v is None or not math.isfinite(v) else
+                            f"{v:.2f}" if name == "r" else fmt_mm(v))
+                    self.item(r, 1 + 2 * f + k).setText(text)
+        self._stale.clear()
+
+
+class ErrorPanel(QtWidgets.QWidget):
+    """The live error on the selected recording, and the fit and validation figures."""
+
+    def __init__(self, doc: Document, plots: PlotStack,
+                 parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.table = ErrorTable(doc, plots)
+        self.parts = PartsTable(doc)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        self.setMinimumWidth(330)
+        lay.addWidget(self.table, 3)
+        lay.addWidget(QtWidgets.QLabel("Fit and validation parts (pooled):"))
+        lay.addWidget(self.parts, 2)

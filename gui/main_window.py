@@ -21,7 +21,7 @@ from core.session import Session
 from . import audio
 from .actions import ActionSet, follow_undo_stack
 from .document import Document
-from .error_panel import ErrorTable
+from .error_panel import ErrorPanel
 from .files import Files, settings
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
@@ -59,11 +59,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setCentralWidget(self._central())
         self.recordings = RecordingsPanel(self.doc)
         self.recordings.addRequested.connect(self.files.open_recordings_dialog)
-        self.error_table = ErrorTable(self.doc, self.plots)
+        self.errors = ErrorPanel(self.doc, self.plots)
+        self.error_table = self.errors.table
         self.panel = ParamPanel(self.doc)
         self.refinement = RefinePanel(self.doc, self.messages)
         docks = [self._dock("Recordings", self.recordings, _LEFT),
-                 self._dock("Error (selected recording)", self.error_table, _LEFT),
+                 self._dock("Error", self.errors, _LEFT),
                  self._dock("Parameters", self._scrolled(self.panel), _RIGHT),
                  self._dock("Refinement", self.refinement, _RIGHT)]
         self.action_set = ActionSet(self, self)

@@ -3,9 +3,14 @@ phone at which overlays are aligned."""
 
 from __future__ import annotations
 
+import dataclasses
+
 from PySide6 import QtCore, QtWidgets
 
-from .commands import RemoveRecording
+from core.recording import Recording
+from core.session import FIT, ROLES, VALIDATE, RecordingRef
+
+from .commands import RemoveRecording, SetRecordingRef
 from .curves import segments_of
 from .document import Document
 
@@ -43,6 +48,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         row.addWidget(add)
         row.addWidget(remove)
         lay.addLayout(row)
+        lay.addLayout(self._role_row())
         lay.addWidget(QtWidgets.QLabel("Align overlays at phone:"))
         lay.addWidget(self.align)
         doc.recordingsChanged.connect(self.refresh)
@@ -53,10 +59,12 @@ class RecordingsPanel(QtWidgets.QWidget):
         with QtCore.QSignalBlocker(self.rec_list):
             self.rec_list.clear()
             for k, rec in enumerate(d.recordings):
-                item = QtWidgets.QListWidgetItem(rec.path.name)
+                ref = d.pairs[k][0]
+                item = QtWidgets.QListWidgetItem(rec.path.name + role_mark(ref, rec))
                 item.setToolTip(f"{rec.path}\n{rec.format}, {rec.rate:g} Hz, "
                                 f"{rec.duration:.2f} s, {len(segments_of(rec))} phones; "
-                                f"channels {', '.join(rec.channels)}")
+                                f"channels {', '.join(rec.channels)}\n"
+                                f"{role_text(ref, rec)}")
                 item.setFlags(item.flags() | QtCore.Qt.ItemFlag.ItemIsUserCheckable)
                 item.setCheckState(QtCore.Qt.CheckState.Checked if k in d.overlays
                                    else QtCore.Qt.CheckState.Unchecked)
@@ -71,6 +79,7 @@ class RecordingsPanel(QtWidgets.QWidget):
                     self.align.addItem(f"{k + 1}: {s.label}  ({s.start:.2f} s)", k)
             idx = self.align.findData(d.align_phone)
             self.align.setCurrentIndex(max(idx, 0))
+        self._show_role()
 
     def _on_row(self, row: int) -> None:
         if row >= 0:
@@ -92,3 +101,94 @@ class RecordingsPanel(QtWidgets.QWidget):
         n = len(self.doc.recordings)
         if n:
             self.doc.set_current((self.doc.current + step) % n)
+
+    # -- the selected recording's role and fit span ---------------------------------------
+    def _role_row(self) -> QtWidgets.QHBoxLayout:
+        self.role = QtWidgets.QComboBox()
+        self.role.setObjectName("role_combo")
+        self.role.addItems(list(ROLES))
+        self.role.setToolTip("fit: the refinement fits this recording (or the part of it "
+                             "set on the right); validate: it only judges the refinement")
+        self.role.activated.connect(self._on_role)
+        self.span = QtWidgets.QSpinBox()
+        self.span.setObjectName("fit_span_spin")
+        self.span.setRange(5, 100)
+        self.span.setSingleStep(5)
+        self.span.setPrefix("fit the first ")
+        self.span.setSuffix(" %")
+        self.span.setKeyboardTracking(False)
+        self.span.setToolTip("the part of a fit recording the refinement fits, from its start; "
+                             "the rest of it validates (100 %: all of it is fitted)")
+        self.span.valueChanged.connect(self._on_span)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(QtWidgets.QLabel("Role:"))
+        row.addWidget(self.role)
+        row.addWidget(self.span, 1)
+        return row
+
+    def _show_role(self) -> None:
+        d = self.doc
+        has = d.recording is not None
+        self.role.setEnabled(has)
+        with QtCore.QSignalBlocker(self.role), QtCore.QSignalBlocker(self.span):
+            if not has:
+                self.span.setEnabled(False)
+                return
+            ref, rec = d.pairs[d.current]
+            self.role.setCurrentText(ref.role)
+            self.span.setEnabled(ref.role == FIT)
+            self.span.setValue(span_percent(ref, rec))
+
+    def _on_role(self, index: int) -> None:
+        d = self.doc
+        if d.recording is None:
+            return
+        ref = d.pairs[d.current][0]
+        role = self.role.itemText(index)
+        if role != ref.role:
+            d.undo_stack.push(SetRecordingRef(
+                d, d.current, dataclasses.replace(ref, role=role),
+                f"role of {ref.id}: {ref.role} \u2192 {role}"))
+
+    def _on_span(self, percent: int) -> None:
+        d = self.doc
+        if d.recording is None:
+            return
+        ref, rec = d.pairs[d.current]
+        span = fit_span(rec, percent)
+        if span != ref.fit_span:
+            d.undo_stack.push(SetRecordingRef(
+                d, d.current, dataclasses.replace(ref, fit_span=span),
+                f"fit span of {ref.id}: the first {percent} %"))
+
+
+def fit_span(rec: Recording, percent: int) -> tuple[float, float] | None:
+    """The fit span of the first ``percent`` % of a recording (None for all of it)."""
+    if percent >= 100:
+        return None
+    t0, t1 = float(rec.times[0]), float(rec.times[-1])
+    return (t0, t0 + (t1 - t0) * percent / 100)
+
+
+def span_percent(ref: RecordingRef, rec: Recording) -> int:
+    """The share of a recording its fit span covers, in % (100 without a span)."""
+    if ref.fit_span is None:
+        return 100
+    t0, t1 = float(rec.times[0]), float(rec.times[-1])
+    return round(100 * (ref.fit_span[1] - t0) / (t1 - t0)) if t1 > t0 else 100
+
+
+def role_mark(ref: RecordingRef, rec: Recording) -> str:
+    """What the list shows after a recording's name when it is not simply fitted whole."""
+    if ref.role == VALIDATE:
+        return "  [validate]"
+    return "" if ref.fit_span is None else f"  [fit {span_percent(ref, rec)} %]"
+
+
+def role_text(ref: RecordingRef, rec: Recording) -> str:
+    if ref.role == VALIDATE:
+        return "validates the refinement (not fitted)"
+    if ref.fit_span is None:
+        return "fitted by the refinement"
+    return (f"fitted from {ref.fit_span[0]:.2f} to {ref.fit_span[1]:.2f} s; the rest "
+            "validates")
