@@ -1,14 +1,16 @@
-"""The Refinement panel: Refine and Cancel, the running worker, the proposal against its
-seed, Accept and Reject, and the session's history of refinements."""
+"""The Refinement panel: the session's refinement settings, Refine / Refine with validation
+and Cancel, the running worker, the proposal against its seed on the fit and the validation
+parts with its warnings, Accept and Reject, and the session's history of refinements."""
 
 from __future__ import annotations
 
 import dataclasses
 import threading
 import time
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from core import report
 from core.errors import UserError
@@ -17,21 +19,29 @@ from core.session import fit_and_validation
 
 from .commands import DecideProposal
 from .document import Document
-from .messages import Messages, fmt_mm
+from .fit_view import FitView
+from .messages import Messages
+from .refine_settings import RefineSettings
+from .refine_tables import (
+    details_dialog,
+    fill_proposal,
+    fill_warnings,
+    proposal_table,
+    warning_target,
+    warnings_table,
+)
 from .refine_worker import Progress, RefineWorker
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
 
-REFINE_HINT = ("Refine fits the parameters ticked free (Parameters panel) to the recordings; "
-               "you then accept or reject the proposal.")
+REFINE_HINT = ("Refine fits the parameters ticked free (Parameters panel) to the fit parts "
+               "of the recordings and judges it on the validation parts; Refine with "
+               "validation also chooses λ and the tie by the validation error. You then "
+               "accept or reject the proposal.")
 _HISTORY_TIP = ("refinements of this session, newest first: accepted or rejected, the fitted "
                 "channels' RMSE before\u2192after, when; saved with the session. Undo (Ctrl+Z) "
                 "takes the last one back.")
-_TABLE_TIP = ("error of the seed (the values before the refinement) and of the proposal on "
-              "the fitted channels: per recording, and pooled over them (weighted by their "
-              "frames) when there are several; red: the proposal is worse there. The Error "
-              "table on the left is the selected recording alone, on every channel.")
 
 
 def _button(text: str, name: str, tip: str) -> QtWidgets.QPushButton:
@@ -61,21 +71,47 @@ class RefinePanel(QtWidgets.QWidget):
         self.worker: RefineWorker | None = None
         self._t0 = 0.0
         self._history_shown: int | None = None
+        self.settings = RefineSettings(doc)
         self.refine_btn = _button("Refine (Ctrl+R)", "refine_button",
                                   "run the guarded refinement of the free parameters on the "
-                                  "session's recordings and fit channels; the result is a "
-                                  "proposal you accept or reject")
+                                  "fit parts with the settings above, judged on the "
+                                  "validation parts; the result is a proposal you accept or "
+                                  "reject")
+        self.select_btn = _button("Refine with validation", "select_button",
+                                  "model selection: refine under several λ, ties and dt "
+                                  "free/fixed, and keep per channel the candidate with the "
+                                  "lowest validation error (needs validation parts)")
         self.cancel_btn = _button("Cancel", "cancel_button", "stop the running refinement (Esc)")
         self.cancel_btn.setEnabled(False)
         self.progress = QtWidgets.QProgressBar()
         self.progress.setRange(0, 0)
         self.progress.setVisible(False)
         self.refine_status = _label(REFINE_HINT)
+        self.verdicts = _label("")
+        self.verdicts.setObjectName("overfit_verdicts")
+        self.verdicts.setStyleSheet("color: #aa0000; font-weight: bold")
         self.proposal_caption = _label(
             "The proposal against the seed (the values it started from), in mm:")
-        self.proposal_table = self._proposal_table()
-        self.warnings = _label("")
-        self.warnings.setStyleSheet("color: #a04000")
+        self.proposal_table = proposal_table()
+        self.warnings_label = _label("Look at:")
+        self.warnings = warnings_table()
+        self.warnings.cellClicked.connect(self._on_warning)
+        self.details_btn = _button("Details\u2026", "details_button",
+                                   "the whole report of the proposal as text")
+        self.details_btn.clicked.connect(self.show_details)
+        self.details: QtWidgets.QDialog | None = None
+        self.view = FitView(doc, self)
+        self.residuals_btn = _button("Residuals", "residuals_button",
+                                     "plot data \u2212 model of the proposal (and of the "
+                                     "current values) on the selected channel")
+        self.compare_btn = _button("Compare", "compare_button",
+                                   "draw the previous accepted values, the current values "
+                                   "and the proposal as three curves on the selected channel")
+        for b, show in ((self.residuals_btn, self.view.show_residuals),
+                        (self.compare_btn, self.view.show_compare)):
+            b.setCheckable(True)
+            b.toggled.connect(show)
+        self.view.closed.connect(self._on_view_closed)
         self.accept_btn = _button("Accept", "accept_button", "apply the proposal (dashed "
                                   "purple) as one undo step (Ctrl+Return)")
         self.reject_btn = _button("Reject", "reject_button", "discard the proposal; it is kept "
@@ -88,6 +124,7 @@ class RefinePanel(QtWidgets.QWidget):
         self.history_label = QtWidgets.QLabel("History")
         self._lay_out()
         self.refine_btn.clicked.connect(self.start)
+        self.select_btn.clicked.connect(self.start_selection)
         self.cancel_btn.clicked.connect(self.cancel)
         self.accept_btn.clicked.connect(self.accept)
         self.reject_btn.clicked.connect(self.reject)
@@ -98,45 +135,34 @@ class RefinePanel(QtWidgets.QWidget):
         self._show_proposal()
         self._show_history()
 
-    def _proposal_table(self) -> QtWidgets.QTableWidget:
-        t = QtWidgets.QTableWidget(0, 5)
-        t.setObjectName("proposal_table")
-        t.setHorizontalHeaderLabels(
-            ["channel", "recording", "RMSE before", "RMSE after", "MAE after"])
-        t.verticalHeader().setVisible(False)
-        t.setToolTip(_TABLE_TIP)
-        # as tall as a few channels: Accept and Reject stay right under the numbers
-        t.setMinimumHeight(90)
-        t.setMaximumHeight(200)
-        t.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
-        header = t.horizontalHeader()
-        for col in range(5):
-            header.setSectionResizeMode(
-                col, QtWidgets.QHeaderView.ResizeMode.Stretch if col == 1
-                else QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
-        t.setTextElideMode(QtCore.Qt.TextElideMode.ElideRight)
-        t.setWordWrap(False)
-        return t
-
     def _lay_out(self) -> None:
         g = QtWidgets.QGridLayout(self)
         g.setContentsMargins(4, 4, 4, 4)
-        g.addWidget(self.refine_btn, 0, 0)
-        g.addWidget(self.cancel_btn, 0, 1)
-        g.addWidget(self.progress, 0, 2)
-        for row, w in enumerate((self.refine_status, self.proposal_caption,
-                                 self.proposal_table, self.warnings), start=1):
+        g.addWidget(self.settings, 0, 0, 1, 4)
+        buttons = QtWidgets.QHBoxLayout()
+        for w in (self.refine_btn, self.select_btn, self.cancel_btn):
+            buttons.addWidget(w)
+        buttons.addWidget(self.progress, 1)
+        g.addLayout(buttons, 1, 0, 1, 4)
+        for row, w in enumerate((self.refine_status, self.verdicts, self.proposal_caption,
+                                 self.proposal_table, self.warnings_label, self.warnings),
+                                start=2):
             g.addWidget(w, row, 0, 1, 3)
-        g.addWidget(self.accept_btn, 5, 0)
-        g.addWidget(self.reject_btn, 5, 1)
-        g.setRowStretch(6, 1)
+        decide = QtWidgets.QHBoxLayout()
+        for w in (self.accept_btn, self.reject_btn, self.details_btn, self.residuals_btn,
+                  self.compare_btn):
+            decide.addWidget(w)
+        decide.addStretch(1)
+        g.addLayout(decide, 8, 0, 1, 3)
+        g.setRowStretch(5, 1)
+        g.setRowStretch(7, 2)
         hist_box = QtWidgets.QWidget()
         hl = QtWidgets.QVBoxLayout(hist_box)
         hl.setContentsMargins(0, 0, 0, 0)
         hl.addWidget(self.history_label)
         hl.addWidget(self.history)
-        g.addWidget(hist_box, 0, 3, 7, 1)
-        g.setColumnStretch(2, 2)
+        g.addWidget(hist_box, 2, 3, 7, 1)
+        g.setColumnStretch(2, 3)
         g.setColumnStretch(3, 1)
 
     # ---- state
@@ -146,6 +172,9 @@ class RefinePanel(QtWidgets.QWidget):
     def can_refine(self) -> bool:
         return not self.running() and bool(self.doc.recordings)
 
+    def can_select(self) -> bool:
+        return self.can_refine() and bool(fit_and_validation(self.doc.pairs)[1])
+
     def can_accept(self) -> bool:
         return self.can_reject() and self.doc.proposal is not None and self.doc.proposal.ok
 
@@ -154,30 +183,52 @@ class RefinePanel(QtWidgets.QWidget):
 
     def _update_buttons(self) -> None:
         self.refine_btn.setEnabled(self.can_refine())
+        self.select_btn.setEnabled(self.can_select())
         self.cancel_btn.setEnabled(self.running())
         self.accept_btn.setEnabled(self.can_accept())
         self.reject_btn.setEnabled(self.can_reject())
+        self.details_btn.setEnabled(self.doc.proposal is not None)
+        self.settings.setEnabled(not self.running())
         self.progress.setVisible(self.running())
         self.stateChanged.emit()
 
     # ---- the worker's lifetime
     def refine_options(self) -> RefineOptions:
-        """Options of the next refinement (tests and the bench may replace this)."""
+        """Options of the next refinement: the session's settings (tests and the bench may
+        replace this)."""
         return dataclasses.replace(self.doc.session.settings)
 
     def start(self) -> None:
-        if not self.can_refine():
+        """Refine on the fit parts, judged on the validation parts."""
+        self._start(selection=False)
+
+    def start_selection(self) -> None:
+        """Model selection (:func:`core.selection.select`) on the fit and validation parts."""
+        self._start(selection=True)
+
+    def _start(self, selection: bool) -> None:
+        if not (self.can_select() if selection else self.can_refine()):
             return
         try:
             options = self.refine_options()
-        except UserError as exc:
+            options.check()
+        except (UserError, ValueError) as exc:
             self.messages.error("Cannot refine", str(exc))
             return
-        self.doc.set_proposal(None)
         fit, validation = fit_and_validation(self.doc.pairs)
+        if not any(rec.phones for _, rec in fit):
+            self.messages.error("Cannot refine", "no fit recording has phone labels: give "
+                                "a labelled recording the role fit")
+            return
+        self.doc.set_proposal(None)
         preset, session = self.doc.preset.copy(), self.doc.session
 
         def job(progress: Progress, cancel: threading.Event) -> RefineResult:
+            if selection:
+                from core.selection import select
+
+                return select(session, fit, validation, options, progress=progress,
+                              cancel=cancel)
             from core.refine import refine
 
             return refine([r for _, r in fit], preset, session, options, progress=progress,
@@ -190,7 +241,8 @@ class RefinePanel(QtWidgets.QWidget):
         w.finished.connect(self._on_finished)
         self.worker = w
         self._t0 = time.monotonic()
-        self.refine_status.setText("Refining\u2026 (the first run compiles the model, which "
+        what = "Model selection" if selection else "Refining"
+        self.refine_status.setText(f"{what}\u2026 (the first run compiles the model, which "
                                    "takes a few seconds)")
         self._update_buttons()
         w.start()
@@ -218,7 +270,7 @@ class RefinePanel(QtWidgets.QWidget):
         """Whether the reporting worker still runs on the document's session."""
         return self.worker is not None and self.worker.session is self.doc.session
 
-    def _on_progress(self, info: dict) -> None:
+    def _on_progress(self, info: Mapping[str, Any]) -> None:
         if self._current():
             el = time.monotonic() - self._t0
             self.refine_status.setText(f"Refining\u2026 {el:.0f} s  "
@@ -250,36 +302,31 @@ class RefinePanel(QtWidgets.QWidget):
     # ---- the proposal and the decision
     def _show_proposal(self) -> None:
         res = self.doc.proposal
-        t = self.proposal_table
-        self.proposal_caption.setVisible(res is not None)
-        if res is None:
-            t.setRowCount(0)
-            self.warnings.setText("")
-            self._update_buttons()
-            return
-        rows = report.error_rows(res)
-        t.setRowCount(len(rows))
-        for r, row in enumerate(rows):
-            b, a = row.before, row.after
-            for c, text in enumerate((row.channel, row.recording,
-                                      fmt_mm(None if b is None else b.rmse_mm),
-                                      fmt_mm(None if a is None else a.rmse_mm),
-                                      fmt_mm(None if a is None else a.mae_mm))):
-                item = QtWidgets.QTableWidgetItem(text)
-                if c == 1:
-                    item.setToolTip(row.recording if row.recording != report.POOLED else
-                                    "all recordings, pooled (weighted by their frames)")
-                if row.recording == report.POOLED:
-                    f = item.font()
-                    f.setBold(True)
-                    item.setFont(f)
-                if row.worse and c == 3:
-                    item.setForeground(QtGui.QColor(170, 0, 0))
-                    item.setToolTip("the proposal fits this recording worse than the seed")
-                t.setItem(r, c, item)
-        self.warnings.setText("\n".join(f"{w.parameter}: {w.what}"
-                                          for w in report.warning_rows(res)))
+        for w in (self.proposal_caption, self.warnings_label):
+            w.setVisible(res is not None)
+        fill_proposal(self.proposal_table, res)
+        fill_warnings(self.warnings, res)
+        self.warnings_label.setText(f"Look at ({self.warnings.rowCount()}):"
+                                    if self.warnings.rowCount() else "Nothing to look at.")
+        verdicts = [] if res is None else report.overfit_verdicts(res)
+        self.verdicts.setText("\n".join(verdicts))
+        self.verdicts.setVisible(bool(verdicts))
+        self.view.refresh()
         self._update_buttons()
+
+    def _on_warning(self, row: int, _column: int) -> None:
+        target = warning_target(self.warnings, row)
+        if target is not None:
+            self.doc.select(*target)
+
+    def show_details(self) -> None:
+        if self.doc.proposal is not None:
+            self.details = details_dialog(self, self.doc.proposal)
+
+    def _on_view_closed(self) -> None:
+        for b in (self.residuals_btn, self.compare_btn):
+            with QtCore.QSignalBlocker(b):
+                b.setChecked(False)
 
     def accept(self) -> None:
         res = self.doc.proposal

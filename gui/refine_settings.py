@@ -1,0 +1,139 @@
+"""The refinement settings of the session, as a form in the Refinement panel: the channels
+to fit, the pull towards the seed (λ), how phonemes share values, per-recording offsets, the
+iteration and time caps and the number of starts. Every change is one undo step and is saved
+with the session (:attr:`core.session.Session.settings`)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from PySide6 import QtCore, QtWidgets
+
+from core.options import TIES
+from core.params import CHANNELS
+
+from .commands import SetSettings
+from .document import Document
+
+#: the offsets choice and the value of ``RefineOptions.adapt_offset`` it stands for
+OFFSETS: dict[str, bool | None] = {"auto": None, "on": True, "off": False}
+
+_TIPS = {
+    "reg_lambda": "λ: how strongly the fit is pulled towards the seed (0 = not at all); a "
+                  "larger λ trades fit error for values that carry over to other speech",
+    "tie": "phoneme: every phoneme its own values; class: phonemes of one class share them "
+           "(for sparse data)",
+    "adapt_offset": "a per-recording offset per channel fitted with the phonemes' values "
+                    "(speaker-adaptive fitting); auto: on with several fit recordings",
+    "max_iter": "the iteration cap of one refinement",
+    "max_time_s": "the wall-time cap of one refinement (or of the whole model selection)",
+    "n_starts": "1: start from the current values only; more: also from perturbed starts, "
+                "keeping the best",
+}
+
+
+class RefineSettings(QtWidgets.QWidget):
+    """A form over the document's :attr:`~core.session.Session.settings`."""
+
+    def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.doc = doc
+        self.channels = {ch: QtWidgets.QCheckBox(ch) for ch in CHANNELS}
+        for ch, box in self.channels.items():
+            box.setObjectName(f"fit_channel_{ch}")
+            box.setToolTip(f"fit channel {ch}")
+            box.toggled.connect(self._on_channels)
+        self.reg_lambda = QtWidgets.QDoubleSpinBox()
+        self.reg_lambda.setRange(0.0, 1000.0)
+        self.reg_lambda.setDecimals(3)
+        self.reg_lambda.setSingleStep(0.1)
+        self.tie = QtWidgets.QComboBox()
+        self.tie.addItems(list(TIES))
+        self.offsets = QtWidgets.QComboBox()
+        self.offsets.addItems(list(OFFSETS))
+        self.max_iter = QtWidgets.QSpinBox()
+        self.max_iter.setRange(1, 100_000)
+        self.max_time = QtWidgets.QDoubleSpinBox()
+        self.max_time.setRange(0.0, 86_400.0)
+        self.max_time.setDecimals(0)
+        self.max_time.setSuffix(" s")
+        self.max_time.setSpecialValueText("no cap")
+        self.n_starts = QtWidgets.QSpinBox()
+        self.n_starts.setRange(1, 64)
+        fields: dict[str, QtWidgets.QWidget] = {
+            "reg_lambda": self.reg_lambda, "tie": self.tie, "adapt_offset": self.offsets,
+            "max_iter": self.max_iter, "max_time_s": self.max_time, "n_starts": self.n_starts}
+        for name, w in fields.items():
+            w.setObjectName(f"setting_{name}")
+            w.setToolTip(_TIPS[name])
+        for spin in (self.reg_lambda, self.max_iter, self.max_time, self.n_starts):
+            spin.setKeyboardTracking(False)
+        self.reg_lambda.valueChanged.connect(lambda v: self._set("reg_lambda", float(v)))
+        self.tie.activated.connect(lambda k: self._set("tie", self.tie.itemText(k)))
+        self.offsets.activated.connect(
+            lambda k: self._set("adapt_offset", OFFSETS[self.offsets.itemText(k)]))
+        self.max_iter.valueChanged.connect(lambda v: self._set("max_iter", int(v)))
+        self.max_time.valueChanged.connect(
+            lambda v: self._set("max_time_s", float(v) if v > 0 else None))
+        self.n_starts.valueChanged.connect(lambda v: self._set("n_starts", int(v)))
+        self._lay_out()
+        doc.settingsChanged.connect(self.refresh)
+        self.refresh()
+
+    def _lay_out(self) -> None:
+        g = QtWidgets.QGridLayout(self)
+        g.setContentsMargins(0, 0, 0, 0)
+        row = QtWidgets.QHBoxLayout()
+        row.setSpacing(2)
+        for box in self.channels.values():
+            row.addWidget(box)
+        row.addStretch(1)
+        g.addWidget(QtWidgets.QLabel("Fit channels:"), 0, 0)
+        g.addLayout(row, 0, 1, 1, 5)
+        for k, (text, w) in enumerate((("λ:", self.reg_lambda), ("tie:", self.tie),
+                                       ("offsets:", self.offsets))):
+            g.addWidget(QtWidgets.QLabel(text), 1, 2 * k)
+            g.addWidget(w, 1, 2 * k + 1)
+        for k, (text, w) in enumerate((("iterations:", self.max_iter),
+                                       ("time cap:", self.max_time),
+                                       ("starts:", self.n_starts))):
+            g.addWidget(QtWidgets.QLabel(text), 2, 2 * k)
+            g.addWidget(w, 2, 2 * k + 1)
+
+    def refresh(self) -> None:
+        """Show the session's settings."""
+        s = self.doc.session.settings
+        widgets = [*self.channels.values(), self.reg_lambda, self.tie, self.offsets,
+                   self.max_iter, self.max_time, self.n_starts]
+        blockers = [QtCore.QSignalBlocker(w) for w in widgets]
+        for ch, box in self.channels.items():
+            box.setChecked(ch in s.channels)
+        self.reg_lambda.setValue(s.reg_lambda)
+        self.tie.setCurrentText(s.tie)
+        self.offsets.setCurrentText(next(k for k, v in OFFSETS.items() if v is s.adapt_offset))
+        self.max_iter.setValue(s.max_iter)
+        self.max_time.setValue(0.0 if s.max_time_s is None else s.max_time_s)
+        self.n_starts.setValue(s.n_starts)
+        del blockers
+
+    def _on_channels(self) -> None:
+        chosen = [ch for ch, box in self.channels.items() if box.isChecked()]
+        if not chosen:  # at least one channel: put the tick back
+            self.refresh()
+            return
+        self._set("channels", chosen)
+
+    def _set(self, name: str, value: Any) -> None:
+        s = self.doc.session.settings
+        new = dataclasses.replace(s, **{name: value})
+        if new == s:
+            return
+        try:
+            new.check()
+        except ValueError as exc:
+            QtWidgets.QToolTip.showText(self.mapToGlobal(QtCore.QPoint()), str(exc), self)
+            self.refresh()
+            return
+        shown = ", ".join(value) if name == "channels" else value
+        self.doc.undo_stack.push(SetSettings(self.doc, new, f"refinement {name}: {shown}"))
