@@ -175,16 +175,18 @@ class RemoveRecording(QtGui.QUndoCommand):
 class SetRecordingRef(QtGui.QUndoCommand):
     """Change how the session uses a recording: its role (fit / validate), its fit span."""
 
-    def __init__(self, doc: Document, index: int, new: RecordingRef, text: str) -> None:
+    def __init__(self, doc: Document, index: int, role: str,
+                 fit_span: tuple[float, float] | None, text: str) -> None:
         super().__init__(text)
         self.doc, self.index = doc, index
-        self.old, self.new = doc.pairs[index][0], new
+        ref = doc.pairs[index][0]
+        self.old, self.new = (ref.role, ref.fit_span), (role, fit_span)
 
     def redo(self) -> None:
-        self.doc.apply_ref(self.index, self.new)
+        self.doc.apply_ref(self.index, *self.new)
 
     def undo(self) -> None:
-        self.doc.apply_ref(self.index, self.old)
+        self.doc.apply_ref(self.index, *self.old)
 
 
 class SetSettings(QtGui.QUndoCommand):

@@ -55,8 +55,7 @@ class Document(QtCore.QObject):
                  parent: QtCore.QObject | None = None) -> None:
         super().__init__(parent)
         self.session = session
-        #: the loaded recordings with their session references, in the session's order
-        self.pairs: list[tuple[RecordingRef, Recording]] = list(pairs or [])
+        self._loaded: dict[str, Recording] = {ref.id: rec for ref, rec in pairs or []}
         self.problems: list[str] = []
         self.current = 0
         self.overlays: set[int] = set()
@@ -88,7 +87,7 @@ class Document(QtCore.QObject):
         """Edit ``session`` from now on: the same document, its undo history cleared."""
         self.aboutToReset.emit()
         self.session = session
-        self.pairs = list(pairs)
+        self._loaded = {ref.id: rec for ref, rec in pairs}
         self.problems = list(problems or [])
         self.current = 0
         self.overlays = set()
@@ -117,6 +116,14 @@ class Document(QtCore.QObject):
         return None if p is None else Path(p)
 
     @property
+    def pairs(self) -> list[tuple[RecordingRef, Recording]]:
+        """The loaded recordings with their session references, in the session's order
+        (a recording that did not load is left out). The references are the session's own,
+        found by their stable ids (saving elsewhere replaces them)."""
+        return [(ref, self._loaded[ref.id]) for ref in self.session.recordings
+                if ref.id in self._loaded]
+
+    @property
     def recordings(self) -> list[Recording]:
         """The loaded recordings (without their references)."""
         return [rec for _, rec in self.pairs]
@@ -128,9 +135,8 @@ class Document(QtCore.QObject):
 
     @property
     def recording(self) -> Recording | None:
-        if 0 <= self.current < len(self.pairs):
-            return self.pairs[self.current][1]
-        return None
+        pairs = self.pairs
+        return pairs[self.current][1] if 0 <= self.current < len(pairs) else None
 
     def shown_recordings(self) -> list[int]:
         """Indexes drawn: the current one first, then the overlays."""
@@ -185,12 +191,12 @@ class Document(QtCore.QObject):
             self.phoneme, self.channel = ph, ch
             self.selectionChanged.emit(ph, ch)
 
-    def apply_ref(self, index: int, ref: RecordingRef) -> None:
-        """Replace the session reference of the recording at ``index`` (its role, its fit
-        span) by ``ref``."""
-        old, rec = self.pairs[index]
-        self.session.recordings[self._session_index(old)] = ref
-        self.pairs[index] = (ref, rec)
+    def apply_ref(self, index: int, role: str, fit_span: tuple[float, float] | None) -> None:
+        """Set the role and the fit span of the recording at ``index`` (a new reference in
+        the session, the same id)."""
+        old = self.pairs[index][0]
+        self.session.recordings[self._session_index(old)] = dataclasses.replace(
+            old, role=role, fit_span=fit_span)
         self.recordingsChanged.emit()
 
     def set_current(self, index: int) -> None:
@@ -257,16 +263,17 @@ class Document(QtCore.QObject):
         self.historyChanged.emit()
 
     def _session_index(self, ref: RecordingRef) -> int:
-        """Where ``ref`` itself (not an equal one) is in the session's list."""
-        return next(k for k, r in enumerate(self.session.recordings) if r is ref)
+        """Where the reference with ``ref``'s id is in the session's list."""
+        return next(k for k, r in enumerate(self.session.recordings) if r.id == ref.id)
 
     def insert_recording(self, index: int, ref: RecordingRef, recording: Recording) -> None:
         """Put a recording and its reference at ``index`` of the list (and before the
         reference now there in the session, or last)."""
-        at = (self._session_index(self.pairs[index][0]) if index < len(self.pairs) else None)
-        self.session.add(ref, at)
-        self.pairs.insert(index, (ref, recording))
-        if len(self.pairs) == 1:
+        pairs = self.pairs
+        at = self._session_index(pairs[index][0]) if index < len(pairs) else None
+        self.session.add(ref, at)  # an id taken meanwhile gets a suffix
+        self._loaded[ref.id] = recording
+        if not pairs:
             self.current = 0
             self.phoneme = ""  # the first recording: select its first phoneme
         self._reset_selection()
@@ -275,8 +282,9 @@ class Document(QtCore.QObject):
 
     def remove_recording(self, index: int) -> tuple[RecordingRef, Recording]:
         """Take the recording at ``index`` out of the list and of the session."""
-        ref, rec = self.pairs.pop(index)
+        ref, rec = self.pairs[index]
         del self.session.recordings[self._session_index(ref)]
+        del self._loaded[ref.id]
         self.overlays = {i - (i > index) for i in self.overlays if i != index}
         self.current = min(self.current, max(0, len(self.recordings) - 1))
         self._reset_selection()

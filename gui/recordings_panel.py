@@ -3,8 +3,6 @@ phone at which overlays are aligned."""
 
 from __future__ import annotations
 
-import dataclasses
-
 from PySide6 import QtCore, QtWidgets
 
 from core.recording import Recording
@@ -147,7 +145,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         role = self.role.itemText(index)
         if role != ref.role:
             d.undo_stack.push(SetRecordingRef(
-                d, d.current, dataclasses.replace(ref, role=role),
+                d, d.current, role, ref.fit_span,
                 f"role of {ref.id}: {ref.role} \u2192 {role}"))
 
     def _on_span(self, percent: int) -> None:
@@ -158,7 +156,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         span = fit_span(rec, percent)
         if span != ref.fit_span:
             d.undo_stack.push(SetRecordingRef(
-                d, d.current, dataclasses.replace(ref, fit_span=span),
+                d, d.current, ref.role, span,
                 f"fit span of {ref.id}: the first {percent} %"))
 
 

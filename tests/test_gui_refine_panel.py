@@ -1,0 +1,169 @@
+"""The Refinement panel and the recordings' roles, driven through their widgets on the real
+HPRC recording: a role and a fit span set in the Recordings panel, settings set in the
+Refinement panel, one refinement whose fit and validation rows are core's report, the
+warnings table, the residual and comparison plots, Accept and Undo."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("PySide6")
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtCore, QtGui  # noqa: E402
+
+from core import metrics, report  # noqa: E402
+from core.session import HELD_OUT, VALIDATE, Session  # noqa: E402
+from tests.gui_support import make_window  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("isolated_settings")
+
+#: only LO's targets of these phonemes are free: a small problem
+FREE = ("AH", "ER", "UW", "S", "IH", "B", "K")
+
+
+def _free_lo_targets(session: Session) -> None:
+    from core.params import PARAM_SPECS
+    from core.session import ParamBound
+
+    session.set_free(list(PARAM_SPECS), False)
+    for ph in FREE:
+        b = session.bound(ph, "LO", "T")
+        session.set_bound(ph, "LO", "T", ParamBound(b.lower, b.upper, True, b.trust))
+    # one target boxed in tightly around its seed: the fit ends at a bound (a warning)
+    t = session.preset.get("AH", "LO", "T")
+    session.set_bound("AH", "LO", "T", ParamBound(t - 0.01, t + 0.01, True, None))
+
+
+def _click_row(qtbot, table, row: int) -> None:
+    rect = table.visualItemRect(table.item(row, 0))
+    qtbot.mouseClick(table.viewport(), QtCore.Qt.MouseButton.LeftButton,
+                     pos=rect.center())
+
+
+def _num(v):
+    return "\u2013" if v is None or not math.isfinite(v) else f"{v:.2f}"
+
+
+def test_role_set_through_the_widget_is_undoable_and_saved(qtbot, tmp_path):
+    win = make_window(qtbot)
+    doc, panel = win.doc, win.recordings
+    ref0 = doc.session.recordings[0]
+    assert ref0.role == "fit" and panel.role.currentText() == "fit"
+    assert not win.refinement.select_btn.isEnabled()  # nothing validates yet
+    panel.role.setFocus()
+    qtbot.keyClick(panel.role, QtCore.Qt.Key.Key_Down)  # fit -> validate, as a user does
+    assert doc.session.recordings[0].role == VALIDATE
+    assert doc.pairs[0][0] is doc.session.recordings[0]
+    assert panel.rec_list.item(0).text().endswith("[validate]")
+    assert not panel.span.isEnabled()
+    doc.undo_stack.undo()
+    assert doc.session.recordings[0] == ref0 and ref0.role == "fit"
+    assert panel.role.currentText() == "fit" and panel.span.isEnabled()
+    # a fit span: the first half fits, the rest validates
+    rec = doc.recording
+    panel.span.setValue(50)
+    span = doc.session.recordings[0].fit_span
+    t0, t1 = float(rec.times[0]), float(rec.times[-1])
+    assert span == pytest.approx((t0, t0 + (t1 - t0) / 2))
+    assert win.refinement.select_btn.isEnabled()
+    # the Error dock: the fit part and the held-out part, side by side
+    fit_e, val_e = win.errors.parts.figures("LO")
+    lo = rec.channels["LO"]
+    inside = (rec.times >= span[0]) & (rec.times < span[1])
+    expect_fit = metrics.recording_errors(doc.preset, rec.masked(inside), ["LO"])["LO"]
+    expect_val = metrics.recording_errors(doc.preset, rec.masked(~inside), ["LO"])["LO"]
+    assert fit_e.rmse_mm == pytest.approx(expect_fit.rmse_mm)
+    assert val_e.rmse_mm == pytest.approx(expect_val.rmse_mm)
+    assert fit_e.n + val_e.n == int(np.isfinite(lo).sum())
+    t = win.errors.parts
+    row = [t.item(0, c).text() for c in range(t.columnCount())]
+    assert row[:3] == ["LO", f"{expect_fit.rmse_mm:.2f}", f"{expect_val.rmse_mm:.2f}"]
+    path = tmp_path / "s.json"
+    doc.session.save(path)
+    assert Session.load(path).recordings[0].fit_span == pytest.approx(span)
+    doc.undo_stack.undo()
+    assert doc.session.recordings[0].fit_span is None and panel.span.value() == 100
+
+
+def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
+    win = make_window(qtbot)
+    doc, ref_panel = win.doc, win.refinement
+    _free_lo_targets(doc.session)
+    win.recordings.span.setValue(60)
+    # the settings, through the panel's widgets: undoable and saved with the session
+    s = ref_panel.settings
+    s.max_iter.setValue(15)
+    s.reg_lambda.setValue(0.5)
+    assert doc.session.settings.max_iter == 15 and doc.session.settings.reg_lambda == 0.5
+    doc.undo_stack.undo()
+    assert doc.session.settings.reg_lambda == 0.0 and s.reg_lambda.value() == 0.0
+    s.channels["LLO"].setChecked(True)
+    assert doc.session.fit_channels == ["LO", "LLO"]
+    s.channels["LLO"].setChecked(False)
+    assert doc.session.fit_channels == ["LO"]
+    path = tmp_path / "s.json"
+    doc.session.save(path)
+    assert Session.load(path).settings.max_iter == 15
+    seed = doc.preset.copy()
+    qtbot.mouseClick(ref_panel.refine_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert ref_panel.running() and not s.isEnabled()
+    qtbot.waitUntil(lambda: ref_panel.worker is None, timeout=180_000)
+    res = doc.proposal
+    assert res is not None and res.ok, ref_panel.refine_status.text()
+    assert res.options.max_iter == 15
+    # the proposal table is core's report, fit rows and validation rows
+    rows = report.error_rows(res)
+    t = ref_panel.proposal_table
+    assert t.rowCount() == len(rows)
+    assert {r.part for r in rows} == {"fit", "validation"}
+    for k, row in enumerate(rows):
+        cells = [t.item(k, c).text() for c in range(t.columnCount())]
+        a = row.after
+        assert cells == [row.channel, row.recording, _num(row.before.rmse_mm),
+                         _num(a.rmse_mm), _num(a.mae_mm), _num(a.corr),
+                         _num(a.baseline_rmse_mm), _num(a.adapted.rmse_mm), row.part]
+        red = t.item(k, 3).foreground().color() == QtGui.QColor(170, 0, 0)
+        assert red == row.worse  # validation rows: the whole row is red
+    val = [r for r in rows if r.part == "validation"]
+    assert val and val[0].recording == HELD_OUT.format(doc.session.recordings[0].id)
+    assert ref_panel.verdicts.text() == "\n".join(report.overfit_verdicts(res))
+    # residuals and the comparison, on demand
+    qtbot.mouseClick(ref_panel.compare_btn, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.mouseClick(ref_panel.residuals_btn, QtCore.Qt.MouseButton.LeftButton)
+    view = ref_panel.view
+    assert view.isVisible() and view.compare.isVisible() and view.residuals.isVisible()
+    rec = doc.recording
+    doc.select(channel="LO")
+    model = metrics.predicted_channel(res.proposal, rec, "LO")
+    np.testing.assert_allclose(view.curves["proposal"].yData, model)
+    np.testing.assert_allclose(view.curves["current"].yData,
+                               metrics.predicted_channel(seed, rec, "LO"))
+    np.testing.assert_allclose(view.residual_curves["proposal"].yData,
+                               rec.channels["LO"] - model)
+    assert view.curves["previous accepted"].yData is None or not len(
+        view.curves["previous accepted"].yData)  # nothing accepted yet
+    # the warnings table: a row click selects its phoneme and channel
+    w = report.warning_rows(res)
+    assert ref_panel.warnings.rowCount() == len(w) > 0
+    k = next(i for i, x in enumerate(w) if not x.parameter.startswith(doc.phoneme + "/"))
+    _click_row(qtbot, ref_panel.warnings, k)
+    phoneme, channel, _ = w[k].parameter.rsplit("/", 2)
+    assert (doc.phoneme, doc.channel) == (phoneme, channel)
+    # Accept: the session's values are the proposal, the entry is accepted; Undo restores
+    n_hist = len(doc.history())
+    qtbot.mouseClick(ref_panel.accept_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert doc.session.preset.to_json() == res.proposal.to_json()
+    assert len(doc.history()) == n_hist + 1 and doc.history()[-1].accepted is True
+    np.testing.assert_allclose(view.curves["previous accepted"].yData,
+                               metrics.predicted_channel(seed, rec, "LO"))
+    doc.undo_stack.undo()
+    assert doc.session.preset.to_json() == seed.to_json()
+    assert len(doc.history()) == n_hist
+    doc.undo_stack.redo()
+    assert doc.session.preset.to_json() == res.proposal.to_json()
+    assert doc.history()[-1].accepted is True
+    view.close()
