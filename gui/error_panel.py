@@ -29,6 +29,7 @@ class ErrorTable(QtWidgets.QTableWidget):
         super().__init__(0, 4, parent)
         self.doc, self.plots = doc, plots
         self.setObjectName("error_table")
+        self.verticalHeader().setDefaultSectionSize(self.fontMetrics().height() + 8)
         self.setHorizontalHeaderLabels(["channel", "RMSE mm", "MAE mm", "frames"])
         self.verticalHeader().setVisible(False)
         self.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
@@ -152,6 +153,9 @@ class PartsTable(QtWidgets.QTableWidget):
                 self.setItem(r, c, QtWidgets.QTableWidgetItem(""))
         self._stale = set(chans)
         self._update()
+        self.setFixedHeight(self.horizontalHeader().sizeHint().height()
+                            + self.verticalHeader().defaultSectionSize() * max(len(chans), 1)
+                            + 2 * self.frameWidth() + 2)
 
     def figures(self, channel: str) -> tuple[ErrorStats | None, ErrorStats | None]:
         """(fit, validation) figures of the current values on ``channel``."""
@@ -183,6 +187,6 @@ class ErrorPanel(QtWidgets.QWidget):
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         self.setMinimumWidth(330)
-        lay.addWidget(self.table, 3)
+        lay.addWidget(self.table, 1)
         lay.addWidget(QtWidgets.QLabel("Fit and validation parts (pooled):"))
-        lay.addWidget(self.parts, 2)
+        lay.addWidget(self.parts)

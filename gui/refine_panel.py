@@ -302,7 +302,8 @@ class RefinePanel(QtWidgets.QWidget):
     # ---- the proposal and the decision
     def _show_proposal(self) -> None:
         res = self.doc.proposal
-        for w in (self.proposal_caption, self.warnings_label):
+        for w in (self.proposal_caption, self.proposal_table, self.warnings_label,
+                  self.warnings):
             w.setVisible(res is not None)
         fill_proposal(self.proposal_table, res)
         fill_warnings(self.warnings, res)
