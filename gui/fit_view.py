@@ -42,10 +42,12 @@ class FitView(QtWidgets.QDialog):
         self.setWindowTitle("Refinement: compare and residuals")
         self.compare = pg.PlotWidget()
         self.compare.setObjectName("compare_plot")
-        self.compare_legend = self.compare.addLegend(offset=(10, 5))
+        self.compare_legend = self.compare.addLegend(
+            offset=(10, 5), brush=pg.mkBrush(255, 255, 255, 210))
         self.residuals = pg.PlotWidget()
         self.residuals.setObjectName("residual_plot")
-        self.residual_legend = self.residuals.addLegend(offset=(10, 5))
+        self.residual_legend = self.residuals.addLegend(
+            offset=(10, 5), brush=pg.mkBrush(255, 255, 255, 210))
         self.residuals.addLine(y=0, pen=pg.mkPen((180, 180, 180)))
         self.residuals.setXLink(self.compare)
         self.curves = {name: self.compare.plot([], [], pen=pen, name=name)

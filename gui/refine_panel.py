@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from PySide6 import QtCore, QtWidgets
@@ -34,6 +34,7 @@ from .refine_worker import Progress, RefineWorker
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
+    from core.selection import Candidate
 
 REFINE_HINT = ("Refine fits the parameters ticked free (Parameters panel) to the fit parts "
                "of the recordings and judges it on the validation parts; Refine with "
@@ -69,6 +70,8 @@ class RefinePanel(QtWidgets.QWidget):
         super().__init__(parent)
         self.doc, self.messages = doc, messages
         self.worker: RefineWorker | None = None
+        #: the candidates of Refine with validation (None: core.selection.GRID)
+        self.selection_grid: Sequence[Candidate] | None = None
         self._t0 = 0.0
         self._history_shown: int | None = None
         self.settings = RefineSettings(doc)
@@ -221,14 +224,14 @@ class RefinePanel(QtWidgets.QWidget):
                                 "a labelled recording the role fit")
             return
         self.doc.set_proposal(None)
-        preset, session = self.doc.preset.copy(), self.doc.session
+        preset, session, grid = self.doc.preset.copy(), self.doc.session, self.selection_grid
 
         def job(progress: Progress, cancel: threading.Event) -> RefineResult:
             if selection:
-                from core.selection import select
+                from core.selection import GRID, select
 
-                return select(session, fit, validation, options, progress=progress,
-                              cancel=cancel)
+                return select(session, fit, validation, options, GRID if grid is None
+                              else grid, progress=progress, cancel=cancel)
             from core.refine import refine
 
             return refine([r for _, r in fit], preset, session, options, progress=progress,

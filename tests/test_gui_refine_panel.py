@@ -167,3 +167,32 @@ def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
     assert doc.session.preset.to_json() == res.proposal.to_json()
     assert doc.history()[-1].accepted is True
     view.close()
+
+
+def test_refine_with_validation_from_the_panel_keeps_the_best_candidate(qtbot):
+    from core.selection import TARGETS, Candidate
+
+    win = make_window(qtbot)
+    doc, ref_panel = win.doc, win.refinement
+    _free_lo_targets(doc.session)
+    assert not ref_panel.select_btn.isEnabled()  # no validation part yet
+    win.recordings.span.setValue(60)
+    assert ref_panel.select_btn.isEnabled()
+    ref_panel.selection_grid = [Candidate(0.0, "phoneme", TARGETS),
+                                Candidate(10.0, "phoneme", TARGETS)]
+    qtbot.mouseClick(ref_panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert ref_panel.running()
+    qtbot.waitUntil(lambda: ref_panel.worker is None, timeout=180_000)
+    res = doc.proposal
+    assert res is not None and res.ok, ref_panel.refine_status.text()
+    table = res.selection["candidates"]
+    assert [c["label"] for c in table] == [c.label for c in ref_panel.selection_grid]
+    # the kept LO value is the lowest validation RMSE of the seed and the candidates
+    best = min([res.selection["seed_validation_rmse_mm"]["LO"]]
+               + [c["validation_rmse_mm"]["LO"] for c in table])
+    pooled = report.channel_summary(res, report.VALIDATION_PART)["LO"][1]
+    assert pooled == pytest.approx(best, abs=1e-6)
+    rows = report.error_rows(res)
+    t = ref_panel.proposal_table
+    assert [t.item(k, 3).text() for k in range(t.rowCount())] == [
+        _num(r.after.rmse_mm) for r in rows]
