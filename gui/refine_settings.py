@@ -6,7 +6,6 @@ with the session (:attr:`core.session.Session.settings`)."""
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 from PySide6 import QtCore, QtWidgets
 
@@ -124,7 +123,7 @@ class RefineSettings(QtWidgets.QWidget):
             return
         self._set("channels", chosen)
 
-    def _set(self, name: str, value: Any) -> None:
+    def _set(self, name: str, value: object) -> None:
         s = self.doc.session.settings
         new = dataclasses.replace(s, **{name: value})
         if new == s:
