@@ -16,11 +16,12 @@ import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.errors import UserError
+from core.session import Session
 
-from . import audio, backend
+from . import audio
 from .actions import ActionSet, follow_undo_stack
 from .document import Document
-from .error_panel import ErrorTable
+from .error_panel import ErrorPanel
 from .export_dialog import ExportDialog, open_export_dialog
 from .files import Files, settings
 from .main_thread import collect_garbage_on_the_main_thread
@@ -51,7 +52,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setAcceptDrops(True)
         self.setWindowIcon(self.style().standardIcon(
             QtWidgets.QStyle.StandardPixmap.SP_FileDialogContentsView))
-        self.doc = doc if doc is not None else Document(backend.new_session())
+        self.doc = doc if doc is not None else Document(Session.new())
         self.doc.setParent(self)
         self.messages = Messages(self, self.doc)
         self.player = audio.AudioPlayer(self)
@@ -61,12 +62,13 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setCentralWidget(self._central())
         self.recordings = RecordingsPanel(self.doc)
         self.recordings.addRequested.connect(self.files.open_recordings_dialog)
-        self.error_table = ErrorTable(self.doc, self.plots)
+        self.errors = ErrorPanel(self.doc, self.plots)
+        self.error_table = self.errors.table
         self.panel = ParamPanel(self.doc)
         self.refinement = RefinePanel(self.doc, self.messages)
         self.mouth = MouthPreview(self.doc)
         docks = [self._dock("Recordings", self.recordings, _LEFT),
-                 self._dock("Error (selected recording)", self.error_table, _LEFT),
+                 self._dock("Error", self.errors, _LEFT),
                  self._dock("Parameters", self._scrolled(self.panel), _RIGHT),
                  self._dock("Refinement", self.refinement, _RIGHT),
                  self._dock("Mouth preview", self.mouth, _LEFT)]

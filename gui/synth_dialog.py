@@ -143,7 +143,7 @@ def describe(result: Phones) -> str:
 def add_phones(doc: Document, messages: Messages, result: Phones) -> None:
     """Add the phones as a recording without data (one undo step) and select it."""
     ref, rec = doc.session.open_phones(result.phones, result.name)
-    doc.undo_stack.push(AddRecording(doc, rec, ref))
+    doc.undo_stack.push(AddRecording(doc, ref, rec))
     doc.set_current(len(doc.recordings) - 1)
     messages.status(describe(result), 15000)
 
