@@ -1,23 +1,9 @@
 """Sessions: the recordings, the preset being tuned, its bounds and the refinement history.
 
-A session is plain data (no Qt, no jax) and one JSON file (SPEC section 4)::
-
-    {"format": "coartic-session", "schema_version": 1,
-     "model": {"variant": "monotone"},
-     "label_map": {...},
-     "recordings": [{"path": "../data/hprc/F01.mat", "sha256": "...", "format": "hprc",
-                     "mapping": {...} | null, "rest_override": {"LO": 20.1},
-                     "labels": "F01.TextGrid" | null}],
-     "preset": {... a coartic-preset object ...},
-     "bounds": [{"phoneme": "B", "channel": "LO", "param": "k_R",
-                 "lower": 0, "upper": 1, "free": false, "trust": null}],
-     "fit_channels": ["LO"],
-     "settings": {"reg_lambda": 0.0, "max_iter": 200, ...},
-     "history": [{"id": "r1", "time": "...", "channels": [...], "options": {...},
-                  "seed": {preset}, "proposal": {preset}, "before": {...}, "after": {...},
-                  "accepted": true | false | null, "status": "converged", "message": "...",
-                  "random_seed": 0}],
-     "extras": {...}}
+A session is plain data (no Qt, no jax) and one JSON file (SPEC section 4; the layout is in
+docs/formats.md): the recordings (:mod:`core.recording_refs`), the preset, the bounds
+(:mod:`core.bounds`), the refinement options (:class:`core.options.RefineOptions`) and the
+history (:mod:`core.history`), with a schema version (:mod:`core.schema`).
 
 Recording paths are relative to the session file's folder (``/`` separators); saving to
 another folder rewrites them. ``bounds`` lists only explicit entries; ``"*"`` as phoneme or
@@ -30,415 +16,50 @@ fsync, rename), so a crash mid-save leaves the previous file intact.
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
 import json
-import math
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .bounds import (
+    DEFAULT_FREE,
+    DEFAULT_TRUST,
+    WILDCARD,
+    BoundKey,
+    ParamBound,
+    default_bound,
+    default_trust,
+)
 from .errors import FormatError, UserError, shown
-from .files import brief, check_regular, excerpt, os_reason
+from .files import check_regular, os_reason
+from .history import HistoryEntry, now_iso
 from .jsonio import read_json_file, write_json_atomic
-from .labels import REST, LabelMap
+from .labels import LabelMap
 from .loaders import load_recording
 from .mapping import ChannelMapping
 from .options import RefineOptions
 from .params import CHANNELS, PARAM_SPECS, VARIANTS
-from .preset import Preset, check_value
+from .preset import Preset
 from .recording import Recording, Segment, file_checksum
+from .recording_refs import (
+    ALLOW_PATHS_ENV,
+    BUNDLED_DATA,
+    FIT,
+    HELD_OUT,
+    ROLES,
+    VALIDATE,
+    RecordingRef,
+    allowed_roots,
+    check_inside,
+    fit_and_validation,
+    unique_name,
+)
+from .schema import MIGRATIONS, SCHEMA_VERSION, migrate
 from .timings import PHONES_FORMAT, phones_recording
 
 FORMAT = "coartic-session"
-SCHEMA_VERSION = 2
-
-#: a recording's role in a session: fitted by the refinement, or only judging it
-FIT, VALIDATE = "fit", "validate"
-ROLES = (FIT, VALIDATE)
-
-#: parameters a refinement may change unless the session says otherwise (for every phoneme,
-#: except the rest class's target, which is the recording's rest value by definition)
-DEFAULT_FREE: tuple[str, ...] = ("T", "q_bw", "q_fw", "c_bw", "c_fw")
-
-#: default trust half-widths around the seed: in the parameter's unit, except for the
-#: log-scale rates ``q_bw``/``q_fw`` where it is a factor (the box is [q / f, q * f])
-DEFAULT_TRUST: dict[str, float] = {
-    "T": 15.0, "a": 1.0, "q_bw": 10.0, "q_fw": 10.0, "c_bw": 1.5, "c_fw": 1.5, "k_R": 1.0,
-    "b_bw": 1.0, "b_fw": 1.0, "p_bw": 4.0, "p_fw": 4.0, "dt": 0.05, "T_rate": 10.0,
-}
-
-#: the widest trust half-width (parameter unit) and trust factor (log-scale rates) accepted
-_MAX_TRUST = 1e4
-_MAX_TRUST_FACTOR = 1e8
-
-BoundKey = tuple[str, str, str]  # (phoneme, channel, param); "*" = any phoneme / channel
-
-#: the phoneme or channel of a bound entry that applies to all
-WILDCARD = "*"
-
-
-def _num(v: Any, where: str, allow_none: bool = False) -> float | None:
-    if v is None and allow_none:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ValueError(f"{where} must be a finite number, not {brief(v)}")
-    return float(v)
-
-
-# -- bounds -------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class ParamBound:
-    """Bounds of one parameter in a refinement, whether it may change, and its trust box.
-
-    ``trust``: half-width of the box around the seed the refinement may not leave (parameter
-    unit; a factor >= 1 for ``q_bw``/``q_fw``); ``None`` = the default rule
-    (:data:`DEFAULT_TRUST` times the settings' ``trust_scale``).
-    """
-
-    lower: float
-    upper: float
-    free: bool
-    trust: float | None = None
-
-    def to_json(self) -> dict[str, Any]:
-        return {"lower": self.lower, "upper": self.upper, "free": self.free,
-                "trust": self.trust}
-
-    @classmethod
-    def from_json(cls, data: Mapping[str, Any], where: str = "bound") -> ParamBound:
-        """Validate one bounds entry; ValueError names the field. With a known ``param`` in
-        ``data``, lower and upper must be values the parameter may take (a log-scale rate's
-        lower bound above 0, ``k_R`` within [0, 1], ...: :func:`core.preset.check_value`)."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{where} must be an object")
-        lo = _num(data.get("lower"), f"{where}.lower")
-        hi = _num(data.get("upper"), f"{where}.upper")
-        name = data.get("param")
-        spec = PARAM_SPECS.get(name) if isinstance(name, str) else None
-        if spec is not None:
-            check_value(spec.name, lo, f"{where}.lower: ")
-            check_value(spec.name, hi, f"{where}.upper: ")
-        if lo > hi:
-            raise ValueError(f"{where}: lower {lo:g} is above upper {hi:g}")
-        free = data.get("free", False)
-        if not isinstance(free, bool):
-            raise ValueError(f"{where}.free must be true or false")
-        trust = _num(data.get("trust"), f"{where}.trust", allow_none=True)
-        if trust is not None:
-            if spec is not None and spec.log_scale:
-                if not 1.0 <= trust <= _MAX_TRUST_FACTOR:
-                    raise ValueError(f"{where}.trust of {spec.name} is a factor: it must be "
-                                     f"between 1 and {_MAX_TRUST_FACTOR:g}, not {trust:g}")
-            elif not 0.0 < trust <= _MAX_TRUST:
-                raise ValueError(f"{where}.trust must be positive and at most {_MAX_TRUST:g}, "
-                                 f"not {trust:g}")
-        return cls(lo, hi, free, trust)
-
-
-def default_bound(phoneme: str, channel: str, name: str) -> ParamBound:
-    """The SPEC table's bounds; free if ``name`` is in :data:`DEFAULT_FREE` (rest's T fixed)."""
-    if name not in PARAM_SPECS:
-        raise KeyError(f"unknown parameter {name!r}")
-    s = PARAM_SPECS[name]
-    free = name in DEFAULT_FREE and not (phoneme == REST and name == "T")
-    return ParamBound(s.lower, s.upper, free, None)
-
-
-def default_trust(name: str, scale: float = 1.0) -> float:
-    """The default trust half-width of a parameter (a factor for log-scale ones)."""
-    t = DEFAULT_TRUST[name]
-    return t ** scale if PARAM_SPECS[name].log_scale else t * scale
-
-
-# -- recordings -----------------------------------------------------------------------------
-
-#: the longest recording or labels path a session may store (characters)
-_MAX_PATH = 4096
-
-#: environment variable naming folders (separated by ``os.pathsep``) whose files a session
-#: may reference although they lie outside the session's folder tree; ``*`` allows any folder
-ALLOW_PATHS_ENV = "COARTIC_ALLOW_PATHS"
-
-#: the recordings bundled with coartic: every session may reference them
-BUNDLED_DATA = Path(__file__).resolve().parent.parent / "data"
-
-
-def allowed_roots(session_folder: Path) -> list[Path] | None:
-    """The folders whose trees a session in ``session_folder`` may reference: its own, the
-    bundled data and those of :data:`ALLOW_PATHS_ENV`; None when that variable is ``*``."""
-    roots = [session_folder.resolve(), BUNDLED_DATA]
-    for item in os.environ.get(ALLOW_PATHS_ENV, "").split(os.pathsep):
-        item = item.strip()
-        if item == "*":
-            return None
-        if item:
-            roots.append(Path(item).expanduser().resolve())
-    return roots
-
-
-def check_inside(path: Path, session_folder: Path, stored: str, what: str) -> None:
-    """UserError unless ``path`` (resolved, symbolic links followed) lies in a folder tree
-    the session may reference (:func:`allowed_roots`)."""
-    roots = allowed_roots(session_folder)
-    if roots is None:
-        return
-    real = path.resolve()
-    if any(real == r or r in real.parents for r in roots):
-        return
-    raise UserError(f"the session's {what} path {shown(excerpt(stored, 80))} leads outside the "
-                    f"session's folder ({shown(session_folder)}); refused. To allow it, add its "
-                    f"folder to the environment variable {ALLOW_PATHS_ENV} (or open the file "
-                    "directly)", stored)
-
-@dataclass
-class RecordingRef:
-    """A recording as the session knows it: where it is, what it was, how it was read.
-
-    ``path`` (and ``labels``) are relative to the session file's folder once the session has
-    been saved (absolute before). ``mapping``: the loader's channel mapping as JSON (None =
-    the loader's default for the format); ``rest_override``: rest values (mm) set by the user.
-    ``id``: the recording's name in this session, unique and stable (results and history
-    are keyed by it; the file name unless two recordings share one). ``role``: ``"fit"``
-    (the refinement fits it) or ``"validate"`` (it only judges the fit). ``fit_span``:
-    ``(start_s, end_s)`` of a fit recording's part used for fitting; the rest of it
-    validates (None = all of it is fitted). ``phones``: a phone sequence synthesised in the
-    session (format ``"phones"``), held inline with no file: ``path`` is then only its name,
-    and the recording has no data (see :func:`core.timings.phones_recording`).
-    """
-
-    path: str
-    sha256: str | None = None
-    format: str | None = None
-    mapping: dict[str, Any] | None = None
-    rest_override: dict[str, float] = field(default_factory=dict)
-    labels: str | None = None
-    id: str = ""
-    role: str = FIT
-    fit_span: tuple[float, float] | None = None
-    phones: list[Segment] | None = None
-
-    @property
-    def name(self) -> str:
-        return Path(self.path).name
-
-    def to_json(self) -> dict[str, Any]:
-        out = {"id": self.id, "path": self.path, "sha256": self.sha256, "format": self.format,
-               "mapping": self.mapping, "rest_override": dict(self.rest_override),
-               "labels": self.labels, "role": self.role,
-               "fit_span": None if self.fit_span is None else list(self.fit_span)}
-        if self.phones is not None:
-            out["phones"] = [[s.label, s.start, s.end] for s in self.phones]
-        return out
-
-    @classmethod
-    def from_json(cls, data: Any, where: str = "recording") -> RecordingRef:
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{where} must be an object")
-        path = data.get("path")
-        if not isinstance(path, str) or not path:
-            raise ValueError(f"{where}.path must be a non-empty string")
-        for k in ("sha256", "format", "labels"):
-            if data.get(k) is not None and not isinstance(data.get(k), str):
-                raise ValueError(f"{where}.{k} must be a string or null")
-        for k in ("path", "labels"):
-            v = data.get(k)
-            if isinstance(v, str) and ("\x00" in v or len(v) > _MAX_PATH):
-                raise ValueError(f"{where}.{k} is not a usable path (a NUL character, or "
-                                 f"longer than {_MAX_PATH} characters)")
-        mapping = data.get("mapping")
-        if mapping is not None and not isinstance(mapping, Mapping):
-            raise ValueError(f"{where}.mapping must be an object or null")
-        rest = data.get("rest_override") or {}
-        if not isinstance(rest, Mapping):
-            raise ValueError(f"{where}.rest_override must map channels to mm")
-        rid = data.get("id", "")
-        if not isinstance(rid, str):
-            raise ValueError(f"{where}.id must be a string")
-        role = data.get("role", FIT)
-        if role not in ROLES:
-            raise ValueError(f"{where}.role is {role!r}, expected one of {', '.join(ROLES)}")
-        span = data.get("fit_span")
-        if span is not None:
-            if not isinstance(span, list) or len(span) != 2:
-                raise ValueError(f"{where}.fit_span must be [start_s, end_s] or null")
-            span = (_num(span[0], f"{where}.fit_span[0]"), _num(span[1], f"{where}.fit_span[1]"))
-            if not span[1] > span[0]:
-                raise ValueError(f"{where}.fit_span: the end {span[1]:g} s is not after the "
-                                 f"start {span[0]:g} s")
-        phones = data.get("phones")
-        if phones is not None:
-            phones = _phones_json(phones, f"{where}.phones")
-        return cls(
-            path=path, sha256=data.get("sha256"), format=data.get("format"),
-            mapping=None if mapping is None else json.loads(json.dumps(mapping)),
-            rest_override={str(k): _num(v, f"{where}.rest_override.{k}")
-                           for k, v in rest.items()},
-            labels=data.get("labels"), id=rid, role=role, fit_span=span, phones=phones,
-        )
-
-
-def _phones_json(data: Any, where: str) -> list[Segment]:
-    """Inline phones ``[[label, start_s, end_s], ...]``, in time order and not overlapping."""
-    if not isinstance(data, list) or not data:
-        raise ValueError(f"{where} must be a non-empty list of [label, start_s, end_s]")
-    out: list[Segment] = []
-    for i, item in enumerate(data):
-        if (not isinstance(item, list) or len(item) != 3 or not isinstance(item[0], str)):
-            raise ValueError(f"{where}[{i}] must be [label, start_s, end_s]")
-        a, b = _num(item[1], f"{where}[{i}][1]"), _num(item[2], f"{where}[{i}][2]")
-        if not b > a or (out and a < out[-1].end - 1e-9):
-            raise ValueError(f"{where}[{i}]: {a:g}-{b:g} s is empty, backwards or overlaps "
-                             "the phone before")
-        out.append(Segment(item[0], a, b))
-    return out
-
-
-
-
-# -- history ----------------------------------------------------------------------------------
-
-@dataclass
-class HistoryEntry:
-    """One refinement: what it started from, what it proposed, and whether it was accepted.
-
-    ``seed`` / ``proposal``: preset JSON objects. ``before`` / ``after``:
-    ``{recording id: {channel: {"rmse_mm", "mae_mm", "n", ...}}}`` on the fitted frames,
-    ``validation_before`` / ``validation_after`` the same on the validation frames.
-    ``accepted``: True (the proposal became the session's values), False (rejected), None
-    (not decided yet). ``selection``: the table of a model selection (empty for a plain
-    refinement). ``kept_seed``: channels the validation guard kept at the seed, with their
-    validation RMSE ``[seed, fit]``.
-    """
-
-    id: str
-    time: str
-    channels: list[str]
-    options: dict[str, Any]
-    seed: dict[str, Any]
-    proposal: dict[str, Any]
-    before: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
-    after: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
-    accepted: bool | None = None
-    status: str = ""
-    message: str = ""
-    random_seed: int = 0
-    validation_before: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
-    validation_after: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
-    selection: dict[str, Any] = field(default_factory=dict)
-    kept_seed: dict[str, list[float]] = field(default_factory=dict)
-
-    def seed_preset(self) -> Preset:
-        return Preset.from_json(self.seed)
-
-    def proposal_preset(self) -> Preset:
-        return Preset.from_json(self.proposal)
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "id": self.id, "time": self.time, "channels": list(self.channels),
-            "options": json.loads(json.dumps(self.options)),
-            "seed": self.seed, "proposal": self.proposal,
-            "before": self.before, "after": self.after, "accepted": self.accepted,
-            "status": self.status, "message": self.message, "random_seed": self.random_seed,
-            "validation_before": self.validation_before,
-            "validation_after": self.validation_after, "selection": self.selection,
-            "kept_seed": self.kept_seed,
-        }
-
-    @classmethod
-    def from_json(cls, data: Any, where: str = "history entry") -> HistoryEntry:
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{where} must be an object")
-        for k in ("seed", "proposal"):
-            try:
-                Preset.from_json(data.get(k))
-            except ValueError as exc:
-                raise ValueError(f"{where}.{k}: {exc}") from None
-        acc = data.get("accepted")
-        if acc is not None and not isinstance(acc, bool):
-            raise ValueError(f"{where}.accepted must be true, false or null")
-        chans = data.get("channels", [])
-        if not isinstance(chans, list) or not all(isinstance(c, str) for c in chans):
-            raise ValueError(f"{where}.channels must be a list of channel names")
-        rs = data.get("random_seed", 0)
-        if isinstance(rs, bool) or not isinstance(rs, int):
-            raise ValueError(f"{where}.random_seed must be an integer")
-        for k in ("before", "after", "options", "validation_before", "validation_after",
-                  "selection", "kept_seed"):
-            if not isinstance(data.get(k, {}), Mapping):
-                raise ValueError(f"{where}.{k} must be an object")
-        return cls(
-            id=str(data.get("id", "")), time=str(data.get("time", "")), channels=list(chans),
-            options=json.loads(json.dumps(data.get("options", {}))),
-            seed=json.loads(json.dumps(data["seed"])),
-            proposal=json.loads(json.dumps(data["proposal"])),
-            before=json.loads(json.dumps(data.get("before", {}))),
-            after=json.loads(json.dumps(data.get("after", {}))),
-            accepted=acc, status=str(data.get("status", "")),
-            message=str(data.get("message", "")), random_seed=rs,
-            validation_before=json.loads(json.dumps(data.get("validation_before", {}))),
-            validation_after=json.loads(json.dumps(data.get("validation_after", {}))),
-            selection=json.loads(json.dumps(data.get("selection", {}))),
-            kept_seed=json.loads(json.dumps(data.get("kept_seed", {}))),
-        )
-
-
-# -- migrations -------------------------------------------------------------------------------
-
-def _unique(name: str, taken: Iterable[str]) -> str:
-    """``name``, or ``name-2``, ``name-3``... if it is taken."""
-    taken = set(taken)
-    out, k = name, 2
-    while out in taken:
-        out, k = f"{name}-{k}", k + 1
-    return out
-
-
-def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
-    """Schema 2 gives every recording a stable id, a role and a fit span: a version-1
-    session's recordings are all fitted whole, named by their file names."""
-    recs, ids = [], []
-    for r in data.get("recordings", []) or []:
-        if isinstance(r, Mapping):
-            r = dict(r)
-            path = r.get("path")
-            r.setdefault("id", _unique(Path(path).name if isinstance(path, str) else "", ids))
-            r.setdefault("role", FIT)
-            r.setdefault("fit_span", None)
-            ids.append(r["id"])
-        recs.append(r)
-    if "recordings" in data:
-        data["recordings"] = recs
-    return data
-
-
-#: ``MIGRATIONS[v]`` turns a schema-``v`` session object into a schema-``v + 1`` one; a change
-#: of the layout adds an entry here and bumps :data:`SCHEMA_VERSION`.
-MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {1: _v1_to_v2}
-
-
-def migrate(data: dict[str, Any]) -> dict[str, Any]:
-    """Bring a session object of any supported schema version to :data:`SCHEMA_VERSION`."""
-    version = data.get("schema_version")
-    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-        raise ValueError(f"schema_version must be a positive integer, not {version!r}")
-    if version > SCHEMA_VERSION:
-        raise ValueError(
-            f"written by a newer coartic (schema_version {version}; this one reads up to "
-            f"{SCHEMA_VERSION})"
-        )
-    while version < SCHEMA_VERSION:
-        step = MIGRATIONS.get(version)
-        if step is None:
-            raise ValueError(f"no migration from schema_version {version}")
-        data = step(dict(data))
-        version += 1
-        data["schema_version"] = version
-    return data
-
 
 # -- the session --------------------------------------------------------------------------------
 
@@ -587,7 +208,7 @@ class Session:
             path=stored(path), sha256=file_checksum(path), format=rec.format,
             mapping=rec.mapping.to_json(),
             labels=None if labels is None else stored(Path(labels).resolve()),
-            id=_unique(path.name, (r.id for r in self.recordings)),
+            id=unique_name(path.name, (r.id for r in self.recordings)),
         )
         return ref, rec
 
@@ -595,7 +216,7 @@ class Session:
         """Put a reference into the session (at ``index``, else last); an id already taken
         gets a suffix."""
         if not ref.id or any(r.id == ref.id for r in self.recordings):
-            ref.id = _unique(ref.id or ref.name, (r.id for r in self.recordings))
+            ref.id = unique_name(ref.id or ref.name, (r.id for r in self.recordings))
         self.recordings.insert(len(self.recordings) if index is None else index, ref)
         return ref
 
@@ -613,7 +234,7 @@ class Session:
         without data. Nothing is added: pass the reference to :meth:`add`."""
         rec = phones_recording(phones, name)
         ref = RecordingRef(path=name, format=PHONES_FORMAT, phones=list(phones),
-                           id=_unique(name, (r.id for r in self.recordings)))
+                           id=unique_name(name, (r.id for r in self.recordings)))
         return ref, rec
 
     def load_recording(self, ref: RecordingRef, *, accept_changed: bool = False) -> Any:
@@ -847,35 +468,6 @@ class Session:
 
 
 #: what the validation part of a split recording is called: ``"<id> (held out)"``
-HELD_OUT = "{} (held out)"
-
-
-def fit_and_validation(pairs: Iterable[tuple[RecordingRef, Recording]]
-                       ) -> tuple[list[tuple[str, Recording]], list[tuple[str, Recording]]]:
-    """The named recordings a refinement fits, and those that judge it.
-
-    A ``fit`` recording is fitted whole, or, with a ``fit_span``, on the frames inside the
-    span while the frames outside validate (as ``"<id> (held out)"``); a ``validate``
-    recording only validates; recordings without phone labels are in neither. Each part
-    keeps all of the recording's labels and its rest
-    values (the other part's frames are missing data)."""
-    fit: list[tuple[str, Recording]] = []
-    val: list[tuple[str, Recording]] = []
-    for ref, rec in pairs:
-        if not rec.phones:
-            continue  # nothing to fit, nothing to judge: the model stays at rest
-        if ref.role == VALIDATE:
-            val.append((ref.id, rec))
-        elif ref.fit_span is None:
-            fit.append((ref.id, rec))
-        else:
-            t = rec.times
-            inside = (t >= ref.fit_span[0]) & (t < ref.fit_span[1])
-            fit.append((ref.id, rec.masked(inside)))
-            if not inside.all():
-                val.append((HELD_OUT.format(ref.id), rec.masked(~inside)))
-    return fit, val
-
 
 def export_preset(session: Session) -> Preset:
     """The session's current values as a stand-alone preset, with provenance."""
@@ -892,13 +484,10 @@ def export_preset(session: Session) -> Preset:
     return preset
 
 
-def now_iso() -> str:
-    """The current time as an ISO 8601 string (UTC, seconds)."""
-    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
-
 
 __all__ = [
     "ALLOW_PATHS_ENV", "BUNDLED_DATA", "DEFAULT_FREE", "DEFAULT_TRUST", "FIT", "FORMAT",
+    "WILDCARD", "BoundKey",
     "HELD_OUT", "MIGRATIONS", "ROLES", "SCHEMA_VERSION", "VALIDATE", "HistoryEntry",
     "ParamBound", "RecordingRef", "Session", "allowed_roots", "check_inside", "default_bound",
     "default_trust", "export_preset", "fit_and_validation", "migrate", "now_iso",
