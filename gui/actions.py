@@ -34,6 +34,8 @@ class Workbench(Protocol):
 
     def close(self) -> bool: ...
     def toggle_play(self) -> None: ...
+    def play(self, what: str = "visible") -> None: ...
+    def undo(self, redo: bool = False) -> None: ...
     def step_phoneme(self, step: int) -> None: ...
     def show_shortcuts(self) -> QtWidgets.QMessageBox: ...
     def show_about(self) -> None: ...
@@ -76,9 +78,9 @@ ACTIONS: tuple[Action, ...] = (
            lambda w: w.files.export_plot_dialog(), shortcut="Ctrl+E",
            tip="save the plots as PNG or SVG"),
     Action("quit", "&Quit", "&File", 3, lambda w: w.close(), shortcut=K.Quit),
-    Action("undo", "&Undo", "&Edit", 0, lambda w: w.doc.undo_stack.undo(), shortcut=K.Undo,
+    Action("undo", "&Undo", "&Edit", 0, lambda w: w.undo(), shortcut=K.Undo,
            enabled=lambda w: w.doc.undo_stack.canUndo()),
-    Action("redo", "&Redo", "&Edit", 0, lambda w: w.doc.undo_stack.redo(), shortcut=K.Redo,
+    Action("redo", "&Redo", "&Edit", 0, lambda w: w.undo(redo=True), shortcut=K.Redo,
            enabled=lambda w: w.doc.undo_stack.canRedo()),
     Action("show_targets", "Show &Targets", "&View", 0, checked=True, shortcut="Ctrl+T",
            toggled=lambda w, on: w.plots.set_visibility(targets=on)),
@@ -108,8 +110,15 @@ ACTIONS: tuple[Action, ...] = (
            shortcut="Ctrl+Return", enabled=lambda w: w.refinement.can_accept()),
     Action("reject", "Re&ject Proposal", "&Model", 0, lambda w: w.refinement.reject(),
            shortcut="Ctrl+Backspace", enabled=lambda w: w.refinement.can_reject()),
-    Action("play", "&Play / Stop Audio", "&Audio", 0, lambda w: w.toggle_play(),
-           shortcut="Ctrl+Space", tip="play the recording's audio with a moving cursor"),
+    Action("play", "&Play Visible Span / Stop", "&Audio", 0, lambda w: w.play("visible"),
+           shortcut="Ctrl+Space", tip="play the span shown, the cursor moving with the sound"),
+    Action("play_segment", "Play Selected &Segment", "&Audio", 0, lambda w: w.play("segment"),
+           shortcut="Ctrl+Shift+Space",
+           tip="play the selected phoneme's segment at the cursor (else its first one)"),
+    Action("play_cursor", "Play from &Cursor", "&Audio", 0, lambda w: w.play("cursor"),
+           shortcut="Ctrl+Alt+Space", tip="play from the time cursor to the end of the view"),
+    Action("audio_status", "Sound: available", "&Audio", 1, enabled=lambda w: False,
+           tip="whether the sound can play on this machine"),
     Action("shortcuts", "&Keyboard Shortcuts", "&Help", 0, lambda w: w.show_shortcuts(),
            shortcut=K.HelpContents),
     Action("about", "&About coartic", "&Help", 0, lambda w: w.show_about()),
@@ -194,7 +203,9 @@ class ActionSet:
                              + "".join(rows))
         return ("<table>" + "".join(parts) + "</table><p><i>Mouse</i>: drag a target cross "
                 "(vertical: T, horizontal: dt); click a phone band or a cross to select its "
-                "phoneme; wheel zooms, right-drag scales an axis, left-drag on the background "
+                "phoneme and move the time cursor (drag the red line too); double-click a phone "
+                "to zoom to it and its neighbours; wheel zooms the time, Ctrl+wheel the "
+                "values; Shift+drag zooms to a rubber band; left-drag on the background "
                 "pans.</p>")
 
 

@@ -1,8 +1,8 @@
 """Audio playback of a recording with a moving cursor, through QtMultimedia when it is there.
 
 QtMultimedia comes with PySide6-Addons and needs the system's audio libraries (PulseAudio,
-VA-API); with them and an audio device playback works, otherwise the action is disabled
-with a tooltip saying why.
+VA-API); with them and an audio device the sound plays, otherwise :meth:`can_play` says why
+in words (the cursor still plays, on its own clock: :class:`gui.cursor.PlaybackClock`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,9 @@ def _multimedia() -> tuple[ModuleType | None, str]:
     except ModuleNotFoundError:
         return None, "Qt Multimedia is not installed (pip install PySide6-Addons)"
     except ImportError as exc:  # e.g. libpulse.so.0 or libva-drm.so.2 missing
-        return None, f"Qt Multimedia cannot load: {exc}"
+        lib = str(exc).split(":")[0]
+        return None, (f"a system library Qt Multimedia needs is missing ({lib}); install it "
+                      f"with the system's package manager")
 
 
 class AudioPlayer(QtCore.QObject):
@@ -62,28 +64,36 @@ class AudioPlayer(QtCore.QObject):
         except Exception:  # pragma: no cover - backend specific
             devices = []
         if not devices:
-            return False, "no audio output device"
+            return False, "no audio output device (no sound card or sound server found)"
         return True, ""
 
     def playing(self) -> bool:
         return self._timer.isActive()
 
-    def play(self, recording: Recording | None) -> None:
+    def play(self, recording: Recording | None, start: float | None = None,
+             end: float | None = None) -> None:
+        """Play the audio of ``recording`` from ``start`` to ``end`` (s, on its time axis;
+        the whole recording by default)."""
         ok, why = self.can_play(recording)
         if not ok:
             raise UserError(why)
         self.stop()
         import soundfile
 
-        audio = np.asarray(recording.audio, dtype=np.float32)
-        peak = float(np.max(np.abs(audio))) if audio.size else 0.0
+        rate = float(recording.audio_rate)
+        t0 = float(recording.t0)
+        start = t0 if start is None else max(float(start), t0)
+        i0 = int(round((start - t0) * rate))
+        i1 = len(recording.audio) if end is None else int(round((float(end) - t0) * rate))
+        audio = np.asarray(recording.audio[i0:max(i1, i0 + 1)], dtype=np.float32)
+        peak = float(np.max(np.abs(recording.audio))) if audio.size else 0.0
         if peak > 1.0:
             audio = audio / peak
         fd, tmp = tempfile.mkstemp(suffix=".wav", prefix="coartic-audio-")
         os.close(fd)
         self._tmp = Path(tmp)
-        soundfile.write(tmp, audio, int(recording.audio_rate))
-        self._t0 = 0.0  # the audio starts with the recording's time axis
+        soundfile.write(tmp, audio, int(rate))
+        self._t0 = t0 + i0 / rate  # the file's first sample on the recording's time axis
         self._output = self.mm.QAudioOutput(self)
         self._player = self.mm.QMediaPlayer(self)
         self._player.setAudioOutput(self._output)
@@ -92,6 +102,11 @@ class AudioPlayer(QtCore.QObject):
         self._timer.start()
         self.stateChanged.emit(True)
 
+    def position(self) -> float:
+        """The playhead on the recording's time axis (s)."""
+        p = self._player
+        return self._t0 + (0.0 if p is None else p.position() / 1000.0)
+
     def _tick(self) -> None:
         p = self._player
         if p is None:
@@ -99,7 +114,7 @@ class AudioPlayer(QtCore.QObject):
         if p.playbackState() == self.mm.QMediaPlayer.PlaybackState.StoppedState:
             self.stop()
             return
-        self.positionChanged.emit(self._t0 + p.position() / 1000.0)
+        self.positionChanged.emit(self.position())
 
     def stop(self) -> None:
         was = self._timer.isActive()

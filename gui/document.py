@@ -46,6 +46,10 @@ class Document(QtCore.QObject):
     pathChanged = QtCore.Signal()
     #: another session is about to replace this one (:meth:`reset`): stop what runs on it
     aboutToReset = QtCore.Signal()
+    #: the time cursor moved (s, on the current recording's time axis)
+    cursorMoved = QtCore.Signal(float)
+    #: parameter editing was locked (a refinement runs) or unlocked
+    lockChanged = QtCore.Signal(bool)
 
     def __init__(self, session: Session, recordings: list[Recording] | None = None,
                  parent: QtCore.QObject | None = None) -> None:
@@ -61,6 +65,8 @@ class Document(QtCore.QObject):
         self.undo_stack = QtGui.QUndoStack(self)
         self.phoneme = ""
         self.channel = ""
+        self._cursor = 0.0
+        self.locked = False
         self._reset_selection()
 
     # -- another session, in place ----------------------------------------------------
@@ -93,6 +99,7 @@ class Document(QtCore.QObject):
         self.undo_stack.clear()
         self.phoneme = ""  # start on the recording's first phoneme, not the preset's first
         self._reset_selection()
+        self.set_cursor(0.0)
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
         self.selectionChanged.emit(self.phoneme, self.channel)
@@ -153,6 +160,28 @@ class Document(QtCore.QObject):
     def history(self) -> list[HistoryEntry]:
         return list(self.session.history)
 
+    # -- the time cursor and the editing lock ------------------------------------------
+    @property
+    def cursor_time(self) -> float:
+        """The time cursor (s) on the current recording."""
+        return self._cursor
+
+    def set_cursor(self, t: float) -> None:
+        """Move the cursor to ``t`` clamped into the current recording; emits
+        :attr:`cursorMoved` only when it moves."""
+        rec = self.recording
+        lo, hi = (float(rec.t0), float(rec.end)) if rec is not None else (0.0, 0.0)
+        t = min(max(float(t), lo), hi)
+        if t != self._cursor:
+            self._cursor = t
+            self.cursorMoved.emit(t)
+
+    def set_locked(self, locked: bool) -> None:
+        """Lock (a refinement runs on these values) or unlock parameter editing."""
+        if locked != self.locked:
+            self.locked = locked
+            self.lockChanged.emit(locked)
+
     # -- selection ---------------------------------------------------------------------
     def _reset_selection(self) -> None:
         chans = self.channels()
@@ -173,6 +202,7 @@ class Document(QtCore.QObject):
         if index != self.current and 0 <= index < len(self.recordings):
             self.current = index
             self._reset_selection()
+            self.set_cursor(self._cursor)
             self.recordingsChanged.emit()
             self.selectionChanged.emit(self.phoneme, self.channel)
 

@@ -19,13 +19,16 @@ from core.errors import UserError
 
 from . import audio, backend
 from .actions import ActionSet, follow_undo_stack
+from .cursor import CursorReadout, PlaybackClock
 from .document import Document
 from .error_panel import ErrorTable
 from .files import Files, settings
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
 from .param_panel import ParamPanel
-from .plots import KEY_HTML, PlotStack
+from .param_table import ParamTable
+from .plot_items import KEY_HTML
+from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
 
@@ -52,7 +55,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self.doc.setParent(self)
         self.messages = Messages(self, self.doc)
         self.player = audio.AudioPlayer(self)
+        self.clock = PlaybackClock(self.doc, self.player)
         self.plots = PlotStack(self.doc)
+        self.readout = CursorReadout(self.doc, lambda: {
+            ch: cp.curves.model for ch, cp in self.plots.plots.items() if cp.curves is not None})
         self.files = Files(self, self.doc, self.messages, self.plots, autosave=autosave,
                            interactive=interactive)
         self.setCentralWidget(self._central())
@@ -61,10 +67,14 @@ class MainWindow(QtWidgets.QMainWindow):
         self.error_table = ErrorTable(self.doc, self.plots)
         self.panel = ParamPanel(self.doc)
         self.refinement = RefinePanel(self.doc, self.messages)
+        self.param_table = ParamTable(self.doc)
         docks = [self._dock("Recordings", self.recordings, _LEFT),
                  self._dock("Error (selected recording)", self.error_table, _LEFT),
                  self._dock("Parameters", self._scrolled(self.panel), _RIGHT),
-                 self._dock("Refinement", self.refinement, _RIGHT)]
+                 self._dock("Refinement", self.refinement, _RIGHT),
+                 self._dock("Table of parameters", self.param_table, _RIGHT)]
+        self.tabifyDockWidget(docks[2], docks[4])
+        docks[2].raise_()
         self.action_set = ActionSet(self, self)
         follow_undo_stack(self.action_set, self.doc.undo_stack)
         self.recent_menu = QtWidgets.QMenu("Open Recent", self)
@@ -90,6 +100,7 @@ class MainWindow(QtWidgets.QMainWindow):
                        "to move its target. Wheel: zoom; drag the background: pan; Ctrl+0: "
                        "reset the zoom.")
         cl.addWidget(key)
+        cl.addWidget(self.readout)
         cl.addWidget(self.plots, 1)
         return central
 
@@ -113,13 +124,14 @@ class MainWindow(QtWidgets.QMainWindow):
         doc = self.doc
         doc.selectionChanged.connect(self._show_selection)
         doc.recordingsChanged.connect(self._update_audio)
-        doc.aboutToReset.connect(self.player.stop)
+        doc.aboutToReset.connect(self.clock.stop)
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
         doc.undo_stack.indexChanged.connect(self._update_title)
         self.refinement.stateChanged.connect(self.action_set.refresh)
-        self.player.positionChanged.connect(self.plots.set_cursor)
-        self.player.stateChanged.connect(self._on_play_state)
+        doc.lockChanged.connect(self._show_lock)
+        self.clock.stateChanged.connect(lambda _on: self.action_set.refresh())
+        self.readout.refresh()
         self._update_title()
         self._update_audio()
         self.action_set.refresh()
@@ -137,6 +149,20 @@ class MainWindow(QtWidgets.QMainWindow):
     def _show_selection(self, phoneme: str, channel: str) -> None:
         self.status.showMessage(f"selected: phoneme {phoneme} on channel {channel}", 4000)
 
+    def _show_lock(self, locked: bool) -> None:
+        if locked:
+            self.status.showMessage("The parameters are locked while the refinement runs on "
+                                    "them: wait for its proposal, or Cancel (Esc).")
+        else:
+            self.status.clearMessage()
+
+    def undo(self, redo: bool = False) -> None:
+        """The document's undo (or redo); not while a refinement runs on the values."""
+        if self.doc.locked:
+            self._show_lock(True)
+            return
+        (self.doc.undo_stack.redo if redo else self.doc.undo_stack.undo)()
+
     def _update_title(self) -> None:
         if not shiboken6.isValid(self):  # the document outlives a window being destroyed
             return
@@ -153,25 +179,52 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # ================================================================ audio
     def _update_audio(self) -> None:
-        ok, why = self.player.can_play(self.doc.recording)
-        play = self.action_set["play"]
-        play.setEnabled(ok)
-        play.setToolTip("play the recording's audio with a moving cursor (Ctrl+Space)"
-                        if ok else f"audio playback unavailable: {why}")
-        play.setStatusTip(play.toolTip())
+        """The Audio menu says whether the sound can play, and why not in words."""
+        why = self.clock.why_silent()
+        status = self.action_set["audio_status"]
+        status.setText("Sound: available" if not why else
+                       f"Sound unavailable: {why} — the cursor plays without sound")
+        status.setToolTip(status.text())
+        for key in ("play", "play_segment", "play_cursor"):
+            a = self.action_set[key]
+            a.setStatusTip(a.toolTip() if not why else f"{a.toolTip()} (silent: {why})")
 
-    def toggle_play(self) -> None:
-        if self.player.playing():
-            self.player.stop()
+    def selected_segment(self) -> tuple[float, float] | None:
+        """The segment of the selected phoneme at the cursor, else its first one."""
+        rec, doc = self.doc.recording, self.doc
+        if rec is None:
+            return None
+        mine = [s for s in rec.phones if doc.preset.label_map(s.label) == doc.phoneme]
+        seg = next((s for s in mine if s.start <= doc.cursor_time < s.end),
+                   mine[0] if mine else None)
+        return None if seg is None else (float(seg.start), float(seg.end))
+
+    def play(self, what: str = "visible") -> None:
+        """Play the visible span, the selected segment or from the cursor; again: stop."""
+        if self.clock.playing():
+            self.clock.stop()
+            return
+        rec = self.doc.recording
+        if rec is None:
+            return
+        if what == "segment":
+            span = self.selected_segment()
+        elif what == "cursor":
+            span = (self.doc.cursor_time, min(self.plots.visible_span()[1], float(rec.end)))
+            if span[1] <= span[0]:
+                span = (self.doc.cursor_time, float(rec.end))
+        else:
+            x0, x1 = self.plots.visible_span()
+            span = (max(x0, float(rec.t0)), min(x1, float(rec.end)))
+        if span is None:
             return
         try:
-            self.player.play(self.doc.recording)
+            self.clock.play(*span)
         except UserError as exc:
             self.messages.error("Cannot play the audio", str(exc))
 
-    def _on_play_state(self, playing: bool) -> None:
-        if not playing:
-            self.plots.set_cursor(None)
+    def toggle_play(self) -> None:
+        self.play("visible")
 
     # ================================================================ dialogs, events
     def open_session(self, path: str | Path) -> bool:
@@ -207,7 +260,7 @@ class MainWindow(QtWidgets.QMainWindow):
             ev.ignore()
             return
         self.refinement.shut_down()
-        self.player.stop()
+        self.clock.stop()
         self.files.close()
         s = settings()
         s.setValue("geometry", self.saveGeometry())

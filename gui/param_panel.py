@@ -10,7 +10,7 @@ from __future__ import annotations
 import itertools
 import math
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.params import PARAM_SPECS, VARIANTS, half_dominance_time
 from core.preset import check_value
@@ -49,17 +49,25 @@ _HELP = {
 }
 
 
-def _range(name: str) -> tuple[float, float]:
+#: a log slider spans at most this ratio (3 decades) of its parameter's bounds
+MAX_LOG_SPAN = 1000.0
+
+
+def slider_range(name: str, lower: float, upper: float) -> tuple[float, float]:
+    """The slider's span: the parameter's current bounds (its spec's range when they are
+    degenerate); a log slider keeps at most :data:`MAX_LOG_SPAN`, its top end."""
     s = PARAM_SPECS[name]
-    if name == "T":
-        return -30.0, 30.0
-    if name == "dt":
-        return -0.15, 0.15
-    return s.lower, s.upper
+    lo, hi = float(lower), float(upper)
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
+        lo, hi = (-30.0, 30.0) if name == "T" else (-0.15, 0.15) if name == "dt" else (
+            s.lower, s.upper)
+    if s.log_scale:
+        lo = max(lo, hi / MAX_LOG_SPAN, 1e-12)
+    return lo, hi
 
 
-def to_slider(name: str, value: float) -> int:
-    lo, hi = _range(name)
+def to_slider(name: str, value: float, span: tuple[float, float]) -> int:
+    lo, hi = span
     if PARAM_SPECS[name].log_scale:
         frac = (math.log(max(value, 1e-300)) - math.log(lo)) / (math.log(hi) - math.log(lo))
     else:
@@ -67,13 +75,44 @@ def to_slider(name: str, value: float) -> int:
     return int(round(min(max(frac, 0.0), 1.0) * SLIDER_STEPS))
 
 
-def from_slider(name: str, pos: int) -> float:
-    lo, hi = _range(name)
+def from_slider(name: str, pos: int, span: tuple[float, float]) -> float:
+    lo, hi = span
     frac = pos / SLIDER_STEPS
     if PARAM_SPECS[name].log_scale:
         return float(math.exp(math.log(lo) + frac * (math.log(hi) - math.log(lo))))
-    v = lo + frac * (hi - lo)
-    return float(round(v, 6))
+    return float(round(lo + frac * (hi - lo), 9))
+
+
+def outside_text(name: str, value: float, lower: float, upper: float) -> str:
+    """What the refinement does with a value outside its bounds ("" inside)."""
+    if lower <= value <= upper:
+        return ""
+    clipped = min(max(value, lower), upper)
+    return (f"{name} = {value:.4g} is outside its bounds [{lower:.4g}, {upper:.4g}]: the "
+            f"refinement starts from {clipped:.4g}, the value clipped into the bounds")
+
+
+OUTSIDE_STYLE = "QDoubleSpinBox { background: #ffd6d6; }"
+
+
+def pass_undo_to_window(widget: QtWidgets.QWidget) -> None:
+    """Ctrl+Z / redo in ``widget`` (a value box) reach the window's undo, not the box's."""
+    widget.installEventFilter(_UNDO_KEYS)
+    for child in widget.findChildren(QtWidgets.QLineEdit):
+        child.installEventFilter(_UNDO_KEYS)
+
+
+class _UndoKeys(QtCore.QObject):
+    def eventFilter(self, obj: QtCore.QObject, ev: QtCore.QEvent) -> bool:  # noqa: N802
+        if ev.type() == QtCore.QEvent.Type.ShortcutOverride and (
+                ev.matches(QtGui.QKeySequence.StandardKey.Undo)
+                or ev.matches(QtGui.QKeySequence.StandardKey.Redo)):
+            ev.ignore()  # not the box's: the window's shortcut takes it
+            return True
+        return False
+
+
+_UNDO_KEYS = _UndoKeys()
 
 
 class ParamRow(QtCore.QObject):
@@ -128,6 +167,12 @@ class ParamRow(QtCore.QObject):
         self.upper.valueChanged.connect(lambda v: self._on_bound("upper", v))
         self.stroke: int | None = None
         self._shown: float | None = None
+        s0 = PARAM_SPECS[name]
+        self.span = slider_range(name, s0.lower, s0.upper)
+        self.bounds = (-math.inf, math.inf)
+        self.tip = tip
+        for w in (self.spin, self.lower, self.upper):
+            pass_undo_to_window(w)
 
     def _value_limits(self) -> tuple[float, float]:
         s = PARAM_SPECS[self.name]
@@ -156,8 +201,17 @@ class ParamRow(QtCore.QObject):
         self._shown = value
         with QtCore.QSignalBlocker(self.slider), QtCore.QSignalBlocker(self.spin):
             if not self.slider.isSliderDown():
-                self.slider.setValue(to_slider(self.name, value))
+                self.slider.setValue(to_slider(self.name, value, self.span))
             self.spin.setValue(value * self.scale)
+        self.mark_outside()
+
+    def mark_outside(self) -> None:
+        """The box is red, with a tooltip, while the value is outside its bounds."""
+        if self._shown is None:
+            return
+        why = outside_text(self.name, self._shown, *self.bounds)
+        self.spin.setStyleSheet(OUTSIDE_STYLE if why else "")
+        self.spin.setToolTip(f"{self.tip}<br><b>{why}</b>" if why else self.tip)
 
     def show_bound(self, bound: object) -> None:
         with QtCore.QSignalBlocker(self.free), QtCore.QSignalBlocker(self.lower), \
@@ -167,6 +221,14 @@ class ParamRow(QtCore.QObject):
             self.upper.setValue(float(bound.upper) * self.scale)
             self.lower.setEnabled(bool(bound.free))
             self.upper.setEnabled(bool(bound.free))
+        self.bounds = (float(bound.lower), float(bound.upper))
+        span = slider_range(self.name, *self.bounds)
+        if span != self.span:
+            self.span = span
+            value, self._shown = self._shown, None
+            if value is not None:
+                self.show_value(value)
+        self.mark_outside()
 
     # -- widgets -> model (through undo commands) ------------------------------------------
     def _on_slider_pressed(self) -> None:
@@ -177,7 +239,7 @@ class ParamRow(QtCore.QObject):
 
     def _on_slider(self, pos: int) -> None:
         stroke = self.stroke if self.slider.isSliderDown() else None
-        self.panel.push_value(self.name, from_slider(self.name, pos), stroke)
+        self.panel.push_value(self.name, from_slider(self.name, pos, self.span), stroke)
 
     def _on_spin(self, shown: float) -> None:
         self.panel.push_value(self.name, shown / self.scale, None)
@@ -238,6 +300,7 @@ class ParamPanel(QtWidgets.QWidget):
         doc.boundChanged.connect(self._on_bound_changed)
         doc.selectionChanged.connect(lambda *_: self.refresh())
         doc.recordingsChanged.connect(self.refresh)
+        doc.lockChanged.connect(lambda _on: self.refresh())
         self.refresh()
 
     # -- model -> widgets -------------------------------------------------------------------
@@ -264,7 +327,7 @@ class ParamPanel(QtWidgets.QWidget):
             self.occurrences.setText(
                 f"{n} segment(s) of this recording: labels {', '.join(labels) or '-'}"
                 if n else "not in this recording")
-        self.setEnabled(bool(doc.phoneme))
+        self.setEnabled(bool(doc.phoneme) and not doc.locked)
         for name in PANEL_PARAMS:
             self._show(name, force=True)
             self._show_bound(name)
@@ -311,7 +374,7 @@ class ParamPanel(QtWidgets.QWidget):
     def push_value(self, name: str, value: float, stroke: int | None) -> None:
         doc = self.doc
         old = doc.value(doc.phoneme, doc.channel, name)
-        if value == old:
+        if value == old or doc.locked:
             return
         try:
             check_value(name, value)
@@ -326,7 +389,7 @@ class ParamPanel(QtWidgets.QWidget):
         doc = self.doc
         old = doc.bound(doc.phoneme, doc.channel, name)
         new = backend.make_bound(old, **change)
-        if new == old:
+        if new == old or doc.locked:
             return
         what = ", ".join(f"{k} = {v}" for k, v in change.items())
         doc.undo_stack.push(SetBound(doc, doc.phoneme, doc.channel, name, old, new,

@@ -43,8 +43,9 @@ class SegmentBands(pg.GraphicsObject):
     and are left out where the band is too narrow for them.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, edges_only: bool = False) -> None:
         super().__init__()
+        self.edges_only = edges_only  # the boundaries alone (over the acoustic panes)
         self.starts = np.zeros(0)
         self.ends = np.zeros(0)
         self.labels: list[str] = []
@@ -119,11 +120,14 @@ class SegmentBands(pg.GraphicsObject):
         if vr is None or not len(self.starts):
             return
         top, h = vr.top(), vr.height()
-        p.fillPath(self._path("odd", top, h), BAND_B)
-        p.fillPath(self._path("sel", top, h), BAND_SEL)
         edge = QtGui.QPen(BAND_EDGE)
         edge.setCosmetic(True)
         p.setPen(edge)
+        if self.edges_only:
+            p.drawPath(self._path("edges", top, h))
+            return
+        p.fillPath(self._path("odd", top, h), BAND_B)
+        p.fillPath(self._path("sel", top, h), BAND_SEL)
         p.drawPath(self._path("edges", top, h))
         # labels in device coordinates so they keep their size whatever the zoom
         tr = p.transform()
@@ -214,3 +218,41 @@ class Target(pg.TargetItem):
         super().hoverEvent(ev)
         if not ev.isExit() and self.describe is not None:
             self.setToolTip(self.describe(self.index))
+
+
+class EdgeMarkers(pg.ScatterPlotItem):
+    """Triangles on the top or bottom edge of a plot for the targets outside its value
+    range (pointing to where they are), so a target off the plot is not lost."""
+
+    def __init__(self) -> None:
+        super().__init__(size=11, pen=pg.mkPen(TARGET_PEN.color(), width=1),
+                         brush=pg.mkBrush(TARGET_PEN.color()))
+        self.setZValue(55)
+        self.setToolTip("a target outside the shown range (Ctrl+wheel zooms the values)")
+
+    def set_points(self, xs: np.ndarray, ys: np.ndarray, yrange: tuple[float, float]) -> None:
+        lo, hi = float(min(yrange)), float(max(yrange))
+        pad = 0.04 * (hi - lo)
+        above, below = ys > hi, ys < lo
+        x = np.concatenate([xs[above], xs[below]])
+        y = np.concatenate([np.full(int(above.sum()), hi - pad),
+                            np.full(int(below.sum()), lo + pad)])
+        symbols = ["t1"] * int(above.sum()) + ["t"] * int(below.sum())
+        self.setData(x=x, y=y, symbol=symbols)
+
+
+_KEY = (
+    ("#282828", "\u2501 recorded"),
+    ("#005ab5", "\u2501 model (F + rest)"),
+    ("#005ab5", "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
+    ("#005ab5", "\u2716 target (drag it)"),
+    ("#e68c00", "\u2716 \u2504 selected phoneme"),
+    ("#aa3377", "\u254c refinement proposal"),
+    ("#56b4e9", "\u2501 overlaid recording"),
+    ("#969696", "- - rest"),
+    ("#c80000", "\u2502 time cursor (drag it)"),
+)
+#: the legend above the plots (an entry never breaks across lines)
+KEY_HTML = " &nbsp; ".join(
+    f"<span style='color:{colour}'>{text.replace(' ', '&nbsp;')}</span>"
+    for colour, text in _KEY)

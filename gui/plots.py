@@ -16,11 +16,13 @@ from PySide6 import QtCore, QtWidgets
 from core.params import CHANNELS
 from core.recording import Recording
 
+from .acoustic import AcousticPanes
 from .commands import MoveTarget
+from .cursor import CursorLines
 from .curves import ChannelCurves, align_offset, channel_curves, segments_of
 from .document import ALL, Document
+from .navigation import TimeViewBox
 from .plot_items import (
-    CURSOR_PEN,
     DATA_PEN,
     DOM_PEN,
     MODEL_PEN,
@@ -32,6 +34,7 @@ from .plot_items import (
     SEL_PEN,
     TARGET_PEN,
     TARGET_SEL_PEN,
+    EdgeMarkers,
     SegmentBands,
     Target,
 )
@@ -51,7 +54,7 @@ class ChannelPlot(QtCore.QObject):
         super().__init__()
         self.doc = doc
         self.channel = channel
-        self.plot = pg.PlotItem()
+        self.plot = pg.PlotItem(viewBox=TimeViewBox())
         self.plot.setMenuEnabled(True)
         self.plot.showGrid(x=False, y=True, alpha=0.15)
         self.plot.setLabel("left", f"{channel} (mm)")
@@ -71,7 +74,7 @@ class ChannelPlot(QtCore.QObject):
         self.model = pg.PlotDataItem(pen=MODEL_PEN, name="model")
         self.proposal = pg.PlotDataItem(pen=PROPOSAL_PEN, name="proposal")
         for item in (self.dominance, self.rd, self.selected_dom):
-            self.plot.addItem(item)
+            self.plot.addItem(item, ignoreBounds=True)  # the range follows data and model
             item.setZValue(1)
         self.overlay_items: list[tuple[pg.PlotDataItem, pg.PlotDataItem]] = []
         for item in (self.observed, self.model, self.proposal):
@@ -83,9 +86,9 @@ class ChannelPlot(QtCore.QObject):
         cache = QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache
         self.observed.curve.setCacheMode(cache)
         self.bands.setCacheMode(cache)
-        self.cursor = pg.InfiniteLine(angle=90, pen=CURSOR_PEN, movable=False)
-        self.cursor.setVisible(False)
-        self.plot.addItem(self.cursor, ignoreBounds=True)
+        self.edges = EdgeMarkers()  # targets above or below the visible range
+        self.plot.addItem(self.edges, ignoreBounds=True)
+        self.plot.sigYRangeChanged.connect(lambda *_: self._mark_edges())
         self.targets: list[Target] = []
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
@@ -135,11 +138,7 @@ class ChannelPlot(QtCore.QObject):
             self._updating = False
 
     def _draw_structure(self, rec: Recording, c: ChannelCurves) -> None:
-        segs = segments_of(rec)
-        starts = np.asarray([s.start for s in segs], dtype=float)
-        ends = np.asarray([s.end for s in segs], dtype=float)
-        labels = [s.label for s in segs]
-        self.bands.set_segments(starts, ends, labels, self._selected_mask(c))
+        self.bands.set_segments(*PlotStack._segments(rec), self._selected_mask(c))
         self.redraw_overlays()
         self.reset_view()
 
@@ -198,7 +197,8 @@ class ChannelPlot(QtCore.QObject):
             t.sigPositionChanged.connect(self._on_target_moved)
             t.sigPositionChangeFinished.connect(self._on_target_finished)
             t.sigPressed.connect(lambda item: self.targetPressed.emit(self.channel, item.index))
-            self.plot.addItem(t)
+            t.movable = not self.doc.locked
+            self.plot.addItem(t, ignoreBounds=True)
             self.targets.append(t)
         for k, t in enumerate(self.targets):
             t.setVisible(k < n and self.show_targets)
@@ -220,6 +220,13 @@ class ChannelPlot(QtCore.QObject):
                 t.setPen(TARGET_SEL_PEN if is_sel else TARGET_PEN)
                 t.is_selected = is_sel
         self._placed = (c.t_i.copy(), c.targets.copy())
+        self._mark_edges()
+
+    def _mark_edges(self) -> None:
+        if self._placed is None or not self.show_targets:
+            self.edges.set_points(np.zeros(0), np.zeros(0), (0.0, 1.0))
+            return
+        self.edges.set_points(*self._placed, self.plot.getViewBox().viewRange()[1])
 
     def describe_target(self, k: int) -> str:
         c = self.curves
@@ -230,11 +237,12 @@ class ChannelPlot(QtCore.QObject):
                 f"horizontal: dt within the segment).")
 
     def reset_view(self) -> None:
-        items = [i for i in (self.observed, self.model) if i.xData is not None
-                 and len(i.xData)]
-        if items:
-            self.plot.autoRange(items=items, padding=0.08)
-        self.plot.disableAutoRange()
+        """The whole recording; the value range follows the data and the model shown."""
+        rec = self.doc.recording
+        vb = self.plot.getViewBox()
+        if rec is not None:
+            vb.setXRange(float(rec.t0), float(rec.end), padding=0.01)
+        vb.enableAutoRange(y=True)
 
     def set_visibility(self, targets: bool, dominance: bool, rd: bool) -> None:
         self.show_targets, self.show_dominance, self.show_rd = targets, dominance, rd
@@ -271,22 +279,6 @@ class ChannelPlot(QtCore.QObject):
         self.targetReleased.emit(self.channel, item.index)
 
 
-_KEY = (
-    ("#282828", "\u2501 recorded"),
-    ("#005ab5", "\u2501 model (F + rest)"),
-    ("#005ab5", "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
-    ("#005ab5", "\u2716 target (drag it)"),
-    ("#e68c00", "\u2716 \u2504 selected phoneme"),
-    ("#aa3377", "\u254c refinement proposal"),
-    ("#56b4e9", "\u2501 overlaid recording"),
-    ("#969696", "- - rest"),
-)
-#: the legend above the plots (an entry never breaks across lines)
-KEY_HTML = " &nbsp; ".join(
-    f"<span style='color:{colour}'>{text.replace(' ', '&nbsp;')}</span>"
-    for colour, text in _KEY)
-
-
 class PlotStack(pg.GraphicsLayoutWidget):
     """One plot per channel, stacked, with a linked time axis."""
 
@@ -309,6 +301,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
         doc.selectionChanged.connect(self.on_selection)
         doc.recordingsChanged.connect(self.rebuild)
         doc.proposalChanged.connect(self.on_proposal)
+        doc.lockChanged.connect(self.on_lock)
+        self.acoustic: AcousticPanes | None = None
+        self.cursor: CursorLines | None = None
+        self.show_acoustic = True
         self.setToolTip("")
         self.rebuild()
 
@@ -319,11 +315,23 @@ class PlotStack(pg.GraphicsLayoutWidget):
             cp.deleteLater()
         self.plots = {}
         chans = [c for c in self.doc.channels() if c not in self.hidden]
+        rec = self.doc.recording
+        self.acoustic = None
+        top = 0
+        if self.show_acoustic and rec is not None:
+            self.acoustic = AcousticPanes(rec, self.doc.preset.label_map)
+            for k, p in enumerate(self.acoustic.plots):
+                self.addItem(p, row=k, col=0)
+                if p is not self.acoustic.tier_plot:
+                    edges = SegmentBands(edges_only=True)
+                    edges.set_segments(*self._segments(rec), np.zeros(0, bool))
+                    p.addItem(edges, ignoreBounds=True)
+            top = len(self.acoustic.plots)
         first: pg.PlotItem | None = None
         for k, ch in enumerate(chans):
             cp = ChannelPlot(self.doc, ch)
             cp.set_visibility(self.show_targets, self.show_dominance, self.show_rd)
-            self.addItem(cp.plot, row=k, col=0)
+            self.addItem(cp.plot, row=top + k, col=0)
             if first is None:
                 first = cp.plot
             else:
@@ -337,8 +345,27 @@ class PlotStack(pg.GraphicsLayoutWidget):
             cp.targetReleased.connect(self._on_target_released)
             self.plots[ch] = cp
             cp.redraw(structure=True)
-        if chans and self.doc.recording is not None:
-            self.plots[chans[0]].plot.setTitle(self._title(), size="10pt")
+        shown = [cp.plot for cp in self.plots.values()]
+        if self.acoustic is not None:
+            if first is not None:
+                self.acoustic.link(first)
+            shown = self.acoustic.plots + shown
+            self.acoustic.recompute()
+        self.cursor = CursorLines(self.doc, shown)
+        if shown and rec is not None:
+            shown[0].setTitle(self._title(), size="10pt")
+
+    @staticmethod
+    def _segments(rec: Recording) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        segs = segments_of(rec)
+        return (np.asarray([s.start for s in segs], dtype=float),
+                np.asarray([s.end for s in segs], dtype=float), [s.label for s in segs])
+
+    def on_lock(self, locked: bool) -> None:
+        """No target can be dragged while a refinement runs on the values."""
+        for cp in self.plots.values():
+            for t in cp.targets:
+                t.movable = not locked
 
     def _title(self) -> str:
         rec = self.doc.recording
@@ -387,14 +414,27 @@ class PlotStack(pg.GraphicsLayoutWidget):
         for cp in self.plots.values():
             cp.reset_view()
 
-    def set_cursor(self, t: float | None) -> None:
+    def visible_span(self) -> tuple[float, float]:
+        """The time span shown (s)."""
+        cp = next(iter(self.plots.values()), None)
+        p = cp.plot if cp is not None else (
+            self.acoustic.spec_plot if self.acoustic is not None else None)
+        if p is None:
+            return 0.0, 0.0
+        x0, x1 = p.getViewBox().viewRange()[0]
+        return float(x0), float(x1)
+
+    def zoom_to_segment(self, index: int) -> None:
+        """Show phone ``index`` with its neighbours."""
+        segs = segments_of(self.doc.recording)
+        a, b = segs[max(index - 1, 0)].start, segs[min(index + 1, len(segs) - 1)].end
         for cp in self.plots.values():
-            cp.cursor.setVisible(t is not None)
-            if t is not None:
-                cp.cursor.setValue(t)
+            cp.plot.getViewBox().zoom_time(float(a), float(b))
 
     # -- target drags: live preview, one undo step on release ----------------------------
     def _on_target_dragged(self, channel: str, index: int, T: float, dt: float) -> None:
+        if self.doc.locked:
+            return
         ph = self.plots[channel].curves.phonemes[index]
         d = self.doc
         if self._drag_old is None:
@@ -421,11 +461,21 @@ class PlotStack(pg.GraphicsLayoutWidget):
     def _on_click(self, ev: MouseClickEvent) -> None:
         if ev.isAccepted() or ev.button() != QtCore.Qt.MouseButton.LeftButton:
             return
-        for ch, cp in self.plots.items():
-            vb = cp.plot.getViewBox()
-            if vb.sceneBoundingRect().contains(ev.scenePos()) and cp.curves is not None:
-                x = vb.mapSceneToView(ev.scenePos()).x()
-                k = cp.bands.segment_at(x)
-                if k is not None and k < len(cp.curves.phonemes):
-                    self.selectRequested.emit(cp.curves.phonemes[k], ch)
+        first = next(iter(self.plots.values()), None)
+        extra = [] if self.acoustic is None else [(None, p) for p in self.acoustic.plots]
+        for ch, plot in extra + [(ch, cp.plot) for ch, cp in self.plots.items()]:
+            vb = plot.getViewBox()
+            if not vb.sceneBoundingRect().contains(ev.scenePos()):
+                continue
+            x = vb.mapSceneToView(ev.scenePos()).x()
+            k = first.bands.segment_at(x) if first is not None else None
+            if ev.double():
+                if k is not None:
+                    self.zoom_to_segment(k)
                 return
+            self.doc.set_cursor(x)
+            cp = self.plots.get(ch) if ch is not None else None
+            if cp is not None and cp.curves is not None and k is not None \
+                    and k < len(cp.curves.phonemes):
+                self.selectRequested.emit(cp.curves.phonemes[k], ch)
+            return

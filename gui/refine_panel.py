@@ -177,6 +177,7 @@ class RefinePanel(QtWidgets.QWidget):
         w.failed.connect(self._on_failed)
         w.finished.connect(self._on_finished)
         self.worker = w
+        self.doc.set_locked(True)  # an edit now would be lost on Accept
         self._t0 = time.monotonic()
         self.refine_status.setText("Refining\u2026 (the first run compiles the model, which "
                                    "takes a few seconds)")
@@ -226,6 +227,7 @@ class RefinePanel(QtWidgets.QWidget):
         if self.worker is not None:
             self.worker.deleteLater()
         self.worker = None
+        self.doc.set_locked(False)
         self._update_buttons()
 
     def _on_reset(self) -> None:

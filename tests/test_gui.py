@@ -230,7 +230,7 @@ def test_slider_drag_is_one_undo_step_and_redraws_where_AH_acts(qtbot):
     doc.undo_stack.undo()
     assert doc.value("AH", "LO", "q_fw") == before
     np.testing.assert_array_equal(_model_curve(win), before_curve)
-    assert slider.value() == to_slider("q_fw", before)
+    assert slider.value() == to_slider("q_fw", before, row.span)
     doc.undo_stack.redo()
     assert doc.value("AH", "LO", "q_fw") == after
 

@@ -1,0 +1,109 @@
+"""Word and phone tiers drawn as phonetic software draws them: one row per tier, a boundary
+line at every segment edge and the label centred in its interval; a segment too narrow for
+its label shows it as a tooltip."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pyqtgraph as pg
+from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent
+from PySide6 import QtCore, QtGui
+
+TIER_EDGE = QtGui.QColor(30, 30, 30)
+TIER_TEXT = QtGui.QColor(20, 20, 20)
+PAUSE_TEXT = QtGui.QColor(140, 140, 140)
+TIER_LINE = QtGui.QColor(170, 170, 170)
+
+Interval = tuple[float, float, str]
+
+
+class TierItem(pg.GraphicsObject):
+    """Two tiers in view coordinates y 1..2 (words) and 0..1 (phones)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[tuple[np.ndarray, np.ndarray, list[str], np.ndarray]] = []
+        self.font = QtGui.QFont()
+        self.font.setPointSizeF(9.0)
+        self._fm = QtGui.QFontMetricsF(self.font)
+        self.setAcceptHoverEvents(True)
+
+    def set_tiers(self, words: list[Interval], phones: list[Interval],
+                  is_pause: Callable[[str], bool]) -> None:
+        """``words`` on the upper row, ``phones`` on the lower; pauses in grey."""
+        self.prepareGeometryChange()
+        self.rows = []
+        for tier in (phones, words):
+            starts = np.asarray([a for a, _, _ in tier], dtype=float)
+            ends = np.asarray([b for _, b, _ in tier], dtype=float)
+            labels = [lab for _, _, lab in tier]
+            widths = np.asarray([self._fm.horizontalAdvance(lab) for lab in labels], dtype=float)
+            self.rows.append((starts, ends, labels, widths))
+        self._pause = [[is_pause(lab) for lab in row[2]] for row in self.rows]
+        self.update()
+
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        ends = [r[1][-1] for r in self.rows if len(r[1])]
+        starts = [r[0][0] for r in self.rows if len(r[0])]
+        if not ends:
+            return QtCore.QRectF()
+        return QtCore.QRectF(min(starts), 0.0, max(ends) - min(starts), 2.0)
+
+    def segment_at(self, x: float, y: float) -> Interval | None:
+        """The interval under (x, y) in view coordinates."""
+        row = int(np.clip(np.floor(y), 0, len(self.rows) - 1)) if self.rows else -1
+        if row < 0:
+            return None
+        starts, ends, labels, _ = self.rows[row]
+        hit = np.nonzero((starts <= x) & (x < ends))[0]
+        return (float(starts[hit[0]]), float(ends[hit[0]]), labels[hit[0]]) if hit.size else None
+
+    def label_fits(self, x: float, y: float) -> bool:
+        seg = self.segment_at(x, y)
+        if seg is None:
+            return True
+        tr = self.deviceTransform()
+        if tr is None:
+            return True
+        w = abs(tr.m11()) * (seg[1] - seg[0])
+        return self._fm.horizontalAdvance(seg[2]) + 4 <= w
+
+    def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        tr = p.transform()
+        p.save()
+        p.resetTransform()
+        p.setFont(self.font)
+        line = QtGui.QPen(TIER_LINE)
+        line.setCosmetic(True)
+        edge = QtGui.QPen(TIER_EDGE)
+        edge.setCosmetic(True)
+        for k, (starts, ends, labels, widths) in enumerate(self.rows):
+            y0 = tr.map(QtCore.QPointF(0, k + 1)).y()
+            y1 = tr.map(QtCore.QPointF(0, k)).y()
+            p.setPen(line)
+            p.drawLine(QtCore.QPointF(-1e5, y1), QtCore.QPointF(1e5, y1))
+            xs = tr.m11() * starts + tr.m31()
+            xe = tr.m11() * ends + tr.m31()
+            p.setPen(edge)
+            for a in np.concatenate([xs, xe[-1:]]):
+                p.drawLine(QtCore.QPointF(a, y0), QtCore.QPointF(a, y1))
+            fits = np.nonzero(widths + 4 <= np.abs(xe - xs))[0]
+            ym = 0.5 * (y0 + y1) + 0.35 * self._fm.ascent()
+            for i in fits:
+                p.setPen(PAUSE_TEXT if self._pause[k][i] else TIER_TEXT)
+                p.drawText(QtCore.QPointF(0.5 * (xs[i] + xe[i]) - 0.5 * widths[i], ym),
+                           labels[i])
+        p.restore()
+
+    def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        if ev.isExit():
+            return
+        pos = ev.pos()
+        seg = self.segment_at(pos.x(), pos.y())
+        if seg is None:
+            self.setToolTip("")
+            return
+        text = f"{seg[2]}  {seg[0]:.3f}\u2013{seg[1]:.3f} s ({(seg[1] - seg[0]) * 1000:.0f} ms)"
+        self.setToolTip(text)
