@@ -74,7 +74,6 @@ def spectrogram(audio: np.ndarray, rate: float, start: float, end: float, column
     fk = freqs[keep]
     df = fk[1] - fk[0] if len(fk) > 1 else rate / mfft
     times = t0 + centres / rate
-    dt = hop / rate
     return Spectrogram(times=times, freqs=fk, db=db, t0=float(t0 + i0 / rate),
                        t1=float(t0 + (i0 + n_cols * hop) / rate), f_max=float(fk[-1] + df / 2))
 

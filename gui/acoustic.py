@@ -33,6 +33,7 @@ def _pane(label: str, height: int) -> pg.PlotItem:
     p.getAxis("left").setWidth(58)
     p.getAxis("left").enableAutoSIPrefix(False)
     p.getAxis("bottom").setStyle(showValues=False)
+    p.getViewBox().disableAutoRange()  # the channel plots set the time range
     p.setMaximumHeight(height)
     p.setMinimumHeight(height // 2)
     return p

@@ -2,7 +2,9 @@
 
 QtMultimedia comes with PySide6-Addons and needs the system's audio libraries (PulseAudio,
 VA-API); with them and an audio device the sound plays, otherwise :meth:`can_play` says why
-in words (the cursor still plays, on its own clock: :class:`gui.cursor.PlaybackClock`).
+in words. :class:`PlaybackClock` moves the document's time cursor from one clock: the
+player's position when the sound plays, else a ``QElapsedTimer``, so a recording without
+audio (or a machine without an audio output) still plays its cursor.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from PySide6 import QtCore
 
 from core.errors import UserError
 from core.recording import Recording
+
+from .document import Document
 
 if TYPE_CHECKING:  # loaded by _multimedia(), when the system's libraries are there
     from PySide6.QtMultimedia import QAudioOutput, QMediaPlayer
@@ -128,4 +132,75 @@ class AudioPlayer(QtCore.QObject):
             self._tmp = None
         if was:
             self.positionChanged.emit(None)
+            self.stateChanged.emit(False)
+
+
+#: the playback clock's tick (ms): the cursor moves at the screen's rate
+TICK_MS = 16
+
+
+class PlaybackClock(QtCore.QObject):
+    """Plays a span of the current recording and moves the document's cursor with it."""
+
+    stateChanged = QtCore.Signal(bool)
+
+    def __init__(self, doc: Document, player: AudioPlayer) -> None:
+        super().__init__()
+        self.doc, self.player = doc, player
+        self._elapsed = QtCore.QElapsedTimer()
+        self._timer = QtCore.QTimer(self)
+        self._timer.setInterval(TICK_MS)
+        self._timer.timeout.connect(self._tick)
+        self.start = self.end = 0.0
+        self.with_audio = False
+        player.stateChanged.connect(self._on_player)
+
+    def why_silent(self) -> str:
+        """Why the audio cannot sound now ("" when it can)."""
+        return self.player.can_play(self.doc.recording)[1]
+
+    def playing(self) -> bool:
+        return self._timer.isActive()
+
+    def play(self, start: float, end: float) -> None:
+        """Play ``start``..``end`` (s): with sound where it can, else the cursor alone."""
+        self.stop()
+        rec = self.doc.recording
+        if rec is None or end <= start:
+            return
+        self.start, self.end = float(start), float(end)
+        self.with_audio = self.player.can_play(rec)[0]
+        if self.with_audio:
+            self.player.play(rec, self.start, self.end)
+        self._elapsed.start()
+        self.doc.set_cursor(self.start)
+        self._timer.start()
+        self.stateChanged.emit(True)
+
+    def position(self) -> float:
+        """The playhead (s): the audio's position, or the elapsed time without audio."""
+        if self.with_audio and self.player.playing():
+            return self.player.position()
+        return self.start + self._elapsed.elapsed() / 1000.0
+
+    def _tick(self) -> None:
+        t = self.position()
+        if t >= self.end:
+            self.doc.set_cursor(self.end)
+            self.stop()
+            return
+        self.doc.set_cursor(t)
+
+    def _on_player(self, playing: bool) -> None:
+        if not playing and self.with_audio and self.playing():
+            self.doc.set_cursor(self.end)
+            self.stop()
+
+    def stop(self) -> None:
+        was = self._timer.isActive()
+        self._timer.stop()
+        if self.with_audio:
+            self.with_audio = False
+            self.player.stop()
+        if was:
             self.stateChanged.emit(False)

@@ -1,10 +1,8 @@
-"""The time cursor: a line across every plot (drag it, or click a plot to move it), a readout
-of the data and the model at the cursor, and the playback clock that moves it.
+"""The time cursor: a line across every plot (drag it, or click a plot to move it) and a
+readout of the data and the model at the cursor.
 
 The cursor's time lives in the document (:attr:`Document.cursor_time`); everything here
-follows :attr:`Document.cursorMoved`. Playback has one clock: the audio player's position
-when audio plays, else a :class:`QtCore.QElapsedTimer`, so a recording without audio (or a
-machine without an audio output) still plays its cursor.
+follows :attr:`Document.cursorMoved`; playback moves it (:class:`gui.audio.PlaybackClock`).
 """
 
 from __future__ import annotations
@@ -17,11 +15,8 @@ from PySide6 import QtCore, QtWidgets
 
 from core.recording import Recording
 
-from .audio import AudioPlayer
 from .document import Document
 from .plot_items import CURSOR_PEN
-
-TICK_MS = 16
 
 
 class CursorLines(QtCore.QObject):
@@ -100,70 +95,3 @@ class CursorReadout(QtWidgets.QLabel):
             f"<span style='color:#005ab5'>{_mm(m)}</span>"
             for ch, (d, m) in self.values.items()]
         self.setText(" &nbsp; ".join(parts))
-
-
-class PlaybackClock(QtCore.QObject):
-    """Plays a span of the current recording and moves the document's cursor with it."""
-
-    stateChanged = QtCore.Signal(bool)
-
-    def __init__(self, doc: Document, player: AudioPlayer) -> None:
-        super().__init__()
-        self.doc, self.player = doc, player
-        self._elapsed = QtCore.QElapsedTimer()
-        self._timer = QtCore.QTimer(self)
-        self._timer.setInterval(TICK_MS)
-        self._timer.timeout.connect(self._tick)
-        self.start = self.end = 0.0
-        self.with_audio = False
-        player.stateChanged.connect(self._on_player)
-
-    def why_silent(self) -> str:
-        """Why the audio cannot sound now ("" when it can)."""
-        return self.player.can_play(self.doc.recording)[1]
-
-    def playing(self) -> bool:
-        return self._timer.isActive()
-
-    def play(self, start: float, end: float) -> None:
-        """Play ``start``..``end`` (s): with sound where it can, else the cursor alone."""
-        self.stop()
-        rec = self.doc.recording
-        if rec is None or end <= start:
-            return
-        self.start, self.end = float(start), float(end)
-        self.with_audio = self.player.can_play(rec)[0]
-        if self.with_audio:
-            self.player.play(rec, self.start, self.end)
-        self._elapsed.start()
-        self.doc.set_cursor(self.start)
-        self._timer.start()
-        self.stateChanged.emit(True)
-
-    def position(self) -> float:
-        """The playhead (s): the audio's position, or the elapsed time without audio."""
-        if self.with_audio and self.player.playing():
-            return self.player.position()
-        return self.start + self._elapsed.elapsed() / 1000.0
-
-    def _tick(self) -> None:
-        t = self.position()
-        if t >= self.end:
-            self.doc.set_cursor(self.end)
-            self.stop()
-            return
-        self.doc.set_cursor(t)
-
-    def _on_player(self, playing: bool) -> None:
-        if not playing and self.with_audio and self.playing():
-            self.doc.set_cursor(self.end)
-            self.stop()
-
-    def stop(self) -> None:
-        was = self._timer.isActive()
-        self._timer.stop()
-        if self.with_audio:
-            self.with_audio = False
-            self.player.stop()
-        if was:
-            self.stateChanged.emit(False)

@@ -12,9 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-import pyqtgraph.exporters as exporters
-from PySide6 import QtCore, QtGui, QtWidgets
-from PySide6.QtSvg import QSvgGenerator
+from PySide6 import QtCore, QtWidgets
 
 from core.errors import UserError
 from core.jsonio import write_json_atomic
@@ -24,6 +22,7 @@ from . import backend
 from .commands import AddRecording, ReplacePreset
 from .document import Document
 from .messages import Messages
+from .plot_export import export_figure
 from .plots import PlotStack
 
 APP_NAME = "coartic"
@@ -260,44 +259,23 @@ class Files(QtCore.QObject):
     # ---- plots
     def export_plot_dialog(self) -> None:
         path, flt = QtWidgets.QFileDialog.getSaveFileName(
-            self.window, "Export plot", "plot.png", "PNG image (*.png);;SVG drawing (*.svg)")
+            self.window, "Export plot", "plot.svg",
+            "SVG drawing (*.svg);;PDF document (*.pdf);;PNG image (*.png)")
         if path:
             if not Path(path).suffix:
-                path += ".svg" if "SVG" in flt else ".png"
+                path += ".pdf" if "PDF" in flt else ".png" if "PNG" in flt else ".svg"
             self.export_plot(path)
 
     def export_plot(self, path: str | Path) -> bool:
+        """The channel plots as shown (span and channels) as a figure: SVG, PDF or PNG."""
         path = Path(path)
         try:
-            if path.suffix.lower() == ".svg":
-                self._export_svg(path)
-            else:
-                ex = exporters.ImageExporter(self.plots.ci)
-                ex.parameters()["width"] = max(1600, self.plots.width())
-                ex.export(str(path))
-        except Exception as exc:
+            export_figure(self.doc, path, list(self.plots.plots), self.plots.visible_span())
+        except (OSError, ValueError) as exc:
             self.messages.error("Cannot export the plot", f"{path}: {exc}")
             return False
         self.messages.status(f"plot written to {path}")
         return True
-
-    def _export_svg(self, path: Path) -> None:
-        """The plots as a vector drawing (Qt's SVG generator renders the scene as drawn)."""
-        view = self.plots
-        gen = QSvgGenerator()
-        gen.setFileName(str(path))
-        gen.setSize(view.viewport().size())
-        gen.setViewBox(QtCore.QRect(QtCore.QPoint(0, 0), view.viewport().size()))
-        gen.setTitle("coartic plot")
-        painter = QtGui.QPainter()
-        if not painter.begin(gen):
-            raise OSError("cannot write the SVG file")
-        try:
-            view.render(painter)
-        finally:
-            painter.end()
-        if not path.exists() or path.stat().st_size == 0:
-            raise OSError("nothing was written")
 
     # ---- recent files
     def recent_files(self) -> list[str]:

@@ -19,7 +19,7 @@ from core.errors import UserError
 
 from . import audio, backend
 from .actions import ActionSet, follow_undo_stack
-from .cursor import CursorReadout, PlaybackClock
+from .cursor import CursorReadout
 from .document import Document
 from .error_panel import ErrorTable
 from .files import Files, settings
@@ -55,7 +55,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.doc.setParent(self)
         self.messages = Messages(self, self.doc)
         self.player = audio.AudioPlayer(self)
-        self.clock = PlaybackClock(self.doc, self.player)
+        self.clock = audio.PlaybackClock(self.doc, self.player)
         self.plots = PlotStack(self.doc)
         self.readout = CursorReadout(self.doc, lambda: {
             ch: cp.curves.model for ch, cp in self.plots.plots.items() if cp.curves is not None})
@@ -124,6 +124,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc = self.doc
         doc.selectionChanged.connect(self._show_selection)
         doc.recordingsChanged.connect(self._update_audio)
+        doc.recordingsChanged.connect(self._show_warnings)
         doc.aboutToReset.connect(self.clock.stop)
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
@@ -148,6 +149,14 @@ class MainWindow(QtWidgets.QMainWindow):
     # ================================================================ reactions
     def _show_selection(self, phoneme: str, channel: str) -> None:
         self.status.showMessage(f"selected: phoneme {phoneme} on channel {channel}", 4000)
+
+    def _show_warnings(self) -> None:
+        """What the loader noticed about the selected recording, on the status line."""
+        rec = self.doc.recording
+        if rec is not None and rec.warnings:
+            more = f" (+{len(rec.warnings) - 1} more: see its tooltip in Recordings)" \
+                if len(rec.warnings) > 1 else ""
+            self.status.showMessage(f"{rec.path.name}: {rec.warnings[0]}{more}")
 
     def _show_lock(self, locked: bool) -> None:
         if locked:

@@ -18,6 +18,7 @@ class TimeViewBox(pg.ViewBox):
     def __init__(self, follow_y: bool = True) -> None:
         super().__init__()
         self.follow_y = follow_y
+        self.setDefaultPadding(0.06)  # not the size's: the range holds when the window grows
         if follow_y:
             self.setAutoVisible(y=True)
             self.enableAutoRange(y=True)

@@ -196,7 +196,7 @@ class ChannelPlot(QtCore.QObject):
             t.describe = self.describe_target
             t.sigPositionChanged.connect(self._on_target_moved)
             t.sigPositionChangeFinished.connect(self._on_target_finished)
-            t.sigPressed.connect(lambda item: self.targetPressed.emit(self.channel, item.index))
+            t.sigPressed.connect(self._on_target_pressed)
             t.movable = not self.doc.locked
             self.plot.addItem(t, ignoreBounds=True)
             self.targets.append(t)
@@ -262,6 +262,8 @@ class ChannelPlot(QtCore.QObject):
     def _on_target_moved(self, item: Target) -> None:
         if self._updating or not item.moving or self.curves is None:
             return
+        # the value range holds still under the mouse while it drags
+        self.plot.getViewBox().disableAutoRange(pg.ViewBox.YAxis)
         start, end = self.segment_bounds(item.index)
         pos = item.pos()
         x = min(max(pos.x(), start), end)
@@ -275,8 +277,14 @@ class ChannelPlot(QtCore.QObject):
         dt = float(x - 0.5 * (start + end))
         self.targetDragged.emit(self.channel, item.index, T, dt)
 
+    def _on_target_pressed(self, item: Target) -> None:
+        # the value range holds still under the mouse while a cross is dragged
+        self.plot.getViewBox().disableAutoRange(pg.ViewBox.YAxis)
+        self.targetPressed.emit(self.channel, item.index)
+
     def _on_target_finished(self, item: Target) -> None:
         self.targetReleased.emit(self.channel, item.index)
+        self.plot.getViewBox().enableAutoRange(y=True)
 
 
 class PlotStack(pg.GraphicsLayoutWidget):

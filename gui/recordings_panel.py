@@ -3,7 +3,7 @@ phone at which overlays are aligned."""
 
 from __future__ import annotations
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from .commands import RemoveRecording
 from .curves import segments_of
@@ -19,6 +19,8 @@ class RecordingsPanel(QtWidgets.QWidget):
     def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.doc = doc
+        self._warning_icon: QtGui.QIcon = self.style().standardIcon(
+            QtWidgets.QStyle.StandardPixmap.SP_MessageBoxWarning)
         self.rec_list = QtWidgets.QListWidget()
         self.rec_list.setObjectName("recordings_list")
         self.rec_list.setToolTip("Recordings of the session. Select one to tune on it; tick "
@@ -54,9 +56,13 @@ class RecordingsPanel(QtWidgets.QWidget):
             self.rec_list.clear()
             for k, rec in enumerate(d.recordings):
                 item = QtWidgets.QListWidgetItem(rec.path.name)
-                item.setToolTip(f"{rec.path}\n{rec.format}, {rec.rate:g} Hz, "
-                                f"{rec.duration:.2f} s, {len(segments_of(rec))} phones; "
-                                f"channels {', '.join(rec.channels)}")
+                tip = (f"{rec.path}\n{rec.format}, {rec.rate:g} Hz, {rec.duration:.2f} s, "
+                       f"{len(segments_of(rec))} phones; channels {', '.join(rec.channels)}")
+                if rec.warnings:
+                    item.setIcon(self._warning_icon)
+                    tip += "\n\nWhen it was loaded:\n" + "\n".join(
+                        f"\u2022 {w}" for w in rec.warnings)
+                item.setToolTip(tip)
                 item.setFlags(item.flags() | QtCore.Qt.ItemFlag.ItemIsUserCheckable)
                 item.setCheckState(QtCore.Qt.CheckState.Checked if k in d.overlays
                                    else QtCore.Qt.CheckState.Unchecked)

@@ -101,6 +101,10 @@ class SynthRecording:
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
 
+    @property
+    def end(self) -> float:
+        return float(self.times[-1]) + 1.0 / self.rate
+
 
 def synthetic_on_hprc(truth: Preset, channels: tuple[str, ...] = ("LO",), noise_mm: float = 0.1,
                       seed: int = 0) -> SynthRecording:

@@ -556,7 +556,7 @@ def test_overlay_of_two_real_recordings_aligned_at_a_shared_phone(qtbot):
     d, m = cp.overlay_items[0]
     np.testing.assert_array_equal(d.xData, mocha.times)  # not aligned yet
     np.testing.assert_array_equal(d.yData, mocha.channels["LO"])
-    assert "(+1 overlaid)" in cp.plot.titleLabel.text
+    assert "(+1 overlaid)" in win.plots.acoustic.wave_plot.titleLabel.text  # the top pane
     # HPRC's "S" (the /s/ of "slid", 0.958 s) and MOCHA's "s" (0.50 s) are one phoneme
     k = next(i for i, s in enumerate(hprc.phones) if s.label == "S")
     m_s = next(s for s in mocha.phones if s.label == "s")
@@ -578,14 +578,18 @@ def test_overlay_of_two_real_recordings_aligned_at_a_shared_phone(qtbot):
     assert _points(win.plots.plots["LW"].overlay_items[0][0]) == 0
 
 
-def test_audio_is_disabled_with_a_reason_where_it_cannot_play(qtbot):
+def test_the_audio_menu_says_in_words_why_the_sound_cannot_play(qtbot):
     win = make_window(qtbot)
     assert win.doc.recording.audio is not None  # HPRC has its audio
     ok, why = win.player.can_play(win.doc.recording)
     if ok:
         pytest.skip("this machine can play audio")
-    assert why and not win.action_set["play"].isEnabled()
-    assert f"unavailable: {why}" in win.action_set["play"].toolTip()
+    status = win.action_set["audio_status"]
+    assert why and not status.isEnabled()
+    assert status.text().startswith(f"Sound unavailable: {why}")
+    assert status in win.menus["&Audio"].actions()
+    # the cursor still plays, silently, on its own clock
+    assert win.action_set["play"].isEnabled()
 
 
 # -- the bundled demo session: four real recordings ------------------------------------------

@@ -1,0 +1,85 @@
+"""Export of the plots as a figure a journal can use: drawn with matplotlib from the same
+curves as the window (:mod:`gui.curves`, the model in :mod:`core.model`), as vector SVG or
+PDF (clipped to their axes, with axes, units and a legend) or as PNG.
+
+Only the span and the channels shown in the window are drawn.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from core.params import CHANNELS
+
+from .curves import channel_curves, segments_of
+from .document import Document
+
+FORMATS = {".svg": "svg", ".pdf": "pdf", ".png": "png"}
+DATA, MODEL, PROPOSAL, SELECTED = "#282828", "#005ab5", "#aa3377", "#e68c00"
+
+
+def export_figure(doc: Document, path: str | Path, channels: list[str],
+                  span: tuple[float, float] | None = None) -> None:
+    """Write ``channels`` of the current recording over ``span`` (s) to ``path`` (the
+    format from its suffix: .svg, .pdf, .png). ValueError for another suffix or nothing to
+    draw."""
+    from matplotlib.figure import Figure
+
+    path = Path(path)
+    fmt = FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        raise ValueError(f"unknown figure format {path.suffix!r} (use .svg, .pdf or .png)")
+    rec = doc.recording
+    if rec is None or not channels:
+        raise ValueError("there is no recording to draw")
+    x0, x1 = span if span is not None else (float(rec.t0), float(rec.end))
+    segs = segments_of(rec)
+    fig = Figure(figsize=(7.0, 1.0 + 1.45 * len(channels)))
+    axes = fig.subplots(len(channels), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, ch in zip(axes, channels, strict=True):
+        c = channel_curves(doc.preset, rec, ch, selected=doc.phoneme, with_rd=False)
+        for k, s in enumerate(segs):
+            if s.end < x0 or s.start > x1:
+                continue
+            if k % 2:
+                ax.axvspan(s.start, s.end, color="0.5", alpha=0.08, lw=0)
+            ax.axvline(s.start, color="0.6", lw=0.4)
+            if ax is axes[0]:
+                ax.text(0.5 * (max(s.start, x0) + min(s.end, x1)), 1.0, s.label, ha="center",
+                        va="bottom", fontsize=7, transform=ax.get_xaxis_transform(),
+                        clip_on=True)
+        ax.axhline(c.rest, color="0.6", lw=0.6, ls="--", label="rest")
+        if c.observed is not None:
+            ax.plot(c.times, c.observed, color=DATA, lw=1.0, label="recorded")
+        ax.plot(c.times, c.model, color=MODEL, lw=1.4, label="model (F + rest)")
+        sel = np.asarray([ph == doc.phoneme for ph in c.phonemes], dtype=bool)
+        if len(c.t_i):
+            ax.plot(c.t_i[~sel], c.targets[~sel], "x", color=MODEL, ms=5, mew=1.2,
+                    label="targets")
+            if sel.any():
+                ax.plot(c.t_i[sel], c.targets[sel], "x", color=SELECTED, ms=6, mew=1.5,
+                        label=f"targets of {doc.phoneme}")
+        if doc.proposal_preset is not None:
+            pc = channel_curves(doc.proposal_preset, rec, ch, preset_only=True)
+            ax.plot(pc.times, pc.model, color=PROPOSAL, lw=1.3, ls="--",
+                    label="refinement proposal")
+        inside = (c.times >= x0) & (c.times <= x1)
+        vals = [c.model[inside]] + ([c.observed[inside]] if c.observed is not None else [])
+        v = np.concatenate(vals)
+        v = v[np.isfinite(v)]
+        if v.size:
+            pad = 0.08 * max(float(v.max() - v.min()), 1e-3)
+            ax.set_ylim(float(v.min()) - pad, float(v.max()) + pad)
+        ax.set_ylabel(f"{ch} (mm)", fontsize=8)
+        ax.set_title(CHANNELS.get(ch, ""), fontsize=7, loc="right", pad=2, color="0.35")
+        ax.tick_params(labelsize=7)
+    axes[-1].set_xlim(x0, x1)
+    axes[-1].set_xlabel("time (s)", fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7,
+               frameon=False, bbox_to_anchor=(0.5, 0.0))
+    fig.suptitle(rec.path.name, fontsize=9)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.savefig(path, format=fmt, dpi=200)
