@@ -3,9 +3,11 @@
 Opens the demo session (or SESSION) offscreen, selects the most frequent speech phoneme of the
 first recording on LO, and sweeps sliders (q_bw, c_fw, k_R, T, dt): each step sets the slider
 value as a drag would (slider held down) and then processes the events that repaint the
-window. Prints median and p95 wall time (ms) per parameter and overall, and the main thread's
-CPU time per step (what the step costs when a core is free); the targets are median <= 8 ms
-and p95 <= 16 ms of wall time.
+window, with the acoustic panes (waveform, spectrogram, tiers) shown. Prints median and p95
+wall time (ms) per parameter and overall, and the main thread's CPU time per step (what the
+step costs when a core is free); the targets are median <= 8 ms and p95 <= 16 ms of wall
+time. Then zooms and pans a 30 s recording (the first one tiled end to end) frame by frame:
+target <= 16 ms per frame.
 
     QT_QPA_PLATFORM=offscreen .venv/bin/python bench/gui_latency.py [SESSION] [--steps N]
 """
@@ -28,6 +30,61 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 PARAMS = ("q_bw", "c_fw", "k_R", "T", "dt")
 MEDIAN_MS, P95_MS = 8.0, 16.0
+FRAME_MS = 16.0
+LONG_S = 30.0
+
+
+def long_recording(rec: object, seconds: float = LONG_S) -> object:
+    """The real recording tiled end to end (channels, audio, phones, words) to ``seconds``."""
+    import dataclasses
+
+    from core.recording import Segment
+
+    n = int(np.ceil(seconds / rec.duration))
+    span = rec.n_frames / rec.rate
+
+    def tile(segs: list) -> list:
+        return [Segment(s.label, s.start + k * span, s.end + k * span)
+                for k in range(n) for s in segs]
+
+    audio = None
+    if rec.audio is not None:
+        per = int(round(span * rec.audio_rate))
+        one = np.zeros(per, dtype=rec.audio.dtype)
+        one[:min(per, len(rec.audio))] = rec.audio[:per]
+        audio = np.tile(one, n)
+    return dataclasses.replace(
+        rec, channels={k: np.tile(v, n) for k, v in rec.channels.items()},
+        sensors={k: np.tile(v, (n, 1)) for k, v in rec.sensors.items()},
+        phones=tile(rec.phones), words=tile(rec.words), audio=audio)
+
+
+def zoom_pan_frames(app: object, win: object, frames: int = 60) -> list[float]:
+    """Wall time (ms) of each frame of a zoom in, a pan and a zoom out of the whole view,
+    the acoustic panes included (their recompute when the view rests is timed too)."""
+    from PySide6 import QtCore
+
+    vb = next(iter(win.plots.plots.values())).plot.getViewBox()
+    rec = win.doc.recording
+    t0, t1 = float(rec.t0), float(rec.end)
+    spans = []
+    for k in range(frames):  # zoom from the whole recording to 2 s
+        w = (t1 - t0) * (2.0 / (t1 - t0)) ** (k / (frames - 1))
+        spans.append((t0 + 0.5 * (t1 - t0 - w), t0 + 0.5 * (t1 - t0 + w)))
+    a, b = spans[-1]
+    spans += [(a + d, b + d) for d in np.linspace(0, 5.0, frames)]  # pan 5 s
+    spans += spans[:frames][::-1]  # zoom out
+    out = []
+    for x0, x1 in spans:
+        t = time.perf_counter()
+        vb.setXRange(x0, x1, padding=0)
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
+        out.append((time.perf_counter() - t) * 1000)
+    t = time.perf_counter()
+    win.plots.acoustic.recompute()
+    app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
+    out.append((time.perf_counter() - t) * 1000)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -103,7 +160,18 @@ def main(argv: list[str] | None = None) -> int:
         "undo_steps": doc.undo_stack.count(),
     }
     out["meets_target"] = out["median_ms"] <= MEDIAN_MS and out["p95_ms"] <= P95_MS
+    out["acoustic_panes"] = win.plots.acoustic is not None and win.plots.acoustic.has_audio()
+    # zoom and pan of a 30 s recording (the real one tiled), the acoustic panes shown
     doc.undo_stack.setClean()
+    doc.reset(doc.session, [long_recording(rec)])
+    for _ in range(5):
+        app.processEvents()
+    frames = np.asarray(zoom_pan_frames(app, win))
+    out["zoom_pan"] = {"duration_s": float(doc.recording.duration),
+                       "median_ms": float(np.median(frames)),
+                       "p95_ms": float(np.percentile(frames, 95)),
+                       "max_ms": float(frames.max())}
+    out["zoom_pan"]["meets_target"] = out["zoom_pan"]["p95_ms"] <= FRAME_MS
     win.close()
     QtWidgets.QApplication.processEvents()
     if args.json:
@@ -120,6 +188,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  main-thread CPU per step: median {out['cpu_median_ms']:.2f} ms, p95 "
               f"{out['cpu_p95_ms']:.2f} ms (wall minus CPU = waiting for a core; load "
               f"average {out['load_average_1min']:.1f})")
+        z = out["zoom_pan"]
+        print(f"zoom/pan of a {z['duration_s']:.1f} s recording with waveform and spectrogram: "
+              f"median {z['median_ms']:.2f} ms, p95 {z['p95_ms']:.2f} ms, max "
+              f"{z['max_ms']:.2f} ms per frame (target: <= {FRAME_MS:g}) "
+              f"{'OK' if z['meets_target'] else 'MISSED'}")
     return 0
 
 

@@ -48,12 +48,19 @@ def _panel(ax, t, start, end, p, labels, *, resistance=True, shape=True, title="
     return f
 
 
-def _save(fig, path: Path, title: str | None = None) -> None:
+def _save(fig, path: Path, title: str | None = None, legend_from=None) -> None:
+    """``legend_from``: an axes whose legend goes below the panels, where it covers nothing."""
     import matplotlib.pyplot as plt
 
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    if legend_from is not None:
+        handles, labels = legend_from.get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8,
+                   frameon=False)
+        fig.tight_layout(rect=(0, 0.07, 1, 1))
+    else:
+        fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -88,8 +95,8 @@ def figure_2(path: Path) -> None:
         _panel(ax, t, start, end, p, ["c=0.5", "c=2.5"], resistance=False, shape=False,
                title=f"{name} speech rate ({dur * 1000:.0f} ms phones)")
     axes[0].set_ylabel("parameter value / dominance")
-    axes[0].legend(fontsize=8, loc="upper right")
-    _save(fig, path, "Fig. 2 - a peaked (c < 1) and a flat-topped (c > 1) dominance at three rates")
+    _save(fig, path, "Fig. 2 - a peaked (c < 1) and a flat-topped (c > 1) dominance at three rates",
+          legend_from=axes[0])
 
 
 def figure_3(path: Path) -> None:
@@ -106,12 +113,14 @@ def figure_3(path: Path) -> None:
                  title="(b) with resistance, k_R = 1: /p/ closes")
     for ax, f in zip(axes, (f_a, f_b), strict=True):
         i = np.argmin(np.abs(t - 0.105))
-        ax.annotate(f"F at /p/ = {f[i]:.2f}", (105, f[i]), (150, 0.55),
-                    arrowprops={"arrowstyle": "->"}, fontsize=9)
+        # the text above every curve (they stay below 1), under the phone labels
+        ax.set_ylim(-0.05, 1.42)
+        ax.annotate(f"F at /p/ = {f[i]:.2f}", (105, f[i]), (112, 1.2),
+                    arrowprops={"arrowstyle": "->", "color": "0.3"}, fontsize=9,
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.7"})
     axes[0].set_ylabel("lip opening (normalised)")
-    axes[0].legend(fontsize=8, loc="upper right")
     _save(fig, path, "Fig. 3 - temporal resistance lets bilabials reach their target at a "
-          "fast rate")
+          "fast rate", legend_from=axes[0])
 
 
 def figure_4(path: Path) -> None:

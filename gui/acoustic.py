@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore
+from PySide6 import QtCore, QtWidgets
 
 from core import acoustics
 from core.recording import Recording
@@ -69,7 +69,7 @@ class AcousticPanes(QtCore.QObject):
         self._timer = QtCore.QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(RECOMPUTE_MS)
-        self._timer.timeout.connect(self.recompute)
+        self._timer.timeout.connect(self._when_idle)
         self.spec_plot.sigXRangeChanged.connect(lambda *_: self._timer.start())
         self.spec_plot.getViewBox().sigResized.connect(lambda *_: self._timer.start())
         self._set_recording(recording, label_map)
@@ -114,7 +114,15 @@ class AcousticPanes(QtCore.QObject):
             p.setXLink(master)
 
     def columns(self) -> int:
-        return max(16, int(self.spec_plot.getViewBox().width()))
+        """One spectrogram column per two pixels: the window is wider than that anyway."""
+        return max(16, int(self.spec_plot.getViewBox().width()) // 2)
+
+    def _when_idle(self) -> None:
+        """Recompute once the mouse is up: changing the scene under a drag would disturb it."""
+        if QtWidgets.QApplication.mouseButtons() != QtCore.Qt.MouseButton.NoButton:
+            self._timer.start()
+            return
+        self.recompute()
 
     def recompute(self) -> None:
         """The waveform and the spectrogram of the visible span at the pane's width."""

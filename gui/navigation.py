@@ -23,6 +23,11 @@ class TimeViewBox(pg.ViewBox):
             self.setAutoVisible(y=True)
             self.enableAutoRange(y=True)
 
+    def resizeEvent(self, ev: QtWidgets.QGraphicsSceneResizeEvent) -> None:  # noqa: N802
+        super().resizeEvent(ev)
+        if self.follow_y and self.autoRangeEnabled()[1]:
+            self.updateAutoRange()  # now, not at the next paint: the range is final at once
+
     def wheelEvent(self, ev: QtWidgets.QGraphicsSceneWheelEvent,  # noqa: N802 (Qt API)
                    axis: int | None = None) -> None:
         if axis is None:

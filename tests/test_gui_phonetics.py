@@ -1,0 +1,181 @@
+"""The phonetician's view on the real recordings: acoustic panes, the time cursor and its
+readout, playback, navigation, the parameter table, and the editing lock of a refinement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from core import acoustics, metrics
+from tests.gui_support import hprc_recording, make_window
+from tests.paths import MOCHA
+
+pytestmark = pytest.mark.usefixtures("isolated_settings")
+
+
+def test_spectrogram_of_a_span_covers_it_and_stays_within_8_khz():
+    rec = hprc_recording()
+    s = acoustics.spectrogram(rec.audio, rec.audio_rate, 0.0, len(rec.audio) / rec.audio_rate,
+                              800)
+    assert s.t0 == pytest.approx(0.0) and s.t1 == pytest.approx(len(rec.audio) / rec.audio_rate)
+    assert s.db.shape[0] <= 800 and s.freqs.max() <= 8000.0
+    assert s.db.max() == 0.0 and s.db.min() == -acoustics.DYNAMIC_RANGE_DB
+    t, v = acoustics.waveform(rec.audio, rec.audio_rate, 0.5, 1.0, 300)
+    seg = rec.audio[int(0.5 * rec.audio_rate):int(1.0 * rec.audio_rate)]
+    assert v.max() == pytest.approx(seg.max()) and v.min() == pytest.approx(seg.min())
+    assert len(t) <= 600
+
+
+def test_acoustic_panes_show_the_audio_on_the_plots_time_axis(qtbot):
+    win = make_window(qtbot)
+    rec = win.doc.recording
+    panes = win.plots.acoustic
+    assert panes.has_audio()
+    a, b = panes.image_extent()
+    duration = len(rec.audio) / rec.audio_rate
+    x0, x1 = win.plots.visible_span()
+    assert a == pytest.approx(max(x0, 0.0), abs=2e-3)
+    assert b == pytest.approx(min(x1, duration), abs=2e-3)
+    # zoom in: the image is recomputed for the visible span only
+    win.plots.plots["LO"].plot.getViewBox().zoom_time(1.0, 1.5)
+    panes.recompute()
+    assert panes.image_extent() == pytest.approx((1.0, 1.5), abs=2e-3)
+    assert panes.wave_plot.getViewBox().viewRange()[0] == pytest.approx([1.0, 1.5])
+
+
+def test_recording_without_audio_says_so_in_the_panes(qtbot):
+    from core.loaders import load_recording
+    from tests.paths import DATA
+
+    ag = load_recording(DATA / "ag501" / "0021.pos")
+    assert ag.audio is None
+    win = make_window(qtbot, recordings=[ag])
+    assert not win.plots.acoustic.has_audio()
+    assert "no audio" in win.plots.acoustic.message.textItem.toPlainText()
+
+
+def test_cursor_readout_is_the_recorded_and_model_value_at_the_cursor(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    rec = doc.recording
+    got = []
+    doc.cursorMoved.connect(got.append)
+    doc.set_cursor(1.234)
+    doc.set_cursor(1.234)  # no move, no signal
+    assert got == [1.234] and doc.cursor_time == 1.234
+    k = int(np.argmin(np.abs(rec.times - 1.234)))
+    for ch, (d, m) in win.readout.values.items():
+        assert d == pytest.approx(rec.channels[ch][k])
+        assert m == pytest.approx(metrics.predicted_channel(doc.preset, rec, ch)[k])
+    assert "1.234 s" in win.readout.text()
+    for line in win.plots.cursor.lines:
+        assert line.value() == 1.234
+    doc.set_cursor(99.0)  # clamped to the recording
+    assert doc.cursor_time == pytest.approx(rec.end)
+
+
+def test_playback_moves_the_cursor_from_one_clock(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    ok, why = win.player.can_play(doc.recording)
+    doc.set_cursor(0.5)
+    win.play("cursor")
+    assert win.clock.playing() and win.clock.with_audio == ok
+    qtbot.waitUntil(lambda: doc.cursor_time > 0.75, timeout=3000)
+    assert abs(win.clock.position() - doc.cursor_time) < 0.1
+    win.play("cursor")  # again: stop
+    assert not win.clock.playing()
+    if not ok:
+        assert why in win.action_set["audio_status"].text()
+
+
+def test_wheel_zooms_time_only_and_double_click_zooms_to_a_phone(qtbot):
+    win = make_window(qtbot)
+    vb = win.plots.plots["LO"].plot.getViewBox()
+    vb.disableAutoRange()
+    (x0, x1), (y0, y1) = vb.viewRange()
+    centre = vb.mapViewToScene(QtCore.QPointF(0.5 * (x0 + x1), 0.5 * (y0 + y1)))
+    pos = win.plots.mapFromScene(centre)
+    ev = QtGui.QWheelEvent(QtCore.QPointF(pos), QtCore.QPointF(win.plots.mapToGlobal(pos)),
+                           QtCore.QPoint(), QtCore.QPoint(0, 240),
+                           QtCore.Qt.MouseButton.NoButton, QtCore.Qt.KeyboardModifier.NoModifier,
+                           QtCore.Qt.ScrollPhase.NoScrollPhase, False)
+    QtWidgets.QApplication.sendEvent(win.plots.viewport(), ev)
+    (a0, a1), (b0, b1) = vb.viewRange()
+    assert a1 - a0 < 0.9 * (x1 - x0)
+    assert (b0, b1) == pytest.approx((y0, y1))
+    seg = win.doc.recording.phones[5]
+    win.plots.zoom_to_segment(5)
+    phones = win.doc.recording.phones
+    assert vb.viewRange()[0] == pytest.approx([phones[4].start, phones[6].end])
+    assert seg.start > phones[4].start
+
+
+def test_parameter_table_edit_changes_the_model_and_undo_restores_it(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    table = win.param_table
+    before = doc.value("B", doc.channel, "T")
+    curve = np.array(win.plots.plots[doc.channel].model.yData, copy=True)
+    item = table.cell_of("B", "T")
+    item.setData(QtCore.Qt.ItemDataRole.EditRole, before - 4.0)
+    assert doc.value("B", doc.channel, "T") == before - 4.0
+    assert not np.allclose(win.plots.plots[doc.channel].model.yData, curve)
+    doc.undo_stack.undo()
+    assert doc.value("B", doc.channel, "T") == before
+    np.testing.assert_allclose(win.plots.plots[doc.channel].model.yData, curve)
+    # copy out and paste back as a spreadsheet does: tab-separated, one undo step
+    table.setCurrentCell(table.row(table.cell_of("B", "T")), 1)
+    n = table.paste_text("-7\t0.01\n")
+    assert n == 2 and doc.value("B", doc.channel, "T") == -7.0
+    assert doc.value("B", doc.channel, "dt") == 0.01
+    doc.undo_stack.undo()
+    assert doc.value("B", doc.channel, "T") == before
+
+
+def test_value_outside_its_bounds_is_marked_with_what_the_refinement_does(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    row = win.panel.rows["T"]
+    b = doc.bound(doc.phoneme, doc.channel, "T")
+    win.panel.push_value("T", b.upper + 5.0, None)
+    assert row.spin.styleSheet()
+    assert "starts from" in row.spin.toolTip()
+    assert row.span == pytest.approx((b.lower, b.upper))
+
+
+def test_edits_are_locked_while_a_refinement_runs(qtbot):
+    """Before the fix an edit typed during a run was silently replaced on Accept."""
+    win = make_window(qtbot)
+    doc = win.doc
+    before = doc.value(doc.phoneme, doc.channel, "T")
+    doc.set_locked(True)  # what Refine does when it starts
+    win.panel.rows["T"].spin.setValue(before + 3.0)
+    win.param_table.set_values([(doc.phoneme, "T", before + 3.0)])
+    assert doc.value(doc.phoneme, doc.channel, "T") == before
+    assert not win.panel.isEnabled()
+    assert "locked" in win.status.currentMessage()
+    doc.set_locked(False)
+    assert win.panel.isEnabled()
+
+
+def test_load_warnings_show_on_the_recording(qtbot):
+    from core.loaders import load_recording
+
+    mocha = load_recording(MOCHA)
+    assert mocha.warnings
+    win = make_window(qtbot, recordings=[mocha])
+    item = win.recordings.rec_list.item(0)
+    assert mocha.warnings[0] in item.toolTip() and not item.icon().isNull()
+    assert mocha.warnings[0] in win.status.currentMessage() or win.doc.recording is mocha
+
+
+def test_plot_export_is_a_vector_figure_with_a_legend(qtbot, tmp_path):
+    win = make_window(qtbot)
+    assert win.files.export_plot(tmp_path / "plot.svg")
+    svg = (tmp_path / "plot.svg").read_text()
+    assert "<image" not in svg and "clip-path" in svg and "recorded" in svg
+    assert win.files.export_plot(tmp_path / "plot.pdf")
+    assert (tmp_path / "plot.pdf").read_bytes()[:5] == b"%PDF-"
+    assert win.files.export_plot(tmp_path / "plot.png")
