@@ -83,7 +83,8 @@ def test_playback_moves_the_cursor_from_one_clock(qtbot):
     win.play("cursor")
     assert win.clock.playing() and win.clock.with_audio == ok
     qtbot.waitUntil(lambda: doc.cursor_time > 0.75, timeout=3000)
-    assert abs(win.clock.position() - doc.cursor_time) < 0.1
+    # the cursor is the clock's last tick: behind it by at most a few ticks
+    assert 0.0 <= win.clock.position() - doc.cursor_time < 0.25
     win.play("cursor")  # again: stop
     assert not win.clock.playing()
     if not ok:
