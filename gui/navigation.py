@@ -4,6 +4,7 @@ follows the data and the model in the visible span."""
 
 from __future__ import annotations
 
+import numpy as np
 import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseDragEvent
 from PySide6 import QtCore, QtWidgets
@@ -18,23 +19,53 @@ class TimeViewBox(pg.ViewBox):
     def __init__(self, follow_y: bool = True) -> None:
         super().__init__()
         self.follow_y = follow_y
-        self.setDefaultPadding(0.06)  # not the size's: the range holds when the window grows
+        self.y_manual = False  # the user zoomed the values (Ctrl+wheel): leave them
+        #: the curves whose visible part sets the value range
+        self.fit_items: list[pg.PlotDataItem] = []
+        self.disableAutoRange()
         if follow_y:
-            self.setAutoVisible(y=True)
-            self.enableAutoRange(y=True)
+            self.sigXRangeChanged.connect(lambda *_: self.fit_y())
 
-    def resizeEvent(self, ev: QtWidgets.QGraphicsSceneResizeEvent) -> None:  # noqa: N802
-        super().resizeEvent(ev)
-        if self.follow_y and self.autoRangeEnabled()[1]:
-            self.updateAutoRange()  # now, not at the next paint: the range is final at once
+    def _visible_extent(self) -> tuple[float, float] | None:
+        (x0, x1), _ = self.viewRange()
+        lo, hi = np.inf, -np.inf
+        for item in self.fit_items:
+            x, y = item.xData, item.yData
+            if x is None or y is None or not len(x):
+                continue
+            i0, i1 = np.searchsorted(x, [x0, x1])
+            seg = y[max(i0 - 1, 0):i1 + 1]
+            seg = seg[np.isfinite(seg)]
+            if seg.size:
+                lo, hi = min(lo, float(seg.min())), max(hi, float(seg.max()))
+        return (lo, hi) if hi >= lo else None
+
+    def fit_y(self) -> None:
+        """The value range: the data and the model in the visible span, 6 % padding."""
+        if not self.follow_y or self.y_manual:
+            return
+        ext = self._visible_extent()
+        if ext is not None:
+            lo, hi = ext
+            pad = 0.06 * max(hi - lo, 1e-3)
+            self.setYRange(lo - pad, hi + pad, padding=0)
+
+    def keep_in_view(self) -> None:
+        """Refit only when a curve left the value range (a slider step rarely does)."""
+        ext = self._visible_extent()
+        if ext is None:
+            return
+        _, (y0, y1) = self.viewRange()
+        if ext[0] < y0 or ext[1] > y1:
+            self.fit_y()
 
     def wheelEvent(self, ev: QtWidgets.QGraphicsSceneWheelEvent,  # noqa: N802 (Qt API)
                    axis: int | None = None) -> None:
         if axis is None:
             y_zoom = bool(ev.modifiers() & Y_ZOOM)
             axis = 1 if y_zoom else 0
-            if y_zoom and self.follow_y:
-                self.disableAutoRange(pg.ViewBox.YAxis)
+            if y_zoom:
+                self.y_manual = True
         super().wheelEvent(ev, axis=axis)
 
     def mouseDragEvent(self, ev: MouseDragEvent,  # noqa: N802 (pyqtgraph API)
@@ -54,6 +85,6 @@ class TimeViewBox(pg.ViewBox):
 
     def zoom_time(self, start: float, end: float) -> None:
         """Show ``start``..``end`` (s); the value range follows what is shown."""
+        self.y_manual = False
         self.setXRange(start, end, padding=0)
-        if self.follow_y:
-            self.enableAutoRange(y=True)
+        self.fit_y()

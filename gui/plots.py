@@ -86,6 +86,8 @@ class ChannelPlot(QtCore.QObject):
         cache = QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache
         self.observed.curve.setCacheMode(cache)
         self.bands.setCacheMode(cache)
+        self.plot.getViewBox().fit_items = [self.observed, self.model]
+        self._dragging = False
         self.edges = EdgeMarkers()  # targets above or below the visible range
         self.plot.addItem(self.edges, ignoreBounds=True)
         self.plot.sigYRangeChanged.connect(lambda *_: self._mark_edges())
@@ -123,6 +125,8 @@ class ChannelPlot(QtCore.QObject):
                 else:
                     self.observed.setData([], [])
             self.model.setData(c.times, c.model)
+            if not structure and not self._dragging:
+                self.plot.getViewBox().keep_in_view()
             if self.show_dominance:
                 self.dominance.setData(c.dom_x, c.dom_y)
                 self.selected_dom.setData(c.sel_x, c.sel_y)
@@ -240,9 +244,10 @@ class ChannelPlot(QtCore.QObject):
         """The whole recording; the value range follows the data and the model shown."""
         rec = self.doc.recording
         vb = self.plot.getViewBox()
+        vb.y_manual = False
         if rec is not None:
             vb.setXRange(float(rec.t0), float(rec.end), padding=0.01)
-        vb.enableAutoRange(y=True)
+        vb.fit_y()
 
     def set_visibility(self, targets: bool, dominance: bool, rd: bool) -> None:
         self.show_targets, self.show_dominance, self.show_rd = targets, dominance, rd
@@ -262,8 +267,6 @@ class ChannelPlot(QtCore.QObject):
     def _on_target_moved(self, item: Target) -> None:
         if self._updating or not item.moving or self.curves is None:
             return
-        # the value range holds still under the mouse while it drags
-        self.plot.getViewBox().disableAutoRange(pg.ViewBox.YAxis)
         start, end = self.segment_bounds(item.index)
         pos = item.pos()
         x = min(max(pos.x(), start), end)
@@ -278,13 +281,13 @@ class ChannelPlot(QtCore.QObject):
         self.targetDragged.emit(self.channel, item.index, T, dt)
 
     def _on_target_pressed(self, item: Target) -> None:
-        # the value range holds still under the mouse while a cross is dragged
-        self.plot.getViewBox().disableAutoRange(pg.ViewBox.YAxis)
+        self._dragging = True  # the value range holds still under the mouse
         self.targetPressed.emit(self.channel, item.index)
 
     def _on_target_finished(self, item: Target) -> None:
         self.targetReleased.emit(self.channel, item.index)
-        self.plot.getViewBox().enableAutoRange(y=True)
+        self._dragging = False
+        self.plot.getViewBox().keep_in_view()
 
 
 class PlotStack(pg.GraphicsLayoutWidget):

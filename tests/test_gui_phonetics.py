@@ -94,7 +94,7 @@ def test_playback_moves_the_cursor_from_one_clock(qtbot):
 def test_wheel_zooms_time_only_and_double_click_zooms_to_a_phone(qtbot):
     win = make_window(qtbot)
     vb = win.plots.plots["LO"].plot.getViewBox()
-    vb.disableAutoRange()
+    vb.y_manual = True  # as after a Ctrl+wheel: the value range is the user's
     (x0, x1), (y0, y1) = vb.viewRange()
     centre = vb.mapViewToScene(QtCore.QPointF(0.5 * (x0 + x1), 0.5 * (y0 + y1)))
     pos = win.plots.mapFromScene(centre)
@@ -106,6 +106,13 @@ def test_wheel_zooms_time_only_and_double_click_zooms_to_a_phone(qtbot):
     (a0, a1), (b0, b1) = vb.viewRange()
     assert a1 - a0 < 0.9 * (x1 - x0)
     assert (b0, b1) == pytest.approx((y0, y1))
+    # otherwise the value range follows the data and the model in the new span
+    vb.y_manual = False
+    vb.fit_y()
+    cp = win.plots.plots["LO"]
+    inside = (cp.curves.times >= a0) & (cp.curves.times <= a1)
+    top = max(np.nanmax(cp.curves.observed[inside]), cp.curves.model[inside].max())
+    assert top < vb.viewRange()[1][1] < top + 0.2 * (vb.viewRange()[1][1] - vb.viewRange()[1][0])
     seg = win.doc.recording.phones[5]
     win.plots.zoom_to_segment(5)
     phones = win.doc.recording.phones
