@@ -49,6 +49,13 @@ def segments_of(recording: Recording) -> list[Segment]:
     return list(recording.phones)
 
 
+def segment_arrays(recording: Recording) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Starts (s), ends (s) and labels of the recording's phones."""
+    segs = segments_of(recording)
+    return (np.asarray([s.start for s in segs], dtype=float),
+            np.asarray([s.end for s in segs], dtype=float), [s.label for s in segs])
+
+
 def channel_curves(
     preset: Preset, recording: Recording, channel: str, *, selected: str | None = None,
     offset: float = 0.0, preset_only: bool = False, with_rd: bool = True,

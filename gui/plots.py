@@ -19,7 +19,7 @@ from core.recording import Recording
 from .acoustic import AcousticPanes
 from .commands import MoveTarget
 from .cursor import CursorLines
-from .curves import ChannelCurves, align_offset, channel_curves, segments_of
+from .curves import ChannelCurves, align_offset, channel_curves, segment_arrays, segments_of
 from .document import ALL, Document
 from .navigation import TimeViewBox
 from .plot_items import (
@@ -38,6 +38,9 @@ from .plot_items import (
     SegmentBands,
     Target,
 )
+
+#: more segments than this in view: the target crosses are hidden until you zoom in
+MAX_TARGETS_SHOWN = 150
 
 
 class ChannelPlot(QtCore.QObject):
@@ -81,8 +84,7 @@ class ChannelPlot(QtCore.QObject):
             self.plot.addItem(item)
             item.setZValue(10)
         self.proposal.setZValue(12)
-        # the recorded curve and the bands change only with the recording or the view: keep
-        # them as pixmaps so a slider step repaints just the model's curves
+        # the recorded curve and the bands change only with the recording or the view: pixmaps
         cache = QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache
         self.observed.curve.setCacheMode(cache)
         self.bands.setCacheMode(cache)
@@ -91,6 +93,8 @@ class ChannelPlot(QtCore.QObject):
         self.edges = EdgeMarkers()  # targets above or below the visible range
         self.plot.addItem(self.edges, ignoreBounds=True)
         self.plot.sigYRangeChanged.connect(lambda *_: self._mark_edges())
+        self.plot.sigXRangeChanged.connect(lambda *_: self._thin_targets())
+        self._crowded = False
         self.targets: list[Target] = []
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
@@ -142,7 +146,7 @@ class ChannelPlot(QtCore.QObject):
             self._updating = False
 
     def _draw_structure(self, rec: Recording, c: ChannelCurves) -> None:
-        self.bands.set_segments(*PlotStack._segments(rec), self._selected_mask(c))
+        self.bands.set_segments(*segment_arrays(rec), self._selected_mask(c))
         self.redraw_overlays()
         self.reset_view()
 
@@ -205,7 +209,7 @@ class ChannelPlot(QtCore.QObject):
             self.plot.addItem(t, ignoreBounds=True)
             self.targets.append(t)
         for k, t in enumerate(self.targets):
-            t.setVisible(k < n and self.show_targets)
+            t.setVisible(k < n and self.show_targets and not self._crowded)
 
     def _place_targets(self, c: ChannelCurves) -> None:
         """Move (and recolour) only the crosses whose target changed."""
@@ -225,6 +229,18 @@ class ChannelPlot(QtCore.QObject):
                 t.is_selected = is_sel
         self._placed = (c.t_i.copy(), c.targets.copy())
         self._mark_edges()
+
+    def _thin_targets(self) -> None:
+        """No crosses while more than MAX_TARGETS_SHOWN are in view (thousands slow zooming)."""
+        c = self.curves
+        if c is None or not len(c.t_i):
+            return
+        (x0, x1), _ = self.plot.getViewBox().viewRange()
+        crowded = int(np.count_nonzero((c.t_i >= x0) & (c.t_i <= x1))) > MAX_TARGETS_SHOWN
+        if crowded != self._crowded:
+            self._crowded = crowded
+            for k, t in enumerate(self.targets):
+                t.setVisible(self.show_targets and not crowded and k < len(c.t_i))
 
     def _mark_edges(self) -> None:
         if self._placed is None or not self.show_targets:
@@ -256,7 +272,7 @@ class ChannelPlot(QtCore.QObject):
         self.rd.setVisible(rd)
         n = 0 if self.curves is None else len(self.curves.t_i)
         for k, t in enumerate(self.targets):
-            t.setVisible(targets and k < n)
+            t.setVisible(targets and k < n and not self._crowded)
         self.redraw()
 
     # -- target dragging ------------------------------------------------------------------
@@ -335,7 +351,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
                 self.addItem(p, row=k, col=0)
                 if p is not self.acoustic.tier_plot:
                     edges = SegmentBands(edges_only=True)
-                    edges.set_segments(*self._segments(rec), np.zeros(0, bool))
+                    edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
                     p.addItem(edges, ignoreBounds=True)
             top = len(self.acoustic.plots)
         first: pg.PlotItem | None = None
@@ -365,12 +381,6 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.cursor = CursorLines(self.doc, shown)
         if shown and rec is not None:
             shown[0].setTitle(self._title(), size="10pt")
-
-    @staticmethod
-    def _segments(rec: Recording) -> tuple[np.ndarray, np.ndarray, list[str]]:
-        segs = segments_of(rec)
-        return (np.asarray([s.start for s in segs], dtype=float),
-                np.asarray([s.end for s in segs], dtype=float), [s.label for s in segs])
 
     def on_lock(self, locked: bool) -> None:
         """No target can be dragged while a refinement runs on the values."""
@@ -427,12 +437,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
 
     def visible_span(self) -> tuple[float, float]:
         """The time span shown (s)."""
-        cp = next(iter(self.plots.values()), None)
-        p = cp.plot if cp is not None else (
-            self.acoustic.spec_plot if self.acoustic is not None else None)
-        if p is None:
-            return 0.0, 0.0
-        x0, x1 = p.getViewBox().viewRange()[0]
+        shown = [cp.plot for cp in self.plots.values()] or (
+            self.acoustic.plots if self.acoustic is not None else [])
+        x0, x1 = shown[0].getViewBox().viewRange()[0] if shown else (0.0, 0.0)
         return float(x0), float(x1)
 
     def zoom_to_segment(self, index: int) -> None:
