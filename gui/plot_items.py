@@ -92,8 +92,9 @@ class SegmentBands(pg.GraphicsObject):
         return QtCore.QRectF(x0, vr.top(), x1 - x0, vr.height())
 
     def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
+        # the paths are in data coordinates: only a new value range (top, height) rebuilds
+        # them (see _path), a zoom or pan in time reuses them
         self.prepareGeometryChange()
-        self._paths = {}
         self.update()
 
     def _path(self, key: str, top: float, h: float) -> QtGui.QPainterPath:
