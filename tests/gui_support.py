@@ -103,7 +103,7 @@ class SynthRecording:
 
     @property
     def end(self) -> float:
-        return float(self.times[-1])
+        return float(self.times[-1]) + 1.0 / self.rate
 
     @property
     def n_frames(self) -> int:
