@@ -9,6 +9,7 @@ redraw. An empty string means "all".
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -197,6 +198,13 @@ class Document(QtCore.QObject):
         if t != self._cursor:
             self._cursor = t
             self.cursorMoved.emit(t)
+
+    def on_view_change(self, slot: Callable[[], object]) -> None:
+        """Call ``slot()`` whenever what a parameter view shows may change: another phoneme
+        or channel, other recordings, editing locked or unlocked."""
+        self.selectionChanged.connect(lambda *_: slot())
+        self.recordingsChanged.connect(slot)
+        self.lockChanged.connect(lambda _on: slot())
 
     def set_locked(self, locked: bool) -> None:
         """Lock (a refinement runs on these values) or unlock parameter editing."""

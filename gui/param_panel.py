@@ -298,9 +298,7 @@ class ParamPanel(QtWidgets.QWidget):
         self.variant.currentTextChanged.connect(self._on_variant)
         doc.changed.connect(self._on_changed)
         doc.boundChanged.connect(self._on_bound_changed)
-        doc.selectionChanged.connect(lambda *_: self.refresh())
-        doc.recordingsChanged.connect(self.refresh)
-        doc.lockChanged.connect(lambda _on: self.refresh())
+        doc.on_view_change(self.refresh)
         self.refresh()
 
     # -- model -> widgets -------------------------------------------------------------------

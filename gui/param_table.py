@@ -38,9 +38,7 @@ class ParamTable(QtWidgets.QTableWidget):
         self.itemDoubleClicked.connect(self._select_row)
         doc.changed.connect(self._on_changed)
         doc.boundChanged.connect(lambda *_: self.refresh())
-        doc.selectionChanged.connect(lambda *_: self.refresh())
-        doc.recordingsChanged.connect(self.refresh)
-        doc.lockChanged.connect(lambda _on: self.refresh())
+        doc.on_view_change(self.refresh)
         self.refresh()
 
     def refresh(self) -> None:
