@@ -29,6 +29,7 @@ from ..params import PARAM_NAMES, PARAM_SPECS
 from ..phonemes import tie_key
 from ..preset import Preset
 from ..recording import Recording
+from ..recording_refs import unique_name
 from ..session import ParamBound, Session, default_bound, default_trust
 from .params import FreeParam, ParamKey, from_internal, to_internal
 
@@ -237,14 +238,10 @@ def resolve_bounds(bounds: Bounds) -> BoundsFn:
 
 
 def recording_names(recordings: Sequence[Any]) -> list[str]:
-    """File names of the recordings, made unique with ``#2``, ``#3``... suffixes."""
+    """File names of the recordings, made unique as a session makes its ids (``-2``, ...)."""
     names: list[str] = []
     for i, r in enumerate(recordings):
-        base = Path(str(getattr(r, "path", f"recording{i + 1}"))).name or f"recording{i + 1}"
-        name, k = base, 2
-        while name in names:
-            name, k = f"{base}#{k}", k + 1
-        names.append(name)
+        names.append(unique_name(Path(str(r.path)).name or f"recording{i + 1}", names))
     return names
 
 
