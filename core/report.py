@@ -11,12 +11,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .metrics import ErrorStats
 from .metrics import pooled_errors as pooled
-from .refine import RefineResult
 from .session import HistoryEntry
+
+if TYPE_CHECKING:  # jax is loaded only when a refinement runs
+    from .refine import RefineResult
 
 #: the recording column of a channel's pooled row
 POOLED = "all (pooled)"
