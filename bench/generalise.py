@@ -17,6 +17,13 @@ the fold's training recordings, :mod:`core.selection`). Reported per channel: th
 (the test recording's own rest), the speaker-adapted RMSE (offset and gain fitted on the
 test part, preset frozen), Pearson r, the rest baseline, and each preset's ratio against the
 seed; and the time each refinement took.
+
+A fourth row, ``ceiling``, is not a preset anyone could export: the targets refined on the
+test part itself (the selection's family: targets only, every phoneme its own, a light pull
+of lambda = 1 towards the seed, no offset so that the targets take up the rest's error too).
+No preset of that family fitted elsewhere can do better on the test part than this, so it
+shows how much of a held-out error is left for model selection to win and how much is the
+family's own limit (the dominance, timing and rest of the seed, which the selection keeps).
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ from core.options import RefineOptions  # noqa: E402
 from core.preset import Preset  # noqa: E402
 from core.recording import Recording  # noqa: E402
 from core.refine import refine  # noqa: E402
-from core.selection import MARGIN, select  # noqa: E402
+from core.selection import MARGIN, TARGETS, select  # noqa: E402
 from core.session import Session, default_bound  # noqa: E402
 
 Part = tuple[str, Recording]
@@ -90,6 +97,15 @@ def plain_bounds(session: Session):
     return bound
 
 
+def targets_bounds(session: Session):
+    """The session's bounds with only the targets free (the selection's family)."""
+    def bound(phoneme: str, channel: str, name: str):
+        b = session.bound(phoneme, channel, name)
+        return b if name in TARGETS or not b.free else replace(b, free=False)
+
+    return bound
+
+
 def judge(preset: Preset, parts: list[Part], channels: list[str]
           ) -> list[tuple[str, str, metrics.ErrorStats]]:
     rows = []
@@ -115,6 +131,8 @@ def main() -> int:
     plain = replace(RefineOptions.from_settings(settings, channels), reg_lambda=0.0,
                     tie="phoneme", adapt_offset=False, guard_validation=False)
     product = RefineOptions.from_settings(settings, channels)
+    ceiling = replace(RefineOptions.from_settings(settings, channels), reg_lambda=1.0,
+                      tie="phoneme", adapt_offset=False, guard_validation=False)
     results: dict[str, list[tuple[str, str, str, metrics.ErrorStats]]] = {}
     times: dict[str, list[float]] = {"plain": [], "selected": []}
     for label, fit, test in folds(labelled):
@@ -134,6 +152,11 @@ def main() -> int:
         times["selected"].append(time.perf_counter() - t0)
         results.setdefault("selected", []).extend(
             (label, n, c, e) for n, c, e in judge(sel.proposal, test, channels))
+        for name, rec in test:
+            best = refine([rec], session.preset, targets_bounds(session), ceiling,
+                          names=[name])
+            results.setdefault("ceiling", []).extend(
+                (label, n, c, e) for n, c, e in judge(best.proposal, [(name, rec)], channels))
         print(f"  plain {times['plain'][-1]:.1f} s, selected {times['selected'][-1]:.1f} s "
               f"(kept: {sel.selection['chosen']})", flush=True)
     report(results, times, channels)
@@ -148,33 +171,36 @@ def _mean(v: list[float]) -> float:
 def report(results, times, channels) -> None:
     seed = {(f, n, c): e for f, n, c, e in results["seed"]}
     print("\nper channel, mean over the test parts of all folds (mm):")
-    print(f"{'preset':<9} {'ch':<4} {'raw':>6} {'adapted':>8} {'r':>6} {'r adapt':>7} "
+    print(f"{'preset':<9} {'ch':<4} {'raw':>6} {'adapted':>8} {'r':>6} "
           f"{'baseline':>8} {'raw/seed':>9} {'worst':>6}")
-    verdict = []
-    for name in ("seed", "plain", "selected"):
+    verdict: dict[str, list[tuple[str, float, float, float, float]]] = {}
+    for name in ("seed", "plain", "selected", "ceiling"):
         for ch in channels:
             rows = [(f, n, e) for f, n, c, e in results[name] if c == ch]
             raw = [e.rmse_mm for _, _, e in rows]
             ratio = [e.rmse_mm / seed[(f, n, ch)].rmse_mm for f, n, e in rows]
             adapted = [e.adapted.rmse_mm for _, _, e in rows if e.adapted is not None]
             print(f"{name:<9} {ch:<4} {_mean(raw):6.2f} {_mean(adapted):8.2f} "
-                  f"{_mean([e.corr for _, _, e in rows]):6.2f} {'':>7} "
+                  f"{_mean([e.corr for _, _, e in rows]):6.2f} "
                   f"{_mean([e.baseline_rmse_mm for _, _, e in rows]):8.2f} "
                   f"{_mean(ratio):9.3f} {max(ratio):6.3f}")
-            if name == "selected":
-                verdict.append((ch, _mean(ratio), max(ratio), _mean(adapted),
-                                _mean([e.corr for _, _, e in rows])))
+            if name in ("selected", "ceiling"):
+                verdict.setdefault(name, []).append(
+                    (ch, _mean(ratio), max(ratio), _mean(adapted),
+                     _mean([e.corr for _, _, e in rows])))
     print("\nrefinement time per fold: " + ", ".join(
         f"{k} {_mean(v):.1f} s (max {max(v):.1f} s)" for k, v in times.items() if v))
-    gain = 1.0 - _mean([v[1] for v in verdict])
-    worst = max(v[2] for v in verdict)
-    lo = [v for v in verdict if v[0] == "LO"]
-    print(f"\nselected vs seed on {', '.join(v[0] for v in verdict)}: {100 * gain:+.1f} % "
-          f"on average (target >= +15 %), worst item {100 * (worst - 1):+.1f} % "
-          f"(target <= +10 %)")
-    if lo:
-        print(f"selected, adapted LO RMSE {lo[0][3]:.2f} mm (target <= 2.0), r {lo[0][4]:.2f} "
-              f"(target >= 0.85)")
+    print()
+    for name, rows in verdict.items():
+        gain = 1.0 - _mean([v[1] for v in rows])
+        worst = max(v[2] for v in rows)
+        lo = [v for v in rows if v[0] == "LO"]
+        print(f"{name} vs seed on {', '.join(v[0] for v in rows)}: {100 * gain:+.1f} % "
+              f"on average (target >= +15 %), worst item {100 * (worst - 1):+.1f} % "
+              f"(target <= +10 %)")
+        if lo:
+            print(f"{name}, adapted LO RMSE {lo[0][3]:.2f} mm (target <= 2.0), "
+                  f"r {lo[0][4]:.2f} (target >= 0.85)")
 
 
 if __name__ == "__main__":
