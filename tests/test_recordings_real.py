@@ -126,6 +126,16 @@ def test_emu_frames_rate_and_zero_padding_is_missing(emu):
     assert np.isnan(emu.sensors["UL"][760:]).all()
 
 
+def test_a_phone_that_takes_in_a_pause_is_reported_once(emu, hprc, mocha):
+    # EMU's last /n/ runs 1.83 s to the end of the utterance, the lips at rest after the
+    # first 0.2 s of it; the other sentences have no speech phone near that long
+    (long,) = [w for w in emu.warnings if "longer than" in w]
+    n = emu.phones[-2]
+    assert n.label == "n" and n.duration > 1.8
+    assert f"'n' {n.start:.3f}-{n.end:.3f} s" in long and "pause" in long
+    assert not [w for r in (hprc, mocha) for w in r.warnings if "longer than" in w]
+
+
 def test_emu_channels_lip_distance_and_bilabial(emu):
     assert list(emu.channels) == ["LO", "ULO", "LLO", "ULP", "LLP", "JO"]  # no corner sensor
     lo = emu.channels["LO"]

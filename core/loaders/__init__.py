@@ -24,7 +24,7 @@ from ..errors import FormatError, UserError
 from ..files import check_regular, excerpt, open_regular, os_reason
 from ..labels import LabelMap
 from ..mapping import BUILTIN_MAPPINGS, ChannelMapping, resolve_mapping
-from ..recording import Recording, Segment
+from ..recording import Recording, Segment, is_rest
 from . import ag50x, c3d, delimited, emu, est, mview
 from ._common import RawRecording, blank_zero_padding, check_segments, fail, mono_float32
 from .labelfiles import LabelSet, find_sidecar, read_labels
@@ -165,6 +165,25 @@ def _audio_beside(path: Path, raw: RawRecording) -> None:
             return
 
 
+#: a speech phone longer than this (s) is reported: no speech sound lasts that long, so the
+#: segment most likely takes in a pause or a hesitation that the labels do not mark (its
+#: target is then held through the pause, and the fit bends the phoneme to match the pause)
+LONG_PHONE_S = 0.8
+
+
+def _long_phone_notes(label_map: LabelMap, phones: list[Segment]) -> list[str]:
+    """One warning naming the speech phones longer than :data:`LONG_PHONE_S`."""
+    long = [p for p in phones if p.duration > LONG_PHONE_S and not is_rest(p.label, label_map)]
+    if not long:
+        return []
+    shown = ", ".join(f"{excerpt(p.label)} {p.start:.3f}-{p.end:.3f} s ({p.duration:.2f} s)"
+                      for p in long[:5])
+    more = f" and {len(long) - 5} more" if len(long) > 5 else ""
+    return [f"{len(long)} phone(s) longer than {LONG_PHONE_S:g} s: {shown}{more}; such a "
+            "segment probably includes a pause the labels do not mark (the model holds the "
+            "phone's target through it); consider marking the pause"]
+
+
 def _label_notes(label_map: LabelMap, labels: list[str]) -> list[str]:
     """One warning for the phone labels the label map does not know, one for those that
     ``auto`` reads differently from the alphabet the labels appear to be in."""
@@ -255,8 +274,9 @@ def load_recording(
         raw.warnings.extend(f"{label_file.name}: {w}" if label_file != path else w
                             for w in warns)
         (phones if kind == "phone" else words).extend(checked)
-    raw.warnings.extend(f"{label_file.name}: {w}" for w in _label_notes(
-        label_map or LabelMap(), [s.label for s in phones]))
+    raw.warnings.extend(f"{label_file.name}: {w}" for w in [
+        *_label_notes(label_map or LabelMap(), [s.label for s in phones]),
+        *_long_phone_notes(label_map or LabelMap(), phones)])
     try:
         mp = resolve_mapping(mapping if mapping is not None else raw.mapping, raw.source)
     except ValueError as exc:
