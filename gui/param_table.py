@@ -31,8 +31,8 @@ class ParamTable(QtWidgets.QTableWidget):
         self.setSortingEnabled(True)
         self.verticalHeader().setVisible(False)
         self.setToolTip("parameters of every phoneme on the selected channel: double-click to "
-                        "edit; red = outside its bounds, amber = on a bound; Ctrl+C / Ctrl+V "
-                        "copy and paste tab-separated cells (a spreadsheet's)")
+                        "edit; red = outside its bounds, amber = a free value on a bound; "
+                        "Ctrl+C / Ctrl+V copy and paste tab-separated cells (a spreadsheet's)")
         self._filling = False
         self.itemChanged.connect(self._on_item)
         self.itemDoubleClicked.connect(self._select_row)
@@ -83,11 +83,14 @@ class ParamTable(QtWidgets.QTableWidget):
             for name in PANEL_PARAMS:
                 item = self.cell_of(phoneme, name)
                 v = self.doc.value(phoneme, self.doc.channel, name)
-                if item is not None and item.data(QtCore.Qt.ItemDataRole.EditRole) != v:
+                if item is None:
+                    continue
+                if item.data(QtCore.Qt.ItemDataRole.EditRole) != v:
                     item.setData(QtCore.Qt.ItemDataRole.EditRole, float(v))
-                    item.setBackground(QtGui.QBrush())
-                    item.setToolTip("")
-                    self._mark(item, phoneme, name, v)
+                # typed into the cell or not, its marking follows the new value
+                item.setBackground(QtGui.QBrush())
+                item.setToolTip("")
+                self._mark(item, phoneme, name, v)
         finally:
             self._filling = False
 
@@ -100,7 +103,7 @@ class ParamTable(QtWidgets.QTableWidget):
         if why:
             item.setBackground(OUTSIDE)
             item.setToolTip(why)
-        elif v in (b.lower, b.upper):
+        elif b.free and v in (b.lower, b.upper):  # a fixed value on a bound is by design
             item.setBackground(AT_BOUND)
             item.setToolTip(f"{name} is on its {'lower' if v == b.lower else 'upper'} bound")
 

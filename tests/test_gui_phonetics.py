@@ -142,6 +142,21 @@ def test_parameter_table_edit_changes_the_model_and_undo_restores_it(qtbot):
     assert doc.value("B", doc.channel, "T") == before
 
 
+def test_parameter_table_marks_free_values_on_a_bound_only(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    table = win.param_table
+    # the demo fixes a = 1, its upper bound, for every phoneme: by design, so not marked
+    assert not doc.bound("B", doc.channel, "a").free
+    assert table.cell_of("B", "a").background().style() == QtCore.Qt.BrushStyle.NoBrush
+    b = doc.bound("B", doc.channel, "T")
+    assert b.free
+    table.cell_of("B", "T").setData(QtCore.Qt.ItemDataRole.EditRole, b.upper)
+    item = table.cell_of("B", "T")
+    assert item.background().style() != QtCore.Qt.BrushStyle.NoBrush
+    assert "upper bound" in item.toolTip()
+
+
 def test_value_outside_its_bounds_is_marked_with_what_the_refinement_does(qtbot):
     win = make_window(qtbot)
     doc = win.doc
