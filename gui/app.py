@@ -14,10 +14,9 @@ import core
 from core.session import Session
 
 from .document import Document
+from .files import APP_NAME
 from .main_thread import collect_garbage_on_the_main_thread
 from .main_window import MainWindow
-
-APP_NAME = "coartic"
 
 
 def demo_session() -> Path:
@@ -32,9 +31,10 @@ def application(argv: list[str] | None = None) -> QtWidgets.QApplication:
     app = QtWidgets.QApplication.instance()
     if app is None:
         app = QtWidgets.QApplication(argv or [sys.argv[0]])
-    if not app.organizationName():
+        # Qt names the application after argv[0] ("main.py" under python -m cli.main,
+        # "coartic" as the installed command): one name, so that both find the same recent
+        # files and window layout
         app.setOrganizationName(APP_NAME)
-    if not app.applicationName():
         app.setApplicationName(APP_NAME)
     pg.setConfigOptions(antialias=True, background="w", foreground="k")
     collect_garbage_on_the_main_thread()

@@ -189,4 +189,4 @@ class ErrorPanel(QtWidgets.QWidget):
         self.setMinimumWidth(330)
         lay.addWidget(self.table, 1)
         lay.addWidget(QtWidgets.QLabel("Fit and validation parts (pooled):"))
-        lay.addWidget(self.parts)
+        lay.addWidget(self.parts, 1)

@@ -158,3 +158,18 @@ def test_opening_sessions_resets_the_one_document_in_place(qtbot, tmp_path):
     assert win.action_set["undo"].isEnabled()
     win.action_set["undo"].trigger()
     assert not win.isWindowModified()
+
+
+def test_the_application_has_one_name_however_it_is_started(tmp_path):
+    """QSettings (recent files, layout) follow the application's name; Qt takes it from
+    argv[0], which is "main.py" under ``python -m cli.main``."""
+    import subprocess
+    import sys
+
+    code = ("from gui.app import application; "
+            "a = application(['/somewhere/cli/main.py']); "
+            "print(a.organizationName(), a.applicationName())")
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=env, timeout=120, check=True)
+    assert out.stdout.split() == ["coartic", "coartic"]
