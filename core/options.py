@@ -20,8 +20,9 @@ BACKENDS = ("jaxopt", "scipy")
 #: the relative spread of speech rates over which a fit frees the targets' rate dependence
 RATE_SPREAD = 0.1
 
-#: how a refinement shares values between phonemes: each its own, or per phoneme class
-TIES = ("phoneme", "class")
+#: how a refinement shares values between phonemes: each its own, one value per phoneme
+#: class, or one shift per class (the members move together and keep their differences)
+TIES = ("phoneme", "class", "shift")
 
 
 @dataclass
@@ -36,9 +37,12 @@ class RefineOptions:
     defaults (log-scale ones: raises the factor to that power); a session's per-parameter
     ``trust`` wins over both. ``n_starts``: 1 = the seed only; more adds starts perturbed
     uniformly within ``perturb`` times the trust half-width, drawn with ``random_seed``; the
-    best is kept. ``tie``: ``"phoneme"`` (every phoneme its own values) or ``"class"`` (phonemes
+    best is kept. ``tie``: ``"phoneme"`` (every phoneme its own values), ``"class"`` (phonemes
     of one class at ``tie_level``, see :mod:`core.phonemes`, share them; the preset's other
-    members of a fitted class take them too). ``adapt_offset``: every recording gets its own
+    members of a fitted class take them too) or ``"shift"`` (the members of a class, the
+    preset's other members too, move by one shift: the same mm for a target, the same factor
+    for a rate, so that what the data say about some members carries over to the rest while
+    the seed's differences between them stay). ``adapt_offset``: every recording gets its own
     offset per channel, fitted with the phonemes' values (speaker-adaptive fitting; the phonemes
     then describe the phonemes, not a recording's rest error); None = when there are several
     recordings. ``ftol``: relative cost decrease at which an accepted step counts as converged.

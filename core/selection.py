@@ -38,20 +38,24 @@ TARGETS = ("T",)
 class Candidate:
     """One setting of the refinement to try: ``reg_lambda`` (pull towards the seed, see
     :class:`RefineOptions`), ``tie`` (``"phoneme"``: every phoneme its own values;
-    ``"class"``: phonemes of a class share them) and ``free`` (the parameter names that may
+    ``"class"``: phonemes of a class share them; ``"shift"``: they move together) at
+    ``tie_level`` (:data:`core.phonemes.LEVELS`) and ``free`` (the parameter names that may
     move, within the session's free flags)."""
 
     reg_lambda: float
     tie: str = "phoneme"
     free: tuple[str, ...] = DOMINANCE
+    tie_level: str = "narrow"
 
     @property
     def label(self) -> str:
         what = "T" if self.free == TARGETS else "+".join(self.free)
-        return f"λ={self.reg_lambda:g}, {self.tie}, {what}"
+        tie = self.tie if self.tie == "phoneme" else f"{self.tie} ({self.tie_level})"
+        return f"λ={self.reg_lambda:g}, {tie}, {what}"
 
     def to_json(self) -> dict[str, Any]:
-        return {"reg_lambda": self.reg_lambda, "tie": self.tie, "free": list(self.free)}
+        return {"reg_lambda": self.reg_lambda, "tie": self.tie, "tie_level": self.tie_level,
+                "free": list(self.free)}
 
 
 #: the candidates :func:`select` tries by default. Not the full product of lambda x tie x
@@ -59,13 +63,16 @@ class Candidate:
 #: (bench/generalise.py: leave one recording out and split halves), what carries over to
 #: unseen speech is a strong pull towards the seed on the targets alone. Freeing the dominance
 #: rates and exponents or dt, or lambda = 0, made held-out recordings worse (a plain
-#: lambda = 0 fit: +50 to +150 % raw RMSE); a grid with them (lambda 0.1-10, dominance free
-#: or not) kept them on some channels and ended 4 % worse than the seed on average, this one
-#: 1 % better, in less than half the time. So: targets only, the pull from 3 to 100, with
-#: and without class tying.
+#: lambda = 0 fit: +60 to +100 % raw RMSE); a grid with them ended 4 % worse than the seed on
+#: average. Among target-only grids, per-phoneme targets (with or without classes sharing
+#: one value) gained 1 % on average but made one held-out part 50 % worse: a phoneme's
+#: target learnt from one or two tokens does not carry over. One shift per broad class
+#: (rounded vowels, labial consonants, ...) or per kind (vowels, consonants), learnt from
+#: all their tokens, gained 2 % with no held-out part more than 9 % worse. So: shifts of
+#: the targets, per broad class and per kind, the pull from 3 to 100.
 GRID: tuple[Candidate, ...] = tuple(
-    Candidate(lam, tie, TARGETS) for lam in (3.0, 10.0, 30.0, 100.0)
-    for tie in ("phoneme", "class"))
+    Candidate(lam, "shift", TARGETS, level) for lam in (3.0, 10.0, 30.0, 100.0)
+    for level in ("kind", "broad"))
 
 #: how much lower (relative) a candidate's validation RMSE must be than the seed's to be kept
 #: instead of it: a small validation set cannot tell apart differences smaller than that
@@ -185,6 +192,7 @@ def select(
             if left is not None and left <= 0:
                 break
             opts = replace(options, reg_lambda=cand.reg_lambda, tie=cand.tie,
+                           tie_level=cand.tie_level,
                            max_iter=max(1, it - done), max_time_s=left,
                            guard_validation=False)  # the selection judges on validation
             res = refine(recs, current, bounds, opts, progress=report, cancel=cancel,

@@ -11,6 +11,7 @@ from PySide6 import QtCore, QtWidgets
 
 from core.options import TIES
 from core.params import CHANNELS
+from core.phonemes import LEVELS
 
 from .commands import SetSettings
 from .document import Document
@@ -22,7 +23,11 @@ _TIPS = {
     "reg_lambda": "λ: how strongly the fit is pulled towards the seed (0 = not at all); a "
                   "larger λ trades fit error for values that carry over to other speech",
     "tie": "phoneme: every phoneme its own values; class: phonemes of one class share them "
-           "(for sparse data)",
+           "(for sparse data); shift: the phonemes of a class move together by one shift and "
+           "keep their differences (what some tokens show carries over to the others)",
+    "tie_level": "the classes that class and shift use, from the most specific (narrow: place "
+                 "and manner; height, backness and rounding) to the most general (kind: "
+                 "consonant or vowel)",
     "adapt_offset": "a per-recording offset per channel fitted with the phonemes' values "
                     "(speaker-adaptive fitting); auto: on with several fit recordings",
     "max_iter": "the iteration cap of one refinement",
@@ -49,6 +54,8 @@ class RefineSettings(QtWidgets.QWidget):
         self.reg_lambda.setSingleStep(0.1)
         self.tie = QtWidgets.QComboBox()
         self.tie.addItems(list(TIES))
+        self.tie_level = QtWidgets.QComboBox()
+        self.tie_level.addItems(list(LEVELS[1:]))
         self.offsets = QtWidgets.QComboBox()
         self.offsets.addItems(list(OFFSETS))
         self.max_iter = QtWidgets.QSpinBox()
@@ -61,7 +68,8 @@ class RefineSettings(QtWidgets.QWidget):
         self.n_starts = QtWidgets.QSpinBox()
         self.n_starts.setRange(1, 64)
         fields: dict[str, QtWidgets.QWidget] = {
-            "reg_lambda": self.reg_lambda, "tie": self.tie, "adapt_offset": self.offsets,
+            "reg_lambda": self.reg_lambda, "tie": self.tie, "tie_level": self.tie_level,
+            "adapt_offset": self.offsets,
             "max_iter": self.max_iter, "max_time_s": self.max_time, "n_starts": self.n_starts}
         for name, w in fields.items():
             w.setObjectName(f"setting_{name}")
@@ -70,6 +78,8 @@ class RefineSettings(QtWidgets.QWidget):
             spin.setKeyboardTracking(False)
         self.reg_lambda.valueChanged.connect(lambda v: self._set("reg_lambda", float(v)))
         self.tie.activated.connect(lambda k: self._set("tie", self.tie.itemText(k)))
+        self.tie_level.activated.connect(
+            lambda k: self._set("tie_level", self.tie_level.itemText(k)))
         self.offsets.activated.connect(
             lambda k: self._set("adapt_offset", OFFSETS[self.offsets.itemText(k)]))
         self.max_iter.valueChanged.connect(lambda v: self._set("max_iter", int(v)))
@@ -90,7 +100,13 @@ class RefineSettings(QtWidgets.QWidget):
         row.addStretch(1)
         g.addWidget(QtWidgets.QLabel("Fit channels:"), 0, 0)
         g.addLayout(row, 0, 1, 1, 5)
-        for k, (text, w) in enumerate((("λ:", self.reg_lambda), ("tie:", self.tie),
+        tie = QtWidgets.QWidget()
+        tie_row = QtWidgets.QHBoxLayout(tie)
+        tie_row.setContentsMargins(0, 0, 0, 0)
+        tie_row.setSpacing(2)
+        tie_row.addWidget(self.tie)
+        tie_row.addWidget(self.tie_level)
+        for k, (text, w) in enumerate((("λ:", self.reg_lambda), ("tie:", tie),
                                        ("offsets:", self.offsets))):
             g.addWidget(QtWidgets.QLabel(text), 1, 2 * k)
             g.addWidget(w, 1, 2 * k + 1)
@@ -103,13 +119,16 @@ class RefineSettings(QtWidgets.QWidget):
     def refresh(self) -> None:
         """Show the session's settings."""
         s = self.doc.session.settings
-        widgets = [*self.channels.values(), self.reg_lambda, self.tie, self.offsets,
+        widgets = [*self.channels.values(), self.reg_lambda, self.tie, self.tie_level,
+                   self.offsets,
                    self.max_iter, self.max_time, self.n_starts]
         blockers = [QtCore.QSignalBlocker(w) for w in widgets]
         for ch, box in self.channels.items():
             box.setChecked(ch in s.channels)
         self.reg_lambda.setValue(s.reg_lambda)
         self.tie.setCurrentText(s.tie)
+        self.tie_level.setCurrentText(s.tie_level)
+        self.tie_level.setEnabled(s.tie != "phoneme")
         self.offsets.setCurrentText(next(k for k, v in OFFSETS.items() if v is s.adapt_offset))
         self.max_iter.setValue(s.max_iter)
         self.max_time.setValue(0.0 if s.max_time_s is None else s.max_time_s)

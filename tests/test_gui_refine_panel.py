@@ -196,3 +196,25 @@ def test_refine_with_validation_from_the_panel_keeps_the_best_candidate(qtbot):
     t = ref_panel.proposal_table
     assert [t.item(k, 3).text() for k in range(t.rowCount())] == [
         _num(r.after.rmse_mm) for r in rows]
+
+
+def test_tie_and_its_level_are_chosen_in_the_panel_and_undone(qtbot):
+    win = make_window(qtbot)
+    doc, s = win.doc, win.refinement.settings
+
+    def choose(combo, text):
+        combo.setFocus()
+        while combo.currentText() != text:  # the arrow keys, as on a closed combo box
+            qtbot.keyClick(combo, QtCore.Qt.Key.Key_Down)
+
+    assert doc.session.settings.tie == "phoneme" and not s.tie_level.isEnabled()
+    choose(s.tie, "shift")
+    assert doc.session.settings.tie == "shift" and s.tie_level.isEnabled()
+    choose(s.tie_level, "broad")
+    assert doc.session.settings.tie_level == "broad"
+    doc.undo_stack.undo()  # each choice the keys went through is a step (narrow, place, broad)
+    assert doc.session.settings.tie_level == "place" and s.tie_level.currentText() == "place"
+    while doc.undo_stack.canUndo():
+        doc.undo_stack.undo()
+    assert doc.session.settings.tie == "phoneme" and s.tie.currentText() == "phoneme"
+    assert doc.session.settings.tie_level == "narrow" and not s.tie_level.isEnabled()

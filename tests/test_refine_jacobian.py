@@ -68,14 +68,19 @@ def _inside(problem, seed=0):
                     problem.g0)
 
 
-@pytest.mark.parametrize("variant", ["monotone", "printed"])
-def test_the_jacobian_is_the_derivative_of_the_residuals(demo, variant):
+@pytest.mark.parametrize(("variant", "tie"), [("monotone", "phoneme"), ("printed", "phoneme"),
+                                             ("monotone", "shift")])
+def test_the_jacobian_is_the_derivative_of_the_residuals(demo, variant, tie):
     session, recs = demo
     preset = session.preset.copy()
     preset.variant = variant
-    opts = RefineOptions(channels=["LO", "LW"])
+    opts = RefineOptions(channels=["LO", "LW"], tie=tie, tie_level="broad")
     problem = prepare_problem(recs, preset, _bounds(session), opts)
     assert problem.use_shape and {"dt", "k_R", "b_fw", "p_fw"} <= set(problem.kinds)
+    if tie == "shift":  # members move together, each off its shared value by its own offset
+        shifted = [p for ps in problem.params for p in ps if p.offsets]
+        assert any(p.log_scale for p in shifted) and any(p.name == "T" for p in shifted)
+        assert np.any(np.asarray(problem.batched.moff) != 0.0)
     res, jac = _functions(problem)
     b, s = batch_arrays(problem, 1), shared_arrays(problem)
     g = jnp.asarray(_inside(problem))

@@ -132,6 +132,33 @@ def test_tied_classes_share_one_value_and_pass_it_to_the_class_mates(hprc_sessio
     assert t["Z"] != hprc_session.preset.get("Z", "LO", "T")
 
 
+def test_a_class_shift_moves_the_members_together_and_keeps_their_differences(
+        hprc_session, hprc_recording):
+    seed = hprc_session.preset
+    options = replace(RefineOptions.from_settings(hprc_session.settings, LO), tie="shift",
+                      tie_level="place", max_iter=5)
+    problem = prepare_problem([hprc_recording], seed, hprc_session, options)
+    result = refine([hprc_recording], seed, hprc_session, options, problem=problem)
+    (name,) = result.before
+    assert result.ok and result.after[name]["LO"].rmse_mm < result.before[name]["LO"].rmse_mm
+    moved = 0
+    for p in problem.params[0]:
+        members = p.phonemes
+        if len(members) < 2:
+            continue
+        old = np.array([seed.get(ph, "LO", p.name) for ph in members])
+        new = np.array([result.proposal.get(ph, "LO", p.name) for ph in members])
+        if p.name == "T":  # one shift in mm: differences kept (IH 2, IY 1, EH 4 ...)
+            np.testing.assert_allclose(new - old, (new - old)[0], atol=1e-9)
+        elif p.log_scale:  # one factor for a rate
+            np.testing.assert_allclose(new / old, (new / old)[0], rtol=1e-9)
+        moved += bool(np.any(new != old))
+    assert moved
+    # Z is not in the sentence: it moves with its class mate S
+    t = {ph: result.proposal.get(ph, "LO", "T") - seed.get(ph, "LO", "T") for ph in ("S", "Z")}
+    assert t["S"] != 0 and t["Z"] == pytest.approx(t["S"], abs=1e-9)
+
+
 def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hprc_recording):
     """SYNTHETIC: two copies of the HPRC sentence whose lip opening is the seed's model plus
     a known offset each (+2 and -3 mm): the speaker-adaptive fit finds both offsets and leaves

@@ -30,7 +30,9 @@ from typing import Any
 
 from core.errors import UserError
 from core.metrics import ErrorStats
+from core.options import TIES
 from core.params import CHANNELS
+from core.phonemes import LEVELS
 
 NAME = "fit"
 HELP = "refine a session's free parameters on its recordings (headless)"
@@ -51,8 +53,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-time", type=float, metavar="S", help="time cap in seconds")
     parser.add_argument("--lambda", dest="reg_lambda", type=float, metavar="L",
                         help="regularisation towards the seed (mm^2 per trust half-width^2)")
-    parser.add_argument("--tie", choices=("phoneme", "class"),
-                        help="phonemes of a class share their values (class) or not")
+    parser.add_argument("--tie", choices=TIES,
+                        help="phonemes of a class share their values (class), move together "
+                             "by one shift (shift), or not (phoneme)")
+    parser.add_argument("--tie-level", choices=LEVELS[1:],
+                        help="the classes --tie class / shift use (core/phonemes.py; "
+                             "default: the session's, narrow)")
     parser.add_argument("--offsets", choices=("on", "off"),
                         help="fit an offset per recording and channel (default: on with "
                              "several recordings)")
@@ -96,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         options = RefineOptions.from_settings(
             session.settings, channels, backend=args.backend, max_iter=args.max_iter,
             max_time_s=args.max_time, reg_lambda=args.reg_lambda, n_starts=args.starts,
-            random_seed=args.seed, tie=args.tie,
+            random_seed=args.seed, tie=args.tie, tie_level=args.tie_level,
             adapt_offset=None if args.offsets is None else args.offsets == "on")
         options.check()
     except (TypeError, ValueError) as exc:

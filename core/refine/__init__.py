@@ -216,11 +216,20 @@ def _best_starts(problem: Problem, options: RefineOptions, seed: Preset, sol: So
     per_channel: dict[str, dict[str, Any]] = {}
     for c, ch in enumerate(problem.channels):
         for j, p in enumerate(problem.params[c]):
-            v = min(max(p.from_internal(float(g_best[c, j])), p.trust_lower), p.trust_upper)
-            if abs(v - seed.get(*p.key)) <= p.tolerance():
-                v = seed.get(*p.key)  # did not move: keep the seed's exact value
+            if p.offsets:  # a class shift: each member keeps its difference
+                g = min(max(float(g_best[c, j]), p.box[0]), p.box[1])
+                if abs(p.from_internal(g) - p.from_internal(p.x0)) <= p.tolerance():
+                    g = p.x0  # did not move
+                g_best[c, j] = g
+                values = p.values(g)
+            else:
+                v = min(max(p.from_internal(float(g_best[c, j])), p.trust_lower),
+                        p.trust_upper)
+                if abs(v - seed.get(*p.key)) <= p.tolerance():
+                    v = seed.get(*p.key)  # did not move: keep the seed's exact value
                 g_best[c, j] = p.to_internal(v)
-            for ph in p.phonemes:
+                values = dict.fromkeys(p.phonemes, v)
+            for ph, v in values.items():
                 proposal.set(ph, ch, p.name, v)
         per_channel[ch] = {
             "cost": float(cost[c, best[c]]), "cost_seed": float(sol.cost0[c * S]),

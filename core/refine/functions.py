@@ -29,12 +29,21 @@ jax.config.update("jax_enable_x64", True)
 ResidualFn = Callable[[Any, Batched, Shared], Any]
 
 
+#: (K, 1) which rows of a parameter table are on a log scale (their internal coordinate is
+#: the log)
+_LOG_ROWS = np.array([[PARAM_SPECS[n].log_scale] for n in PARAM_NAMES])
+
+
 def _table(g, b):
-    """The (K, n_phonemes) parameter table of one channel, free entries from ``g``."""
-    x = jnp.where(b.islog, jnp.exp(g), g)
-    xpad = jnp.concatenate([x, jnp.zeros((1,), x.dtype)])
-    fidx = b.fidx
-    return jnp.where(fidx < x.shape[0], xpad[jnp.minimum(fidx, x.shape[0])], b.base), x
+    """The (K, n_phonemes) parameter table of one channel, free entries from ``g`` (each
+    entry its vector entry plus its member offset, in internal coordinates), and the
+    derivative of each entry with respect to its vector entry."""
+    P = g.shape[0]
+    gpad = jnp.concatenate([g, jnp.zeros((1,), g.dtype)])
+    ge = gpad[jnp.minimum(b.fidx, P)] + b.moff
+    val = jnp.where(_LOG_ROWS, jnp.exp(ge), ge)
+    free = b.fidx < P
+    return jnp.where(free, val, b.base), jnp.where(_LOG_ROWS, val, 1.0)
 
 
 def _seg_params(seg, drate):
@@ -117,9 +126,8 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
         return jnp.concatenate([r.reshape(-1)[s.rows], b.regw * (g - b.g0)])
 
     def jacobian(g, b, s):
-        table, x = _table(g, b)
+        table, dv_dg = _table(g, b)
         P = g.shape[0]
-        dx_dg = jnp.where(b.islog, x, 1.0)
 
         def one(times, start, end, ph, valid, drate, mask):
             N, n = times.shape[0], ph.shape[0]
@@ -158,12 +166,13 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             for j, i in enumerate(direct):
                 grads[int(i)] = G[j]
             Gk = jnp.stack([grads[int(i)] for i in kind_idx])  # (k, N, n): dF_t / d(segment)
-            # sum the per-segment derivatives into the free parameters (index P = fixed;
-            # padding segments are fixed)
+            # chain each segment's value to its vector entry, then sum the per-segment
+            # derivatives into the free parameters (index P = fixed; padding is fixed)
+            Gk = Gk * dv_dg[kind_idx][:, ph][:, None, :]
             sel = jnp.where(valid[None, :], b.fidx[kind_idx][:, ph], P).reshape(-1)
             cols = jnp.transpose(Gk, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
             Jx = jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T  # (N, P)
-            return (mask * b.wdata)[:, None] * Jx * dx_dg[None, :]
+            return (mask * b.wdata)[:, None] * Jx
 
         J = _project(_over_recordings(one, s.times, s.start, s.end, s.ph, s.valid, s.drate,
                                       b.mask), b)

@@ -43,7 +43,9 @@ class FreeParam:
     trust half-width (internal coordinates); ``start``: where the fit starts (internal
     coordinates; the seed unless a refinement goes on from another preset). ``members``: the
     phonemes whose value this parameter is, when phonemes of a class share one (``tie``);
-    empty = the key's phoneme alone.
+    empty = the key's phoneme alone. ``offsets``: under ``tie: shift``, each member's value
+    minus this parameter's, internal coordinates, aligned with :attr:`phonemes` (the members
+    move together and keep these differences); empty = every member takes the value itself.
     """
 
     key: ParamKey
@@ -55,11 +57,20 @@ class FreeParam:
     half: float
     start: float | None = None
     members: tuple[str, ...] = ()
+    offsets: tuple[float, ...] = ()
 
     @property
     def phonemes(self) -> tuple[str, ...]:
         """Every phoneme this parameter sets."""
         return self.members or (self.key.phoneme,)
+
+    def values(self, g: float) -> dict[str, float]:
+        """Each phoneme's value at internal coordinate ``g`` (within the bounds)."""
+        if not self.offsets:
+            v = self.from_internal(g)
+            return {ph: v for ph in self.phonemes}
+        return {ph: min(max(self.from_internal(g + off), self.lower), self.upper)
+                for ph, off in zip(self.phonemes, self.offsets, strict=True)}
 
     @property
     def x0(self) -> float:

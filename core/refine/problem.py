@@ -48,7 +48,9 @@ class Batched(NamedTuple):
 
     ``g0`` (P,) the seed (internal coordinates); ``islog`` (P,) log-scale entries; ``base``
     (K, n_phonemes) the seed's parameter table; ``fidx`` (K, n_phonemes) the vector index of
-    each free entry (P = fixed); ``regw`` (P,) regularisation weights; ``wdata`` the data
+    each free entry (P = fixed); ``moff`` (K, n_phonemes) each free entry's offset from its
+    vector entry, internal coordinates (0 but under ``tie: shift``, where the members of a
+    class keep their differences); ``regw`` (P,) regularisation weights; ``wdata`` the data
     weight 1 / sqrt(n); ``obs``, ``mask`` (R, N) observations and their mask; ``rest`` (R,);
     ``adapt``: 1 where every recording gets its own offset (projected out of the residuals),
     else 0."""
@@ -57,6 +59,7 @@ class Batched(NamedTuple):
     islog: Any
     base: Any
     fidx: Any
+    moff: Any
     regw: Any
     wdata: Any
     obs: Any
@@ -149,13 +152,14 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     n_ph = max(len(inventory), 1)
     base = np.zeros((len(channels), K, n_ph))
     fidx = np.full((len(channels), K, n_ph), -1, dtype=np.int64)
+    moff = np.zeros((len(channels), K, n_ph))
     params: list[list[FreeParam]] = []
     for c, ch in enumerate(channels):
         present = {p for r, pl in zip(recs, phon_lists, strict=True) if _has_data(r, ch)
                    for p in pl}
         params.append(_channel_params(ch, inventory, present, preset, anchor or preset,
-                                      bound_of, options, base[c], fidx[c], messages,
-                                      free_rate))
+                                      bound_of, options, base[c], fidx[c], moff[c],
+                                      messages, free_rate))
     P = max([len(ps) for ps in params] + [1])
     fidx = np.where(fidx < 0, P, fidx)  # P = "fixed" (one past the vector)
     g0 = _pad([[p.g0 for p in ps] for ps in params], P, 0.0)
@@ -178,7 +182,7 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
         any(p.name in ("b_bw", "b_fw") for ps in params for p in ps)
         or np.any(base[:, [IDX["b_bw"], IDX["b_fw"]], :] != 0.0)
     )
-    batched = Batched(g0=g0, islog=islog, base=base, fidx=fidx, regw=reg,
+    batched = Batched(g0=g0, islog=islog, base=base, fidx=fidx, moff=moff, regw=reg,
                       wdata=1.0 / np.sqrt(np.maximum(n_data, 1.0)), obs=obs, mask=mask,
                       rest=rest,
                       adapt=np.full(len(channels), float(options.offsets_fitted(len(recs)))))
@@ -292,13 +296,15 @@ def _trust_half(name: str, b: ParamBound, options: RefineOptions) -> float:
 
 def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset: Preset,
                     anchor: Preset, bound_of: BoundsFn, options: RefineOptions,
-                    base: np.ndarray, fidx: np.ndarray, messages: list[str],
-                    free_rate: bool = False) -> list[FreeParam]:
+                    base: np.ndarray, fidx: np.ndarray, moff: np.ndarray,
+                    messages: list[str], free_rate: bool = False) -> list[FreeParam]:
     """The free parameters of one channel, in vector order; fills the channel's table of
-    starting values ``base`` (K, n_phonemes) and vector indices ``fidx`` (K, n_phonemes) in
-    place. With ``options.tie == "class"`` the phonemes of one class share a parameter (its
-    seed the mean of theirs in internal coordinates), which also sets the preset's other
-    members of that class. ``free_rate``: every phoneme's ``T_rate`` is free too."""
+    starting values ``base`` (K, n_phonemes), vector indices ``fidx`` (K, n_phonemes) and
+    member offsets ``moff`` in place. With ``options.tie == "class"`` the phonemes of one
+    class share a parameter (its seed the mean of theirs in internal coordinates), which also
+    sets the preset's other members of that class; with ``"shift"`` they move together by one
+    shift (internal coordinates: mm for targets, a factor for the rates), keeping their
+    differences. ``free_rate``: every phoneme's ``T_rate`` is free too."""
     groups: dict[tuple[str, str], list[tuple[int, str]]] = {}  # (group, name) -> members
     for j, ph in enumerate(inventory):
         vals = preset.params(ph, ch)
@@ -313,36 +319,42 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset
             if not (b.free or (name == "T_rate" and free_rate)):
                 continue
             groups.setdefault((_group(ph, options), name), []).append((j, ph))
+    shift = options.tie == "shift"
     out: list[FreeParam] = []
     for (group, name), members in groups.items():
         ph0 = members[0][1]
         b = bound_of(ph0, ch, name)
-        seeds = [_inside(anchor.get(ph, ch, name), b, f"{ph}/{ch}/{name}", messages)
-                 for _, ph in members]
-        g = float(np.mean([to_internal(name, v) for v in seeds]))
-        start = float(np.mean([to_internal(name, min(max(preset.get(ph, ch, name), b.lower),
-                                                     b.upper)) for _, ph in members]))
-        half = _trust_half(name, b, options)
-        box = (max(to_internal(name, b.lower), g - half), min(to_internal(name, b.upper), g + half))
-        if not box[1] > box[0]:
-            continue  # nothing to move in
         names = [ph for _, ph in members]
-        if options.tie == "class":  # the preset's members of the class not in the data
+        if options.tie != "phoneme":  # the preset's members of the class not in the data
             names += [ph for ph in sorted(preset.phonemes) if ph not in names
                       and ph not in inventory and _group(ph, options) == group
                       and bound_of(ph, ch, name).free]
-        for j, _ in members:
+        seeds = [to_internal(name, _inside(anchor.get(ph, ch, name), b, f"{ph}/{ch}/{name}",
+                                           messages)) for ph in names[:len(members)]]
+        starts = [to_internal(name, min(max(preset.get(ph, ch, name), b.lower), b.upper))
+                  for ph in names]
+        g = float(np.mean(seeds))
+        start = float(np.mean(starts[:len(members)]))
+        offsets = [v - start for v in starts] if shift else [0.0] * len(names)
+        half = _trust_half(name, b, options)
+        box = (max(to_internal(name, b.lower) - min(offsets), g - half),
+               min(to_internal(name, b.upper) - max(offsets), g + half))
+        if not box[1] > box[0]:
+            continue  # nothing to move in
+        for (j, _), off in zip(members, offsets, strict=False):
             fidx[IDX[name], j] = len(out)
+            moff[IDX[name], j] = off
         out.append(FreeParam(key=ParamKey(ph0, ch, name), seed=from_internal(name, g),
                              lower=b.lower, upper=b.upper, g0=g, box=box, half=half,
                              start=min(max(start, box[0]), box[1]),
-                             members=tuple(names) if len(names) > 1 else ()))
+                             members=tuple(names) if len(names) > 1 else (),
+                             offsets=tuple(offsets) if shift and len(names) > 1 else ()))
     return out
 
 
 def _group(phoneme: str, options: RefineOptions) -> str:
     """The name of the parameter group a phoneme's values belong to."""
-    return tie_key(phoneme, options.tie_level) if options.tie == "class" else phoneme
+    return phoneme if options.tie == "phoneme" else tie_key(phoneme, options.tie_level)
 
 
 def _inside(value: float, b: ParamBound, where: str, messages: list[str]) -> float:
