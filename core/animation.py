@@ -5,8 +5,8 @@ at ``start + k / fps``); :func:`render` turns them into the bytes of one format 
 warnings naming what the format cannot express); :func:`export` does both and writes the
 file atomically. Which channel drives which FAP or blendshape, with what sign and scale, is
 data: ``core/data/fap_mapping.json`` and ``core/data/arkit_mapping.json`` (SPEC section 6;
-units, scaling and defaults in docs/formats.md). The text is built with one C-level
-formatting operation per file, not row by row.
+units, scaling and defaults in docs/formats.md). The text is built by array operations
+(:mod:`core.tabletext`), not row by row.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from .params import CHANNELS
 from .preset import Preset
 from .recording import Segment, speech_rate
 from .synthesis import trajectories
+from .tabletext import Cell, Const, Fixed, Int, table_text
 
 DATA = Path(__file__).resolve().parent / "data"
 FAP_MAPPING_FILE = DATA / "fap_mapping.json"
@@ -114,26 +115,17 @@ def animate(
 
 # -- text building -------------------------------------------------------------------------
 
-def _table_text(fmt_row: str, columns: Sequence[np.ndarray]) -> str:
-    """``fmt_row % row`` for every row, in one formatting operation over all rows."""
-    if not columns:
-        return fmt_row * 0
-    flat = np.column_stack(columns).ravel().tolist()
-    return (fmt_row * len(columns[0])) % tuple(flat)
-
-
-def _no_negative_zero(x: np.ndarray, decimals: int) -> np.ndarray:
-    return np.round(x, decimals) + 0.0  # -0.0 + 0.0 is +0.0: no "-0.000000"
-
-
 # -- CSV -------------------------------------------------------------------------------------
 
 def csv_text(anim: Animation) -> str:
     """``time_s`` and one column per channel (``LO_mm``), 6 decimals."""
     header = ",".join(["time_s"] + [f"{c}_{anim.units[c]}" for c in anim.channels])
-    cols = [_no_negative_zero(anim.times, 6)] + [
-        _no_negative_zero(v + anim.rest.get(c, 0.0), 6) for c, v in anim.channels.items()]
-    return header + "\n" + _table_text(",".join(["%.6f"] * len(cols)) + "\n", cols)
+    cols = [anim.times] + [v + anim.rest.get(c, 0.0) for c, v in anim.channels.items()]
+    cells: list[Cell] = []
+    for v in cols:
+        cells += [Fixed(v, 6), Const(",")]
+    cells[-1] = Const("\n")
+    return header + "\n" + table_text(cells, anim.times.size)
 
 
 # -- mappings --------------------------------------------------------------------------------
@@ -270,8 +262,10 @@ def fap_text(
     n = anim.times.size
     name = "_".join(anim.name.split()) or "coartic"
     header = f"2.1 {name} {anim.fps:g} {n}\n"
-    row = mask_line + "\n" + " ".join(["%d"] * (1 + len(faps))) + "\n"
-    return header + _table_text(row, [np.arange(n)] + [vals[:, i] for i in range(len(faps))])
+    cells: list[Cell] = [Const(mask_line + "\n"), Int(np.arange(n))]
+    for i in range(len(faps)):
+        cells += [Const(" "), Int(vals[:, i])]
+    return header + table_text(cells + [Const("\n")], n)
 
 
 # -- Live Link Face (ARKit) ------------------------------------------------------------------
@@ -318,12 +312,15 @@ def livelink_text(anim: Animation, mapping: OutputMapping) -> tuple[str, list[st
     frame; undriven shapes and the rotations written as 0."""
     w, warnings = arkit_weights(anim, mapping)
     driven = sorted({ARKIT_SHAPES.index(d.target) for d in mapping.active(list(anim.channels))})
-    cells = ["%02d:%02d:%02d:%02d.%03d", str(len(ARKIT_SHAPES) + len(LIVELINK_ROTATIONS))]
-    cells += ["%.6f" if i in driven else "0" for i in range(len(ARKIT_SHAPES))]
-    cells += ["0"] * len(LIVELINK_ROTATIONS)
-    cols = timecodes(anim.times - anim.times[0], anim.fps)
-    cols += [_no_negative_zero(w[:, i], 6) for i in driven]
-    return ",".join(LIVELINK_HEADER) + "\n" + _table_text(",".join(cells) + "\n", cols), warnings
+    hh, mm, ss, ff, sub = timecodes(anim.times - anim.times[0], anim.fps)
+    cells: list[Cell] = [Int(hh, 2), Const(":"), Int(mm, 2), Const(":"), Int(ss, 2),
+                         Const(":"), Int(ff, 2), Const("."), Int(sub, 3),
+                         Const(f",{len(ARKIT_SHAPES) + len(LIVELINK_ROTATIONS)}")]
+    for i in range(len(ARKIT_SHAPES)):
+        cells += [Const(","), Fixed(w[:, i], 6)] if i in driven else [Const(",0")]
+    cells += [Const(",0" * len(LIVELINK_ROTATIONS) + "\n")]
+    header = ",".join(LIVELINK_HEADER) + "\n"
+    return header + table_text(cells, anim.times.size), warnings
 
 
 # -- one call per export -----------------------------------------------------------------------

@@ -1,0 +1,203 @@
+"""Numeric tables as text, built by array operations rather than row by row.
+
+A table is a row pattern of cells: constant text (separators, fixed values), fixed-point
+numbers (``"%.6f"``) and integers (``"%d"``, ``"%02d"``). :func:`table_text` writes every
+cell of a block of rows at once: each value's integer part is looked up, sign included, in
+a table of right-aligned 8-byte words, its fraction in a table of ``.dddddd`` words, the
+words of a row laid side by side and the NUL padding dropped. The text is what ``%``
+formatting of each row gives, byte for byte, at a fraction of its cost; values it cannot lay
+out exactly (not finite, beyond seven integer digits, more than six decimals) take the ``%``
+path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+__all__ = ["Const", "Fixed", "Int", "table_text"]
+
+#: rows laid out at once (bounds the word matrices to a few tens of MB)
+_ROWS_PER_BLOCK = 65536
+#: the largest magnitude whose scaled integer is exact in float64
+_EXACT = 2.0 ** 52
+#: the largest integer part laid out through the table of words (beyond: ``%``)
+_MAX_TABLED = 10 ** 7 - 1
+
+
+@dataclass(frozen=True)
+class Const:
+    """The same text in every row."""
+
+    text: str
+
+
+@dataclass(frozen=True)
+class Fixed:
+    """``"%.{decimals}f"`` of each value (what ``np.round(v, decimals)`` formats to), a
+    negative zero written without its sign."""
+
+    values: np.ndarray
+    decimals: int = 6
+
+
+@dataclass(frozen=True)
+class Int:
+    """``"%0{width}d"`` of each integer value (``width`` 0: ``"%d"``)."""
+
+    values: np.ndarray
+    width: int = 0
+
+
+Cell = Const | Fixed | Int
+
+
+def _digit_rows(values: np.ndarray, ndig: int) -> np.ndarray:
+    """(len(values), ndig) ASCII digits of the non-negative integers, zero-padded."""
+    out = np.empty((values.size, ndig), dtype=np.uint8)
+    a = values.astype(np.int64)
+    for j in range(ndig - 1, -1, -1):
+        a, r = np.divmod(a, 10)
+        out[:, j] = r + 48
+    return out
+
+
+def _words(chars: np.ndarray) -> np.ndarray:
+    """(rows, 8) bytes as one 8-byte word per row (the bytes stay in their order)."""
+    return np.ascontiguousarray(chars).view(np.uint64)[:, 0]
+
+
+@lru_cache(maxsize=16)
+def _int_words(top: int, width: int) -> np.ndarray:
+    """Words 0..top: the text of 0..top right-aligned in 8 bytes (NULs before it),
+    zero-padded to ``width`` digits; words top+1..2 top+1: the same numbers negative."""
+    v = np.arange(top + 1)
+    nd = np.ones(v.size, dtype=np.int64)
+    p = 10
+    while p <= top:
+        nd += v >= p
+        p *= 10
+    nd = np.maximum(nd, width)
+    pos = _digit_rows(v, 8)
+    pos[np.arange(8)[None, :] < (8 - nd)[:, None]] = 0
+    neg = pos.copy()
+    neg[np.arange(v.size), 7 - nd] = 45  # "-" just before the first digit
+    table = _words(np.concatenate([pos, neg]))
+    table.setflags(write=False)
+    return table
+
+
+@lru_cache(maxsize=4)
+def _fraction_words(decimals: int) -> np.ndarray:
+    """Word f: "." and the ``decimals`` digits of f (0 <= f < 10 ** decimals), NULs after."""
+    chars = np.zeros((10 ** decimals, 8), dtype=np.uint8)
+    chars[:, 0] = 46  # "."
+    chars[:, 1:1 + decimals] = _digit_rows(np.arange(10 ** decimals), decimals)
+    table = _words(chars)
+    table.setflags(write=False)
+    return table
+
+
+def _text_words(text: bytes, at: int = 0) -> np.ndarray:
+    """``text`` placed from byte ``at`` in NUL-padded 8-byte words."""
+    chars = np.zeros(8 * -(-(at + len(text)) // 8), dtype=np.uint8)
+    chars[at:at + len(text)] = np.frombuffer(text, dtype=np.uint8)
+    return chars.view(np.uint64)
+
+
+class _NotExact(Exception):
+    """Values the words cannot write exactly as ``%`` does."""
+
+
+def _cell_words(cell: Fixed | Int, rows: slice, tail: bytes) -> list[np.ndarray]:
+    """Word columns of one cell over ``rows``, NUL where a narrower value leaves room;
+    ``tail`` (a short text after a fraction's digits) shares the fraction's word."""
+    v = np.asarray(cell.values)[rows]
+    decimals = cell.decimals if isinstance(cell, Fixed) else 0
+    if isinstance(cell, Int):
+        if v.dtype.kind not in "iu" or cell.width > 7 or (cell.width and v.size
+                                                           and v.min() < 0):
+            raise _NotExact  # "%02d" pads a negative number's sign into its width
+        m = v.astype(np.int64)
+    else:
+        v = np.asarray(v, dtype=float)
+        if not 0 <= decimals <= 6 or not np.all(np.isfinite(v)) or (
+                v.size and np.abs(v).max() * 10.0 ** decimals >= _EXACT):
+            raise _NotExact
+        m = np.rint(v * 10.0 ** decimals).astype(np.int64)  # np.round(v, decimals) x 10^d
+    whole, frac = np.divmod(np.abs(m), 10 ** decimals)
+    top = int(whole.max()) if whole.size else 0
+    if top > _MAX_TABLED:
+        raise _NotExact
+    ints = _int_words(top, cell.width if isinstance(cell, Int) else 0)
+    out = [np.take(ints, whole + (m < 0) * (top + 1))]  # -0.5: integer part 0, negative
+    if decimals:
+        out.append(np.take(_fraction_words(decimals), frac) | _text_words(tail, 1 + decimals))
+    return out
+
+
+def _block_words(cells: Sequence[Cell], rows: slice) -> list[np.ndarray]:
+    n = rows.stop - rows.start
+    columns: list[np.ndarray] = []
+    i = 0
+    while i < len(cells):
+        c = cells[i]
+        if isinstance(c, Const):
+            columns += [np.broadcast_to(w, (n,)) for w in _text_words(c.text.encode("ascii"))]
+            i += 1
+            continue
+        nxt = cells[i + 1] if i + 1 < len(cells) else None
+        tail = b""
+        if (isinstance(c, Fixed) and c.decimals > 0 and isinstance(nxt, Const)
+                and len(nxt.text) <= 7 - c.decimals):
+            tail = nxt.text.encode("ascii")
+            i += 1
+        columns += _cell_words(c, rows, tail)
+        i += 1
+    return columns
+
+
+def _percent_text(cells: Sequence[Cell], n: int) -> str:
+    """The same text by ``%`` formatting of one tuple of every value."""
+    fmt = "".join(c.text.replace("%", "%%") if isinstance(c, Const)
+                  else f"%.{c.decimals}f" if isinstance(c, Fixed)
+                  else f"%0{c.width}d" if c.width else "%d" for c in cells)
+    cols = []
+    for c in cells:
+        if isinstance(c, Fixed):
+            cols.append(np.round(np.asarray(c.values, dtype=float), c.decimals) + 0.0)
+        elif isinstance(c, Int):
+            cols.append(np.asarray(c.values))
+    if not cols or not n:
+        return fmt * n
+    return (fmt * n) % tuple(np.column_stack(cols).ravel().tolist())
+
+
+def _rows_of(cell: Cell, rows: slice) -> Cell:
+    if isinstance(cell, Fixed):
+        return Fixed(np.asarray(cell.values)[rows], cell.decimals)
+    if isinstance(cell, Int):
+        return Int(np.asarray(cell.values)[rows], cell.width)
+    return cell
+
+
+def table_text(cells: Sequence[Cell], n_rows: int) -> str:
+    """The ``n_rows`` rows of ``cells`` (each cell's values one per row), concatenated: the
+    text ``%`` formatting gives, row by row (end rows with a ``Const("\\n")``)."""
+    if any(isinstance(c, Const) and "\0" in c.text for c in cells):
+        return _percent_text(cells, n_rows)  # a NUL in the text would be taken for room
+    parts = []
+    for a in range(0, n_rows, _ROWS_PER_BLOCK):
+        rows = slice(a, min(n_rows, a + _ROWS_PER_BLOCK))
+        try:
+            columns = _block_words(cells, rows)
+        except _NotExact:
+            sub = [_rows_of(c, rows) for c in cells]
+            parts.append(_percent_text(sub, rows.stop - rows.start).encode("ascii"))
+            continue
+        chars = np.stack(columns, axis=1).view(np.uint8).ravel()
+        parts.append(chars[chars != 0].tobytes())
+    return b"".join(parts).decode("ascii")
