@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import soundfile
 
 from ..files import MAX_JSON_BYTES, excerpt
 from ..jsonio import JsonValueError, parse_json
@@ -218,6 +217,8 @@ def read(path: Path, **_: Any) -> RawRecording:
     audio = audio_rate = None
     media = bundle.get("mediaFile")
     if isinstance(media, dict) and media.get("data"):
+        import soundfile  # here, not at the top: only a bundle with audio needs it
+
         try:
             a, sr = soundfile.read(io.BytesIO(_b64(path, media["data"], "mediaFile")),
                                    dtype="float32", always_2d=True)

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.io
 
 from ..files import excerpt
 from ..recording import Segment
@@ -60,6 +59,8 @@ def _segments(path: Path, v: Any, what: str) -> list[Segment] | None:
 
 def _stored_shapes(path: Path, var: str) -> list[tuple[int, ...]]:
     """The SIGNAL shapes of the struct array ``var`` as stored (not squeezed)."""
+    import scipy.io  # here, not at the top: reading a .mat file is the only use
+
     try:
         raw = scipy.io.loadmat(str(path), variable_names=[var], squeeze_me=False)[var]
         return [tuple(np.asarray(r["SIGNAL"]).shape) for r in raw.reshape(-1)]
@@ -72,6 +73,8 @@ def read(path: Path, **_: Any) -> RawRecording:
     if head.startswith(b"MATLAB 7.3"):
         raise fail(path, "MATLAB v7.3 (HDF5) files are not supported; save it with "
                    "save(..., '-v7')")
+    import scipy.io  # here, not at the top: commands that read no .mat file never load it
+
     try:
         mat = scipy.io.loadmat(str(path), simplify_cells=True)
     except Exception as exc:  # scipy raises many types for damaged files
