@@ -265,19 +265,27 @@ class Preset:
 
         The speech rate (phones/s) changes each target by ``T_rate * (rate - rate_ref)``.
         """
+        p = self.channels_segment_params(labels, [channel], speech_rate)
+        return {k: xp.asarray(v[0]) for k, v in p.items()}
+
+    def channels_segment_params(
+        self, labels: Sequence[str], channels: Sequence[str], speech_rate: float | None = None,
+    ) -> dict[str, np.ndarray]:
+        """:meth:`segment_params` of several channels at once, as (channels, n) arrays: the
+        labels are looked up once per distinct label, and indexed once for all channels."""
         index: dict[str, int] = {}  # one lookup per distinct label
         idx = np.fromiter((index.setdefault(lab, len(index)) for lab in labels), dtype=np.intp,
                           count=len(labels))
-        rows = []
-        for lab in index:
-            vals = self.params(self.label_map(lab), channel)
-            rows.append([vals[name] for name in PARAM_NAMES])
-        table = np.asarray(rows, dtype=float).reshape(-1, len(PARAM_NAMES))
-        arrays = {name: table[idx, i] for i, name in enumerate(PARAM_NAMES)}
+        phonemes = [self.label_map(lab) for lab in index]
+        table = np.asarray([[[vals[name] for name in PARAM_NAMES]
+                             for vals in (self.params(ph, ch) for ph in phonemes)]
+                            for ch in channels], dtype=float)
+        table = table.reshape(len(channels), len(index), len(PARAM_NAMES))
+        arrays = {name: table[:, idx, i] for i, name in enumerate(PARAM_NAMES)}
         if speech_rate is not None and self.rate_ref is not None:
             arrays["T"] = model.rate_adjusted_targets(arrays["T"], arrays["T_rate"],
                                                       speech_rate - self.rate_ref)
-        return {k: xp.asarray(v) for k, v in arrays.items()}
+        return arrays
 
     # -- JSON --------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:

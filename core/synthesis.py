@@ -75,8 +75,7 @@ def trajectories(
         return {ch: trajectory(preset, segments, times, ch, speech_rate, fast, speaker)
                 for ch in channels}
     labels, start, end = segment_arrays(segments)
-    per = [preset.segment_params(labels, ch, speech_rate) for ch in channels]
-    p = {k: np.stack([q[k] for q in per]) for k in per[0]}
+    p = preset.channels_segment_params(labels, channels, speech_rate)
     out = model.evaluate_fast(times, start, end, p, preset.variant)
     return {ch: (preset.speaker_channel(ch) if speaker else IDENTITY).apply(
         np.asarray(out[i], dtype=float)) for i, ch in enumerate(channels)}

@@ -95,7 +95,11 @@ def _fraction_words(decimals: int) -> np.ndarray:
     """Word f: "." and the ``decimals`` digits of f (0 <= f < 10 ** decimals), NULs after."""
     chars = np.zeros((10 ** decimals, 8), dtype=np.uint8)
     chars[:, 0] = 46  # "."
-    chars[:, 1:1 + decimals] = _digit_rows(np.arange(10 ** decimals), decimals)
+    lo = min(decimals, 3)  # the last three digits cycle under the first ones
+    hi = decimals - lo
+    chars[:, 1:1 + hi] = np.repeat(_digit_rows(np.arange(10 ** hi), hi), 10 ** lo, axis=0)
+    chars[:, 1 + hi:1 + decimals] = np.tile(_digit_rows(np.arange(10 ** lo), lo),
+                                            (10 ** hi, 1))
     table = _words(chars)
     table.setflags(write=False)
     return table
