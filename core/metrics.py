@@ -36,7 +36,7 @@ import numpy as np
 
 from . import synthesis
 from .preset import Preset
-from .recording import speech_rate
+from .recording import Recording
 
 
 def _num(v: float) -> float | None:
@@ -217,10 +217,11 @@ def pooled_errors(stats: Iterable[ErrorStats]) -> ErrorStats | None:
                       sum(s.n * s.mae_mm for s in use) / n, n)
 
 
-def recording_rate(recording: Any, preset: Preset) -> float | None:
-    """The speech rate of a recording: phones/s over its non-rest phones, under the preset's
-    label map (which decides what is a pause)."""
-    return speech_rate(recording.phones, preset.label_map)
+def recording_rate(recording: Recording, preset: Preset) -> float | None:
+    """The speech rate the model takes for a recording (phones/s): the rate the user set for
+    it, else that of its non-rest phones under the preset's label map (which decides what is
+    a pause). See :meth:`core.recording.Recording.speech_rate_under`."""
+    return recording.speech_rate_under(preset.label_map)
 
 
 def predicted_channel(preset: Preset, recording: Any, channel: str) -> np.ndarray:

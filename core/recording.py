@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -71,6 +72,22 @@ def speech_rate(phones: Iterable[Segment], label_map: LabelMap | None = None) ->
     return count / total
 
 
+#: the highest speech rate a user may set (phones/s), as for a preset's ``rate_ref``
+MAX_SPEECH_RATE = 1e3
+
+
+def check_speech_rate(value: Any) -> float:
+    """A user-set speech rate as a float; ValueError unless it is a number in
+    (0, :data:`MAX_SPEECH_RATE`] phones/s."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"the speech rate must be a number of phones/s, not {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and 0 < v <= MAX_SPEECH_RATE):
+        raise ValueError(f"the speech rate must be a positive number of phones/s up to "
+                         f"{MAX_SPEECH_RATE:g}, not {v:g}")
+    return v
+
+
 def file_checksum(path: str | Path) -> str:
     """Hex SHA-256 of a file's bytes. Only a regular file is read, and only as many bytes as
     its size (UserError for a FIFO, a device, a folder or a file over the size limit)."""
@@ -100,6 +117,8 @@ class Recording:
     against the signal by the loader. ``rest``: the effective rest value per channel: the
     user's ``rest_override`` where given, else ``rest_default`` (the median over the frames
     inside rest-class phones, or over the whole recording when there are none).
+    ``rate_override``: the speech rate (phones/s) the user set, which the model takes instead
+    of the rate of the labels (None = from the labels; see :meth:`speech_rate_under`).
     ``warnings``: everything the loader, the mapping and the rest computation noticed.
     """
 
@@ -117,6 +136,7 @@ class Recording:
     sensor_axes: dict[str, tuple[str, ...]] = field(default_factory=dict)
     mapping: ChannelMapping = field(default_factory=ChannelMapping)
     rest_override: dict[str, float] = field(default_factory=dict)
+    rate_override: float | None = None
     label_map: LabelMap | Mapping[str, Any] | None = None
     labels_path: Path | None = None
     source: str = ""
@@ -135,6 +155,8 @@ class Recording:
         self.rate = float(self.rate)
         if not (self.rate > 0 and np.isfinite(self.rate)):
             raise ValueError(f"{self.path}: sampling rate must be positive, got {self.rate}")
+        if self.rate_override is not None:
+            self.rate_override = check_speech_rate(self.rate_override)
         chans = {}
         for c in CHANNELS:
             if c in self.channels:
@@ -191,8 +213,22 @@ class Recording:
 
     @property
     def speech_rate(self) -> float | None:
+        """The recording's speech rate (phones/s) under its own label map: the user's
+        :attr:`rate_override` if set, else from its labels."""
+        return self.speech_rate_under(self.label_map)
+
+    @property
+    def labels_rate(self) -> float | None:
         """Phones per second over the non-rest phones under the recording's label map."""
         return speech_rate(self.phones, self.label_map)
+
+    def speech_rate_under(self, label_map: LabelMap | None) -> float | None:
+        """The speech rate the model takes for this recording (phones/s): the user's
+        :attr:`rate_override` if set, else the rate of its non-rest phones under
+        ``label_map`` (which decides what is a pause). The one place that decides."""
+        if self.rate_override is not None:
+            return self.rate_override
+        return speech_rate(self.phones, label_map)
 
     def checksum(self) -> str:
         """Hex SHA-256 of the recording file's bytes (as sessions store it)."""
@@ -229,6 +265,11 @@ class Recording:
                  if c in self.channels and v is not None and np.isfinite(v)}
         return dataclasses.replace(self, rest_override=clean)
 
+    def with_rate(self, rate: float | None) -> Recording:
+        """A copy whose speech rate is set by the user to ``rate`` phones/s (None: from the
+        labels again)."""
+        return dataclasses.replace(self, rate_override=rate)
+
     def with_label_map(self, label_map: LabelMap | None) -> Recording:
         """A copy whose default rest values use ``label_map`` to find the rest segments."""
         return dataclasses.replace(self, label_map=label_map)
@@ -264,6 +305,8 @@ class Recording:
             "phones": [s.to_json() for s in self.phones],
             "words": [s.to_json() for s in self.words],
             "speech_rate_per_s": self.speech_rate,
+            "speech_rate_set_by_user": self.rate_override is not None,
+            "labels_rate_per_s": self.labels_rate,
             "labels_path": None if self.labels_path is None else str(self.labels_path),
             "meta": dict(self.meta),
             "warnings": list(self.warnings),

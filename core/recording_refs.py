@@ -12,7 +12,7 @@ from typing import Any
 from .bounds import finite_number
 from .errors import UserError, shown
 from .files import excerpt
-from .recording import Recording, Segment
+from .recording import Recording, Segment, check_speech_rate
 
 #: a recording's role in a session: fitted by the refinement, or only judging it
 FIT, VALIDATE = "fit", "validate"
@@ -72,6 +72,8 @@ class RecordingRef:
     validates (None = all of it is fitted). ``phones``: a phone sequence synthesised in the
     session (format ``"phones"``), held inline with no file: ``path`` is then only its name,
     and the recording has no data (see :func:`core.timings.phones_recording`).
+    ``rate_override``: the recording's speech rate (phones/s) set by the user, which the
+    model takes instead of the rate of its labels (None = from the labels).
     """
 
     path: str
@@ -84,6 +86,7 @@ class RecordingRef:
     role: str = FIT
     fit_span: tuple[float, float] | None = None
     phones: list[Segment] | None = None
+    rate_override: float | None = None
 
     @property
     def name(self) -> str:
@@ -96,6 +99,8 @@ class RecordingRef:
                "fit_span": None if self.fit_span is None else list(self.fit_span)}
         if self.phones is not None:
             out["phones"] = [[s.label, s.start, s.end] for s in self.phones]
+        if self.rate_override is not None:  # optional: absent = from the labels
+            out["rate_override"] = self.rate_override
         return out
 
     @classmethod
@@ -137,12 +142,19 @@ class RecordingRef:
         phones = data.get("phones")
         if phones is not None:
             phones = _phones_json(phones, f"{where}.phones")
+        rate = data.get("rate_override")
+        if rate is not None:
+            try:
+                rate = check_speech_rate(rate)
+            except ValueError as exc:
+                raise ValueError(f"{where}.rate_override: {exc}") from None
         return cls(
             path=path, sha256=data.get("sha256"), format=data.get("format"),
             mapping=None if mapping is None else json.loads(json.dumps(mapping)),
             rest_override={str(k): finite_number(v, f"{where}.rest_override.{k}")
                            for k, v in rest.items()},
             labels=data.get("labels"), id=rid, role=role, fit_span=span, phones=phones,
+            rate_override=rate,
         )
 
 

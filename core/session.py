@@ -241,7 +241,7 @@ class Session:
         """Load one referenced recording; UserError says what is wrong (missing, changed,
         unreadable), naming the file."""
         if ref.phones is not None:
-            return phones_recording(ref.phones, ref.path)
+            return phones_recording(ref.phones, ref.path).with_rate(ref.rate_override)
         path = self.resolve_checked(ref.path, "recording")
         labels = None
         if ref.labels:
@@ -272,6 +272,8 @@ class Session:
                              label_map=self.label_map)
         if ref.rest_override:
             rec = rec.with_rest(dict(ref.rest_override))
+        if ref.rate_override is not None:
+            rec = rec.with_rate(ref.rate_override)
         return rec
 
     def load_all(self, *, accept_changed: bool = False

@@ -6,6 +6,7 @@ import json
 import os
 import shutil
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -75,6 +76,7 @@ def refs(draw):
         mapping=draw(st.none() | st.just({"name": "hprc", "channels": {}})),
         rest_override=draw(st.dictionaries(channels, finite, max_size=2)),
         labels=draw(st.none() | st.just("x.TextGrid")),
+        rate_override=draw(st.none() | st.floats(min_value=0.5, max_value=30)),
     )
 
 
@@ -284,3 +286,49 @@ def test_rest_overrides_are_applied(tmp_path):
     s.recordings[0].rest_override = {"LO": 21.5}
     rec = s.load_recording(s.recordings[0])
     assert rec.rest["LO"] == 21.5
+
+
+def test_a_user_speech_rate_overrides_the_labels_in_evaluation_and_survives_saving(tmp_path):
+    """The rate set for the MOCHA sentence replaces the rate of its labels wherever the model
+    takes it: under a preset with T_rate the trajectory moves, and the rate is saved."""
+    from core import metrics
+
+    d, s = _copy_session(tmp_path)
+    preset = Preset.load(SESSIONS / "demo_preset.json")
+    ref = s.recordings[1]
+    rec = s.load_recording(ref)
+    labels_rate = metrics.recording_rate(rec, preset)
+    assert labels_rate is not None and rec.rate_override is None
+    preset.rate_ref = labels_rate
+    preset.set("IY", "LO", "T_rate", 1.5)  # "easy": /i/ twice
+    plain = metrics.predicted_channel(preset, rec, "LO")
+
+    ref.rate_override = 1.5 * labels_rate
+    s.save()
+    data = json.loads((d / "s.json").read_text())
+    assert data["recordings"][1]["rate_override"] == pytest.approx(1.5 * labels_rate)
+    assert "rate_override" not in data["recordings"][0]  # unset: not written
+    again = Session.load(d / "s.json")
+    assert again.recordings[1].rate_override == pytest.approx(1.5 * labels_rate)
+    fast = again.load_recording(again.recordings[1])
+    assert metrics.recording_rate(fast, preset) == pytest.approx(1.5 * labels_rate)
+    assert fast.labels_rate == pytest.approx(rec.labels_rate)
+    moved = metrics.predicted_channel(preset, fast, "LO")
+    # the /i/ targets moved by T_rate x (rate - rate_ref) = 1.5 x 0.5 x the labels' rate
+    shift = 1.5 * 0.5 * labels_rate
+    assert np.nanmax(np.abs(moved - plain)) > 0.3 * shift
+    assert np.nanmax(np.abs(moved - plain)) <= shift + 1e-9
+    # without T_rate the rate changes nothing
+    preset.set("IY", "LO", "T_rate", 0.0)
+    np.testing.assert_array_equal(metrics.predicted_channel(preset, fast, "LO"),
+                                  metrics.predicted_channel(preset, rec, "LO"))
+
+
+@pytest.mark.parametrize("value", [0, -3, "fast", True, 1e6])
+def test_a_bad_user_speech_rate_names_the_field(tmp_path, value):
+    d, s = _copy_session(tmp_path)
+    data = json.loads((d / "s.json").read_text())
+    data["recordings"][0]["rate_override"] = value
+    (d / "s.json").write_text(json.dumps(data))
+    with pytest.raises(FormatError, match=r"recordings\[0\]\.rate_override"):
+        Session.load(d / "s.json")
