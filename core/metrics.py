@@ -36,7 +36,7 @@ import numpy as np
 
 from . import synthesis
 from .preset import Preset
-from .recording import Recording
+from .recording import recording_speech_rate
 
 
 def _num(v: float) -> float | None:
@@ -217,11 +217,11 @@ def pooled_errors(stats: Iterable[ErrorStats]) -> ErrorStats | None:
                       sum(s.n * s.mae_mm for s in use) / n, n)
 
 
-def recording_rate(recording: Recording, preset: Preset) -> float | None:
+def recording_rate(recording: Any, preset: Preset) -> float | None:
     """The speech rate the model takes for a recording (phones/s): the rate the user set for
     it, else that of its non-rest phones under the preset's label map (which decides what is
-    a pause). See :meth:`core.recording.Recording.speech_rate_under`."""
-    return recording.speech_rate_under(preset.label_map)
+    a pause). See :func:`core.recording.recording_speech_rate`."""
+    return recording_speech_rate(recording, preset.label_map)
 
 
 def predicted_channel(preset: Preset, recording: Any, channel: str) -> np.ndarray:

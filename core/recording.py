@@ -72,6 +72,15 @@ def speech_rate(phones: Iterable[Segment], label_map: LabelMap | None = None) ->
     return count / total
 
 
+def recording_speech_rate(recording: Any, label_map: LabelMap | None = None) -> float | None:
+    """The speech rate the model takes for a recording (anything with ``phones`` and
+    ``rate_override``), in phones/s: the user's ``rate_override`` if set, else the rate of its
+    non-rest phones under ``label_map``. The one place that decides."""
+    if recording.rate_override is not None:
+        return float(recording.rate_override)
+    return speech_rate(recording.phones, label_map)
+
+
 #: the highest speech rate a user may set (phones/s), as for a preset's ``rate_ref``
 MAX_SPEECH_RATE = 1e3
 
@@ -225,10 +234,8 @@ class Recording:
     def speech_rate_under(self, label_map: LabelMap | None) -> float | None:
         """The speech rate the model takes for this recording (phones/s): the user's
         :attr:`rate_override` if set, else the rate of its non-rest phones under
-        ``label_map`` (which decides what is a pause). The one place that decides."""
-        if self.rate_override is not None:
-            return self.rate_override
-        return speech_rate(self.phones, label_map)
+        ``label_map`` (which decides what is a pause). See :func:`recording_speech_rate`."""
+        return recording_speech_rate(self, label_map)
 
     def checksum(self) -> str:
         """Hex SHA-256 of the recording file's bytes (as sessions store it)."""

@@ -189,6 +189,21 @@ class SetRecordingRef(QtGui.QUndoCommand):
         self.doc.apply_ref(self.index, *self.old)
 
 
+class SetRecordingRate(QtGui.QUndoCommand):
+    """Set the speech rate the model takes for a recording (None: from its labels)."""
+
+    def __init__(self, doc: Document, index: int, rate: float | None, text: str) -> None:
+        super().__init__(text)
+        self.doc, self.index = doc, index
+        self.old, self.new = doc.pairs[index][0].rate_override, rate
+
+    def redo(self) -> None:
+        self.doc.apply_rate(self.index, self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_rate(self.index, self.old)
+
+
 class SetSettings(QtGui.QUndoCommand):
     """Change the session's refinement settings (fit channels, λ, tie, caps, starts)."""
 

@@ -236,6 +236,16 @@ class Document(QtCore.QObject):
             old, role=role, fit_span=fit_span)
         self.recordingsChanged.emit()
 
+    def apply_rate(self, index: int, rate: float | None) -> None:
+        """Set the speech rate (phones/s; None = from the labels) the model takes for the
+        recording at ``index``: in its session reference and in the loaded recording."""
+        old, rec = self.pairs[index]
+        self.session.recordings[self._session_index(old)] = dataclasses.replace(
+            old, rate_override=rate)
+        self._loaded[old.id] = dataclasses.replace(rec, rate_override=rate)
+        self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
+
     def set_current(self, index: int) -> None:
         if index != self.current and 0 <= index < len(self.recordings):
             self.current = index

@@ -3,12 +3,15 @@ phone at which overlays are aligned."""
 
 from __future__ import annotations
 
+import dataclasses
+
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from core.recording import Recording
+from core import metrics
+from core.recording import MAX_SPEECH_RATE, Recording, check_speech_rate
 from core.session import FIT, ROLES, VALIDATE, RecordingRef
 
-from .commands import RemoveRecording, SetRecordingRef
+from .commands import RemoveRecording, SetRecordingRate, SetRecordingRef
 from .curves import segments_of
 from .document import Document
 
@@ -49,6 +52,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         row.addWidget(remove)
         lay.addLayout(row)
         lay.addLayout(self._role_row())
+        lay.addLayout(self._rate_row())
         lay.addWidget(QtWidgets.QLabel("Align overlays at phone:"))
         lay.addWidget(self.align)
         doc.recordingsChanged.connect(self.refresh)
@@ -84,6 +88,7 @@ class RecordingsPanel(QtWidgets.QWidget):
             idx = self.align.findData(d.align_phone)
             self.align.setCurrentIndex(max(idx, 0))
         self._show_role()
+        self._show_rate()
 
     def _on_row(self, row: int) -> None:
         if row >= 0:
@@ -164,6 +169,76 @@ class RecordingsPanel(QtWidgets.QWidget):
             d.undo_stack.push(SetRecordingRef(
                 d, d.current, ref.role, span,
                 f"fit span of {ref.id}: the first {percent} %"))
+
+
+    # -- the selected recording's speech rate -------------------------------------------
+    def _rate_row(self) -> QtWidgets.QHBoxLayout:
+        self.rate = QtWidgets.QLineEdit()
+        self.rate.setObjectName("speech_rate_edit")
+        self.rate.setValidator(RateValidator(self.rate))
+        self.rate.setClearButtonEnabled(True)
+        self.rate.editingFinished.connect(self._on_rate)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(QtWidgets.QLabel("Rate:"))
+        row.addWidget(self.rate, 1)
+        row.addWidget(QtWidgets.QLabel("phones/s"))
+        return row
+
+    def _labels_rate(self, rec: Recording) -> float | None:
+        """The rate of the recording's labels under the preset's label map (what the model
+        takes when the user sets none)."""
+        return metrics.recording_rate(dataclasses.replace(rec, rate_override=None),
+                                      self.doc.preset)
+
+    def _show_rate(self) -> None:
+        d = self.doc
+        has = d.recording is not None
+        self.rate.setEnabled(has)
+        with QtCore.QSignalBlocker(self.rate):
+            if not has:
+                self.rate.clear()
+                self.rate.setPlaceholderText("")
+                return
+            ref, rec = d.pairs[d.current]
+            labels = self._labels_rate(rec)
+            from_labels = "no phones" if labels is None else f"{labels:.2f}"
+            self.rate.setPlaceholderText(f"{from_labels} (from the labels)")
+            self.rate.setText("" if ref.rate_override is None else f"{ref.rate_override:g}")
+            self.rate.setToolTip(
+                "the speech rate the model takes for this recording, in phones per second "
+                "(with a preset's T_rate it moves the targets); empty: the rate of its labels, "
+                f"{from_labels} phones/s over the non-rest phones")
+
+    def _on_rate(self) -> None:
+        d = self.doc
+        if d.recording is None:
+            return
+        ref = d.pairs[d.current][0]
+        text = self.rate.text().strip()
+        try:
+            rate = None if not text else check_speech_rate(float(text))
+        except ValueError:
+            self._show_rate()  # not a usable rate: back to what the session holds
+            return
+        if rate != ref.rate_override:
+            shown = "from the labels" if rate is None else f"{rate:g} phones/s"
+            d.undo_stack.push(SetRecordingRate(d, d.current, rate,
+                                               f"speech rate of {ref.id}: {shown}"))
+
+
+class RateValidator(QtGui.QDoubleValidator):
+    """Speech rates 0-1000 phones/s with "." as the decimal point whatever the desktop's
+    language; an empty field is accepted too (it means: the rate of the labels)."""
+
+    def __init__(self, parent: QtCore.QObject | None = None) -> None:
+        super().__init__(0.0, MAX_SPEECH_RATE, 3, parent)
+        self.setNotation(QtGui.QDoubleValidator.Notation.StandardNotation)
+        self.setLocale(QtCore.QLocale.c())
+
+    def validate(self, text: str, pos: int) -> object:
+        if not text.strip():
+            return QtGui.QValidator.State.Acceptable, text, pos
+        return super().validate(text, pos)
 
 
 def fit_span(rec: Recording, percent: int) -> tuple[float, float] | None:

@@ -95,6 +95,7 @@ class SynthRecording:
     audio_rate: Any = None
     mapping: Any = None
     speech_rate: float | None = None
+    rate_override: float | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property

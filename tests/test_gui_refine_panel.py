@@ -196,3 +196,48 @@ def test_refine_with_validation_from_the_panel_keeps_the_best_candidate(qtbot):
     t = ref_panel.proposal_table
     assert [t.item(k, 3).text() for k in range(t.rowCount())] == [
         _num(r.after.rmse_mm) for r in rows]
+
+
+def test_speech_rate_typed_in_the_recordings_panel_is_undoable(qtbot):
+    """A rate typed for the HPRC sentence goes into its session entry and into the rate the
+    model takes (with T_rate the curve moves); Undo gives the labels' rate back."""
+    win = make_window(qtbot)
+    doc, panel = win.doc, win.recordings
+    rec = doc.recording
+    labels_rate = metrics.recording_rate(rec, doc.preset)
+    assert labels_rate is not None
+    assert panel.rate.text() == ""
+    assert panel.rate.placeholderText().startswith(f"{labels_rate:.2f}")
+    preset = doc.preset.copy()
+    preset.rate_ref = labels_rate
+    preset.set("AH", "LO", "T_rate", 2.0)
+    before = metrics.predicted_channel(preset, doc.recording, "LO")
+
+    panel.rate.setFocus()
+    qtbot.keyClicks(panel.rate, "x-")  # the validator refuses what is not a rate
+    assert panel.rate.text() == ""
+    qtbot.keyClicks(panel.rate, "17.5")
+    qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Return)
+    assert doc.session.recordings[0].rate_override == 17.5
+    assert doc.pairs[0][0] is doc.session.recordings[0]
+    assert metrics.recording_rate(doc.recording, doc.preset) == 17.5
+    assert doc.undo_stack.undoText().startswith("speech rate of")
+    after = metrics.predicted_channel(preset, doc.recording, "LO")
+    assert np.nanmax(np.abs(after - before)) > 0.5  # the /ʌ/ targets followed the rate
+
+    doc.undo_stack.undo()
+    assert doc.session.recordings[0].rate_override is None
+    assert metrics.recording_rate(doc.recording, doc.preset) == pytest.approx(labels_rate)
+    assert panel.rate.text() == ""
+    np.testing.assert_array_equal(metrics.predicted_channel(preset, doc.recording, "LO"),
+                                  before)
+    doc.undo_stack.redo()
+    assert panel.rate.text() == "17.5"
+    # emptying the field returns to the labels' rate, as one more undoable step
+    panel.rate.setFocus()
+    panel.rate.selectAll()
+    qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Delete)
+    qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Return)
+    assert doc.session.recordings[0].rate_override is None
+    doc.undo_stack.undo()
+    assert doc.session.recordings[0].rate_override == 17.5
