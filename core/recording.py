@@ -81,6 +81,17 @@ def recording_speech_rate(recording: Any, label_map: LabelMap | None = None) -> 
     return speech_rate(recording.phones, label_map)
 
 
+def rate_text(recording: Recording) -> str | None:
+    """The recording's speech rate for a report: ``"17.5 phones/s (set by the user; 12.3 from
+    the labels)"`` or ``"12.3 phones/s (non-rest phones)"``; None without a rate."""
+    labels = recording.labels_rate
+    if recording.rate_override is not None:
+        told = "no non-rest phones in the labels" if labels is None else (
+            f"{labels:.1f} from the labels")
+        return f"{recording.rate_override:.1f} phones/s (set by the user; {told})"
+    return None if labels is None else f"{labels:.1f} phones/s (non-rest phones)"
+
+
 #: the highest speech rate a user may set (phones/s), as for a preset's ``rate_ref``
 MAX_SPEECH_RATE = 1e3
 

@@ -132,3 +132,18 @@ def test_inspect_is_registered_with_the_cli():
     from cli.main import COMMANDS
 
     assert "inspect" in COMMANDS and cmd.NAME == "inspect" and len(cmd.HELP) > 20
+
+
+def test_a_user_speech_rate_is_described_beside_the_labels_rate():
+    from core.loaders import load_recording
+    from core.recording import speech_rate
+
+    rec = load_recording(BUNDLED["mocha"])
+    labels = speech_rate(rec.phones, rec.label_map)
+    plain = cmd.describe(rec)
+    assert f"speech    {labels:.1f} phones/s (non-rest phones)" in plain
+    text = cmd.describe(rec.with_rate(14.25))
+    assert f"speech    14.2 phones/s (set by the user; {labels:.1f} from the labels)" in text
+    summary = rec.with_rate(14.25).summary()
+    assert summary["speech_rate_per_s"] == 14.25 and summary["speech_rate_set_by_user"]
+    assert summary["labels_rate_per_s"] == pytest.approx(labels)

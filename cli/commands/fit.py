@@ -74,6 +74,7 @@ def errors_json(table: dict[str, dict[str, ErrorStats]], paths: dict[str, str]
 def run(args: argparse.Namespace) -> int:
     from core import report
     from core.options import RefineOptions
+    from core.recording import rate_text
     from core.session import HELD_OUT, Session, fit_and_validation
 
     session = Session.load(args.session)
@@ -144,6 +145,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         for p in problems:
             print(f"warning: {p}", file=sys.stderr)
+        for ref, rec in pairs:
+            if ref.rate_override is not None:
+                print(f"note: {ref.id}: speech rate {rate_text(rec)}", file=sys.stderr)
         print(report.fit_report(result, f"fit {args.session}"))
         if written is not None:
             print(f"accepted: wrote {written} (history entry {entry_id})")

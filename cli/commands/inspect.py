@@ -58,6 +58,7 @@ def _labels_line(segs: list, limit: int = 40) -> str:
 
 def describe(rec: Any, segments: bool = False) -> str:
     from core.loaders import describe_format
+    from core.recording import rate_text
 
     s = rec.summary()
     out = [str(rec.path)]
@@ -94,13 +95,9 @@ def describe(rec: Any, segments: bool = False) -> str:
                                                    if rec.phones else ""))
     if rec.words:
         out.append(f"  words     {len(rec.words)}: {_labels_line(rec.words)}")
-    if rec.rate_override is not None:
-        labels = rec.labels_rate
-        out.append(f"  speech    {rec.rate_override:.1f} phones/s (set by the user; "
-                   + ("no non-rest phones in the labels)" if labels is None
-                      else f"{labels:.1f} from the labels)"))
-    elif rec.speech_rate is not None:
-        out.append(f"  speech    {rec.speech_rate:.1f} phones/s (non-rest phones)")
+    speech = rate_text(rec)
+    if speech is not None:
+        out.append(f"  speech    {speech}")
     if segments:
         for kind, segs in (("phone", rec.phones), ("word", rec.words)):
             for seg in segs:
