@@ -331,7 +331,8 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     own = pj == owner[pg]
     col = pj + n * np.where(own, fw_group[pg], pj < owner[pg])
     table = _sided_table(p, t_i, log_a, h_bw, h_fw)  # (8, 2n): backward, then forward
-    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = (table[r, col] for r in range(7))
+    sub = np.take(table, col, axis=1)  # (8, pairs): each pair's target, on its side
+    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = sub[:7]
     at = np.abs(np.clip(t_j, lo_t[pg], hi_t[pg]) - t_j)
     ub, x = sided_log_weight(np, at, la_j, q_j, c_j, h_j)
     # sup over x' >= x of |S| R is at most (1 + |b| max(x, 1)^p) exp(-6 x^4): the product
@@ -340,7 +341,7 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
         ub = ub + np.log1p(np.abs(b_j) * np.maximum(x, 1.0) ** pe_j)
     keep = (ub >= m_low[pg] - cut) | own
     pg = pg[keep]
-    sided = table[:, col[keep]]
+    sided = np.compress(keep, sub, axis=1)
     kcount = np.bincount(pg, minlength=n_groups)
     slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
@@ -358,9 +359,10 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
         step = max(1, _CHUNK_PAIRS // (k * c))
         for b0 in range(0, gs.size, step):
             g = gs[b0:b0 + step]
-            v = sided[:, slot_start[g][:, None] + np.arange(k)][:, :, None, :]  # (8, G, 1, k)
+            v = np.take(sided, slot_start[g][:, None] + np.arange(k),
+                        axis=1)[:, :, None, :]  # (8, G, 1, k)
             f = g_first[g][:, None] + np.arange(c)  # (G, c)
-            at = np.abs(times[f][:, :, None] - v[0])
+            at = np.abs(np.take(times, f)[:, :, None] - v[0])
             log_w, x = sided_log_weight(np, at, v[1], v[2], v[3], v[4])
             s = sided_shape(np, x, v[5], v[6]) if v[5].any() else 1.0
             out[f] = _combine(np, v[7], s, log_w)

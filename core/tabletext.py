@@ -24,8 +24,10 @@ __all__ = ["Const", "Fixed", "Int", "table_text"]
 _ROWS_PER_BLOCK = 65536
 #: the largest magnitude whose scaled integer is exact in float64
 _EXACT = 2.0 ** 52
-#: the largest integer part laid out through the table of words (beyond: ``%``)
+#: the largest integer part laid out in a word (beyond: ``%``)
 _MAX_TABLED = 10 ** 7 - 1
+#: integer parts of up to this many digits are looked up in a table of their words
+_TABLED_DIGITS = 5
 
 
 @dataclass(frozen=True)
@@ -70,22 +72,27 @@ def _words(chars: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(chars).view(np.uint64)[:, 0]
 
 
-@lru_cache(maxsize=16)
-def _int_words(top: int, width: int) -> np.ndarray:
-    """Words 0..top: the text of 0..top right-aligned in 8 bytes (NULs before it),
-    zero-padded to ``width`` digits; words top+1..2 top+1: the same numbers negative."""
-    v = np.arange(top + 1)
+def _int_words(v: np.ndarray, neg: np.ndarray, width: int) -> np.ndarray:
+    """The text of each integer ``v`` >= 0 (``-`` first where ``neg``), zero-padded to
+    ``width`` digits, right-aligned in an 8-byte word (NULs before it)."""
     nd = np.ones(v.size, dtype=np.int64)
     p = 10
+    top = int(v.max()) if v.size else 0
     while p <= top:
         nd += v >= p
         p *= 10
     nd = np.maximum(nd, width)
-    pos = _digit_rows(v, 8)
-    pos[np.arange(8)[None, :] < (8 - nd)[:, None]] = 0
-    neg = pos.copy()
-    neg[np.arange(v.size), 7 - nd] = 45  # "-" just before the first digit
-    table = _words(np.concatenate([pos, neg]))
+    chars = _digit_rows(v, 8)
+    chars[np.arange(8)[None, :] < (8 - nd)[:, None]] = 0
+    chars[np.flatnonzero(neg), 7 - nd[neg]] = 45  # "-" just before the first digit
+    return _words(chars)
+
+
+@lru_cache(maxsize=16)
+def _int_table(digits: int, width: int) -> np.ndarray:
+    """:func:`_int_words` of 0 .. 10^digits - 1, then of the same numbers negative."""
+    v = np.arange(10 ** digits)
+    table = _int_words(np.concatenate([v, v]), np.arange(2 * v.size) >= v.size, width)
     table.setflags(write=False)
     return table
 
@@ -116,9 +123,10 @@ class _NotExact(Exception):
     """Values the words cannot write exactly as ``%`` does."""
 
 
-def _cell_words(cell: Fixed | Int, rows: slice, tail: bytes) -> list[np.ndarray]:
-    """Word columns of one cell over ``rows``, NUL where a narrower value leaves room;
-    ``tail`` (a short text after a fraction's digits) shares the fraction's word."""
+def _cell_words(cell: Fixed | Int, rows: slice, head: bytes, tail: bytes) -> list[np.ndarray]:
+    """Word columns of one cell over ``rows``, NUL where a narrower value leaves room.
+    ``head`` (a short text before the value) shares the integer part's word where the
+    digits leave room for it; ``tail`` (after a fraction's digits) the fraction's word."""
     v = np.asarray(cell.values)[rows]
     decimals = cell.decimals if isinstance(cell, Fixed) else 0
     if isinstance(cell, Int):
@@ -136,30 +144,60 @@ def _cell_words(cell: Fixed | Int, rows: slice, tail: bytes) -> list[np.ndarray]
     top = int(whole.max()) if whole.size else 0
     if top > _MAX_TABLED:
         raise _NotExact
-    ints = _int_words(top, cell.width if isinstance(cell, Int) else 0)
-    out = [np.take(ints, whole + (m < 0) * (top + 1))]  # -0.5: integer part 0, negative
+    width = cell.width if isinstance(cell, Int) else 0
+    digits = len(str(top))
+    if digits <= _TABLED_DIGITS:  # looked up: -0.5 has the integer part 0, negative
+        ints = np.take(_int_table(digits, width), whole + (m < 0) * 10 ** digits)
+    else:
+        ints = _int_words(whole, m < 0, width)
+    out = []
+    if head:
+        room = 7 - max(len(str(top)), width)  # bytes before the sign and the digits
+        if len(head) <= room:
+            ints |= _text_words(head)[0]
+        else:
+            n = rows.stop - rows.start
+            out += [np.broadcast_to(w, (n,)) for w in _text_words(head)]
+    out.append(ints)
     if decimals:
         out.append(np.take(_fraction_words(decimals), frac) | _text_words(tail, 1 + decimals))
+    return out
+
+
+def _merged(cells: Sequence[Cell]) -> list[Cell]:
+    """The cells with runs of constant text joined into one."""
+    out: list[Cell] = []
+    for c in cells:
+        if isinstance(c, Const) and out and isinstance(out[-1], Const):
+            out[-1] = Const(out[-1].text + c.text)
+        elif not (isinstance(c, Const) and not c.text):
+            out.append(c)
     return out
 
 
 def _block_words(cells: Sequence[Cell], rows: slice) -> list[np.ndarray]:
     n = rows.stop - rows.start
     columns: list[np.ndarray] = []
+    head = b""
     i = 0
     while i < len(cells):
         c = cells[i]
+        nxt = cells[i + 1] if i + 1 < len(cells) else None
         if isinstance(c, Const):
-            columns += [np.broadcast_to(w, (n,)) for w in _text_words(c.text.encode("ascii"))]
+            text = c.text.encode("ascii")
+            if nxt is not None and len(text) <= 6:
+                head = text  # shares the next value's first word if it fits
+            else:
+                columns += [np.broadcast_to(w, (n,)) for w in _text_words(text)]
             i += 1
             continue
-        nxt = cells[i + 1] if i + 1 < len(cells) else None
         tail = b""
         if (isinstance(c, Fixed) and c.decimals > 0 and isinstance(nxt, Const)
                 and len(nxt.text) <= 7 - c.decimals):
             tail = nxt.text.encode("ascii")
             i += 1
-        columns += _cell_words(c, rows, tail)
+        columns += _cell_words(c, rows, head, tail)
+        head = b""
         i += 1
     return columns
 
@@ -193,6 +231,7 @@ def table_text(cells: Sequence[Cell], n_rows: int) -> str:
     text ``%`` formatting gives, row by row (end rows with a ``Const("\\n")``)."""
     if any(isinstance(c, Const) and "\0" in c.text for c in cells):
         return _percent_text(cells, n_rows)  # a NUL in the text would be taken for room
+    cells = _merged(cells)
     parts = []
     for a in range(0, n_rows, _ROWS_PER_BLOCK):
         rows = slice(a, min(n_rows, a + _ROWS_PER_BLOCK))
