@@ -11,7 +11,8 @@ is then taken on that sample.
 End to end: ``coartic synth`` run as a command (interpreter start, imports, reading a .pho
 file of 45,000 phones, the model, writing the file) for each output format at 100 fps, 6
 channels, from a preset made of the same synthetic inventory, beside the model alone on
-the same phones.
+the same phones; with each run's CPU time (all its threads) and the load average, since on a
+shared machine the wall time says as much about the others' work as about this one.
 
     .venv/bin/python bench/model_scaling.py [--quick | --end-to-end]
 """
@@ -20,6 +21,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -79,11 +82,15 @@ def end_to_end(n: int = 45_000, fps: float = 100.0) -> None:
             cmd = [sys.executable, "-m", "cli.main", "synth", "--preset",
                    str(folder / "preset.json"), "--labels", str(folder / "speech.pho"),
                    "--out", str(out), "--format", fmt, "--fps", f"{fps:g}"]
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True)
             t = time.perf_counter() - t0
-            print(f"  coartic synth --format {fmt:<8} {t:6.2f} s  "
-                  f"({out.stat().st_size / 1e6:.0f} MB)", flush=True)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
+            print(f"  coartic synth --format {fmt:<8} {t:6.2f} s  (CPU {cpu:5.2f} s over its "
+                  f"threads; {out.stat().st_size / 1e6:.0f} MB)", flush=True)
+        print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
 def main() -> None:

@@ -19,7 +19,7 @@ def _row_by_row(fmt: str, columns: list[np.ndarray]) -> str:
 def test_the_demo_presets_trajectories_of_the_mocha_sentence_as_row_by_row_text():
     preset = Preset.load(DEMO_PRESET)
     phones = read_timings(DATA / "mocha" / "fsew0_001.lab")
-    anim = animation.animate(preset, phones, 500.0)
+    anim = animation.animate(preset, phones, 40_000.0)  # rows beyond one block of 65,536
     cols = [anim.times] + list(anim.channels.values())
     cells = []
     for v in cols:
@@ -27,6 +27,7 @@ def test_the_demo_presets_trajectories_of_the_mocha_sentence_as_row_by_row_text(
     cells[-1] = Const("\n")
     expected = _row_by_row(",".join(["%.6f"] * len(cols)) + "\n",
                            [np.round(c, 6) + 0.0 for c in cols])
+    assert anim.times.size > 65_536
     assert table_text(cells, anim.times.size) == expected
     # the values span signs and magnitudes: the test covers what a row can hold
     flat = np.concatenate(cols[1:])
