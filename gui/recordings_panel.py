@@ -56,6 +56,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         lay.addWidget(QtWidgets.QLabel("Align overlays at phone:"))
         lay.addWidget(self.align)
         doc.recordingsChanged.connect(self.refresh)
+        doc.changed.connect(self._show_rate_hint)  # a new preset: maybe a new label map
         self.refresh()
 
     def refresh(self) -> None:
@@ -199,15 +200,23 @@ class RecordingsPanel(QtWidgets.QWidget):
                 self.rate.clear()
                 self.rate.setPlaceholderText("")
                 return
-            ref, rec = d.pairs[d.current]
-            labels = self._labels_rate(rec)
-            from_labels = "no phones" if labels is None else f"{labels:.2f}"
-            self.rate.setPlaceholderText(f"{from_labels} (from the labels)")
+            ref = d.pairs[d.current][0]
             self.rate.setText("" if ref.rate_override is None else f"{ref.rate_override:g}")
-            self.rate.setToolTip(
-                "the speech rate the model takes for this recording, in phones per second "
-                "(with a preset's T_rate it moves the targets); empty: the rate of its labels, "
-                f"{from_labels} phones/s over the non-rest phones")
+        self._show_rate_hint()
+
+    def _show_rate_hint(self, phoneme: str = "", channel: str = "") -> None:
+        """The labels' rate as the field's placeholder and tooltip (it follows the preset's
+        label map, which decides what is a pause)."""
+        d = self.doc
+        if phoneme or channel or d.recording is None:
+            return
+        labels = self._labels_rate(d.recording)
+        from_labels = "no phones" if labels is None else f"{labels:.2f}"
+        self.rate.setPlaceholderText(f"{from_labels} (from the labels)")
+        self.rate.setToolTip(
+            "the speech rate the model takes for this recording, in phones per second (with a "
+            "preset's T_rate it moves the targets); empty: the rate of its labels, "
+            f"{from_labels} phones/s over the non-rest phones")
 
     def _on_rate(self) -> None:
         d = self.doc

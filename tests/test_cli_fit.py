@@ -89,11 +89,13 @@ def test_evaluate_reports_per_channel_errors(fitted, tmp_path, capsys):
 def test_fit_without_out_writes_nothing(tmp_path, capsys):
     src = tmp_path / "s.json"
     s = Session.load(SESSIONS / "hprc.json")
+    s.recordings[0].rate_override = 14.0  # set by the user: the report says so
     s.save(src)
     before = src.read_bytes()
     assert main(["fit", str(src), "--max-iter", "3"]) == 0
-    text = capsys.readouterr().out
-    assert "RMSE before" in text and "pass --out" in text
+    out, err = capsys.readouterr()
+    assert "RMSE before" in out and "pass --out" in out
+    assert f"note: {s.recordings[0].id}: speech rate 14.0 phones/s (set by the user; " in err
     assert src.read_bytes() == before
 
 
