@@ -331,8 +331,7 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     own = pj == owner[pg]
     col = pj + n * np.where(own, fw_group[pg], pj < owner[pg])
     table = _sided_table(p, t_i, log_a, h_bw, h_fw)  # (8, 2n): backward, then forward
-    sub = np.take(table, col, axis=1)  # (8, pairs): each pair's target, on its side
-    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = sub[:7]
+    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = np.take(table[:7], col, axis=1)  # pairs' targets
     at = np.abs(np.clip(t_j, lo_t[pg], hi_t[pg]) - t_j)
     ub, x = sided_log_weight(np, at, la_j, q_j, c_j, h_j)
     # sup over x' >= x of |S| R is at most (1 + |b| max(x, 1)^p) exp(-6 x^4): the product
@@ -341,7 +340,7 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
         ub = ub + np.log1p(np.abs(b_j) * np.maximum(x, 1.0) ** pe_j)
     keep = (ub >= m_low[pg] - cut) | own
     pg = pg[keep]
-    sided = np.compress(keep, sub, axis=1)
+    sided = np.take(table, col[keep], axis=1)
     kcount = np.bincount(pg, minlength=n_groups)
     slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
