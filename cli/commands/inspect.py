@@ -58,6 +58,7 @@ def _labels_line(segs: list, limit: int = 40) -> str:
 
 def describe(rec: Any, segments: bool = False) -> str:
     from core.loaders import describe_format
+    from core.recording import rate_text
 
     s = rec.summary()
     out = [str(rec.path)]
@@ -94,8 +95,9 @@ def describe(rec: Any, segments: bool = False) -> str:
                                                    if rec.phones else ""))
     if rec.words:
         out.append(f"  words     {len(rec.words)}: {_labels_line(rec.words)}")
-    if rec.speech_rate is not None:
-        out.append(f"  speech    {rec.speech_rate:.1f} phones/s (non-rest phones)")
+    speech = rate_text(rec)
+    if speech is not None:
+        out.append(f"  speech    {speech}")
     if segments:
         for kind, segs in (("phone", rec.phones), ("word", rec.words)):
             for seg in segs:
