@@ -140,14 +140,17 @@ class Session:
 
     def set_bound(self, phoneme: str, channel: str, name: str, bound: ParamBound) -> None:
         """Set one parameter's bound (an explicit entry, unless it equals what the wildcards
-        and defaults already give)."""
+        and defaults already give). A phoneme's entry for every channel is always kept: it
+        overrides the channels' own entries (``("*", channel, name)``), which its own lookup
+        does not see."""
         if name not in PARAM_SPECS:
             raise KeyError(f"unknown parameter {name!r}")
         if bound.lower > bound.upper:
             raise ValueError(f"lower {bound.lower} is above upper {bound.upper}")
         key = (phoneme, channel, name)
         self.bounds.pop(key, None)
-        if bound != self.bound(phoneme, channel, name):
+        every_channel = phoneme != WILDCARD and channel == WILDCARD
+        if every_channel or bound != self.bound(phoneme, channel, name):
             self.bounds[key] = bound
 
     def set_free(self, names: Iterable[str], free: bool = True,

@@ -221,6 +221,18 @@ def test_bound_lookup_falls_back_through_wildcards_to_the_defaults():
     assert s.bound("AA", "JO", "T") == default_bound("AA", "JO", "T")
     s.set_bound("AA", "LO", "T", ParamBound(-25, 20, True))  # equals the wildcard: no entry
     assert ("AA", "LO", "T") not in s.bounds
+    # the rest phoneme fixed on every channel, after the channels' ranges were set (as the
+    # demo does): its entry must win over ("*", "LO", "T") although it equals its default
+    s.set_bound("#", "*", "T", default_bound("#", "*", "T"))
+    assert not s.bound("#", "LO", "T").free and not s.bound("#", "JO", "T").free
+    assert not Session.from_json(s.to_json()).bound("#", "LO", "T").free
+
+
+def test_the_demo_keeps_the_rest_target_fixed():
+    demo = Session.load(SESSIONS / "demo.json")
+    for ch in ("LO", "LLO", "LW", "JO"):
+        assert not demo.bound("#", ch, "T").free, ch
+        assert demo.bound("AA", ch, "T").free, ch
 
 
 # -- recordings --------------------------------------------------------------------------------
