@@ -163,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     out["acoustic_panes"] = win.plots.acoustic is not None and win.plots.acoustic.has_audio()
     # zoom and pan of a 30 s recording (the real one tiled), the acoustic panes shown
     doc.undo_stack.setClean()
-    doc.reset(doc.session, [long_recording(rec)])
+    ref = doc.pairs[doc.current][0]
+    doc.reset(doc.session, [(ref, long_recording(rec))])
     for _ in range(5):
         app.processEvents()
     frames = np.asarray(zoom_pan_frames(app, win))
