@@ -17,6 +17,7 @@ from core import acoustics
 from core.recording import Recording
 
 from .navigation import TimeViewBox
+from .plot_items import quiet_axes
 from .tiers import TierItem
 
 RECOMPUTE_MS = 40
@@ -31,8 +32,8 @@ def _pane(label: str, height: int) -> pg.PlotItem:
     p.setMenuEnabled(False)
     p.setLabel("left", label)
     p.getAxis("left").setWidth(58)
-    p.getAxis("left").enableAutoSIPrefix(False)
-    p.getAxis("bottom").setStyle(showValues=False)
+    quiet_axes(p)
+    p.getAxis("bottom").setStyle(showValues=False, maxTickLevel=0)
     p.getViewBox().disableAutoRange()  # the channel plots set the time range
     p.setMaximumHeight(height)
     p.setMinimumHeight(height // 2)

@@ -35,6 +35,29 @@ LABEL_COLOUR = QtGui.QColor(60, 60, 60)
 LABEL_SEL_COLOUR = QtGui.QColor(170, 80, 0)
 
 
+def clip_to_view(item: pg.PlotDataItem) -> None:
+    """Draw only the visible part of a time curve, at most a few points per pixel (peaks
+    kept): a long recording zoomed out has far more samples than the plot has pixels."""
+    item.setClipToView(True)
+    item.setDownsampling(auto=True, method="peak")
+
+
+def quiet_axes(plot: pg.PlotItem) -> None:
+    """Axes that do no work a time plot does not show: no SI prefixes (the labels carry
+    their units), which re-render the label on every range change."""
+    for name in ("left", "bottom", "right", "top"):
+        plot.getAxis(name).enableAutoSIPrefix(False)
+
+
+def visible_slice(starts: np.ndarray, ends: np.ndarray, x0: float, x1: float,
+                  ) -> tuple[int, int]:
+    """``(i0, i1)``: the segments ``i0 <= i < i1`` that overlap ``x0..x1`` (segments sorted
+    by time, not overlapping)."""
+    i0 = int(np.searchsorted(ends, x0, side="right"))
+    i1 = int(np.searchsorted(starts, x1, side="left"))
+    return i0, max(i0, i1)
+
+
 class SegmentBands(pg.GraphicsObject):
     """The phone segmentation of one plot: shaded bands with their labels, as one item.
 
@@ -131,21 +154,24 @@ class SegmentBands(pg.GraphicsObject):
         p.fillPath(self._path("sel", top, h), BAND_SEL)
         p.drawPath(self._path("edges", top, h))
         # labels in device coordinates so they keep their size whatever the zoom
+        # only the segments in view: a zoomed-in long recording has thousands outside it
+        i0, i1 = visible_slice(self.starts, self.ends, vr.left(), vr.right())
         tr = p.transform()
-        xs = tr.m11() * self.starts + tr.m31()
-        xe = tr.m11() * self.ends + tr.m31()
+        xs = tr.m11() * self.starts[i0:i1] + tr.m31()
+        xe = tr.m11() * self.ends[i0:i1] + tr.m31()
         y_top = min(tr.map(QtCore.QPointF(0, top)).y(), tr.map(QtCore.QPointF(0, top + h)).y())
-        fits = np.nonzero(self._widths + 2 <= np.abs(xe - xs))[0]
+        fits = np.nonzero(self._widths[i0:i1] + 2 <= np.abs(xe - xs))[0]
         p.save()
         p.resetTransform()
         p.setFont(self.font)
         colour = None
-        for i in fits:
+        for j in fits:
+            i = i0 + j
             want = LABEL_SEL_COLOUR if self.selected[i] else LABEL_COLOUR
             if want is not colour:
                 p.setPen(want)
                 colour = want
-            p.drawStaticText(QtCore.QPointF(0.5 * (xs[i] + xe[i]) - 0.5 * self._widths[i],
+            p.drawStaticText(QtCore.QPointF(0.5 * (xs[j] + xe[j]) - 0.5 * self._widths[i],
                                             y_top + 2), self._texts[i])
         p.restore()
 

@@ -37,6 +37,8 @@ from .plot_items import (
     EdgeMarkers,
     SegmentBands,
     Target,
+    clip_to_view,
+    quiet_axes,
 )
 
 #: more segments than this in view: the target crosses are hidden until you zoom in
@@ -64,6 +66,7 @@ class ChannelPlot(QtCore.QObject):
         self.plot.getAxis("left").setWidth(58)
         self.plot.getAxis("left").setToolTip(CHANNELS.get(channel, channel))
         self.plot.hideButtons()
+        quiet_axes(self.plot)
         self.bands = SegmentBands()
         self.plot.addItem(self.bands, ignoreBounds=True)
         self.rest_line = pg.InfiniteLine(angle=0, pen=REST_PEN, movable=False)
@@ -83,6 +86,7 @@ class ChannelPlot(QtCore.QObject):
         for item in (self.observed, self.model, self.proposal):
             self.plot.addItem(item)
             item.setZValue(10)
+            clip_to_view(item)
         self.proposal.setZValue(12)
         # the recorded curve and the bands change only with the recording or the view: pixmaps
         cache = QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache
@@ -93,9 +97,11 @@ class ChannelPlot(QtCore.QObject):
         self.edges = EdgeMarkers()  # targets above or below the visible range
         self.plot.addItem(self.edges, ignoreBounds=True)
         self.plot.sigYRangeChanged.connect(lambda *_: self._mark_edges())
-        self.plot.sigXRangeChanged.connect(lambda *_: self._thin_targets())
-        self._crowded = False
+        self.plot.sigXRangeChanged.connect(lambda *_: self._sync_targets())
+        #: one cross per segment, in the scene only near the view (see _sync_targets)
         self.targets: list[Target] = []
+        self._n_targets = 0
+        self._in_scene: set[int] = set()
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
         self._placed: tuple[np.ndarray, np.ndarray] | None = None
@@ -160,6 +166,7 @@ class ChannelPlot(QtCore.QObject):
             for item in (d, m):
                 item.setZValue(5)
                 self.plot.addItem(item)
+                clip_to_view(item)
             self.overlay_items.append((d, m))
         for k, (d, m) in enumerate(self.overlay_items):
             if k >= len(others):
@@ -206,10 +213,31 @@ class ChannelPlot(QtCore.QObject):
             t.sigPositionChangeFinished.connect(self._on_target_finished)
             t.sigPressed.connect(self._on_target_pressed)
             t.movable = not self.doc.locked
-            self.plot.addItem(t, ignoreBounds=True)
             self.targets.append(t)
-        for k, t in enumerate(self.targets):
-            t.setVisible(k < n and self.show_targets and not self._crowded)
+        self._n_targets = n
+        self._sync_targets()
+
+    def _sync_targets(self) -> None:
+        """Only the crosses in view are in the scene (with a margin of a tenth of the view
+        each side, so a pan adds a few at a time), none while more than MAX_TARGETS_SHOWN are
+        in view: every cross in the scene costs on every frame of a zoom or pan, shown or
+        not."""
+        c = self.curves
+        n = self._n_targets
+        want: set[int] = set()
+        if c is not None and n and self.show_targets:
+            t_i = c.t_i[:n]
+            (x0, x1), _ = self.plot.getViewBox().viewRange()
+            crowded = int(np.count_nonzero((t_i >= x0) & (t_i <= x1))) > MAX_TARGETS_SHOWN
+            if not crowded:
+                m = 0.1 * (x1 - x0)
+                want = set(np.nonzero((t_i >= x0 - m) & (t_i <= x1 + m))[0].tolist())
+        want |= {k for k in self._in_scene if k < n and self.targets[k].moving}
+        for k in self._in_scene - want:
+            self.plot.removeItem(self.targets[k])
+        for k in sorted(want - self._in_scene):
+            self.plot.addItem(self.targets[k], ignoreBounds=True)
+        self._in_scene = want
 
     def _place_targets(self, c: ChannelCurves) -> None:
         """Move (and recolour) only the crosses whose target changed."""
@@ -229,18 +257,6 @@ class ChannelPlot(QtCore.QObject):
                 t.is_selected = is_sel
         self._placed = (c.t_i.copy(), c.targets.copy())
         self._mark_edges()
-
-    def _thin_targets(self) -> None:
-        """No crosses while more than MAX_TARGETS_SHOWN are in view (thousands slow zooming)."""
-        c = self.curves
-        if c is None or not len(c.t_i):
-            return
-        (x0, x1), _ = self.plot.getViewBox().viewRange()
-        crowded = int(np.count_nonzero((c.t_i >= x0) & (c.t_i <= x1))) > MAX_TARGETS_SHOWN
-        if crowded != self._crowded:
-            self._crowded = crowded
-            for k, t in enumerate(self.targets):
-                t.setVisible(self.show_targets and not crowded and k < len(c.t_i))
 
     def _mark_edges(self) -> None:
         if self._placed is None or not self.show_targets:
@@ -270,9 +286,7 @@ class ChannelPlot(QtCore.QObject):
         self.dominance.setVisible(dominance)
         self.selected_dom.setVisible(dominance)
         self.rd.setVisible(rd)
-        n = 0 if self.curves is None else len(self.curves.t_i)
-        for k, t in enumerate(self.targets):
-            t.setVisible(targets and k < n and not self._crowded)
+        self._sync_targets()
         self.redraw()
 
     # -- target dragging ------------------------------------------------------------------
@@ -364,7 +378,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
             else:
                 cp.plot.setXLink(first)
             last = k == len(chans) - 1
-            cp.plot.getAxis("bottom").setStyle(showValues=last)
+            cp.plot.getAxis("bottom").setStyle(showValues=last, maxTickLevel=2 if last else 0)
             if last:
                 cp.plot.setLabel("bottom", "time (s)")
             cp.targetPressed.connect(self._on_target_pressed)

@@ -11,6 +11,8 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent
 from PySide6 import QtCore, QtGui
 
+from .plot_items import visible_slice
+
 TIER_EDGE = QtGui.QColor(30, 30, 30)
 TIER_TEXT = QtGui.QColor(20, 20, 20)
 PAUSE_TEXT = QtGui.QColor(140, 140, 140)
@@ -79,21 +81,26 @@ class TierItem(pg.GraphicsObject):
         line.setCosmetic(True)
         edge = QtGui.QPen(TIER_EDGE)
         edge.setCosmetic(True)
+        vr = self.viewRect()
         for k, (starts, ends, labels, widths) in enumerate(self.rows):
             y0 = tr.map(QtCore.QPointF(0, k + 1)).y()
             y1 = tr.map(QtCore.QPointF(0, k)).y()
             p.setPen(line)
             p.drawLine(QtCore.QPointF(-1e5, y1), QtCore.QPointF(1e5, y1))
-            xs = tr.m11() * starts + tr.m31()
-            xe = tr.m11() * ends + tr.m31()
+            # only the intervals in view: a long recording has thousands outside it
+            i0, i1 = (0, len(starts)) if vr is None else visible_slice(
+                starts, ends, vr.left(), vr.right())
+            xs = tr.m11() * starts[i0:i1] + tr.m31()
+            xe = tr.m11() * ends[i0:i1] + tr.m31()
             p.setPen(edge)
             for a in np.concatenate([xs, xe[-1:]]):
                 p.drawLine(QtCore.QPointF(a, y0), QtCore.QPointF(a, y1))
-            fits = np.nonzero(widths + 4 <= np.abs(xe - xs))[0]
+            fits = np.nonzero(widths[i0:i1] + 4 <= np.abs(xe - xs))[0]
             ym = 0.5 * (y0 + y1) + 0.35 * self._fm.ascent()
-            for i in fits:
+            for j in fits:
+                i = i0 + j
                 p.setPen(PAUSE_TEXT if self._pause[k][i] else TIER_TEXT)
-                p.drawText(QtCore.QPointF(0.5 * (xs[i] + xe[i]) - 0.5 * widths[i], ym),
+                p.drawText(QtCore.QPointF(0.5 * (xs[j] + xe[j]) - 0.5 * widths[i], ym),
                            labels[i])
         p.restore()
 
