@@ -25,6 +25,8 @@ OVERLAY_MODEL_PEN = pg.mkPen((86, 180, 233, 200), width=1.6)
 REST_PEN = pg.mkPen((150, 150, 150, 120), width=1, style=QtCore.Qt.PenStyle.DashLine)
 TARGET_PEN = pg.mkPen((0, 90, 181), width=2.4)
 TARGET_SEL_PEN = pg.mkPen((230, 120, 0), width=3.0)
+TARGET_OUT_PEN = pg.mkPen((213, 0, 0), width=2.4)  # a target outside its bounds
+TARGET_OUT_SEL_PEN = pg.mkPen((213, 0, 0), width=3.4)
 TARGET_HOVER_PEN = pg.mkPen((200, 0, 120), width=3.0)
 CURSOR_PEN = pg.mkPen((200, 0, 0), width=1.5)
 BAND_A = QtGui.QColor(0, 0, 0, 0)
@@ -201,6 +203,14 @@ def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
     return pm
 
 
+def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
+    """A cross's pen: red while its target lies outside its bounds (thicker when its phoneme
+    is selected), else the selection's orange or the model's blue."""
+    if outside:
+        return TARGET_OUT_SEL_PEN if selected else TARGET_OUT_PEN
+    return TARGET_SEL_PEN if selected else TARGET_PEN
+
+
 class Target(pg.TargetItem):
     """A draggable target cross that also reports a press (to select its phoneme).
 
@@ -216,7 +226,8 @@ class Target(pg.TargetItem):
                          hoverBrush=(0, 0, 0, 0), movable=True)
         self.index = index
         self.describe: Callable[[int], str] | None = None  # index -> tooltip text
-        self.is_selected: bool | None = None  # drawn with the selection's pen
+        #: (selected, outside its bounds): what its pen shows (see :func:`target_pen`)
+        self.style: tuple[bool, bool] | None = None
         self.setZValue(50)
 
     def mouseDragEvent(self, ev: MouseDragEvent) -> None:  # noqa: N802 (pyqtgraph API)
@@ -274,6 +285,7 @@ _KEY = (
     ("#005ab5", "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
     ("#005ab5", "\u2716 target (drag it)"),
     ("#e68c00", "\u2716 \u2504 selected phoneme"),
+    ("#d50000", "\u2716 target outside its bounds"),
     ("#aa3377", "\u254c refinement proposal"),
     ("#56b4e9", "\u2501 overlaid recording"),
     ("#969696", "- - rest"),

@@ -22,6 +22,7 @@ from .cursor import CursorLines
 from .curves import ChannelCurves, align_offset, channel_curves, segment_arrays, segments_of
 from .document import ALL, Document
 from .navigation import TimeViewBox
+from .param_panel import outside_text
 from .plot_items import (
     DATA_PEN,
     DOM_PEN,
@@ -32,13 +33,12 @@ from .plot_items import (
     RD_PEN,
     REST_PEN,
     SEL_PEN,
-    TARGET_PEN,
-    TARGET_SEL_PEN,
     EdgeMarkers,
     SegmentBands,
     Target,
     clip_to_view,
     quiet_axes,
+    target_pen,
 )
 
 #: more segments than this in view: the target crosses are hidden until you zoom in
@@ -101,6 +101,7 @@ class ChannelPlot(QtCore.QObject):
         #: one cross per segment, in the scene only near the view (see _sync_targets)
         self.targets: list[Target] = []
         self._n_targets = 0
+        self._outside: list[str] = []  # per cross: why its target is outside its bounds
         self._in_scene: set[int] = set()
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
@@ -110,6 +111,7 @@ class ChannelPlot(QtCore.QObject):
         self.show_dominance = True
         self.show_rd = False
         self.rd.setVisible(False)
+        doc.boundChanged.connect(self._on_bound_changed)
 
     # -- drawing ------------------------------------------------------------------------
     def redraw(self, structure: bool = False) -> None:
@@ -244,6 +246,8 @@ class ChannelPlot(QtCore.QObject):
         n = len(c.t_i)
         self._set_target_count(n)
         sel = self.doc.phoneme
+        why = {ph: self.outside_bounds(ph) for ph in set(c.phonemes)}
+        self._outside = [why[ph] for ph in c.phonemes]
         prev = self._placed
         same = prev is not None and len(prev[0]) == n
         for k in range(n):
@@ -251,12 +255,27 @@ class ChannelPlot(QtCore.QObject):
             x, y = float(c.t_i[k]), float(c.targets[k])
             if not t.moving and not (same and prev[0][k] == x and prev[1][k] == y):
                 t.setPos(x, y)
-            is_sel = c.phonemes[k] == sel
-            if t.is_selected is not is_sel:
-                t.setPen(TARGET_SEL_PEN if is_sel else TARGET_PEN)
-                t.is_selected = is_sel
+            style = (c.phonemes[k] == sel, bool(why[c.phonemes[k]]))
+            if t.style != style:
+                t.setPen(target_pen(*style))
+                t.style = style
         self._placed = (c.t_i.copy(), c.targets.copy())
         self._mark_edges()
+
+    def outside_bounds(self, phoneme: str) -> str:
+        """Why ``phoneme``'s target on this channel (T, dt) lies outside its bounds, "" when
+        inside: the value box's check (:func:`outside_text`)."""
+        doc = self.doc
+        why = []
+        for name in ("T", "dt"):
+            b = doc.bound(phoneme, self.channel, name)
+            why.append(outside_text(name, doc.value(phoneme, self.channel, name),
+                                    b.lower, b.upper))
+        return "\n".join(w for w in why if w)
+
+    def _on_bound_changed(self, phoneme: str, channel: str, name: str) -> None:
+        if self.curves is not None and name in ("T", "dt"):
+            self._place_targets(self.curves)
 
     def _mark_edges(self) -> None:
         if self._placed is None or not self.show_targets:
@@ -268,9 +287,10 @@ class ChannelPlot(QtCore.QObject):
         c = self.curves
         if c is None or k >= len(c.t_i):
             return ""
+        why = self._outside[k] if k < len(self._outside) else ""
         return (f"{c.phonemes[k]} on {self.channel}: T = {c.targets[k] - c.rest:+.2f} mm from "
                 f"rest, at {c.t_i[k]:.3f} s.\nDrag to move the target (vertical: T, "
-                f"horizontal: dt within the segment).")
+                f"horizontal: dt within the segment).") + (f"\n{why}" if why else "")
 
     def reset_view(self) -> None:
         """The whole recording; the value range follows the data and the model shown."""

@@ -153,6 +153,49 @@ def test_value_outside_its_bounds_is_marked_with_what_the_refinement_does(qtbot)
     assert row.span == pytest.approx((b.lower, b.upper))
 
 
+def test_target_outside_its_bounds_is_marked_on_its_cross_too(qtbot):
+    from gui.plot_items import TARGET_OUT_SEL_PEN, TARGET_SEL_PEN
+
+    win = make_window(qtbot)
+    doc = win.doc
+    ph, ch = doc.phoneme, doc.channel
+    cp = win.plots.plots[ch]
+    ks = [k for k, p in enumerate(cp.curves.phonemes) if p == ph]
+    assert ks
+    other = next(k for k, p in enumerate(cp.curves.phonemes) if p != ph)
+    inside = doc.value(ph, ch, "T")
+    b = doc.bound(ph, ch, "T")
+    assert b.lower <= inside <= b.upper
+    assert {cp.targets[k].pen.color().name() for k in ks} == {TARGET_SEL_PEN.color().name()}
+    spin = win.panel.rows["T"].spin
+    spin.selectAll()
+    qtbot.keyClicks(spin, f"{b.upper + 5.0:g}")
+    qtbot.keyClick(spin, QtCore.Qt.Key.Key_Return)
+    assert doc.value(ph, ch, "T") == pytest.approx(b.upper + 5.0)
+    assert spin.styleSheet()  # the box is marked ...
+    for k in ks:  # ... and so is every cross of the phoneme on the channel, in red
+        assert cp.targets[k].pen.color() == TARGET_OUT_SEL_PEN.color()
+        assert cp.targets[k].pen.widthF() == TARGET_OUT_SEL_PEN.widthF()
+        assert "outside its bounds" in cp.describe_target(k)
+        assert f"[{b.lower:.4g}, {b.upper:.4g}]" in cp.describe_target(k)
+    assert cp.targets[other].pen.color() != TARGET_OUT_SEL_PEN.color()
+    assert "outside" not in cp.describe_target(other)
+    # back inside: unmarked
+    spin.selectAll()
+    qtbot.keyClicks(spin, f"{inside:g}")
+    qtbot.keyClick(spin, QtCore.Qt.Key.Key_Return)
+    assert doc.value(ph, ch, "T") == pytest.approx(inside)
+    assert not spin.styleSheet()
+    for k in ks:
+        assert cp.targets[k].pen.color() == TARGET_SEL_PEN.color()
+        assert "outside" not in cp.describe_target(k)
+    # widening the bound over the value unmarks it too
+    doc.undo_stack.undo()
+    assert cp.targets[ks[0]].pen.color() == TARGET_OUT_SEL_PEN.color()
+    win.panel.push_bound("T", upper=b.upper + 10.0)
+    assert cp.targets[ks[0]].pen.color() == TARGET_SEL_PEN.color()
+
+
 def test_edits_are_locked_while_a_refinement_runs(qtbot):
     """Before the fix an edit typed during a run was silently replaced on Accept."""
     win = make_window(qtbot)
