@@ -1,7 +1,7 @@
 """The drawn pieces of a channel plot: pens, the segmentation bands, the target crosses.
 
 :class:`SegmentBands` draws a plot's whole segmentation as one item; :class:`Target` is a
-``pg.TargetItem`` painted from a cached pixmap (a plot has one cross per segment).
+draggable cross in device pixels painted from a cached pixmap (a plot has one per segment).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, MouseDragEvent
-from PySide6 import QtCore, QtGui
+from PySide6 import QtCore, QtGui, QtWidgets
 
 # colours (colour-blind safe: dark grey data, blue model, orange selection, purple proposal)
 DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
@@ -211,49 +211,97 @@ def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
     return TARGET_SEL_PEN if selected else TARGET_PEN
 
 
-class Target(pg.TargetItem):
+class Target(QtWidgets.QGraphicsObject):
     """A draggable target cross that also reports a press (to select its phoneme).
 
-    Painted from a cached pixmap: a plot has one cross per segment, and drawing each as an
-    antialiased path on every redraw costs more than the curves themselves.
+    Drawn in device pixels (it ignores the view's zoom) from a cached pixmap: a plot has one
+    cross per segment, and a ``pg.TargetItem`` recomputes its shape in Python on every frame
+    of a zoom or pan, which for a few hundred crosses costs more than the rest of the plot.
     """
 
     sigPressed = QtCore.Signal(object)
+    #: the cross moved (set or dragged)
+    sigPositionChanged = QtCore.Signal(object)
+    #: a drag ended
+    sigPositionChangeFinished = QtCore.Signal(object)
+
+    SIZE = 13  # px
 
     def __init__(self, index: int) -> None:
-        super().__init__(pos=(0, 0), size=13, symbol="x", pen=TARGET_PEN,
-                         hoverPen=TARGET_HOVER_PEN, brush=(0, 0, 0, 0),
-                         hoverBrush=(0, 0, 0, 0), movable=True)
+        super().__init__()
+        self.setFlag(QtWidgets.QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
         self.index = index
         self.describe: Callable[[int], str] | None = None  # index -> tooltip text
         #: (selected, outside its bounds): what its pen shows (see :func:`target_pen`)
         self.style: tuple[bool, bool] | None = None
+        self.pen = TARGET_PEN
+        self.currentPen = TARGET_PEN
+        self.movable = True
+        self.moving = False
+        self._hovering = False
+        self._offset = QtCore.QPointF()
+        half = self.SIZE / 2 + 4
+        self._rect = QtCore.QRectF(-half, -half, 2 * half, 2 * half)
         self.setZValue(50)
 
+    def setPen(self, pen: QtGui.QPen) -> None:  # noqa: N802 (pyqtgraph's name)
+        self.pen = pen
+        if not self._hovering:
+            self.currentPen = pen
+            self.update()
+
+    def setPos(self, *args: object) -> None:  # noqa: N802 (Qt API)
+        pos = QtCore.QPointF(*args)
+        if pos != self.pos():
+            super().setPos(pos)
+            self.sigPositionChanged.emit(self)
+
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        return self._rect
+
+    def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
+        pm = _cross_pixmap(self.currentPen, self.SIZE, ratio)
+        w = pm.width() / pm.devicePixelRatio()
+        p.drawPixmap(QtCore.QPointF(-w / 2, -w / 2), pm)
+
+    def _view_pos(self, scene_pos: QtCore.QPointF) -> QtCore.QPointF:
+        return self.parentItem().mapFromScene(scene_pos)
+
     def mouseDragEvent(self, ev: MouseDragEvent) -> None:  # noqa: N802 (pyqtgraph API)
-        if ev.isStart() and ev.button() == QtCore.Qt.MouseButton.LeftButton:
+        left = ev.button() == QtCore.Qt.MouseButton.LeftButton
+        if ev.isStart() and left:
             self.sigPressed.emit(self)
-        super().mouseDragEvent(ev)
+        if not self.movable or not left:
+            return
+        ev.accept()
+        if ev.isStart():
+            self._offset = self.pos() - self._view_pos(ev.buttonDownScenePos())
+            self.moving = True
+        if not self.moving:
+            return
+        self.setPos(self._offset + self._view_pos(ev.scenePos()))
+        if ev.isFinish():
+            self.moving = False
+            self.sigPositionChangeFinished.emit(self)
 
     def mouseClickEvent(self, ev: MouseClickEvent) -> None:  # noqa: N802 (pyqtgraph API)
         if ev.button() == QtCore.Qt.MouseButton.LeftButton and not self.moving:
             ev.accept()
             self.sigPressed.emit(self)
-            return
-        super().mouseClickEvent(ev)
-
-    def paint(self, p: QtGui.QPainter, *args: object) -> None:
-        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
-        pm = _cross_pixmap(self.currentPen, int(self.scale), ratio)
-        centre = p.transform().map(QtCore.QPointF(0.0, 0.0))
-        w = pm.width() / pm.devicePixelRatio()
-        p.save()
-        p.resetTransform()
-        p.drawPixmap(QtCore.QPointF(centre.x() - w / 2, centre.y() - w / 2), pm)
-        p.restore()
+        elif ev.button() == QtCore.Qt.MouseButton.RightButton and self.moving:
+            ev.accept()  # a right click ends the drag where it is
+            self.moving = False
+            self.sigPositionChanged.emit(self)
+            self.sigPositionChangeFinished.emit(self)
 
     def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
-        super().hoverEvent(ev)
+        hover = (self.movable and not ev.isExit()
+                 and ev.acceptDrags(QtCore.Qt.MouseButton.LeftButton))
+        if hover is not self._hovering:
+            self._hovering = hover
+            self.currentPen = TARGET_HOVER_PEN if hover else self.pen
+            self.update()
         if not ev.isExit() and self.describe is not None:
             self.setToolTip(self.describe(self.index))
 

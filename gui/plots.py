@@ -2,7 +2,7 @@
 
 Each plot keeps one item per kind of curve and updates it with ``setData``: all the
 dominance curves of a plot are one ``PlotDataItem`` with NaN separators (``connect="finite"``),
-the segmentation is one :class:`SegmentBands` item, targets are ``pg.TargetItem``. Only the
+the segmentation is one :class:`SegmentBands` item, targets are :class:`Target` crosses. Only the
 plot of the channel that changed is redrawn.
 """
 
