@@ -33,7 +33,7 @@ def _pane(label: str, height: int) -> pg.PlotItem:
     p.setLabel("left", label)
     p.getAxis("left").setWidth(58)
     quiet_axes(p)
-    p.getAxis("bottom").setStyle(showValues=False, maxTickLevel=0)
+    p.hideAxis("bottom")  # the time axis is under the channel plots
     p.getViewBox().disableAutoRange()  # the channel plots set the time range
     p.setMaximumHeight(height)
     p.setMinimumHeight(height // 2)

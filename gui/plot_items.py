@@ -80,8 +80,7 @@ class SegmentBands(pg.GraphicsObject):
         self._texts: list[QtGui.QStaticText] = []
         self._widths = np.zeros(0)
         self._ascent = QtGui.QFontMetricsF(self.font).ascent()
-        self._paths: dict[str, QtGui.QPainterPath] = {}
-        self._top, self._height = 0.0, 1.0
+        self._paths: dict[str, QtGui.QPainterPath] = {}  # built at unit height
         self.setZValue(-100)
 
     def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
@@ -117,27 +116,25 @@ class SegmentBands(pg.GraphicsObject):
         return QtCore.QRectF(x0, vr.top(), x1 - x0, vr.height())
 
     def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        # the paths are in data coordinates: only a new value range (top, height) rebuilds
-        # them (see _path), a zoom or pan in time reuses them
+        # the paths are built once at unit height and stretched to the value range when
+        # painted: neither a zoom in time nor a new value range rebuilds them
         self.prepareGeometryChange()
         self.update()
 
-    def _path(self, key: str, top: float, h: float) -> QtGui.QPainterPath:
-        if (top, h) != (self._top, self._height):
-            self._paths = {}
-            self._top, self._height = top, h
+    def _path(self, key: str) -> QtGui.QPainterPath:
+        """The edges, the odd bands or the selected bands, from y = 0 to 1."""
         path = self._paths.get(key)
         if path is None:
             path = QtGui.QPainterPath()
             if key == "edges":
                 for x in self.starts:
-                    path.moveTo(x, top)
-                    path.lineTo(x, top + h)
+                    path.moveTo(x, 0.0)
+                    path.lineTo(x, 1.0)
             else:
                 odd = np.arange(len(self.starts)) % 2 == 1
                 mask = self.selected if key == "sel" else odd & ~self.selected
                 for x0, x1 in zip(self.starts[mask], self.ends[mask], strict=True):
-                    path.addRect(QtCore.QRectF(x0, top, x1 - x0, h))
+                    path.addRect(QtCore.QRectF(x0, 0.0, x1 - x0, 1.0))
             self._paths[key] = path
         return path
 
@@ -148,17 +145,21 @@ class SegmentBands(pg.GraphicsObject):
         top, h = vr.top(), vr.height()
         edge = QtGui.QPen(BAND_EDGE)
         edge.setCosmetic(True)
+        tr = p.transform()
+        p.save()
+        p.translate(0.0, top)
+        p.scale(1.0, h)
         p.setPen(edge)
+        if not self.edges_only:
+            p.fillPath(self._path("odd"), BAND_B)
+            p.fillPath(self._path("sel"), BAND_SEL)
+        p.drawPath(self._path("edges"))
+        p.restore()
         if self.edges_only:
-            p.drawPath(self._path("edges", top, h))
             return
-        p.fillPath(self._path("odd", top, h), BAND_B)
-        p.fillPath(self._path("sel", top, h), BAND_SEL)
-        p.drawPath(self._path("edges", top, h))
         # labels in device coordinates so they keep their size whatever the zoom
         # only the segments in view: a zoomed-in long recording has thousands outside it
         i0, i1 = visible_slice(self.starts, self.ends, vr.left(), vr.right())
-        tr = p.transform()
         xs = tr.m11() * self.starts[i0:i1] + tr.m31()
         xe = tr.m11() * self.ends[i0:i1] + tr.m31()
         y_top = min(tr.map(QtCore.QPointF(0, top)).y(), tr.map(QtCore.QPointF(0, top + h)).y())

@@ -398,9 +398,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
             else:
                 cp.plot.setXLink(first)
             last = k == len(chans) - 1
-            cp.plot.getAxis("bottom").setStyle(showValues=last, maxTickLevel=2 if last else 0)
-            if last:
+            if last:  # one time axis, under the stack (the others cost every frame)
                 cp.plot.setLabel("bottom", "time (s)")
+            else:
+                cp.plot.hideAxis("bottom")
             cp.targetPressed.connect(self._on_target_pressed)
             cp.targetDragged.connect(self._on_target_dragged)
             cp.targetReleased.connect(self._on_target_released)
