@@ -92,6 +92,15 @@ class ParamBound:
         return cls(lo, hi, free, trust)
 
 
+def outside_text(name: str, value: float, lower: float, upper: float) -> str:
+    """What the refinement does with a value outside its bounds ("" inside)."""
+    if lower <= value <= upper:
+        return ""
+    clipped = min(max(value, lower), upper)
+    return (f"{name} = {value:.4g} is outside its bounds [{lower:.4g}, {upper:.4g}]: the "
+            f"refinement starts from {clipped:.4g}, the value clipped into the bounds")
+
+
 def default_bound(phoneme: str, channel: str, name: str) -> ParamBound:
     """The SPEC table's bounds; free if ``name`` is in :data:`DEFAULT_FREE` (rest's T fixed)."""
     if name not in PARAM_SPECS:

@@ -56,6 +56,15 @@ def segment_arrays(recording: Recording) -> tuple[np.ndarray, np.ndarray, list[s
             np.asarray([s.end for s in segs], dtype=float), [s.label for s in segs])
 
 
+def visible_slice(starts: np.ndarray, ends: np.ndarray, x0: float, x1: float,
+                  ) -> tuple[int, int]:
+    """``(i0, i1)``: the segments ``i0 <= i < i1`` that overlap ``x0..x1`` (segments sorted
+    by time, not overlapping)."""
+    i0 = int(np.searchsorted(ends, x0, side="right"))
+    i1 = int(np.searchsorted(starts, x1, side="left"))
+    return i0, max(i0, i1)
+
+
 def channel_curves(
     preset: Preset, recording: Recording, channel: str, *, selected: str | None = None,
     offset: float = 0.0, preset_only: bool = False, with_rd: bool = True,

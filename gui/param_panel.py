@@ -13,6 +13,7 @@ import math
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from core.bounds import outside_text
 from core.params import PARAM_SPECS, VARIANTS, half_dominance_time
 from core.preset import check_value
 
@@ -81,15 +82,6 @@ def from_slider(name: str, pos: int, span: tuple[float, float]) -> float:
     if PARAM_SPECS[name].log_scale:
         return float(math.exp(math.log(lo) + frac * (math.log(hi) - math.log(lo))))
     return float(round(lo + frac * (hi - lo), 9))
-
-
-def outside_text(name: str, value: float, lower: float, upper: float) -> str:
-    """What the refinement does with a value outside its bounds ("" inside)."""
-    if lower <= value <= upper:
-        return ""
-    clipped = min(max(value, lower), upper)
-    return (f"{name} = {value:.4g} is outside its bounds [{lower:.4g}, {upper:.4g}]: the "
-            f"refinement starts from {clipped:.4g}, the value clipped into the bounds")
 
 
 OUTSIDE_STYLE = "QDoubleSpinBox { background: #ffd6d6; }"

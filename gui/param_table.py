@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from core.bounds import outside_text
 from core.preset import check_value
 
 from .commands import SetParam
 from .document import Document
-from .param_panel import PANEL_PARAMS, outside_text
+from .param_panel import PANEL_PARAMS
 
 OUTSIDE = QtGui.QColor(255, 200, 200)
 AT_BOUND = QtGui.QColor(255, 236, 179)

@@ -13,6 +13,8 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, MouseDragEvent
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from .curves import visible_slice
+
 # colours (colour-blind safe: dark grey data, blue model, orange selection, purple proposal)
 DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
 MODEL_PEN = pg.mkPen((0, 90, 181), width=2.2)
@@ -49,15 +51,6 @@ def quiet_axes(plot: pg.PlotItem) -> None:
     their units), which re-render the label on every range change."""
     for name in ("left", "bottom", "right", "top"):
         plot.getAxis(name).enableAutoSIPrefix(False)
-
-
-def visible_slice(starts: np.ndarray, ends: np.ndarray, x0: float, x1: float,
-                  ) -> tuple[int, int]:
-    """``(i0, i1)``: the segments ``i0 <= i < i1`` that overlap ``x0..x1`` (segments sorted
-    by time, not overlapping)."""
-    i0 = int(np.searchsorted(ends, x0, side="right"))
-    i1 = int(np.searchsorted(starts, x1, side="left"))
-    return i0, max(i0, i1)
 
 
 class SegmentBands(pg.GraphicsObject):

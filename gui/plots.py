@@ -13,6 +13,7 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
 from PySide6 import QtCore, QtWidgets
 
+from core.bounds import outside_text
 from core.params import CHANNELS
 from core.recording import Recording
 
@@ -22,7 +23,6 @@ from .cursor import CursorLines
 from .curves import ChannelCurves, align_offset, channel_curves, segment_arrays, segments_of
 from .document import ALL, Document
 from .navigation import TimeViewBox
-from .param_panel import outside_text
 from .plot_items import (
     DATA_PEN,
     DOM_PEN,

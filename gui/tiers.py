@@ -11,7 +11,7 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent
 from PySide6 import QtCore, QtGui
 
-from .plot_items import visible_slice
+from .curves import visible_slice
 
 TIER_EDGE = QtGui.QColor(30, 30, 30)
 TIER_TEXT = QtGui.QColor(20, 20, 20)
