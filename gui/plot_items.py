@@ -1,7 +1,7 @@
 """The drawn pieces of a channel plot: pens, the segmentation bands, the target crosses.
 
 :class:`SegmentBands` draws a plot's whole segmentation as one item; :class:`Target` is a
-``pg.TargetItem`` painted from a cached pixmap (a plot has one cross per segment).
+draggable cross in device pixels painted from a cached pixmap (a plot has one per segment).
 """
 
 from __future__ import annotations
@@ -11,7 +11,9 @@ from collections.abc import Callable
 import numpy as np
 import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, MouseDragEvent
-from PySide6 import QtCore, QtGui
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from .curves import visible_slice
 
 # colours (colour-blind safe: dark grey data, blue model, orange selection, purple proposal)
 DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
@@ -25,6 +27,8 @@ OVERLAY_MODEL_PEN = pg.mkPen((86, 180, 233, 200), width=1.6)
 REST_PEN = pg.mkPen((150, 150, 150, 120), width=1, style=QtCore.Qt.PenStyle.DashLine)
 TARGET_PEN = pg.mkPen((0, 90, 181), width=2.4)
 TARGET_SEL_PEN = pg.mkPen((230, 120, 0), width=3.0)
+TARGET_OUT_PEN = pg.mkPen((213, 0, 0), width=2.4)  # a target outside its bounds
+TARGET_OUT_SEL_PEN = pg.mkPen((213, 0, 0), width=3.4)
 TARGET_HOVER_PEN = pg.mkPen((200, 0, 120), width=3.0)
 CURSOR_PEN = pg.mkPen((200, 0, 0), width=1.5)
 BAND_A = QtGui.QColor(0, 0, 0, 0)
@@ -33,6 +37,20 @@ BAND_SEL = QtGui.QColor(255, 176, 0, 60)
 BAND_EDGE = QtGui.QColor(0, 0, 0, 60)
 LABEL_COLOUR = QtGui.QColor(60, 60, 60)
 LABEL_SEL_COLOUR = QtGui.QColor(170, 80, 0)
+
+
+def clip_to_view(item: pg.PlotDataItem) -> None:
+    """Draw only the visible part of a time curve, at most a few points per pixel (peaks
+    kept): a long recording zoomed out has far more samples than the plot has pixels."""
+    item.setClipToView(True)
+    item.setDownsampling(auto=True, method="peak")
+
+
+def quiet_axes(plot: pg.PlotItem) -> None:
+    """Axes that do no work a time plot does not show: no SI prefixes (the labels carry
+    their units), which re-render the label on every range change."""
+    for name in ("left", "bottom", "right", "top"):
+        plot.getAxis(name).enableAutoSIPrefix(False)
 
 
 class SegmentBands(pg.GraphicsObject):
@@ -55,8 +73,7 @@ class SegmentBands(pg.GraphicsObject):
         self._texts: list[QtGui.QStaticText] = []
         self._widths = np.zeros(0)
         self._ascent = QtGui.QFontMetricsF(self.font).ascent()
-        self._paths: dict[str, QtGui.QPainterPath] = {}
-        self._top, self._height = 0.0, 1.0
+        self._paths: dict[str, QtGui.QPainterPath] = {}  # built at unit height
         self.setZValue(-100)
 
     def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
@@ -92,27 +109,25 @@ class SegmentBands(pg.GraphicsObject):
         return QtCore.QRectF(x0, vr.top(), x1 - x0, vr.height())
 
     def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        # the paths are in data coordinates: only a new value range (top, height) rebuilds
-        # them (see _path), a zoom or pan in time reuses them
+        # the paths are built once at unit height and stretched to the value range when
+        # painted: neither a zoom in time nor a new value range rebuilds them
         self.prepareGeometryChange()
         self.update()
 
-    def _path(self, key: str, top: float, h: float) -> QtGui.QPainterPath:
-        if (top, h) != (self._top, self._height):
-            self._paths = {}
-            self._top, self._height = top, h
+    def _path(self, key: str) -> QtGui.QPainterPath:
+        """The edges, the odd bands or the selected bands, from y = 0 to 1."""
         path = self._paths.get(key)
         if path is None:
             path = QtGui.QPainterPath()
             if key == "edges":
                 for x in self.starts:
-                    path.moveTo(x, top)
-                    path.lineTo(x, top + h)
+                    path.moveTo(x, 0.0)
+                    path.lineTo(x, 1.0)
             else:
                 odd = np.arange(len(self.starts)) % 2 == 1
                 mask = self.selected if key == "sel" else odd & ~self.selected
                 for x0, x1 in zip(self.starts[mask], self.ends[mask], strict=True):
-                    path.addRect(QtCore.QRectF(x0, top, x1 - x0, h))
+                    path.addRect(QtCore.QRectF(x0, 0.0, x1 - x0, 1.0))
             self._paths[key] = path
         return path
 
@@ -123,29 +138,36 @@ class SegmentBands(pg.GraphicsObject):
         top, h = vr.top(), vr.height()
         edge = QtGui.QPen(BAND_EDGE)
         edge.setCosmetic(True)
-        p.setPen(edge)
-        if self.edges_only:
-            p.drawPath(self._path("edges", top, h))
-            return
-        p.fillPath(self._path("odd", top, h), BAND_B)
-        p.fillPath(self._path("sel", top, h), BAND_SEL)
-        p.drawPath(self._path("edges", top, h))
-        # labels in device coordinates so they keep their size whatever the zoom
         tr = p.transform()
-        xs = tr.m11() * self.starts + tr.m31()
-        xe = tr.m11() * self.ends + tr.m31()
+        p.save()
+        p.translate(0.0, top)
+        p.scale(1.0, h)
+        p.setPen(edge)
+        if not self.edges_only:
+            p.fillPath(self._path("odd"), BAND_B)
+            p.fillPath(self._path("sel"), BAND_SEL)
+        p.drawPath(self._path("edges"))
+        p.restore()
+        if self.edges_only:
+            return
+        # labels in device coordinates so they keep their size whatever the zoom
+        # only the segments in view: a zoomed-in long recording has thousands outside it
+        i0, i1 = visible_slice(self.starts, self.ends, vr.left(), vr.right())
+        xs = tr.m11() * self.starts[i0:i1] + tr.m31()
+        xe = tr.m11() * self.ends[i0:i1] + tr.m31()
         y_top = min(tr.map(QtCore.QPointF(0, top)).y(), tr.map(QtCore.QPointF(0, top + h)).y())
-        fits = np.nonzero(self._widths + 2 <= np.abs(xe - xs))[0]
+        fits = np.nonzero(self._widths[i0:i1] + 2 <= np.abs(xe - xs))[0]
         p.save()
         p.resetTransform()
         p.setFont(self.font)
         colour = None
-        for i in fits:
+        for j in fits:
+            i = i0 + j
             want = LABEL_SEL_COLOUR if self.selected[i] else LABEL_COLOUR
             if want is not colour:
                 p.setPen(want)
                 colour = want
-            p.drawStaticText(QtCore.QPointF(0.5 * (xs[i] + xe[i]) - 0.5 * self._widths[i],
+            p.drawStaticText(QtCore.QPointF(0.5 * (xs[j] + xe[j]) - 0.5 * self._widths[i],
                                             y_top + 2), self._texts[i])
         p.restore()
 
@@ -175,48 +197,105 @@ def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
     return pm
 
 
-class Target(pg.TargetItem):
+def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
+    """A cross's pen: red while its target lies outside its bounds (thicker when its phoneme
+    is selected), else the selection's orange or the model's blue."""
+    if outside:
+        return TARGET_OUT_SEL_PEN if selected else TARGET_OUT_PEN
+    return TARGET_SEL_PEN if selected else TARGET_PEN
+
+
+class Target(QtWidgets.QGraphicsObject):
     """A draggable target cross that also reports a press (to select its phoneme).
 
-    Painted from a cached pixmap: a plot has one cross per segment, and drawing each as an
-    antialiased path on every redraw costs more than the curves themselves.
+    Drawn in device pixels (it ignores the view's zoom) from a cached pixmap: a plot has one
+    cross per segment, and a ``pg.TargetItem`` recomputes its shape in Python on every frame
+    of a zoom or pan, which for a few hundred crosses costs more than the rest of the plot.
     """
 
     sigPressed = QtCore.Signal(object)
+    #: the cross moved (set or dragged)
+    sigPositionChanged = QtCore.Signal(object)
+    #: a drag ended
+    sigPositionChangeFinished = QtCore.Signal(object)
+
+    SIZE = 13  # px
 
     def __init__(self, index: int) -> None:
-        super().__init__(pos=(0, 0), size=13, symbol="x", pen=TARGET_PEN,
-                         hoverPen=TARGET_HOVER_PEN, brush=(0, 0, 0, 0),
-                         hoverBrush=(0, 0, 0, 0), movable=True)
+        super().__init__()
+        self.setFlag(QtWidgets.QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
         self.index = index
         self.describe: Callable[[int], str] | None = None  # index -> tooltip text
-        self.is_selected: bool | None = None  # drawn with the selection's pen
+        #: (selected, outside its bounds): what its pen shows (see :func:`target_pen`)
+        self.style: tuple[bool, bool] | None = None
+        self.pen = TARGET_PEN
+        self.currentPen = TARGET_PEN
+        self.movable = True
+        self.moving = False
+        self._hovering = False
+        self._offset = QtCore.QPointF()
+        half = self.SIZE / 2 + 4
+        self._rect = QtCore.QRectF(-half, -half, 2 * half, 2 * half)
         self.setZValue(50)
 
+    def setPen(self, pen: QtGui.QPen) -> None:  # noqa: N802 (pyqtgraph's name)
+        self.pen = pen
+        if not self._hovering:
+            self.currentPen = pen
+            self.update()
+
+    def setPos(self, *args: object) -> None:  # noqa: N802 (Qt API)
+        pos = QtCore.QPointF(*args)
+        if pos != self.pos():
+            super().setPos(pos)
+            self.sigPositionChanged.emit(self)
+
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        return self._rect
+
+    def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
+        pm = _cross_pixmap(self.currentPen, self.SIZE, ratio)
+        w = pm.width() / pm.devicePixelRatio()
+        p.drawPixmap(QtCore.QPointF(-w / 2, -w / 2), pm)
+
+    def _view_pos(self, scene_pos: QtCore.QPointF) -> QtCore.QPointF:
+        return self.parentItem().mapFromScene(scene_pos)
+
     def mouseDragEvent(self, ev: MouseDragEvent) -> None:  # noqa: N802 (pyqtgraph API)
-        if ev.isStart() and ev.button() == QtCore.Qt.MouseButton.LeftButton:
+        left = ev.button() == QtCore.Qt.MouseButton.LeftButton
+        if ev.isStart() and left:
             self.sigPressed.emit(self)
-        super().mouseDragEvent(ev)
+        if not self.movable or not left:
+            return
+        ev.accept()
+        if ev.isStart():
+            self._offset = self.pos() - self._view_pos(ev.buttonDownScenePos())
+            self.moving = True
+        if not self.moving:
+            return
+        self.setPos(self._offset + self._view_pos(ev.scenePos()))
+        if ev.isFinish():
+            self.moving = False
+            self.sigPositionChangeFinished.emit(self)
 
     def mouseClickEvent(self, ev: MouseClickEvent) -> None:  # noqa: N802 (pyqtgraph API)
         if ev.button() == QtCore.Qt.MouseButton.LeftButton and not self.moving:
             ev.accept()
             self.sigPressed.emit(self)
-            return
-        super().mouseClickEvent(ev)
-
-    def paint(self, p: QtGui.QPainter, *args: object) -> None:
-        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
-        pm = _cross_pixmap(self.currentPen, int(self.scale), ratio)
-        centre = p.transform().map(QtCore.QPointF(0.0, 0.0))
-        w = pm.width() / pm.devicePixelRatio()
-        p.save()
-        p.resetTransform()
-        p.drawPixmap(QtCore.QPointF(centre.x() - w / 2, centre.y() - w / 2), pm)
-        p.restore()
+        elif ev.button() == QtCore.Qt.MouseButton.RightButton and self.moving:
+            ev.accept()  # a right click ends the drag where it is
+            self.moving = False
+            self.sigPositionChanged.emit(self)
+            self.sigPositionChangeFinished.emit(self)
 
     def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
-        super().hoverEvent(ev)
+        hover = (self.movable and not ev.isExit()
+                 and ev.acceptDrags(QtCore.Qt.MouseButton.LeftButton))
+        if hover is not self._hovering:
+            self._hovering = hover
+            self.currentPen = TARGET_HOVER_PEN if hover else self.pen
+            self.update()
         if not ev.isExit() and self.describe is not None:
             self.setToolTip(self.describe(self.index))
 
@@ -248,6 +327,7 @@ _KEY = (
     ("#005ab5", "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
     ("#005ab5", "\u2716 target (drag it)"),
     ("#e68c00", "\u2716 \u2504 selected phoneme"),
+    ("#d50000", "\u2716 target outside its bounds"),
     ("#aa3377", "\u254c refinement proposal"),
     ("#56b4e9", "\u2501 overlaid recording"),
     ("#969696", "- - rest"),

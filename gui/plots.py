@@ -2,7 +2,7 @@
 
 Each plot keeps one item per kind of curve and updates it with ``setData``: all the
 dominance curves of a plot are one ``PlotDataItem`` with NaN separators (``connect="finite"``),
-the segmentation is one :class:`SegmentBands` item, targets are ``pg.TargetItem``. Only the
+the segmentation is one :class:`SegmentBands` item, targets are :class:`Target` crosses. Only the
 plot of the channel that changed is redrawn.
 """
 
@@ -13,6 +13,7 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
 from PySide6 import QtCore, QtWidgets
 
+from core.bounds import outside_text
 from core.params import CHANNELS
 from core.recording import Recording
 
@@ -32,11 +33,12 @@ from .plot_items import (
     RD_PEN,
     REST_PEN,
     SEL_PEN,
-    TARGET_PEN,
-    TARGET_SEL_PEN,
     EdgeMarkers,
     SegmentBands,
     Target,
+    clip_to_view,
+    quiet_axes,
+    target_pen,
 )
 
 #: more segments than this in view: the target crosses are hidden until you zoom in
@@ -64,6 +66,7 @@ class ChannelPlot(QtCore.QObject):
         self.plot.getAxis("left").setWidth(58)
         self.plot.getAxis("left").setToolTip(CHANNELS.get(channel, channel))
         self.plot.hideButtons()
+        quiet_axes(self.plot)
         self.bands = SegmentBands()
         self.plot.addItem(self.bands, ignoreBounds=True)
         self.rest_line = pg.InfiniteLine(angle=0, pen=REST_PEN, movable=False)
@@ -83,6 +86,7 @@ class ChannelPlot(QtCore.QObject):
         for item in (self.observed, self.model, self.proposal):
             self.plot.addItem(item)
             item.setZValue(10)
+            clip_to_view(item)
         self.proposal.setZValue(12)
         # the recorded curve and the bands change only with the recording or the view: pixmaps
         cache = QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache
@@ -93,9 +97,12 @@ class ChannelPlot(QtCore.QObject):
         self.edges = EdgeMarkers()  # targets above or below the visible range
         self.plot.addItem(self.edges, ignoreBounds=True)
         self.plot.sigYRangeChanged.connect(lambda *_: self._mark_edges())
-        self.plot.sigXRangeChanged.connect(lambda *_: self._thin_targets())
-        self._crowded = False
+        self.plot.sigXRangeChanged.connect(lambda *_: self._sync_targets())
+        #: one cross per segment, in the scene only near the view (see _sync_targets)
         self.targets: list[Target] = []
+        self._n_targets = 0
+        self._outside: list[str] = []  # per cross: why its target is outside its bounds
+        self._in_scene: set[int] = set()
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
         self._placed: tuple[np.ndarray, np.ndarray] | None = None
@@ -104,6 +111,7 @@ class ChannelPlot(QtCore.QObject):
         self.show_dominance = True
         self.show_rd = False
         self.rd.setVisible(False)
+        doc.boundChanged.connect(self._on_bound_changed)
 
     # -- drawing ------------------------------------------------------------------------
     def redraw(self, structure: bool = False) -> None:
@@ -160,6 +168,7 @@ class ChannelPlot(QtCore.QObject):
             for item in (d, m):
                 item.setZValue(5)
                 self.plot.addItem(item)
+                clip_to_view(item)
             self.overlay_items.append((d, m))
         for k, (d, m) in enumerate(self.overlay_items):
             if k >= len(others):
@@ -206,16 +215,39 @@ class ChannelPlot(QtCore.QObject):
             t.sigPositionChangeFinished.connect(self._on_target_finished)
             t.sigPressed.connect(self._on_target_pressed)
             t.movable = not self.doc.locked
-            self.plot.addItem(t, ignoreBounds=True)
             self.targets.append(t)
-        for k, t in enumerate(self.targets):
-            t.setVisible(k < n and self.show_targets and not self._crowded)
+        self._n_targets = n
+        self._sync_targets()
+
+    def _sync_targets(self) -> None:
+        """Only the crosses in view are in the scene (with a margin of a tenth of the view
+        each side, so a pan adds a few at a time), none while more than MAX_TARGETS_SHOWN are
+        in view: every cross in the scene costs on every frame of a zoom or pan, shown or
+        not."""
+        c = self.curves
+        n = self._n_targets
+        want: set[int] = set()
+        if c is not None and n and self.show_targets:
+            t_i = c.t_i[:n]
+            (x0, x1), _ = self.plot.getViewBox().viewRange()
+            crowded = int(np.count_nonzero((t_i >= x0) & (t_i <= x1))) > MAX_TARGETS_SHOWN
+            if not crowded:
+                m = 0.1 * (x1 - x0)
+                want = set(np.nonzero((t_i >= x0 - m) & (t_i <= x1 + m))[0].tolist())
+        want |= {k for k in self._in_scene if k < n and self.targets[k].moving}
+        for k in self._in_scene - want:
+            self.plot.removeItem(self.targets[k])
+        for k in sorted(want - self._in_scene):
+            self.plot.addItem(self.targets[k], ignoreBounds=True)
+        self._in_scene = want
 
     def _place_targets(self, c: ChannelCurves) -> None:
         """Move (and recolour) only the crosses whose target changed."""
         n = len(c.t_i)
         self._set_target_count(n)
         sel = self.doc.phoneme
+        why = {ph: self.outside_bounds(ph) for ph in set(c.phonemes)}
+        self._outside = [why[ph] for ph in c.phonemes]
         prev = self._placed
         same = prev is not None and len(prev[0]) == n
         for k in range(n):
@@ -223,24 +255,27 @@ class ChannelPlot(QtCore.QObject):
             x, y = float(c.t_i[k]), float(c.targets[k])
             if not t.moving and not (same and prev[0][k] == x and prev[1][k] == y):
                 t.setPos(x, y)
-            is_sel = c.phonemes[k] == sel
-            if t.is_selected is not is_sel:
-                t.setPen(TARGET_SEL_PEN if is_sel else TARGET_PEN)
-                t.is_selected = is_sel
+            style = (c.phonemes[k] == sel, bool(why[c.phonemes[k]]))
+            if t.style != style:
+                t.setPen(target_pen(*style))
+                t.style = style
         self._placed = (c.t_i.copy(), c.targets.copy())
         self._mark_edges()
 
-    def _thin_targets(self) -> None:
-        """No crosses while more than MAX_TARGETS_SHOWN are in view (thousands slow zooming)."""
-        c = self.curves
-        if c is None or not len(c.t_i):
-            return
-        (x0, x1), _ = self.plot.getViewBox().viewRange()
-        crowded = int(np.count_nonzero((c.t_i >= x0) & (c.t_i <= x1))) > MAX_TARGETS_SHOWN
-        if crowded != self._crowded:
-            self._crowded = crowded
-            for k, t in enumerate(self.targets):
-                t.setVisible(self.show_targets and not crowded and k < len(c.t_i))
+    def outside_bounds(self, phoneme: str) -> str:
+        """Why ``phoneme``'s target on this channel (T, dt) lies outside its bounds, "" when
+        inside: the value box's check (:func:`outside_text`)."""
+        doc = self.doc
+        why = []
+        for name in ("T", "dt"):
+            b = doc.bound(phoneme, self.channel, name)
+            why.append(outside_text(name, doc.value(phoneme, self.channel, name),
+                                    b.lower, b.upper))
+        return "\n".join(w for w in why if w)
+
+    def _on_bound_changed(self, phoneme: str, channel: str, name: str) -> None:
+        if self.curves is not None and name in ("T", "dt"):
+            self._place_targets(self.curves)
 
     def _mark_edges(self) -> None:
         if self._placed is None or not self.show_targets:
@@ -252,9 +287,10 @@ class ChannelPlot(QtCore.QObject):
         c = self.curves
         if c is None or k >= len(c.t_i):
             return ""
+        why = self._outside[k] if k < len(self._outside) else ""
         return (f"{c.phonemes[k]} on {self.channel}: T = {c.targets[k] - c.rest:+.2f} mm from "
                 f"rest, at {c.t_i[k]:.3f} s.\nDrag to move the target (vertical: T, "
-                f"horizontal: dt within the segment).")
+                f"horizontal: dt within the segment).") + (f"\n{why}" if why else "")
 
     def reset_view(self) -> None:
         """The whole recording; the value range follows the data and the model shown."""
@@ -270,9 +306,7 @@ class ChannelPlot(QtCore.QObject):
         self.dominance.setVisible(dominance)
         self.selected_dom.setVisible(dominance)
         self.rd.setVisible(rd)
-        n = 0 if self.curves is None else len(self.curves.t_i)
-        for k, t in enumerate(self.targets):
-            t.setVisible(targets and k < n and not self._crowded)
+        self._sync_targets()
         self.redraw()
 
     # -- target dragging ------------------------------------------------------------------
@@ -364,9 +398,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
             else:
                 cp.plot.setXLink(first)
             last = k == len(chans) - 1
-            cp.plot.getAxis("bottom").setStyle(showValues=last)
-            if last:
+            if last:  # one time axis, under the stack (the others cost every frame)
                 cp.plot.setLabel("bottom", "time (s)")
+            else:
+                cp.plot.hideAxis("bottom")
             cp.targetPressed.connect(self._on_target_pressed)
             cp.targetDragged.connect(self._on_target_dragged)
             cp.targetReleased.connect(self._on_target_released)
