@@ -188,6 +188,11 @@ def report(results, times, channels) -> None:
                 verdict.setdefault(name, []).append(
                     (ch, _mean(ratio), max(ratio), _mean(adapted),
                      _mean([e.corr for _, _, e in rows])))
+    items = [(e.rmse_mm / seed[(f, n, c)].rmse_mm, f, n, c, seed[(f, n, c)].rmse_mm, e.rmse_mm)
+             for f, n, c, e in results["selected"]]
+    print("\nthe selected fit's worst held-out items against the seed (raw RMSE, mm):")
+    for ratio, f, n, c, a, b in sorted(items, reverse=True)[:3]:
+        print(f"  {f}, {n} {c}: {a:.2f} -> {b:.2f} ({100 * (ratio - 1):+.0f} %)")
     print("\nrefinement time per fold: " + ", ".join(
         f"{k} {_mean(v):.1f} s (max {max(v):.1f} s)" for k, v in times.items() if v))
     print()

@@ -103,7 +103,12 @@ def make_session(preset: Preset, recordings: list[Path], path: Path) -> Session:
         s.add_recording(rec)
     for ch, (lo, hi) in T_RANGE.items():
         s.set_bound(WILDCARD, ch, "T", ParamBound(lo, hi, True, None))
-    s.set_bound("#", WILDCARD, "T", ParamBound(-60, 60, False, None))
+    # the rest target is fitted too, within +-10 mm: a recording's rest value is the median
+    # of its pauses, where the lips are not at one place (open before an utterance, closed
+    # after it), and with an offset per recording taking the common level, the rest target
+    # is what sets pauses apart from speech. bench/generalise.py, held out: +1.7 % against
+    # the seed with it free, -1.6 % (one part 42 % worse) with it fixed at the rest value
+    s.set_bound("#", WILDCARD, "T", ParamBound(-10, 10, True, None))
     # targets need not sit at the segment's midpoint (a sentence's contexts are asymmetric):
     # the offset is free within +-50 ms (the trust box); the model keeps it inside the segment
     s.set_bound(WILDCARD, WILDCARD, "dt", ParamBound(-0.5, 0.5, True, 0.05))

@@ -228,11 +228,11 @@ def test_bound_lookup_falls_back_through_wildcards_to_the_defaults():
     assert not Session.from_json(s.to_json()).bound("#", "LO", "T").free
 
 
-def test_the_demo_keeps_the_rest_target_fixed():
+def test_the_demos_rest_target_bound_wins_over_the_channel_ranges():
     demo = Session.load(SESSIONS / "demo.json")
     for ch in ("LO", "LLO", "LW", "JO"):
-        assert not demo.bound("#", ch, "T").free, ch
-        assert demo.bound("AA", ch, "T").free, ch
+        assert demo.bound("#", ch, "T") == ParamBound(-10, 10, True, None), ch
+        assert demo.bound("AA", ch, "T") == demo.bound("*", ch, "T") != demo.bound("#", ch, "T")
 
 
 # -- recordings --------------------------------------------------------------------------------
