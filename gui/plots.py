@@ -2,8 +2,8 @@
 
 Each plot keeps one item per kind of curve and updates it with ``setData``: all the
 dominance curves of a plot are one ``PlotDataItem`` with NaN separators (``connect="finite"``),
-the segmentation is one :class:`SegmentBands` item, targets are :class:`Target` crosses. Only the
-plot of the channel that changed is redrawn.
+the segmentation is one :class:`SegmentBands` item, targets are :class:`Target` crosses (kept
+by :class:`gui.targets.TargetCrosses`). Only the plot of the channel that changed is redrawn.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
 from PySide6 import QtCore, QtWidgets
 
-from core.bounds import outside_text
 from core.params import CHANNELS
 from core.recording import Recording
 
@@ -33,27 +32,16 @@ from .plot_items import (
     RD_PEN,
     REST_PEN,
     SEL_PEN,
-    EdgeMarkers,
     SegmentBands,
     Target,
     clip_to_view,
     quiet_axes,
-    target_pen,
 )
-
-#: more segments than this in view: the target crosses are hidden until you zoom in
-MAX_TARGETS_SHOWN = 150
+from .targets import TargetCrosses
 
 
 class ChannelPlot(QtCore.QObject):
     """One channel's plot of the current recording (and its overlays)."""
-
-    #: (channel, segment index, T, dt) while a target is dragged
-    targetDragged = QtCore.Signal(str, int, float, float)
-    #: (channel, segment index) when a target drag ends
-    targetReleased = QtCore.Signal(str, int)
-    #: (channel, segment index) a target was pressed or clicked
-    targetPressed = QtCore.Signal(str, int)
 
     def __init__(self, doc: Document, channel: str) -> None:
         super().__init__()
@@ -93,25 +81,17 @@ class ChannelPlot(QtCore.QObject):
         self.observed.curve.setCacheMode(cache)
         self.bands.setCacheMode(cache)
         self.plot.getViewBox().fit_items = [self.observed, self.model]
-        self._dragging = False
-        self.edges = EdgeMarkers()  # targets above or below the visible range
-        self.plot.addItem(self.edges, ignoreBounds=True)
-        self.plot.sigYRangeChanged.connect(lambda *_: self._mark_edges())
-        self.plot.sigXRangeChanged.connect(lambda *_: self._sync_targets())
-        #: one cross per segment, in the scene only near the view (see _sync_targets)
-        self.targets: list[Target] = []
-        self._n_targets = 0
-        self._outside: list[str] = []  # per cross: why its target is outside its bounds
-        self._in_scene: set[int] = set()
+        self.crosses = TargetCrosses(doc, channel, self.plot)
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
-        self._placed: tuple[np.ndarray, np.ndarray] | None = None
-        self._updating = False
-        self.show_targets = True
         self.show_dominance = True
         self.show_rd = False
         self.rd.setVisible(False)
-        doc.boundChanged.connect(self._on_bound_changed)
+
+    @property
+    def targets(self) -> list[Target]:
+        """The target crosses, one per segment (:class:`TargetCrosses`)."""
+        return self.crosses.targets
 
     # -- drawing ------------------------------------------------------------------------
     def redraw(self, structure: bool = False) -> None:
@@ -119,39 +99,35 @@ class ChannelPlot(QtCore.QObject):
         segmentation, the overlays and the view range."""
         doc = self.doc
         rec = doc.recording
-        self._updating = True
-        try:
-            if rec is None:
-                for item in (self.observed, self.model, self.dominance, self.rd,
-                             self.selected_dom, self.proposal):
-                    item.setData([], [])
-                self.bands.set_segments(np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
-                self._set_target_count(0)
-                return
-            c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme,
-                               with_rd=self.show_rd)
-            self.curves = c
-            if structure:
-                if c.observed is not None:
-                    self.observed.setData(c.times, c.observed)
-                else:
-                    self.observed.setData([], [])
-            self.model.setData(c.times, c.model)
-            if not structure and not self._dragging:
-                self.plot.getViewBox().keep_in_view()
-            if self.show_dominance:
-                self.dominance.setData(c.dom_x, c.dom_y)
-                self.selected_dom.setData(c.sel_x, c.sel_y)
-            if self.show_rd:
-                self.rd.setData(c.dom_x, c.rd_y)
-            self.rest_line.setValue(c.rest)
-            self._place_targets(c)
-            if structure:
-                self._draw_structure(rec, c)
-            if structure or doc.proposal_preset is not None:
-                self.redraw_proposal()
-        finally:
-            self._updating = False
+        if rec is None:
+            for item in (self.observed, self.model, self.dominance, self.rd,
+                         self.selected_dom, self.proposal):
+                item.setData([], [])
+            self.bands.set_segments(np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
+            self.crosses.set_count(0)
+            return
+        c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme,
+                           with_rd=self.show_rd)
+        self.curves = c
+        if structure:
+            if c.observed is not None:
+                self.observed.setData(c.times, c.observed)
+            else:
+                self.observed.setData([], [])
+        self.model.setData(c.times, c.model)
+        if not structure and not self.crosses.dragging:
+            self.plot.getViewBox().keep_in_view()
+        if self.show_dominance:
+            self.dominance.setData(c.dom_x, c.dom_y)
+            self.selected_dom.setData(c.sel_x, c.sel_y)
+        if self.show_rd:
+            self.rd.setData(c.dom_x, c.rd_y)
+        self.rest_line.setValue(c.rest)
+        self.crosses.place(c)
+        if structure:
+            self._draw_structure(rec, c)
+        if structure or doc.proposal_preset is not None:
+            self.redraw_proposal()
 
     def _draw_structure(self, rec: Recording, c: ChannelCurves) -> None:
         self.bands.set_segments(*segment_arrays(rec), self._selected_mask(c))
@@ -207,91 +183,6 @@ class ChannelPlot(QtCore.QObject):
         self.bands.set_selected(mask)
         self.redraw()
 
-    def _set_target_count(self, n: int) -> None:
-        while len(self.targets) < n:
-            t = Target(len(self.targets))
-            t.describe = self.describe_target
-            t.sigPositionChanged.connect(self._on_target_moved)
-            t.sigPositionChangeFinished.connect(self._on_target_finished)
-            t.sigPressed.connect(self._on_target_pressed)
-            t.movable = not self.doc.locked
-            self.targets.append(t)
-        self._n_targets = n
-        self._sync_targets()
-
-    def _sync_targets(self) -> None:
-        """Only the crosses in view are in the scene (with a margin of a tenth of the view
-        each side, so a pan adds a few at a time), none while more than MAX_TARGETS_SHOWN are
-        in view: every cross in the scene costs on every frame of a zoom or pan, shown or
-        not."""
-        c = self.curves
-        n = self._n_targets
-        want: set[int] = set()
-        if c is not None and n and self.show_targets:
-            t_i = c.t_i[:n]
-            (x0, x1), _ = self.plot.getViewBox().viewRange()
-            crowded = int(np.count_nonzero((t_i >= x0) & (t_i <= x1))) > MAX_TARGETS_SHOWN
-            if not crowded:
-                m = 0.1 * (x1 - x0)
-                want = set(np.nonzero((t_i >= x0 - m) & (t_i <= x1 + m))[0].tolist())
-        want |= {k for k in self._in_scene if k < n and self.targets[k].moving}
-        for k in self._in_scene - want:
-            self.plot.removeItem(self.targets[k])
-        for k in sorted(want - self._in_scene):
-            self.plot.addItem(self.targets[k], ignoreBounds=True)
-        self._in_scene = want
-
-    def _place_targets(self, c: ChannelCurves) -> None:
-        """Move (and recolour) only the crosses whose target changed."""
-        n = len(c.t_i)
-        self._set_target_count(n)
-        sel = self.doc.phoneme
-        why = {ph: self.outside_bounds(ph) for ph in set(c.phonemes)}
-        self._outside = [why[ph] for ph in c.phonemes]
-        prev = self._placed
-        same = prev is not None and len(prev[0]) == n
-        for k in range(n):
-            t = self.targets[k]
-            x, y = float(c.t_i[k]), float(c.targets[k])
-            if not t.moving and not (same and prev[0][k] == x and prev[1][k] == y):
-                t.setPos(x, y)
-            style = (c.phonemes[k] == sel, bool(why[c.phonemes[k]]))
-            if t.style != style:
-                t.setPen(target_pen(*style))
-                t.style = style
-        self._placed = (c.t_i.copy(), c.targets.copy())
-        self._mark_edges()
-
-    def outside_bounds(self, phoneme: str) -> str:
-        """Why ``phoneme``'s target on this channel (T, dt) lies outside its bounds, "" when
-        inside: the value box's check (:func:`outside_text`)."""
-        doc = self.doc
-        why = []
-        for name in ("T", "dt"):
-            b = doc.bound(phoneme, self.channel, name)
-            why.append(outside_text(name, doc.value(phoneme, self.channel, name),
-                                    b.lower, b.upper))
-        return "\n".join(w for w in why if w)
-
-    def _on_bound_changed(self, phoneme: str, channel: str, name: str) -> None:
-        if self.curves is not None and name in ("T", "dt"):
-            self._place_targets(self.curves)
-
-    def _mark_edges(self) -> None:
-        if self._placed is None or not self.show_targets:
-            self.edges.set_points(np.zeros(0), np.zeros(0), (0.0, 1.0))
-            return
-        self.edges.set_points(*self._placed, self.plot.getViewBox().viewRange()[1])
-
-    def describe_target(self, k: int) -> str:
-        c = self.curves
-        if c is None or k >= len(c.t_i):
-            return ""
-        why = self._outside[k] if k < len(self._outside) else ""
-        return (f"{c.phonemes[k]} on {self.channel}: T = {c.targets[k] - c.rest:+.2f} mm from "
-                f"rest, at {c.t_i[k]:.3f} s.\nDrag to move the target (vertical: T, "
-                f"horizontal: dt within the segment).") + (f"\n{why}" if why else "")
-
     def reset_view(self) -> None:
         """The whole recording; the value range follows the data and the model shown."""
         rec = self.doc.recording
@@ -302,42 +193,12 @@ class ChannelPlot(QtCore.QObject):
         vb.fit_y()
 
     def set_visibility(self, targets: bool, dominance: bool, rd: bool) -> None:
-        self.show_targets, self.show_dominance, self.show_rd = targets, dominance, rd
+        self.show_dominance, self.show_rd = dominance, rd
         self.dominance.setVisible(dominance)
         self.selected_dom.setVisible(dominance)
         self.rd.setVisible(rd)
-        self._sync_targets()
+        self.crosses.set_shown(targets)
         self.redraw()
-
-    # -- target dragging ------------------------------------------------------------------
-    def segment_bounds(self, index: int) -> tuple[float, float]:
-        seg = segments_of(self.doc.recording)[index]
-        return float(seg.start), float(seg.end)
-
-    def _on_target_moved(self, item: Target) -> None:
-        if self._updating or not item.moving or self.curves is None:
-            return
-        start, end = self.segment_bounds(item.index)
-        pos = item.pos()
-        x = min(max(pos.x(), start), end)
-        if x != pos.x():
-            self._updating = True
-            try:
-                item.setPos(x, pos.y())
-            finally:
-                self._updating = False
-        T = float(pos.y() - self.curves.rest)
-        dt = float(x - 0.5 * (start + end))
-        self.targetDragged.emit(self.channel, item.index, T, dt)
-
-    def _on_target_pressed(self, item: Target) -> None:
-        self._dragging = True  # the value range holds still under the mouse
-        self.targetPressed.emit(self.channel, item.index)
-
-    def _on_target_finished(self, item: Target) -> None:
-        self.targetReleased.emit(self.channel, item.index)
-        self._dragging = False
-        self.plot.getViewBox().keep_in_view()
 
 
 class PlotStack(pg.GraphicsLayoutWidget):
@@ -402,9 +263,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
                 cp.plot.setLabel("bottom", "time (s)")
             else:
                 cp.plot.hideAxis("bottom")
-            cp.targetPressed.connect(self._on_target_pressed)
-            cp.targetDragged.connect(self._on_target_dragged)
-            cp.targetReleased.connect(self._on_target_released)
+            cp.crosses.pressed.connect(self._on_target_pressed)
+            cp.crosses.dragged.connect(self._on_target_dragged)
+            cp.crosses.released.connect(self._on_target_released)
             self.plots[ch] = cp
             cp.redraw(structure=True)
         shown = [cp.plot for cp in self.plots.values()]
@@ -420,8 +281,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
     def on_lock(self, locked: bool) -> None:
         """No target can be dragged while a refinement runs on the values."""
         for cp in self.plots.values():
-            for t in cp.targets:
-                t.movable = not locked
+            cp.crosses.set_movable(not locked)
 
     def _title(self) -> str:
         rec = self.doc.recording

@@ -191,10 +191,10 @@ def test_target_outside_its_bounds_is_marked_on_its_cross_too(qtbot):
     for k in ks:  # ... and so is every cross of the phoneme on the channel, in red
         assert cp.targets[k].pen.color() == TARGET_OUT_SEL_PEN.color()
         assert cp.targets[k].pen.widthF() == TARGET_OUT_SEL_PEN.widthF()
-        assert "outside its bounds" in cp.describe_target(k)
-        assert f"[{b.lower:.4g}, {b.upper:.4g}]" in cp.describe_target(k)
+        assert "outside its bounds" in cp.crosses.describe(k)
+        assert f"[{b.lower:.4g}, {b.upper:.4g}]" in cp.crosses.describe(k)
     assert cp.targets[other].pen.color() != TARGET_OUT_SEL_PEN.color()
-    assert "outside" not in cp.describe_target(other)
+    assert "outside" not in cp.crosses.describe(other)
     # back inside: unmarked
     spin.selectAll()
     qtbot.keyClicks(spin, f"{inside:g}")
@@ -203,7 +203,7 @@ def test_target_outside_its_bounds_is_marked_on_its_cross_too(qtbot):
     assert not spin.styleSheet()
     for k in ks:
         assert cp.targets[k].pen.color() == TARGET_SEL_PEN.color()
-        assert "outside" not in cp.describe_target(k)
+        assert "outside" not in cp.crosses.describe(k)
     # widening the bound over the value unmarks it too
     doc.undo_stack.undo()
     assert cp.targets[ks[0]].pen.color() == TARGET_OUT_SEL_PEN.color()
