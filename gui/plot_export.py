@@ -1,6 +1,7 @@
 """Export of the plots as a figure a journal can use: drawn with matplotlib from the same
 curves as the window (:mod:`gui.curves`, the model in :mod:`core.model`), as vector SVG or
-PDF (clipped to their axes, with axes, units and a legend) or as PNG.
+PDF (clipped to their axes, with axes, units and a legend) or as PNG. A target outside its
+bounds is red, as in the window (the same check, :func:`gui.targets.outside_bounds`).
 
 Only the span and the channels shown in the window are drawn.
 """
@@ -15,9 +16,13 @@ from core.params import CHANNELS
 
 from .curves import channel_curves, segments_of
 from .document import Document
+from .plot_items import TARGET_OUT_PEN
+from .targets import outside_bounds
 
 FORMATS = {".svg": "svg", ".pdf": "pdf", ".png": "png"}
 DATA, MODEL, PROPOSAL, SELECTED = "#282828", "#005ab5", "#aa3377", "#e68c00"
+#: a target outside its bounds: the window's red
+OUTSIDE = TARGET_OUT_PEN.color().name()
 
 
 def export_figure(doc: Document, path: str | Path, channels: list[str],
@@ -55,12 +60,18 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
             ax.plot(c.times, c.observed, color=DATA, lw=1.0, label="recorded")
         ax.plot(c.times, c.model, color=MODEL, lw=1.4, label="model (F + rest)")
         sel = np.asarray([ph == doc.phoneme for ph in c.phonemes], dtype=bool)
+        why = {ph: outside_bounds(doc, ph, ch) for ph in set(c.phonemes)}
+        out = np.asarray([bool(why[ph]) for ph in c.phonemes], dtype=bool)
         if len(c.t_i):
-            ax.plot(c.t_i[~sel], c.targets[~sel], "x", color=MODEL, ms=5, mew=1.2,
-                    label="targets")
-            if sel.any():
-                ax.plot(c.t_i[sel], c.targets[sel], "x", color=SELECTED, ms=6, mew=1.5,
-                        label=f"targets of {doc.phoneme}")
+            ax.plot(c.t_i[~sel & ~out], c.targets[~sel & ~out], "x", color=MODEL, ms=5,
+                    mew=1.2, label="targets")
+            for mask, colour, ms, mew, label in (
+                    (sel & ~out, SELECTED, 6, 1.5, f"targets of {doc.phoneme}"),
+                    (~sel & out, OUTSIDE, 5, 1.2, "targets outside their bounds"),
+                    (sel & out, OUTSIDE, 6, 1.5, "targets outside their bounds")):
+                if mask.any():
+                    ax.plot(c.t_i[mask], c.targets[mask], "x", color=colour, ms=ms, mew=mew,
+                            label=label)
         if doc.proposal_preset is not None:
             pc = channel_curves(doc.proposal_preset, rec, ch, preset_only=True)
             ax.plot(pc.times, pc.model, color=PROPOSAL, lw=1.3, ls="--",
@@ -77,7 +88,11 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
         ax.tick_params(labelsize=7)
     axes[-1].set_xlim(x0, x1)
     axes[-1].set_xlabel("time (s)", fontsize=8)
-    handles, labels = axes[0].get_legend_handles_labels()
+    legend: dict[str, object] = {}  # every entry once, whichever channel has it
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            legend.setdefault(label, handle)
+    labels, handles = list(legend), list(legend.values())
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7,
                frameon=False, bbox_to_anchor=(0.5, 0.0))
     fig.suptitle(rec.path.name, fontsize=9)

@@ -238,10 +238,25 @@ def test_load_warnings_show_on_the_recording(qtbot):
 
 
 def test_plot_export_is_a_vector_figure_with_a_legend(qtbot, tmp_path):
+    from gui.plot_export import OUTSIDE
+    from gui.plot_items import TARGET_OUT_PEN
+
     win = make_window(qtbot)
     assert win.files.export_plot(tmp_path / "plot.svg")
     svg = (tmp_path / "plot.svg").read_text()
     assert "<image" not in svg and "clip-path" in svg and "recorded" in svg
+    assert OUTSIDE == TARGET_OUT_PEN.color().name()
+    assert OUTSIDE not in svg and "outside their bounds" not in svg
+    # a target pushed outside its bounds is red in the figure, as its cross in the window
+    doc = win.doc
+    b = doc.bound(doc.phoneme, doc.channel, "T")
+    win.panel.push_value("T", b.upper + 5.0, None)
+    cp = win.plots.plots[doc.channel]
+    k = cp.curves.phonemes.index(doc.phoneme)
+    assert cp.targets[k].pen.color().name() == OUTSIDE
+    assert win.files.export_plot(tmp_path / "outside.svg")
+    svg = (tmp_path / "outside.svg").read_text()
+    assert f"stroke: {OUTSIDE}" in svg and "targets outside their bounds" in svg
     assert win.files.export_plot(tmp_path / "plot.pdf")
     assert (tmp_path / "plot.pdf").read_bytes()[:5] == b"%PDF-"
     assert win.files.export_plot(tmp_path / "plot.png")
