@@ -19,7 +19,7 @@ from core.params import CHANNELS
 from core.timings import PHONES_FORMAT
 
 from .curves import data_at, model_at, segments_of
-from .document import Document
+from .document import ALL, Document
 
 #: the mouth opening's fill, the same in both columns (tests look for it)
 OPENING_COLOR = QtGui.QColor(70, 16, 24)
@@ -27,13 +27,18 @@ OPENING_COLOR = QtGui.QColor(70, 16, 24)
 MODEL_COLORS = (QtGui.QColor(0, 90, 181), QtGui.QColor(158, 202, 240))
 DATA_COLORS = (QtGui.QColor(40, 40, 40), QtGui.QColor(200, 200, 200))
 COLUMNS = ("model", "recorded")
+#: the preview follows value changes (a slider drag) at most this often (ms); the cursor
+#: (scrubbing, playback) it follows at once
+REDRAW_MS = 30
+
 #: what each view shows (mm, x and y ranges)
 FRONTAL_RANGE = ((-36.0, 36.0), (-22.0, 22.0))
 PROFILE_RANGE = ((-8.0, 20.0), (-40.0, 35.0))
 
 
 def _polygon(points: np.ndarray) -> QtGui.QPolygonF:
-    return QtGui.QPolygonF([QtCore.QPointF(float(x), float(y)) for x, y in points])
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    return pg.functions.arrayToQPolygonF(pts[:, 0], pts[:, 1])
 
 
 def _path(points: np.ndarray) -> QtGui.QPainterPath:
@@ -134,7 +139,15 @@ class MouthPreview(QtWidgets.QWidget):
         lay.addWidget(self.note)
         self.slider.valueChanged.connect(lambda ms: self.doc.set_cursor(ms / 1000.0))
         doc.cursorMoved.connect(self._on_cursor)
-        doc.changed.connect(lambda _ph, _ch: self.redraw())
+        #: the model's values at the cursor, and for what (recording, time, preset) they are
+        self._model: dict[str, float] = {}
+        self._model_for: tuple | None = None
+        self._data_for: tuple | None = None
+        self._pending = QtCore.QTimer(self)
+        self._pending.setSingleShot(True)
+        self._pending.setInterval(REDRAW_MS)
+        self._pending.timeout.connect(self.redraw)
+        doc.changed.connect(self._on_changed)
         doc.recordingsChanged.connect(self._on_recordings)
         self._on_recordings()
 
@@ -153,7 +166,18 @@ class MouthPreview(QtWidgets.QWidget):
         self.doc.set_cursor(self.doc.cursor_time)  # clamp to this recording
         self._on_cursor(self.doc.cursor_time)
 
+    def _on_changed(self, _phoneme: str, channel: str) -> None:
+        """A value changed: the model is recomputed on that channel only (a slider step), at
+        most every :data:`REDRAW_MS` while values keep changing (a slider drag)."""
+        if channel == ALL:
+            self._model_for = None
+        else:
+            self._model.pop(channel, None)
+        if not self._pending.isActive():
+            self._pending.start()
+
     def _on_cursor(self, t: float) -> None:
+        self._pending.stop()
         with QtCore.QSignalBlocker(self.slider):
             self.slider.setValue(int(round(t * 1000)))
         self.redraw()
@@ -175,10 +199,20 @@ class MouthPreview(QtWidgets.QWidget):
             self.time_label.setText("no recording")
             self.note.setText("")
             return
-        model = model_at(self.doc.preset, rec, t, CHANNELS)
+        key = (rec, t, self.doc.preset)
+        if self._model_for is None or any(a is not b for a, b in zip(key, self._model_for,
+                                                                      strict=True)):
+            self._model, self._model_for = {}, key
+        todo = [c for c in CHANNELS if c not in self._model]
+        if todo:
+            self._model.update(model_at(self.doc.preset, rec, t, todo))
+        model = self._model
         data = data_at(rec, t)
         self.model_view.draw(mouth_shape(model))
-        self.data_view.draw(mouth_shape(data))
+        if self._data_for is None or any(a is not b for a, b in zip((rec, t), self._data_for,
+                                                                     strict=True)):
+            self.data_view.draw(mouth_shape(data))  # not on a slider step: it did not move
+            self._data_for = (rec, t)
         phone = next((s.label for s in segments_of(rec) if s.start <= t < s.end), "")
         self.time_label.setText(f"{t:.3f} s" + (f"  {phone}" if phone else ""))
         self.note.setText(self._missing_text(rec, data))

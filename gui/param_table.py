@@ -35,6 +35,7 @@ class ParamTable(QtWidgets.QTableWidget):
                         "edit; red = outside its bounds, amber = a free value on a bound; "
                         "Ctrl+C / Ctrl+V copy and paste tab-separated cells (a spreadsheet's)")
         self._filling = False
+        self._cells: dict[tuple[str, str], QtWidgets.QTableWidgetItem] = {}
         self.itemChanged.connect(self._on_item)
         self.itemDoubleClicked.connect(self._select_row)
         doc.changed.connect(self._on_changed)
@@ -49,6 +50,8 @@ class ParamTable(QtWidgets.QTableWidget):
         self.setSortingEnabled(False)
         try:
             phon = doc.phonemes()
+            cells: dict[tuple[str, str], QtWidgets.QTableWidgetItem] = {}
+            self._cells = cells
             self.setRowCount(len(phon))
             self.setColumnCount(len(PANEL_PARAMS) + 1)
             self.setHorizontalHeaderLabels(["phoneme", *PANEL_PARAMS])
@@ -67,6 +70,7 @@ class ParamTable(QtWidgets.QTableWidget):
                                   else flags | QtCore.Qt.ItemFlag.ItemIsEditable)
                     self._mark(item, ph, name, v)
                     self.setItem(r, c, item)
+                    cells[(ph, name)] = item
         finally:
             self.setSortingEnabled(True)
             self.sortByColumn(order, self.horizontalHeader().sortIndicatorOrder())
@@ -89,32 +93,33 @@ class ParamTable(QtWidgets.QTableWidget):
                 if item.data(QtCore.Qt.ItemDataRole.EditRole) != v:
                     item.setData(QtCore.Qt.ItemDataRole.EditRole, float(v))
                 # typed into the cell or not, its marking follows the new value
-                item.setBackground(QtGui.QBrush())
-                item.setToolTip("")
                 self._mark(item, phoneme, name, v)
         finally:
             self._filling = False
 
     def _mark(self, item: QtWidgets.QTableWidgetItem, ph: str, name: str, v: float) -> None:
+        """Colour and explain a cell outside its bounds, or free on one; only what changed
+        is set (a slider step passes here for every cell of its phoneme)."""
+        brush, tip = QtGui.QBrush(), ""
         try:
             b = self.doc.bound(ph, self.doc.channel, name)
         except Exception:  # no session bounds for this phoneme
-            return
-        why = outside_text(name, v, b.lower, b.upper)
-        if why:
-            item.setBackground(OUTSIDE)
-            item.setToolTip(why)
-        elif b.free and v in (b.lower, b.upper):  # a fixed value on a bound is by design
-            item.setBackground(AT_BOUND)
-            item.setToolTip(f"{name} is on its {'lower' if v == b.lower else 'upper'} bound")
+            b = None
+        if b is not None:
+            why = outside_text(name, v, b.lower, b.upper)
+            if why:
+                brush, tip = OUTSIDE, why
+            elif b.free and v in (b.lower, b.upper):  # a fixed value on a bound is by design
+                brush = AT_BOUND
+                tip = f"{name} is on its {'lower' if v == b.lower else 'upper'} bound"
+        if item.background() != brush:
+            item.setBackground(brush)
+        if item.toolTip() != tip:
+            item.setToolTip(tip)
 
     def cell_of(self, phoneme: str, name: str) -> QtWidgets.QTableWidgetItem | None:
-        col = 1 + PANEL_PARAMS.index(name)
-        for r in range(self.rowCount()):
-            it = self.item(r, col)
-            if it is not None and it.data(_ROLE_PHONEME) == phoneme:
-                return it
-        return None
+        """The cell of one phoneme's parameter (sorting moves the items, it keeps them)."""
+        return self._cells.get((phoneme, name))
 
     # -- edits ------------------------------------------------------------------------------
     def _on_item(self, item: QtWidgets.QTableWidgetItem) -> None:

@@ -114,6 +114,26 @@ def test_the_preview_follows_the_cursor_while_scrubbing(qtbot):
     assert len(seen) == n  # no move, no signal
 
 
+def test_the_model_mouth_follows_a_value_change_and_the_recorded_one_stays(qtbot):
+    win = make_window(qtbot)
+    b, er = _birch()
+    win.doc.set_cursor(er)
+    qtbot.wait(10)
+    before = (_opening_px(win, win.mouth.model_view), _opening_px(win, win.mouth.data_view))
+    win.doc.select("ER", "LO")
+    spin = win.panel.rows["T"].spin
+    spin.setFocus()
+    spin.selectAll()
+    qtbot.keyClicks(spin, f"{win.doc.value('ER', 'LO', 'T') + 8:.2f}")
+    qtbot.keyClick(spin, QtCore.Qt.Key.Key_Return)
+    # the preview follows value changes within a few tens of milliseconds
+    qtbot.waitUntil(lambda: _opening_px(win, win.mouth.model_view) > before[0] + 2,
+                    timeout=2000)
+    assert _opening_px(win, win.mouth.data_view) == before[1]
+    win.doc.undo_stack.undo()
+    qtbot.waitUntil(lambda: _opening_px(win, win.mouth.model_view) == before[0], timeout=2000)
+
+
 def _synthesise(win, text: str) -> None:
     dialog = win.synthesise()
     dialog.typed.setText(text)
