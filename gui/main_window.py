@@ -93,7 +93,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._connect()
         self.resize(1500, 950)
         # the Error dock shows every channel of both tables; the saved layout wins over this
-        self.resizeDocks([docks[0], docks[1], docks[4]], [300, 380, 270],
+        self.resizeDocks([docks[0], docks[1], docks[4]], [330, 360, 260],
                          QtCore.Qt.Orientation.Vertical)
         self._restore_geometry()
 
