@@ -23,7 +23,8 @@ from .files import write_atomic
 from .jsonio import read_json_file
 from .params import CHANNELS
 from .preset import Preset
-from .recording import Segment, speech_rate
+from .recording import Segment
+from .recording import speech_rate as labels_rate
 from .synthesis import trajectories
 from .tabletext import Cell, Const, Fixed, Int, table_text
 
@@ -93,11 +94,12 @@ def frame_times(start: float, end: float, fps: float) -> np.ndarray:
 def animate(
     preset: Preset, phones: Sequence[Segment], fps: float,
     channels: Sequence[str] | None = None, *, name: str = "coartic",
-    rest: Mapping[str, float] | None = None,
+    rest: Mapping[str, float] | None = None, speech_rate: float | None = None,
 ) -> Animation:
     """The preset's trajectories of ``phones`` (segments in time order) at ``fps`` frames per
-    second, from the first phone's start to the last one's end. The speech rate of the phones
-    sets the targets through ``T_rate`` / ``rate_ref`` (SPEC section 1)."""
+    second, from the first phone's start to the last one's end. The speech rate sets the
+    targets through ``T_rate`` / ``rate_ref`` (SPEC section 1): ``speech_rate`` (phones/s, a
+    recording's rate as the user set it), else the phones' own."""
     if not phones:
         raise UserError("no phone segments to synthesise")
     chans = list(channels) if channels else preset.channel_names()
@@ -107,7 +109,7 @@ def animate(
     if unknown:
         raise UserError(f"unknown channel(s) {', '.join(unknown)} (known: {', '.join(CHANNELS)})")
     times = frame_times(phones[0].start, phones[-1].end, fps)
-    rate = speech_rate(phones, preset.label_map)
+    rate = labels_rate(phones, preset.label_map) if speech_rate is None else speech_rate
     f = trajectories(preset, phones, times, chans, speech_rate=rate)
     units = {c: preset.channels.get(c, {}).get("unit", "mm") for c in chans}
     return Animation(times, float(fps), f, units, preset, name, dict(rest or {}))
@@ -355,10 +357,11 @@ def export(
     path: str | Path, preset: Preset, phones: Sequence[Segment], fmt: str = "csv",
     fps: float = 100.0, channels: Sequence[str] | None = None,
     settings: ExportSettings | None = None,
-    rest: Mapping[str, float] | None = None,
+    rest: Mapping[str, float] | None = None, speech_rate: float | None = None,
 ) -> list[str]:
     """Sample, render and write atomically; returns the warnings (channels not expressed)."""
-    anim = animate(preset, phones, fps, channels, name=Path(path).stem, rest=rest)
+    anim = animate(preset, phones, fps, channels, name=Path(path).stem, rest=rest,
+                   speech_rate=speech_rate)
     text, warnings = render(anim, fmt, settings)
     write_atomic(path, text.encode("utf-8"))
     return warnings

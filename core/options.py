@@ -152,8 +152,8 @@ class RefineOptions:
                              f"{', '.join(BACKENDS)})")
         if self.tie not in TIES:
             raise ValueError(f"tie must be one of {', '.join(TIES)}, not {self.tie!r}")
-        if self.tie_level not in LEVELS:
-            raise ValueError(f"tie_level must be one of {', '.join(LEVELS)}, "
+        if self.tie_level not in LEVELS[1:]:  # "phoneme" would be no tie at all
+            raise ValueError(f"tie_level must be one of {', '.join(LEVELS[1:])}, "
                              f"not {self.tie_level!r}")
         if self.fit_rate is not None and not isinstance(self.fit_rate, bool):
             raise ValueError(f"fit_rate must be true, false or null, not {self.fit_rate!r}")

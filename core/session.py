@@ -139,18 +139,20 @@ class Session:
         return default_bound(phoneme, channel, name)
 
     def set_bound(self, phoneme: str, channel: str, name: str, bound: ParamBound) -> None:
-        """Set one parameter's bound (an explicit entry, unless it equals what the wildcards
-        and defaults already give). A phoneme's entry for every channel is always kept: it
-        overrides the channels' own entries (``("*", channel, name)``), which its own lookup
-        does not see."""
+        """Set one parameter's bound (an explicit entry, unless it names a phoneme and a
+        channel and equals what the wildcards and defaults already give). An entry with a
+        wildcard is always kept: the lookups it serves see other entries and per-phoneme
+        defaults that its own lookup does not (a phoneme's entry for every channel overrides
+        the channels' own, ``("*", channel, name)``; the rest target's default differs from
+        other phonemes')."""
         if name not in PARAM_SPECS:
             raise KeyError(f"unknown parameter {name!r}")
         if bound.lower > bound.upper:
             raise ValueError(f"lower {bound.lower} is above upper {bound.upper}")
         key = (phoneme, channel, name)
         self.bounds.pop(key, None)
-        every_channel = phoneme != WILDCARD and channel == WILDCARD
-        if every_channel or bound != self.bound(phoneme, channel, name):
+        named = WILDCARD not in (phoneme, channel)
+        if not named or bound != self.bound(phoneme, channel, name):
             self.bounds[key] = bound
 
     def set_free(self, names: Iterable[str], free: bool = True,

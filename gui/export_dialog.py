@@ -13,6 +13,7 @@ from PySide6 import QtWidgets
 
 from core import animation
 from core.errors import UserError
+from core.metrics import recording_rate
 from core.recording import Recording
 
 from .document import Document
@@ -129,7 +130,8 @@ class ExportDialog(QtWidgets.QDialog):
                                             self.mapping.text().strip() or None)
         rest = dict(rec.rest) if fmt == "csv" and self.absolute.isChecked() else None
         warnings = animation.export(out, self.doc.preset, rec.phones, fmt, self.fps.value(),
-                                    settings=settings, rest=rest)
+                                    settings=settings, rest=rest,
+                                    speech_rate=recording_rate(rec, self.doc.preset))
         unknown = unknown_symbols(self.doc.preset, [s.label for s in rec.phones])
         if unknown:
             warnings = [f"the preset has no entry or class for {', '.join(unknown)}; their "

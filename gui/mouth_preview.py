@@ -194,6 +194,7 @@ class MouthPreview(QtWidgets.QWidget):
         rec = self.doc.recording
         t = self.doc.cursor_time
         if rec is None:
+            self._model_for = self._data_for = None
             self.model_view.draw(mouth_shape({}))
             self.data_view.draw(mouth_shape({}))
             self.time_label.setText("no recording")

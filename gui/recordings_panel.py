@@ -56,6 +56,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         lay.addWidget(QtWidgets.QLabel("Align overlays at phone:"))
         lay.addWidget(self.align)
         doc.recordingsChanged.connect(self.refresh)
+        doc.lockChanged.connect(lambda _locked: (self._show_role(), self._show_rate()))
         doc.changed.connect(self._show_rate_hint)  # a new preset: maybe a new label map
         self.refresh()
 
@@ -139,19 +140,20 @@ class RecordingsPanel(QtWidgets.QWidget):
     def _show_role(self) -> None:
         d = self.doc
         has = d.recording is not None
-        self.role.setEnabled(has)
+        # what a running refinement was computed from stays as it is until it ends
+        self.role.setEnabled(has and not d.locked)
         with QtCore.QSignalBlocker(self.role), QtCore.QSignalBlocker(self.span):
             if not has:
                 self.span.setEnabled(False)
                 return
             ref, rec = d.pairs[d.current]
             self.role.setCurrentText(ref.role)
-            self.span.setEnabled(ref.role == FIT)
+            self.span.setEnabled(ref.role == FIT and not d.locked)
             self.span.setValue(span_percent(ref, rec))
 
     def _on_role(self, index: int) -> None:
         d = self.doc
-        if d.recording is None:
+        if d.recording is None or d.locked:
             return
         ref = d.pairs[d.current][0]
         role = self.role.itemText(index)
@@ -162,7 +164,7 @@ class RecordingsPanel(QtWidgets.QWidget):
 
     def _on_span(self, percent: int) -> None:
         d = self.doc
-        if d.recording is None:
+        if d.recording is None or d.locked:
             return
         ref, rec = d.pairs[d.current]
         span = fit_span(rec, percent)
@@ -194,7 +196,7 @@ class RecordingsPanel(QtWidgets.QWidget):
     def _show_rate(self) -> None:
         d = self.doc
         has = d.recording is not None
-        self.rate.setEnabled(has)
+        self.rate.setEnabled(has and not d.locked)
         with QtCore.QSignalBlocker(self.rate):
             if not has:
                 self.rate.clear()
@@ -220,7 +222,7 @@ class RecordingsPanel(QtWidgets.QWidget):
 
     def _on_rate(self) -> None:
         d = self.doc
-        if d.recording is None:
+        if d.recording is None or d.locked:
             return
         ref = d.pairs[d.current][0]
         text = self.rate.text().strip()

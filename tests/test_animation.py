@@ -316,3 +316,18 @@ def test_timings_files_are_told_apart_by_content(tmp_path, name, content):
     segs = read_timings(path)
     assert [(s.label, round(s.start, 6), round(s.end, 6)) for s in segs] == [
         ("_", 0.0, 0.25), ("sil", 0.25, 0.5), ("a", 0.5, 0.75)]
+
+
+def test_an_animation_takes_the_rate_it_is_given_else_the_phones_own():
+    """The rate the user set for a recording reaches the animation (Export animation)."""
+    preset = Preset.load(DEMO_PRESET)
+    preset.rate_ref = 12.0
+    for ph in preset.phoneme_names():
+        preset.set(ph, "LO", "T_rate", 0.5)
+    phones = load_recording(HPRC).phones
+    own = speech_rate(phones, preset.label_map)
+    a = animation.animate(preset, phones, 100.0, ["LO"])
+    b = animation.animate(preset, phones, 100.0, ["LO"], speech_rate=own)
+    c = animation.animate(preset, phones, 100.0, ["LO"], speech_rate=own + 10.0)
+    np.testing.assert_array_equal(a.channels["LO"], b.channels["LO"])
+    assert np.max(np.abs(c.channels["LO"] - a.channels["LO"])) > 1.0

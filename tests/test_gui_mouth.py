@@ -134,6 +134,19 @@ def test_the_model_mouth_follows_a_value_change_and_the_recorded_one_stays(qtbot
     qtbot.waitUntil(lambda: _opening_px(win, win.mouth.model_view) == before[0], timeout=2000)
 
 
+def test_the_recorded_mouth_comes_back_when_a_removed_recording_does(qtbot):
+    win = make_window(qtbot)
+    win.doc.set_cursor(win.doc.recording.t0)  # the lips are apart there (+5.5 mm)
+    qtbot.wait(10)
+    shown = _opening_px(win, win.mouth.data_view)
+    win.recordings.remove_current()
+    qtbot.wait(10)
+    at_rest = _opening_px(win, win.mouth.data_view)
+    assert at_rest < shown  # no recording: drawn at rest
+    win.doc.undo_stack.undo()  # the same recording at the same instant comes back
+    qtbot.waitUntil(lambda: _opening_px(win, win.mouth.data_view) == shown, timeout=2000)
+
+
 def _synthesise(win, text: str) -> None:
     dialog = win.synthesise()
     dialog.typed.setText(text)

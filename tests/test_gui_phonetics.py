@@ -222,8 +222,12 @@ def test_edits_are_locked_while_a_refinement_runs(qtbot):
     assert doc.value(doc.phoneme, doc.channel, "T") == before
     assert not win.panel.isEnabled()
     assert "locked" in win.status.currentMessage()
+    # the recording's role, fit span and speech rate are what the run was computed from
+    panel = win.recordings
+    assert not (panel.role.isEnabled() or panel.span.isEnabled() or panel.rate.isEnabled())
     doc.set_locked(False)
     assert win.panel.isEnabled()
+    assert panel.role.isEnabled() and panel.span.isEnabled() and panel.rate.isEnabled()
 
 
 def test_load_warnings_show_on_the_recording(qtbot):

@@ -226,6 +226,12 @@ def test_bound_lookup_falls_back_through_wildcards_to_the_defaults():
     s.set_bound("#", "*", "T", default_bound("#", "*", "T"))
     assert not s.bound("#", "LO", "T").free and not s.bound("#", "JO", "T").free
     assert not Session.from_json(s.to_json()).bound("#", "LO", "T").free
+    # an entry for every phoneme is kept although it equals the default of most of them: the
+    # rest target's default differs (fixed), and the entry says every phoneme
+    s = Session.new()
+    every = default_bound("AA", "LO", "T")
+    s.set_bound("*", "LO", "T", every)
+    assert s.bound("#", "LO", "T") == every and every.free
 
 
 def test_the_demos_rest_target_bound_wins_over_the_channel_ranges():

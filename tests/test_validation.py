@@ -159,6 +159,57 @@ def test_a_class_shift_moves_the_members_together_and_keeps_their_differences(
     assert t["S"] != 0 and t["Z"] == pytest.approx(t["S"], abs=1e-9)
 
 
+def test_a_class_shift_at_its_trust_edge_is_reported_and_an_unmoved_one_keeps_the_seed(
+        hprc_session, hprc_recording):
+    seed = hprc_session.preset
+
+    def bound(trust):
+        def at(ph, ch, name):
+            b = hprc_session.bound(ph, ch, name)
+            return replace(b, free=b.free and name == "T", trust=trust if name == "T" else
+                           b.trust)
+        return at
+
+    options = replace(RefineOptions.from_settings(hprc_session.settings, LO), tie="shift",
+                      tie_level="broad", max_iter=200)
+    # a trust box of 0.01 mm: the shifts the data ask for end on its edges
+    problem = prepare_problem([hprc_recording], seed, bound(0.01), options)
+    result = refine([hprc_recording], seed, bound(0.01), options, problem=problem)
+    shifts = [p for p in problem.params[0] if p.offsets and p.offsets[0] != 0.0]
+    assert shifts
+    edged = [p.key for p in shifts if result.bound_side.get(p.key, "").startswith("trust")]
+    assert edged, result.bound_side
+    # pulled hard towards the seed, nothing moves: every member keeps its exact seed value
+    still = replace(options, reg_lambda=1e12)
+    result = refine([hprc_recording], seed, bound(None), still)
+    for p in problem.params[0]:
+        for ph in p.phonemes:
+            assert result.proposal.get(ph, "LO", "T") == seed.get(ph, "LO", "T"), ph
+
+
+def test_class_mates_heard_only_where_a_channel_is_missing_follow_their_class(
+        hprc_session, hprc_recording):
+    from core.loaders import load_recording
+    from tests.paths import EMU
+
+    seed = hprc_session.preset
+    emu = load_recording(EMU, label_map=seed.label_map)
+    emu = replace(emu, channels={c: v for c, v in emu.channels.items() if c != "LO"})
+    lm = seed.label_map
+    heard = {lm(s.label) for s in hprc_recording.phones}
+    only_emu = {lm(s.label) for s in emu.phones} - heard
+    mates = {ph: [m for m in heard if tie_key(m, "narrow") == tie_key(ph, "narrow")]
+             for ph in only_emu if ph in seed.phonemes}
+    mates = {ph: m for ph, m in mates.items() if m}
+    assert mates  # e.g. a vowel of the German sentence with an English class mate
+    options = replace(RefineOptions.from_settings(hprc_session.settings, LO), tie="class",
+                      max_iter=5, adapt_offset=False)
+    result = refine([hprc_recording, emu], seed, hprc_session, options)
+    assert result.ok
+    for ph, ms in mates.items():
+        assert result.proposal.get(ph, "LO", "T") == result.proposal.get(ms[0], "LO", "T"), ph
+
+
 def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hprc_recording):
     """SYNTHETIC: two copies of the HPRC sentence whose lip opening is the seed's model plus
     a known offset each (+2 and -3 mm): the speaker-adaptive fit finds both offsets and leaves

@@ -218,10 +218,10 @@ def _best_starts(problem: Problem, options: RefineOptions, seed: Preset, sol: So
         for j, p in enumerate(problem.params[c]):
             if p.offsets:  # a class shift: each member keeps its difference
                 g = min(max(float(g_best[c, j]), p.box[0]), p.box[1])
-                if abs(p.from_internal(g) - p.from_internal(p.x0)) <= p.tolerance():
-                    g = p.x0  # did not move
-                g_best[c, j] = g
-                values = p.values(g)
+                moved = abs(p.from_internal(g) - p.from_internal(p.x0)) > p.tolerance()
+                g_best[c, j] = g if moved else p.x0
+                values = (p.values(g) if moved  # else the seed's exact values
+                          else {ph: seed.get(ph, ch, p.name) for ph in p.phonemes})
             else:
                 v = min(max(p.from_internal(float(g_best[c, j])), p.trust_lower),
                         p.trust_upper)

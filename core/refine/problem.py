@@ -327,7 +327,7 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset
         names = [ph for _, ph in members]
         if options.tie != "phoneme":  # the preset's members of the class not in the data
             names += [ph for ph in sorted(preset.phonemes) if ph not in names
-                      and ph not in inventory and _group(ph, options) == group
+                      and ph not in present and _group(ph, options) == group
                       and bound_of(ph, ch, name).free]
         seeds = [to_internal(name, _inside(anchor.get(ph, ch, name), b, f"{ph}/{ch}/{name}",
                                            messages)) for ph in names[:len(members)]]

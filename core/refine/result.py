@@ -103,6 +103,12 @@ def where_they_ended(params: list[FreeParam], seed: Preset, proposal: Preset, us
             unmoved.append(k)
         if not usable:
             continue
+        if p.offsets:  # a class shift: its own coordinate against its box
+            name = _shift_edge(p, p.to_internal(v1) - p.offsets[0])
+            if name:
+                side[k] = name
+                at_bound.append(k)
+            continue
         edges = (("lower", p.lower), ("upper", p.upper), ("trust_lower", p.trust_lower),
                  ("trust_upper", p.trust_upper))
         for name, edge in edges:
@@ -115,6 +121,20 @@ def where_they_ended(params: list[FreeParam], seed: Preset, proposal: Preset, us
             side[k] = name
             at_bound.append(k)
     return unmoved, at_bound, side
+
+
+def _shift_edge(p: FreeParam, g: float) -> str:
+    """Which edge of its box a class shift ``p`` ended on at internal coordinate ``g``
+    (``""``: none): a bound where the box edge is where a member reaches its bound."""
+    tol = 1e-6 * max(p.box[1] - p.box[0], 1e-12)
+    lo = (p.to_internal(p.lower) - min(p.offsets) if p.lower > 0 or not p.log_scale
+          else -math.inf)
+    hi = p.to_internal(p.upper) - max(p.offsets)
+    if abs(g - p.box[0]) <= tol:
+        return "lower" if abs(p.box[0] - lo) <= tol else "trust_lower"
+    if abs(g - p.box[1]) <= tol:
+        return "upper" if abs(p.box[1] - hi) <= tol else "trust_upper"
+    return ""
 
 
 def statistics(problem: Problem, sol: Solution, rows: np.ndarray, g_best: np.ndarray,
