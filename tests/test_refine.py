@@ -243,7 +243,8 @@ def test_options_round_trip_through_json_and_refuse_bad_fields():
     assert RefineOptions.from_json({}) == RefineOptions()
     bad = {"n_starts": 0, "random_seed": -1, "trust_scale": 11.0, "max_iter": 100_001,
            "reg_lambda": math.inf, "max_time_s": True, "t_first": 1, "backend": "nope",
-           "channels": ["XX"], "trust": {"T": -1.0}, "unknown": 1}
+           "channels": ["XX"], "trust": {"T": -1.0}, "unknown": 1, "tie": "word",
+           "tie_level": "phoneme"}
     for name, value in bad.items():
         with pytest.raises(ValueError, match=name if name != "channels" else "XX"):
             RefineOptions.from_json({name: value})
