@@ -138,7 +138,7 @@ class Recording:
     user's ``rest_override`` where given, else ``rest_default`` (the median over the frames
     inside rest-class phones, or over the whole recording when there are none).
     ``rate_override``: the speech rate (phones/s) the user set, which the model takes instead
-    of the rate of the labels (None = from the labels; see :meth:`speech_rate_under`).
+    of the rate of the labels (None = from the labels; see :func:`recording_speech_rate`).
     ``warnings``: everything the loader, the mapping and the rest computation noticed.
     """
 
@@ -235,18 +235,12 @@ class Recording:
     def speech_rate(self) -> float | None:
         """The recording's speech rate (phones/s) under its own label map: the user's
         :attr:`rate_override` if set, else from its labels."""
-        return self.speech_rate_under(self.label_map)
+        return recording_speech_rate(self, self.label_map)
 
     @property
     def labels_rate(self) -> float | None:
         """Phones per second over the non-rest phones under the recording's label map."""
         return speech_rate(self.phones, self.label_map)
-
-    def speech_rate_under(self, label_map: LabelMap | None) -> float | None:
-        """The speech rate the model takes for this recording (phones/s): the user's
-        :attr:`rate_override` if set, else the rate of its non-rest phones under
-        ``label_map`` (which decides what is a pause). See :func:`recording_speech_rate`."""
-        return recording_speech_rate(self, label_map)
 
     def checksum(self) -> str:
         """Hex SHA-256 of the recording file's bytes (as sessions store it)."""

@@ -3,12 +3,9 @@ phone at which overlays are aligned."""
 
 from __future__ import annotations
 
-import dataclasses
-
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from core import metrics
-from core.recording import MAX_SPEECH_RATE, Recording, check_speech_rate
+from core.recording import MAX_SPEECH_RATE, Recording, check_speech_rate, speech_rate
 from core.session import FIT, ROLES, VALIDATE, RecordingRef
 
 from .commands import RemoveRecording, SetRecordingRate, SetRecordingRef
@@ -190,8 +187,7 @@ class RecordingsPanel(QtWidgets.QWidget):
     def _labels_rate(self, rec: Recording) -> float | None:
         """The rate of the recording's labels under the preset's label map (what the model
         takes when the user sets none)."""
-        return metrics.recording_rate(dataclasses.replace(rec, rate_override=None),
-                                      self.doc.preset)
+        return speech_rate(rec.phones, self.doc.preset.label_map)
 
     def _show_rate(self) -> None:
         d = self.doc
