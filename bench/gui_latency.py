@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import time
 from collections import Counter
 from pathlib import Path
@@ -96,18 +95,9 @@ def main(argv: list[str] | None = None) -> int:
 
     from PySide6 import QtCore, QtWidgets
 
-    from gui.app import application, build_window
+    from bench._window import offscreen_window
 
-    app = application()
-    tmp = tempfile.mkdtemp(prefix="coartic-bench-")
-    QtCore.QSettings.setPath(QtCore.QSettings.Format.IniFormat,
-                             QtCore.QSettings.Scope.UserScope, tmp)
-    app.setOrganizationName("coartic-bench")
-    win = build_window([args.session] if args.session else [], autosave=False)
-    win.resize(1600, 1000)
-    win.show()
-    for _ in range(5):
-        app.processEvents()
+    app, win = offscreen_window([args.session] if args.session else [], 1600, 1000, "bench")
     doc = win.doc
     rec = doc.recording
     if rec is None:

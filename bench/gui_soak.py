@@ -17,7 +17,6 @@ import gc
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -51,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from PySide6 import QtCore, QtGui, QtWidgets
 
-    from gui.app import application, build_window
+    from bench._window import offscreen_window
 
     warnings: list[str] = []
 
@@ -61,16 +60,7 @@ def main(argv: list[str] | None = None) -> int:
             warnings.append(message)
 
     QtCore.qInstallMessageHandler(on_message)
-    app = application()
-    tmp = tempfile.mkdtemp(prefix="coartic-soak-")
-    QtCore.QSettings.setPath(QtCore.QSettings.Format.IniFormat,
-                             QtCore.QSettings.Scope.UserScope, tmp)
-    app.setOrganizationName("coartic-soak")
-    win = build_window([], autosave=False, ask_recover=False)
-    win.resize(1400, 900)
-    win.show()
-    for _ in range(5):
-        app.processEvents()
+    app, win = offscreen_window([], 1400, 900, "soak")
     # the offscreen platform's note at show() ("does not support propagateSizeHints") is not
     # the GUI's: count what the soak itself provokes
     startup_warnings = list(warnings)

@@ -36,6 +36,11 @@ FRONTAL_RANGE = ((-36.0, 36.0), (-22.0, 22.0))
 PROFILE_RANGE = ((-8.0, 20.0), (-40.0, 35.0))
 
 
+def _same(now: tuple, then: tuple | None) -> bool:
+    """Whether ``now`` holds the very objects of ``then`` (what a drawing was made from)."""
+    return then is not None and all(a is b for a, b in zip(now, then, strict=True))
+
+
 def _polygon(points: np.ndarray) -> QtGui.QPolygonF:
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     return pg.functions.arrayToQPolygonF(pts[:, 0], pts[:, 1])
@@ -201,8 +206,7 @@ class MouthPreview(QtWidgets.QWidget):
             self.note.setText("")
             return
         key = (rec, t, self.doc.preset)
-        if self._model_for is None or any(a is not b for a, b in zip(key, self._model_for,
-                                                                      strict=True)):
+        if not _same(key, self._model_for):
             self._model, self._model_for = {}, key
         todo = [c for c in CHANNELS if c not in self._model]
         if todo:
@@ -210,8 +214,7 @@ class MouthPreview(QtWidgets.QWidget):
         model = self._model
         data = data_at(rec, t)
         self.model_view.draw(mouth_shape(model))
-        if self._data_for is None or any(a is not b for a, b in zip((rec, t), self._data_for,
-                                                                     strict=True)):
+        if not _same((rec, t), self._data_for):
             self.data_view.draw(mouth_shape(data))  # not on a slider step: it did not move
             self._data_for = (rec, t)
         phone = next((s.label for s in segments_of(rec) if s.start <= t < s.end), "")

@@ -335,20 +335,20 @@ class RefinePanel(QtWidgets.QWidget):
                 b.setChecked(False)
 
     def accept(self) -> None:
-        res = self.doc.proposal
-        if res is None or not self.can_accept():
-            return
-        self.doc.undo_stack.push(DecideProposal(self.doc, res, accepted=True))
-        self.doc.set_proposal(None)
-        self.refine_status.setText("Proposal accepted (Ctrl+Z undoes it).")
+        self._decide(True)
 
     def reject(self) -> None:
+        self._decide(False)
+
+    def _decide(self, accepted: bool) -> None:
+        """Accept or reject the proposal: one undo step, and the proposal is gone."""
         res = self.doc.proposal
-        if res is None or not self.can_reject():
+        if res is None or not (self.can_accept() if accepted else self.can_reject()):
             return
-        self.doc.undo_stack.push(DecideProposal(self.doc, res, accepted=False))
+        self.doc.undo_stack.push(DecideProposal(self.doc, res, accepted=accepted))
         self.doc.set_proposal(None)
-        self.refine_status.setText("Proposal rejected.")
+        self.refine_status.setText("Proposal accepted (Ctrl+Z undoes it)." if accepted
+                                   else "Proposal rejected.")
 
     def _show_history(self) -> None:
         self.history.clear()
