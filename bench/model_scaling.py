@@ -12,7 +12,9 @@ End to end: ``coartic synth`` run as a command (interpreter start, imports, read
 file of 45,000 phones, the model, writing the file) for each output format at 100 fps, 6
 channels, from a preset made of the same synthetic inventory, beside the model alone on
 the same phones; with each run's CPU time (all its threads) and the load average, since on a
-shared machine the wall time says as much about the others' work as about this one.
+shared machine the wall time says as much about the others' work as about this one. The
+project's modules are byte-compiled first, as Python does on its own after a program's first
+run wherever ``PYTHONDONTWRITEBYTECODE`` is not set (it is on some build machines).
 
     .venv/bin/python bench/model_scaling.py [--quick | --end-to-end]
 """
@@ -74,7 +76,9 @@ def end_to_end(n: int = 45_000, fps: float = 100.0) -> None:
         preset = Preset.load(folder / "preset.json")
         phones = read_timings(folder / "speech.pho")
         times = np.arange(0.0, phones[-1].end, 1.0 / fps)
-        t_model, _ = best_of(1, trajectories, preset, phones, times, CHANNELS6)
+        subprocess.run([sys.executable, "-m", "compileall", "-q", "core", "cli"], cwd=ROOT,
+                       check=True, capture_output=True)
+        t_model, _ = best_of(2, trajectories, preset, phones, times, CHANNELS6)
         print(f"end to end: {n} phones ({phones[-1].end / 3600:.2f} h), {len(CHANNELS6)} "
               f"channels, {fps:g} fps, {times.size} frames; model alone {t_model:.2f} s")
         for fmt in ("csv", "fap", "livelink"):

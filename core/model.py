@@ -324,23 +324,36 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     level = _level_of(m_low)
     lo_idx, hi_idx = _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level)
     # candidate pairs (group g, target j) inside the window, each with its side fixed:
-    # targets before the group see it forwards, targets after it backwards
-    width = np.where(has, hi_idx - lo_idx, 0)  # groups without frames need nothing
-    pg = np.repeat(np.arange(n_groups), width)
-    pj = lo_idx[pg] + (np.arange(pg.size) - np.repeat(np.cumsum(width) - width, width))
-    own = pj == owner[pg]
-    col = pj + n * np.where(own, fw_group[pg], pj < owner[pg])
+    # targets before the group see it forwards, targets after it backwards; screened in
+    # slices of groups small enough to stay in cache
     table = _sided_table(p, t_i, log_a, h_bw, h_fw)  # (8, 2n): backward, then forward
-    t_j, la_j, q_j, c_j, h_j, b_j, pe_j = np.take(table[:7], col, axis=1)  # pairs' targets
-    at = np.abs(np.clip(t_j, lo_t[pg], hi_t[pg]) - t_j)
-    ub, x = sided_log_weight(np, at, la_j, q_j, c_j, h_j)
-    # sup over x' >= x of |S| R is at most (1 + |b| max(x, 1)^p) exp(-6 x^4): the product
-    # falls for x' >= 1 (p <= 8 < 24), and below 1 the shape factor is at most 1 + |b|
-    if b_j.any():
-        ub = ub + np.log1p(np.abs(b_j) * np.maximum(x, 1.0) ** pe_j)
-    keep = (ub >= m_low[pg] - cut) | own
-    pg = pg[keep]
-    sided = np.take(table, col[keep], axis=1)
+    width = np.where(has, hi_idx - lo_idx, 0)  # groups without frames need nothing
+    floor = m_low - cut
+
+    def screen(g0: int, g1: int) -> tuple[np.ndarray, np.ndarray]:
+        w = width[g0:g1]
+        pg = np.repeat(np.arange(g0, g1), w)
+        pj = lo_idx[pg] + (np.arange(pg.size) - np.repeat(np.cumsum(w) - w, w))
+        own = pj == owner[pg]
+        col = pj + n * np.where(own, fw_group[pg], pj < owner[pg])
+        t_j, la_j, q_j, c_j, h_j, b_j, pe_j = np.take(table[:7], col, axis=1)
+        at = np.abs(np.clip(t_j, lo_t[pg], hi_t[pg]) - t_j)
+        ub, x = sided_log_weight(np, at, la_j, q_j, c_j, h_j)
+        # sup over x' >= x of |S| R is at most (1 + |b| max(x, 1)^p) exp(-6 x^4): the
+        # product falls for x' >= 1 (p <= 8 < 24), and below 1 the shape factor is at most
+        # 1 + |b|
+        if b_j.any():
+            ub = ub + np.log1p(np.abs(b_j) * np.maximum(x, 1.0) ** pe_j)
+        keep = (ub >= floor[pg]) | own
+        return pg[keep], col[keep]
+
+    total = np.cumsum(width)
+    cuts = np.searchsorted(total, np.arange(_CHUNK_PAIRS, total[-1], _CHUNK_PAIRS))
+    slices = np.concatenate([[0], cuts, [n_groups]])
+    slices = slices[np.diff(slices, prepend=-1) > 0]
+    kept = [screen(g0, g1) for g0, g1 in zip(slices[:-1], slices[1:], strict=False)]
+    pg = np.concatenate([k[0] for k in kept])
+    sided = np.take(table, np.concatenate([k[1] for k in kept]), axis=1)
     kcount = np.bincount(pg, minlength=n_groups)
     slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
@@ -399,7 +412,7 @@ def _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level):
     n = t_i.shape[0]
     lo_idx = owner.copy()
     hi_idx = owner + 1
-    for lev in np.unique(level):
+    for lev in np.flatnonzero(np.bincount(level)):
         sel = np.flatnonzero(level == lev)
         if lev >= _LEVELS.size:
             lo_idx[sel], hi_idx[sel] = 0, n
@@ -417,37 +430,18 @@ def _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level):
 
 def _right_edge(t_i, suffix, owner, hi_t):
     """First J > owner with max_{j >= J} r_bw_j < t_J - hi_t (n if none): the targets from
-    J on are all too far to matter."""
+    J on are all too far to matter. t_J - max_{j >= J} r_bw_j grows with J, so this is a
+    sorted search."""
     n = t_i.shape[0]
-
-    def far(J):
-        return suffix[J] < np.where(J < n, t_i[np.minimum(J, n - 1)], np.inf) - hi_t
-
-    return _first_true(owner + 1, np.full(owner.shape, n), far)
+    key = np.append(t_i - suffix[:n], np.inf)
+    return np.maximum(np.searchsorted(key, hi_t, side="right"), owner + 1)
 
 
 def _left_edge(t_i, prefix, owner, lo_t):
     """Largest J <= owner with max_{j < J} r_fw_j < lo_t - t_{J-1}: the targets before J
-    are all too far to matter."""
-
-    def near(J):
-        return ~(prefix[J] < lo_t - np.where(J > 0, t_i[np.maximum(J - 1, 0)], -np.inf))
-
-    return _first_true(np.ones(owner.shape, dtype=np.int64), owner + 1, near) - 1
-
-
-def _first_true(lo: np.ndarray, hi: np.ndarray, pred) -> np.ndarray:
-    """Smallest J in [lo, hi] with pred(J) true, for a predicate false-then-true on it
-    (pred(hi) is taken as true). Vectorised bisection."""
-    lo = lo.astype(np.int64).copy()
-    hi = hi.astype(np.int64).copy()
-    while np.any(lo < hi):
-        mid = (lo + hi) // 2
-        ok = pred(mid)
-        hi = np.where(ok, mid, hi)
-        lo = np.where(ok, lo, mid + 1)
-        lo = np.minimum(lo, hi)
-    return hi
+    are all too far to matter. t_{J-1} + max_{j < J} r_fw_j grows with J (sorted search)."""
+    key = np.append(-np.inf, t_i + prefix[1:])  # key[J] for J = 0..n
+    return np.minimum(np.searchsorted(key, lo_t, side="left"), owner + 1) - 1
 
 
 def _sided_table(p, t_i, log_a, h_bw, h_fw) -> np.ndarray:

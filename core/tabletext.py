@@ -12,7 +12,9 @@ path.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -232,15 +234,22 @@ def table_text(cells: Sequence[Cell], n_rows: int) -> str:
     if any(isinstance(c, Const) and "\0" in c.text for c in cells):
         return _percent_text(cells, n_rows)  # a NUL in the text would be taken for room
     cells = _merged(cells)
-    parts = []
-    for a in range(0, n_rows, _ROWS_PER_BLOCK):
+
+    def block(a: int) -> bytes:
         rows = slice(a, min(n_rows, a + _ROWS_PER_BLOCK))
         try:
             columns = _block_words(cells, rows)
         except _NotExact:
             sub = [_rows_of(c, rows) for c in cells]
-            parts.append(_percent_text(sub, rows.stop - rows.start).encode("ascii"))
-            continue
+            return _percent_text(sub, rows.stop - rows.start).encode("ascii")
         chars = np.stack(columns, axis=1).view(np.uint8).ravel()
-        parts.append(chars[chars != 0].tobytes())
+        return chars[chars != 0].tobytes()
+
+    starts = range(0, n_rows, _ROWS_PER_BLOCK)
+    workers = min(len(starts), os.cpu_count() or 1)
+    if workers > 1:  # the blocks are independent, and numpy works outside the GIL
+        with ThreadPoolExecutor(workers) as pool:
+            parts = list(pool.map(block, starts))
+    else:
+        parts = [block(a) for a in starts]
     return b"".join(parts).decode("ascii")

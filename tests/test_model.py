@@ -208,6 +208,24 @@ def test_fast_path_agrees_on_long_random_utterances():
         assert np.abs(g - f).max() <= 1e-9
 
 
+def test_fast_path_agrees_when_its_work_is_cut_into_many_small_slices(monkeypatch):
+    # the candidate pairs are screened, and the pairs evaluated, in slices of about
+    # _CHUNK_PAIRS: slices narrower than one group's window must give the same trajectory
+    rng = np.random.default_rng(11)
+    n = 300
+    start, end = segments(rng.uniform(0.03, 0.25, n))
+    p = params(n, T=rng.uniform(-20, 20, n), q_bw=10 ** rng.uniform(0, 3, n),
+               q_fw=10 ** rng.uniform(0, 3, n), c_bw=rng.uniform(0.3, 4, n),
+               k_R=np.where(rng.random(n) < 0.2, 1.0, rng.uniform(0, 1, n)),
+               b_bw=rng.uniform(-1, 1, n), p_fw=rng.uniform(0.1, 8, n))
+    t = np.arange(-0.5, end[-1] + 0.5, 0.01)
+    whole = model.evaluate_fast(t, start, end, p)
+    for chunk in (1, 7, 64):
+        monkeypatch.setattr(model, "_CHUNK_PAIRS", chunk)
+        np.testing.assert_array_equal(model.evaluate_fast(t, start, end, p), whole)
+    assert np.abs(whole - model.evaluate(t, start, end, p)).max() <= 1e-9
+
+
 def test_fast_path_handles_channels_and_unsorted_frames():
     rng = np.random.default_rng(8)
     n = 30
