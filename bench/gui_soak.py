@@ -113,10 +113,10 @@ def main(argv: list[str] | None = None) -> int:
         ev = QtCore.QEvent.Type
         mode = drag_mode
         (x0, x1), _ = vb.viewRange()
-        visible = [k for k in speech if x0 < cp.targets[k].pos().x() < x1]
+        visible = [k for k in speech if x0 < cp.crosses.pos(k).x() < x1]
         for i in range(n):
             k = visible[(7 * i) % len(visible)]
-            pos = cp.targets[k].pos()
+            pos = cp.crosses.pos(k)
             mid, y = pos.x(), pos.y()
             up = (i // len(visible)) % 2 == 0  # up on one pass, back down on the next
 
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
                 return QtCore.QPointF(plots.mapFromScene(vb.mapViewToScene(
                     QtCore.QPointF(x, yy))))
 
-            target = cp.targets[k]
+            item = cp.crosses.item
             if mode["mouse"]:
                 start = at(mid, y)
                 end = start + QtCore.QPointF(0.0, -30.0 if up else 30.0)  # > drag distance
@@ -136,18 +136,18 @@ def main(argv: list[str] | None = None) -> int:
                     app.processEvents()
                 send(vp, ev.MouseButtonRelease, end, none)
                 app.processEvents()
-                if target.pos().y() == y:  # the events did not reach the target (covered)
+                if cp.crosses.pos(k).y() == y:  # the events did not reach the cross (covered)
                     mode["mouse"] = False
                     mode["fallbacks"] += 1
             if not mode["mouse"]:
                 # the drag's own signals: live moves, then the release that commits
                 dy = 3.0 if up else -3.0
-                target.moving = True  # what pyqtgraph sets while the button is held
+                item.moving = k  # what a press on the cross sets while the button is held
                 for j in range(1, 5):
-                    target.setPos(QtCore.QPointF(mid, y + dy * j / 4))
+                    item.sigDragged.emit(k, mid, y + dy * j / 4)
                     app.processEvents()
-                target.moving = False
-                target.sigPositionChangeFinished.emit(target)
+                item.moving = None
+                item.sigFinished.emit(k)
                 app.processEvents()
 
     t0 = time.perf_counter()

@@ -1,7 +1,7 @@
 """The drawn pieces of a channel plot: pens, the segmentation bands, the target crosses.
 
-:class:`SegmentBands` draws a plot's whole segmentation as one item; :class:`Target` is a
-draggable cross in device pixels painted from a cached pixmap (a plot has one per segment).
+:class:`SegmentBands` draws a plot's whole segmentation as one item; :class:`TargetCrossItem`
+draws all its target crosses, in device pixels from a cached pixmap, and drags them.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, MouseDragEvent
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtGui
 
 from .curves import visible_slice
 
@@ -205,99 +205,155 @@ def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
     return TARGET_SEL_PEN if selected else TARGET_PEN
 
 
-class Target(QtWidgets.QGraphicsObject):
-    """A draggable target cross that also reports a press (to select its phoneme).
+class TargetCrossItem(pg.GraphicsObject):
+    """Every target cross of one plot as one item: drawn in device pixels (they keep their
+    size at any zoom) from a cached pixmap, dragged one at a time.
 
-    Drawn in device pixels (it ignores the view's zoom) from a cached pixmap: a plot has one
-    cross per segment, and a ``pg.TargetItem`` recomputes its shape in Python on every frame
-    of a zoom or pan, which for a few hundred crosses costs more than the rest of the plot.
+    One item for the lot: a plot has one cross per segment, and every item in the scene costs
+    on every frame of a zoom or pan, in view or not. A press within :attr:`REACH` pixels of a
+    cross takes it (the nearest one); anywhere else the press goes through to the plot.
     """
 
-    sigPressed = QtCore.Signal(object)
-    #: the cross moved (set or dragged)
-    sigPositionChanged = QtCore.Signal(object)
-    #: a drag ended
-    sigPositionChangeFinished = QtCore.Signal(object)
+    #: a cross was pressed or clicked (its index)
+    sigPressed = QtCore.Signal(int)
+    #: a cross is dragged: (index, x, y) where the mouse puts it, in view coordinates
+    sigDragged = QtCore.Signal(int, float, float)
+    #: a drag ended (its index)
+    sigFinished = QtCore.Signal(int)
 
     SIZE = 13  # px
+    REACH = SIZE / 2 + 4  # px from a cross's centre that still take it
 
-    def __init__(self, index: int) -> None:
+    def __init__(self) -> None:
         super().__init__()
-        self.setFlag(QtWidgets.QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
-        self.index = index
+        self.xs = np.zeros(0)
+        self.ys = np.zeros(0)
+        self.pens: list[QtGui.QPen] = []
+        #: at most this many crosses in view are drawn (more: none, until you zoom in)
+        self.max_shown: int | None = None
         self.describe: Callable[[int], str] | None = None  # index -> tooltip text
-        #: (selected, outside its bounds): what its pen shows (see :func:`target_pen`)
-        self.style: tuple[bool, bool] | None = None
-        self.pen = TARGET_PEN
-        self.currentPen = TARGET_PEN
         self.movable = True
-        self.moving = False
-        self._hovering = False
+        self.moving: int | None = None  # the cross being dragged
+        self._hover: int | None = None
         self._offset = QtCore.QPointF()
-        half = self.SIZE / 2 + 4
-        self._rect = QtCore.QRectF(-half, -half, 2 * half, 2 * half)
         self.setZValue(50)
 
-    def setPen(self, pen: QtGui.QPen) -> None:  # noqa: N802 (pyqtgraph's name)
-        self.pen = pen
-        if not self._hovering:
-            self.currentPen = pen
-            self.update()
+    # -- contents ---------------------------------------------------------------------------
+    def set_crosses(self, xs: np.ndarray, ys: np.ndarray, pens: list[QtGui.QPen]) -> None:
+        self.xs = np.asarray(xs, dtype=float).copy()
+        self.ys = np.asarray(ys, dtype=float).copy()
+        self.pens = list(pens)
+        self.update()
 
-    def setPos(self, *args: object) -> None:  # noqa: N802 (Qt API)
-        pos = QtCore.QPointF(*args)
-        if pos != self.pos():
-            super().setPos(pos)
-            self.sigPositionChanged.emit(self)
+    def set_position(self, k: int, x: float, y: float) -> None:
+        self.xs[k], self.ys[k] = x, y
+        self.update()
 
+    def pos_of(self, k: int) -> QtCore.QPointF:
+        """Where cross ``k`` is drawn (view coordinates)."""
+        return QtCore.QPointF(float(self.xs[k]), float(self.ys[k]))
+
+    def pen_of(self, k: int) -> QtGui.QPen:
+        """The pen cross ``k`` is drawn with (hover aside)."""
+        return self.pens[k]
+
+    def shown_indices(self) -> np.ndarray:
+        """The crosses drawn: those in view, none while more than :attr:`max_shown` are."""
+        vr = self.viewRect()
+        if vr is None or not self.isVisible() or not len(self.xs):
+            return np.zeros(0, dtype=np.int64)
+        px, py = self.pixelWidth(), self.pixelHeight()
+        m_x, m_y = self.REACH * (px or 0.0), self.REACH * (py or 0.0)
+        inside = np.flatnonzero((self.xs >= vr.left() - m_x) & (self.xs <= vr.right() + m_x))
+        if self.max_shown is not None and inside.size > self.max_shown:
+            inside = np.zeros(0, dtype=np.int64)
+        ys = self.ys[inside]
+        inside = inside[(ys >= vr.top() - m_y) & (ys <= vr.bottom() + m_y)]
+        if self.moving is not None and self.moving not in inside:
+            inside = np.append(inside, self.moving)
+        return inside
+
+    # -- drawing ----------------------------------------------------------------------------
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
-        return self._rect
+        vr = self.viewRect()
+        return QtCore.QRectF() if vr is None or not len(self.xs) else vr
+
+    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
+        self.prepareGeometryChange()
+        self.update()
 
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        ks = self.shown_indices()
+        if not ks.size:
+            return
+        tr = p.transform()
         ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
-        pm = _cross_pixmap(self.currentPen, self.SIZE, ratio)
-        w = pm.width() / pm.devicePixelRatio()
-        p.drawPixmap(QtCore.QPointF(-w / 2, -w / 2), pm)
+        xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
+        ys = tr.m12() * self.xs[ks] + tr.m22() * self.ys[ks] + tr.m32()
+        p.save()
+        p.resetTransform()
+        for k, x, y in zip(ks.tolist(), xs.tolist(), ys.tolist(), strict=True):
+            pen = TARGET_HOVER_PEN if k == self._hover else self.pens[k]
+            pm = _cross_pixmap(pen, self.SIZE, ratio)
+            w = pm.width() / pm.devicePixelRatio()
+            p.drawPixmap(QtCore.QPointF(x - w / 2, y - w / 2), pm)
+        p.restore()
 
-    def _view_pos(self, scene_pos: QtCore.QPointF) -> QtCore.QPointF:
-        return self.parentItem().mapFromScene(scene_pos)
+    # -- the mouse --------------------------------------------------------------------------
+    def cross_at(self, pos: QtCore.QPointF) -> int | None:
+        """The drawn cross nearest to ``pos`` (view coordinates) within :attr:`REACH` px."""
+        ks = self.shown_indices()
+        px, py = self.pixelWidth(), self.pixelHeight()
+        if not ks.size or not px or not py:
+            return None
+        d = np.maximum(np.abs(self.xs[ks] - pos.x()) / px, np.abs(self.ys[ks] - pos.y()) / py)
+        j = int(np.argmin(d))
+        return int(ks[j]) if d[j] <= self.REACH else None
 
     def mouseDragEvent(self, ev: MouseDragEvent) -> None:  # noqa: N802 (pyqtgraph API)
-        left = ev.button() == QtCore.Qt.MouseButton.LeftButton
-        if ev.isStart() and left:
-            self.sigPressed.emit(self)
-        if not self.movable or not left:
+        if ev.button() != QtCore.Qt.MouseButton.LeftButton:
+            return
+        if ev.isStart():
+            k = self.cross_at(ev.buttonDownPos())
+            if k is None:
+                ev.ignore()  # the plot pans
+                return
+            self.sigPressed.emit(k)
+            if not self.movable:
+                return
+            self._offset = self.pos_of(k) - ev.buttonDownPos()
+            self.moving = k
+        k = self.moving
+        if k is None:
             return
         ev.accept()
-        if ev.isStart():
-            self._offset = self.pos() - self._view_pos(ev.buttonDownScenePos())
-            self.moving = True
-        if not self.moving:
-            return
-        self.setPos(self._offset + self._view_pos(ev.scenePos()))
+        to = self._offset + ev.pos()
+        self.sigDragged.emit(k, to.x(), to.y())
         if ev.isFinish():
-            self.moving = False
-            self.sigPositionChangeFinished.emit(self)
+            self.moving = None
+            self.sigFinished.emit(k)
 
     def mouseClickEvent(self, ev: MouseClickEvent) -> None:  # noqa: N802 (pyqtgraph API)
-        if ev.button() == QtCore.Qt.MouseButton.LeftButton and not self.moving:
-            ev.accept()
-            self.sigPressed.emit(self)
-        elif ev.button() == QtCore.Qt.MouseButton.RightButton and self.moving:
+        if ev.button() == QtCore.Qt.MouseButton.RightButton and self.moving is not None:
             ev.accept()  # a right click ends the drag where it is
-            self.moving = False
-            self.sigPositionChanged.emit(self)
-            self.sigPositionChangeFinished.emit(self)
+            k, self.moving = self.moving, None
+            self.sigFinished.emit(k)
+            return
+        if ev.button() != QtCore.Qt.MouseButton.LeftButton or self.moving is not None:
+            return
+        k = self.cross_at(ev.pos())
+        if k is not None:
+            ev.accept()
+            self.sigPressed.emit(k)
 
     def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
-        hover = (self.movable and not ev.isExit()
-                 and ev.acceptDrags(QtCore.Qt.MouseButton.LeftButton))
-        if hover is not self._hovering:
-            self._hovering = hover
-            self.currentPen = TARGET_HOVER_PEN if hover else self.pen
+        k = None if ev.isExit() else self.cross_at(ev.pos())
+        hover = k if k is not None and self.movable and ev.acceptDrags(
+            QtCore.Qt.MouseButton.LeftButton) else None
+        if hover != self._hover:
+            self._hover = hover
             self.update()
-        if not ev.isExit() and self.describe is not None:
-            self.setToolTip(self.describe(self.index))
+        self.setToolTip("" if k is None or self.describe is None else self.describe(k))
 
 
 class EdgeMarkers(pg.ScatterPlotItem):

@@ -2,8 +2,8 @@
 
 Each plot keeps one item per kind of curve and updates it with ``setData``: all the
 dominance curves of a plot are one ``PlotDataItem`` with NaN separators (``connect="finite"``),
-the segmentation is one :class:`SegmentBands` item, targets are :class:`Target` crosses (kept
-by :class:`gui.targets.TargetCrosses`). Only the plot of the channel that changed is redrawn.
+the segmentation is one :class:`SegmentBands` item, the target crosses one item too (kept by
+:class:`gui.targets.TargetCrosses`). Only the plot of the channel that changed is redrawn.
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ from .plot_items import (
     REST_PEN,
     SEL_PEN,
     SegmentBands,
-    Target,
     clip_to_view,
     quiet_axes,
 )
@@ -88,11 +87,6 @@ class ChannelPlot(QtCore.QObject):
         self.show_rd = False
         self.rd.setVisible(False)
 
-    @property
-    def targets(self) -> list[Target]:
-        """The target crosses, one per segment (:class:`TargetCrosses`)."""
-        return self.crosses.targets
-
     # -- drawing ------------------------------------------------------------------------
     def redraw(self, structure: bool = False) -> None:
         """Recompute this channel's curves from the document; ``structure`` also resets the
@@ -104,7 +98,7 @@ class ChannelPlot(QtCore.QObject):
                          self.selected_dom, self.proposal):
                 item.setData([], [])
             self.bands.set_segments(np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
-            self.crosses.set_count(0)
+            self.crosses.clear()
             return
         c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme,
                            with_rd=self.show_rd)

@@ -1,5 +1,6 @@
-"""The target crosses of one channel plot: one :class:`Target` per segment, in the scene only
-near the view, red while their target lies outside its bounds, dragged to move the target.
+"""The target crosses of one channel plot: one per segment, all drawn by one
+:class:`TargetCrossItem`, red while their target lies outside its bounds, dragged to move the
+target.
 
 The check of a target against its bounds is :func:`outside_bounds` (the value box's check,
 :func:`core.bounds.outside_text`), used by the window and by the figure export alike.
@@ -9,13 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore
+from PySide6 import QtCore, QtGui
 
 from core.bounds import outside_text
 
 from .curves import ChannelCurves, segments_of
 from .document import Document
-from .plot_items import EdgeMarkers, Target, target_pen
+from .plot_items import EdgeMarkers, TargetCrossItem, target_pen
 
 #: more segments than this in view: the target crosses are hidden until you zoom in
 MAX_TARGETS_SHOWN = 150
@@ -50,83 +51,71 @@ class TargetCrosses(QtCore.QObject):
         self.edges = EdgeMarkers()  # targets above or below the visible range
         plot.addItem(self.edges, ignoreBounds=True)
         plot.sigYRangeChanged.connect(lambda *_: self.mark_edges())
-        plot.sigXRangeChanged.connect(lambda *_: self.sync())
-        #: one cross per segment, in the scene only near the view (see :meth:`sync`)
-        self.targets: list[Target] = []
+        #: every cross of the plot, drawn where in view (see :class:`TargetCrossItem`)
+        self.item = TargetCrossItem()
+        self.item.max_shown = MAX_TARGETS_SHOWN
+        self.item.describe = self.describe
+        self.item.movable = not doc.locked
+        self.item.sigDragged.connect(self._on_dragged)
+        self.item.sigFinished.connect(self._on_finished)
+        self.item.sigPressed.connect(self._on_pressed)
+        plot.addItem(self.item, ignoreBounds=True)
         self.curves: ChannelCurves | None = None  # those last placed
         self.shown = True
         #: a target is being dragged (the value range holds still under the mouse)
         self.dragging = False
-        self._n = 0
         self._outside: list[str] = []  # per cross: why its target is outside its bounds
-        self._in_scene: set[int] = set()
         self._placed: tuple[np.ndarray, np.ndarray] | None = None
-        self._updating = False
+        self._styles: list[tuple[bool, bool]] = []
         doc.boundChanged.connect(self._on_bound_changed)
 
-    def set_count(self, n: int) -> None:
-        while len(self.targets) < n:
-            t = Target(len(self.targets))
-            t.describe = self.describe
-            t.sigPositionChanged.connect(self._on_moved)
-            t.sigPositionChangeFinished.connect(self._on_finished)
-            t.sigPressed.connect(self._on_pressed)
-            t.movable = not self.doc.locked
-            self.targets.append(t)
-        self._n = n
-        self.sync()
+    @property
+    def count(self) -> int:
+        """The number of crosses (one per segment of the recording drawn)."""
+        return len(self.item.xs)
+
+    def pos(self, k: int) -> QtCore.QPointF:
+        """Where cross ``k`` is (view coordinates: its target time and T + rest)."""
+        return self.item.pos_of(k)
+
+    def pen(self, k: int) -> QtGui.QPen:
+        """The pen cross ``k`` is drawn with (:func:`target_pen` of its state)."""
+        return self.item.pen_of(k)
+
+    def clear(self) -> None:
+        self.curves = None
+        self._placed = None
+        self.item.set_crosses(np.zeros(0), np.zeros(0), [])
+        self.mark_edges()
 
     def set_shown(self, shown: bool) -> None:
         self.shown = shown
-        self.sync()
-
-    def sync(self) -> None:
-        """Only the crosses in view are in the scene (with a margin of a tenth of the view
-        each side, so a pan adds a few at a time), none while more than MAX_TARGETS_SHOWN are
-        in view: every cross in the scene costs on every frame of a zoom or pan, shown or
-        not."""
-        c = self.curves
-        n = self._n
-        want: set[int] = set()
-        if c is not None and n and self.shown:
-            t_i = c.t_i[:n]
-            (x0, x1), _ = self.plot.getViewBox().viewRange()
-            crowded = int(np.count_nonzero((t_i >= x0) & (t_i <= x1))) > MAX_TARGETS_SHOWN
-            if not crowded:
-                m = 0.1 * (x1 - x0)
-                want = set(np.nonzero((t_i >= x0 - m) & (t_i <= x1 + m))[0].tolist())
-        want |= {k for k in self._in_scene if k < n and self.targets[k].moving}
-        for k in self._in_scene - want:
-            self.plot.removeItem(self.targets[k])
-        for k in sorted(want - self._in_scene):
-            self.plot.addItem(self.targets[k], ignoreBounds=True)
-        self._in_scene = want
+        self.item.setVisible(shown)
+        self.mark_edges()
 
     def place(self, c: ChannelCurves) -> None:
-        """Move (and recolour) only the crosses whose target changed."""
+        """Put the crosses on ``c``'s targets, each in its pen; a cross being dragged stays
+        under the mouse."""
         self.curves = c
-        self._updating = True
-        try:
-            n = len(c.t_i)
-            self.set_count(n)
-            sel = self.doc.phoneme
-            why = {ph: outside_bounds(self.doc, ph, self.channel) for ph in set(c.phonemes)}
-            self._outside = [why[ph] for ph in c.phonemes]
-            prev = self._placed
-            same = prev is not None and len(prev[0]) == n
-            for k in range(n):
-                t = self.targets[k]
-                x, y = float(c.t_i[k]), float(c.targets[k])
-                if not t.moving and not (same and prev[0][k] == x and prev[1][k] == y):
-                    t.setPos(x, y)
-                style = (c.phonemes[k] == sel, bool(why[c.phonemes[k]]))
-                if t.style != style:
-                    t.setPen(target_pen(*style))
-                    t.style = style
-            self._placed = (c.t_i.copy(), c.targets.copy())
-            self.mark_edges()
-        finally:
-            self._updating = False
+        sel = self.doc.phoneme
+        why = {ph: outside_bounds(self.doc, ph, self.channel) for ph in set(c.phonemes)}
+        self._outside = [why[ph] for ph in c.phonemes]
+        styles = [(ph == sel, bool(why[ph])) for ph in c.phonemes]
+        item = self.item
+        xs, ys = np.asarray(c.t_i, dtype=float), np.asarray(c.targets, dtype=float)
+        k = item.moving
+        prev = self._placed
+        if (prev is not None and styles == self._styles and np.array_equal(prev[0], xs)
+                and np.array_equal(prev[1], ys)):
+            return  # nothing moved: no repaint
+        if k is not None and k < len(xs) and len(item.xs) == len(xs):
+            xs, ys = xs.copy(), ys.copy()
+            xs[k], ys[k] = item.xs[k], item.ys[k]
+        item.set_crosses(xs, ys, [target_pen(*st) for st in styles])
+        self._styles = styles
+        self._placed = (np.asarray(c.t_i, dtype=float).copy(),
+                        np.asarray(c.targets, dtype=float).copy())
+        self.mark_edges()
 
     def _on_bound_changed(self, phoneme: str, channel: str, name: str) -> None:
         if self.curves is not None and name in ("T", "dt"):
@@ -150,35 +139,29 @@ class TargetCrosses(QtCore.QObject):
                 f"horizontal: dt within the segment).") + (f"\n{why}" if why else "")
 
     def set_movable(self, movable: bool) -> None:
-        for t in self.targets:
-            t.movable = movable
+        self.item.movable = movable
 
     # -- dragging ---------------------------------------------------------------------------
     def segment_bounds(self, index: int) -> tuple[float, float]:
         seg = segments_of(self.doc.recording)[index]
         return float(seg.start), float(seg.end)
 
-    def _on_moved(self, item: Target) -> None:
-        if self._updating or not item.moving or self.curves is None:
+    def _on_dragged(self, k: int, x: float, y: float) -> None:
+        """The mouse put cross ``k`` at (x, y): it stays within its segment in time."""
+        if self.curves is None:
             return
-        start, end = self.segment_bounds(item.index)
-        pos = item.pos()
-        x = min(max(pos.x(), start), end)
-        if x != pos.x():
-            self._updating = True
-            try:
-                item.setPos(x, pos.y())
-            finally:
-                self._updating = False
-        T = float(pos.y() - self.curves.rest)
+        start, end = self.segment_bounds(k)
+        x = min(max(x, start), end)
+        self.item.set_position(k, x, y)
+        T = float(y - self.curves.rest)
         dt = float(x - 0.5 * (start + end))
-        self.dragged.emit(self.channel, item.index, T, dt)
+        self.dragged.emit(self.channel, k, T, dt)
 
-    def _on_pressed(self, item: Target) -> None:
+    def _on_pressed(self, k: int) -> None:
         self.dragging = True
-        self.pressed.emit(self.channel, item.index)
+        self.pressed.emit(self.channel, k)
 
-    def _on_finished(self, item: Target) -> None:
-        self.released.emit(self.channel, item.index)
+    def _on_finished(self, k: int) -> None:
+        self.released.emit(self.channel, k)
         self.dragging = False
         self.plot.getViewBox().keep_in_view()

@@ -154,7 +154,15 @@ def make_window(qtbot: Any, recordings: list[Any] | None = None, session: Any = 
     win.resize(1400, 900)
     win.show()
     qtbot.waitExposed(win)
+    settle()
     return win
+
+
+def settle() -> None:
+    """Let the window finish what it posted (layout, deferred redraws) before the mouse is
+    aimed at something in it."""
+    for _ in range(3):
+        QtWidgets.QApplication.processEvents()
 
 
 # -- real mouse input ---------------------------------------------------------------------
@@ -167,16 +175,31 @@ def send_mouse(widget: QtWidgets.QWidget, kind: QtCore.QEvent.Type, pos: QtCore.
     QtWidgets.QApplication.sendEvent(widget, ev)
 
 
+def mouse_move_gap_s() -> float:
+    """The time between two mouse moves for pyqtgraph to take both: it drops moves that
+    follow the previous one by less than 1 / ``mouseRateLimit`` (a mouse reports at most a
+    few hundred a second)."""
+    import pyqtgraph as pg
+
+    rate = pg.getConfigOption("mouseRateLimit")
+    return 1.0 / rate + 0.002 if rate > 0 else 0.0
+
+
 def mouse_drag(widget: QtWidgets.QWidget, start: QtCore.QPointF, end: QtCore.QPointF,
                steps: int = 8, between: Any = None) -> None:
-    """Press at ``start``, move in steps to ``end`` with the left button held, release.
+    """Press at ``start``, move in steps to ``end`` with the left button held, release; the
+    moves as far apart in time as a mouse's (:func:`mouse_move_gap_s`).
 
     ``between(k)`` runs after each move (to look at the live state mid-drag)."""
+    import time
+
     left = QtCore.Qt.MouseButton.LeftButton
+    gap = mouse_move_gap_s()
     send_mouse(widget, QtCore.QEvent.Type.MouseMove, start, QtCore.Qt.MouseButton.NoButton)
     send_mouse(widget, QtCore.QEvent.Type.MouseButtonPress, start, left)
     for k in range(1, steps + 1):
         p = start + (end - start) * (k / steps)
+        time.sleep(gap)
         send_mouse(widget, QtCore.QEvent.Type.MouseMove, p, left)
         QtWidgets.QApplication.processEvents()
         if between is not None:

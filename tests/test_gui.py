@@ -80,7 +80,7 @@ def test_window_draws_every_channel_of_the_real_recording(qtbot):
     assert win.windowTitle() == "untitled session[*] \u2014 coartic"
     assert not win.isWindowModified()
     cp = win.plots.plots["LO"]
-    assert len(cp.targets) == len(rec.phones) == 29
+    assert cp.crosses.count == len(rec.phones) == 29
     assert cp.bands.labels[:5] == ["sp", "DH", "AH0", "B", "ER1"]
     # the recorded curve is the recording; the model is F + rest as core computes it
     np.testing.assert_array_equal(cp.observed.yData, rec.channels["LO"])
@@ -95,7 +95,7 @@ def test_window_draws_every_channel_of_the_real_recording(qtbot):
     # each cross sits on its target: T + rest at the segment's midpoint + dt
     k = _single_segment(win, "B")
     seg = rec.phones[k]
-    pos = cp.targets[k].pos()
+    pos = cp.crosses.pos(k)
     assert pos.x() == pytest.approx(0.5 * (seg.start + seg.end) + doc.value("B", "LO", "dt"))
     assert pos.y() == pytest.approx(rec.rest["LO"] + doc.value("B", "LO", "T"))
     # the x axes are linked
@@ -165,7 +165,7 @@ def test_drag_target_moves_T_and_dt_and_the_curve_only_where_ER_dominates(qtbot)
     far = (times < _segment(win, "B").start) | (times > _segment(win, "M").end)
     assert np.abs(after - before)[far].max() < 1e-3
     # the cross sits on the new target
-    pos = cp.targets[k].pos()
+    pos = cp.crosses.pos(k)
     assert pos.x() == pytest.approx(mid + dt) and pos.y() == pytest.approx(rest + T)
     assert win.isWindowModified()
     # one undo step restores both, exactly
@@ -187,7 +187,7 @@ def test_drag_target_stays_inside_its_segment(qtbot):
     end = view_to_widget(win.plots, cp.plot, seg.end + 0.3, y)
     mouse_drag(win.plots.viewport(), start, end)
     assert doc.value("ER", "LO", "dt") == pytest.approx(seg.end - mid)
-    assert cp.targets[k].pos().x() == pytest.approx(seg.end)
+    assert cp.crosses.pos(k).x() == pytest.approx(seg.end)
 
 
 def test_slider_drag_is_one_undo_step_and_redraws_where_AH_acts(qtbot):

@@ -181,7 +181,7 @@ def test_target_outside_its_bounds_is_marked_on_its_cross_too(qtbot):
     inside = doc.value(ph, ch, "T")
     b = doc.bound(ph, ch, "T")
     assert b.lower <= inside <= b.upper
-    assert {cp.targets[k].pen.color().name() for k in ks} == {TARGET_SEL_PEN.color().name()}
+    assert {cp.crosses.pen(k).color().name() for k in ks} == {TARGET_SEL_PEN.color().name()}
     spin = win.panel.rows["T"].spin
     spin.selectAll()
     qtbot.keyClicks(spin, f"{b.upper + 5.0:g}")
@@ -189,11 +189,11 @@ def test_target_outside_its_bounds_is_marked_on_its_cross_too(qtbot):
     assert doc.value(ph, ch, "T") == pytest.approx(b.upper + 5.0)
     assert spin.styleSheet()  # the box is marked ...
     for k in ks:  # ... and so is every cross of the phoneme on the channel, in red
-        assert cp.targets[k].pen.color() == TARGET_OUT_SEL_PEN.color()
-        assert cp.targets[k].pen.widthF() == TARGET_OUT_SEL_PEN.widthF()
+        assert cp.crosses.pen(k).color() == TARGET_OUT_SEL_PEN.color()
+        assert cp.crosses.pen(k).widthF() == TARGET_OUT_SEL_PEN.widthF()
         assert "outside its bounds" in cp.crosses.describe(k)
         assert f"[{b.lower:.4g}, {b.upper:.4g}]" in cp.crosses.describe(k)
-    assert cp.targets[other].pen.color() != TARGET_OUT_SEL_PEN.color()
+    assert cp.crosses.pen(other).color() != TARGET_OUT_SEL_PEN.color()
     assert "outside" not in cp.crosses.describe(other)
     # back inside: unmarked
     spin.selectAll()
@@ -202,13 +202,13 @@ def test_target_outside_its_bounds_is_marked_on_its_cross_too(qtbot):
     assert doc.value(ph, ch, "T") == pytest.approx(inside)
     assert not spin.styleSheet()
     for k in ks:
-        assert cp.targets[k].pen.color() == TARGET_SEL_PEN.color()
+        assert cp.crosses.pen(k).color() == TARGET_SEL_PEN.color()
         assert "outside" not in cp.crosses.describe(k)
     # widening the bound over the value unmarks it too
     doc.undo_stack.undo()
-    assert cp.targets[ks[0]].pen.color() == TARGET_OUT_SEL_PEN.color()
+    assert cp.crosses.pen(ks[0]).color() == TARGET_OUT_SEL_PEN.color()
     win.panel.push_bound("T", upper=b.upper + 10.0)
-    assert cp.targets[ks[0]].pen.color() == TARGET_SEL_PEN.color()
+    assert cp.crosses.pen(ks[0]).color() == TARGET_SEL_PEN.color()
 
 
 def test_edits_are_locked_while_a_refinement_runs(qtbot):
@@ -257,7 +257,7 @@ def test_plot_export_is_a_vector_figure_with_a_legend(qtbot, tmp_path):
     win.panel.push_value("T", b.upper + 5.0, None)
     cp = win.plots.plots[doc.channel]
     k = cp.curves.phonemes.index(doc.phoneme)
-    assert cp.targets[k].pen.color().name() == OUTSIDE
+    assert cp.crosses.pen(k).color().name() == OUTSIDE
     assert win.files.export_plot(tmp_path / "outside.svg")
     svg = (tmp_path / "outside.svg").read_text()
     assert f"stroke: {OUTSIDE}" in svg and "targets outside their bounds" in svg
