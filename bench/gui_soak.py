@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
 
+    import pyqtgraph as pg
     from PySide6 import QtCore, QtGui, QtWidgets
 
     from bench._window import offscreen_window
@@ -102,7 +103,10 @@ def main(argv: list[str] | None = None) -> int:
                                QtCore.Qt.KeyboardModifier.NoModifier)
         QtWidgets.QApplication.sendEvent(widget, ev)
 
-    drag_mode = {"mouse": True, "fallbacks": 0}
+    drag_mode = {"mouse": True, "fallbacks": 0, "by_mouse": 0}
+
+    rate = pg.getConfigOption("mouseRateLimit")
+    gap = 1.0 / rate + 0.002 if rate > 0 else 0.0
 
     def drags(n: int) -> None:
         """``n`` drags of LO targets (30 pixels up, and back down on the next pass)."""
@@ -125,13 +129,18 @@ def main(argv: list[str] | None = None) -> int:
                     QtCore.QPointF(x, yy))))
 
             item = cp.crosses.item
-            if mode["mouse"]:
+            # the mouse, on a cross a press takes: centred on the plot (not pushed off it by
+            # earlier drags) and with no nearer one over it
+            _, (y0, y1) = vb.viewRange()
+            mouse = mode["mouse"] and y0 < y < y1 and cp.crosses.item.cross_at(pos) == k
+            if mouse:
                 start = at(mid, y)
                 end = start + QtCore.QPointF(0.0, -30.0 if up else 30.0)  # > drag distance
                 vp = plots.viewport()
                 send(vp, ev.MouseMove, start, none)
                 send(vp, ev.MouseButtonPress, start, left)
                 for j in range(1, 5):
+                    time.sleep(gap)  # pyqtgraph drops moves closer together than a mouse's
                     send(vp, ev.MouseMove, start + (end - start) * (j / 4), left)
                     app.processEvents()
                 send(vp, ev.MouseButtonRelease, end, none)
@@ -139,7 +148,9 @@ def main(argv: list[str] | None = None) -> int:
                 if cp.crosses.pos(k).y() == y:  # the events did not reach the cross (covered)
                     mode["mouse"] = False
                     mode["fallbacks"] += 1
-            if not mode["mouse"]:
+                else:
+                    mode["by_mouse"] += 1
+            if not mouse or not mode["mouse"]:
                 # the drag's own signals: live moves, then the release that commits
                 dy = 3.0 if up else -3.0
                 item.moving = k  # what a press on the cross sets while the button is held
@@ -169,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         "rss_end_mb": round(end, 1), "growth_mb": round(end - after_warmup, 1),
         "qt_warnings": len(warnings), "first_warnings": sorted(set(warnings))[:5],
         "startup_warnings": sorted(set(startup_warnings)),
-        "drags_by_mouse_events": drag_mode["mouse"],
+        "drags_by_mouse_events": drag_mode["by_mouse"],
         "elapsed_s": round(elapsed, 1),
     }
     out["meets_target"] = out["growth_mb"] <= GROWTH_MB and not warnings
@@ -184,9 +195,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{args.drags} drags in {out['elapsed_s']} s ({out['undo_steps']} undo steps)")
         print(f"  RSS after warm-up {out['rss_after_warmup_mb']} MB, at the end "
               f"{out['rss_end_mb']} MB: growth {out['growth_mb']} MB (target <= {GROWTH_MB:g})")
+        print(f"  {drag_mode['by_mouse']} of {args.drags} drags by mouse events; the others "
+              "through the crosses' drag signals (a cross off the plot or under a nearer one)")
         if not drag_mode["mouse"]:
-            print("  note: mouse events did not reach the targets (an item covers them); "
-                  "drags were driven through the targets' drag signals")
+            print("  note: mouse events stopped reaching the crosses")
         print(f"  Qt warnings: {out['qt_warnings']}"
               + "".join(f"\n    {w}" for w in out["first_warnings"]))
         print("  " + ("OK" if out["meets_target"] else "MISSED"))

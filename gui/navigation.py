@@ -1,6 +1,7 @@
 """Navigation in the time plots: the wheel zooms time only (Ctrl+wheel zooms the values),
 Shift+drag draws a rubber band to zoom to, dragging the background pans; the value range
-follows the data and the model in the visible span."""
+follows the data and the model in the visible span (holding still while they fill most of
+it)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,9 @@ from PySide6 import QtCore, QtWidgets
 
 Y_ZOOM = QtCore.Qt.KeyboardModifier.ControlModifier
 RUBBER_BAND = QtCore.Qt.KeyboardModifier.ShiftModifier
+#: while the time range moves, the value range holds as long as the fitted one lies inside it
+#: and fills at least this fraction of it
+HOLD_Y = 0.6
 
 
 class TimeViewBox(pg.ViewBox):
@@ -22,12 +26,43 @@ class TimeViewBox(pg.ViewBox):
         self.y_manual = False  # the user zoomed the values (Ctrl+wheel): leave them
         #: the curves whose visible part sets the value range
         self.fit_items: list[pg.PlotDataItem] = []
+        self._y_set_with_x = False  # the last time range came with its fitted value range
         self.disableAutoRange()
         if follow_y:
-            self.sigXRangeChanged.connect(lambda *_: self.fit_y())
+            self.sigXRangeChanged.connect(lambda *_: self._x_moved())
 
-    def _visible_extent(self) -> tuple[float, float] | None:
-        (x0, x1), _ = self.viewRange()
+    def setRange(self, rect: QtCore.QRectF | None = None,  # noqa: N802 (pyqtgraph API)
+                 xRange: tuple[float, float] | None = None,  # noqa: N803
+                 yRange: tuple[float, float] | None = None,  # noqa: N803
+                 padding: float | None = None, update: bool = True,
+                 disableAutoRange: bool = True) -> None:  # noqa: N803
+        """A new time range (a zoom, a pan, a linked plot following) brings the value range
+        that fits it in the same update: one redraw of the plot, not two. The value range
+        holds while what is shown still fills most of it (:data:`HOLD_Y`), so that the
+        values do not jitter under a pan."""
+        if (self.follow_y and not self.y_manual and rect is None and xRange is not None
+                and yRange is None and padding == 0):
+            fit = self._fitted_y(*xRange)
+            if fit is not None and not self._still_fits(fit):
+                yRange = fit
+            self._y_set_with_x = True
+        try:
+            super().setRange(rect, xRange, yRange, padding, update, disableAutoRange)
+        finally:
+            self._y_set_with_x = False
+
+    def _still_fits(self, fit: tuple[float, float]) -> bool:
+        _, (y0, y1) = self.viewRange()
+        return y0 <= fit[0] and fit[1] <= y1 and fit[1] - fit[0] >= HOLD_Y * (y1 - y0)
+
+    def _x_moved(self) -> None:
+        if not self._y_set_with_x:
+            self.fit_y()
+
+    def _visible_extent(self, x0: float | None = None,
+                        x1: float | None = None) -> tuple[float, float] | None:
+        if x0 is None or x1 is None:
+            (x0, x1), _ = self.viewRange()
         lo, hi = np.inf, -np.inf
         for item in self.fit_items:
             x, y = item.xData, item.yData
@@ -44,11 +79,18 @@ class TimeViewBox(pg.ViewBox):
         """The value range: the data and the model in the visible span, 6 % padding."""
         if not self.follow_y or self.y_manual:
             return
-        ext = self._visible_extent()
-        if ext is not None:
-            lo, hi = ext
-            pad = 0.06 * max(hi - lo, 1e-3)
-            self.setYRange(lo - pad, hi + pad, padding=0)
+        y = self._fitted_y(*self.viewRange()[0])
+        if y is not None:
+            self.setYRange(*y, padding=0)
+
+    def _fitted_y(self, x0: float, x1: float) -> tuple[float, float] | None:
+        """The value range for the time span x0..x1: its data and model, 6 % padding."""
+        ext = self._visible_extent(min(x0, x1), max(x0, x1))
+        if ext is None:
+            return None
+        lo, hi = ext
+        pad = 0.06 * max(hi - lo, 1e-3)
+        return lo - pad, hi + pad
 
     def keep_in_view(self) -> None:
         """Refit only when a curve left the value range (a slider step rarely does)."""

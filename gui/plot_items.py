@@ -53,6 +53,47 @@ def quiet_axes(plot: pg.PlotItem) -> None:
         plot.getAxis(name).enableAutoSIPrefix(False)
 
 
+class InViewRuns:
+    """A NaN-separated curve of runs (one run per segment: the dominances), given to its item
+    only for the runs that reach into the view, with a margin: the runs of a long recording
+    outside the view would otherwise be stroked, dotted, on every frame of a pan."""
+
+    MARGIN = 0.25  # of the view's width, on each side
+
+    def __init__(self, item: pg.PlotDataItem) -> None:
+        self.item = item
+        self.x = np.zeros(0)
+        self.y = np.zeros(0)
+        self._run = np.zeros(0, dtype=np.int64)  # per point: its run (a gap: the run before)
+        self._lo = np.zeros(0)  # per run: its time span
+        self._hi = np.zeros(0)
+        self._shown: np.ndarray | None = None  # the runs given to the item
+
+    def set_data(self, x: np.ndarray, y: np.ndarray, view: tuple[float, float]) -> None:
+        self.x, self.y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        gap = np.isnan(self.x)
+        self._run = np.concatenate([[0], np.cumsum(gap)[:-1]])[:gap.size].astype(np.int64)
+        n = int(self._run[-1]) + 1 if self._run.size else 0
+        self._lo, self._hi = np.full(n, np.inf), np.full(n, -np.inf)
+        np.minimum.at(self._lo, self._run[~gap], self.x[~gap])
+        np.maximum.at(self._hi, self._run[~gap], self.x[~gap])
+        self._shown = None
+        self.show(*view)
+
+    def show(self, x0: float, x1: float) -> None:
+        """Give the item the runs that reach into x0..x1 (and its margins)."""
+        m = self.MARGIN * (x1 - x0)
+        shown = (self._hi >= x0 - m) & (self._lo <= x1 + m)
+        if self._shown is not None and np.array_equal(shown, self._shown):
+            return
+        self._shown = shown
+        if shown.all():
+            self.item.setData(self.x, self.y)
+        else:
+            keep = shown[self._run]
+            self.item.setData(self.x[keep], self.y[keep])
+
+
 class SegmentBands(pg.GraphicsObject):
     """The phone segmentation of one plot: shaded bands with their labels, as one item.
 
@@ -290,13 +331,16 @@ class TargetCrossItem(pg.GraphicsObject):
         ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
         xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
         ys = tr.m12() * self.xs[ks] + tr.m22() * self.ys[ks] + tr.m32()
+        pixmaps: dict[int, tuple[QtGui.QPixmap, float]] = {}  # per pen drawn
         p.save()
         p.resetTransform()
         for k, x, y in zip(ks.tolist(), xs.tolist(), ys.tolist(), strict=True):
             pen = TARGET_HOVER_PEN if k == self._hover else self.pens[k]
-            pm = _cross_pixmap(pen, self.SIZE, ratio)
-            w = pm.width() / pm.devicePixelRatio()
-            p.drawPixmap(QtCore.QPointF(x - w / 2, y - w / 2), pm)
+            got = pixmaps.get(id(pen))
+            if got is None:
+                pm = _cross_pixmap(pen, self.SIZE, ratio)
+                got = pixmaps[id(pen)] = (pm, pm.width() / pm.devicePixelRatio() / 2)
+            p.drawPixmap(QtCore.QPointF(x - got[1], y - got[1]), got[0])
         p.restore()
 
     # -- the mouse --------------------------------------------------------------------------
@@ -365,6 +409,7 @@ class EdgeMarkers(pg.ScatterPlotItem):
                          brush=pg.mkBrush(TARGET_PEN.color()))
         self.setZValue(55)
         self.setToolTip("a target outside the shown range (Ctrl+wheel zooms the values)")
+        self._shown: tuple[bytes, bytes, int] | None = None
 
     def set_points(self, xs: np.ndarray, ys: np.ndarray, yrange: tuple[float, float]) -> None:
         lo, hi = float(min(yrange)), float(max(yrange))
@@ -374,7 +419,10 @@ class EdgeMarkers(pg.ScatterPlotItem):
         y = np.concatenate([np.full(int(above.sum()), hi - pad),
                             np.full(int(below.sum()), lo + pad)])
         symbols = ["t1"] * int(above.sum()) + ["t"] * int(below.sum())
-        self.setData(x=x, y=y, symbol=symbols)
+        key = (x.tobytes(), y.tobytes(), int(above.sum()))
+        if key != self._shown:  # a pan that leaves the same targets off the plot: no work
+            self._shown = key
+            self.setData(x=x, y=y, symbol=symbols)
 
 
 _KEY = (

@@ -32,6 +32,7 @@ from .plot_items import (
     RD_PEN,
     REST_PEN,
     SEL_PEN,
+    InViewRuns,
     SegmentBands,
     clip_to_view,
     quiet_axes,
@@ -69,6 +70,10 @@ class ChannelPlot(QtCore.QObject):
         for item in (self.dominance, self.rd, self.selected_dom):
             self.plot.addItem(item, ignoreBounds=True)  # the range follows data and model
             item.setZValue(1)
+        #: the dominance curves' runs in view (see :class:`InViewRuns`)
+        self.runs = {name: InViewRuns(getattr(self, name))
+                     for name in ("dominance", "rd", "selected_dom")}
+        self.plot.sigXRangeChanged.connect(lambda _vb, r: self._show_runs(*r))
         self.overlay_items: list[tuple[pg.PlotDataItem, pg.PlotDataItem]] = []
         for item in (self.observed, self.model, self.proposal):
             self.plot.addItem(item)
@@ -111,17 +116,22 @@ class ChannelPlot(QtCore.QObject):
         self.model.setData(c.times, c.model)
         if not structure and not self.crosses.dragging:
             self.plot.getViewBox().keep_in_view()
+        view = self.plot.getViewBox().viewRange()[0]
         if self.show_dominance:
-            self.dominance.setData(c.dom_x, c.dom_y)
-            self.selected_dom.setData(c.sel_x, c.sel_y)
+            self.runs["dominance"].set_data(c.dom_x, c.dom_y, view)
+            self.runs["selected_dom"].set_data(c.sel_x, c.sel_y, view)
         if self.show_rd:
-            self.rd.setData(c.dom_x, c.rd_y)
+            self.runs["rd"].set_data(c.dom_x, c.rd_y, view)
         self.rest_line.setValue(c.rest)
         self.crosses.place(c)
         if structure:
             self._draw_structure(rec, c)
         if structure or doc.proposal_preset is not None:
             self.redraw_proposal()
+
+    def _show_runs(self, x0: float, x1: float) -> None:
+        for runs in self.runs.values():
+            runs.show(x0, x1)
 
     def _draw_structure(self, rec: Recording, c: ChannelCurves) -> None:
         self.bands.set_segments(*segment_arrays(rec), self._selected_mask(c))

@@ -8,7 +8,7 @@ import pytest
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core import acoustics, metrics
-from tests.gui_support import hprc_recording, make_window
+from tests.gui_support import hprc_recording, make_window, mouse_drag, view_to_widget
 from tests.paths import MOCHA
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
@@ -118,6 +118,99 @@ def test_wheel_zooms_time_only_and_double_click_zooms_to_a_phone(qtbot):
     phones = win.doc.recording.phones
     assert vb.viewRange()[0] == pytest.approx([phones[4].start, phones[6].end])
     assert seg.start > phones[4].start
+
+
+def test_a_pan_holds_the_value_range_while_the_curves_fill_it_and_refits_when_not(qtbot):
+    from gui.navigation import HOLD_Y
+
+    win = make_window(qtbot)
+    cp = win.plots.plots["LO"]
+    vb = cp.plot.getViewBox()
+    vb.zoom_time(1.0, 1.4)  # an explicit zoom fits the values tightly
+    fitted = vb.viewRange()[1]
+    times = cp.curves.times
+
+    step = float(times[1] - times[0])
+
+    def extent(a, b):  # of the samples shown, and the one just outside each side
+        inside = (times >= a - step) & (times <= b + step)
+        return (min(np.nanmin(cp.curves.observed[inside]), cp.curves.model[inside].min()),
+                max(np.nanmax(cp.curves.observed[inside]), cp.curves.model[inside].max()))
+
+    # a small pan: what is shown still fills the range, which holds (no jitter)
+    vb.setXRange(1.01, 1.41, padding=0)
+    lo, hi = extent(1.01, 1.41)
+    y0, y1 = vb.viewRange()[1]
+    assert (y0, y1) == tuple(fitted)
+    assert y0 <= lo and hi <= y1 and (hi - lo) * 1.12 >= HOLD_Y * (y1 - y0)
+    # a pan to where the curves leave the range (or fill too little of it): refitted, in the
+    # same update as the time range, with the data and the model inside
+    for a in np.arange(1.05, 2.4, 0.05):
+        vb.setXRange(a, a + 0.4, padding=0)
+        lo, hi = extent(a, a + 0.4)
+        y0, y1 = vb.viewRange()[1]
+        assert y0 <= lo and hi <= y1
+        assert (hi - lo) * 1.12 >= HOLD_Y * (y1 - y0) * 0.999
+    assert vb.viewRange()[1] != fitted
+
+
+def test_only_the_dominances_reaching_into_the_view_are_drawn(qtbot):
+    win = make_window(qtbot)
+    cp = win.plots.plots["LO"]
+    runs = int(np.isnan(cp.curves.dom_x).sum())
+    assert int(np.isnan(cp.dominance.xData).sum()) == runs  # the whole recording: all
+    vb = cp.plot.getViewBox()
+    vb.setXRange(1.0, 1.3, padding=0)
+    x = cp.dominance.xData
+    shown = int(np.isnan(x).sum())
+    assert 0 < shown < runs
+    # every run drawn reaches into the view and its margins, and every run that reaches
+    # into the view is drawn
+    margin = 0.25 * 0.3
+    pieces = np.split(x, np.flatnonzero(np.isnan(x)) + 1)
+    assert all(np.nanmax(r) >= 1.0 - margin and np.nanmin(r) <= 1.3 + margin
+               for r in pieces if np.isfinite(r).any())
+    every = np.split(cp.curves.dom_x, np.flatnonzero(np.isnan(cp.curves.dom_x)) + 1)
+    reach = sum(1 for r in every if np.isfinite(r).any()
+                and np.nanmax(r) >= 1.0 and np.nanmin(r) <= 1.3)
+    assert sum(1 for r in pieces if np.isfinite(r).any()) >= reach
+    vb.setXRange(float(win.doc.recording.t0), float(win.doc.recording.end), padding=0)
+    assert int(np.isnan(cp.dominance.xData).sum()) == runs
+
+
+def test_a_drag_off_the_crosses_pans_and_a_hover_on_one_explains_it(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    cp = win.plots.plots["LO"]
+    vb = cp.plot.getViewBox()
+    before = {k: (cp.crosses.pos(k).x(), cp.crosses.pos(k).y()) for k in range(cp.crosses.count)}
+    (x0, x1), (y0, y1) = vb.viewRange()
+    # a point of the plot at least 20 px from every cross
+    item = cp.crosses.item
+    px, py = item.pixelWidth(), item.pixelHeight()
+    xs = np.array([p[0] for p in before.values()])
+    ys = np.array([p[1] for p in before.values()])
+    grid = [(x, y) for x in np.linspace(x0, x1, 40)[5:-5] for y in np.linspace(y0, y1, 9)[2:-2]]
+    far = next((x, y) for x, y in grid
+               if np.min(np.maximum(np.abs(xs - x) / px, np.abs(ys - y) / py)) > 20)
+    assert item.cross_at(QtCore.QPointF(*far)) is None
+    start = view_to_widget(win.plots, cp.plot, *far)
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(-60, 0))
+    (a0, a1), _ = vb.viewRange()
+    assert a0 > x0 + 50 * px * 0.5  # the view moved: dragging the background pans
+    assert doc.undo_stack.count() == 0
+    assert all((cp.crosses.pos(k).x(), cp.crosses.pos(k).y()) == before[k] for k in before)
+    # hovering a cross shows its explanation
+    k = cp.curves.phonemes.index("ER")
+    assert item.cross_at(cp.crosses.pos(k)) == k
+    assert item.cross_at(cp.crosses.pos(k) + QtCore.QPointF(4 * px, -4 * py)) == k
+    from tests.gui_support import send_mouse
+
+    at = view_to_widget(win.plots, cp.plot, cp.crosses.pos(k).x(), cp.crosses.pos(k).y())
+    send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove, at,
+               QtCore.Qt.MouseButton.NoButton)
+    QtWidgets.QApplication.processEvents()
+    assert item.toolTip() == cp.crosses.describe(k) and "ER on LO" in item.toolTip()
 
 
 def test_parameter_table_edit_changes_the_model_and_undo_restores_it(qtbot):
