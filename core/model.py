@@ -434,14 +434,14 @@ def _right_edge(t_i, suffix, owner, hi_t):
     sorted search."""
     n = t_i.shape[0]
     key = np.append(t_i - suffix[:n], np.inf)
-    return np.maximum(np.searchsorted(key, hi_t, side="right"), owner + 1)
+    return np.clip(np.searchsorted(key, hi_t, side="right"), owner + 1, n)
 
 
 def _left_edge(t_i, prefix, owner, lo_t):
     """Largest J <= owner with max_{j < J} r_fw_j < lo_t - t_{J-1}: the targets before J
     are all too far to matter. t_{J-1} + max_{j < J} r_fw_j grows with J (sorted search)."""
     key = np.append(-np.inf, t_i + prefix[1:])  # key[J] for J = 0..n
-    return np.minimum(np.searchsorted(key, lo_t, side="left"), owner + 1) - 1
+    return np.clip(np.searchsorted(key, lo_t, side="left"), 1, owner + 1) - 1
 
 
 def _sided_table(p, t_i, log_a, h_bw, h_fw) -> np.ndarray:

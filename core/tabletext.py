@@ -22,8 +22,10 @@ import numpy as np
 
 __all__ = ["Const", "Fixed", "Int", "table_text"]
 
-#: rows laid out at once (bounds the word matrices to a few tens of MB)
+#: rows laid out at once (bounds the word matrices to a few tens of MB per worker)
 _ROWS_PER_BLOCK = 65536
+#: blocks laid out at once, each by its own thread (each holds its block's word matrices)
+_WORKERS = 2
 #: the largest magnitude whose scaled integer is exact in float64
 _EXACT = 2.0 ** 52
 #: the largest integer part laid out in a word (beyond: ``%``)
@@ -246,7 +248,7 @@ def table_text(cells: Sequence[Cell], n_rows: int) -> str:
         return chars[chars != 0].tobytes()
 
     starts = range(0, n_rows, _ROWS_PER_BLOCK)
-    workers = min(len(starts), os.cpu_count() or 1)
+    workers = min(len(starts), _WORKERS, os.cpu_count() or 1)
     if workers > 1:  # the blocks are independent, and numpy works outside the GIL
         with ThreadPoolExecutor(workers) as pool:
             parts = list(pool.map(block, starts))

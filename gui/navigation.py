@@ -1,5 +1,6 @@
 """Navigation in the time plots: the wheel zooms time only (Ctrl+wheel zooms the values),
-Shift+drag draws a rubber band to zoom to, dragging the background pans; the value range
+Shift+drag draws a rubber band to zoom every plot to, dragging the background pans the time
+(the values too once the user zoomed them); the value range
 follows the data and the model in the visible span (holding still while they fill most of
 it)."""
 
@@ -19,6 +20,9 @@ HOLD_Y = 0.6
 
 class TimeViewBox(pg.ViewBox):
     """A view box for a plot on the shared time axis."""
+
+    #: (start, end) the user zoomed to explicitly (a rubber band): the linked plots fit too
+    timeZoomed = QtCore.Signal(float, float)
 
     def __init__(self, follow_y: bool = True) -> None:
         super().__init__()
@@ -120,9 +124,13 @@ class TimeViewBox(pg.ViewBox):
                 a, b = self.mapToView(ev.buttonDownPos()), self.mapToView(ev.pos())
                 if abs(b.x() - a.x()) > 0:
                     self.zoom_time(min(a.x(), b.x()), max(a.x(), b.x()))
+                    self.timeZoomed.emit(min(a.x(), b.x()), max(a.x(), b.x()))
             else:
                 self.updateScaleBox(ev.buttonDownPos(), ev.pos())
             return
+        if (axis is None and ev.button() == QtCore.Qt.MouseButton.LeftButton
+                and self.follow_y and not self.y_manual):
+            axis = 0  # a pan moves the time; the value range follows what is shown
         super().mouseDragEvent(ev, axis=axis)
 
     def zoom_time(self, start: float, end: float) -> None:

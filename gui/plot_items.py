@@ -281,6 +281,8 @@ class TargetCrossItem(pg.GraphicsObject):
 
     # -- contents ---------------------------------------------------------------------------
     def set_crosses(self, xs: np.ndarray, ys: np.ndarray, pens: list[QtGui.QPen]) -> None:
+        if bool(len(xs)) != bool(len(self.xs)):
+            self.prepareGeometryChange()  # the bounding rect appears or goes
         self.xs = np.asarray(xs, dtype=float).copy()
         self.ys = np.asarray(ys, dtype=float).copy()
         self.pens = list(pens)

@@ -99,9 +99,10 @@ class ChannelPlot(QtCore.QObject):
         doc = self.doc
         rec = doc.recording
         if rec is None:
-            for item in (self.observed, self.model, self.dominance, self.rd,
-                         self.selected_dom, self.proposal):
+            for item in (self.observed, self.model, self.proposal):
                 item.setData([], [])
+            for runs in self.runs.values():
+                runs.set_data(np.zeros(0), np.zeros(0), (0.0, 1.0))
             self.bands.set_segments(np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
             self.crosses.clear()
             return
@@ -267,6 +268,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
                 cp.plot.setLabel("bottom", "time (s)")
             else:
                 cp.plot.hideAxis("bottom")
+            cp.plot.getViewBox().timeZoomed.connect(self._fit_all)
             cp.crosses.pressed.connect(self._on_target_pressed)
             cp.crosses.dragged.connect(self._on_target_dragged)
             cp.crosses.released.connect(self._on_target_released)
@@ -276,6 +278,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if self.acoustic is not None:
             if first is not None:
                 self.acoustic.link(first)
+            for p in self.acoustic.plots:
+                p.getViewBox().timeZoomed.connect(self._fit_all)
             shown = self.acoustic.plots + shown
             self.acoustic.recompute()
         self.cursor = CursorLines(self.doc, shown)
@@ -340,6 +344,11 @@ class PlotStack(pg.GraphicsLayoutWidget):
             self.acoustic.plots if self.acoustic is not None else [])
         x0, x1 = shown[0].getViewBox().viewRange()[0] if shown else (0.0, 0.0)
         return float(x0), float(x1)
+
+    def _fit_all(self, start: float, end: float) -> None:
+        """After an explicit zoom in one plot every plot fits its values to the new span."""
+        for cp in self.plots.values():
+            cp.plot.getViewBox().zoom_time(start, end)
 
     def zoom_to_segment(self, index: int) -> None:
         """Show phone ``index`` with its neighbours."""

@@ -155,10 +155,10 @@ class TargetCrosses(QtCore.QObject):
         self.item.set_position(k, x, y)
         T = float(y - self.curves.rest)
         dt = float(x - 0.5 * (start + end))
+        self.dragging = True
         self.dragged.emit(self.channel, k, T, dt)
 
     def _on_pressed(self, k: int) -> None:
-        self.dragging = True
         self.pressed.emit(self.channel, k)
 
     def _on_finished(self, k: int) -> None:

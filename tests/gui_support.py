@@ -167,11 +167,13 @@ def settle() -> None:
 
 # -- real mouse input ---------------------------------------------------------------------
 def send_mouse(widget: QtWidgets.QWidget, kind: QtCore.QEvent.Type, pos: QtCore.QPointF,
-               buttons: QtCore.Qt.MouseButton) -> None:
+               buttons: QtCore.Qt.MouseButton,
+               modifiers: QtCore.Qt.KeyboardModifier = QtCore.Qt.KeyboardModifier.NoModifier,
+               ) -> None:
     button = (QtCore.Qt.MouseButton.LeftButton
               if kind != QtCore.QEvent.Type.MouseMove else QtCore.Qt.MouseButton.NoButton)
     glob = QtCore.QPointF(widget.mapToGlobal(pos.toPoint()))
-    ev = QtGui.QMouseEvent(kind, pos, glob, button, buttons, QtCore.Qt.KeyboardModifier.NoModifier)
+    ev = QtGui.QMouseEvent(kind, pos, glob, button, buttons, modifiers)
     QtWidgets.QApplication.sendEvent(widget, ev)
 
 
@@ -186,7 +188,9 @@ def mouse_move_gap_s() -> float:
 
 
 def mouse_drag(widget: QtWidgets.QWidget, start: QtCore.QPointF, end: QtCore.QPointF,
-               steps: int = 8, between: Any = None) -> None:
+               steps: int = 8, between: Any = None,
+               modifiers: QtCore.Qt.KeyboardModifier = QtCore.Qt.KeyboardModifier.NoModifier,
+               ) -> None:
     """Press at ``start``, move in steps to ``end`` with the left button held, release; the
     moves as far apart in time as a mouse's (:func:`mouse_move_gap_s`).
 
@@ -195,17 +199,19 @@ def mouse_drag(widget: QtWidgets.QWidget, start: QtCore.QPointF, end: QtCore.QPo
 
     left = QtCore.Qt.MouseButton.LeftButton
     gap = mouse_move_gap_s()
-    send_mouse(widget, QtCore.QEvent.Type.MouseMove, start, QtCore.Qt.MouseButton.NoButton)
-    send_mouse(widget, QtCore.QEvent.Type.MouseButtonPress, start, left)
+    time.sleep(gap)
+    send_mouse(widget, QtCore.QEvent.Type.MouseMove, start, QtCore.Qt.MouseButton.NoButton,
+               modifiers)
+    send_mouse(widget, QtCore.QEvent.Type.MouseButtonPress, start, left, modifiers)
     for k in range(1, steps + 1):
         p = start + (end - start) * (k / steps)
         time.sleep(gap)
-        send_mouse(widget, QtCore.QEvent.Type.MouseMove, p, left)
+        send_mouse(widget, QtCore.QEvent.Type.MouseMove, p, left, modifiers)
         QtWidgets.QApplication.processEvents()
         if between is not None:
             between(k)
     send_mouse(widget, QtCore.QEvent.Type.MouseButtonRelease, end,
-               QtCore.Qt.MouseButton.NoButton)
+               QtCore.Qt.MouseButton.NoButton, modifiers)
     QtWidgets.QApplication.processEvents()
 
 

@@ -154,6 +154,70 @@ def test_a_pan_holds_the_value_range_while_the_curves_fill_it_and_refits_when_no
     assert vb.viewRange()[1] != fitted
 
 
+def _far_from_crosses(cp, min_px: float = 20.0) -> tuple[float, float]:
+    """A point of ``cp``'s plot (view coordinates) at least ``min_px`` from every cross."""
+    item = cp.crosses.item
+    px, py = item.pixelWidth(), item.pixelHeight()
+    xs, ys = item.xs, item.ys
+    (x0, x1), (y0, y1) = cp.plot.getViewBox().viewRange()
+    grid = [(x, y) for x in np.linspace(x0, x1, 40)[5:-5] for y in np.linspace(y0, y1, 9)[2:-2]]
+    return next((x, y) for x, y in grid
+                if np.min(np.maximum(np.abs(xs - x) / px, np.abs(ys - y) / py)) > min_px)
+
+
+def test_a_mouse_pan_moves_the_time_and_holds_the_values_and_a_rubber_band_fits_all(qtbot):
+    win = make_window(qtbot)
+    vbs = {ch: cp.plot.getViewBox() for ch, cp in win.plots.plots.items()}
+    cp = win.plots.plots["LO"]
+    vbs["LO"].zoom_time(1.0, 1.4)
+    for vb in vbs.values():
+        vb.fit_y()
+    ys = {ch: tuple(vb.viewRange()[1]) for ch, vb in vbs.items()}
+    start = view_to_widget(win.plots, cp.plot, *_far_from_crosses(cp))
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(-12, 8))
+    (a0, a1), _ = vbs["LO"].viewRange()
+    assert a0 > 1.0 and a1 - a0 == pytest.approx(0.4)  # the time moved, not the zoom
+    # the plot under the mouse holds its values as the linked ones do (no vertical pan)
+    held = [ch for ch, vb in vbs.items() if tuple(vb.viewRange()[1]) == ys[ch]]
+    assert "LO" in held and len(held) >= 4
+    # Shift+drag: a rubber band zooms every plot to its span, each fitted tightly
+    b0 = view_to_widget(win.plots, cp.plot, a0 + 0.1, 0.0)
+    b1 = view_to_widget(win.plots, cp.plot, a0 + 0.25, 0.0)
+    y_mid = view_to_widget(win.plots, cp.plot, 0.0, float(np.mean(vbs["LO"].viewRange()[1])))
+    b0.setY(y_mid.y())
+    b1.setY(y_mid.y() + 5)
+    mouse_drag(win.plots.viewport(), b0, b1, modifiers=QtCore.Qt.KeyboardModifier.ShiftModifier)
+    span = vbs["LO"].viewRange()[0]
+    assert span[1] - span[0] < 0.2
+    for ch, vb in vbs.items():
+        assert vb.viewRange()[0] == pytest.approx(span)
+        assert tuple(vb.viewRange()[1]) == pytest.approx(vb._fitted_y(*span)), ch
+
+
+def test_a_click_on_a_cross_leaves_the_values_free_to_follow(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    cp = win.plots.plots["LO"]
+    k = cp.curves.phonemes.index("ER")
+    pos = cp.crosses.pos(k)
+    at = view_to_widget(win.plots, cp.plot, pos.x(), pos.y())
+    from tests.gui_support import send_mouse
+
+    send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove, at,
+               QtCore.Qt.MouseButton.NoButton)
+    send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseButtonPress, at,
+               QtCore.Qt.MouseButton.LeftButton)
+    send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseButtonRelease, at,
+               QtCore.Qt.MouseButton.NoButton)
+    QtWidgets.QApplication.processEvents()
+    assert (doc.phoneme, doc.channel) == ("ER", "LO")  # the click selected it
+    assert not cp.crosses.dragging
+    doc.apply_params("ER", "LO", {"T": doc.value("ER", "LO", "T") + 40.0})
+    top = float(np.max(cp.curves.model))
+    # the value range followed the curve off the old range
+    assert cp.plot.getViewBox().viewRange()[1][1] >= top
+
+
 def test_only_the_dominances_reaching_into_the_view_are_drawn(qtbot):
     win = make_window(qtbot)
     cp = win.plots.plots["LO"]
@@ -185,14 +249,9 @@ def test_a_drag_off_the_crosses_pans_and_a_hover_on_one_explains_it(qtbot):
     vb = cp.plot.getViewBox()
     before = {k: (cp.crosses.pos(k).x(), cp.crosses.pos(k).y()) for k in range(cp.crosses.count)}
     (x0, x1), (y0, y1) = vb.viewRange()
-    # a point of the plot at least 20 px from every cross
     item = cp.crosses.item
     px, py = item.pixelWidth(), item.pixelHeight()
-    xs = np.array([p[0] for p in before.values()])
-    ys = np.array([p[1] for p in before.values()])
-    grid = [(x, y) for x in np.linspace(x0, x1, 40)[5:-5] for y in np.linspace(y0, y1, 9)[2:-2]]
-    far = next((x, y) for x, y in grid
-               if np.min(np.maximum(np.abs(xs - x) / px, np.abs(ys - y) / py)) > 20)
+    far = _far_from_crosses(cp)
     assert item.cross_at(QtCore.QPointF(*far)) is None
     start = view_to_widget(win.plots, cp.plot, *far)
     mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(-60, 0))
