@@ -44,8 +44,9 @@ from core import metrics  # noqa: E402
 from core.options import RefineOptions  # noqa: E402
 from core.preset import Preset  # noqa: E402
 from core.recording import Recording  # noqa: E402
+from core.recording_refs import HELD_OUT  # noqa: E402
 from core.refine import refine  # noqa: E402
-from core.selection import MARGIN, TARGETS, select  # noqa: E402
+from core.selection import MARGIN, TARGETS, bounds_for, select  # noqa: E402
 from core.session import Session, default_bound  # noqa: E402
 
 Part = tuple[str, Recording]
@@ -71,7 +72,7 @@ def inner_split(parts: list[Part]) -> tuple[list[Part], list[Part]]:
         idx = np.flatnonzero(ok)
         cut = rec.times[idx[int(INNER_FIT * (idx.size - 1))]] if idx.size else rec.end
         fit.append((name, rec.masked(rec.times < cut)))
-        val.append((f"{name} (held out)", rec.masked(rec.times >= cut)))
+        val.append((HELD_OUT.format(name), rec.masked(rec.times >= cut)))
     return fit, val
 
 
@@ -93,15 +94,6 @@ def plain_bounds(session: Session):
     def bound(phoneme: str, channel: str, name: str):
         return replace(session.bound(phoneme, channel, name),
                        free=default_bound(phoneme, channel, name).free)
-
-    return bound
-
-
-def targets_bounds(session: Session):
-    """The session's bounds with only the targets free (the selection's family)."""
-    def bound(phoneme: str, channel: str, name: str):
-        b = session.bound(phoneme, channel, name)
-        return b if name in TARGETS or not b.free else replace(b, free=False)
 
     return bound
 
@@ -153,7 +145,7 @@ def main() -> int:
         results.setdefault("selected", []).extend(
             (label, n, c, e) for n, c, e in judge(sel.proposal, test, channels))
         for name, rec in test:
-            best = refine([rec], session.preset, targets_bounds(session), ceiling,
+            best = refine([rec], session.preset, bounds_for(session, TARGETS), ceiling,
                           names=[name])
             results.setdefault("ceiling", []).extend(
                 (label, n, c, e) for n, c, e in judge(best.proposal, [(name, rec)], channels))

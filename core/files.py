@@ -101,14 +101,16 @@ def open_regular(path: str | Path, what: str = "file") -> Iterator[tuple[IO[byte
         yield fh, st.st_size
 
 
-def read_bounded(path: str | Path, limit: int, what: str = "file") -> bytes:
-    """The bytes of a regular file of at most ``limit`` bytes (FormatError if larger)."""
+def read_bounded(path: str | Path, limit: int, what: str = "file",
+                 head: int | None = None) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes (FormatError if larger); with
+    ``head``, only its first ``head`` bytes."""
     with open_regular(path, what) as (fh, size):
         if size > limit:
             raise FormatError(f"too large for a {what} ({size:,} bytes; the limit is "
                               f"{limit:,})", path)
         try:
-            data = fh.read(limit + 1)
+            data = fh.read(limit + 1 if head is None else head)
         except OSError as exc:
             raise UserError(f"cannot read the {what} ({os_reason(exc)})", path) from None
     if len(data) > limit:

@@ -48,8 +48,23 @@ def _int(text: str) -> int:
     return int(text)
 
 
+def _too_deep(value: Any) -> bool:
+    """Whether parsed JSON nests containers more than MAX_DEPTH levels deep."""
+    stack = [(value, 1)]
+    while stack:
+        v, depth = stack.pop()
+        if not isinstance(v, (dict, list)):
+            continue
+        if depth > MAX_DEPTH:
+            return True
+        children = v.values() if isinstance(v, dict) else v
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+    return False
+
+
 def _depth_ok(text: str) -> None:
-    """Refuse nesting deeper than MAX_DEPTH before the recursive parser sees it."""
+    """Refuse text nesting deeper than MAX_DEPTH (a character scan: for text the parser
+    could not take, so that too deep nesting is what is reported)."""
     if text.count("[") + text.count("{") <= MAX_DEPTH:
         return
     depth = 0
@@ -77,11 +92,18 @@ def parse_json(text: str | bytes) -> Any:
     json.JSONDecodeError) says what is wrong."""
     if isinstance(text, bytes):
         text = text.decode("utf-8-sig")
-    _depth_ok(text)
     try:
-        return json.loads(text, parse_constant=_constant, parse_float=_float, parse_int=_int)
+        value = json.loads(text, parse_constant=_constant, parse_float=_float,
+                           parse_int=_int)
     except RecursionError:
+        _depth_ok(text)
         raise JsonValueError("nested too deeply") from None
+    except ValueError:
+        _depth_ok(text)  # too deep nesting is reported first, whatever else is wrong
+        raise
+    if _too_deep(value):
+        raise JsonValueError(f"nested more than {MAX_DEPTH} levels deep")
+    return value
 
 
 def read_json_file(path: str | Path, what: str) -> Any:

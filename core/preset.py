@@ -29,6 +29,7 @@ from .jsonio import read_json_file, write_json_atomic
 from .labels import LabelMap
 from .params import CHANNELS, DEFAULT_VARIANT, DEFAULTS, PARAM_NAMES, PARAM_SPECS, VARIANTS
 from .phonemes import class_chain, class_members, describe
+from .recording import MAX_SPEECH_RATE
 
 FORMAT = "coartic-preset"
 VERSION = 1
@@ -342,7 +343,7 @@ class Preset:
         rate_ref = model.get("rate_ref")
         if rate_ref is not None and (
             isinstance(rate_ref, bool) or not isinstance(rate_ref, (int, float))
-            or not 0 < rate_ref <= 1e3
+            or not 0 < rate_ref <= MAX_SPEECH_RATE
         ):
             raise ValueError("model.rate_ref must be a positive number up to 1000, not "
                              f"{brief(rate_ref)}")

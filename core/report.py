@@ -13,9 +13,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from .history import HistoryEntry
 from .metrics import ErrorStats
 from .metrics import pooled_errors as pooled
-from .session import HistoryEntry
 
 if TYPE_CHECKING:  # jax is loaded only when a refinement runs
     from .refine import RefineResult

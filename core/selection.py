@@ -23,11 +23,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from . import metrics
+from .bounds import ParamBound
 from .options import RefineOptions
 from .preset import Preset
 from .recording import Recording
 from .refine import ParamKey, RefineResult, Status, errors_on, refine
-from .session import ParamBound, Session
+from .session import Session
 
 #: parameters a candidate frees when it says "targets and dominance" / "targets only"
 DOMINANCE = ("T", "q_bw", "q_fw", "c_bw", "c_fw")
@@ -114,8 +115,9 @@ def _rmse(table: dict[str, dict[str, metrics.ErrorStats]], channels: Sequence[st
     return out
 
 
-def _bounds_for(session: Session, free: tuple[str, ...]
-                ) -> Callable[[str, str, str], ParamBound]:
+def bounds_for(session: Session, free: tuple[str, ...]
+               ) -> Callable[[str, str, str], ParamBound]:
+    """The session's bounds with only the parameters named in ``free`` left free."""
     def bound(phoneme: str, channel: str, name: str) -> ParamBound:
         b = session.bound(phoneme, channel, name)
         return b if (name in free or not b.free) else replace(b, free=False)
@@ -178,7 +180,7 @@ def select(
         if cancel is not None and cancel.is_set():
             break
         row, t1 = CandidateRow(cand), time.perf_counter()
-        bounds = _bounds_for(session, cand.free)
+        bounds = bounds_for(session, cand.free)
         current, done = seed, 0
         own: dict[str, _Best] = {}
 

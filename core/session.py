@@ -474,8 +474,6 @@ class Session:
         return target
 
 
-#: what the validation part of a split recording is called: ``"<id> (held out)"``
-
 def export_preset(session: Session) -> Preset:
     """The session's current values as a stand-alone preset, with provenance."""
     preset = session.preset.copy()

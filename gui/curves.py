@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core import metrics, model
+from core import metrics, model, synthesis
 from core.preset import Preset
 from core.recording import Recording, Segment
 
@@ -168,15 +168,10 @@ def model_at(preset: Preset, recording: Recording, t: float,
     """The model's displacement from rest (mm, F as the plots draw it) of each channel at
     the instant ``t``."""
     segs = segments_of(recording)
-    if not segs:
-        return {ch: 0.0 for ch in channels}
-    labels = [s.label for s in segs]
-    start = np.asarray([s.start for s in segs], dtype=float)
-    end = np.asarray([s.end for s in segs], dtype=float)
     rate = metrics.recording_rate(recording, preset)
     at = np.asarray([float(t)])
-    return {ch: float(model.evaluate(at, start, end, preset.segment_params(labels, ch, rate),
-                                     preset.variant)[0]) for ch in channels}
+    return {ch: float(synthesis.trajectory(preset, segs, at, ch, rate, speaker=False)[0])
+            for ch in channels}
 
 
 def data_at(recording: Recording, t: float) -> dict[str, float]:

@@ -168,11 +168,9 @@ class PartsTable(QtWidgets.QTableWidget):
             if ch not in self._stale:
                 continue
             for k, e in enumerate(self.figures(ch)):
-                for f, (name, get) in enumerate(_FIGURES):
+                for f, (_, get) in enumerate(_FIGURES):
                     v = None if e is None else get(e)
-                    text = ("\u2013" if v is None or not math.isfinite(v) else
-                            f"{v:.2f}" if name == "r" else fmt_mm(v))
-                    self.item(r, 1 + 2 * f + k).setText(text)
+                    self.item(r, 1 + 2 * f + k).setText(fmt_mm(v))
         self._stale.clear()
 
 

@@ -11,7 +11,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from core import metrics
 from core.preset import Preset
 
-from .document import Document
+from .document import ALL, Document
 
 #: (name, pen) of the curves, in the order of the legend
 PENS = {
@@ -95,8 +95,9 @@ class FitView(QtWidgets.QDialog):
         super().closeEvent(ev)
 
     # -- drawing ------------------------------------------------------------------------
-    def _on_changed(self, *_: str) -> None:
-        self.refresh()
+    def _on_changed(self, phoneme: str = "", channel: str = ALL) -> None:  # noqa: ARG002
+        if channel in (ALL, self.doc.channel):  # the curves are the selected channel's
+            self.refresh()
 
     def presets(self) -> dict[str, Preset | None]:
         """The values each curve draws (None: nothing to draw)."""

@@ -345,10 +345,13 @@ class PlotStack(pg.GraphicsLayoutWidget):
         x0, x1 = shown[0].getViewBox().viewRange()[0] if shown else (0.0, 0.0)
         return float(x0), float(x1)
 
-    def _fit_all(self, start: float, end: float) -> None:
-        """After an explicit zoom in one plot every plot fits its values to the new span."""
+    def _fit_all(self, start: float, end: float) -> None:  # noqa: ARG002 (the signal's)
+        """After an explicit zoom in one plot (the time link has moved them all) every plot
+        fits its values to the new span."""
         for cp in self.plots.values():
-            cp.plot.getViewBox().zoom_time(start, end)
+            vb = cp.plot.getViewBox()
+            vb.y_manual = False
+            vb.fit_y()
 
     def zoom_to_segment(self, index: int) -> None:
         """Show phone ``index`` with its neighbours."""

@@ -15,6 +15,7 @@ from PySide6 import QtCore, QtWidgets
 from core import report
 from core.errors import UserError
 from core.options import RefineOptions
+from core.recording_refs import validates
 from core.session import fit_and_validation
 
 from .commands import DecideProposal
@@ -176,7 +177,7 @@ class RefinePanel(QtWidgets.QWidget):
         return not self.running() and bool(self.doc.recordings)
 
     def can_select(self) -> bool:
-        return self.can_refine() and bool(fit_and_validation(self.doc.pairs)[1])
+        return self.can_refine() and any(validates(ref, rec) for ref, rec in self.doc.pairs)
 
     def can_accept(self) -> bool:
         return self.can_reject() and self.doc.proposal is not None and self.doc.proposal.ok

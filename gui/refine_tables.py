@@ -4,13 +4,14 @@ and the whole text report in a dialog (:func:`core.report.fit_report`)."""
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core import report
 from core.metrics import ErrorStats
+
+from .messages import fmt_mm
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
@@ -33,20 +34,15 @@ _TABLE_TIP = ("error of the seed (the values before the refinement) and of the p
               "the best per-recording offset and gain. Red: the proposal is worse there.")
 
 
-def _num(v: float | None) -> str:
-    if v is None or not math.isfinite(v):
-        return "\u2013"
-    return f"{v:.2f}"
-
-
 def _cells(row: report.ErrorRow) -> list[str]:
     b: ErrorStats | None = row.before
     a: ErrorStats | None = row.after
     return [row.channel, row.recording,
-            _num(None if b is None else b.rmse_mm), _num(None if a is None else a.rmse_mm),
-            _num(None if a is None else a.mae_mm), _num(None if a is None else a.corr),
-            _num(None if a is None else a.baseline_rmse_mm),
-            _num(None if a is None or a.adapted is None else a.adapted.rmse_mm), row.part]
+            fmt_mm(None if b is None else b.rmse_mm),
+            fmt_mm(None if a is None else a.rmse_mm),
+            fmt_mm(None if a is None else a.mae_mm), fmt_mm(None if a is None else a.corr),
+            fmt_mm(None if a is None else a.baseline_rmse_mm),
+            fmt_mm(None if a is None or a.adapted is None else a.adapted.rmse_mm), row.part]
 
 
 def _table(columns: list[str], name: str) -> QtWidgets.QTableWidget:

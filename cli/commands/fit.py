@@ -28,6 +28,7 @@ import json
 import sys
 from typing import Any
 
+from cli.commands.evaluate import check_channels
 from core.errors import UserError
 from core.metrics import ErrorStats
 from core.options import TIES
@@ -89,9 +90,7 @@ def run(args: argparse.Namespace) -> int:
         why = "; ".join(problems) if problems else "the session has no recordings"
         raise UserError(f"nothing to fit: {why}", args.session)
     channels = args.channels or session.fit_channels or ["LO"]
-    bad = [c for c in channels if c not in CHANNELS]
-    if bad:
-        raise UserError(f"unknown channel {bad[0]!r} (known: {', '.join(CHANNELS)})")
+    check_channels(channels)
     for flag, v in (("--max-iter", args.max_iter), ("--starts", args.starts)):
         if v is not None and v < 1:
             raise UserError(f"{flag} must be at least 1")

@@ -50,12 +50,14 @@ class RawRecording:
 
 def fail(path: Path, message: str) -> FormatError:
     """A FormatError naming ``path``; ``raise fail(path, "...")``."""
-    return FormatError(" ".join(str(message).split()), path)
+    return FormatError(message, path)  # UserError folds the message's whitespace
 
 
-def read_bytes(path: Path, limit: int = MAX_RECORDING_BYTES, what: str = "recording") -> bytes:
-    """The bytes of a regular file, at most ``limit`` of them (else a FormatError)."""
-    return read_bounded(path, limit, what)
+def read_bytes(path: Path, limit: int = MAX_RECORDING_BYTES, what: str = "recording",
+               head: int | None = None) -> bytes:
+    """The bytes of a regular file, at most ``limit`` of them (else a FormatError); with
+    ``head``, only the first ``head`` bytes."""
+    return read_bounded(path, limit, what, head)
 
 
 def check_rate(path: Path, rate: object, what: str = "sampling rate") -> float:

@@ -69,7 +69,7 @@ def _stored_shapes(path: Path, var: str) -> list[tuple[int, ...]]:
 
 
 def read(path: Path, **_: Any) -> RawRecording:
-    head = read_bytes(path)[:128]
+    head = read_bytes(path, head=128)  # the header only: scipy reads the file
     if head.startswith(b"MATLAB 7.3"):
         raise fail(path, "MATLAB v7.3 (HDF5) files are not supported; save it with "
                    "save(..., '-v7')")

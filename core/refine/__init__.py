@@ -45,11 +45,11 @@ from typing import Any
 import numpy as np
 
 from .. import metrics, solvers
+from ..history import now_iso
 from ..metrics import ErrorStats
 from ..options import RefineOptions
 from ..preset import Preset
 from ..recording import Recording
-from ..session import now_iso
 from ..solvers import Solution, Solver, Status
 from .functions import batch_arrays, problem_functions, shared_arrays
 from .params import FreeParam, ParamKey

@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import metrics
+from ..bounds import ParamBound, default_bound, default_trust
 from ..labels import REST
 from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
@@ -30,7 +31,7 @@ from ..phonemes import tie_key
 from ..preset import Preset
 from ..recording import Recording
 from ..recording_refs import unique_name
-from ..session import ParamBound, Session, default_bound, default_trust
+from ..session import Session
 from .params import FreeParam, ParamKey, from_internal, to_internal
 
 BoundsFn = Callable[[str, str, str], ParamBound]

@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from ..history import HistoryEntry, now_iso
 from ..metrics import ErrorStats
 from ..options import RefineOptions
 from ..preset import Preset
-from ..session import HistoryEntry, now_iso
 from ..solvers import Solution, Status
 from .params import FreeParam, ParamKey
 from .problem import Problem
