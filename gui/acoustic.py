@@ -19,6 +19,7 @@ from core.recording import Recording
 from .navigation import TimeViewBox
 from .plot_items import quiet_axes
 from .tiers import TierItem
+from .time_curve import TimeCurve
 
 RECOMPUTE_MS = 40
 WAVE_PEN = pg.mkPen((60, 60, 60), width=1)
@@ -55,7 +56,7 @@ class AcousticPanes(QtCore.QObject):
         self.tier_plot.getAxis("left").setTicks([[]])
         self.tier_plot.setYRange(0, 2, padding=0)
         self.tier_plot.setMouseEnabled(x=True, y=False)
-        self.wave = pg.PlotDataItem(pen=WAVE_PEN, antialias=False)
+        self.wave = TimeCurve(WAVE_PEN, antialias=False)
         self.wave_plot.addItem(self.wave)
         self.image = pg.ImageItem(axisOrder="row-major")
         self.image.setLookupTable(SPECTRO_LUT)

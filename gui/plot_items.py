@@ -48,9 +48,12 @@ def clip_to_view(item: pg.PlotDataItem) -> None:
 
 def quiet_axes(plot: pg.PlotItem) -> None:
     """Axes that do no work a time plot does not show: no SI prefixes (the labels carry
-    their units), which re-render the label on every range change."""
+    their units), which re-render the label on every range change, and two levels of ticks
+    (the third, at a tenth of the major spacing, doubled the time axis's work per frame)."""
     for name in ("left", "bottom", "right", "top"):
-        plot.getAxis(name).enableAutoSIPrefix(False)
+        axis = plot.getAxis(name)
+        axis.enableAutoSIPrefix(False)
+        axis.setStyle(maxTickLevel=1)
 
 
 class InViewRuns:
@@ -94,6 +97,63 @@ class InViewRuns:
             self.item.setData(self.x[keep], self.y[keep])
 
 
+class ValueGrid(pg.GraphicsObject):
+    """Horizontal grid lines at the value axis's ticks, as pyqtgraph's axis grid draws them
+    (fainter for finer ticks).
+
+    Its own item, not the axis's grid: an axis with a grid spans the whole plot, so every
+    frame of a pan repainted the axis, its tick labels included.
+    """
+
+    ALPHA = 0.15
+
+    def __init__(self, axis: pg.AxisItem) -> None:
+        super().__init__()
+        self.axis = axis
+        self._key: tuple[float, float, float] | None = None
+        self._lines: list[tuple[QtGui.QPen, np.ndarray]] = []
+        self.setZValue(-90)
+
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        vr = self.viewRect()
+        return QtCore.QRectF() if vr is None else vr
+
+    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
+        self.prepareGeometryChange()
+
+    def _levels(self, y0: float, y1: float, height: float) -> list[tuple[QtGui.QPen, np.ndarray]]:
+        key = (y0, y1, height)
+        if key != self._key:
+            self._key = key
+            self._lines = []
+            if height <= 0 or not y1 > y0:
+                return self._lines
+            for i, (_, ticks) in enumerate(self.axis.tickValues(y0, y1, height)):
+                alpha = 255 / (i + 1) * self.ALPHA * min(max(0.05 * height / (len(ticks) + 1),
+                                                             0.0), 1.0)
+                colour = QtGui.QColor(pg.getConfigOption("foreground"))
+                colour.setAlpha(int(alpha))
+                pen = QtGui.QPen(colour)
+                pen.setCosmetic(True)
+                self._lines.append((pen, np.asarray(ticks, dtype=float)))
+        return self._lines
+
+    def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        vb = self.getViewBox()
+        if vb is None:
+            return
+        (x0, x1), (y0, y1) = vb.viewRange()
+        tr = p.transform()
+        a, b = sorted((tr.m11() * x0 + tr.m31(), tr.m11() * x1 + tr.m31()))
+        p.save()
+        p.resetTransform()
+        for pen, ticks in self._levels(min(y0, y1), max(y0, y1), vb.height()):
+            p.setPen(pen)
+            for y in (tr.m22() * ticks + tr.m32()).tolist():
+                p.drawLine(QtCore.QLineF(a, y, b, y))
+        p.restore()
+
+
 class SegmentBands(pg.GraphicsObject):
     """The phone segmentation of one plot: shaded bands with their labels, as one item.
 
@@ -105,6 +165,9 @@ class SegmentBands(pg.GraphicsObject):
     def __init__(self, edges_only: bool = False) -> None:
         super().__init__()
         self.edges_only = edges_only  # the boundaries alone (over the acoustic panes)
+        #: draw the labels (not when the tier pane above the plots shows them already:
+        #: the same labels in every plot cost a tenth of each frame of a pan)
+        self.show_labels = True
         self.starts = np.zeros(0)
         self.ends = np.zeros(0)
         self.labels: list[str] = []
@@ -189,7 +252,7 @@ class SegmentBands(pg.GraphicsObject):
             p.fillPath(self._path("sel"), BAND_SEL)
         p.drawPath(self._path("edges"))
         p.restore()
-        if self.edges_only:
+        if self.edges_only or not self.show_labels:
             return
         # labels in device coordinates so they keep their size whatever the zoom
         # only the segments in view: a zoomed-in long recording has thousands outside it

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.params import CHANNELS
 from core.recording import Recording
@@ -34,10 +34,13 @@ from .plot_items import (
     SEL_PEN,
     InViewRuns,
     SegmentBands,
-    clip_to_view,
+    ValueGrid,
     quiet_axes,
 )
 from .targets import TargetCrosses
+from .time_curve import TimeCurve
+
+TITLE_PT = 10.0
 
 
 class ChannelPlot(QtCore.QObject):
@@ -49,24 +52,25 @@ class ChannelPlot(QtCore.QObject):
         self.channel = channel
         self.plot = pg.PlotItem(viewBox=TimeViewBox())
         self.plot.setMenuEnabled(True)
-        self.plot.showGrid(x=False, y=True, alpha=0.15)
         self.plot.setLabel("left", f"{channel} (mm)")
         self.plot.getAxis("left").setWidth(58)
         self.plot.getAxis("left").setToolTip(CHANNELS.get(channel, channel))
         self.plot.hideButtons()
         quiet_axes(self.plot)
+        self.grid = ValueGrid(self.plot.getAxis("left"))
+        self.plot.addItem(self.grid, ignoreBounds=True)
         self.bands = SegmentBands()
         self.plot.addItem(self.bands, ignoreBounds=True)
         self.rest_line = pg.InfiniteLine(angle=0, pen=REST_PEN, movable=False)
         self.rest_line.setToolTip("rest value of the channel (targets are displacements "
                                   "from it)")
         self.plot.addItem(self.rest_line, ignoreBounds=True)
-        self.dominance = pg.PlotDataItem(pen=DOM_PEN, connect="finite", antialias=False)
-        self.rd = pg.PlotDataItem(pen=RD_PEN, connect="finite", antialias=False)
-        self.selected_dom = pg.PlotDataItem(pen=SEL_PEN, connect="finite", antialias=False)
-        self.observed = pg.PlotDataItem(pen=DATA_PEN, connect="finite", name="recorded")
-        self.model = pg.PlotDataItem(pen=MODEL_PEN, name="model")
-        self.proposal = pg.PlotDataItem(pen=PROPOSAL_PEN, name="proposal")
+        self.dominance = TimeCurve(DOM_PEN, antialias=False)
+        self.rd = TimeCurve(RD_PEN, antialias=False)
+        self.selected_dom = TimeCurve(SEL_PEN, antialias=False)
+        self.observed = TimeCurve(DATA_PEN)
+        self.model = TimeCurve(MODEL_PEN)
+        self.proposal = TimeCurve(PROPOSAL_PEN)
         for item in (self.dominance, self.rd, self.selected_dom):
             self.plot.addItem(item, ignoreBounds=True)  # the range follows data and model
             item.setZValue(1)
@@ -74,16 +78,11 @@ class ChannelPlot(QtCore.QObject):
         self.runs = {name: InViewRuns(getattr(self, name))
                      for name in ("dominance", "rd", "selected_dom")}
         self.plot.sigXRangeChanged.connect(lambda _vb, r: self._show_runs(*r))
-        self.overlay_items: list[tuple[pg.PlotDataItem, pg.PlotDataItem]] = []
+        self.overlay_items: list[tuple[TimeCurve, TimeCurve]] = []
         for item in (self.observed, self.model, self.proposal):
             self.plot.addItem(item)
             item.setZValue(10)
-            clip_to_view(item)
         self.proposal.setZValue(12)
-        # the recorded curve and the bands change only with the recording or the view: pixmaps
-        cache = QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache
-        self.observed.curve.setCacheMode(cache)
-        self.bands.setCacheMode(cache)
         self.plot.getViewBox().fit_items = [self.observed, self.model]
         self.crosses = TargetCrosses(doc, channel, self.plot)
         self.curves: ChannelCurves | None = None
@@ -144,12 +143,11 @@ class ChannelPlot(QtCore.QObject):
         rec = doc.recording
         others = doc.shown_recordings()[1:]
         while len(self.overlay_items) < len(others):
-            d = pg.PlotDataItem(pen=OVERLAY_DATA_PEN, connect="finite")
-            m = pg.PlotDataItem(pen=OVERLAY_MODEL_PEN)
+            d = TimeCurve(OVERLAY_DATA_PEN)
+            m = TimeCurve(OVERLAY_MODEL_PEN)
             for item in (d, m):
                 item.setZValue(5)
                 self.plot.addItem(item)
-                clip_to_view(item)
             self.overlay_items.append((d, m))
         for k, (d, m) in enumerate(self.overlay_items):
             if k >= len(others):
@@ -257,6 +255,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
         first: pg.PlotItem | None = None
         for k, ch in enumerate(chans):
             cp = ChannelPlot(self.doc, ch)
+            cp.bands.show_labels = self.acoustic is None  # else the tier pane shows them
             cp.set_visibility(self.show_targets, self.show_dominance, self.show_rd)
             self.addItem(cp.plot, row=top + k, col=0)
             if first is None:
@@ -283,25 +282,52 @@ class PlotStack(pg.GraphicsLayoutWidget):
             shown = self.acoustic.plots + shown
             self.acoustic.recompute()
         self.cursor = CursorLines(self.doc, shown)
-        if shown and rec is not None:
-            shown[0].setTitle(self._title(), size="10pt")
+        self._title_plot = shown[0] if shown and rec is not None else None
+        self._show_title()
+        # emptied, the layout shrank to its minimum; only a resize of the view would give it
+        # the view's size again
+        self.ci.setGeometry(self.range)
+
+    def resizeEvent(self, ev: QtGui.QResizeEvent) -> None:  # noqa: N802 (Qt API)
+        super().resizeEvent(ev)
+        self._show_title()
+
+    def _show_title(self) -> None:
+        """The title over the top plot, its words cut to the width of the plots (a long
+        recording's words would otherwise widen every plot past the window); all of it in
+        the tooltip."""
+        plot = getattr(self, "_title_plot", None)
+        if plot is None:
+            return
+        name, words, over = self._title()
+        font = QtGui.QFont()
+        font.setPointSizeF(TITLE_PT)
+        fm = QtGui.QFontMetricsF(font)
+        frame = f"{name} \u2014 \u201c\u201d{over}"
+        room = self.viewport().width() - 90 - fm.horizontalAdvance(frame)
+        shown = fm.elidedText(words, QtCore.Qt.TextElideMode.ElideRight, max(room, 40.0))
+        extra = f" \u2014 \u201c{shown}\u201d" if words else ""
+        text = f"{name}{extra}{over}"
+        if plot.titleLabel.text != text:
+            plot.setTitle(text, size=f"{TITLE_PT:g}pt")
+            full = f" \u2014 \u201c{words}\u201d" if words else ""
+            plot.titleLabel.setToolTip(f"{name}{full}{over}")
 
     def on_lock(self, locked: bool) -> None:
         """No target can be dragged while a refinement runs on the values."""
         for cp in self.plots.values():
             cp.crosses.set_movable(not locked)
 
-    def _title(self) -> str:
+    def _title(self) -> tuple[str, str, str]:
+        """(file name, the words said, how many recordings are overlaid) of the title."""
         rec = self.doc.recording
         if rec is None:
-            return ""
-        name = rec.path.name
+            return "", "", ""
         lm = self.doc.preset.label_map
         words = " ".join(w.label for w in rec.words if w.label.strip() and lm(w.label) != "#")
-        extra = f" \u2014 \u201c{words}\u201d" if words else ""
         n = len(self.doc.shown_recordings())
         over = f"  (+{n - 1} overlaid)" if n > 1 else ""
-        return f"{name}{extra}{over}"
+        return rec.path.name, words, over
 
     # -- document events ---------------------------------------------------------------
     def on_changed(self, phoneme: str, channel: str) -> None:

@@ -8,7 +8,14 @@ import pytest
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core import acoustics, metrics
-from tests.gui_support import hprc_recording, make_window, mouse_drag, view_to_widget
+from tests.gui_support import (
+    hprc_recording,
+    make_window,
+    mouse_drag,
+    settle,
+    tiled_recording,
+    view_to_widget,
+)
 from tests.paths import MOCHA
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
@@ -240,6 +247,53 @@ def test_only_the_dominances_reaching_into_the_view_are_drawn(qtbot):
     assert sum(1 for r in pieces if np.isfinite(r).any()) >= reach
     vb.setXRange(float(win.doc.recording.t0), float(win.doc.recording.end), padding=0)
     assert int(np.isnan(cp.dominance.xData).sum()) == runs
+
+
+def _path_points(path: QtGui.QPainterPath) -> tuple[np.ndarray, np.ndarray]:
+    pts = [path.elementAt(k) for k in range(path.elementCount())]
+    return np.array([e.x for e in pts]), np.array([e.y for e in pts])
+
+
+def test_a_long_recording_fills_the_view_and_its_curves_draw_what_the_view_needs(qtbot):
+    from gui import time_curve
+
+    win = make_window(qtbot)
+    stack = win.plots
+    heights = [cp.plot.getViewBox().height() for cp in stack.plots.values()]
+    assert min(heights) > 30
+    doc = win.doc
+    long = tiled_recording(hprc_recording(), 12)  # 31 s; the title would name 96 words
+    doc.reset(doc.session, [(doc.pairs[doc.current][0], long)])
+    settle()
+    # the plots keep the view's size: neither emptied and refilled to their minimum, nor
+    # widened past the window by the title
+    assert stack.ci.size().width() == pytest.approx(stack.viewport().width(), abs=1)
+    assert stack.ci.size().height() == pytest.approx(stack.viewport().height(), abs=1)
+    assert [cp.plot.getViewBox().height() for cp in stack.plots.values()] == pytest.approx(
+        heights, abs=1)
+    title = stack._title_plot.titleLabel
+    assert "\u2026" in title.text and title.toolTip().count("PLANKS") == 12
+
+    cp = stack.plots["LO"]
+    vb, curve = cp.plot.getViewBox(), cp.observed
+    y_all = long.channels["LO"]
+    # the whole recording: downsampled to about two points a pixel, every peak kept
+    x, y = _path_points(curve.path())
+    assert len(x) <= time_curve.POINTS_PER_PX * vb.width() + 8 < len(y_all)
+    assert y.max() == pytest.approx(np.nanmax(y_all)) and y.min() == pytest.approx(
+        np.nanmin(y_all))
+    # a 3 s view: every sample, the view and a margin; a small pan draws the same path
+    vb.setXRange(10.0, 13.0, padding=0)
+    path = curve.path()
+    x, _ = _path_points(path)
+    assert np.all(np.diff(x) > 0) and x[0] < 10.0 - 0.2 and x[-1] > 13.0 + 0.2
+    t = long.times
+    assert len(x) == int(np.count_nonzero((t >= x[0]) & (t <= x[-1])))
+    vb.setXRange(10.1, 13.1, padding=0)
+    assert curve.path() is path
+    vb.setXRange(12.0, 15.0, padding=0)  # past the margin: a new path for the new view
+    x, _ = _path_points(curve.path())
+    assert x[0] < 12.0 and x[-1] > 15.0
 
 
 def test_a_drag_off_the_crosses_pans_and_a_hover_on_one_explains_it(qtbot):

@@ -16,6 +16,7 @@ from core.phonemes import tie_key
 from core.refine import prepare_problem, refine
 from core.selection import TARGETS, Candidate, select
 from core.session import HELD_OUT, SCHEMA_VERSION, VALIDATE, Session, fit_and_validation
+from tests.gui_support import tiled_recording
 from tests.paths import HPRC_SESSION, SESSIONS
 
 LO = ["LO"]
@@ -271,24 +272,12 @@ def test_bad_roles_and_spans_are_refused_with_the_field_named(tmp_path, field, v
     assert words in str(exc.value) and "bad.json" in str(exc.value)
 
 
-def _tiled(rec, times):
-    """The real recording repeated ``times`` times end to end (its labels shifted along)."""
-    from core.recording import Segment
-
-    dur = rec.n_frames / rec.rate
-    phones = [Segment(s.label, s.start + k * dur, s.end + k * dur)
-              for k in range(times) for s in rec.phones]
-    chans = {c: np.tile(v, times) for c, v in rec.channels.items()}
-    return replace(rec, channels=chans, phones=phones, words=[], sensors={}, audio=None,
-                   rest_override=dict(rec.rest))
-
-
 def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_session,
                                                                    hprc_recording,
                                                                    monkeypatch):
     from core.refine import batch_arrays, problem, problem_functions, shared_arrays
 
-    long = _tiled(hprc_recording, 12)  # 31 s, 336 phones: two windows of the fit
+    long = tiled_recording(hprc_recording, 12)  # 31 s, 336 phones: two windows of the fit
     pieces = problem.windows(long)
     assert len(pieces) == 2
     assert sum(p.n_frames for p in pieces) == long.n_frames  # every frame once
