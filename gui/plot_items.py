@@ -97,12 +97,30 @@ class InViewRuns:
             self.item.setData(self.x[keep], self.y[keep])
 
 
+def _premultiplied(colour: QtGui.QColor) -> int:
+    """``colour`` as a premultiplied ARGB32 pixel."""
+    a = colour.alpha()
+    r, g, b = (round(v * a / 255) for v in (colour.red(), colour.green(), colour.blue()))
+    return (a << 24) | (r << 16) | (g << 8) | b
+
+
+def _over(top: int, under: np.ndarray) -> np.ndarray:
+    """Premultiplied ARGB32 ``top`` composited over the pixels ``under``."""
+    keep = 255 - (top >> 24)
+    out = np.zeros_like(under)
+    for shift in (24, 16, 8, 0):
+        ch = (under >> shift) & 0xFF
+        out |= ((((top >> shift) & 0xFF) + ch * keep // 255) & 0xFF) << shift
+    return out
+
+
 class ValueGrid(pg.GraphicsObject):
     """Horizontal grid lines at the value axis's ticks, as pyqtgraph's axis grid draws them
-    (fainter for finer ticks).
+    (fainter for finer ticks), and the channel's rest value as a dashed line.
 
     Its own item, not the axis's grid: an axis with a grid spans the whole plot, so every
-    frame of a pan repainted the axis, its tick labels included.
+    frame of a pan repainted the axis, its tick labels included. The rest line is drawn here
+    too: an item of its own costs on every frame.
     """
 
     ALPHA = 0.15
@@ -110,6 +128,8 @@ class ValueGrid(pg.GraphicsObject):
     def __init__(self, axis: pg.AxisItem) -> None:
         super().__init__()
         self.axis = axis
+        #: the rest value (a dashed line), None for none
+        self.rest: float | None = None
         self._key: tuple[float, float, float] | None = None
         self._lines: list[tuple[QtGui.QPen, np.ndarray]] = []
         self.setZValue(-90)
@@ -151,13 +171,23 @@ class ValueGrid(pg.GraphicsObject):
             p.setPen(pen)
             for y in (tr.m22() * ticks + tr.m32()).tolist():
                 p.drawLine(QtCore.QLineF(a, y, b, y))
+        if self.rest is not None and min(y0, y1) <= self.rest <= max(y0, y1):
+            y = tr.m22() * self.rest + tr.m32()
+            p.setPen(REST_PEN)
+            p.drawLine(QtCore.QLineF(a, y, b, y))
         p.restore()
+
+    def set_rest(self, rest: float | None) -> None:
+        if rest != self.rest:
+            self.rest = rest
+            self.update()
 
 
 class SegmentBands(pg.GraphicsObject):
     """The phone segmentation of one plot: shaded bands with their labels, as one item.
 
-    Bands and edges are prebuilt paths (two fills and one stroke per paint); labels are
+    Bands and edges are one row of pixels per paint, computed for the columns in view and
+    stretched to the plot's height; labels are
     cached ``QStaticText`` drawn in device coordinates, so they keep their size at any zoom
     and are left out where the band is too narrow for them.
     """
@@ -177,7 +207,6 @@ class SegmentBands(pg.GraphicsObject):
         self._texts: list[QtGui.QStaticText] = []
         self._widths = np.zeros(0)
         self._ascent = QtGui.QFontMetricsF(self.font).ascent()
-        self._paths: dict[str, QtGui.QPainterPath] = {}  # built at unit height
         self.setZValue(-100)
 
     def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
@@ -192,13 +221,11 @@ class SegmentBands(pg.GraphicsObject):
             self._texts.append(st)
         self._widths = np.asarray([fm.horizontalAdvance(lab) for lab in labels], dtype=float)
         self.selected = selected
-        self._paths = {}
         self.update()
 
     def set_selected(self, selected: np.ndarray) -> None:
         if not np.array_equal(selected, self.selected):
             self.selected = selected
-            self._paths.pop("sel", None)
             self.update()
 
     def segment_at(self, x: float) -> int | None:
@@ -213,44 +240,48 @@ class SegmentBands(pg.GraphicsObject):
         return QtCore.QRectF(x0, vr.top(), x1 - x0, vr.height())
 
     def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        # the paths are built once at unit height and stretched to the value range when
-        # painted: neither a zoom in time nor a new value range rebuilds them
         self.prepareGeometryChange()
         self.update()
 
-    def _path(self, key: str) -> QtGui.QPainterPath:
-        """The edges, the odd bands or the selected bands, from y = 0 to 1."""
-        path = self._paths.get(key)
-        if path is None:
-            path = QtGui.QPainterPath()
-            if key == "edges":
-                for x in self.starts:
-                    path.moveTo(x, 0.0)
-                    path.lineTo(x, 1.0)
-            else:
-                odd = np.arange(len(self.starts)) % 2 == 1
-                mask = self.selected if key == "sel" else odd & ~self.selected
-                for x0, x1 in zip(self.starts[mask], self.ends[mask], strict=True):
-                    path.addRect(QtCore.QRectF(x0, 0.0, x1 - x0, 1.0))
-            self._paths[key] = path
-        return path
+    def strip(self, scale: float, offset: float, c0: int, c1: int) -> np.ndarray:
+        """The bands and edges of device columns ``c0 <= c < c1`` as premultiplied ARGB
+        (one value per column), for a time axis drawn at ``x_px = scale * t + offset``."""
+        t = (np.arange(c0, c1) + 0.5 - offset) / scale
+        n = len(self.starts)
+        k = np.searchsorted(self.starts, t, side="right") - 1
+        kc = np.clip(k, 0, max(n - 1, 0))
+        inside = (k >= 0) & (t < self.ends[kc])
+        out = np.zeros(c1 - c0, dtype=np.uint32)
+        if not self.edges_only:
+            sel = inside & self.selected[kc]
+            out[inside & (kc % 2 == 1) & ~sel] = _premultiplied(BAND_B)
+            out[sel] = _premultiplied(BAND_SEL)
+        cols = np.floor(scale * self.starts + offset).astype(np.int64) - c0
+        cols = cols[(cols >= 0) & (cols < c1 - c0)]
+        out[cols] = _over(_premultiplied(BAND_EDGE), out[cols])
+        return out
 
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
         vr = self.viewRect()
         if vr is None or not len(self.starts):
             return
         top, h = vr.top(), vr.height()
-        edge = QtGui.QPen(BAND_EDGE)
-        edge.setCosmetic(True)
         tr = p.transform()
+        # one row of pixels, stretched to the plot's height: the bands and edges are
+        # vertical, and drawing them as rectangles and lines cost a third of each frame
+        a, b = sorted((tr.m11() * vr.left() + tr.m31(), tr.m11() * vr.right() + tr.m31()))
+        c0, c1 = int(np.floor(a)), int(np.ceil(b))
+        if c1 <= c0 or tr.m11() == 0:
+            return
+        row = self.strip(tr.m11(), tr.m31(), c0, c1)
+        img = QtGui.QImage(row.data, c1 - c0, 1, 4 * (c1 - c0),
+                           QtGui.QImage.Format.Format_ARGB32_Premultiplied)
+        y0, y1 = sorted((tr.map(QtCore.QPointF(0, top)).y(),
+                         tr.map(QtCore.QPointF(0, top + h)).y()))
         p.save()
-        p.translate(0.0, top)
-        p.scale(1.0, h)
-        p.setPen(edge)
-        if not self.edges_only:
-            p.fillPath(self._path("odd"), BAND_B)
-            p.fillPath(self._path("sel"), BAND_SEL)
-        p.drawPath(self._path("edges"))
+        p.resetTransform()
+        p.setRenderHint(QtGui.QPainter.RenderHint.SmoothPixmapTransform, False)
+        p.drawImage(QtCore.QRectF(c0, y0, c1 - c0, y1 - y0), img)
         p.restore()
         if self.edges_only or not self.show_labels:
             return
@@ -276,7 +307,7 @@ class SegmentBands(pg.GraphicsObject):
         p.restore()
 
 
-_CROSS_CACHE: dict[tuple[int, float, int], QtGui.QPixmap] = {}
+_CROSS_CACHE: dict[tuple[int, float, int, float], QtGui.QPixmap] = {}
 
 
 def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
@@ -296,6 +327,28 @@ def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
         c, h = full / 2, size / 2 * 0.72
         q.drawLine(QtCore.QPointF(c - h, c - h), QtCore.QPointF(c + h, c + h))
         q.drawLine(QtCore.QPointF(c - h, c + h), QtCore.QPointF(c + h, c - h))
+        q.end()
+        _CROSS_CACHE[key] = pm
+    return pm
+
+
+def _triangle_pixmap(up: bool, size: int, ratio: float) -> QtGui.QPixmap:
+    """A filled triangle in the targets' blue, pointing up or down, drawn once."""
+    key = (-1 if up else -2, 0.0, size, ratio)
+    pm = _CROSS_CACHE.get(key)
+    if pm is None:
+        full = size + 2
+        pm = QtGui.QPixmap(int(full * ratio), int(full * ratio))
+        pm.setDevicePixelRatio(ratio)
+        pm.fill(QtCore.Qt.GlobalColor.transparent)
+        q = QtGui.QPainter(pm)
+        q.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing)
+        q.setPen(QtGui.QPen(TARGET_PEN.color(), 1))
+        q.setBrush(TARGET_PEN.color())
+        c, h = full / 2, size / 2
+        tip, base = (c - h, c + h * 0.75) if up else (c + h, c - h * 0.75)
+        q.drawPolygon(QtGui.QPolygonF([QtCore.QPointF(c, tip), QtCore.QPointF(c - h, base),
+                                       QtCore.QPointF(c + h, base)]))
         q.end()
         _CROSS_CACHE[key] = pm
     return pm
@@ -327,6 +380,9 @@ class TargetCrossItem(pg.GraphicsObject):
 
     SIZE = 13  # px
     REACH = SIZE / 2 + 4  # px from a cross's centre that still take it
+    EDGE_SIZE = 11  # px: the triangle of a target above or below the value range
+    EDGE_PAD = 7  # px from the plot's edge to the triangle's centre
+    EDGE_TIP = "a target outside the shown range (Ctrl+wheel zooms the values)"
 
     def __init__(self) -> None:
         super().__init__()
@@ -363,21 +419,37 @@ class TargetCrossItem(pg.GraphicsObject):
         """The pen cross ``k`` is drawn with (hover aside)."""
         return self.pens[k]
 
-    def shown_indices(self) -> np.ndarray:
-        """The crosses drawn: those in view, none while more than :attr:`max_shown` are."""
+    def _in_view(self) -> tuple[np.ndarray, QtCore.QRectF | None]:
+        """(the crosses in the view's time span, cut ones at its sides included; the view):
+        none while more than :attr:`max_shown` are."""
         vr = self.viewRect()
         if vr is None or not self.isVisible() or not len(self.xs):
-            return np.zeros(0, dtype=np.int64)
-        px, py = self.pixelWidth(), self.pixelHeight()
-        m_x, m_y = self.REACH * (px or 0.0), self.REACH * (py or 0.0)
+            return np.zeros(0, dtype=np.int64), vr
+        m_x = self.REACH * (self.pixelWidth() or 0.0)
         inside = np.flatnonzero((self.xs >= vr.left() - m_x) & (self.xs <= vr.right() + m_x))
         if self.max_shown is not None and inside.size > self.max_shown:
             inside = np.zeros(0, dtype=np.int64)
-        ys = self.ys[inside]
-        inside = inside[(ys >= vr.top() - m_y) & (ys <= vr.bottom() + m_y)]
+        return inside, vr
+
+    def shown_indices(self) -> np.ndarray:
+        """The crosses drawn: those in view, none while more than :attr:`max_shown` are."""
+        inside, vr = self._in_view()
+        if inside.size:  # a target beyond the value range is its edge triangle instead
+            ys = self.ys[inside]
+            inside = inside[(ys >= vr.top()) & (ys <= vr.bottom())]
         if self.moving is not None and self.moving not in inside:
             inside = np.append(inside, self.moving)
         return inside
+
+    def off_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the crosses in the view's time span above its value range, those below): each
+        drawn as a triangle on that edge, pointing to where it is."""
+        inside, vr = self._in_view()
+        if not inside.size or vr is None:
+            return inside, inside
+        inside = inside[inside != self.moving] if self.moving is not None else inside
+        ys = self.ys[inside]
+        return inside[ys > vr.bottom()], inside[ys < vr.top()]
 
     # -- drawing ----------------------------------------------------------------------------
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
@@ -406,7 +478,23 @@ class TargetCrossItem(pg.GraphicsObject):
                 pm = _cross_pixmap(pen, self.SIZE, ratio)
                 got = pixmaps[id(pen)] = (pm, pm.width() / pm.devicePixelRatio() / 2)
             p.drawPixmap(QtCore.QPointF(x - got[1], y - got[1]), got[0])
+        self._paint_edges(p, tr, ratio)
         p.restore()
+
+    def _paint_edges(self, p: QtGui.QPainter, tr: QtGui.QTransform, ratio: float) -> None:
+        above, below = self.off_range()
+        vr = self.viewRect()
+        if vr is None or not (above.size or below.size):
+            return
+        y_hi = tr.map(QtCore.QPointF(0, vr.bottom())).y()  # the top edge, in pixels
+        y_lo = tr.map(QtCore.QPointF(0, vr.top())).y()
+        for ks, up, y in ((above, True, y_hi + self.EDGE_PAD), (below, False,
+                                                                 y_lo - self.EDGE_PAD)):
+            pm = _triangle_pixmap(up, self.EDGE_SIZE, ratio)
+            h = pm.width() / pm.devicePixelRatio() / 2
+            xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
+            for x in xs.tolist():
+                p.drawPixmap(QtCore.QPointF(x - h, y - h), pm)
 
     # -- the mouse --------------------------------------------------------------------------
     def cross_at(self, pos: QtCore.QPointF) -> int | None:
@@ -462,32 +550,29 @@ class TargetCrossItem(pg.GraphicsObject):
         if hover != self._hover:
             self._hover = hover
             self.update()
+        if k is None and not ev.isExit():
+            e = self.edge_at(ev.pos())
+            if e is not None:
+                text = self.describe(e) if self.describe is not None else ""
+                self.setToolTip(f"{self.EDGE_TIP}\n{text}".strip())
+                return
         self.setToolTip("" if k is None or self.describe is None else self.describe(k))
 
-
-class EdgeMarkers(pg.ScatterPlotItem):
-    """Triangles on the top or bottom edge of a plot for the targets outside its value
-    range (pointing to where they are), so a target off the plot is not lost."""
-
-    def __init__(self) -> None:
-        super().__init__(size=11, pen=pg.mkPen(TARGET_PEN.color(), width=1),
-                         brush=pg.mkBrush(TARGET_PEN.color()))
-        self.setZValue(55)
-        self.setToolTip("a target outside the shown range (Ctrl+wheel zooms the values)")
-        self._shown: tuple[bytes, bytes, int] | None = None
-
-    def set_points(self, xs: np.ndarray, ys: np.ndarray, yrange: tuple[float, float]) -> None:
-        lo, hi = float(min(yrange)), float(max(yrange))
-        pad = 0.04 * (hi - lo)
-        above, below = ys > hi, ys < lo
-        x = np.concatenate([xs[above], xs[below]])
-        y = np.concatenate([np.full(int(above.sum()), hi - pad),
-                            np.full(int(below.sum()), lo + pad)])
-        symbols = ["t1"] * int(above.sum()) + ["t"] * int(below.sum())
-        key = (x.tobytes(), y.tobytes(), int(above.sum()))
-        if key != self._shown:  # a pan that leaves the same targets off the plot: no work
-            self._shown = key
-            self.setData(x=x, y=y, symbol=symbols)
+    def edge_at(self, pos: QtCore.QPointF) -> int | None:
+        """The edge triangle under ``pos`` (view coordinates), by its target's index."""
+        above, below = self.off_range()
+        vr = self.viewRect()
+        px, py = self.pixelWidth(), self.pixelHeight()
+        if vr is None or not px or not py:
+            return None
+        for ks, y in ((above, vr.bottom() - self.EDGE_PAD * py),
+                      (below, vr.top() + self.EDGE_PAD * py)):
+            if ks.size and abs(pos.y() - y) / py <= self.EDGE_SIZE / 2 + 2:
+                d = np.abs(self.xs[ks] - pos.x()) / px
+                j = int(np.argmin(d))
+                if d[j] <= self.EDGE_SIZE / 2 + 2:
+                    return int(ks[j])
+        return None
 
 
 _KEY = (

@@ -30,7 +30,6 @@ from .plot_items import (
     OVERLAY_MODEL_PEN,
     PROPOSAL_PEN,
     RD_PEN,
-    REST_PEN,
     SEL_PEN,
     InViewRuns,
     SegmentBands,
@@ -61,10 +60,6 @@ class ChannelPlot(QtCore.QObject):
         self.plot.addItem(self.grid, ignoreBounds=True)
         self.bands = SegmentBands()
         self.plot.addItem(self.bands, ignoreBounds=True)
-        self.rest_line = pg.InfiniteLine(angle=0, pen=REST_PEN, movable=False)
-        self.rest_line.setToolTip("rest value of the channel (targets are displacements "
-                                  "from it)")
-        self.plot.addItem(self.rest_line, ignoreBounds=True)
         self.dominance = TimeCurve(DOM_PEN, antialias=False)
         self.rd = TimeCurve(RD_PEN, antialias=False)
         self.selected_dom = TimeCurve(SEL_PEN, antialias=False)
@@ -122,7 +117,7 @@ class ChannelPlot(QtCore.QObject):
             self.runs["selected_dom"].set_data(c.sel_x, c.sel_y, view)
         if self.show_rd:
             self.runs["rd"].set_data(c.dom_x, c.rd_y, view)
-        self.rest_line.setValue(c.rest)
+        self.grid.set_rest(c.rest)
         self.crosses.place(c)
         if structure:
             self._draw_structure(rec, c)

@@ -16,7 +16,7 @@ from core.bounds import outside_text
 
 from .curves import ChannelCurves, segments_of
 from .document import Document
-from .plot_items import EdgeMarkers, TargetCrossItem, target_pen
+from .plot_items import TargetCrossItem, target_pen
 
 #: more segments than this in view: the target crosses are hidden until you zoom in
 MAX_TARGETS_SHOWN = 150
@@ -33,8 +33,8 @@ def outside_bounds(doc: Document, phoneme: str, channel: str) -> str:
 
 
 class TargetCrosses(QtCore.QObject):
-    """The crosses of ``channel``'s targets on ``plot``, and the triangles on its edges for
-    the targets outside its value range."""
+    """The crosses of ``channel``'s targets on ``plot`` (with the triangles on its edges for
+    the targets outside its value range: :meth:`TargetCrossItem.off_range`)."""
 
     #: (channel, segment index, T, dt) while a target is dragged
     dragged = QtCore.Signal(str, int, float, float)
@@ -48,9 +48,6 @@ class TargetCrosses(QtCore.QObject):
         self.doc = doc
         self.channel = channel
         self.plot = plot
-        self.edges = EdgeMarkers()  # targets above or below the visible range
-        plot.addItem(self.edges, ignoreBounds=True)
-        plot.sigYRangeChanged.connect(lambda *_: self.mark_edges())
         #: every cross of the plot, drawn where in view (see :class:`TargetCrossItem`)
         self.item = TargetCrossItem()
         self.item.max_shown = MAX_TARGETS_SHOWN
@@ -86,12 +83,10 @@ class TargetCrosses(QtCore.QObject):
         self.curves = None
         self._placed = None
         self.item.set_crosses(np.zeros(0), np.zeros(0), [])
-        self.mark_edges()
 
     def set_shown(self, shown: bool) -> None:
         self.shown = shown
         self.item.setVisible(shown)
-        self.mark_edges()
 
     def place(self, c: ChannelCurves) -> None:
         """Put the crosses on ``c``'s targets, each in its pen; a cross being dragged stays
@@ -115,17 +110,10 @@ class TargetCrosses(QtCore.QObject):
         self._styles = styles
         self._placed = (np.asarray(c.t_i, dtype=float).copy(),
                         np.asarray(c.targets, dtype=float).copy())
-        self.mark_edges()
 
     def _on_bound_changed(self, phoneme: str, channel: str, name: str) -> None:
         if self.curves is not None and name in ("T", "dt"):
             self.place(self.curves)
-
-    def mark_edges(self) -> None:
-        if self._placed is None or not self.shown:
-            self.edges.set_points(np.zeros(0), np.zeros(0), (0.0, 1.0))
-            return
-        self.edges.set_points(*self._placed, self.plot.getViewBox().viewRange()[1])
 
     def describe(self, k: int) -> str:
         """Cross ``k``'s tooltip: its phoneme, target and time, and why it is outside its

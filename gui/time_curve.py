@@ -27,6 +27,8 @@ MARGIN = 0.1
 SHRINK = 3.0
 #: at most about this many points per pixel of the view's width are drawn
 POINTS_PER_PX = 2.0
+#: of runs (smooth, dotted): at most about this many points per pixel of their width
+RUN_POINTS_PER_PX = 1.0
 
 
 def _peaks(x: np.ndarray, y: np.ndarray, ds: int) -> tuple[np.ndarray, np.ndarray]:
@@ -204,9 +206,9 @@ class TimeCurve(pg.GraphicsObject):
 
     def _runs_path(self, v0: float, v1: float, width: float) -> QtGui.QPainterPath:
         """The runs, every ``ds``-th point of each (and its last) where the runs have more
-        than :data:`POINTS_PER_PX` points per pixel of their width."""
+        than :data:`RUN_POINTS_PER_PX` points per pixel of their width."""
         pixels = self._run_time * max(width, 1.0) / max(v1 - v0, 1e-12)
-        ratio = int(np.count_nonzero(self._run_pos >= 0)) / max(pixels, 1.0) / POINTS_PER_PX
+        ratio = int(np.count_nonzero(self._run_pos >= 0)) / max(pixels, 1.0) / RUN_POINTS_PER_PX
         ds = 1 if ratio < 2.0 else 1 << int(math.floor(math.log2(ratio)))
         if self._path is None or self._window is None or self._window[2] != ds:
             x, y = self.xData, self.yData

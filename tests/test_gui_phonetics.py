@@ -470,3 +470,33 @@ def test_plot_export_is_a_vector_figure_with_a_legend(qtbot, tmp_path):
     assert win.files.export_plot(tmp_path / "plot.pdf")
     assert (tmp_path / "plot.pdf").read_bytes()[:5] == b"%PDF-"
     assert win.files.export_plot(tmp_path / "plot.png")
+
+
+def test_a_target_above_the_value_range_is_a_triangle_on_the_top_edge(qtbot):
+    from gui.plot_items import TARGET_PEN
+
+    win = make_window(qtbot)
+    cp = win.plots.plots["LO"]
+    item, vb = cp.crosses.item, cp.plot.getViewBox()
+    top = int(np.argmax(item.ys))
+    second = float(np.sort(item.ys)[-2])
+    assert second < item.ys[top]
+    vb.y_manual = True  # as after Ctrl+wheel: the values stay where they are put
+    vb.setYRange(float(item.ys.min()) - 1.0, 0.5 * (second + float(item.ys[top])), padding=0)
+    settle()
+    above, below = item.off_range()
+    assert list(above) == [top] and not below.size
+    assert top not in item.shown_indices()  # drawn as the triangle, not as a cross
+    # the triangle is drawn in the targets' blue, on the top edge above the target's time
+    (_, _), (_, y1) = vb.viewRange()
+    py = item.pixelHeight()
+    at = QtCore.QPointF(float(item.xs[top]), y1 - item.EDGE_PAD * py)
+    pos = view_to_widget(win.plots, cp.plot, at.x(), at.y()).toPoint()
+    image = win.plots.grab().toImage()
+    colour = QtGui.QColor(image.pixel(pos))
+    assert colour == TARGET_PEN.color()
+    # it says what it is
+    assert item.edge_at(at) == top
+    assert "outside the shown range" in item.EDGE_TIP
+    # the rest value is drawn as its dashed line in the plot's value range
+    assert cp.grid.rest == pytest.approx(cp.curves.rest)
