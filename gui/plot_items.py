@@ -14,6 +14,7 @@ from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, Mou
 from PySide6 import QtCore, QtGui
 
 from .curves import visible_slice
+from .time_curve import TimeCurve, covers
 
 # colours (colour-blind safe: dark grey data, blue model, orange selection, purple proposal)
 DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
@@ -58,12 +59,14 @@ def quiet_axes(plot: pg.PlotItem) -> None:
 
 class InViewRuns:
     """A NaN-separated curve of runs (one run per segment: the dominances), given to its item
-    only for the runs that reach into the view, with a margin: the runs of a long recording
-    outside the view would otherwise be stroked, dotted, on every frame of a pan."""
+    only for the runs that reach into a window around the view: the runs of a long recording
+    outside the view would otherwise be stroked, dotted, on every frame of a pan. The window
+    is kept while it covers the view (:func:`gui.time_curve.covers`), so that a pan or a zoom
+    does not hand the item new runs on every frame."""
 
-    MARGIN = 0.25  # of the view's width, on each side
+    MARGIN = 0.5  # of the view's width, on each side
 
-    def __init__(self, item: pg.PlotDataItem) -> None:
+    def __init__(self, item: TimeCurve) -> None:
         self.item = item
         self.x = np.zeros(0)
         self.y = np.zeros(0)
@@ -71,6 +74,7 @@ class InViewRuns:
         self._lo = np.zeros(0)  # per run: its time span
         self._hi = np.zeros(0)
         self._shown: np.ndarray | None = None  # the runs given to the item
+        self.window: tuple[float, float] | None = None  # the span they were chosen for
 
     def set_data(self, x: np.ndarray, y: np.ndarray, view: tuple[float, float]) -> None:
         self.x, self.y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
@@ -81,11 +85,16 @@ class InViewRuns:
         np.minimum.at(self._lo, self._run[~gap], self.x[~gap])
         np.maximum.at(self._hi, self._run[~gap], self.x[~gap])
         self._shown = None
+        self.window = None
         self.show(*view)
 
     def show(self, x0: float, x1: float) -> None:
-        """Give the item the runs that reach into x0..x1 (and its margins)."""
+        """Give the item the runs that reach into x0..x1 and its margins (unless those given
+        still cover the view)."""
+        if self.window is not None and covers(self.window, x0, x1):
+            return
         m = self.MARGIN * (x1 - x0)
+        self.window = (x0 - m, x1 + m)
         shown = (self._hi >= x0 - m) & (self._lo <= x1 + m)
         if self._shown is not None and np.array_equal(shown, self._shown):
             return

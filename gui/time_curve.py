@@ -31,6 +31,13 @@ POINTS_PER_PX = 2.0
 RUN_POINTS_PER_PX = 1.0
 
 
+def covers(window: tuple[float, float], v0: float, v1: float) -> bool:
+    """Whether what was drawn for ``window`` still serves the view v0..v1: the window holds
+    the view and is at most :data:`SHRINK` times wider (else a zoom in draws too much)."""
+    lo, hi = window
+    return lo <= v0 and v1 <= hi and min(hi, 1e300) - max(lo, -1e300) <= SHRINK * (v1 - v0)
+
+
 def _peaks(x: np.ndarray, y: np.ndarray, ds: int) -> tuple[np.ndarray, np.ndarray]:
     """Each chunk of ``ds`` points as two: its minimum and its maximum, at its first time
     (a chunk holding a gap becomes a gap)."""
@@ -52,8 +59,9 @@ def strokes(pen: QtGui.QPen) -> tuple[QtGui.QPen, list[tuple[float, float]]]:
 
     Qt's raster engine strokes a wider pen, antialiased, through its general stroker: about a
     hundred times the cost of its one-pixel line, which made the curves of a zoomed-out plot
-    most of each frame. Two strokes shifted across and down by ``width - 1`` (at most 0.9 px)
-    make a line about ``width`` px thick whatever its direction.
+    most of each frame. A second stroke ``width - 1`` (at most 0.9 px) lower makes the line
+    about ``width`` px thick where it runs level and thinner where it is steep, as a broad
+    nib writes.
     """
     thin = QtGui.QPen(pen)
     thin.setCosmetic(True)
@@ -61,8 +69,7 @@ def strokes(pen: QtGui.QPen) -> tuple[QtGui.QPen, list[tuple[float, float]]]:
     if w <= 1.0:
         return thin, [(0.0, 0.0)]
     thin.setWidthF(1.0)
-    d = min(w - 1.0, 0.9)
-    return thin, [(0.0, 0.0), (d, 0.0), (0.0, d)]
+    return thin, [(0.0, 0.0), (0.0, min(w - 1.0, 0.9))]
 
 
 class TimeCurve(pg.GraphicsObject):
@@ -87,6 +94,7 @@ class TimeCurve(pg.GraphicsObject):
         #: (window start, window end, factor) of the cached path, and the path
         self._window: tuple[float, float, int] | None = None
         self._path: QtGui.QPainterPath | None = None
+        self.setFlag(self.GraphicsItemFlag.ItemHasNoContents, True)  # until it has data
 
     # -- data -------------------------------------------------------------------------------
     def setData(self, x: np.ndarray | list, y: np.ndarray | list) -> None:  # noqa: N802 (pyqtgraph's name)
@@ -104,6 +112,8 @@ class TimeCurve(pg.GraphicsObject):
         else:
             self._bounds = (float(x[fx].min()), float(x[fx].max()),
                             float(y[fy].min()), float(y[fy].max()))
+        # nothing to draw: the scene skips the item (an empty proposal, overlay, ...)
+        self.setFlag(self.GraphicsItemFlag.ItemHasNoContents, self._bounds is None)
         self._sorted = bool(fx.all()) and bool(np.all(x[1:] >= x[:-1]))
         if not self._sorted:
             self._index_runs(fx)
@@ -188,8 +198,8 @@ class TimeCurve(pg.GraphicsObject):
             return self._runs_path(v0, v1, vb.width())
         ds = self._factor(v0, v1, vb.width())
         w = self._window
-        if self._path is not None and w is not None and w[2] == ds and w[0] <= v0 \
-                and v1 <= w[1] and min(w[1], x[-1]) - max(w[0], x[0]) <= SHRINK * (v1 - v0):
+        if self._path is not None and w is not None and w[2] == ds and covers(
+                (max(w[0], x[0]), min(w[1], x[-1])), max(v0, x[0]), min(v1, x[-1])):
             return self._path
         m = MARGIN * (v1 - v0)
         i0, i1 = np.searchsorted(x, (v0 - m, v1 + m))

@@ -237,7 +237,9 @@ def test_only_the_dominances_reaching_into_the_view_are_drawn(qtbot):
     assert 0 < shown < runs
     # every run drawn reaches into the view and its margins, and every run that reaches
     # into the view is drawn
-    margin = 0.25 * 0.3
+    from gui.plot_items import InViewRuns
+
+    margin = InViewRuns.MARGIN * 0.3
     pieces = np.split(x, np.flatnonzero(np.isnan(x)) + 1)
     assert all(np.nanmax(r) >= 1.0 - margin and np.nanmin(r) <= 1.3 + margin
                for r in pieces if np.isfinite(r).any())
