@@ -59,6 +59,13 @@ _MAGNITUDE: dict[str, float] = {
 }
 
 
+def clamp_magnitude(name: str, value: float) -> float:
+    """``value`` held within the magnitude :func:`check_value` accepts for ``name`` (a target
+    dragged past the plot's edge stops there instead of being refused)."""
+    cap = _MAGNITUDE.get(name)
+    return value if cap is None else min(max(value, -cap), cap)
+
+
 def check_value(name: str, value: Any, where: str = "") -> float:
     """A parameter value as float, or ValueError saying what is wrong with it."""
     if name not in DEFAULTS:

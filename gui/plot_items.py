@@ -398,8 +398,9 @@ class TargetCrossItem(pg.GraphicsObject):
         self.xs = np.zeros(0)
         self.ys = np.zeros(0)
         self.pens: list[QtGui.QPen] = []
-        #: at most this many crosses in view are drawn (more: none, until you zoom in)
-        self.max_shown: int | None = None
+        #: crosses are drawn while those in view are at least this many pixels of the plot's
+        #: width apart on average (closer: none, until you zoom in)
+        self.min_spacing_px: float | None = None
         self.describe: Callable[[int], str] | None = None  # index -> tooltip text
         self.movable = True
         self.moving: int | None = None  # the cross being dragged
@@ -430,13 +431,15 @@ class TargetCrossItem(pg.GraphicsObject):
 
     def _in_view(self) -> tuple[np.ndarray, QtCore.QRectF | None]:
         """(the crosses in the view's time span, cut ones at its sides included; the view):
-        none while more than :attr:`max_shown` are."""
+        none while they are closer than :attr:`min_spacing_px`."""
         vr = self.viewRect()
         if vr is None or not self.isVisible() or not len(self.xs):
             return np.zeros(0, dtype=np.int64), vr
-        m_x = self.REACH * (self.pixelWidth() or 0.0)
+        px = self.pixelWidth() or 0.0
+        m_x = self.REACH * px
         inside = np.flatnonzero((self.xs >= vr.left() - m_x) & (self.xs <= vr.right() + m_x))
-        if self.max_shown is not None and inside.size > self.max_shown:
+        if self.min_spacing_px is not None and px > 0 and \
+                inside.size * self.min_spacing_px > vr.width() / px:
             inside = np.zeros(0, dtype=np.int64)
         return inside, vr
 

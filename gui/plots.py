@@ -14,6 +14,7 @@ from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.params import CHANNELS
+from core.preset import clamp_magnitude
 from core.recording import Recording
 
 from .acoustic import AcousticPanes
@@ -390,7 +391,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if self._drag_old is None:
             self._drag_old = (ph, channel, d.value(ph, channel, "T"), d.value(ph, channel, "dt"))
             d.select(ph, channel)
-        d.apply_params(ph, channel, {"T": T, "dt": dt})
+        d.apply_params(ph, channel, {"T": clamp_magnitude("T", T), "dt": dt})
 
     def _on_target_released(self, channel: str, index: int) -> None:
         if self._drag_old is None:

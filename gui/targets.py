@@ -18,8 +18,9 @@ from .curves import ChannelCurves, segments_of
 from .document import Document
 from .plot_items import TargetCrossItem, target_pen
 
-#: more segments than this in view: the target crosses are hidden until you zoom in
-MAX_TARGETS_SHOWN = 150
+#: targets closer than this on average (px): the crosses are hidden until you zoom in (more
+#: would be a blur of overlapping crosses, and cost on every frame of a zoom)
+MIN_TARGET_SPACING_PX = 8.0
 
 
 def outside_bounds(doc: Document, phoneme: str, channel: str) -> str:
@@ -50,7 +51,7 @@ class TargetCrosses(QtCore.QObject):
         self.plot = plot
         #: every cross of the plot, drawn where in view (see :class:`TargetCrossItem`)
         self.item = TargetCrossItem()
-        self.item.max_shown = MAX_TARGETS_SHOWN
+        self.item.min_spacing_px = MIN_TARGET_SPACING_PX
         self.item.describe = self.describe
         self.item.movable = not doc.locked
         self.item.sigDragged.connect(self._on_dragged)

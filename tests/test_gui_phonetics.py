@@ -502,3 +502,19 @@ def test_a_target_above_the_value_range_is_a_triangle_on_the_top_edge(qtbot):
     assert "outside the shown range" in item.EDGE_TIP
     # the rest value is drawn as its dashed line in the plot's value range
     assert cp.grid.rest == pytest.approx(cp.curves.rest)
+
+
+def test_a_target_dragged_far_past_the_plot_stops_at_the_largest_value(qtbot):
+    win = make_window(qtbot)
+    doc, cp = win.doc, win.plots.plots["LO"]
+    item = cp.crosses.item
+    k = next(j for j, ph in enumerate(cp.curves.phonemes) if ph != "#")
+    ph = cp.curves.phonemes[k]
+    steps = doc.undo_stack.count()
+    # the cross's drag, as the mouse reports it, far above the plot
+    item.sigDragged.emit(k, float(item.xs[k]), 1e7)
+    item.sigFinished.emit(k)
+    assert doc.value(ph, "LO", "T") == 1e4  # held at the largest target accepted
+    assert doc.undo_stack.count() == steps + 1
+    doc.undo_stack.undo()
+    assert doc.value(ph, "LO", "T") < 1e3
