@@ -58,6 +58,11 @@ def long_recording(rec: object, seconds: float = LONG_S) -> object:
         phones=tile(rec.phones), words=tile(rec.words), audio=audio)
 
 
+def vb_width(win: object) -> float:
+    """The width (px) of the channel plots' data area."""
+    return next(iter(win.plots.plots.values())).plot.getViewBox().width()
+
+
 def zoom_pan_frames(app: object, win: object, frames: int = 60) -> list[float]:
     """Wall time (ms) of each frame of a zoom in, a pan and a zoom out of the whole view,
     the acoustic panes included (their recompute when the view rests is timed too)."""
@@ -157,8 +162,15 @@ def main(argv: list[str] | None = None) -> int:
     doc.reset(doc.session, [(ref, long_recording(rec))])
     for _ in range(5):
         app.processEvents()
+    heights = [cp.plot.getViewBox().height() for cp in win.plots.plots.values()]
+    if min(heights, default=0.0) < 20:  # what is timed must be what a user sees
+        print(f"gui_latency: the channel plots are not laid out (heights {heights} px)",
+              file=sys.stderr)
+        return 2
     frames = np.asarray(zoom_pan_frames(app, win))
     out["zoom_pan"] = {"duration_s": float(doc.recording.duration),
+                       "plot_px": [round(vb_width(win)),
+                                   round(min(heights))],
                        "median_ms": float(np.median(frames)),
                        "p95_ms": float(np.percentile(frames, 95)),
                        "max_ms": float(frames.max())}
@@ -180,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{out['cpu_p95_ms']:.2f} ms (wall minus CPU = waiting for a core; load "
               f"average {out['load_average_1min']:.1f})")
         z = out["zoom_pan"]
-        print(f"zoom/pan of a {z['duration_s']:.1f} s recording with waveform and spectrogram: "
+        print(f"zoom/pan of a {z['duration_s']:.1f} s recording with waveform and spectrogram "
+              f"({len(heights)} channel plots of {z['plot_px'][0]} x {z['plot_px'][1]} px): "
               f"median {z['median_ms']:.2f} ms, p95 {z['p95_ms']:.2f} ms, max "
               f"{z['max_ms']:.2f} ms per frame (target: <= {FRAME_MS:g}) "
               f"{'OK' if z['meets_target'] else 'MISSED'}")
