@@ -106,6 +106,11 @@ class InViewRuns:
             self.item.setData(self.x[keep], self.y[keep])
 
 
+#: band images by (segmentation, selection, kind, time scale, columns, rows): the channel
+#: plots show the same bands, so one image serves them all (see SegmentBands._image)
+_BAND_IMAGES: dict[tuple, tuple[QtGui.QImage, np.ndarray]] = {}
+
+
 def _premultiplied(colour: QtGui.QColor) -> int:
     """``colour`` as a premultiplied ARGB32 pixel."""
     a = colour.alpha()
@@ -209,6 +214,7 @@ class SegmentBands(pg.GraphicsObject):
         self.show_labels = True
         self.starts = np.zeros(0)
         self.ends = np.zeros(0)
+        self._content = 0  # the segmentation's hash: plots showing the same share its image
         self.labels: list[str] = []
         self.selected = np.zeros(0, dtype=bool)
         self.font = QtGui.QFont()
@@ -222,6 +228,8 @@ class SegmentBands(pg.GraphicsObject):
                      selected: np.ndarray) -> None:
         self.prepareGeometryChange()
         self.starts, self.ends, self.labels = starts, ends, labels
+        self._content = hash((np.asarray(starts, dtype=float).tobytes(),
+                              np.asarray(ends, dtype=float).tobytes()))
         fm = QtGui.QFontMetricsF(self.font)
         self._texts = []
         for lab in labels:
@@ -252,6 +260,22 @@ class SegmentBands(pg.GraphicsObject):
         self.prepareGeometryChange()
         self.update()
 
+    def _image(self, scale: float, offset: float, c0: int, c1: int,
+               rows: int) -> QtGui.QImage:
+        """The strip of columns c0..c1 as an image ``rows`` high (cached by its contents)."""
+        key = (self._content, self.selected.tobytes(), self.edges_only, scale, offset, c0, c1,
+               rows)
+        got = _BAND_IMAGES.get(key)
+        if got is None:
+            row = self.strip(scale, offset, c0, c1)
+            pixels = np.ascontiguousarray(np.broadcast_to(row, (rows, row.size)))
+            img = QtGui.QImage(pixels.data, row.size, rows, 4 * row.size,
+                               QtGui.QImage.Format.Format_ARGB32_Premultiplied)
+            if len(_BAND_IMAGES) >= 16:
+                _BAND_IMAGES.clear()
+            got = _BAND_IMAGES[key] = (img, pixels)  # the image draws from the array
+        return got[0]
+
     def strip(self, scale: float, offset: float, c0: int, c1: int) -> np.ndarray:
         """The bands and edges of device columns ``c0 <= c < c1`` as premultiplied ARGB
         (one value per column), for a time axis drawn at ``x_px = scale * t + offset``."""
@@ -276,21 +300,20 @@ class SegmentBands(pg.GraphicsObject):
             return
         top, h = vr.top(), vr.height()
         tr = p.transform()
-        # one row of pixels, stretched to the plot's height: the bands and edges are
-        # vertical, and drawing them as rectangles and lines cost a third of each frame
+        # the bands and edges are vertical: one row of pixels repeated down the plot (drawn
+        # as rectangles and lines they cost a third of each frame), shared by the plots
+        # that show the same segmentation at the same time scale
         a, b = sorted((tr.m11() * vr.left() + tr.m31(), tr.m11() * vr.right() + tr.m31()))
         c0, c1 = int(np.floor(a)), int(np.ceil(b))
-        if c1 <= c0 or tr.m11() == 0:
-            return
-        row = self.strip(tr.m11(), tr.m31(), c0, c1)
-        img = QtGui.QImage(row.data, c1 - c0, 1, 4 * (c1 - c0),
-                           QtGui.QImage.Format.Format_ARGB32_Premultiplied)
         y0, y1 = sorted((tr.map(QtCore.QPointF(0, top)).y(),
                          tr.map(QtCore.QPointF(0, top + h)).y()))
+        r0, r1 = int(round(y0)), int(round(y1))
+        if c1 <= c0 or r1 <= r0 or tr.m11() == 0:
+            return
+        img = self._image(tr.m11(), tr.m31(), c0, c1, r1 - r0)
         p.save()
         p.resetTransform()
-        p.setRenderHint(QtGui.QPainter.RenderHint.SmoothPixmapTransform, False)
-        p.drawImage(QtCore.QRectF(c0, y0, c1 - c0, y1 - y0), img)
+        p.drawImage(QtCore.QPointF(c0, r0), img)
         p.restore()
         if self.edges_only or not self.show_labels:
             return
