@@ -35,27 +35,9 @@ LONG_S = 30.0
 
 def long_recording(rec: object, seconds: float = LONG_S) -> object:
     """The real recording tiled end to end (channels, audio, phones, words) to ``seconds``."""
-    import dataclasses
+    from tests.recordings import tiled_recording
 
-    from core.recording import Segment
-
-    n = int(np.ceil(seconds / rec.duration))
-    span = rec.n_frames / rec.rate
-
-    def tile(segs: list) -> list:
-        return [Segment(s.label, s.start + k * span, s.end + k * span)
-                for k in range(n) for s in segs]
-
-    audio = None
-    if rec.audio is not None:
-        per = int(round(span * rec.audio_rate))
-        one = np.zeros(per, dtype=rec.audio.dtype)
-        one[:min(per, len(rec.audio))] = rec.audio[:per]
-        audio = np.tile(one, n)
-    return dataclasses.replace(
-        rec, channels={k: np.tile(v, n) for k, v in rec.channels.items()},
-        sensors={k: np.tile(v, (n, 1)) for k, v in rec.sensors.items()},
-        phones=tile(rec.phones), words=tile(rec.words), audio=audio)
+    return tiled_recording(rec, int(np.ceil(seconds / rec.duration)), audio=True)
 
 
 def vb_width(win: object) -> float:

@@ -3,8 +3,8 @@
 No model formula lives here: the numbers come from :func:`core.model.components` on the
 parameter arrays of :meth:`core.preset.Preset.segment_params`; this module only shifts them by
 the recording's rest value (the model's targets are displacements from rest) and packs the
-per-segment curves into one NaN-separated array per plot, which pyqtgraph draws as a single
-item (``connect="finite"``).
+per-segment curves into one NaN-separated array per plot, drawn as a single item
+(:class:`gui.time_curve.TimeCurve`).
 """
 
 from __future__ import annotations

@@ -11,6 +11,8 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseDragEvent
 from PySide6 import QtCore, QtWidgets
 
+from .time_curve import TimeCurve
+
 Y_ZOOM = QtCore.Qt.KeyboardModifier.ControlModifier
 RUBBER_BAND = QtCore.Qt.KeyboardModifier.ShiftModifier
 #: while the time range moves, the value range holds as long as the fitted one lies inside it
@@ -29,7 +31,7 @@ class TimeViewBox(pg.ViewBox):
         self.follow_y = follow_y
         self.y_manual = False  # the user zoomed the values (Ctrl+wheel): leave them
         #: the curves whose visible part sets the value range
-        self.fit_items: list[pg.PlotDataItem] = []
+        self.fit_items: list[TimeCurve] = []
         self._y_set_with_x = False  # the last time range came with its fitted value range
         self.disableAutoRange()
         if follow_y:

@@ -40,13 +40,6 @@ LABEL_COLOUR = QtGui.QColor(60, 60, 60)
 LABEL_SEL_COLOUR = QtGui.QColor(170, 80, 0)
 
 
-def clip_to_view(item: pg.PlotDataItem) -> None:
-    """Draw only the visible part of a time curve, at most a few points per pixel (peaks
-    kept): a long recording zoomed out has far more samples than the plot has pixels."""
-    item.setClipToView(True)
-    item.setDownsampling(auto=True, method="peak")
-
-
 def quiet_axes(plot: pg.PlotItem) -> None:
     """Axes that do no work a time plot does not show: no SI prefixes (the labels carry
     their units), which re-render the label on every range change, and two levels of ticks
@@ -165,7 +158,7 @@ class ValueGrid(pg.GraphicsObject):
             for i, (_, ticks) in enumerate(self.axis.tickValues(y0, y1, height)):
                 alpha = 255 / (i + 1) * self.ALPHA * min(max(0.05 * height / (len(ticks) + 1),
                                                              0.0), 1.0)
-                colour = QtGui.QColor(pg.getConfigOption("foreground"))
+                colour = pg.mkColor(pg.getConfigOption("foreground"))
                 colour.setAlpha(int(alpha))
                 pen = QtGui.QPen(colour)
                 pen.setCosmetic(True)
@@ -303,17 +296,21 @@ class SegmentBands(pg.GraphicsObject):
         # the bands and edges are vertical: one row of pixels repeated down the plot (drawn
         # as rectangles and lines they cost a third of each frame), shared by the plots
         # that show the same segmentation at the same time scale
-        a, b = sorted((tr.m11() * vr.left() + tr.m31(), tr.m11() * vr.right() + tr.m31()))
+        # in the device's own pixels (two per logical pixel on a HiDPI screen)
+        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
+        scale, offset = tr.m11() * ratio, tr.m31() * ratio
+        a, b = sorted((scale * vr.left() + offset, scale * vr.right() + offset))
         c0, c1 = int(np.floor(a)), int(np.ceil(b))
         y0, y1 = sorted((tr.map(QtCore.QPointF(0, top)).y(),
                          tr.map(QtCore.QPointF(0, top + h)).y()))
-        r0, r1 = int(round(y0)), int(round(y1))
-        if c1 <= c0 or r1 <= r0 or tr.m11() == 0:
+        r0, r1 = int(round(y0 * ratio)), int(round(y1 * ratio))
+        if c1 <= c0 or r1 <= r0 or scale == 0:
             return
-        img = self._image(tr.m11(), tr.m31(), c0, c1, r1 - r0)
+        img = self._image(scale, offset, c0, c1, r1 - r0)
+        img.setDevicePixelRatio(ratio)
         p.save()
         p.resetTransform()
-        p.drawImage(QtCore.QPointF(c0, r0), img)
+        p.drawImage(QtCore.QPointF(c0 / ratio, r0 / ratio), img)
         p.restore()
         if self.edges_only or not self.show_labels:
             return
@@ -421,8 +418,8 @@ class TargetCrossItem(pg.GraphicsObject):
         self.xs = np.zeros(0)
         self.ys = np.zeros(0)
         self.pens: list[QtGui.QPen] = []
-        #: crosses are drawn while those in view are at least this many pixels of the plot's
-        #: width apart on average (closer: none, until you zoom in)
+        #: crosses (and edge triangles) are drawn while those in view are at least this many
+        #: pixels of the plot's width apart on average (closer: none, until you zoom in)
         self.min_spacing_px: float | None = None
         self.describe: Callable[[int], str] | None = None  # index -> tooltip text
         self.movable = True
@@ -496,9 +493,7 @@ class TargetCrossItem(pg.GraphicsObject):
         self.update()
 
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
-        ks = self.shown_indices()
-        if not ks.size:
-            return
+        ks = self.shown_indices()  # the triangles are drawn even when no cross is
         tr = p.transform()
         ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
         xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
@@ -588,7 +583,7 @@ class TargetCrossItem(pg.GraphicsObject):
         if k is None and not ev.isExit():
             e = self.edge_at(ev.pos())
             if e is not None:
-                text = self.describe(e) if self.describe is not None else ""
+                text = self.describe(e).split("\n")[0] if self.describe is not None else ""
                 self.setToolTip(f"{self.EDGE_TIP}\n{text}".strip())
                 return
         self.setToolTip("" if k is None or self.describe is None else self.describe(k))

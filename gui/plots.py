@@ -1,7 +1,7 @@
 """Stacked channel plots with a linked time axis: data, model, dominances, targets, bands.
 
 Each plot keeps one item per kind of curve and updates it with ``setData``: all the
-dominance curves of a plot are one ``PlotDataItem`` with NaN separators (``connect="finite"``),
+dominance curves of a plot are one :class:`gui.time_curve.TimeCurve` with NaN separators,
 the segmentation is one :class:`SegmentBands` item, the target crosses one item too (kept by
 :class:`gui.targets.TargetCrosses`). Only the plot of the channel that changed is redrawn.
 """
@@ -14,7 +14,6 @@ from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.params import CHANNELS
-from core.preset import clamp_magnitude
 from core.recording import Recording
 
 from .acoustic import AcousticPanes
@@ -391,7 +390,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if self._drag_old is None:
             self._drag_old = (ph, channel, d.value(ph, channel, "T"), d.value(ph, channel, "dt"))
             d.select(ph, channel)
-        d.apply_params(ph, channel, {"T": clamp_magnitude("T", T), "dt": dt})
+        d.apply_params(ph, channel, {"T": T, "dt": dt})
 
     def _on_target_released(self, channel: str, index: int) -> None:
         if self._drag_old is None:

@@ -13,6 +13,7 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtGui
 
 from core.bounds import outside_text
+from core.preset import clamp_magnitude
 
 from .curves import ChannelCurves, segments_of
 from .document import Document
@@ -141,8 +142,9 @@ class TargetCrosses(QtCore.QObject):
             return
         start, end = self.segment_bounds(k)
         x = min(max(x, start), end)
-        self.item.set_position(k, x, y)
-        T = float(y - self.curves.rest)
+        # dragged past the plot's edge, the target stops at the largest value accepted
+        T = clamp_magnitude("T", float(y - self.curves.rest))
+        self.item.set_position(k, x, self.curves.rest + T)
         dt = float(x - 0.5 * (start + end))
         self.dragging = True
         self.dragged.emit(self.channel, k, T, dt)

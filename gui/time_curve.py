@@ -69,6 +69,9 @@ def strokes(pen: QtGui.QPen) -> tuple[QtGui.QPen, list[tuple[float, float]]]:
     if w <= 1.0:
         return thin, [(0.0, 0.0)]
     thin.setWidthF(1.0)
+    if pen.style() != QtCore.Qt.PenStyle.SolidLine:  # dashes are in widths: keep their length
+        thin.setDashPattern([d * w for d in pen.dashPattern()])
+        thin.setDashOffset(pen.dashOffset() * w)
     return thin, [(0.0, 0.0), (0.0, min(w - 1.0, 0.9))]
 
 
@@ -91,6 +94,7 @@ class TimeCurve(pg.GraphicsObject):
         self._run_time = 0.0
         self._bounds: tuple[float, float, float, float] | None = None  # x0, x1, y0, y1
         self._rect: QtCore.QRectF | None = None
+        self._rect_px = (0.0, 0.0)  # the pixel size (view units) the rect was padded for
         #: (window start, window end, factor) of the cached path, and the path
         self._window: tuple[float, float, int] | None = None
         self._path: QtGui.QPainterPath | None = None
@@ -121,6 +125,11 @@ class TimeCurve(pg.GraphicsObject):
 
     def _index_runs(self, finite: np.ndarray) -> None:
         x = self.xData
+        if not finite.any():  # nothing but gaps
+            self._run_pos = np.full(x.size, -1, dtype=np.int64)
+            self._run_end = np.zeros(x.size, dtype=bool)
+            self._run_time = 0.0
+            return
         starts = finite & ~np.concatenate([[False], finite[:-1]])
         run = np.cumsum(starts) - 1
         first = np.flatnonzero(starts)
@@ -155,16 +164,17 @@ class TimeCurve(pg.GraphicsObject):
                 self._rect = QtCore.QRectF()
             else:
                 x0, x1, y0, y1 = self._bounds
-                px, py = self._pixel_size()
+                px, py = self._rect_px = self._pixel_size()
                 pad = self.pen.widthF() + 1.0  # px: the stroke's half width and its antialiasing
                 self._rect = QtCore.QRectF(x0 - pad * px, y0 - pad * py,
                                            x1 - x0 + 2 * pad * px, y1 - y0 + 2 * pad * py)
         return self._rect
 
     def viewTransformChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        # the padding is in pixels: a new scale changes the rect in view coordinates
+        # the padding is in pixels: a new scale changes the rect in view coordinates (a pan
+        # does not)
         super().viewTransformChanged()
-        if self._rect is not None:
+        if self._rect is not None and self._pixel_size() != self._rect_px:
             self.prepareGeometryChange()
             self._rect = None
 
@@ -203,7 +213,8 @@ class TimeCurve(pg.GraphicsObject):
             return self._path
         m = MARGIN * (v1 - v0)
         i0, i1 = np.searchsorted(x, (v0 - m, v1 + m))
-        i0, i1 = max(int(i0) - 1, 0), min(int(i1) + 1, len(x))
+        # chunks start at multiples of ds: a new window keeps the same peaks (no jitter)
+        i0, i1 = (max(int(i0) - 1, 0) // ds) * ds, min(int(i1) + 1, len(x))
         lo = -np.inf if i0 == 0 else float(x[i0])
         hi = np.inf if i1 == len(x) else float(x[i1 - 1])
         xs, ys = x[i0:i1], y[i0:i1]
@@ -219,7 +230,8 @@ class TimeCurve(pg.GraphicsObject):
         than :data:`RUN_POINTS_PER_PX` points per pixel of their width."""
         pixels = self._run_time * max(width, 1.0) / max(v1 - v0, 1e-12)
         ratio = int(np.count_nonzero(self._run_pos >= 0)) / max(pixels, 1.0) / RUN_POINTS_PER_PX
-        ds = 1 if ratio < 2.0 else 1 << int(math.floor(math.log2(ratio)))
+        ds = 1 if not ratio >= 2.0 or not math.isfinite(ratio) else 1 << int(
+            math.floor(math.log2(ratio)))
         if self._path is None or self._window is None or self._window[2] != ds:
             x, y = self.xData, self.yData
             if ds > 1:

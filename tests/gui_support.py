@@ -125,29 +125,6 @@ def synthetic_on_hprc(truth: Preset, channels: tuple[str, ...] = ("LO",), noise_
                           rate=real.rate)
 
 
-def tiled_recording(rec: Any, times: int, audio: bool = False) -> Any:
-    """The real recording repeated ``times`` times end to end (its labels shifted along; its
-    audio too with ``audio``, else none)."""
-    from core.recording import Segment
-
-    dur = rec.n_frames / rec.rate
-
-    def tile(segs: list) -> list:
-        return [Segment(s.label, s.start + k * dur, s.end + k * dur)
-                for k in range(times) for s in segs]
-
-    sound = None
-    if audio and rec.audio is not None:
-        per = int(round(dur * rec.audio_rate))
-        one = np.zeros(per, dtype=rec.audio.dtype)
-        one[:min(per, len(rec.audio))] = rec.audio[:per]
-        sound = np.tile(one, times)
-    chans = {c: np.tile(v, times) for c, v in rec.channels.items()}
-    return dataclasses.replace(rec, channels=chans, phones=tile(rec.phones),
-                               words=tile(rec.words), sensors={}, audio=sound,
-                               rest_override=dict(rec.rest))
-
-
 def make_window(qtbot: Any, recordings: list[Any] | None = None, session: Any = None) -> Any:
     """A shown main window.
 

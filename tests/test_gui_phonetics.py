@@ -13,10 +13,10 @@ from tests.gui_support import (
     make_window,
     mouse_drag,
     settle,
-    tiled_recording,
     view_to_widget,
 )
 from tests.paths import MOCHA
+from tests.recordings import tiled_recording
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
 
@@ -518,3 +518,39 @@ def test_a_target_dragged_far_past_the_plot_stops_at_the_largest_value(qtbot):
     assert doc.undo_stack.count() == steps + 1
     doc.undo_stack.undo()
     assert doc.value(ph, "LO", "T") < 1e3
+
+
+def test_when_every_target_in_view_is_off_the_values_each_is_its_triangle(qtbot):
+    from gui.plot_items import TARGET_PEN
+
+    win = make_window(qtbot)
+    cp = win.plots.plots["LO"]
+    item, vb = cp.crosses.item, cp.plot.getViewBox()
+    vb.zoom_time(1.0, 1.6)
+    vb.y_manual = True
+    vb.setYRange(float(item.ys.min()) - 30.0, float(item.ys.min()) - 20.0, padding=0)
+    settle()
+    above, below = item.off_range()
+    in_time = np.flatnonzero((item.xs >= 1.0) & (item.xs <= 1.6))
+    assert not item.shown_indices().size and not below.size
+    assert set(in_time) <= set(above)
+    (_, _), (_, y1) = vb.viewRange()
+    k = int(in_time[0])
+    at = view_to_widget(win.plots, cp.plot, float(item.xs[k]),
+                        y1 - item.EDGE_PAD * item.pixelHeight()).toPoint()
+    assert QtGui.QColor(win.plots.grab().toImage().pixel(at)) == TARGET_PEN.color()
+
+
+def test_a_wide_pen_is_drawn_thin_at_offsets_with_its_dashes_kept_and_gaps_are_no_error(qtbot):
+    from gui.plot_items import MODEL_PEN, PROPOSAL_PEN
+    from gui.time_curve import TimeCurve, strokes
+
+    thin, offsets = strokes(PROPOSAL_PEN)
+    assert thin.widthF() == 1.0 and len(offsets) == 2
+    # a dash as long in pixels as the wide pen's (Qt counts dashes in pen widths)
+    assert thin.dashPattern() == pytest.approx(
+        [d * PROPOSAL_PEN.widthF() for d in PROPOSAL_PEN.dashPattern()])
+    assert strokes(MODEL_PEN)[0].style() == QtCore.Qt.PenStyle.SolidLine
+    curve = TimeCurve(MODEL_PEN)
+    curve.setData([np.nan, np.nan], [np.nan, 1.0])  # nothing but gaps: nothing to draw
+    assert curve.boundingRect().isEmpty()

@@ -16,8 +16,8 @@ from core.phonemes import tie_key
 from core.refine import prepare_problem, refine
 from core.selection import TARGETS, Candidate, select
 from core.session import HELD_OUT, SCHEMA_VERSION, VALIDATE, Session, fit_and_validation
-from tests.gui_support import tiled_recording
 from tests.paths import HPRC_SESSION, SESSIONS
+from tests.recordings import tiled_recording
 
 LO = ["LO"]
 
