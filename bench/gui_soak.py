@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     from PySide6 import QtCore, QtGui, QtWidgets
 
     from bench._window import offscreen_window
+    from core.preset import clamp_magnitude
 
     warnings: list[str] = []
 
@@ -145,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
                     app.processEvents()
                 send(vp, ev.MouseButtonRelease, end, none)
                 app.processEvents()
-                if cp.crosses.pos(k).y() == y:  # the events did not reach the cross (covered)
+                held = abs(cp.curves.targets[k] - cp.curves.rest) >= clamp_magnitude("T", 1e300)
+                if cp.crosses.pos(k).y() == y and not held:  # the events missed it (covered)
                     mode["mouse"] = False
                     mode["fallbacks"] += 1
                 else:
