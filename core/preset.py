@@ -352,8 +352,8 @@ class Preset:
             isinstance(rate_ref, bool) or not isinstance(rate_ref, (int, float))
             or not 0 < rate_ref <= MAX_SPEECH_RATE
         ):
-            raise ValueError("model.rate_ref must be a positive number up to 1000, not "
-                             f"{brief(rate_ref)}")
+            raise ValueError(f"model.rate_ref must be a positive number up to "
+                             f"{MAX_SPEECH_RATE:g}, not {brief(rate_ref)}")
         channels = data.get("channels", {}) or {}
         if not isinstance(channels, Mapping) or not all(
             isinstance(v, Mapping) for v in channels.values()

@@ -14,7 +14,7 @@ from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, Mou
 from PySide6 import QtCore, QtGui
 
 from .curves import visible_slice
-from .time_curve import TimeCurve, covers
+from .time_curve import TimeCurve, covers, runs_of
 
 # colours (colour-blind safe: dark grey data, blue model, orange selection, purple proposal)
 DATA_PEN = pg.mkPen((40, 40, 40), width=1.6)
@@ -71,12 +71,11 @@ class InViewRuns:
 
     def set_data(self, x: np.ndarray, y: np.ndarray, view: tuple[float, float]) -> None:
         self.x, self.y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        gap = np.isnan(self.x)
-        self._run = np.concatenate([[0], np.cumsum(gap)[:-1]])[:gap.size].astype(np.int64)
-        n = int(self._run[-1]) + 1 if self._run.size else 0
-        self._lo, self._hi = np.full(n, np.inf), np.full(n, -np.inf)
-        np.minimum.at(self._lo, self._run[~gap], self.x[~gap])
-        np.maximum.at(self._hi, self._run[~gap], self.x[~gap])
+        self._run, first, _ = runs_of(self.x)
+        finite = np.isfinite(self.x)
+        self._lo, self._hi = np.full(first.size, np.inf), np.full(first.size, -np.inf)
+        np.minimum.at(self._lo, self._run[finite], self.x[finite])
+        np.maximum.at(self._hi, self._run[finite], self.x[finite])
         self._shown = None
         self.window = None
         self.show(*view)
@@ -193,8 +192,8 @@ class ValueGrid(pg.GraphicsObject):
 class SegmentBands(pg.GraphicsObject):
     """The phone segmentation of one plot: shaded bands with their labels, as one item.
 
-    Bands and edges are one row of pixels per paint, computed for the columns in view and
-    stretched to the plot's height; labels are
+    Bands and edges are one row of pixels, computed for the columns in view and repeated
+    down the plot; labels are
     cached ``QStaticText`` drawn in device coordinates, so they keep their size at any zoom
     and are left out where the band is too narrow for them.
     """
@@ -336,51 +335,52 @@ class SegmentBands(pg.GraphicsObject):
         p.restore()
 
 
-_CROSS_CACHE: dict[tuple[int, float, int, float], QtGui.QPixmap] = {}
+#: the symbols' pixmaps, drawn once: by (what, size, device pixel ratio)
+_SYMBOLS: dict[tuple[object, int, float], QtGui.QPixmap] = {}
+
+
+def _symbol(key: object, full: int, ratio: float,
+            draw: Callable[[QtGui.QPainter, float], None]) -> QtGui.QPixmap:
+    """A ``full`` px square pixmap that ``draw(painter, centre)`` fills, antialiased, once
+    per ``key`` and device pixel ratio."""
+    pm = _SYMBOLS.get((key, full, ratio))
+    if pm is None:
+        pm = QtGui.QPixmap(int(full * ratio), int(full * ratio))
+        pm.setDevicePixelRatio(ratio)
+        pm.fill(QtCore.Qt.GlobalColor.transparent)
+        q = QtGui.QPainter(pm)
+        q.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing)
+        draw(q, full / 2)
+        q.end()
+        _SYMBOLS[(key, full, ratio)] = pm
+    return pm
 
 
 def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
     """An antialiased 'x' of ``size`` px drawn once per pen and reused by every target."""
-    key = (pen.color().rgba(), pen.widthF(), size, ratio)
-    pm = _CROSS_CACHE.get(key)
-    if pm is None:
-        full = size + int(pen.widthF() * 2) + 2
-        pm = QtGui.QPixmap(int(full * ratio), int(full * ratio))
-        pm.setDevicePixelRatio(ratio)
-        pm.fill(QtCore.Qt.GlobalColor.transparent)
-        q = QtGui.QPainter(pm)
-        q.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing)
-        pen = QtGui.QPen(pen)
-        pen.setCapStyle(QtCore.Qt.PenCapStyle.RoundCap)
-        q.setPen(pen)
-        c, h = full / 2, size / 2 * 0.72
+    def draw(q: QtGui.QPainter, c: float) -> None:
+        round_pen = QtGui.QPen(pen)
+        round_pen.setCapStyle(QtCore.Qt.PenCapStyle.RoundCap)
+        q.setPen(round_pen)
+        h = size / 2 * 0.72
         q.drawLine(QtCore.QPointF(c - h, c - h), QtCore.QPointF(c + h, c + h))
         q.drawLine(QtCore.QPointF(c - h, c + h), QtCore.QPointF(c + h, c - h))
-        q.end()
-        _CROSS_CACHE[key] = pm
-    return pm
+
+    return _symbol(("x", pen.color().rgba(), pen.widthF()), size + int(pen.widthF() * 2) + 2,
+                   ratio, draw)
 
 
 def _triangle_pixmap(up: bool, size: int, ratio: float) -> QtGui.QPixmap:
     """A filled triangle in the targets' blue, pointing up or down, drawn once."""
-    key = (-1 if up else -2, 0.0, size, ratio)
-    pm = _CROSS_CACHE.get(key)
-    if pm is None:
-        full = size + 2
-        pm = QtGui.QPixmap(int(full * ratio), int(full * ratio))
-        pm.setDevicePixelRatio(ratio)
-        pm.fill(QtCore.Qt.GlobalColor.transparent)
-        q = QtGui.QPainter(pm)
-        q.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing)
+    def draw(q: QtGui.QPainter, c: float) -> None:
         q.setPen(QtGui.QPen(TARGET_PEN.color(), 1))
         q.setBrush(TARGET_PEN.color())
-        c, h = full / 2, size / 2
+        h = size / 2
         tip, base = (c - h, c + h * 0.75) if up else (c + h, c - h * 0.75)
         q.drawPolygon(QtGui.QPolygonF([QtCore.QPointF(c, tip), QtCore.QPointF(c - h, base),
                                        QtCore.QPointF(c + h, base)]))
-        q.end()
-        _CROSS_CACHE[key] = pm
-    return pm
+
+    return _symbol(("up" if up else "down", size), size + 2, ratio, draw)
 
 
 def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
@@ -449,39 +449,40 @@ class TargetCrossItem(pg.GraphicsObject):
         """The pen cross ``k`` is drawn with (hover aside)."""
         return self.pens[k]
 
-    def _in_view(self) -> tuple[np.ndarray, QtCore.QRectF | None]:
-        """(the crosses in the view's time span, cut ones at its sides included; the view):
-        none while they are closer than :attr:`min_spacing_px`."""
+    def _in_view(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the crosses drawn, the targets above the value range, those below), among those
+        in the view's time span (cut ones at its sides included): none while they are closer
+        than :attr:`min_spacing_px`. A target beyond the value range is its edge triangle;
+        the cross being dragged is drawn wherever it is."""
+        none = np.zeros(0, dtype=np.int64)
         vr = self.viewRect()
-        if vr is None or not self.isVisible() or not len(self.xs):
-            return np.zeros(0, dtype=np.int64), vr
-        px = self.pixelWidth() or 0.0
-        m_x = self.REACH * px
-        inside = np.flatnonzero((self.xs >= vr.left() - m_x) & (self.xs <= vr.right() + m_x))
-        if self.min_spacing_px is not None and px > 0 and \
-                inside.size * self.min_spacing_px > vr.width() / px:
-            inside = np.zeros(0, dtype=np.int64)
-        return inside, vr
+        inside = none
+        if vr is not None and self.isVisible() and len(self.xs):
+            px = self.pixelWidth() or 0.0
+            m_x = self.REACH * px
+            inside = np.flatnonzero((self.xs >= vr.left() - m_x) & (self.xs <= vr.right() + m_x))
+            if self.min_spacing_px is not None and px > 0 and \
+                    inside.size * self.min_spacing_px > vr.width() / px:
+                inside = none
+        above = below = shown = inside
+        if inside.size:
+            if self.moving is not None:
+                inside = inside[inside != self.moving]
+            ys = self.ys[inside]
+            above, below = inside[ys > vr.bottom()], inside[ys < vr.top()]
+            shown = inside[(ys >= vr.top()) & (ys <= vr.bottom())]
+        if self.moving is not None:
+            shown = np.append(shown, self.moving)
+        return shown, above, below
 
     def shown_indices(self) -> np.ndarray:
-        """The crosses drawn: those in view, none while more than :attr:`max_shown` are."""
-        inside, vr = self._in_view()
-        if inside.size:  # a target beyond the value range is its edge triangle instead
-            ys = self.ys[inside]
-            inside = inside[(ys >= vr.top()) & (ys <= vr.bottom())]
-        if self.moving is not None and self.moving not in inside:
-            inside = np.append(inside, self.moving)
-        return inside
+        """The crosses drawn: those in view (see :meth:`_in_view`)."""
+        return self._in_view()[0]
 
     def off_range(self) -> tuple[np.ndarray, np.ndarray]:
         """(the crosses in the view's time span above its value range, those below): each
         drawn as a triangle on that edge, pointing to where it is."""
-        inside, vr = self._in_view()
-        if not inside.size or vr is None:
-            return inside, inside
-        inside = inside[inside != self.moving] if self.moving is not None else inside
-        ys = self.ys[inside]
-        return inside[ys > vr.bottom()], inside[ys < vr.top()]
+        return self._in_view()[1:]
 
     # -- drawing ----------------------------------------------------------------------------
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
@@ -493,7 +494,7 @@ class TargetCrossItem(pg.GraphicsObject):
         self.update()
 
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
-        ks = self.shown_indices()  # the triangles are drawn even when no cross is
+        ks, above, below = self._in_view()
         tr = p.transform()
         ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
         xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
@@ -508,11 +509,11 @@ class TargetCrossItem(pg.GraphicsObject):
                 pm = _cross_pixmap(pen, self.SIZE, ratio)
                 got = pixmaps[id(pen)] = (pm, pm.width() / pm.devicePixelRatio() / 2)
             p.drawPixmap(QtCore.QPointF(x - got[1], y - got[1]), got[0])
-        self._paint_edges(p, tr, ratio)
+        self._paint_edges(p, tr, ratio, above, below)
         p.restore()
 
-    def _paint_edges(self, p: QtGui.QPainter, tr: QtGui.QTransform, ratio: float) -> None:
-        above, below = self.off_range()
+    def _paint_edges(self, p: QtGui.QPainter, tr: QtGui.QTransform, ratio: float,
+                     above: np.ndarray, below: np.ndarray) -> None:
         vr = self.viewRect()
         if vr is None or not (above.size or below.size):
             return

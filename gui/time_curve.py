@@ -38,6 +38,16 @@ def covers(window: tuple[float, float], v0: float, v1: float) -> bool:
     return lo <= v0 and v1 <= hi and min(hi, 1e300) - max(lo, -1e300) <= SHRINK * (v1 - v0)
 
 
+def runs_of(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The NaN-separated runs of ``x``: per point its run (a gap: the run before it), and per
+    run the index of its first and of its last point."""
+    finite = np.isfinite(x)
+    starts = finite & ~np.concatenate([[False], finite[:-1]])
+    run = np.maximum(np.cumsum(starts) - 1, 0)
+    last = np.flatnonzero(finite & ~np.concatenate([finite[1:], [False]]))
+    return run, np.flatnonzero(starts), last
+
+
 def _peaks(x: np.ndarray, y: np.ndarray, ds: int) -> tuple[np.ndarray, np.ndarray]:
     """Each chunk of ``ds`` points as two: its minimum and its maximum, at its first time
     (a chunk holding a gap becomes a gap)."""
@@ -54,8 +64,9 @@ def _peaks(x: np.ndarray, y: np.ndarray, ds: int) -> tuple[np.ndarray, np.ndarra
     return xs, ys
 
 
-def strokes(pen: QtGui.QPen) -> tuple[QtGui.QPen, list[tuple[float, float]]]:
-    """A pen wider than one pixel as a one-pixel pen drawn at a few offsets (device pixels).
+def strokes(pen: QtGui.QPen) -> tuple[QtGui.QPen, list[float]]:
+    """A pen wider than one pixel as a one-pixel pen drawn at a few downward offsets (device
+    pixels).
 
     Qt's raster engine strokes a wider pen, antialiased, through its general stroker: about a
     hundred times the cost of its one-pixel line, which made the curves of a zoomed-out plot
@@ -67,12 +78,12 @@ def strokes(pen: QtGui.QPen) -> tuple[QtGui.QPen, list[tuple[float, float]]]:
     thin.setCosmetic(True)
     w = pen.widthF()
     if w <= 1.0:
-        return thin, [(0.0, 0.0)]
+        return thin, [0.0]
     thin.setWidthF(1.0)
     if pen.style() != QtCore.Qt.PenStyle.SolidLine:  # dashes are in widths: keep their length
         thin.setDashPattern([d * w for d in pen.dashPattern()])
         thin.setDashOffset(pen.dashOffset() * w)
-    return thin, [(0.0, 0.0), (0.0, min(w - 1.0, 0.9))]
+    return thin, [0.0, min(w - 1.0, 0.9)]
 
 
 class TimeCurve(pg.GraphicsObject):
@@ -92,6 +103,7 @@ class TimeCurve(pg.GraphicsObject):
         self._run_pos = np.zeros(0, dtype=np.int64)
         self._run_end = np.zeros(0, dtype=bool)
         self._run_time = 0.0
+        self._run_points = 0
         self._bounds: tuple[float, float, float, float] | None = None  # x0, x1, y0, y1
         self._rect: QtCore.QRectF | None = None
         self._rect_px = (0.0, 0.0)  # the pixel size (view units) the rect was padded for
@@ -125,18 +137,13 @@ class TimeCurve(pg.GraphicsObject):
 
     def _index_runs(self, finite: np.ndarray) -> None:
         x = self.xData
-        if not finite.any():  # nothing but gaps
-            self._run_pos = np.full(x.size, -1, dtype=np.int64)
-            self._run_end = np.zeros(x.size, dtype=bool)
-            self._run_time = 0.0
-            return
-        starts = finite & ~np.concatenate([[False], finite[:-1]])
-        run = np.cumsum(starts) - 1
-        first = np.flatnonzero(starts)
-        self._run_pos = np.where(finite, np.arange(x.size) - first[np.maximum(run, 0)], -1)
-        self._run_end = finite & ~np.concatenate([finite[1:], [False]])
-        ends = np.flatnonzero(self._run_end)
-        self._run_time = float(np.sum(np.abs(x[ends] - x[first]))) if first.size else 0.0
+        run, first, last = runs_of(x)
+        self._run_pos = np.where(finite, np.arange(x.size) - first[run], -1) if first.size \
+            else np.full(x.size, -1, dtype=np.int64)
+        self._run_end = np.zeros(x.size, dtype=bool)
+        self._run_end[last] = True
+        self._run_time = float(np.sum(np.abs(x[last] - x[first])))
+        self._run_points = int(np.count_nonzero(finite))
 
     def getData(self) -> tuple[np.ndarray | None, np.ndarray | None]:  # noqa: N802 (pyqtgraph's name)
         return self.xData, self.yData
@@ -229,7 +236,7 @@ class TimeCurve(pg.GraphicsObject):
         """The runs, every ``ds``-th point of each (and its last) where the runs have more
         than :data:`RUN_POINTS_PER_PX` points per pixel of their width."""
         pixels = self._run_time * max(width, 1.0) / max(v1 - v0, 1e-12)
-        ratio = int(np.count_nonzero(self._run_pos >= 0)) / max(pixels, 1.0) / RUN_POINTS_PER_PX
+        ratio = self._run_points / max(pixels, 1.0) / RUN_POINTS_PER_PX
         ds = 1 if not ratio >= 2.0 or not math.isfinite(ratio) else 1 << int(
             math.floor(math.log2(ratio)))
         if self._path is None or self._window is None or self._window[2] != ds:
@@ -248,8 +255,8 @@ class TimeCurve(pg.GraphicsObject):
         p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, self.antialias)
         p.setPen(self._thin)
         base = p.transform()
-        for dx, dy in self._offsets:
-            if dx or dy:
-                p.setTransform(base * QtGui.QTransform.fromTranslate(dx, dy))
+        for dy in self._offsets:
+            if dy:
+                p.setTransform(base * QtGui.QTransform.fromTranslate(0.0, dy))
             p.drawPath(path)
         p.setTransform(base)
