@@ -17,7 +17,7 @@ from core import acoustics
 from core.recording import Recording
 
 from .navigation import TimeViewBox
-from .plot_items import quiet_axes
+from .plot_items import PlotBackdrop, ValueAxis, quiet_axes
 from .tiers import TierItem
 from .time_curve import TimeCurve
 
@@ -27,8 +27,10 @@ WAVE_PEN = pg.mkPen((60, 60, 60), width=1)
 SPECTRO_LUT = np.linspace(255, 0, 256).astype(np.uint8)[:, None].repeat(3, axis=1)
 
 
-def _pane(label: str, height: int) -> pg.PlotItem:
-    p = pg.PlotItem(viewBox=TimeViewBox(follow_y=False))
+def _pane(label: str, height: int, edges: bool = True) -> tuple[pg.PlotItem, PlotBackdrop]:
+    """A pane on the time axis, and its backdrop (the axis's edge; with ``edges`` the phone
+    boundaries across it)."""
+    p = pg.PlotItem(viewBox=TimeViewBox(follow_y=False), axisItems={"left": ValueAxis()})
     p.hideButtons()
     p.setMenuEnabled(False)
     p.setLabel("left", label)
@@ -36,9 +38,11 @@ def _pane(label: str, height: int) -> pg.PlotItem:
     quiet_axes(p)
     p.hideAxis("bottom")  # the time axis is under the channel plots
     p.getViewBox().disableAutoRange()  # the channel plots set the time range
+    backdrop = PlotBackdrop(p.getAxis("left"), lines=False, bands=edges, edges_only=True)
+    p.addItem(backdrop, ignoreBounds=True)
     p.setMaximumHeight(height)
     p.setMinimumHeight(height // 2)
-    return p
+    return p, backdrop
 
 
 class AcousticPanes(QtCore.QObject):
@@ -47,9 +51,11 @@ class AcousticPanes(QtCore.QObject):
     def __init__(self, recording: Recording | None, label_map: object = None) -> None:
         super().__init__()
         self.recording = recording
-        self.wave_plot = _pane("audio", 90)
-        self.spec_plot = _pane("kHz", 160)
-        self.tier_plot = _pane("tiers", 60)
+        self.wave_plot, wave = _pane("audio", 90)
+        self.spec_plot, spec = _pane("kHz", 160)
+        self.tier_plot, _ = _pane("tiers", 60, edges=False)  # the tiers draw their own
+        #: the phone boundaries drawn across the panes (the channel plots set them)
+        self.edges = [wave.bands, spec.bands]
         self.tier_plot.hideAxis("left")
         self.tier_plot.showAxis("left")
         self.tier_plot.getAxis("left").setStyle(showValues=False)

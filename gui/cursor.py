@@ -11,38 +11,90 @@ from collections.abc import Callable
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtWidgets
+from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseDragEvent
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.recording import Recording
 
 from .document import Document
-from .plot_items import CURSOR_PEN
+from .plot_items import CURSOR_HOVER_PEN, CURSOR_PEN
 
 
-class CursorLines(QtCore.QObject):
-    """One vertical line per plot at the document's cursor; dragging any line moves it."""
+class CursorLine(QtWidgets.QGraphicsRectItem):
+    """The cursor: one vertical line down the whole stack of plots at the document's cursor
+    time; drag it to move the cursor.
+
+    One item in the scene, not a line per plot: a line per plot recomputed its extent in
+    every plot on every frame of a zoom or a pan. The item is a thin rectangle (the width
+    the mouse can grab) whose geometry Qt keeps; only its paint is ours.
+    """
+
+    GRAB_PX = 4.0  # on each side of the line
 
     def __init__(self, doc: Document, plots: list[pg.PlotItem]) -> None:
         super().__init__()
         self.doc = doc
-        self.lines: list[pg.InfiniteLine] = []
-        for p in plots:
-            line = pg.InfiniteLine(doc.cursor_time, angle=90, pen=CURSOR_PEN, movable=True,
-                                   hoverPen=pg.mkPen((255, 60, 60), width=3))
-            line.setZValue(60)
-            line.setToolTip("time cursor: drag it, or click a plot to move it")
-            line.sigDragged.connect(self._on_drag)
-            p.addItem(line, ignoreBounds=True)
-            self.lines.append(line)
-        doc.cursorMoved.connect(self.show)
+        self.views = [p.getViewBox() for p in plots]
+        self.t = float(doc.cursor_time)
+        self.hover = False
+        self.setPen(QtGui.QPen(QtCore.Qt.PenStyle.NoPen))
+        self.setZValue(1000)
+        self.setAcceptHoverEvents(True)
+        self.setCursor(QtCore.Qt.CursorShape.SizeHorCursor)
+        self.setToolTip("time cursor: drag it, or click a plot to move it")
+        first = self.views[0]
+        first.sigXRangeChanged.connect(self.place)
+        for vb in (first, self.views[-1]):
+            vb.sigResized.connect(self.place)
+        doc.cursorMoved.connect(self.show_at)
+        first.scene().addItem(self)
+        self.place()
 
-    def _on_drag(self, line: pg.InfiniteLine) -> None:
-        self.doc.set_cursor(float(line.value()))
+    def remove(self) -> None:
+        """Out of the scene and deaf to the document (the plots are being rebuilt)."""
+        self.doc.cursorMoved.disconnect(self.show_at)
+        if self.scene() is not None:
+            self.scene().removeItem(self)
 
-    def show(self, t: float) -> None:
-        for line in self.lines:
-            if line.value() != t:
-                line.setValue(t)
+    def value(self) -> float:
+        """The time (s) the line is drawn at."""
+        return self.t
+
+    def show_at(self, t: float) -> None:
+        if t != self.t:
+            self.t = float(t)
+            self.place()
+
+    def place(self, *_: object) -> None:
+        """Over the time ``t`` in the plots' current range, from the top plot to the last."""
+        first, last = self.views[0], self.views[-1]
+        (x0, x1), _ = first.viewRange()
+        top, bottom = first.sceneBoundingRect(), last.sceneBoundingRect()
+        inside = x1 > x0 and x0 <= self.t <= x1 and top.width() > 0
+        self.setVisible(inside)
+        if inside:
+            x = top.left() + (self.t - x0) / (x1 - x0) * top.width()
+            g = self.GRAB_PX
+            self.setRect(QtCore.QRectF(x - g, top.top(), 2 * g, bottom.bottom() - top.top()))
+
+    def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        r = self.rect()
+        p.setPen(CURSOR_HOVER_PEN if self.hover else CURSOR_PEN)
+        x = r.center().x()
+        p.drawLine(QtCore.QLineF(x, r.top(), x, r.bottom()))
+
+    def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        hover = not ev.isExit() and ev.acceptDrags(QtCore.Qt.MouseButton.LeftButton)
+        if hover != self.hover:
+            self.hover = hover
+            self.update()
+
+    def mouseDragEvent(self, ev: MouseDragEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        if ev.button() != QtCore.Qt.MouseButton.LeftButton:
+            ev.ignore()
+            return
+        ev.accept()
+        self.doc.set_cursor(float(self.views[0].mapSceneToView(ev.scenePos()).x()))
 
 
 def values_at(recording: Recording, t: float, models: dict[str, np.ndarray],

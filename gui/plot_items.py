@@ -1,6 +1,7 @@
 """The drawn pieces of a channel plot: pens, the segmentation bands, the target crosses.
 
-:class:`SegmentBands` draws a plot's whole segmentation as one item; :class:`TargetCrossItem`
+:class:`PlotBackdrop` draws a plot's segmentation (:class:`SegmentBands`), grid, rest line and
+axis edge as one item; :class:`TargetCrossItem`
 draws all its target crosses, in device pixels from a cached pixmap, and drags them.
 """
 
@@ -32,6 +33,9 @@ TARGET_OUT_PEN = pg.mkPen((213, 0, 0), width=2.4)  # a target outside its bounds
 TARGET_OUT_SEL_PEN = pg.mkPen((213, 0, 0), width=3.4)
 TARGET_HOVER_PEN = pg.mkPen((200, 0, 120), width=3.0)
 CURSOR_PEN = pg.mkPen((200, 0, 0), width=1.5)
+CURSOR_HOVER_PEN = pg.mkPen((255, 60, 60), width=3)
+#: the plots' background: the bands of a channel plot are drawn on it, opaque
+BACKGROUND = QtGui.QColor(255, 255, 255)
 BAND_A = QtGui.QColor(0, 0, 0, 0)
 BAND_B = QtGui.QColor(0, 0, 0, 16)
 BAND_SEL = QtGui.QColor(255, 176, 0, 60)
@@ -98,7 +102,7 @@ class InViewRuns:
             self.item.setData(self.x[keep], self.y[keep])
 
 
-#: band images by (segmentation, selection, kind, time scale, columns, rows): the channel
+#: band images by (segmentation, selection, kind, time scale, columns): the channel
 #: plots show the same bands, so one image serves them all (see SegmentBands._image)
 _BAND_IMAGES: dict[tuple, tuple[QtGui.QImage, np.ndarray]] = {}
 
@@ -110,42 +114,101 @@ def _premultiplied(colour: QtGui.QColor) -> int:
     return (a << 24) | (r << 16) | (g << 8) | b
 
 
-def _over(top: int, under: np.ndarray) -> np.ndarray:
-    """Premultiplied ARGB32 ``top`` composited over the pixels ``under``."""
+def _over(top: int | np.ndarray, under: int | np.ndarray) -> np.ndarray:
+    """Premultiplied ARGB32 pixels ``top`` composited over the pixels ``under`` (either may
+    be one pixel)."""
+    top, under = np.asarray(top, dtype=np.uint32), np.asarray(under, dtype=np.uint32)
     keep = 255 - (top >> 24)
-    out = np.zeros_like(under)
+    out = np.zeros(np.broadcast(top, under).shape, dtype=np.uint32)
     for shift in (24, 16, 8, 0):
         ch = (under >> shift) & 0xFF
         out |= ((((top >> shift) & 0xFF) + ch * keep // 255) & 0xFF) << shift
     return out
 
 
-class ValueGrid(pg.GraphicsObject):
-    """Horizontal grid lines at the value axis's ticks, as pyqtgraph's axis grid draws them
-    (fainter for finer ticks), and the channel's rest value as a dashed line.
+def line_pairs(x0: np.ndarray | float, y0: np.ndarray | float, x1: np.ndarray | float,
+               y1: np.ndarray | float) -> QtGui.QPainterPath:
+    """The separate lines (x0, y0)-(x1, y1) (arrays, or one value for all) as one path: one
+    call to draw them all, not one per line."""
+    b = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x0, y0, x1, y1)))
+    xs = np.column_stack([b[0].ravel(), b[2].ravel()]).ravel()
+    ys = np.column_stack([b[1].ravel(), b[3].ravel()]).ravel()
+    return pg.arrayToQPath(xs, ys, connect="pairs")
 
-    Its own item, not the axis's grid: an axis with a grid spans the whole plot, so every
-    frame of a pan repainted the axis, its tick labels included. The rest line is drawn here
-    too: an item of its own costs on every frame.
+
+class ValueAxis(pg.AxisItem):
+    """A plot's value axis (on the left): its tick labels and its title, and nothing that
+    reaches into the plot.
+
+    pyqtgraph's axis draws its line and tick marks at the plot's edge, and its rect reaches
+    a few pixels into the plot for them: every frame of a zoom or a pan, which repaints the
+    plot, repainted every axis too. Here the line and the marks are drawn by the plot's
+    :class:`PlotBackdrop`, inside the plot, and the axis's rect stops :data:`GAP_PX` short of
+    it (Qt widens every repainted rect by two pixels).
+    """
+
+    GAP_PX = 5
+
+    def __init__(self) -> None:
+        super().__init__("left")
+        self.setStyle(tickLength=0, tickTextOffset=self.GAP_PX + 2)
+
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        return super().boundingRect().adjusted(0, 0, -self.GAP_PX, 0)
+
+    def drawPicture(self, p: QtGui.QPainter, axisSpec: tuple,  # noqa: N802, N803 (pyqtgraph API)
+                    tickSpecs: list, textSpecs: list) -> None:  # noqa: N803
+        no_line = (QtGui.QPen(QtCore.Qt.PenStyle.NoPen),) + tuple(axisSpec[1:])
+        super().drawPicture(p, no_line, [], textSpecs)
+
+    def tick_levels(self, y0: float, y1: float, height: float) -> list[np.ndarray]:
+        """The values ticked, coarsest level first: the fixed ticks if the plot set them
+        (:meth:`setTicks`), else those pyqtgraph chooses for the range y0..y1."""
+        if self._tickLevels is not None:
+            return [np.asarray([v for v, _ in level], dtype=float) for level in self._tickLevels]
+        return [np.asarray(ticks, dtype=float) for _, ticks in self.tickValues(y0, y1, height)]
+
+
+class PlotBackdrop(pg.GraphicsObject):
+    """Everything of a plot that is neither a curve nor a target, as one item: the phone
+    segmentation (:attr:`bands`, None for none), horizontal grid lines at the value axis's
+    ticks as pyqtgraph's axis grid draws them (fainter for finer ticks; ``lines=False`` for
+    none), the channel's rest value as a dashed line, and the value axis's line and tick
+    marks at the plot's left edge (see :class:`ValueAxis`).
+
+    One item, not the axis's grid and an item per kind: an axis with a grid spans the whole
+    plot, so every frame of a pan repainted the axis, its tick labels included; and every
+    item of every linked plot costs on every frame of a zoom or a pan.
     """
 
     ALPHA = 0.15
+    TICK_PX = (5.0, 3.0)  # the tick marks' length per level, as pyqtgraph's axis draws them
 
-    def __init__(self, axis: pg.AxisItem) -> None:
+    def __init__(self, axis: ValueAxis, lines: bool = True, bands: bool = True,
+                 edges_only: bool = False) -> None:
         super().__init__()
         self.axis = axis
+        self.lines = lines
+        self.bands = SegmentBands(edges_only, on_change=self.update) if bands else None
         #: the rest value (a dashed line), None for none
         self.rest: float | None = None
         self._key: tuple[float, float, float] | None = None
         self._lines: list[tuple[QtGui.QPen, np.ndarray]] = []
-        self.setZValue(-90)
+        self._rect: QtCore.QRectF | None = None
+        self.setZValue(-100 if lines else 50)  # over a pane's image
 
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
-        vr = self.viewRect()
-        return QtCore.QRectF() if vr is None else vr
+        if self._rect is None:  # the view's rect (this item has no transform of its own)
+            vb = self.getViewBox()
+            if vb is None:
+                return QtCore.QRectF()
+            (x0, x1), (y0, y1) = vb.viewRange()
+            self._rect = QtCore.QRectF(x0, min(y0, y1), x1 - x0, abs(y1 - y0))
+        return self._rect
 
     def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
         self.prepareGeometryChange()
+        self._rect = None
 
     def _levels(self, y0: float, y1: float, height: float) -> list[tuple[QtGui.QPen, np.ndarray]]:
         key = (y0, y1, height)
@@ -154,14 +217,14 @@ class ValueGrid(pg.GraphicsObject):
             self._lines = []
             if height <= 0 or not y1 > y0:
                 return self._lines
-            for i, (_, ticks) in enumerate(self.axis.tickValues(y0, y1, height)):
+            for i, ticks in enumerate(self.axis.tick_levels(y0, y1, height)):
                 alpha = 255 / (i + 1) * self.ALPHA * min(max(0.05 * height / (len(ticks) + 1),
                                                              0.0), 1.0)
                 colour = pg.mkColor(pg.getConfigOption("foreground"))
                 colour.setAlpha(int(alpha))
                 pen = QtGui.QPen(colour)
                 pen.setCosmetic(True)
-                self._lines.append((pen, np.asarray(ticks, dtype=float)))
+                self._lines.append((pen, ticks[(ticks >= y0) & (ticks <= y1)]))
         return self._lines
 
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
@@ -169,18 +232,32 @@ class ValueGrid(pg.GraphicsObject):
         if vb is None:
             return
         (x0, x1), (y0, y1) = vb.viewRange()
+        if self.bands is not None:
+            self.bands.draw(p, self.boundingRect())
         tr = p.transform()
         a, b = sorted((tr.m11() * x0 + tr.m31(), tr.m11() * x1 + tr.m31()))
+        top, bottom = sorted((tr.m22() * y0 + tr.m32(), tr.m22() * y1 + tr.m32()))
         p.save()
         p.resetTransform()
-        for pen, ticks in self._levels(min(y0, y1), max(y0, y1), vb.height()):
-            p.setPen(pen)
-            for y in (tr.m22() * ticks + tr.m32()).tolist():
-                p.drawLine(QtCore.QLineF(a, y, b, y))
+        p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
+        levels = self._levels(min(y0, y1), max(y0, y1), vb.height())
+        if self.lines:  # each level's lines as one path (one call, not one per line)
+            for pen, ticks in levels:
+                p.setPen(pen)
+                ys = tr.m22() * ticks + tr.m32()
+                p.drawPath(line_pairs(a, ys, b, ys))
         if self.rest is not None and min(y0, y1) <= self.rest <= max(y0, y1):
             y = tr.m22() * self.rest + tr.m32()
             p.setPen(REST_PEN)
             p.drawLine(QtCore.QLineF(a, y, b, y))
+        # the axis's line and its tick marks, pointing into the plot
+        edge = self.axis.pen()
+        edge.setCosmetic(True)
+        p.setPen(edge)
+        p.drawLine(QtCore.QLineF(a + 0.5, top, a + 0.5, bottom))
+        for (_, ticks), length in zip(levels, self.TICK_PX, strict=False):
+            ys = tr.m22() * ticks + tr.m32()
+            p.drawPath(line_pairs(a, ys, a + length, ys))
         p.restore()
 
     def set_rest(self, rest: float | None) -> None:
@@ -189,8 +266,9 @@ class ValueGrid(pg.GraphicsObject):
             self.update()
 
 
-class SegmentBands(pg.GraphicsObject):
-    """The phone segmentation of one plot: shaded bands with their labels, as one item.
+class SegmentBands:
+    """The phone segmentation of one plot: shaded bands with their labels, drawn by the
+    plot's :class:`PlotBackdrop` (``on_change`` asks it to redraw).
 
     Bands and edges are one row of pixels, computed for the columns in view and repeated
     down the plot; labels are
@@ -198,8 +276,9 @@ class SegmentBands(pg.GraphicsObject):
     and are left out where the band is too narrow for them.
     """
 
-    def __init__(self, edges_only: bool = False) -> None:
-        super().__init__()
+    def __init__(self, edges_only: bool = False,
+                 on_change: Callable[[], None] = lambda: None) -> None:
+        self.on_change = on_change
         self.edges_only = edges_only  # the boundaries alone (over the acoustic panes)
         #: draw the labels (not when the tier pane above the plots shows them already:
         #: the same labels in every plot cost a tenth of each frame of a pan)
@@ -214,11 +293,9 @@ class SegmentBands(pg.GraphicsObject):
         self._texts: list[QtGui.QStaticText] = []
         self._widths = np.zeros(0)
         self._ascent = QtGui.QFontMetricsF(self.font).ascent()
-        self.setZValue(-100)
 
     def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
                      selected: np.ndarray) -> None:
-        self.prepareGeometryChange()
         self.starts, self.ends, self.labels = starts, ends, labels
         self._content = hash((np.asarray(starts, dtype=float).tobytes(),
                               np.asarray(ends, dtype=float).tobytes()))
@@ -230,42 +307,32 @@ class SegmentBands(pg.GraphicsObject):
             self._texts.append(st)
         self._widths = np.asarray([fm.horizontalAdvance(lab) for lab in labels], dtype=float)
         self.selected = selected
-        self.update()
+        self.on_change()
 
     def set_selected(self, selected: np.ndarray) -> None:
         if not np.array_equal(selected, self.selected):
             self.selected = selected
-            self.update()
+            self.on_change()
 
     def segment_at(self, x: float) -> int | None:
         hit = np.nonzero((self.starts <= x) & (x < self.ends))[0]
         return int(hit[0]) if hit.size else None
 
-    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
-        vr = self.viewRect()
-        if vr is None or not len(self.starts):
-            return QtCore.QRectF()
-        x0, x1 = float(self.starts[0]), float(self.ends[-1])
-        return QtCore.QRectF(x0, vr.top(), x1 - x0, vr.height())
-
-    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        self.prepareGeometryChange()
-        self.update()
-
-    def _image(self, scale: float, offset: float, c0: int, c1: int,
-               rows: int) -> QtGui.QImage:
-        """The strip of columns c0..c1 as an image ``rows`` high (cached by its contents)."""
-        key = (self._content, self.selected.tobytes(), self.edges_only, scale, offset, c0, c1,
-               rows)
+    def _image(self, scale: float, offset: float, c0: int, c1: int) -> QtGui.QImage:
+        """The strip of columns c0..c1 as an image one row high, drawn stretched down the
+        plot (cached by its contents: the plots that show the same segmentation at the same
+        time scale share it)."""
+        key = (self._content, self.selected.tobytes(), self.edges_only, scale, offset, c0, c1)
         got = _BAND_IMAGES.get(key)
         if got is None:
-            row = self.strip(scale, offset, c0, c1)
-            pixels = np.ascontiguousarray(np.broadcast_to(row, (rows, row.size)))
-            img = QtGui.QImage(pixels.data, row.size, rows, 4 * row.size,
-                               QtGui.QImage.Format.Format_ARGB32_Premultiplied)
+            row = np.ascontiguousarray(self.strip(scale, offset, c0, c1))
+            # an opaque strip is copied, not blended: a fifth of the time
+            fmt = QtGui.QImage.Format.Format_ARGB32_Premultiplied if self.edges_only \
+                else QtGui.QImage.Format.Format_RGB32
+            img = QtGui.QImage(row.data, row.size, 1, 4 * row.size, fmt)
             if len(_BAND_IMAGES) >= 16:
                 _BAND_IMAGES.clear()
-            got = _BAND_IMAGES[key] = (img, pixels)  # the image draws from the array
+            got = _BAND_IMAGES[key] = (img, row)  # the image draws from the array
         return got[0]
 
     def strip(self, scale: float, offset: float, c0: int, c1: int) -> np.ndarray:
@@ -284,11 +351,13 @@ class SegmentBands(pg.GraphicsObject):
         cols = np.floor(scale * self.starts + offset).astype(np.int64) - c0
         cols = cols[(cols >= 0) & (cols < c1 - c0)]
         out[cols] = _over(_premultiplied(BAND_EDGE), out[cols])
+        if not self.edges_only:  # the plot's first layer: on its background, opaque
+            out = _over(out, _premultiplied(BACKGROUND))
         return out
 
-    def paint(self, p: QtGui.QPainter, *args: object) -> None:
-        vr = self.viewRect()
-        if vr is None or not len(self.starts):
+    def draw(self, p: QtGui.QPainter, vr: QtCore.QRectF) -> None:
+        """Into ``p`` (in view coordinates) for the view rect ``vr``."""
+        if not len(self.starts):
             return
         top, h = vr.top(), vr.height()
         tr = p.transform()
@@ -305,11 +374,11 @@ class SegmentBands(pg.GraphicsObject):
         r0, r1 = int(round(y0 * ratio)), int(round(y1 * ratio))
         if c1 <= c0 or r1 <= r0 or scale == 0:
             return
-        img = self._image(scale, offset, c0, c1, r1 - r0)
-        img.setDevicePixelRatio(ratio)
+        img = self._image(scale, offset, c0, c1)
         p.save()
         p.resetTransform()
-        p.drawImage(QtCore.QPointF(c0 / ratio, r0 / ratio), img)
+        p.drawImage(QtCore.QRectF(c0 / ratio, r0 / ratio, (c1 - c0) / ratio, (r1 - r0) / ratio),
+                    img)
         p.restore()
         if self.edges_only or not self.show_labels:
             return

@@ -2,8 +2,9 @@
 
 Each plot keeps one item per kind of curve and updates it with ``setData``: all the
 dominance curves of a plot are one :class:`gui.time_curve.TimeCurve` with NaN separators,
-the segmentation is one :class:`SegmentBands` item, the target crosses one item too (kept by
-:class:`gui.targets.TargetCrosses`). Only the plot of the channel that changed is redrawn.
+the segmentation, the grid and the rest line one :class:`PlotBackdrop` item, the target
+crosses one item too (kept by :class:`gui.targets.TargetCrosses`). Only the plot of the
+channel that changed is redrawn.
 """
 
 from __future__ import annotations
@@ -18,11 +19,12 @@ from core.recording import Recording
 
 from .acoustic import AcousticPanes
 from .commands import MoveTarget
-from .cursor import CursorLines
+from .cursor import CursorLine
 from .curves import ChannelCurves, align_offset, channel_curves, segment_arrays, segments_of
 from .document import ALL, Document
 from .navigation import TimeViewBox
 from .plot_items import (
+    BACKGROUND,
     DATA_PEN,
     DOM_PEN,
     MODEL_PEN,
@@ -32,8 +34,8 @@ from .plot_items import (
     RD_PEN,
     SEL_PEN,
     InViewRuns,
-    SegmentBands,
-    ValueGrid,
+    PlotBackdrop,
+    ValueAxis,
     quiet_axes,
 )
 from .targets import TargetCrosses
@@ -49,17 +51,17 @@ class ChannelPlot(QtCore.QObject):
         super().__init__()
         self.doc = doc
         self.channel = channel
-        self.plot = pg.PlotItem(viewBox=TimeViewBox())
+        self.plot = pg.PlotItem(viewBox=TimeViewBox(), axisItems={"left": ValueAxis()})
         self.plot.setMenuEnabled(True)
         self.plot.setLabel("left", f"{channel} (mm)")
         self.plot.getAxis("left").setWidth(58)
         self.plot.getAxis("left").setToolTip(CHANNELS.get(channel, channel))
         self.plot.hideButtons()
         quiet_axes(self.plot)
-        self.grid = ValueGrid(self.plot.getAxis("left"))
-        self.plot.addItem(self.grid, ignoreBounds=True)
-        self.bands = SegmentBands()
-        self.plot.addItem(self.bands, ignoreBounds=True)
+        #: the segmentation's bands, the grid, the rest line and the value axis's edge
+        self.backdrop = PlotBackdrop(self.plot.getAxis("left"))
+        self.plot.addItem(self.backdrop, ignoreBounds=True)
+        self.bands = self.backdrop.bands
         self.dominance = TimeCurve(DOM_PEN, antialias=False)
         self.rd = TimeCurve(RD_PEN, antialias=False)
         self.selected_dom = TimeCurve(SEL_PEN, antialias=False)
@@ -117,7 +119,7 @@ class ChannelPlot(QtCore.QObject):
             self.runs["selected_dom"].set_data(c.sel_x, c.sel_y, view)
         if self.show_rd:
             self.runs["rd"].set_data(c.dom_x, c.rd_y, view)
-        self.grid.set_rest(c.rest)
+        self.backdrop.set_rest(c.rest)
         self.crosses.place(c)
         if structure:
             self._draw_structure(rec, c)
@@ -208,7 +210,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
     def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent=parent)
         self.doc = doc
-        self.setBackground("w")
+        self.setBackground(BACKGROUND)
         self.plots: dict[str, ChannelPlot] = {}
         self.hidden: set[str] = set()
         self.show_targets = True
@@ -223,13 +225,16 @@ class PlotStack(pg.GraphicsLayoutWidget):
         doc.proposalChanged.connect(self.on_proposal)
         doc.lockChanged.connect(self.on_lock)
         self.acoustic: AcousticPanes | None = None
-        self.cursor: CursorLines | None = None
+        self.cursor: CursorLine | None = None
         self.show_acoustic = True
         self.setToolTip("")
         self.rebuild()
 
     def rebuild(self) -> None:
         """Recreate the plots for the document's channels (new recording or session)."""
+        if self.cursor is not None:
+            self.cursor.remove()
+            self.cursor = None
         self.ci.clear()
         for cp in self.plots.values():
             cp.deleteLater()
@@ -242,10 +247,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
             self.acoustic = AcousticPanes(rec, self.doc.preset.label_map)
             for k, p in enumerate(self.acoustic.plots):
                 self.addItem(p, row=k, col=0)
-                if p is not self.acoustic.tier_plot:
-                    edges = SegmentBands(edges_only=True)
-                    edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
-                    p.addItem(edges, ignoreBounds=True)
+            for edges in self.acoustic.edges:
+                edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
             top = len(self.acoustic.plots)
         first: pg.PlotItem | None = None
         for k, ch in enumerate(chans):
@@ -276,7 +279,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
                 p.getViewBox().timeZoomed.connect(self._fit_all)
             shown = self.acoustic.plots + shown
             self.acoustic.recompute()
-        self.cursor = CursorLines(self.doc, shown)
+        if shown:
+            self.cursor = CursorLine(self.doc, shown)
         self._title_plot = shown[0] if shown and rec is not None else None
         self._show_title()
         # emptied, the layout shrank to its minimum; only a resize of the view would give it

@@ -12,6 +12,7 @@ from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent
 from PySide6 import QtCore, QtGui
 
 from .curves import visible_slice
+from .plot_items import line_pairs
 
 TIER_EDGE = QtGui.QColor(30, 30, 30)
 TIER_TEXT = QtGui.QColor(20, 20, 20)
@@ -30,6 +31,7 @@ class TierItem(pg.GraphicsObject):
         self.font = QtGui.QFont()
         self.font.setPointSizeF(9.0)
         self._fm = QtGui.QFontMetricsF(self.font)
+        self._texts: list[list[QtGui.QStaticText]] = []  # per row, its labels laid out once
         self.setAcceptHoverEvents(True)
 
     def set_tiers(self, words: list[Interval], phones: list[Interval],
@@ -43,8 +45,14 @@ class TierItem(pg.GraphicsObject):
             labels = [lab for _, _, lab in tier]
             widths = np.asarray([self._fm.horizontalAdvance(lab) for lab in labels], dtype=float)
             self.rows.append((starts, ends, labels, widths))
+        self._texts = [[self._static(lab) for lab in row[2]] for row in self.rows]
         self._pause = [[is_pause(lab) for lab in row[2]] for row in self.rows]
         self.update()
+
+    def _static(self, label: str) -> QtGui.QStaticText:
+        st = QtGui.QStaticText(label)
+        st.prepare(QtGui.QTransform(), self.font)
+        return st
 
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
         ends = [r[1][-1] for r in self.rows if len(r[1])]
@@ -76,13 +84,14 @@ class TierItem(pg.GraphicsObject):
         tr = p.transform()
         p.save()
         p.resetTransform()
+        p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
         p.setFont(self.font)
         line = QtGui.QPen(TIER_LINE)
         line.setCosmetic(True)
         edge = QtGui.QPen(TIER_EDGE)
         edge.setCosmetic(True)
         vr = self.viewRect()
-        for k, (starts, ends, labels, widths) in enumerate(self.rows):
+        for k, (starts, ends, _, widths) in enumerate(self.rows):
             y0 = tr.map(QtCore.QPointF(0, k + 1)).y()
             y1 = tr.map(QtCore.QPointF(0, k)).y()
             p.setPen(line)
@@ -92,16 +101,21 @@ class TierItem(pg.GraphicsObject):
                 starts, ends, vr.left(), vr.right())
             xs = tr.m11() * starts[i0:i1] + tr.m31()
             xe = tr.m11() * ends[i0:i1] + tr.m31()
+            # the boundaries as one path of separate lines (one call, not one per line)
+            bx = np.concatenate([xs, xe[-1:]])
             p.setPen(edge)
-            for a in np.concatenate([xs, xe[-1:]]):
-                p.drawLine(QtCore.QPointF(a, y0), QtCore.QPointF(a, y1))
+            p.drawPath(line_pairs(bx, y0, bx, y1))
             fits = np.nonzero(widths[i0:i1] + 4 <= np.abs(xe - xs))[0]
-            ym = 0.5 * (y0 + y1) + 0.35 * self._fm.ascent()
-            for j in fits:
+            ym = 0.5 * (y0 + y1) - 0.65 * self._fm.ascent()  # the static text's top
+            colour = None
+            for j in fits.tolist():
                 i = i0 + j
-                p.setPen(PAUSE_TEXT if self._pause[k][i] else TIER_TEXT)
-                p.drawText(QtCore.QPointF(0.5 * (xs[j] + xe[j]) - 0.5 * widths[i], ym),
-                           labels[i])
+                want = PAUSE_TEXT if self._pause[k][i] else TIER_TEXT
+                if want is not colour:
+                    p.setPen(want)
+                    colour = want
+                p.drawStaticText(QtCore.QPointF(0.5 * (xs[j] + xe[j]) - 0.5 * widths[i], ym),
+                                 self._texts[k][i])
         p.restore()
 
     def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)

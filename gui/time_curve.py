@@ -255,7 +255,12 @@ class TimeCurve(pg.GraphicsObject):
         p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, self.antialias)
         p.setPen(self._thin)
         base = p.transform()
-        for dy in self._offsets:
+        # drawn as its peaks (more points than pixels), the curve's minimum-to-maximum strokes
+        # give it its body: the second, lower stroke would double the work for a line weight
+        # lost among them
+        offsets = self._offsets if self._window is None or self._window[2] == 1 \
+            else self._offsets[:1]
+        for dy in offsets:
             if dy:
                 p.setTransform(base * QtGui.QTransform.fromTranslate(0.0, dy))
             p.drawPath(path)

@@ -86,7 +86,7 @@ def test_window_draws_every_channel_of_the_real_recording(qtbot):
     np.testing.assert_array_equal(cp.observed.yData, rec.channels["LO"])
     np.testing.assert_allclose(cp.model.yData, metrics.predicted_channel(doc.preset, rec, "LO"),
                                atol=1e-9)
-    assert cp.grid.rest == pytest.approx(rec.rest["LO"])
+    assert cp.backdrop.rest == pytest.approx(rec.rest["LO"])
     # one dotted dominance per segment whose target moves the curve (T != 0), NaN-separated
     lm = doc.preset.label_map
     moving = sum(doc.value(lm(s.label), "LO", "T") != 0.0 for s in rec.phones)

@@ -76,10 +76,42 @@ def test_cursor_readout_is_the_recorded_and_model_value_at_the_cursor(qtbot):
         assert d == pytest.approx(rec.channels[ch][k])
         assert m == pytest.approx(metrics.predicted_channel(doc.preset, rec, ch)[k])
     assert "1.234 s" in win.readout.text()
-    for line in win.plots.cursor.lines:
-        assert line.value() == 1.234
+    assert win.plots.cursor.value() == 1.234
     doc.set_cursor(99.0)  # clamped to the recording
     assert doc.cursor_time == pytest.approx(rec.end)
+
+
+def test_the_cursor_is_one_line_down_the_stack_and_the_mouse_drags_it(qtbot):
+    win = make_window(qtbot)
+    doc, plots = win.doc, win.plots
+    doc.set_cursor(1.0)
+    settle()
+    line = plots.cursor
+    top = plots.acoustic.wave_plot.getViewBox().sceneBoundingRect()
+    bottom = plots.plots["JO"].plot.getViewBox().sceneBoundingRect()
+    r = line.sceneBoundingRect()
+    assert r.top() <= top.top() + 1 and r.bottom() >= bottom.bottom() - 1  # every plot
+    lo = plots.plots["LO"].plot
+    x = lo.getViewBox().mapSceneToView(r.center()).x()
+    assert x == pytest.approx(1.0, abs=0.01)
+    # grab it over the LO plot and drag it 0.4 s later
+    y = float(np.mean(lo.getViewBox().viewRange()[1]))
+    mouse_drag(plots.viewport(), view_to_widget(plots, lo, 1.0, y),
+               view_to_widget(plots, lo, 1.4, y))
+    assert doc.cursor_time == pytest.approx(1.4, abs=0.02)
+    assert line.value() == doc.cursor_time
+    assert lo.getViewBox().mapSceneToView(line.sceneBoundingRect().center()).x() \
+        == pytest.approx(doc.cursor_time, abs=0.01)
+    # out of view, the line is hidden; a zoom back brings it
+    lo.getViewBox().setXRange(2.0, 2.5, padding=0)
+    assert not line.isVisible()
+    lo.getViewBox().setXRange(1.0, 2.0, padding=0)
+    assert line.isVisible()
+    # a rebuild (a new recording set) leaves one line, not a second one
+    doc.recordingsChanged.emit()
+    settle()
+    cursors = [i for i in plots.scene().items() if type(i).__name__ == "CursorLine"]
+    assert cursors == [plots.cursor]
 
 
 def test_playback_moves_the_cursor_from_one_clock(qtbot):
@@ -501,7 +533,7 @@ def test_a_target_above_the_value_range_is_a_triangle_on_the_top_edge(qtbot):
     assert item.edge_at(at) == top
     assert "outside the shown range" in item.EDGE_TIP
     # the rest value is drawn as its dashed line in the plot's value range
-    assert cp.grid.rest == pytest.approx(cp.curves.rest)
+    assert cp.backdrop.rest == pytest.approx(cp.curves.rest)
 
 
 def test_a_target_dragged_far_past_the_plot_stops_at_the_largest_value(qtbot):
