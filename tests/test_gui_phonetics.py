@@ -586,3 +586,46 @@ def test_a_wide_pen_is_drawn_thin_at_offsets_with_its_dashes_kept_and_gaps_are_n
     curve = TimeCurve(MODEL_PEN)
     curve.setData([np.nan, np.nan], [np.nan, 1.0])  # nothing but gaps: nothing to draw
     assert curve.boundingRect().isEmpty()
+
+
+def test_a_pan_leaves_the_value_axes_alone_and_the_backdrop_draws_their_edge(qtbot):
+    from gui.plot_items import BACKGROUND, BAND_B
+
+    win = make_window(qtbot)
+    plots = win.plots
+    settle()
+    shown = [cp.plot for cp in plots.plots.values()] + plots.acoustic.plots
+    for p in shown:
+        # Qt repaints what a pan dirties widened by 2 px; the axis must lie outside that,
+        # or each frame of a pan repaints every axis
+        axis, vb = p.getAxis("left"), p.getViewBox()
+        a = axis.mapRectToScene(axis.boundingRect())
+        assert a.right() + 2 < vb.sceneBoundingRect().left() - 2
+    cp = plots.plots["LO"]
+    vb = cp.plot.getViewBox()
+    image = plots.grab().toImage()
+    box = plots.mapFromScene(vb.sceneBoundingRect()).boundingRect()
+    ratio = image.devicePixelRatio()
+    # the axis's line: dark down the plot's left edge
+    col = [QtGui.QColor(image.pixel(int(box.left() * ratio), int(y * ratio))).value()
+           for y in range(box.top() + 2, box.bottom() - 2)]
+    assert max(col) < 200
+    # a tick mark at each major tick value, pointing into the plot
+    (_, _), (y0, y1) = vb.viewRange()
+    major = cp.backdrop.axis.tick_levels(y0, y1, vb.height())[0]
+    assert major.size >= 2
+    tick = view_to_widget(plots, cp.plot, vb.viewRange()[0][0], float(major[1]))
+    mark = QtGui.QColor(image.pixel(int((tick.x() + 2) * ratio), int(round(tick.y()) * ratio)))
+    assert mark.value() < 200
+    # an odd phone's band: its shade over the plot's background
+    rec = win.doc.recording
+    k = next(i for i, s in enumerate(rec.phones) if i % 2 == 1 and s.end - s.start > 0.05
+             and not cp.bands.selected[i])
+    seg = rec.phones[k]
+    x = view_to_widget(plots, cp.plot, 0.5 * (seg.start + seg.end), y0).x()
+    shade = round(BACKGROUND.red() * (1 - BAND_B.alphaF()))
+    column = [QtGui.QColor(image.pixel(int(x * ratio), int(y * ratio))).getRgb()[:3]
+              for y in range(box.top() + 2, box.bottom() - 2)]
+    # most of the column (what the curves and grid lines leave) is the band's grey
+    grey = [c for c in column if max(abs(v - shade) for v in c) <= 3]
+    assert len(grey) > 0.5 * len(column), (shade, column[:5])
