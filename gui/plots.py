@@ -38,7 +38,7 @@ from .plot_items import (
     ValueAxis,
     quiet_axes,
 )
-from .targets import TargetCrosses
+from .targets import MIN_TARGET_SPACING_PX, TargetCrosses
 from .time_curve import TimeCurve
 
 TITLE_PT = 10.0
@@ -129,6 +129,20 @@ class ChannelPlot(QtCore.QObject):
     def _show_runs(self, x0: float, x1: float) -> None:
         for runs in self.runs.values():
             runs.show(x0, x1)
+        self._show_dominance(x0, x1)
+
+    def _show_dominance(self, x0: float, x1: float) -> None:
+        """Every phoneme's dominance curves, while their targets are far enough apart to be
+        drawn (:data:`gui.targets.MIN_TARGET_SPACING_PX`): closer, the dotted curves of a
+        zoomed-out recording are a tangle that no one reads, and cost a tenth of each frame.
+        The selected phoneme's are always drawn."""
+        c = self.curves
+        dense = False
+        if c is not None and len(c.t_i):
+            t = np.asarray(c.t_i, dtype=float)
+            n = int(np.count_nonzero((t >= x0) & (t <= x1)))
+            dense = n * MIN_TARGET_SPACING_PX > self.plot.getViewBox().width()
+        self.dominance.setVisible(self.show_dominance and not dense)
 
     def _draw_structure(self, rec: Recording, c: ChannelCurves) -> None:
         self.bands.set_segments(*segment_arrays(rec), self._selected_mask(c))
@@ -194,7 +208,7 @@ class ChannelPlot(QtCore.QObject):
 
     def set_visibility(self, targets: bool, dominance: bool, rd: bool) -> None:
         self.show_dominance, self.show_rd = dominance, rd
-        self.dominance.setVisible(dominance)
+        self._show_dominance(*self.plot.getViewBox().viewRange()[0])
         self.selected_dom.setVisible(dominance)
         self.rd.setVisible(rd)
         self.crosses.set_shown(targets)

@@ -328,6 +328,18 @@ def test_a_long_recording_fills_the_view_and_its_curves_draw_what_the_view_needs
     vb.setXRange(12.0, 15.0, padding=0)  # past the margin: a new path for the new view
     x, _ = _path_points(curve.path())
     assert x[0] < 12.0 and x[-1] > 15.0
+    # every phoneme's dominances are drawn while their targets are: not over the whole
+    # recording, whose hundreds of targets are too close; the selected phoneme's always
+    settle()  # the crosses' item sees the new view once the plot repaints
+    assert cp.dominance.isVisible() and cp.crosses.item.shown_indices().size
+    vb.setXRange(float(long.t0), float(long.end), padding=0)
+    settle()
+    assert not cp.dominance.isVisible() and not cp.crosses.item.shown_indices().size
+    assert cp.selected_dom.isVisible()
+    stack.set_visibility(dominance=True)  # a toggle of the view keeps the rule
+    assert not cp.dominance.isVisible()
+    vb.setXRange(10.0, 13.0, padding=0)
+    assert cp.dominance.isVisible()
 
 
 def test_a_drag_off_the_crosses_pans_and_a_hover_on_one_explains_it(qtbot):
