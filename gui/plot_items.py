@@ -337,7 +337,9 @@ class SegmentBands:
 
     def strip(self, scale: float, offset: float, c0: int, c1: int) -> np.ndarray:
         """The bands and edges of device columns ``c0 <= c < c1`` as premultiplied ARGB
-        (one value per column), for a time axis drawn at ``x_px = scale * t + offset``."""
+        (one value per column), for a time axis drawn at ``x_px = scale * t + offset``; the
+        bands of a channel plot on its :data:`BACKGROUND` (opaque), the edges alone as they
+        are (over a pane's image)."""
         t = (np.arange(c0, c1) + 0.5 - offset) / scale
         n = len(self.starts)
         k = np.searchsorted(self.starts, t, side="right") - 1
