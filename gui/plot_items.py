@@ -169,7 +169,30 @@ class ValueAxis(pg.AxisItem):
         return [np.asarray(ticks, dtype=float) for _, ticks in self.tickValues(y0, y1, height)]
 
 
-class PlotBackdrop(pg.GraphicsObject):
+class ViewSizedItem(pg.GraphicsObject):
+    """An item as large as its plot's view (it has no transform of its own): its rect is the
+    view's range, kept until the range changes (a plot's backdrop, its crosses)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._view_rect: QtCore.QRectF | None = None
+
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        if self._view_rect is None:
+            vb = self.getViewBox()
+            if vb is None:
+                return QtCore.QRectF()
+            (x0, x1), (y0, y1) = vb.viewRange()
+            self._view_rect = QtCore.QRectF(x0, min(y0, y1), x1 - x0, abs(y1 - y0))
+        return self._view_rect
+
+    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
+        self.prepareGeometryChange()
+        self._view_rect = None
+        self.update()
+
+
+class PlotBackdrop(ViewSizedItem):
     """Everything of a plot that is neither a curve nor a target, as one item: the phone
     segmentation (:attr:`bands`, None for none), horizontal grid lines at the value axis's
     ticks as pyqtgraph's axis grid draws them (fainter for finer ticks; ``lines=False`` for
@@ -194,21 +217,7 @@ class PlotBackdrop(pg.GraphicsObject):
         self.rest: float | None = None
         self._key: tuple[float, float, float] | None = None
         self._lines: list[tuple[QtGui.QPen, np.ndarray]] = []
-        self._rect: QtCore.QRectF | None = None
         self.setZValue(-100 if lines else 50)  # over a pane's image
-
-    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
-        if self._rect is None:  # the view's rect (this item has no transform of its own)
-            vb = self.getViewBox()
-            if vb is None:
-                return QtCore.QRectF()
-            (x0, x1), (y0, y1) = vb.viewRange()
-            self._rect = QtCore.QRectF(x0, min(y0, y1), x1 - x0, abs(y1 - y0))
-        return self._rect
-
-    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        self.prepareGeometryChange()
-        self._rect = None
 
     def _levels(self, y0: float, y1: float, height: float) -> list[tuple[QtGui.QPen, np.ndarray]]:
         key = (y0, y1, height)
@@ -462,7 +471,7 @@ def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
     return TARGET_SEL_PEN if selected else TARGET_PEN
 
 
-class TargetCrossItem(pg.GraphicsObject):
+class TargetCrossItem(ViewSizedItem):
     """Every target cross of one plot as one item: drawn in device pixels (they keep their
     size at any zoom) from a cached pixmap, dragged one at a time.
 
@@ -557,12 +566,7 @@ class TargetCrossItem(pg.GraphicsObject):
 
     # -- drawing ----------------------------------------------------------------------------
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
-        vr = self.viewRect()
-        return QtCore.QRectF() if vr is None or not len(self.xs) else vr
-
-    def viewRangeChanged(self) -> None:  # noqa: N802 (pyqtgraph API)
-        self.prepareGeometryChange()
-        self.update()
+        return super().boundingRect() if len(self.xs) else QtCore.QRectF()
 
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
         ks, above, below = self._in_view()
