@@ -217,10 +217,12 @@ class PlotBackdrop(ViewSizedItem):
         self.rest: float | None = None
         self._key: tuple[float, float, float] | None = None
         self._lines: list[tuple[QtGui.QPen, np.ndarray]] = []
+        self._drawn_key: tuple | None = None
+        self._drawn: list[tuple[QtGui.QPen, QtGui.QPainterPath]] = []
         self.setZValue(-100 if lines else 50)  # over a pane's image
 
     def _levels(self, y0: float, y1: float, height: float) -> list[tuple[QtGui.QPen, np.ndarray]]:
-        key = (y0, y1, height)
+        key = (y0, y1, height, id(self.axis._tickLevels))
         if key != self._key:
             self._key = key
             self._lines = []
@@ -245,29 +247,47 @@ class PlotBackdrop(ViewSizedItem):
             self.bands.draw(p, self.boundingRect())
         tr = p.transform()
         a, b = sorted((tr.m11() * x0 + tr.m31(), tr.m11() * x1 + tr.m31()))
-        top, bottom = sorted((tr.m22() * y0 + tr.m32(), tr.m22() * y1 + tr.m32()))
+        levels = self._levels(min(y0, y1), max(y0, y1), vb.height())
+        # the lines are horizontal: in pixels, a time zoom or pan leaves them where they are
+        # (to a rounding error)
+        top, bottom = (tr.m22() * y + tr.m32() for y in (y0, y1))
+        key = tuple(round(v, 3) for v in (a, b, top, bottom)) + (self._key, self.rest)
+        if key != self._drawn_key:
+            self._drawn_key, self._drawn = key, self._line_paths(tr, a, b, y0, y1, levels)
         p.save()
         p.resetTransform()
         p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
-        levels = self._levels(min(y0, y1), max(y0, y1), vb.height())
-        if self.lines:  # each level's lines as one path (one call, not one per line)
+        for pen, path in self._drawn:
+            p.setPen(pen)
+            p.drawPath(path)
+        p.restore()
+
+    def _line_paths(self, tr: QtGui.QTransform, a: float, b: float, y0: float, y1: float,
+                    levels: list[tuple[QtGui.QPen, np.ndarray]],
+                    ) -> list[tuple[QtGui.QPen, QtGui.QPainterPath]]:
+        """What :meth:`paint` draws over the bands, in device pixels, as (pen, path): the
+        grid lines (one path per level, one call for all its lines), the rest line, the
+        axis's edge and its tick marks."""
+        out = []
+        if self.lines:
             for pen, ticks in levels:
-                p.setPen(pen)
                 ys = tr.m22() * ticks + tr.m32()
-                p.drawPath(line_pairs(a, ys, b, ys))
+                out.append((pen, line_pairs(a, ys, b, ys)))
         if self.rest is not None and min(y0, y1) <= self.rest <= max(y0, y1):
             y = tr.m22() * self.rest + tr.m32()
-            p.setPen(REST_PEN)
-            p.drawLine(QtCore.QLineF(a, y, b, y))
+            out.append((REST_PEN, line_pairs(a, y, b, y)))
         # the axis's line and its tick marks, pointing into the plot
         edge = self.axis.pen()
         edge.setCosmetic(True)
-        p.setPen(edge)
-        p.drawLine(QtCore.QLineF(a + 0.5, top, a + 0.5, bottom))
-        for (_, ticks), length in zip(levels, self.TICK_PX, strict=False):
-            ys = tr.m22() * ticks + tr.m32()
-            p.drawPath(line_pairs(a, ys, a + length, ys))
-        p.restore()
+        top, bottom = sorted((tr.m22() * y0 + tr.m32(), tr.m22() * y1 + tr.m32()))
+        ys = np.concatenate([tr.m22() * ticks + tr.m32() for _, ticks in levels[:2]]
+                            + [np.zeros(0)])
+        lengths = np.concatenate([np.full(len(ticks), length) for (_, ticks), length
+                                  in zip(levels, self.TICK_PX, strict=False)] + [np.zeros(0)])
+        out.append((edge, line_pairs(np.append(a + 0.5, np.full(len(ys), a)),
+                                     np.append(top, ys),
+                                     np.append(a + 0.5, a + lengths), np.append(bottom, ys))))
+        return out
 
     def set_rest(self, rest: float | None) -> None:
         if rest != self.rest:
