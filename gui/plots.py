@@ -35,6 +35,7 @@ from .plot_items import (
     SEL_PEN,
     InViewRuns,
     PlotBackdrop,
+    TimeAxis,
     ValueAxis,
     quiet_axes,
 )
@@ -51,7 +52,8 @@ class ChannelPlot(QtCore.QObject):
         super().__init__()
         self.doc = doc
         self.channel = channel
-        self.plot = pg.PlotItem(viewBox=TimeViewBox(), axisItems={"left": ValueAxis()})
+        self.plot = pg.PlotItem(viewBox=TimeViewBox(),
+                                axisItems={"left": ValueAxis(), "bottom": TimeAxis()})
         self.plot.setMenuEnabled(True)
         self.plot.setLabel("left", f"{channel} (mm)")
         self.plot.getAxis("left").setWidth(58)

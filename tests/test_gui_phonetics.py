@@ -641,3 +641,36 @@ def test_a_pan_leaves_the_value_axes_alone_and_the_backdrop_draws_their_edge(qtb
     # most of the column (what the curves and grid lines leave) is the band's grey
     grey = [c for c in column if max(abs(v - shade) for v in c) <= 3]
     assert len(grey) > 0.5 * len(column), (shade, column[:5])
+
+
+def test_the_time_axis_labels_the_ticks_pyqtgraphs_axis_would_and_draws_them(qtbot):
+    import pyqtgraph as pg
+
+    win = make_window(qtbot, recordings=[tiled_recording(hprc_recording(), 4, audio=True)])
+    plots = win.plots
+    cp = list(plots.plots.values())[-1]
+    axis = cp.plot.getAxis("bottom")
+    vb = plots.plots["LO"].plot.getViewBox()
+    for span in [(0.0, win.doc.recording.end), (3.0, 5.0), (3.31, 3.42), (0.0, 0.9)]:
+        vb.setXRange(*span, padding=0)
+        settle()
+        ticks, labels = axis.layout()
+        # pyqtgraph's own bottom axis, for the same range and geometry
+        picture = QtGui.QPicture()
+        painter = QtGui.QPainter(picture)
+        _, tick_specs, text_specs = pg.AxisItem.generateDrawSpecs(axis, painter)
+        painter.end()
+        assert [s for _, s in labels] == [text for _, _, text in text_specs], span
+        for (rect, _), (want, _, _) in zip(labels, text_specs, strict=True):
+            assert rect.center().x() == pytest.approx(want.center().x(), abs=0.5)
+        assert sorted(np.concatenate(ticks)) == pytest.approx(
+            sorted(p1.x() for _, p1, _ in tick_specs), abs=1e-6)
+        # each label is drawn: dark pixels in its rect on screen
+        image = plots.grab().toImage()
+        ratio = image.devicePixelRatio()
+        for rect, text in labels:
+            r = axis.mapRectToScene(rect)
+            box = plots.mapFromScene(r).boundingRect()
+            dark = [QtGui.QColor(image.pixel(int(x * ratio), int(y * ratio))).value()
+                    for x in range(box.left(), box.right()) for y in range(box.top(), box.bottom())]
+            assert min(dark) < 120, (span, text)
