@@ -7,6 +7,7 @@ import contextlib
 import io
 import json
 import math
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -297,3 +298,11 @@ def test_adapt_to_an_unwritable_place_says_so(tmp_path):
     code, _, err = _run(["adapt", "--preset", PRESET, HPRC, "--out", folder])
     assert code == 2 and str(folder) in err and "cannot write the preset" in err
     assert err.count("\n") == 1 and list(tmp_path.iterdir()) == [folder]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
+def test_adapt_says_cannot_write_once(tmp_path):
+    out = "/proc/coartic_preset.json"  # a folder no file can be made in
+    code, _, err = _run(["adapt", "--preset", PRESET, HPRC, "--out", out])
+    assert code == 2 and out in err and err.count("cannot write") == 1, err
+    assert "cannot write the preset (" in err

@@ -84,8 +84,11 @@ def run(args: argparse.Namespace) -> int:
     }}
     try:
         out.save(args.out)
-    except UserError as exc:
-        raise UserError(f"cannot write the preset ({exc.message})", args.out) from None
+    except UserError as exc:  # "cannot write (reason)" or another reason
+        reason = exc.message.removeprefix("cannot write ").strip()
+        if not reason.startswith("("):
+            reason = f"({reason})"
+        raise UserError(f"cannot write the preset {reason}", args.out) from None
     if args.json:
         print(json.dumps({"out": str(args.out),
                           "channels": {c: a.to_json() for c, a in res.channels.items()}},
