@@ -298,6 +298,8 @@ class PlotBackdrop(ViewSizedItem):
 
     ALPHA = 0.15
     TICK_PX = (5.0, 3.0)  # the tick marks' length per level, as pyqtgraph's axis draws them
+    REST_TIP = "rest value of the channel (targets are displacements from it)"
+    REST_REACH_PX = 3.0
 
     def __init__(self, axis: ValueAxis, lines: bool = True, bands: bool = True,
                  edges_only: bool = False) -> None:
@@ -385,6 +387,15 @@ class PlotBackdrop(ViewSizedItem):
         if rest != self.rest:
             self.rest = rest
             self.update()
+
+    def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        """Over the rest line (within :data:`REST_REACH_PX`), its tooltip."""
+        py = self.pixelHeight()
+        near = (not ev.isExit() and self.rest is not None and bool(py)
+                and abs(ev.pos().y() - self.rest) / py <= self.REST_REACH_PX)
+        tip = f"{self.REST_TIP}: {self.rest:.2f}" if near else ""
+        if tip != self.toolTip():
+            self.setToolTip(tip)
 
 
 class SegmentBands:

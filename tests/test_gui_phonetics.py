@@ -674,3 +674,26 @@ def test_the_time_axis_labels_the_ticks_pyqtgraphs_axis_would_and_draws_them(qtb
             dark = [QtGui.QColor(image.pixel(int(x * ratio), int(y * ratio))).value()
                     for x in range(box.left(), box.right()) for y in range(box.top(), box.bottom())]
             assert min(dark) < 120, (span, text)
+
+
+def test_hovering_the_rest_line_explains_it(qtbot):
+    import time
+
+    from tests.gui_support import mouse_move_gap_s, send_mouse
+
+    win = make_window(qtbot)
+    settle()
+    cp = win.plots.plots["LO"]
+    rest = cp.backdrop.rest
+    (x0, x1), (y0, y1) = cp.plot.getViewBox().viewRange()
+    assert rest is not None and y0 < rest < y1
+    x = x0 + 0.37 * (x1 - x0)
+    tips = []
+    for y in (rest, rest + 0.3 * (y1 - y0)):  # on the line, then well off it
+        time.sleep(mouse_move_gap_s())
+        send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove,
+                   view_to_widget(win.plots, cp.plot, x, y), QtCore.Qt.MouseButton.NoButton)
+        QtWidgets.QApplication.processEvents()
+        tips.append(cp.backdrop.toolTip())
+    assert tips[0].startswith("rest value of the channel") and f"{rest:.2f}" in tips[0]
+    assert tips[1] == ""
