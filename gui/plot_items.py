@@ -283,6 +283,18 @@ class ViewSizedItem(pg.GraphicsObject):
         self._view_rect = None
         self.update()
 
+    def view_scale(self) -> tuple[QtCore.QRectF | None, float, float]:
+        """(the view's range as a rect, its units per pixel across, and down): from the
+        view's state, current right after a zoom (pyqtgraph's ``viewRect`` and
+        ``pixelWidth`` follow the transform, which is updated only when the plot is next
+        painted)."""
+        vb = self.getViewBox()
+        if vb is None:
+            return None, 0.0, 0.0
+        vr = ViewSizedItem.boundingRect(self)
+        w, h = vb.width(), vb.height()
+        return vr, (vr.width() / w if w > 0 else 0.0), (vr.height() / h if h > 0 else 0.0)
+
 
 class PlotBackdrop(ViewSizedItem):
     """Everything of a plot that is neither a curve nor a target, as one item: the phone
@@ -390,7 +402,7 @@ class PlotBackdrop(ViewSizedItem):
 
     def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
         """Over the rest line (within :data:`REST_REACH_PX`), its tooltip."""
-        py = self.pixelHeight()
+        _, _, py = self.view_scale()
         near = (not ev.isExit() and self.rest is not None and bool(py)
                 and abs(ev.pos().y() - self.rest) / py <= self.REST_REACH_PX)
         tip = f"{self.REST_TIP}: {self.rest:.2f}" if near else ""
@@ -658,10 +670,9 @@ class TargetCrossItem(ViewSizedItem):
         than :attr:`min_spacing_px`. A target beyond the value range is its edge triangle;
         the cross being dragged is drawn wherever it is."""
         none = np.zeros(0, dtype=np.int64)
-        vr = self.viewRect()
+        vr, px, _ = self.view_scale()
         inside = none
         if vr is not None and self.isVisible() and len(self.xs):
-            px = self.pixelWidth() or 0.0
             m_x = self.REACH * px
             inside = np.flatnonzero((self.xs >= vr.left() - m_x) & (self.xs <= vr.right() + m_x))
             if self.min_spacing_px is not None and px > 0 and \
@@ -712,7 +723,7 @@ class TargetCrossItem(ViewSizedItem):
 
     def _paint_edges(self, p: QtGui.QPainter, tr: QtGui.QTransform, ratio: float,
                      above: np.ndarray, below: np.ndarray) -> None:
-        vr = self.viewRect()
+        vr = self.view_scale()[0]
         if vr is None or not (above.size or below.size):
             return
         y_hi = tr.map(QtCore.QPointF(0, vr.bottom())).y()  # the top edge, in pixels
@@ -729,7 +740,7 @@ class TargetCrossItem(ViewSizedItem):
     def cross_at(self, pos: QtCore.QPointF) -> int | None:
         """The drawn cross nearest to ``pos`` (view coordinates) within :attr:`REACH` px."""
         ks = self.shown_indices()
-        px, py = self.pixelWidth(), self.pixelHeight()
+        _, px, py = self.view_scale()
         if not ks.size or not px or not py:
             return None
         d = np.maximum(np.abs(self.xs[ks] - pos.x()) / px, np.abs(self.ys[ks] - pos.y()) / py)
@@ -790,8 +801,7 @@ class TargetCrossItem(ViewSizedItem):
     def edge_at(self, pos: QtCore.QPointF) -> int | None:
         """The edge triangle under ``pos`` (view coordinates), by its target's index."""
         above, below = self.off_range()
-        vr = self.viewRect()
-        px, py = self.pixelWidth(), self.pixelHeight()
+        vr, px, py = self.view_scale()
         if vr is None or not px or not py:
             return None
         for ks, y in ((above, vr.bottom() - self.EDGE_PAD * py),

@@ -697,3 +697,21 @@ def test_hovering_the_rest_line_explains_it(qtbot):
         tips.append(cp.backdrop.toolTip())
     assert tips[0].startswith("rest value of the channel") and f"{rest:.2f}" in tips[0]
     assert tips[1] == ""
+
+
+def test_the_crosses_follow_a_zoom_before_the_plot_is_repainted(qtbot):
+    win = make_window(qtbot)
+    settle()
+    cp = win.plots.plots["LO"]
+    item = cp.crosses.item
+    everything = item.shown_indices()
+    vb = cp.plot.getViewBox()
+    vb.zoom_time(1.0, 1.6)  # no events processed: the plot is not repainted yet
+    shown = item.shown_indices()
+    assert 0 < shown.size < everything.size
+    _, px, _ = item.view_scale()
+    assert px == pytest.approx(0.6 / vb.width())
+    xs = item.xs[shown]
+    assert xs.min() >= 1.0 - item.REACH * px and xs.max() <= 1.6 + item.REACH * px
+    k = int(shown[0])  # and the mouse finds a cross where it now is
+    assert item.cross_at(item.pos_of(k)) == k
