@@ -190,7 +190,7 @@ class Recording:
         self.channels = chans
         self.units = {c: self.units.get(c, "mm") for c in chans}
         rest_default, rest_warnings = compute_rest(
-            self.channels, self.times, self.phones, self.label_map)
+            self.channels, self.times, self.phones, self.label_map, self.rest_override)
         self.rest_default = rest_default
         self.rest = {c: float(self.rest_override.get(c, rest_default[c])) for c in chans}
         self.warnings = [*self.load_warnings, *self.mapping_warnings, *rest_warnings]
@@ -330,9 +330,12 @@ def compute_rest(
     times: np.ndarray,
     phones: Iterable[Segment],
     label_map: LabelMap | None = None,
+    overridden: Iterable[str] = (),
 ) -> tuple[dict[str, float], list[str]]:
     """Default rest value per channel: the median over the frames inside rest-class phones;
-    the median over the whole recording when there are none (with a warning)."""
+    the median over the whole recording when there are none (with a warning, except for the
+    ``overridden`` channels, whose rest the user set)."""
+    overridden = set(overridden)
     mask = np.zeros(times.shape, dtype=bool)
     n_rest = 0
     for seg in phones:
@@ -346,7 +349,8 @@ def compute_rest(
         vals = a[mask] if n_rest else a[:0]
         vals = vals[np.isfinite(vals)]
         if vals.size == 0:
-            fallback.append(c)
+            if c not in overridden:
+                fallback.append(c)
             vals = a[np.isfinite(a)]
         out[c] = float(np.median(vals)) if vals.size else 0.0
     if fallback:

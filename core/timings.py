@@ -256,10 +256,9 @@ def phones_recording(
     end = max(s.end for s in phones)
     n = int(np.floor(end * rate + 1e-9)) + 1
     chans = list(channels)
-    rec = Recording(
+    return Recording(
         path=Path(name), format=PHONES_FORMAT, rate=rate,
         channels={c: np.full(n, np.nan) for c in chans},
-        phones=list(phones), rest_override={c: 0.0 for c in chans}, source=PHONES_FORMAT)
-    rec.warnings = ["synthesised from phones: no recorded data; rest values 0 mm (the "
-                    "curves are the model's displacements from rest)"]
-    return rec
+        phones=list(phones), rest_override={c: 0.0 for c in chans}, source=PHONES_FORMAT,
+        load_warnings=["synthesised from phones: no recorded data; rest values 0 mm (the "
+                       "curves are the model's displacements from rest)"])

@@ -331,3 +331,20 @@ def test_an_animation_takes_the_rate_it_is_given_else_the_phones_own():
     c = animation.animate(preset, phones, 100.0, ["LO"], speech_rate=own + 10.0)
     np.testing.assert_array_equal(a.channels["LO"], b.channels["LO"])
     assert np.max(np.abs(c.channels["LO"] - a.channels["LO"])) > 1.0
+
+
+def test_a_phone_sequence_keeps_its_warning_through_a_new_rate_or_rest():
+    from core.recording import Segment
+    from core.timings import phones_recording
+
+    phones = [Segment("#", 0.0, 0.1), Segment("a", 0.1, 0.3), Segment("m", 0.3, 0.4),
+              Segment("#", 0.4, 0.5)]
+    rec = phones_recording(phones, "utterance.pho")
+    for copy in (rec, rec.with_rate(11.0), rec.with_rest({**rec.rest_override, "LO": 2.0}),
+                 rec.with_label_map(None)):
+        assert len(copy.warnings) == 1 and copy.warnings[0].startswith("synthesised from phones")
+    # the rest values are set (0 mm), so no word of a rest taken from a median
+    assert not any(w.startswith("rest:") for w in rec.with_rate(11.0).warnings)
+    # a rest the user did not set still says where it came from
+    back = rec.with_rest({})
+    assert any(w.startswith("rest: no valid samples") for w in back.warnings)
