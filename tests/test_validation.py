@@ -278,8 +278,19 @@ def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_
     from core.refine import batch_arrays, problem, problem_functions, shared_arrays
 
     long = tiled_recording(hprc_recording, 12)  # 31 s, 336 phones: two windows of the fit
-    pieces = problem.windows(long)
+    # the second half spoken faster: the windows' own labels give other speech rates
+    half = long.phones[len(long.phones) // 2].start
+    long = replace(long, phones=[
+        s if s.start < half else replace(s, start=half + 0.8 * (s.start - half),
+                                         end=half + 0.8 * (s.end - half))
+        for s in long.phones])
+    rate = metrics.recording_rate(long, hprc_session.preset)
+    pieces = problem.windows(long, rate)
     assert len(pieces) == 2
+    own = [metrics.recording_rate(replace(p, rate_override=None), hprc_session.preset)
+           for p in pieces]
+    assert abs(own[0] - own[1]) > 0.1 * rate  # so the whole recording's rate must be kept
+    assert all(metrics.recording_rate(p, hprc_session.preset) == rate for p in pieces)
     assert sum(p.n_frames for p in pieces) == long.n_frames  # every frame once
     np.testing.assert_array_equal(np.concatenate([p.channels["LO"] for p in pieces]),
                                   long.channels["LO"])

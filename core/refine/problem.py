@@ -170,7 +170,7 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     half = _pad([[p.half for p in ps] for ps in params], P, 1.0)
     islog = _pad([[p.log_scale for p in ps] for ps in params], P, 0.0).astype(bool)
 
-    pieces = [w for r in recs for w in windows(r)]
+    pieces = [w for r in recs for w in windows(r, metrics.recording_rate(r, preset))]
     piece_phons = [preset.label_map.map_all([s.label for s in r.phones]) for r in pieces]
     shared, steps = _segments(pieces, piece_phons, {p: i for i, p in enumerate(inventory)},
                               preset, options)
@@ -201,12 +201,14 @@ WINDOW = 300
 CONTEXT = 12
 
 
-def windows(recording: Recording) -> list[Recording]:
+def windows(recording: Recording, speech_rate: float | None = None) -> list[Recording]:
     """A long recording as windows of :data:`WINDOW` segments for the fit, so that its
     memory is bounded by a window and not by the recording: each window has the frames of
     its own segments (every frame in exactly one window) and :data:`CONTEXT` segments of
-    context on each side; all keep the recording's rest. Shorter recordings: themselves.
-    The speaker offset of a windowed recording is fitted per window."""
+    context on each side; all keep the recording's rest and its speech rate
+    (``speech_rate``, as the model takes it for the whole recording: a window's own labels
+    would give another). Shorter recordings: themselves. The speaker offset of a windowed
+    recording is fitted per window."""
     phones = recording.phones
     if len(phones) <= WINDOW:
         return [recording]
@@ -224,7 +226,8 @@ def windows(recording: Recording) -> list[Recording]:
             recording, t0=float(times[i0]), channels={c: v[i0:i1] for c, v in
                                                       recording.channels.items()},
             sensors={}, audio=None, phones=phones[max(0, a - CONTEXT): b + CONTEXT],
-            words=[], rest_override=dict(recording.rest)))
+            words=[], rest_override=dict(recording.rest),
+            rate_override=recording.rate_override if speech_rate is None else speech_rate))
     return out
 
 
