@@ -237,17 +237,46 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.selectRequested.connect(lambda ph, ch: self.doc.select(ph, ch))
         doc.changed.connect(self.on_changed)
         doc.selectionChanged.connect(self.on_selection)
-        doc.recordingsChanged.connect(self.rebuild)
+        doc.recordingsChanged.connect(self._on_recordings)
+        doc.aboutToReset.connect(lambda: setattr(self, "_built_from", None))
         doc.proposalChanged.connect(self.on_proposal)
         doc.lockChanged.connect(self.on_lock)
         self.acoustic: AcousticPanes | None = None
         self.cursor: CursorLine | None = None
         self.show_acoustic = True
         self.setToolTip("")
+        #: what the plots were built from (see :meth:`_structure`)
+        self._built_from: list[object] | None = None
         self.rebuild()
+
+    def _structure(self) -> list[object]:
+        """What the stack is built from: the recordings shown, in order (their signals,
+        labels and audio, the objects themselves), how they are aligned, the channels. A
+        role, a fit span or a speech rate changes none of it."""
+        doc = self.doc
+        out: list[object] = [doc.align_phone, tuple(doc.channels())]
+        for i in doc.shown_recordings():
+            r = doc.recordings[i]
+            out += [r.path, r.t0, r.rate, r.phones, r.words, r.audio, *r.channels,
+                    *r.channels.values()]
+        return out
+
+    def _on_recordings(self) -> None:
+        """Rebuild the plots when what they are built from changed; else (a role, a fit
+        span, a speech rate) the curves are redrawn by the document's ``changed``, in a
+        fraction of the time (a rebuild takes about 0.2 s)."""
+        def same(a: object, b: object) -> bool:  # arrays by identity, the rest by value
+            return a is b or not isinstance(a, np.ndarray | type(None)) and \
+                not isinstance(b, np.ndarray | type(None)) and bool(a == b)
+
+        now, was = self._structure(), self._built_from
+        if was is None or len(was) != len(now) or not all(
+                same(a, b) for a, b in zip(was, now, strict=True)):
+            self.rebuild()
 
     def rebuild(self) -> None:
         """Recreate the plots for the document's channels (new recording or session)."""
+        self._built_from = self._structure()
         if self.cursor is not None:
             self.cursor.remove()
             self.cursor = None

@@ -263,3 +263,30 @@ def test_speech_rate_typed_in_the_recordings_panel_is_undoable(qtbot):
     assert doc.session.recordings[0].rate_override is None
     doc.undo_stack.undo()
     assert doc.session.recordings[0].rate_override == 17.5
+
+
+def test_a_role_or_a_rate_redraws_the_curves_and_keeps_the_plots_and_the_zoom(qtbot):
+    win = make_window(qtbot)
+    doc, panel, plots = win.doc, win.recordings, win.plots
+    doc.preset.rate_ref = metrics.recording_rate(doc.recording, doc.preset)
+    doc.preset.set("AH", "LO", "T_rate", 2.0)  # the /ʌ/ targets follow the rate
+    vb = plots.plots["LO"].plot.getViewBox()
+    vb.zoom_time(0.5, 1.5)
+    built = dict(plots.plots)
+    panel.role.setFocus()
+    qtbot.keyClick(panel.role, QtCore.Qt.Key.Key_Down)  # fit -> validate
+    assert doc.session.recordings[0].role == VALIDATE
+    panel.rate.setFocus()
+    qtbot.keyClicks(panel.rate, "17.5")
+    qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Return)
+    assert metrics.recording_rate(doc.recording, doc.preset) == 17.5
+    # the same plots, the same zoom; the model curve is the one at the new rate
+    assert plots.plots == built
+    assert vb.viewRange()[0] == pytest.approx([0.5, 1.5])
+    cp = plots.plots["LO"]
+    want = metrics.predicted_channel(doc.preset, doc.recording, "LO")
+    np.testing.assert_allclose(cp.model.yData, want)
+    doc.undo_stack.undo()  # back to the labels' rate: the curve follows
+    np.testing.assert_allclose(cp.model.yData,
+                               metrics.predicted_channel(doc.preset, doc.recording, "LO"))
+    assert np.nanmax(np.abs(cp.model.yData - want)) > 0.5
