@@ -129,9 +129,10 @@ class ChannelPlot(QtCore.QObject):
             self.redraw_proposal()
 
     def _show_runs(self, x0: float, x1: float) -> None:
-        for runs in self.runs.values():
-            runs.show(x0, x1)
         self._show_dominance(x0, x1)
+        for runs in self.runs.values():
+            if runs.item.isVisible():  # a hidden curve is given its runs when it is shown
+                runs.show(x0, x1)
 
     def _show_dominance(self, x0: float, x1: float) -> None:
         """Every phoneme's dominance curves, while their targets are far enough apart to be
@@ -144,7 +145,10 @@ class ChannelPlot(QtCore.QObject):
             t = np.asarray(c.t_i, dtype=float)
             n = int(np.count_nonzero((t >= x0) & (t <= x1)))
             dense = n * MIN_TARGET_SPACING_PX > self.plot.getViewBox().width()
-        self.dominance.setVisible(self.show_dominance and not dense)
+        shown = self.show_dominance and not dense
+        if shown and not self.dominance.isVisible():
+            self.runs["dominance"].show(x0, x1)
+        self.dominance.setVisible(shown)
 
     def _draw_structure(self, rec: Recording, c: ChannelCurves) -> None:
         self.bands.set_segments(*segment_arrays(rec), self._selected_mask(c))

@@ -338,8 +338,10 @@ def test_a_long_recording_fills_the_view_and_its_curves_draw_what_the_view_needs
     assert cp.selected_dom.isVisible()
     stack.set_visibility(dominance=True)  # a toggle of the view keeps the rule
     assert not cp.dominance.isVisible()
-    vb.setXRange(10.0, 13.0, padding=0)
+    vb.setXRange(20.0, 23.0, padding=0)  # shown again, with the runs of its new view
     assert cp.dominance.isVisible()
+    x = cp.dominance.xData
+    assert np.nanmin(x) <= 20.0 and np.nanmax(x) >= 23.0
 
 
 def test_a_drag_off_the_crosses_pans_and_a_hover_on_one_explains_it(qtbot):
