@@ -126,26 +126,42 @@ class PartsTable(QtWidgets.QTableWidget):
         self._timer.timeout.connect(self._update)
         doc.changed.connect(self._on_changed)
         doc.recordingsChanged.connect(self._on_recordings)
-        self._parts_key: tuple[object, ...] = ()
+        self._parts_key: tuple[object, ...] = ()  # the recordings the rows are for
+        self._split_key: tuple[object, ...] | None = None  # those _fit and _val are of
+        self._resplit = False  # the parts must be split again before the next update
         self.refresh()
 
     def _on_recordings(self) -> None:
-        """Recompute only when the recordings or their roles changed (not the selection)."""
+        """Split and recompute only when the recordings or their roles changed (not the
+        selection); after a short delay, as for a change of values, so that a change of
+        both (a new speech rate) computes once."""
         if self._key() != self._parts_key:
-            self.refresh()
+            self._parts_key = self._key()
+            self._resplit = True
+            self._timer.start()
 
     def _key(self) -> tuple[object, ...]:
-        return tuple((id(rec), ref.role, ref.fit_span) for ref, rec in self.doc.pairs)
+        """The recordings (by identity: they are held by the key, so that no new one takes
+        the id of one gone), their roles and fit spans."""
+        return tuple((id(rec), rec, ref.role, ref.fit_span) for ref, rec in self.doc.pairs)
 
     def _on_changed(self, _phoneme: str, channel: str) -> None:
         self._stale |= set(self.doc.channels()) if channel == ALL else {channel}
         self._timer.start()
 
+    def _parts(self) -> tuple[list[tuple[str, Recording]], list[tuple[str, Recording]]]:
+        """(fit parts, validation parts) of the recordings as they are now."""
+        if self._key() != self._split_key:
+            self._fit, self._val = fit_and_validation(self.doc.pairs)
+            self._split_key = self._key()
+        return self._fit, self._val
+
     def refresh(self) -> None:
         """Split the recordings into their parts again (roles and spans) and recompute."""
         self._parts_key = self._key()
-        self._fit, self._val = fit_and_validation(self.doc.pairs)
-        chans = channels_of([rec for _, rec in self._fit + self._val], list(CHANNELS))
+        self._resplit = False
+        fit, val = self._parts()
+        chans = channels_of([rec for _, rec in fit + val], list(CHANNELS))
         self.setRowCount(len(chans))
         for r, ch in enumerate(chans):
             self.setItem(r, 0, QtWidgets.QTableWidgetItem(ch))
@@ -160,9 +176,13 @@ class PartsTable(QtWidgets.QTableWidget):
     def figures(self, channel: str) -> tuple[ErrorStats | None, ErrorStats | None]:
         """(fit, validation) figures of the current values on ``channel``."""
         preset = self.doc.preset
-        return part_figures(preset, self._fit, channel), part_figures(preset, self._val, channel)
+        fit, val = self._parts()
+        return part_figures(preset, fit, channel), part_figures(preset, val, channel)
 
     def _update(self) -> None:
+        if self._resplit:
+            self.refresh()  # which comes back here
+            return
         for r in range(self.rowCount()):
             ch = self.item(r, 0).text()
             if ch not in self._stale:

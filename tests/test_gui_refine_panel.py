@@ -80,8 +80,8 @@ def test_role_set_through_the_widget_is_undoable_and_saved(qtbot, tmp_path):
     assert val_e.rmse_mm == pytest.approx(expect_val.rmse_mm)
     assert fit_e.n + val_e.n == int(np.isfinite(lo).sum())
     t = win.errors.parts
-    row = [t.item(0, c).text() for c in range(t.columnCount())]
-    assert row[:3] == ["LO", f"{expect_fit.rmse_mm:.2f}", f"{expect_val.rmse_mm:.2f}"]
+    want = ["LO", f"{expect_fit.rmse_mm:.2f}", f"{expect_val.rmse_mm:.2f}"]
+    qtbot.waitUntil(lambda: [t.item(0, c).text() for c in range(3)] == want, timeout=2000)
     path = tmp_path / "s.json"
     doc.session.save(path)
     assert Session.load(path).recordings[0].fit_span == pytest.approx(span)
@@ -290,3 +290,20 @@ def test_a_role_or_a_rate_redraws_the_curves_and_keeps_the_plots_and_the_zoom(qt
     np.testing.assert_allclose(cp.model.yData,
                                metrics.predicted_channel(doc.preset, doc.recording, "LO"))
     assert np.nanmax(np.abs(cp.model.yData - want)) > 0.5
+
+
+def test_a_new_speech_rate_computes_the_fit_and_validation_figures_once(qtbot, monkeypatch):
+    win = make_window(qtbot)
+    doc, panel, parts = win.doc, win.recordings, win.errors.parts
+    calls: list[str] = []
+    figures = parts.figures
+    monkeypatch.setattr(parts, "figures", lambda ch: calls.append(ch) or figures(ch))
+    panel.rate.setFocus()
+    qtbot.keyClicks(panel.rate, "17.5")
+    qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Return)
+    rec = doc.recording
+    want = f"{metrics.recording_errors(doc.preset, rec, ['LO'])['LO'].rmse_mm:.2f}"
+    row = next(r for r in range(parts.rowCount()) if parts.item(r, 0).text() == "LO")
+    qtbot.waitUntil(lambda: parts.item(row, 1).text() == want, timeout=2000)
+    qtbot.wait(400)  # nothing more is coming
+    assert sorted(calls) == sorted(set(calls)) and "LO" in calls  # each channel once
