@@ -48,11 +48,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
 
-    import pyqtgraph as pg
-    from PySide6 import QtCore, QtGui, QtWidgets
+    from PySide6 import QtCore, QtWidgets
 
     from bench._window import offscreen_window
     from core.preset import clamp_magnitude
+    from tests.gui_support import mouse_drag, view_to_widget
 
     warnings: list[str] = []
 
@@ -96,26 +96,13 @@ def main(argv: list[str] | None = None) -> int:
             app.processEvents()
             i += 1
 
-    def send(widget, kind, pos, buttons) -> None:
-        button = (QtCore.Qt.MouseButton.LeftButton
-                  if kind != QtCore.QEvent.Type.MouseMove else QtCore.Qt.MouseButton.NoButton)
-        glob = QtCore.QPointF(widget.mapToGlobal(pos.toPoint()))
-        ev = QtGui.QMouseEvent(kind, pos, glob, button, buttons,
-                               QtCore.Qt.KeyboardModifier.NoModifier)
-        QtWidgets.QApplication.sendEvent(widget, ev)
-
     drag_mode = {"mouse": True, "fallbacks": 0, "by_mouse": 0}
-
-    rate = pg.getConfigOption("mouseRateLimit")
-    gap = 1.0 / rate + 0.002 if rate > 0 else 0.0
 
     def drags(n: int) -> None:
         """``n`` drags of LO targets (30 pixels up, and back down on the next pass)."""
         plots = win.plots
         cp = plots.plots[channel]
         vb = cp.plot.getViewBox()
-        left, none = QtCore.Qt.MouseButton.LeftButton, QtCore.Qt.MouseButton.NoButton
-        ev = QtCore.QEvent.Type
         mode = drag_mode
         (x0, x1), _ = vb.viewRange()
         visible = [k for k in speech if x0 < cp.crosses.pos(k).x() < x1]
@@ -125,27 +112,15 @@ def main(argv: list[str] | None = None) -> int:
             mid, y = pos.x(), pos.y()
             up = (i // len(visible)) % 2 == 0  # up on one pass, back down on the next
 
-            def at(x: float, yy: float) -> QtCore.QPointF:
-                return QtCore.QPointF(plots.mapFromScene(vb.mapViewToScene(
-                    QtCore.QPointF(x, yy))))
-
             item = cp.crosses.item
             # the mouse, on a cross a press takes: centred on the plot (not pushed off it by
             # earlier drags) and with no nearer one over it
             _, (y0, y1) = vb.viewRange()
             mouse = mode["mouse"] and y0 < y < y1 and cp.crosses.item.cross_at(pos) == k
             if mouse:
-                start = at(mid, y)
+                start = view_to_widget(plots, cp.plot, mid, y)
                 end = start + QtCore.QPointF(0.0, -30.0 if up else 30.0)  # > drag distance
-                vp = plots.viewport()
-                send(vp, ev.MouseMove, start, none)
-                send(vp, ev.MouseButtonPress, start, left)
-                for j in range(1, 5):
-                    time.sleep(gap)  # pyqtgraph drops moves closer together than a mouse's
-                    send(vp, ev.MouseMove, start + (end - start) * (j / 4), left)
-                    app.processEvents()
-                send(vp, ev.MouseButtonRelease, end, none)
-                app.processEvents()
+                mouse_drag(plots.viewport(), start, end, steps=4)
                 held = abs(cp.curves.targets[k] - cp.curves.rest) >= clamp_magnitude("T", 1e300)
                 if cp.crosses.pos(k).y() == y and not held:  # the events missed it (covered)
                     mode["mouse"] = False
