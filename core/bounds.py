@@ -71,25 +71,37 @@ class ParamBound:
         lo = finite_number(data.get("lower"), f"{where}.lower")
         hi = finite_number(data.get("upper"), f"{where}.upper")
         name = data.get("param")
-        spec = PARAM_SPECS.get(name) if isinstance(name, str) else None
-        if spec is not None:
-            check_value(spec.name, lo, f"{where}.lower: ")
-            check_value(spec.name, hi, f"{where}.upper: ")
-        if lo > hi:
-            raise ValueError(f"{where}: lower {lo:g} is above upper {hi:g}")
         free = data.get("free", False)
         if not isinstance(free, bool):
             raise ValueError(f"{where}.free must be true or false")
         trust = finite_number(data.get("trust"), f"{where}.trust", allow_none=True)
-        if trust is not None:
-            if spec is not None and spec.log_scale:
-                if not 1.0 <= trust <= _MAX_TRUST_FACTOR:
-                    raise ValueError(f"{where}.trust of {spec.name} is a factor: it must be "
-                                     f"between 1 and {_MAX_TRUST_FACTOR:g}, not {trust:g}")
-            elif not 0.0 < trust <= _MAX_TRUST:
-                raise ValueError(f"{where}.trust must be positive and at most {_MAX_TRUST:g}, "
-                                 f"not {trust:g}")
-        return cls(lo, hi, free, trust)
+        return check_bound(name if isinstance(name, str) else None, cls(lo, hi, free, trust),
+                           where)
+
+
+def check_bound(name: str | None, bound: ParamBound, where: str = "bound") -> ParamBound:
+    """``bound`` if parameter ``name`` may have it, else ValueError saying what is wrong:
+    lower and upper must be values the parameter may take (a log-scale rate's lower bound
+    above 0, ``k_R`` within [0, 1], ...: :func:`core.preset.check_value`), lower not above
+    upper, a trust within its limits (a factor for a log-scale rate). The one check of a
+    bound, wherever it comes from (a session file, the window). ``name`` None or unknown:
+    the checks that need no parameter."""
+    lo, hi, trust = bound.lower, bound.upper, bound.trust
+    spec = PARAM_SPECS.get(name) if name is not None else None
+    if spec is not None:
+        check_value(spec.name, lo, f"{where}.lower: ")
+        check_value(spec.name, hi, f"{where}.upper: ")
+    if lo > hi:
+        raise ValueError(f"{where}: lower {lo:g} is above upper {hi:g}")
+    if trust is not None:
+        if spec is not None and spec.log_scale:
+            if not 1.0 <= trust <= _MAX_TRUST_FACTOR:
+                raise ValueError(f"{where}.trust of {spec.name} is a factor: it must be "
+                                 f"between 1 and {_MAX_TRUST_FACTOR:g}, not {trust:g}")
+        elif not 0.0 < trust <= _MAX_TRUST:
+            raise ValueError(f"{where}.trust must be positive and at most {_MAX_TRUST:g}, "
+                             f"not {trust:g}")
+    return bound
 
 
 def outside_text(name: str, value: float, lower: float, upper: float) -> str:

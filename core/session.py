@@ -29,6 +29,7 @@ from .bounds import (
     WILDCARD,
     BoundKey,
     ParamBound,
+    check_bound,
     default_bound,
     default_trust,
 )
@@ -147,8 +148,7 @@ class Session:
         other phonemes')."""
         if name not in PARAM_SPECS:
             raise KeyError(f"unknown parameter {name!r}")
-        if bound.lower > bound.upper:
-            raise ValueError(f"lower {bound.lower} is above upper {bound.upper}")
+        check_bound(name, bound, f"the bound of {name} of {phoneme} on {channel}")
         key = (phoneme, channel, name)
         self.bounds.pop(key, None)
         named = WILDCARD not in (phoneme, channel)

@@ -137,6 +137,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.recordingsChanged.connect(self.action_set.refresh)
         doc.recordingsChanged.connect(self._show_warnings)
         doc.aboutToReset.connect(self.clock.stop)
+        self.panel.refused.connect(lambda why: self.status.showMessage(f"not set: {why}", 8000))
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
         doc.undo_stack.indexChanged.connect(self._update_title)

@@ -13,7 +13,7 @@ import math
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from core.bounds import outside_text
+from core.bounds import check_bound, outside_text
 from core.params import PARAM_SPECS, VARIANTS, half_dominance_time
 from core.preset import check_value
 
@@ -246,6 +246,9 @@ class ParamRow(QtCore.QObject):
 class ParamPanel(QtWidgets.QWidget):
     """Parameters of the selected phoneme on the selected channel."""
 
+    #: a value or a bound typed was refused (why, in words)
+    refused = QtCore.Signal(str)
+
     def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.doc = doc
@@ -372,6 +375,7 @@ class ParamPanel(QtWidgets.QWidget):
             self._show(name, force=True)
             QtWidgets.QToolTip.showText(self.rows[name].spin.mapToGlobal(QtCore.QPoint()),
                                         str(exc), self.rows[name].spin)
+            self.refused.emit(str(exc))
             return
         doc.undo_stack.push(SetParam(doc, doc.phoneme, doc.channel, name, old, value, stroke))
 
@@ -380,6 +384,16 @@ class ParamPanel(QtWidgets.QWidget):
         old = doc.bound(doc.phoneme, doc.channel, name)
         new = dataclasses.replace(old, **change)
         if new == old or doc.locked:
+            return
+        try:  # the session's own check, before an undo step is made of it
+            check_bound(name, new, f"{name} of {doc.phoneme} on {doc.channel}")
+        except ValueError as exc:
+            self._show_bound(name)  # the boxes show the bound as it is
+            row = self.rows[name]
+            box = row.lower if "lower" in change else row.upper if "upper" in change \
+                else row.free
+            QtWidgets.QToolTip.showText(box.mapToGlobal(QtCore.QPoint()), str(exc), box)
+            self.refused.emit(str(exc))
             return
         what = ", ".join(f"{k} = {v}" for k, v in change.items())
         doc.undo_stack.push(SetBound(doc, doc.phoneme, doc.channel, name, old, new,

@@ -18,6 +18,7 @@ pytest.importorskip("pytestqt")
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
 from core import metrics  # noqa: E402
+from core.session import Session  # noqa: E402
 from tests.gui_support import (  # noqa: E402
     demo_preset,
     hprc_recording,
@@ -665,3 +666,37 @@ def test_screenshot_command(tmp_path):
     out = tmp_path / "shot.png"
     assert app.main(argparse.Namespace(paths=[], screenshot=str(out))) == 0
     assert out.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(("phoneme", "name", "box", "typed", "words"), [
+    ("B", "T", "lower", "50", "is above upper"),  # the crash: above the upper bound
+    ("AH", "k_R", "upper", "5", "k_R = 5.0 is out of range"),  # k_R lies in [0, 1]
+    ("AH", "q_bw", "lower", "0", "q_bw = 0.0 is out of range"),  # a rate above 0
+])
+def test_a_bound_the_session_would_refuse_is_refused_where_it_is_typed(
+        qtbot, tmp_path, phoneme, name, box, typed, words):
+    win = make_window(qtbot)
+    doc = win.doc
+    doc.select(phoneme, "LO")
+    row = win.panel.rows[name]
+    if not row.free.isChecked():
+        row.free.click()
+    if name == "T":  # a value above the upper bound first, as the user did
+        row.spin.setFocus()
+        row.spin.selectAll()
+        qtbot.keyClicks(row.spin, "30")
+        qtbot.keyClick(row.spin, QtCore.Qt.Key.Key_Return)
+    before, steps = doc.bound(phoneme, "LO", name), doc.undo_stack.count()
+    spin = getattr(row, box)
+    spin.setFocus()
+    spin.selectAll()
+    qtbot.keyClicks(spin, typed)
+    qtbot.keyClick(spin, QtCore.Qt.Key.Key_Return)
+    # nothing changed, no undo step, the box shows the bound as it is, the status line why
+    assert doc.bound(phoneme, "LO", name) == before and doc.undo_stack.count() == steps
+    assert spin.value() == pytest.approx(getattr(before, box) * row.scale)
+    assert words in win.status.currentMessage()
+    # and what is saved opens again
+    path = tmp_path / "s.json"
+    doc.session.save(path)
+    Session.load(path)
