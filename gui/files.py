@@ -17,6 +17,7 @@ from PySide6 import QtCore, QtWidgets
 from core.errors import UserError
 from core.jsonio import write_json_atomic
 from core.preset import Preset
+from core.session import export_preset as session_preset
 
 from .commands import AddRecording, ReplacePreset
 from .document import Document
@@ -255,8 +256,13 @@ class Files(QtCore.QObject):
             self.export_preset(path)
 
     def export_preset(self, path: str | Path) -> bool:
+        """The session's current values as a preset file, with the provenance that
+        ``coartic export`` writes (:func:`core.session.export_preset`)."""
         try:
-            self.doc.preset.save(path)
+            session_preset(self.doc.session).save(path)
+        except UserError as exc:
+            self.messages.error("Cannot export the preset", str(exc))
+            return False
         except (OSError, ValueError) as exc:
             self.messages.error("Cannot export the preset", f"{path}: {exc}")
             return False
@@ -278,6 +284,9 @@ class Files(QtCore.QObject):
         path = Path(path)
         try:
             export_figure(self.doc, path, list(self.plots.plots), self.plots.visible_span())
+        except UserError as exc:
+            self.messages.error("Cannot export the plot", str(exc))
+            return False
         except (OSError, ValueError) as exc:
             self.messages.error("Cannot export the plot", f"{path}: {exc}")
             return False

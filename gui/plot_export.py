@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.files import atomic_write
 from core.params import CHANNELS
 
 from .curves import channel_curves, segments_of
@@ -97,4 +98,5 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
                frameon=False, bbox_to_anchor=(0.5, 0.0))
     fig.suptitle(rec.path.name, fontsize=9)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
-    fig.savefig(path, format=fmt, dpi=200)
+    with atomic_write(path, "wb") as fh:  # the folder's checks, and no half-written file
+        fig.savefig(fh, format=fmt, dpi=200)

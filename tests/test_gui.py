@@ -539,6 +539,16 @@ def test_import_export_preset_and_export_plot(qtbot, tmp_path):
     assert win.files.export_plot(tmp_path / "plot.png") and (tmp_path / "plot.png").stat().st_size
     assert win.files.export_plot(tmp_path / "plot.svg")
     assert "<svg" in (tmp_path / "plot.svg").read_text()[:2000]
+    # the preset carries what `coartic export` writes of where it came from
+    prov = json.loads(out.read_text())["provenance"]
+    assert {"exported", "exported_from", "refinements_accepted"} <= set(prov)
+    # into a folder that does not exist: a message naming it, nothing written, no crash
+    for export, name in ((win.files.export_preset, "p.json"), (win.files.export_plot, "f.svg")):
+        missing = tmp_path / "no_such_folder" / name
+        assert not export(missing)
+        text = win.files.messages.last.informativeText()
+        assert "no_such_folder" in text and "does not exist" in text and "Errno" not in text
+        assert not missing.parent.exists()
 
 
 def test_overlay_of_two_real_recordings_aligned_at_a_shared_phone(qtbot):
