@@ -224,8 +224,10 @@ class RecordingsPanel(QtWidgets.QWidget):
         text = self.rate.text().strip()
         try:
             rate = None if not text else check_speech_rate(float(text))
-        except ValueError:
-            self._show_rate()  # not a usable rate: back to what the session holds
+        except ValueError as exc:
+            self._show_rate()  # not a usable rate: back to what the session holds, and why
+            QtWidgets.QToolTip.showText(self.rate.mapToGlobal(QtCore.QPoint()),
+                                        f"not set: {exc}", self.rate)
             return
         if rate != ref.rate_override:
             shown = "from the labels" if rate is None else f"{rate:g} phones/s"
@@ -235,7 +237,8 @@ class RecordingsPanel(QtWidgets.QWidget):
 
 class RateValidator(QtGui.QDoubleValidator):
     """Speech rates 0-1000 phones/s with "." as the decimal point whatever the desktop's
-    language; an empty field is accepted too (it means: the rate of the labels)."""
+    language, a "," typed becoming one (never a thousands separator: "12,5" is 12.5 phones/s,
+    not 125); an empty field is accepted too (it means: the rate of the labels)."""
 
     def __init__(self, parent: QtCore.QObject | None = None) -> None:
         super().__init__(0.0, MAX_SPEECH_RATE, 3, parent)
@@ -243,9 +246,13 @@ class RateValidator(QtGui.QDoubleValidator):
         self.setLocale(QtCore.QLocale.c())
 
     def validate(self, text: str, pos: int) -> object:
+        text = text.replace(",", ".")
         if not text.strip():
             return QtGui.QValidator.State.Acceptable, text, pos
         return super().validate(text, pos)
+
+    def fixup(self, text: str) -> str:  # Qt's drops "," as a group separator
+        return text.replace(",", ".")
 
 
 def fit_span(rec: Recording, percent: int) -> tuple[float, float] | None:

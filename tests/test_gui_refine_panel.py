@@ -307,3 +307,18 @@ def test_a_new_speech_rate_computes_the_fit_and_validation_figures_once(qtbot, m
     qtbot.waitUntil(lambda: parts.item(row, 1).text() == want, timeout=2000)
     qtbot.wait(400)  # nothing more is coming
     assert sorted(calls) == sorted(set(calls)) and "LO" in calls  # each channel once
+
+
+def test_a_rate_typed_with_a_decimal_comma_is_that_rate(qtbot):
+    win = make_window(qtbot)
+    doc, panel = win.doc, win.recordings
+    panel.rate.setFocus()
+    qtbot.keyClicks(panel.rate, "12,5")
+    assert panel.rate.text() == "12.5"  # the comma becomes the point as it is typed
+    qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Return)
+    assert doc.session.recordings[0].rate_override == 12.5
+    # 0 is no rate: refused, the field shows the rate as it is
+    panel.rate.selectAll()
+    qtbot.keyClicks(panel.rate, "0")
+    qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Return)
+    assert doc.session.recordings[0].rate_override == 12.5 and panel.rate.text() == "12.5"
