@@ -330,11 +330,34 @@ class PlotStack(pg.GraphicsLayoutWidget):
             self.acoustic.recompute()
         if shown:
             self.cursor = CursorLine(self.doc, shown)
+        self._limit_time(shown)
         self._title_plot = shown[0] if shown and rec is not None else None
         self._show_title()
         # emptied, the layout shrank to its minimum; only a resize of the view would give it
         # the view's size again
         self.ci.setGeometry(self.range)
+
+    #: how far past the recordings shown a zoom or a pan may go (of their span)
+    TIME_MARGIN = 0.05
+    #: the narrowest view (s): a few audio periods
+    MIN_SPAN_S = 0.002
+
+    def _limit_time(self, shown: list[pg.PlotItem]) -> None:
+        """Zooms and pans stay on the recordings shown (the current one and the overlays,
+        as aligned), with a small margin: zoomed out without end, the crosses of a short
+        recording pile into one tangle in a sea of nothing."""
+        rec = self.doc.recording
+        if rec is None or not shown:
+            return
+        lo, hi = float(rec.t0), float(rec.end)
+        for cp in self.plots.values():
+            for d, _ in cp.overlay_items:
+                if d.xData is not None and len(d.xData):
+                    lo, hi = min(lo, float(d.xData[0])), max(hi, float(d.xData[-1]))
+        pad = self.TIME_MARGIN * max(hi - lo, self.MIN_SPAN_S)
+        for p in shown:
+            p.getViewBox().setLimits(xMin=lo - pad, xMax=hi + pad, minXRange=self.MIN_SPAN_S,
+                                     maxXRange=hi - lo + 2 * pad)
 
     def resizeEvent(self, ev: QtGui.QResizeEvent) -> None:  # noqa: N802 (Qt API)
         super().resizeEvent(ev)

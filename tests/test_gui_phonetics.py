@@ -365,9 +365,12 @@ def test_a_drag_off_the_crosses_pans_and_a_hover_on_one_explains_it(qtbot):
     k = cp.curves.phonemes.index("ER")
     assert item.cross_at(cp.crosses.pos(k)) == k
     assert item.cross_at(cp.crosses.pos(k) + QtCore.QPointF(4 * px, -4 * py)) == k
-    from tests.gui_support import send_mouse
+    import time
+
+    from tests.gui_support import mouse_move_gap_s, send_mouse
 
     at = view_to_widget(win.plots, cp.plot, cp.crosses.pos(k).x(), cp.crosses.pos(k).y())
+    time.sleep(mouse_move_gap_s())  # pyqtgraph drops a move this close to the last one
     send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove, at,
                QtCore.Qt.MouseButton.NoButton)
     QtWidgets.QApplication.processEvents()
@@ -717,3 +720,31 @@ def test_the_crosses_follow_a_zoom_before_the_plot_is_repainted(qtbot):
     assert xs.min() >= 1.0 - item.REACH * px and xs.max() <= 1.6 + item.REACH * px
     k = int(shown[0])  # and the mouse finds a cross where it now is
     assert item.cross_at(item.pos_of(k)) == k
+
+
+def test_zooming_out_and_panning_stay_on_the_recording(qtbot):
+    win = make_window(qtbot)
+    rec = win.doc.recording
+    vb = win.plots.plots["LO"].plot.getViewBox()
+    pos = win.plots.mapFromScene(vb.sceneBoundingRect().center())
+
+    def wheel(steps: int) -> None:
+        for _ in range(abs(steps)):
+            ev = QtGui.QWheelEvent(QtCore.QPointF(pos), QtCore.QPointF(win.plots.mapToGlobal(pos)),
+                                   QtCore.QPoint(), QtCore.QPoint(0, -120 if steps < 0 else 120),
+                                   QtCore.Qt.MouseButton.NoButton,
+                                   QtCore.Qt.KeyboardModifier.NoModifier,
+                                   QtCore.Qt.ScrollPhase.NoScrollPhase, False)
+            QtWidgets.QApplication.sendEvent(win.plots.viewport(), ev)
+
+    wheel(-30)  # thirty steps out
+    (a0, a1), _ = vb.viewRange()
+    margin = win.plots.TIME_MARGIN * rec.duration
+    assert a0 >= rec.t0 - margin - 1e-9 and a1 <= rec.end + margin + 1e-9
+    assert a1 - a0 > 0.9 * rec.duration  # all of it in view
+    wheel(60)  # and in, as far as it goes: a few milliseconds, not nothing
+    (a0, a1), _ = vb.viewRange()
+    assert a1 - a0 == pytest.approx(win.plots.MIN_SPAN_S, rel=0.05)
+    # the other plots and the panes keep to the same limits
+    for p in win.plots.acoustic.plots:
+        assert p.getViewBox().viewRange()[0] == pytest.approx([a0, a1])
