@@ -101,10 +101,16 @@ class TierItem(pg.GraphicsObject):
                 starts, ends, vr.left(), vr.right())
             xs = tr.m11() * starts[i0:i1] + tr.m31()
             xe = tr.m11() * ends[i0:i1] + tr.m31()
-            # the boundaries as one path of separate lines (one call, not one per line)
-            bx = np.concatenate([xs, xe[-1:]])
+            # the boundaries, both ends of every interval (words may have gaps between
+            # them), as one path of separate lines (one call, not one per line)
+            bx = np.unique(np.concatenate([xs, xe]))
             p.setPen(edge)
             p.drawPath(line_pairs(bx, y0, bx, y1))
+            # a label is centred in the part of its interval in view (zoomed into one
+            # segment, its label stays on screen), if it fits there
+            if vr is not None:
+                lo, hi = sorted(tr.m11() * x + tr.m31() for x in (vr.left(), vr.right()))
+                xs, xe = np.clip(xs, lo, hi), np.clip(xe, lo, hi)
             fits = np.nonzero(widths[i0:i1] + 4 <= np.abs(xe - xs))[0]
             ym = 0.5 * (y0 + y1) - 0.65 * self._fm.ascent()  # the static text's top
             colour = None

@@ -748,3 +748,49 @@ def test_zooming_out_and_panning_stay_on_the_recording(qtbot):
     # the other plots and the panes keep to the same limits
     for p in win.plots.acoustic.plots:
         assert p.getViewBox().viewRange()[0] == pytest.approx([a0, a1])
+
+
+def _column_darkness(plots, plot, x: float, y0: float, y1: float) -> int:
+    """The darkest pixel (0 black .. 255 white) of the screen columns at time ``x`` of
+    ``plot`` (within a pixel: the view maps to whole pixels) between the values y0 and
+    y1."""
+    image = plots.grab().toImage()
+    ratio = image.devicePixelRatio()
+    a, b = (view_to_widget(plots, plot, x, y) for y in (y0, y1))
+    col = int(round(a.x() * ratio))
+    rows = range(int(min(a.y(), b.y()) * ratio) + 2, int(max(a.y(), b.y()) * ratio) - 2)
+    return min(QtGui.QColor(image.pixel(c, r)).value() for r in rows
+               for c in range(col - 1, col + 2))
+
+
+def test_the_tiers_draw_both_ends_of_a_word_and_a_label_zoomed_into_its_segment(qtbot):
+    from core.loaders import load_recording
+    from tests.paths import DATA
+
+    ag = load_recording(DATA / "ag501" / "0021.pos")  # two words, apart
+    win = make_window(qtbot, recordings=[ag])
+    settle()
+    panes = win.plots.acoustic
+    word = ag.words[0]
+    # the end of the first word is a boundary (it is no other word's start); between the
+    # words, none
+    assert _column_darkness(win.plots, panes.tier_plot, word.start, 1.1, 1.9) < 100
+    assert _column_darkness(win.plots, panes.tier_plot, word.end, 1.1, 1.9) < 100
+    assert _column_darkness(win.plots, panes.tier_plot, 0.5 * (word.end + ag.words[1].start),
+                            1.1, 1.9) > 200
+    # zoomed to 7 ms inside a phone of the HPRC sentence: its label, mid-view
+    win = make_window(qtbot)
+    settle()
+    panes = win.plots.acoustic
+    seg = next(s for s in win.doc.recording.phones if s.label == "AA1")
+    mid = seg.start + 0.0085  # near its start: the segment's centre is far out of view
+    assert seg.end - seg.start > 0.05
+    win.plots.plots["LO"].plot.getViewBox().setXRange(mid - 0.0035, mid + 0.0035, padding=0)
+    settle()
+    image = win.plots.grab().toImage()
+    ratio = image.devicePixelRatio()
+    centre = view_to_widget(win.plots, panes.tier_plot, mid, 0.5)
+    dark = [QtGui.QColor(image.pixel(int((centre.x() + dx) * ratio),
+                                     int((centre.y() + dy) * ratio))).value()
+            for dx in range(-12, 13) for dy in range(-5, 6)]
+    assert min(dark) < 100  # the text "AA1" is there
