@@ -74,6 +74,8 @@ class AcousticPanes(QtCore.QObject):
         self.tier_plot.addItem(self.tiers)
         self.message = pg.TextItem("", color=(110, 110, 110), anchor=(0.5, 0.5))
         self.spec_plot.addItem(self.message, ignoreBounds=True)
+        self.note: pg.TextItem | None = None  # "no audio" in the waveform's pane
+        self.top_freq = acoustics.MAX_FREQ
         self._timer = QtCore.QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(RECOMPUTE_MS)
@@ -105,17 +107,24 @@ class AcousticPanes(QtCore.QObject):
             self.wave_plot.setYRange(-peak, peak, padding=0.05)
             self.wave_plot.getAxis("left").setTicks([[(0.0, "0")]])
             self.message.setText("")
-        else:
+        self.top_freq = top  # Hz: the spectrogram pane's top
+        if not self.has_audio():
             self.wave_plot.setYRange(-1, 1)
+            self.wave_plot.getAxis("left").setTicks([[(0.0, "0")]])
             self.message.setText("this recording has no audio")
-            self.message.setPos(0.5 * (rec.t0 + rec.end), top / 2)
-            note = pg.TextItem("no audio", color=(110, 110, 110), anchor=(0.5, 0.5))
-            note.setPos(0.5 * (rec.t0 + rec.end), 0.0)
-            self.wave_plot.addItem(note, ignoreBounds=True)
+            self.note = pg.TextItem("no audio", color=(110, 110, 110), anchor=(0.5, 0.5))
+            self.wave_plot.addItem(self.note, ignoreBounds=True)
+            self._place_notes(0.5 * (rec.t0 + rec.end))
         self.spec_plot.setYRange(0, top, padding=0)
         self.spec_plot.setLimits(yMin=0, yMax=top)
         self.wave_plot.setMouseEnabled(x=True, y=False)
         self.spec_plot.setMouseEnabled(x=True, y=False)
+
+    def _place_notes(self, t: float) -> None:
+        """The "no audio" notes at time ``t`` (the middle of the view)."""
+        self.message.setPos(t, self.top_freq / 2)
+        if self.note is not None:
+            self.note.setPos(t, 0.0)
 
     def link(self, master: pg.PlotItem) -> None:
         for p in self.plots:
@@ -135,9 +144,10 @@ class AcousticPanes(QtCore.QObject):
     def recompute(self) -> None:
         """The waveform and the spectrogram of the visible span at the pane's width."""
         rec = self.recording
-        if not self.has_audio():
-            return
         (x0, x1), _ = self.spec_plot.getViewBox().viewRange()
+        if not self.has_audio():
+            self._place_notes(0.5 * (x0 + x1))  # the words saying so stay in view
+            return
         cols = self.columns()
         ts, vs = acoustics.waveform(rec.audio, float(rec.audio_rate), x0, x1, cols,
                                     t0=rec.t0)

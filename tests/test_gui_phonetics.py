@@ -58,8 +58,15 @@ def test_recording_without_audio_says_so_in_the_panes(qtbot):
     ag = load_recording(DATA / "ag501" / "0021.pos")
     assert ag.audio is None
     win = make_window(qtbot, recordings=[ag])
-    assert not win.plots.acoustic.has_audio()
-    assert "no audio" in win.plots.acoustic.message.textItem.toPlainText()
+    panes = win.plots.acoustic
+    assert not panes.has_audio()
+    assert "no audio" in panes.message.textItem.toPlainText()
+    # zoomed away from the middle of the recording, the notes stay in view
+    win.plots.plots["LO"].plot.getViewBox().setXRange(1.0, 2.0, padding=0)
+    panes.recompute()
+    for note, plot in ((panes.message, panes.spec_plot), (panes.note, panes.wave_plot)):
+        (x0, x1), (y0, y1) = plot.getViewBox().viewRange()
+        assert x0 < note.pos().x() < x1 and y0 <= note.pos().y() <= y1
 
 
 def test_cursor_readout_is_the_recorded_and_model_value_at_the_cursor(qtbot):
