@@ -128,6 +128,7 @@ class CursorReadout(QtWidgets.QLabel):
         self.setObjectName("cursor_readout")
         self.setStyleSheet("background: white; padding: 2px 8px; font-size: 9pt")
         self.setToolTip("at the time cursor: recorded / model value per channel (mm)")
+        self.setWordWrap(True)  # a narrow window breaks it between channels
         self.values: dict[str, tuple[float | None, float | None]] = {}
         doc.cursorMoved.connect(lambda _t: self.refresh())
         doc.changed.connect(lambda *_: self.refresh())

@@ -169,9 +169,11 @@ class PartsTable(QtWidgets.QTableWidget):
                 self.setItem(r, c, QtWidgets.QTableWidgetItem(""))
         self._stale = set(chans)
         self._update()
-        self.setFixedHeight(self.horizontalHeader().sizeHint().height()
-                            + self.verticalHeader().defaultSectionSize() * max(len(chans), 1)
-                            + 2 * self.frameWidth() + 2)
+        # all the rows when there is room, two (and a scroll bar) when the window is low
+        rows = self.verticalHeader().defaultSectionSize()
+        frame = self.horizontalHeader().sizeHint().height() + 2 * self.frameWidth() + 2
+        self.setMaximumHeight(frame + rows * max(len(chans), 1))
+        self.setMinimumHeight(frame + rows * min(max(len(chans), 1), 2))
 
     def figures(self, channel: str) -> tuple[ErrorStats | None, ErrorStats | None]:
         """(fit, validation) figures of the current values on ``channel``."""
@@ -204,7 +206,7 @@ class ErrorPanel(QtWidgets.QWidget):
         self.parts = PartsTable(doc)
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
-        self.setMinimumWidth(330)
+        self.setMinimumWidth(300)
         lay.addWidget(self.table, 1)
         lay.addWidget(QtWidgets.QLabel("Fit and validation parts (pooled):"))
         lay.addWidget(self.parts, 1)

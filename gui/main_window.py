@@ -95,6 +95,7 @@ class MainWindow(QtWidgets.QMainWindow):
         # the Error dock shows every channel of both tables; the saved layout wins over this
         self.resizeDocks([docks[0], docks[1], docks[4]], [330, 360, 260],
                          QtCore.Qt.Orientation.Vertical)
+        self._side_docks = [docks[0], docks[2]]
         self._restore_geometry()
 
     # ================================================================ construction
@@ -119,7 +120,9 @@ class MainWindow(QtWidgets.QMainWindow):
         scroll = QtWidgets.QScrollArea()
         scroll.setWidget(widget)
         scroll.setWidgetResizable(True)
-        scroll.setMinimumWidth(560)
+        # as wide as the widget needs (no sideways scrolling), and no wider
+        bar = scroll.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
+        scroll.setMinimumWidth(widget.minimumSizeHint().width() + bar + 2 * scroll.frameWidth())
         return scroll
 
     def _dock(self, title: str, widget: QtWidgets.QWidget,
@@ -155,8 +158,14 @@ class MainWindow(QtWidgets.QMainWindow):
         if geo is not None:
             self.restoreGeometry(geo)
         state = s.value("window_state")
-        if state is not None:
-            self.restoreState(state)
+        self._laid_out = state is not None and self.restoreState(state)
+
+    def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802 (Qt API)
+        super().showEvent(ev)
+        if not self._laid_out:  # no layout of the user's: the width goes to the plots
+            self._laid_out = True
+            QtCore.QTimer.singleShot(0, lambda: self.resizeDocks(
+                self._side_docks, [300, 500], QtCore.Qt.Orientation.Horizontal))
 
     # ================================================================ reactions
     def _show_selection(self, phoneme: str, channel: str) -> None:

@@ -118,7 +118,7 @@ class MouthPreview(QtWidgets.QWidget):
         lay.setContentsMargins(4, 4, 4, 4)
         self.view = pg.GraphicsLayoutWidget()
         self.view.setBackground("w")
-        self.view.setMinimumSize(250, 300)
+        self.view.setMinimumSize(200, 150)
         self.view.setToolTip("the mouth at the time cursor: the model (left) and the "
                              "recording (right), each from the front and from the side; "
                              "displacements from rest applied to a neutral mouth")

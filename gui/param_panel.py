@@ -124,7 +124,7 @@ class ParamRow(QtCore.QObject):
         self.slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
         self.slider.setRange(0, SLIDER_STEPS)
         self.slider.setPageStep(50)
-        self.slider.setMinimumWidth(110)
+        self.slider.setMinimumWidth(80)
         self.slider.setToolTip(tip + ("<br>log scale" if spec.log_scale else ""))
         self.slider.setObjectName(f"slider_{name}")
         self.spin = QtWidgets.QDoubleSpinBox()
@@ -183,7 +183,7 @@ class ParamRow(QtCore.QObject):
         w.setRange(-1e6, 1e6)
         w.setStepType(QtWidgets.QAbstractSpinBox.StepType.AdaptiveDecimalStepType)
         w.setToolTip(tip)
-        w.setMinimumWidth(70)
+        w.setMinimumWidth(62)
         return w
 
     # -- model -> widgets -----------------------------------------------------------------

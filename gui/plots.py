@@ -56,6 +56,8 @@ class ChannelPlot(QtCore.QObject):
                                 axisItems={"left": ValueAxis(), "bottom": TimeAxis()})
         self.plot.setMenuEnabled(True)
         self.plot.setLabel("left", f"{channel} (mm)")
+        self._label = ""
+        self.plot.getViewBox().sigResized.connect(lambda *_: self._fit_label())
         self.plot.getAxis("left").setWidth(58)
         self.plot.getAxis("left").setToolTip(CHANNELS.get(channel, channel))
         self.plot.hideButtons()
@@ -89,6 +91,19 @@ class ChannelPlot(QtCore.QObject):
         self.show_dominance = True
         self.show_rd = False
         self.rd.setVisible(False)
+
+    def _fit_label(self) -> None:
+        """The value axis's title, "LO (mm)", or "LO" where the plot is too low for it (the
+        titles of a small window's plots ran into each other)."""
+        axis = self.plot.getAxis("left")
+        full = f"{self.channel} (mm)"
+        font = axis.label.font()
+        room = self.plot.getViewBox().height()
+        text = full if QtGui.QFontMetricsF(font).horizontalAdvance(full) + 4 <= room \
+            else self.channel
+        if text != self._label:
+            self._label = text
+            axis.setLabel(text)
 
     # -- drawing ------------------------------------------------------------------------
     def redraw(self, structure: bool = False) -> None:

@@ -140,34 +140,28 @@ class RefinePanel(QtWidgets.QWidget):
         self._show_history()
 
     def _lay_out(self) -> None:
-        g = QtWidgets.QGridLayout(self)
+        """One column, the history under the proposal: beside it, it took the width the
+        proposal's table needs (and the panel was too wide for a laptop's screen)."""
+        g = QtWidgets.QVBoxLayout(self)
         g.setContentsMargins(4, 4, 4, 4)
-        g.addWidget(self.settings, 0, 0, 1, 4)
+        g.addWidget(self.settings)
         buttons = QtWidgets.QHBoxLayout()
         for w in (self.refine_btn, self.select_btn, self.cancel_btn):
             buttons.addWidget(w)
         buttons.addWidget(self.progress, 1)
-        g.addLayout(buttons, 1, 0, 1, 4)
-        for row, w in enumerate((self.refine_status, self.verdicts, self.proposal_caption,
-                                 self.proposal_table, self.warnings_label, self.warnings),
-                                start=2):
-            g.addWidget(w, row, 0, 1, 3)
+        g.addLayout(buttons)
+        for w, stretch in ((self.refine_status, 0), (self.verdicts, 0),
+                           (self.proposal_caption, 0), (self.proposal_table, 3),
+                           (self.warnings_label, 0), (self.warnings, 2)):
+            g.addWidget(w, stretch)
         decide = QtWidgets.QHBoxLayout()
         for w in (self.accept_btn, self.reject_btn, self.details_btn, self.residuals_btn,
                   self.compare_btn):
             decide.addWidget(w)
         decide.addStretch(1)
-        g.addLayout(decide, 8, 0, 1, 3)
-        g.setRowStretch(5, 1)
-        g.setRowStretch(7, 2)
-        hist_box = QtWidgets.QWidget()
-        hl = QtWidgets.QVBoxLayout(hist_box)
-        hl.setContentsMargins(0, 0, 0, 0)
-        hl.addWidget(self.history_label)
-        hl.addWidget(self.history)
-        g.addWidget(hist_box, 2, 3, 7, 1)
-        g.setColumnStretch(2, 3)
-        g.setColumnStretch(3, 1)
+        g.addLayout(decide)
+        g.addWidget(self.history_label)
+        g.addWidget(self.history, 1)
 
     # ---- state
     def running(self) -> bool:

@@ -91,30 +91,32 @@ class RefineSettings(QtWidgets.QWidget):
         self.refresh()
 
     def _lay_out(self) -> None:
+        """Two pairs of label and field a row (three made the panel too wide for a laptop's
+        screen), the channels under their label."""
         g = QtWidgets.QGridLayout(self)
         g.setContentsMargins(0, 0, 0, 0)
         row = QtWidgets.QHBoxLayout()
         row.setSpacing(2)
+        row.addWidget(QtWidgets.QLabel("Fit channels:"))
         for box in self.channels.values():
             row.addWidget(box)
         row.addStretch(1)
-        g.addWidget(QtWidgets.QLabel("Fit channels:"), 0, 0)
-        g.addLayout(row, 0, 1, 1, 5)
+        g.addLayout(row, 0, 0, 1, 4)
         tie = QtWidgets.QWidget()
         tie_row = QtWidgets.QHBoxLayout(tie)
         tie_row.setContentsMargins(0, 0, 0, 0)
         tie_row.setSpacing(2)
         tie_row.addWidget(self.tie)
         tie_row.addWidget(self.tie_level)
-        for k, (text, w) in enumerate((("λ:", self.reg_lambda), ("tie:", tie),
-                                       ("offsets:", self.offsets))):
-            g.addWidget(QtWidgets.QLabel(text), 1, 2 * k)
-            g.addWidget(w, 1, 2 * k + 1)
-        for k, (text, w) in enumerate((("iterations:", self.max_iter),
-                                       ("time cap:", self.max_time),
-                                       ("starts:", self.n_starts))):
-            g.addWidget(QtWidgets.QLabel(text), 2, 2 * k)
-            g.addWidget(w, 2, 2 * k + 1)
+        pairs = (("λ:", self.reg_lambda), ("tie:", tie), ("offsets:", self.offsets),
+                 ("iterations:", self.max_iter), ("time cap:", self.max_time),
+                 ("starts:", self.n_starts))
+        for k, (text, w) in enumerate(pairs):
+            r, c = 1 + k // 2, 2 * (k % 2)
+            g.addWidget(QtWidgets.QLabel(text), r, c)
+            g.addWidget(w, r, c + 1)
+        g.setColumnStretch(1, 1)
+        g.setColumnStretch(3, 1)
 
     def refresh(self) -> None:
         """Show the session's settings."""

@@ -151,7 +151,7 @@ def make_window(qtbot: Any, recordings: list[Any] | None = None, session: Any = 
     doc._reset_selection()
     win = MainWindow(doc, autosave=False)
     qtbot.addWidget(win)
-    win.resize(1400, 900)
+    win.resize(1700, 1000)
     win.show()
     qtbot.waitExposed(win)
     settle()

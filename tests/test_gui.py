@@ -150,7 +150,8 @@ def test_drag_target_moves_T_and_dt_and_the_curve_only_where_ER_dominates(qtbot)
     assert dt == pytest.approx(p1.x() - p0.x(), abs=1.5 * px[0])
     assert T == pytest.approx(4.0, abs=0.5) and dt == pytest.approx(0.015, abs=0.005)
     # the curves followed while dragging, without undo steps until the release
-    assert live[2][0] != T0 and all(n == 0 for _, n in live)
+    # (the drag starts once the mouse has gone a few pixels: after a step or three)
+    assert any(t != T0 for t, _ in live[:-1]) and all(n == 0 for _, n in live)
     assert doc.undo_stack.count() == 1
     assert (doc.phoneme, doc.channel) == ("ER", "LO")
     after = _model_curve(win)
@@ -710,3 +711,24 @@ def test_a_bound_the_session_would_refuse_is_refused_where_it_is_typed(
     path = tmp_path / "s.json"
     doc.session.save(path)
     Session.load(path)
+
+
+def test_the_window_fits_a_laptops_screen_and_its_plots_titles_fit_them(qtbot):
+    win = make_window(qtbot)
+    hint = win.minimumSizeHint()
+    assert hint.width() <= 1280 and hint.height() <= 720, hint  # a 1366 x 768 screen
+    win.resize(1366, 768)
+    for _ in range(5):
+        QtWidgets.QApplication.processEvents()
+    assert win.width() == 1366 and win.height() == 768
+    for cp in win.plots.plots.values():
+        axis = cp.plot.getAxis("left")
+        title = axis.label.toPlainText().strip()
+        assert title in (f"{cp.channel} (mm)", cp.channel)
+        # the rotated title is no longer than its plot is high
+        assert axis.label.boundingRect().width() <= cp.plot.getViewBox().height() + 8, title
+    win.resize(1600, 1200)  # taller plots: the unit comes back
+    for _ in range(5):
+        QtWidgets.QApplication.processEvents()
+    assert all(cp.plot.getAxis("left").label.toPlainText().strip().endswith("(mm)")
+               for cp in win.plots.plots.values())

@@ -639,8 +639,9 @@ def test_a_pan_leaves_the_value_axes_alone_and_the_backdrop_draws_their_edge(qtb
     major = cp.backdrop.axis.tick_levels(y0, y1, vb.height())[0]
     assert major.size >= 2
     tick = view_to_widget(plots, cp.plot, vb.viewRange()[0][0], float(major[1]))
-    mark = QtGui.QColor(image.pixel(int((tick.x() + 2) * ratio), int(round(tick.y()) * ratio)))
-    assert mark.value() < 200
+    mark = min(QtGui.QColor(image.pixel(int((tick.x() + 2) * ratio), int((tick.y() + dy) * ratio)))
+               .value() for dy in (-1, 0, 1))  # within a pixel: the view maps to whole ones
+    assert mark < 200
     # an odd phone's band: its shade over the plot's background
     rec = win.doc.recording
     k = next(i for i, s in enumerate(rec.phones) if i % 2 == 1 and s.end - s.start > 0.05
