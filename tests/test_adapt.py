@@ -205,7 +205,12 @@ def test_evaluate_text_has_the_new_columns_and_a_pooled_row():
     assert code == 0
     lines = out.splitlines()
     assert all(w in lines[0] for w in ("RMSE", "MAE", "r", "baseline", "adapted", "gain"))
-    assert [ln for ln in lines if ln.startswith("pooled (2)")][0].split()[2] == "LO"
+    pooled_row = [ln for ln in lines if ln.startswith("pooled (2)")][0].split()
+    assert pooled_row[2] == "LO"
+    # the summary: one channel (not one per recording), its MAE over both recordings' frames
+    summary = [ln for ln in lines if ln.startswith("mean MAE")][0]
+    assert summary.startswith("mean MAE over 1 channel(s), each pooled over 2 recordings")
+    assert summary.split(": ")[1] == f"{pooled_row[4]} mm"
 
 
 def _evaluate(preset_path, recs):

@@ -156,9 +156,12 @@ def run(args: argparse.Namespace) -> int:
     if len(per_rec) > 1:
         for row in table_rows(pooled_name, pool, w):
             print(row)
-    mae = [e.mae_mm for _, figs in per_rec for e in figs.values() if not math.isnan(e.mae_mm)]
+    # per channel its MAE over every frame of every recording (the pooled row), then the
+    # mean over the channels
+    mae = [e.mae_mm for e in pool.values() if not math.isnan(e.mae_mm)]
     if mae:
-        print(f"mean MAE over {len(mae)} channel(s): {sum(mae) / len(mae):.3f} mm")
+        over = f", each pooled over {len(per_rec)} recordings" if len(per_rec) > 1 else ""
+        print(f"mean MAE over {len(mae)} channel(s){over}: {sum(mae) / len(mae):.3f} mm")
     print("r: Pearson r of data and model; baseline: RMSE of the rest value (the model at "
           "rest); adapted: RMSE after the least-squares offset + gain x model")
     return 0
