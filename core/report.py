@@ -214,14 +214,13 @@ def selection_text(selection: Mapping[str, Any]) -> list[str]:
 
 
 def summary_line(result: RefineResult) -> str:
-    """One line for the window when a proposal arrives."""
+    """One line for the window when a proposal arrives (the window shows the overfit
+    verdicts, :func:`overfit_verdicts`, on a line of their own)."""
     bits = [f"Proposal ready ({result.status.value})", f"{result.n_evals} evaluations",
             f"{result.elapsed_s:.1f} s", f"random seed {result.random_seed}"]
     if not result.ok:
         return ", ".join(bits) + ". Nothing usable was found: see the message below."
-    verdicts = overfit_verdicts(result)
-    tail = (" " + "; ".join(verdicts) + ".") if verdicts else ""
-    return ", ".join(bits) + ". The dashed purple curve is the proposal: Accept or Reject." + tail
+    return ", ".join(bits) + ". The dashed purple curve is the proposal: Accept or Reject."
 
 
 def progress_line(info: Mapping[str, Any]) -> str:

@@ -87,6 +87,11 @@ def test_the_validation_guard_keeps_the_seed_where_the_fit_overfits(hprc_halves,
     assert report.overfit_verdicts(guarded) == [
         f"LO overfits: validation RMSE {seed_val:.2f} → {fit_val:.2f} mm; kept at the seed"]
     assert report.overfit_verdicts(guarded.history_entry()) == report.overfit_verdicts(guarded)
+    # taken back, its parameters are not listed as ones that "did not move" (the verdict
+    # says what happened to them)
+    assert not [k for k in guarded.unmoved if k[1] == "LO"]
+    assert not [w for w in report.warning_rows(guarded) if w.what == "did not move"
+                and "/LO/" in f"/{w.parameter}/"]
 
 
 def test_model_selection_never_keeps_what_validation_rejects(hprc_halves, plain_fit):

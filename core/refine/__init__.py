@@ -258,6 +258,8 @@ class _Run:
         kept = self._guard(proposal) if status.usable else {}
         unmoved, at_bound, side = where_they_ended(problem.free_params, self.seed, proposal,
                                                    status.usable)
+        # a channel the guard took back is at its seed, not "unmoved": its verdict says so
+        unmoved = [k for k in unmoved if k[1] not in kept]
         stderr: dict[ParamKey, float] = {}
         corr: list[tuple[ParamKey, ParamKey, float]] = []
         if sol is not None and g_best is not None and rows is not None and status.usable:
