@@ -146,13 +146,10 @@ def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
                                rec.channels["LO"] - model)
     assert view.curves["previous accepted"].yData is None or not len(
         view.curves["previous accepted"].yData)  # nothing accepted yet
-    # the warnings table: a row click selects its phoneme and channel
+    # the warnings table is the report's (a channel the guard took back lists nothing)
     w = report.warning_rows(res)
-    assert ref_panel.warnings.rowCount() == len(w) > 0
-    k = next(i for i, x in enumerate(w) if not x.parameter.startswith(doc.phoneme + "/"))
-    _click_row(qtbot, ref_panel.warnings, k)
-    phoneme, channel, _ = w[k].parameter.rsplit("/", 2)
-    assert (doc.phoneme, doc.channel) == (phoneme, channel)
+    assert ref_panel.warnings.rowCount() == len(w)
+    assert not [x for x in w if f"/{x.parameter}/".split("/")[2] in res.kept_seed]
     # Accept: the session's values are the proposal, the entry is accepted; Undo restores
     n_hist = len(doc.history())
     qtbot.mouseClick(ref_panel.accept_btn, QtCore.Qt.MouseButton.LeftButton)
@@ -167,6 +164,18 @@ def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
     assert doc.session.preset.to_json() == res.proposal.to_json()
     assert doc.history()[-1].accepted is True
     view.close()
+    # fitted on all of it (nothing to guard): AH's target ends on its tight bound; a click
+    # on a warning's row selects its phoneme and channel
+    win.recordings.span.setValue(100)
+    qtbot.mouseClick(ref_panel.refine_btn, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: ref_panel.worker is None, timeout=180_000)
+    w = report.warning_rows(doc.proposal)
+    assert ref_panel.warnings.rowCount() == len(w) > 0
+    assert any(x.parameter == "AH/LO/T" and "bound" in x.what for x in w)
+    k = next(i for i, x in enumerate(w) if not x.parameter.startswith(doc.phoneme + "/"))
+    _click_row(qtbot, ref_panel.warnings, k)
+    phoneme, channel, _ = w[k].parameter.rsplit("/", 2)
+    assert (doc.phoneme, doc.channel) == (phoneme, channel)
 
 
 def test_refine_with_validation_from_the_panel_keeps_the_best_candidate(qtbot):
