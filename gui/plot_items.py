@@ -405,7 +405,7 @@ class PlotBackdrop(ViewSizedItem):
         _, _, py = self.view_scale()
         near = (not ev.isExit() and self.rest is not None and bool(py)
                 and abs(ev.pos().y() - self.rest) / py <= self.REST_REACH_PX)
-        tip = f"{self.REST_TIP}: {self.rest:.2f}" if near else ""
+        tip = f"{self.REST_TIP}: {self.rest:.2f} mm" if near else ""
         if tip != self.toolTip():
             self.setToolTip(tip)
 
@@ -585,17 +585,18 @@ def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
                    ratio, draw)
 
 
-def _triangle_pixmap(up: bool, size: int, ratio: float) -> QtGui.QPixmap:
-    """A filled triangle in the targets' blue, pointing up or down, drawn once."""
+def _triangle_pixmap(up: bool, size: int, ratio: float, colour: QtGui.QColor) -> QtGui.QPixmap:
+    """A filled triangle in ``colour`` (the target's cross's: red outside its bounds),
+    pointing up or down, drawn once."""
     def draw(q: QtGui.QPainter, c: float) -> None:
-        q.setPen(QtGui.QPen(TARGET_PEN.color(), 1))
-        q.setBrush(TARGET_PEN.color())
+        q.setPen(QtGui.QPen(colour, 1))
+        q.setBrush(colour)
         h = size / 2
         tip, base = (c - h, c + h * 0.75) if up else (c + h, c - h * 0.75)
         q.drawPolygon(QtGui.QPolygonF([QtCore.QPointF(c, tip), QtCore.QPointF(c - h, base),
                                        QtCore.QPointF(c + h, base)]))
 
-    return _symbol(("up" if up else "down", size), size + 2, ratio, draw)
+    return _symbol(("up" if up else "down", size, colour.rgba()), size + 2, ratio, draw)
 
 
 def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
@@ -730,10 +731,10 @@ class TargetCrossItem(ViewSizedItem):
         y_lo = tr.map(QtCore.QPointF(0, vr.top())).y()
         for ks, up, y in ((above, True, y_hi + self.EDGE_PAD), (below, False,
                                                                  y_lo - self.EDGE_PAD)):
-            pm = _triangle_pixmap(up, self.EDGE_SIZE, ratio)
-            h = pm.width() / pm.devicePixelRatio() / 2
             xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
-            for x in xs.tolist():
+            for k, x in zip(ks.tolist(), xs.tolist(), strict=True):
+                pm = _triangle_pixmap(up, self.EDGE_SIZE, ratio, self.pens[k].color())
+                h = pm.width() / pm.devicePixelRatio() / 2
                 p.drawPixmap(QtCore.QPointF(x - h, y - h), pm)
 
     # -- the mouse --------------------------------------------------------------------------

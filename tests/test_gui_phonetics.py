@@ -558,6 +558,20 @@ def test_a_target_above_the_value_range_is_a_triangle_on_the_top_edge(qtbot):
     assert "outside the shown range" in item.EDGE_TIP
     # the rest value is drawn as its dashed line in the plot's value range
     assert cp.backdrop.rest == pytest.approx(cp.curves.rest)
+    # a target outside its bounds is a red triangle, as it would be a red cross
+    doc = win.doc
+    ph = cp.curves.phonemes[top]
+    doc.select(ph, "LO")
+    b = doc.bound(ph, "LO", "T")
+    spin = win.panel.rows["T"].spin
+    spin.setFocus()
+    spin.selectAll()
+    qtbot.keyClicks(spin, f"{b.upper + 5.0:g}")
+    qtbot.keyClick(spin, QtCore.Qt.Key.Key_Return)
+    settle()
+    assert list(item.off_range()[0]) == [top]
+    image = win.plots.grab().toImage()
+    assert QtGui.QColor(image.pixel(pos)) == item.pen_of(top).color() != TARGET_PEN.color()
 
 
 def test_a_target_dragged_far_past_the_plot_stops_at_the_largest_value(qtbot):
