@@ -145,7 +145,9 @@ class RecordingsPanel(QtWidgets.QWidget):
                 return
             ref, rec = d.pairs[d.current]
             self.role.setCurrentText(ref.role)
-            self.span.setEnabled(ref.role == FIT and not d.locked)
+            labelled = bool(rec.phones)  # without phones there is nothing to fit or judge
+            self.role.setEnabled(labelled and not d.locked)
+            self.span.setEnabled(labelled and ref.role == FIT and not d.locked)
             self.span.setValue(span_percent(ref, rec))
 
     def _on_role(self, index: int) -> None:
@@ -273,12 +275,17 @@ def span_percent(ref: RecordingRef, rec: Recording) -> int:
 
 def role_mark(ref: RecordingRef, rec: Recording) -> str:
     """What the list shows after a recording's name when it is not simply fitted whole."""
+    if not rec.phones:
+        return "  [no phones: shown only]"
     if ref.role == VALIDATE:
         return "  [validate]"
     return "" if ref.fit_span is None else f"  [fit {span_percent(ref, rec)} %]"
 
 
 def role_text(ref: RecordingRef, rec: Recording) -> str:
+    if not rec.phones:
+        return ("no phone labels: the model has nothing to place, so the refinement neither "
+                "fits nor validates on it (it is shown, and its words if it has any)")
     if ref.role == VALIDATE:
         return "validates the refinement (not fitted)"
     if ref.fit_span is None:

@@ -331,3 +331,16 @@ def test_a_rate_typed_with_a_decimal_comma_is_that_rate(qtbot):
     qtbot.keyClicks(panel.rate, "0")
     qtbot.keyClick(panel.rate, QtCore.Qt.Key.Key_Return)
     assert doc.session.recordings[0].rate_override == 12.5 and panel.rate.text() == "12.5"
+
+
+def test_a_recording_without_phones_says_it_is_shown_only(qtbot):
+    from core.loaders import load_recording
+    from tests.paths import DATA
+
+    ag = load_recording(DATA / "ag501" / "0021.pos")
+    assert not ag.phones
+    win = make_window(qtbot, recordings=[ag])
+    panel = win.recordings
+    assert panel.rec_list.item(0).text().endswith("[no phones: shown only]")
+    assert "neither fits nor validates" in panel.rec_list.item(0).toolTip()
+    assert not panel.role.isEnabled() and not panel.span.isEnabled()
