@@ -26,11 +26,40 @@ DATA, MODEL, PROPOSAL, SELECTED = "#282828", "#005ab5", "#aa3377", "#e68c00"
 OUTSIDE = TARGET_OUT_PEN.color().name()
 
 
+def _phone_row(ax: object, segs: list, x0: float, x1: float) -> list[tuple[object, float]]:
+    """The phone labels as a tier over the plots, Praat's way: a boundary at each segment's
+    edges and its label centred in the part of it in view. Returns (label, segment width)."""
+    ax.set_ylim(0, 1)
+    ax.set_yticks([])
+    ax.tick_params(bottom=False, labelbottom=False)
+    for side in ("left", "right", "top", "bottom"):
+        ax.spines[side].set_color("0.6")
+    out = []
+    for s in segs:
+        a, b = max(s.start, x0), min(s.end, x1)
+        ax.axvline(s.start, color="0.45", lw=0.5)
+        out.append((ax.text(0.5 * (a + b), 0.5, s.label, ha="center", va="center",
+                            fontsize=7, clip_on=True), b - a))
+    ax.set_ylabel("phones", fontsize=7, rotation=0, ha="right", va="center")
+    return out
+
+
+def _drop_crowded(ax: object, labels: list[tuple[object, float]]) -> None:
+    """Leave out the labels wider than their segment (as the window does; a tooltip is no
+    use on paper)."""
+    renderer = ax.figure.canvas.get_renderer()
+    px_per_s = ax.transData.transform((1.0, 0.0))[0] - ax.transData.transform((0.0, 0.0))[0]
+    for text, width in labels:
+        if text.get_window_extent(renderer).width + 2 > width * px_per_s:
+            text.remove()
+
+
 def export_figure(doc: Document, path: str | Path, channels: list[str],
                   span: tuple[float, float] | None = None) -> None:
     """Write ``channels`` of the current recording over ``span`` (s) to ``path`` (the
     format from its suffix: .svg, .pdf, .png). ValueError for another suffix or nothing to
     draw."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     path = Path(path)
@@ -41,22 +70,23 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
     if rec is None or not channels:
         raise ValueError("there is no recording to draw")
     x0, x1 = span if span is not None else (float(rec.t0), float(rec.end))
-    segs = segments_of(rec)
-    fig = Figure(figsize=(7.0, 1.0 + 1.45 * len(channels)))
-    axes = fig.subplots(len(channels), 1, sharex=True, squeeze=False)[:, 0]
+    segs = [s for s in segments_of(rec) if s.end > x0 and s.start < x1]
+    height = 1.3 + 1.45 * len(channels)  # inches: the phone row, the plots, the legend
+    fig = Figure(figsize=(7.0, height))
+    FigureCanvasAgg(fig)  # a renderer, to measure the labels
+    tier, *axes = fig.subplots(len(channels) + 1, 1, sharex=True, gridspec_kw={
+        "height_ratios": [0.18] + [1.0] * len(channels)})
+    labels = _phone_row(tier, segs, x0, x1)
     for ax, ch in zip(axes, channels, strict=True):
         c = channel_curves(doc.preset, rec, ch, selected=doc.phoneme, with_rd=False)
         for k, s in enumerate(segs):
-            if s.end < x0 or s.start > x1:
-                continue
             if k % 2:
                 ax.axvspan(s.start, s.end, color="0.5", alpha=0.08, lw=0)
             ax.axvline(s.start, color="0.6", lw=0.4)
-            if ax is axes[0]:
-                ax.text(0.5 * (max(s.start, x0) + min(s.end, x1)), 1.0, s.label, ha="center",
-                        va="bottom", fontsize=7, transform=ax.get_xaxis_transform(),
-                        clip_on=True)
         ax.axhline(c.rest, color="0.6", lw=0.6, ls="--", label="rest")
+        if len(c.dom_x):
+            ax.plot(c.dom_x, c.dom_y, color=MODEL, lw=0.6, ls=":", alpha=0.8,
+                    label="dominance \u00d7 target (T\u00b7D + rest)")
         if c.observed is not None:
             ax.plot(c.times, c.observed, color=DATA, lw=1.0, label="recorded")
         ax.plot(c.times, c.model, color=MODEL, lw=1.4, label="model (F + rest)")
@@ -93,10 +123,12 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             legend.setdefault(label, handle)
-    labels, handles = list(legend), list(legend.values())
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7,
+    names, handles = list(legend), list(legend.values())
+    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 4), fontsize=7,
                frameon=False, bbox_to_anchor=(0.5, 0.0))
     fig.suptitle(rec.path.name, fontsize=9)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    rows = -(-len(names) // 4)
+    fig.tight_layout(rect=(0, (0.12 + 0.16 * rows) / height, 1, 1), h_pad=0.6)
+    _drop_crowded(tier, labels)
     with atomic_write(path, "wb") as fh:  # the folder's checks, and no half-written file
         fig.savefig(fh, format=fmt, dpi=200)

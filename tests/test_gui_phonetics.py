@@ -506,6 +506,8 @@ def test_load_warnings_show_on_the_recording(qtbot):
 
 
 def test_plot_export_is_a_vector_figure_with_a_legend(qtbot, tmp_path):
+    import re
+
     from gui.plot_export import OUTSIDE
     from gui.plot_items import TARGET_OUT_PEN
 
@@ -513,6 +515,16 @@ def test_plot_export_is_a_vector_figure_with_a_legend(qtbot, tmp_path):
     assert win.files.export_plot(tmp_path / "plot.svg")
     svg = (tmp_path / "plot.svg").read_text()
     assert "<image" not in svg and "clip-path" in svg and "recorded" in svg
+    assert "dominance" in svg  # the T·D curves, as in the window
+    # the phones as a tier over the plots: in order, those too narrow for their label left
+    # out (they ran into each other), none over the top plot's title
+    texts = re.findall(r"<!-- (.*?) -->", svg)
+    row = [t for t in texts[texts.index("phones") + 1:texts.index("LO (mm)")]
+           if not t.lstrip("−-").replace(".", "").isdigit()]  # not the LO plot's ticks
+    phones = [ph.label for ph in win.doc.recording.phones]
+    it = iter(phones)
+    assert row and all(lab in it for lab in row)  # in order, each a phone of the span
+    assert "UW1" in row and "DH" not in row  # 170 ms wide, and 30-40 ms
     assert OUTSIDE == TARGET_OUT_PEN.color().name()
     assert OUTSIDE not in svg and "outside their bounds" not in svg
     # a target pushed outside its bounds is red in the figure, as its cross in the window
