@@ -59,6 +59,10 @@ class FitView(QtWidgets.QDialog):
         self.residual_curves = {
             name: self.residuals.plot([], [], pen=PENS[name], name=f"data \u2212 {name}")
             for name in ("current", "proposal")}
+        for plot, what in ((self.compare, "value (mm)"),
+                           (self.residuals, "data \u2212 model (mm)")):
+            plot.setLabel("left", what)
+            plot.setLabel("bottom", "time (s)")
         self.note = QtWidgets.QLabel("")
         lay = QtWidgets.QVBoxLayout(self)
         lay.addWidget(self.note)

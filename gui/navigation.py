@@ -18,6 +18,8 @@ RUBBER_BAND = QtCore.Qt.KeyboardModifier.ShiftModifier
 #: while the time range moves, the value range holds as long as the fitted one lies inside it
 #: and fills at least this fraction of it
 HOLD_Y = 0.6
+#: the least margin (px) above and below what the value range fits: half a target's cross
+CROSS_PAD_PX = 8.0
 
 
 class TimeViewBox(pg.ViewBox):
@@ -95,7 +97,13 @@ class TimeViewBox(pg.ViewBox):
         if ext is None:
             return None
         lo, hi = ext
-        pad = 0.06 * max(hi - lo, 1e-3)
+        # 6 %, and at least the half of a target's cross: a cross at the data's extreme is
+        # whole on the plot, and can be taken
+        span = max(hi - lo, 1e-3)
+        h = self.height()
+        pad = 0.06 * span
+        if h > 2 * CROSS_PAD_PX:
+            pad = max(pad, CROSS_PAD_PX * span / (h - 2 * CROSS_PAD_PX))
         return lo - pad, hi + pad
 
     def keep_in_view(self) -> None:

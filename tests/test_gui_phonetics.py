@@ -183,12 +183,20 @@ def test_a_pan_holds_the_value_range_while_the_curves_fill_it_and_refits_when_no
         return (min(np.nanmin(cp.curves.observed[inside]), cp.curves.model[inside].min()),
                 max(np.nanmax(cp.curves.observed[inside]), cp.curves.model[inside].max()))
 
+    # with a margin of half a target's cross at least: a cross at the extreme is whole
+    from gui.navigation import CROSS_PAD_PX
+
+    lo, hi = extent(1.0, 1.4)
+    py = (fitted[1] - fitted[0]) / vb.height()
+    assert (fitted[1] - hi) / py >= CROSS_PAD_PX - 0.5 and (lo - fitted[0]) / py >= (
+        CROSS_PAD_PX - 0.5)
     # a small pan: what is shown still fills the range, which holds (no jitter)
     vb.setXRange(1.01, 1.41, padding=0)
     lo, hi = extent(1.01, 1.41)
     y0, y1 = vb.viewRange()[1]
     assert (y0, y1) == tuple(fitted)
-    assert y0 <= lo and hi <= y1 and (hi - lo) * 1.12 >= HOLD_Y * (y1 - y0)
+    f0, f1 = vb._fitted_y(1.01, 1.41)  # what is shown and its margins
+    assert y0 <= lo and hi <= y1 and f1 - f0 >= HOLD_Y * (y1 - y0)
     # a pan to where the curves leave the range (or fill too little of it): refitted, in the
     # same update as the time range, with the data and the model inside
     for a in np.arange(1.05, 2.4, 0.05):
@@ -196,7 +204,8 @@ def test_a_pan_holds_the_value_range_while_the_curves_fill_it_and_refits_when_no
         lo, hi = extent(a, a + 0.4)
         y0, y1 = vb.viewRange()[1]
         assert y0 <= lo and hi <= y1
-        assert (hi - lo) * 1.12 >= HOLD_Y * (y1 - y0) * 0.999
+        f0, f1 = vb._fitted_y(a, a + 0.4)
+        assert f1 - f0 >= HOLD_Y * (y1 - y0) * 0.999
     assert vb.viewRange()[1] != fitted
 
 
