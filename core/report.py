@@ -220,7 +220,14 @@ def summary_line(result: RefineResult) -> str:
             f"{result.elapsed_s:.1f} s", f"random seed {result.random_seed}"]
     if not result.ok:
         return ", ".join(bits) + ". Nothing usable was found: see the message below."
-    return ", ".join(bits) + ". The dashed purple curve is the proposal: Accept or Reject."
+    line = ", ".join(bits) + ". The dashed purple curve is the proposal: Accept or Reject."
+    rose = [ch for ch, (before, after) in channel_summary(result, FIT_PART).items()
+            if after > before and ch not in result.kept_seed]
+    if result.offsets and rose:
+        line += (f" The fit's raw RMSE rose on {', '.join(rose)}: it fits each recording's "
+                 "offset along (speaker adaptation) and lowers the error after it (the "
+                 "adapted column), not the raw one.")
+    return line
 
 
 def progress_line(info: Mapping[str, Any]) -> str:

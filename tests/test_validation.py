@@ -216,7 +216,8 @@ def test_class_mates_heard_only_where_a_channel_is_missing_follow_their_class(
         assert result.proposal.get(ph, "LO", "T") == result.proposal.get(ms[0], "LO", "T"), ph
 
 
-def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hprc_recording):
+def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hprc_recording,
+                                                                monkeypatch):
     """SYNTHETIC: two copies of the HPRC sentence whose lip opening is the seed's model plus
     a known offset each (+2 and -3 mm): the speaker-adaptive fit finds both offsets and leaves
     the targets where they were, where a fit without offsets bends them."""
@@ -240,6 +241,12 @@ def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hp
     plain = refine(recs, seed, hprc_session, replace(options, adapt_offset=False),
                    names=["plus", "minus"])
     assert max(abs(plain.proposal.get(*k) - seed.get(*k)) for k in plain.free) > 0.1
+    # where the raw fit error rises, the window's line says why when offsets were fitted
+    assert "raw RMSE rose" not in report.summary_line(result)
+    monkeypatch.setattr(report, "channel_summary",
+                        lambda r, part: {"LO": (3.0, 3.2)} if part == report.FIT_PART else {})
+    assert "raw RMSE rose on LO" in report.summary_line(result)
+    assert "raw RMSE rose" not in report.summary_line(plain)  # no offsets: nothing to say
 
 
 def test_a_schema_1_session_opens_with_ids_roles_and_no_spans(tmp_path):
