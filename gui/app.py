@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 import pyqtgraph as pg
@@ -65,8 +66,10 @@ def screenshot(win: MainWindow, path: str | Path,
     win.resize(*size)
     win.show()
     app = QtWidgets.QApplication.instance()
-    for _ in range(5):
+    end = time.monotonic() + 0.5  # what the window does once the events settle (the
+    while time.monotonic() < end:  # spectrogram at the view's width, the error tables)
         app.processEvents()
+        time.sleep(0.01)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if not win.grab().save(str(path), "PNG"):

@@ -136,6 +136,9 @@ class PartsTable(QtWidgets.QTableWidget):
         selection); after a short delay, as for a change of values, so that a change of
         both (a new speech rate) computes once."""
         if self._key() != self._parts_key:
+            if not self.rowCount():  # nothing shown yet (a session opened): at once
+                self.refresh()
+                return
             self._parts_key = self._key()
             self._resplit = True
             self._timer.start()
