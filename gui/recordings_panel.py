@@ -148,7 +148,15 @@ class RecordingsPanel(QtWidgets.QWidget):
             labelled = bool(rec.phones)  # without phones there is nothing to fit or judge
             self.role.setEnabled(labelled and not d.locked)
             self.span.setEnabled(labelled and ref.role == FIT and not d.locked)
-            self.span.setValue(span_percent(ref, rec))
+            if labelled and ref.role == FIT:
+                self.span.setSpecialValueText("")
+                self.span.setMinimum(5)
+                self.span.setValue(span_percent(ref, rec))
+            else:  # no share of it is fitted: the box says so, not the last fit's share
+                self.span.setMinimum(0)
+                self.span.setSpecialValueText("all of it validates" if labelled
+                                              else "not fitted")
+                self.span.setValue(0)
 
     def _on_role(self, index: int) -> None:
         d = self.doc

@@ -59,7 +59,7 @@ def test_role_set_through_the_widget_is_undoable_and_saved(qtbot, tmp_path):
     assert doc.session.recordings[0].role == VALIDATE
     assert doc.pairs[0][0] is doc.session.recordings[0]
     assert panel.rec_list.item(0).text().endswith("[validate]")
-    assert not panel.span.isEnabled()
+    assert not panel.span.isEnabled() and panel.span.text() == "all of it validates"
     doc.undo_stack.undo()
     assert doc.session.recordings[0] == ref0 and ref0.role == "fit"
     assert panel.role.currentText() == "fit" and panel.span.isEnabled()
