@@ -162,6 +162,7 @@ class RefinePanel(QtWidgets.QWidget):
         g.addLayout(decide)
         g.addWidget(self.history_label)
         g.addWidget(self.history, 1)
+        self.history.setMaximumHeight(150)  # the room goes to the proposal's tables
 
     # ---- state
     def running(self) -> bool:

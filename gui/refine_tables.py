@@ -17,8 +17,11 @@ if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
 
 #: the proposal table's columns
-PROPOSAL_COLUMNS = ["channel", "recording", "RMSE before", "RMSE after", "MAE after", "r after",
-                    "rest", "adapted", "part"]
+PROPOSAL_COLUMNS = ["channel", "recording", "RMSE\nbefore", "RMSE\nafter", "MAE\nafter",
+                    "r\nafter", "rest", "adapted", "part"]
+#: the recording column's width (px): a long name is shortened in the middle (its tooltip
+#: has it whole), so that the figures fit a side panel without scrolling sideways
+RECORDING_PX = 120
 #: the warnings table's columns
 WARNING_COLUMNS = ["parameter", "what", "value", "bound"]
 
@@ -63,6 +66,10 @@ def proposal_table() -> QtWidgets.QTableWidget:
     t = _table(PROPOSAL_COLUMNS, "proposal_table")
     t.setToolTip(_TABLE_TIP)
     t.setMinimumHeight(90)
+    t.setTextElideMode(QtCore.Qt.TextElideMode.ElideMiddle)
+    header = t.horizontalHeader()
+    header.setSectionResizeMode(1, QtWidgets.QHeaderView.ResizeMode.Interactive)
+    header.resizeSection(1, RECORDING_PX)
     return t
 
 
