@@ -129,6 +129,7 @@ class PartsTable(QtWidgets.QTableWidget):
         self._parts_key: tuple[object, ...] = ()  # the recordings the rows are for
         self._split_key: tuple[object, ...] | None = None  # those _fit and _val are of
         self._resplit = False  # the parts must be split again before the next update
+        self._ids: list[str] = []
         self.refresh()
 
     def _on_recordings(self) -> None:
@@ -136,7 +137,8 @@ class PartsTable(QtWidgets.QTableWidget):
         selection); after a short delay, as for a change of values, so that a change of
         both (a new speech rate) computes once."""
         if self._key() != self._parts_key:
-            if not self.rowCount():  # nothing shown yet (a session opened): at once
+            ids = [ref.id for ref, _ in self.doc.pairs]
+            if not self.rowCount() or ids != self._ids:  # other recordings: at once
                 self.refresh()
                 return
             self._parts_key = self._key()
@@ -162,6 +164,7 @@ class PartsTable(QtWidgets.QTableWidget):
     def refresh(self) -> None:
         """Split the recordings into their parts again (roles and spans) and recompute."""
         self._parts_key = self._key()
+        self._ids = [ref.id for ref, _ in self.doc.pairs]  # the recordings the rows are of
         self._resplit = False
         fit, val = self._parts()
         chans = channels_of([rec for _, rec in fit + val], list(CHANNELS))

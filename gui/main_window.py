@@ -164,7 +164,7 @@ class MainWindow(QtWidgets.QMainWindow):
         super().showEvent(ev)
         if not self._laid_out:  # no layout of the user's: the width goes to the plots
             self._laid_out = True
-            QtCore.QTimer.singleShot(0, lambda: self.resizeDocks(
+            QtCore.QTimer.singleShot(0, self, lambda: self.resizeDocks(
                 self._side_docks, [300, 500], QtCore.Qt.Orientation.Horizontal))
 
     # ================================================================ reactions

@@ -70,7 +70,10 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
     if rec is None or not channels:
         raise ValueError("there is no recording to draw")
     x0, x1 = span if span is not None else (float(rec.t0), float(rec.end))
-    segs = [s for s in segments_of(rec) if s.end > x0 and s.start < x1]
+    # the segments in the span, with their index in the recording (the window shades the
+    # odd ones: so does the figure, wherever its span starts)
+    shown = [(k, s) for k, s in enumerate(segments_of(rec)) if s.end > x0 and s.start < x1]
+    segs = [s for _, s in shown]
     height = 1.3 + 1.45 * len(channels)  # inches: the phone row, the plots, the legend
     fig = Figure(figsize=(7.0, height))
     FigureCanvasAgg(fig)  # a renderer, to measure the labels
@@ -79,7 +82,7 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
     labels = _phone_row(tier, segs, x0, x1)
     for ax, ch in zip(axes, channels, strict=True):
         c = channel_curves(doc.preset, rec, ch, selected=doc.phoneme, with_rd=False)
-        for k, s in enumerate(segs):
+        for k, s in shown:
             if k % 2:
                 ax.axvspan(s.start, s.end, color="0.5", alpha=0.08, lw=0)
             ax.axvline(s.start, color="0.6", lw=0.4)

@@ -201,7 +201,8 @@ class TimeAxis(pg.AxisItem):
     def layout(self) -> tuple[list[np.ndarray], list[tuple[QtCore.QRectF, str]]]:
         """What the axis draws for its range: the tick marks' x (px in the axis), per level,
         and the labels' rects and texts, level by level while they leave room (pyqtgraph's
-        ``textFillLimits``), those that would stick out of the axis left out."""
+        ``textFillLimits``), those that would stick out of the axis left out. (Fixed ticks,
+        :meth:`setTicks`, are drawn by pyqtgraph's own axis.)"""
         bounds = self.mapRectFromParent(self.geometry())
         (x0, x1), width = self.range, bounds.width()
         if x1 == x0 or width <= 0:
@@ -239,6 +240,9 @@ class TimeAxis(pg.AxisItem):
         return ticks, labels
 
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        if self._tickLevels is not None:  # fixed ticks (setTicks): pyqtgraph's own way
+            super().paint(p, *args)
+            return
         ticks, labels = self.layout()
         bounds = self.mapRectFromParent(self.geometry())
         top = bounds.top()
@@ -328,7 +332,7 @@ class PlotBackdrop(ViewSizedItem):
         self.setZValue(-100 if lines else 50)  # over a pane's image
 
     def _levels(self, y0: float, y1: float, height: float) -> list[tuple[QtGui.QPen, np.ndarray]]:
-        key = (y0, y1, height, id(self.axis._tickLevels))
+        key = (y0, y1, height, self.axis._tickLevels)  # fixed ticks by value, not by id
         if key != self._key:
             self._key = key
             self._lines = []

@@ -344,3 +344,21 @@ def test_a_recording_without_phones_says_it_is_shown_only(qtbot):
     assert panel.rec_list.item(0).text().endswith("[no phones: shown only]")
     assert "neither fits nor validates" in panel.rec_list.item(0).toolTip()
     assert not panel.role.isEnabled() and not panel.span.isEnabled()
+
+
+def test_another_session_fills_the_fit_and_validation_table_at_once(qtbot):
+    from tests.gui_support import mocha_recording
+
+    win = make_window(qtbot)
+    doc, parts = win.doc, win.errors.parts
+    before = parts.item(0, 1).text()
+    mocha = mocha_recording()
+    session = Session.new(doc.preset)
+    from core.session import RecordingRef
+
+    session.add(RecordingRef(mocha.path.as_posix()))
+    doc.reset(session, list(zip(session.recordings, [mocha], strict=True)))
+    # no waiting: the rows are the new recording's figures
+    want = metrics.recording_errors(doc.preset, mocha, ["LO"])["LO"].rmse_mm
+    row = next(r for r in range(parts.rowCount()) if parts.item(r, 0).text() == "LO")
+    assert parts.item(row, 1).text() == f"{want:.2f}" != before

@@ -29,7 +29,7 @@ from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
 from ..phonemes import tie_key
 from ..preset import Preset
-from ..recording import Recording
+from ..recording import MAX_SPEECH_RATE, Recording
 from ..recording_refs import unique_name
 from ..session import Session
 from .params import FreeParam, ParamKey, from_internal, to_internal
@@ -227,7 +227,8 @@ def windows(recording: Recording, speech_rate: float | None = None) -> list[Reco
                                                       recording.channels.items()},
             sensors={}, audio=None, phones=phones[max(0, a - CONTEXT): b + CONTEXT],
             words=[], rest_override=dict(recording.rest),
-            rate_override=recording.rate_override if speech_rate is None else speech_rate))
+            rate_override=recording.rate_override if speech_rate is None
+            or not 0 < speech_rate <= MAX_SPEECH_RATE else speech_rate))
     return out
 
 
