@@ -129,7 +129,6 @@ class PartsTable(QtWidgets.QTableWidget):
         self._parts_key: tuple[object, ...] = ()  # the recordings the rows are for
         self._split_key: tuple[object, ...] | None = None  # those _fit and _val are of
         self._resplit = False  # the parts must be split again before the next update
-        self._ids: list[str] = []
         self.refresh()
 
     def _on_recordings(self) -> None:
@@ -137,8 +136,8 @@ class PartsTable(QtWidgets.QTableWidget):
         selection); after a short delay, as for a change of values, so that a change of
         both (a new speech rate) computes once."""
         if self._key() != self._parts_key:
-            ids = [ref.id for ref, _ in self.doc.pairs]
-            if not self.rowCount() or ids != self._ids:  # other recordings: at once
+            if not self.rowCount() or [k[0] for k in self._key()] != [
+                    k[0] for k in self._parts_key]:  # other recordings: at once
                 self.refresh()
                 return
             self._parts_key = self._key()
@@ -146,9 +145,11 @@ class PartsTable(QtWidgets.QTableWidget):
             self._timer.start()
 
     def _key(self) -> tuple[object, ...]:
-        """The recordings (by identity: they are held by the key, so that no new one takes
-        the id of one gone), their roles and fit spans."""
-        return tuple((id(rec), rec, ref.role, ref.fit_span) for ref, rec in self.doc.pairs)
+        """The recordings (their session ids; the loaded recordings by identity: they are
+        held by the key, so that no new one takes the id of one gone), their roles and fit
+        spans."""
+        return tuple((ref.id, id(rec), rec, ref.role, ref.fit_span)
+                     for ref, rec in self.doc.pairs)
 
     def _on_changed(self, _phoneme: str, channel: str) -> None:
         self._stale |= set(self.doc.channels()) if channel == ALL else {channel}
@@ -164,7 +165,6 @@ class PartsTable(QtWidgets.QTableWidget):
     def refresh(self) -> None:
         """Split the recordings into their parts again (roles and spans) and recompute."""
         self._parts_key = self._key()
-        self._ids = [ref.id for ref, _ in self.doc.pairs]  # the recordings the rows are of
         self._resplit = False
         fit, val = self._parts()
         chans = channels_of([rec for _, rec in fit + val], list(CHANNELS))

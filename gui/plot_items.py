@@ -126,6 +126,13 @@ def _over(top: int | np.ndarray, under: int | np.ndarray) -> np.ndarray:
     return out
 
 
+def static_text(text: str, font: QtGui.QFont) -> QtGui.QStaticText:
+    """``text`` laid out once in ``font``, to be drawn as often as it is shown."""
+    st = QtGui.QStaticText(text)
+    st.prepare(QtGui.QTransform(), font)
+    return st
+
+
 def line_pairs(x0: np.ndarray | float, y0: np.ndarray | float, x1: np.ndarray | float,
                y1: np.ndarray | float) -> QtGui.QPainterPath:
     """The separate lines (x0, y0)-(x1, y1) (arrays, or one value for all) as one path: one
@@ -191,8 +198,7 @@ class TimeAxis(pg.AxisItem):
         if got is None:
             if len(self._texts) > 1000:
                 self._texts.clear()
-            st = QtGui.QStaticText(s)
-            st.prepare(QtGui.QTransform(), font)
+            st = static_text(s, font)
             br = QtGui.QFontMetricsF(font).boundingRect(
                 QtCore.QRectF(0, 0, 100, 100), QtCore.Qt.AlignmentFlag.AlignCenter, s)
             got = self._texts[s] = (st, br)
@@ -448,11 +454,7 @@ class SegmentBands:
         self._content = hash((np.asarray(starts, dtype=float).tobytes(),
                               np.asarray(ends, dtype=float).tobytes()))
         fm = QtGui.QFontMetricsF(self.font)
-        self._texts = []
-        for lab in labels:
-            st = QtGui.QStaticText(lab)
-            st.prepare(QtGui.QTransform(), self.font)
-            self._texts.append(st)
+        self._texts = [static_text(lab, self.font) for lab in labels]
         self._widths = np.asarray([fm.horizontalAdvance(lab) for lab in labels], dtype=float)
         self.selected = selected
         self.on_change()

@@ -285,8 +285,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
         span, a speech rate) the curves are redrawn by the document's ``changed``, in a
         fraction of the time (a rebuild takes about 0.2 s)."""
         def same(a: object, b: object) -> bool:  # arrays by identity, the rest by value
-            return a is b or not isinstance(a, np.ndarray | type(None)) and \
-                not isinstance(b, np.ndarray | type(None)) and bool(a == b)
+            return a is b or not isinstance(a, np.ndarray) and not isinstance(
+                b, np.ndarray) and bool(a == b)
 
         now, was = self._structure(), self._built_from
         if was is None or len(was) != len(now) or not all(

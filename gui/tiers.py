@@ -12,7 +12,7 @@ from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent
 from PySide6 import QtCore, QtGui
 
 from .curves import visible_slice
-from .plot_items import line_pairs
+from .plot_items import line_pairs, static_text
 
 TIER_EDGE = QtGui.QColor(30, 30, 30)
 TIER_TEXT = QtGui.QColor(20, 20, 20)
@@ -45,14 +45,9 @@ class TierItem(pg.GraphicsObject):
             labels = [lab for _, _, lab in tier]
             widths = np.asarray([self._fm.horizontalAdvance(lab) for lab in labels], dtype=float)
             self.rows.append((starts, ends, labels, widths))
-        self._texts = [[self._static(lab) for lab in row[2]] for row in self.rows]
+        self._texts = [[static_text(lab, self.font) for lab in row[2]] for row in self.rows]
         self._pause = [[is_pause(lab) for lab in row[2]] for row in self.rows]
         self.update()
-
-    def _static(self, label: str) -> QtGui.QStaticText:
-        st = QtGui.QStaticText(label)
-        st.prepare(QtGui.QTransform(), self.font)
-        return st
 
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
         ends = [r[1][-1] for r in self.rows if len(r[1])]
