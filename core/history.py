@@ -22,7 +22,9 @@ class HistoryEntry:
     ``accepted``: True (the proposal became the session's values), False (rejected), None
     (not decided yet). ``selection``: the table of a model selection (empty for a plain
     refinement). ``kept_seed``: channels the validation guard kept at the seed, with their
-    validation RMSE ``[seed, fit]``.
+    validation RMSE ``[seed, fit]``. ``statistics``: per channel what the fit assumed and
+    found (:func:`core.refine.result.channel_statistics`: the noise sd, the prior's strength,
+    the tokens per phoneme, the cross-validated error).
     """
 
     id: str
@@ -41,6 +43,7 @@ class HistoryEntry:
     validation_after: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
     selection: dict[str, Any] = field(default_factory=dict)
     kept_seed: dict[str, list[float]] = field(default_factory=dict)
+    statistics: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def seed_preset(self) -> Preset:
         return Preset.from_json(self.seed)
@@ -57,7 +60,7 @@ class HistoryEntry:
             "status": self.status, "message": self.message, "random_seed": self.random_seed,
             "validation_before": self.validation_before,
             "validation_after": self.validation_after, "selection": self.selection,
-            "kept_seed": self.kept_seed,
+            "kept_seed": self.kept_seed, "statistics": self.statistics,
         }
 
     @classmethod
@@ -79,7 +82,7 @@ class HistoryEntry:
         if isinstance(rs, bool) or not isinstance(rs, int):
             raise ValueError(f"{where}.random_seed must be an integer")
         for k in ("before", "after", "options", "validation_before", "validation_after",
-                  "selection", "kept_seed"):
+                  "selection", "kept_seed", "statistics"):
             if not isinstance(data.get(k, {}), Mapping):
                 raise ValueError(f"{where}.{k} must be an object")
         return cls(
@@ -95,6 +98,7 @@ class HistoryEntry:
             validation_after=json.loads(json.dumps(data.get("validation_after", {}))),
             selection=json.loads(json.dumps(data.get("selection", {}))),
             kept_seed=json.loads(json.dumps(data.get("kept_seed", {}))),
+            statistics=json.loads(json.dumps(data.get("statistics", {}))),
         )
 
 

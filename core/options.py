@@ -31,8 +31,16 @@ class RefineOptions:
 
     ``channels``: channels to fit. ``backend``: ``"jaxopt"`` (Levenberg-Marquardt) or
     ``"scipy"`` (trust-region reflective), see :meth:`solver`. ``max_iter``: iteration cap
-    (scipy: evaluations). ``max_time_s``: wall-time cap (None = none). ``reg_lambda``: pull
-    towards the seed (see :mod:`core.refine`). ``trust``: per-parameter-name default trust
+    (scipy: evaluations). ``max_time_s``: wall-time cap (None = none). ``reg_lambda``: the
+    prior's strength, the pull towards the seed, in frames' worth of evidence: moving one
+    parameter by its trust half-width costs as much as ``reg_lambda`` frames each off by one
+    noise sd (see :mod:`core.refine`); it does not grow with the data, so with more data the
+    data win. ``noise_mm``: the noise level (sd, mm) the data term is weighed by: one for
+    every channel, or per channel (``{"LO": 0.5}``, the others estimated); None = estimated
+    per channel from the fit's residuals (:meth:`noise_of`). ``min_tokens``: a phoneme with
+    fewer tokens than this in the fitted data (on a channel) gets no values of its own there:
+    it moves with the other sparse phonemes of its class, the narrowest class with that many
+    tokens among them, or stays at the seed. ``trust``: per-parameter-name default trust
     half-widths overriding :data:`core.session.DEFAULT_TRUST`; ``trust_scale`` multiplies the
     defaults (log-scale ones: raises the factor to that power); a session's per-parameter
     ``trust`` wins over both. ``n_starts``: 1 = the seed only; more adds starts perturbed
@@ -61,6 +69,8 @@ class RefineOptions:
     max_iter: int = 200
     max_time_s: float | None = 120.0
     reg_lambda: float = 0.0
+    noise_mm: float | dict[str, float] | None = None
+    min_tokens: int = 5
     trust: dict[str, float] = field(default_factory=dict)
     trust_scale: float = 1.0
     n_starts: int = 1
@@ -87,6 +97,13 @@ class RefineOptions:
             return False
         return (max(rates) - min(rates)) > RATE_SPREAD * (sum(rates) / len(rates))
 
+    def noise_of(self, channel: str) -> float | None:
+        """The noise sd (mm) set for ``channel`` (None: the fit estimates it)."""
+        if isinstance(self.noise_mm, dict):
+            v = self.noise_mm.get(channel)
+            return None if v is None else float(v)
+        return None if self.noise_mm is None else float(self.noise_mm)
+
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
@@ -110,8 +127,9 @@ class RefineOptions:
         d = dict(data)
         if isinstance(d.get("channels"), tuple):
             d["channels"] = list(d["channels"])
-        if "trust" in d and isinstance(d["trust"], Mapping):
-            d["trust"] = dict(d["trust"])
+        for k in ("trust", "noise_mm"):
+            if k in d and isinstance(d[k], Mapping):
+                d[k] = dict(d[k])
         options = cls(**d)
         options.check()
         return options
@@ -168,6 +186,15 @@ class RefineOptions:
         _integer("random_seed", self.random_seed, 0, None)
         _number("max_time_s", self.max_time_s, "> 0", lambda v: v > 0, allow_none=True)
         _number("reg_lambda", self.reg_lambda, ">= 0", lambda v: v >= 0)
+        if isinstance(self.noise_mm, dict):
+            for ch, v in self.noise_mm.items():
+                if ch not in CHANNELS:
+                    raise ValueError(f"noise_mm: unknown channel {ch!r}")
+                _number(f"noise_mm[{ch!r}]", v, "> 0", lambda v: v > 0)
+        else:
+            _number("noise_mm", self.noise_mm, "> 0, a channel's, or None to estimate it",
+                    lambda v: v > 0, allow_none=True)
+        _integer("min_tokens", self.min_tokens, 1, 10_000)
         _number("trust_scale", self.trust_scale, "in (0, 10]", lambda v: 0 < v <= 10)
         _number("perturb", self.perturb, ">= 0", lambda v: v >= 0)
         _number("ftol", self.ftol, "in (0, 1)", lambda v: 0 < v < 1)

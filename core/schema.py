@@ -8,7 +8,13 @@ from typing import Any
 
 from .recording_refs import FIT, unique_name
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
+
+#: what a schema-2 ``reg_lambda`` is multiplied by in schema 3: it was a price against the
+#: mean squared error over the fitted frames (mm^2), and is now one in frames' worth of
+#: evidence against their sum over the noise variance, which for a few sentences at 100 Hz
+#: with about 1 mm of noise (some 1000 frames) pulls as hard as before
+V2_LAMBDA_FRAMES = 1000.0
 
 
 def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
@@ -29,9 +35,24 @@ def _v1_to_v2(data: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
+def _v2_to_v3(data: dict[str, Any]) -> dict[str, Any]:
+    """Schema 3 weighs a fit's data as a sum over frames under a noise sd: the prior's
+    strength ``reg_lambda`` is in frames' worth of evidence (see :data:`V2_LAMBDA_FRAMES`).
+    Recordings may name their speaker (absent: each its own, as before)."""
+    settings = data.get("settings")
+    if isinstance(settings, Mapping):
+        settings = dict(settings)
+        lam = settings.get("reg_lambda")
+        if isinstance(lam, (int, float)) and not isinstance(lam, bool):
+            settings["reg_lambda"] = lam * V2_LAMBDA_FRAMES
+        data["settings"] = settings
+    return data
+
+
 #: ``MIGRATIONS[v]`` turns a schema-``v`` session object into a schema-``v + 1`` one; a change
 #: of the layout adds an entry here and bumps :data:`SCHEMA_VERSION`.
-MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {1: _v1_to_v2}
+MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {1: _v1_to_v2,
+                                                                     2: _v2_to_v3}
 
 
 def migrate(data: dict[str, Any]) -> dict[str, Any]:

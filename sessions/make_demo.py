@@ -148,11 +148,19 @@ def make_demo(preset: Preset) -> Session:
     return demo
 
 
+def make_hprc(preset: Preset) -> Session:
+    """The HPRC sentence alone, every frame fitted and every phoneme its own values however
+    few its tokens: the paper's in-sample accuracy, not a preset for new speech."""
+    hprc = make_session(preset, RECORDINGS[:1], HERE / "hprc.json")
+    hprc.settings.min_tokens = 1
+    return hprc
+
+
 def main() -> None:
     preset = seed_preset()
     preset.save(HERE / "demo_preset.json")
     make_demo(preset).save(HERE / "demo.json")
-    make_session(preset, RECORDINGS[:1], HERE / "hprc.json").save(HERE / "hprc.json")
+    make_hprc(preset).save(HERE / "hprc.json")
     print("wrote", ", ".join(p.name for p in (HERE / "demo_preset.json", HERE / "demo.json",
                                               HERE / "hprc.json")))
 

@@ -317,7 +317,9 @@ def _free_lo_targets(session, phonemes=REFINE_FREE):
 def _refine_options(**kw):
     from core.refine import RefineOptions
 
-    return RefineOptions(channels=["LO"], **{"max_iter": 15, "max_time_s": 60, **kw})
+    # every phoneme its own values, however few its tokens in the one sentence
+    return RefineOptions(channels=["LO"], **{"max_iter": 15, "max_time_s": 60,
+                                             "min_tokens": 1, **kw})
 
 
 def _run_refinement(qtbot, win):

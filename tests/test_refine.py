@@ -175,7 +175,7 @@ SOLVERS = [LevenbergMarquardt(), TrustRegionReflective()]
 @pytest.mark.parametrize("solver", SOLVERS, ids=lambda s: type(s).__name__)
 def test_synthetic_exact_parameter_recovery(synthetic, solver):
     truth, seed, rec = synthetic
-    options = RefineOptions(channels=["LO"], max_iter=300, ftol=1e-15)
+    options = RefineOptions(channels=["LO"], min_tokens=1, max_iter=300, ftol=1e-15)
     result = refine([rec], seed, _synthetic_bounds, options, solver=solver)
     assert result.backend == solver.backend and result.ok
     assert result.after[rec.path.name]["LO"].rmse_mm < 1e-6
@@ -193,7 +193,8 @@ def test_bounds_hold_when_the_truth_lies_outside_them(synthetic):
             return ParamBound(b.lower, 22.0, b.free, None)  # truth is 30
         return b
 
-    result = refine([rec], seed, tight, RefineOptions(channels=["LO"], max_iter=100))
+    result = refine([rec], seed, tight,
+                    RefineOptions(channels=["LO"], min_tokens=1, max_iter=100))
     assert result.proposal.get("UW", "LO", "q_bw") <= 22.0
     assert ("UW", "LO", "q_bw") in result.at_bound
     assert result.bound_side[("UW", "LO", "q_bw")] == "upper"
@@ -209,16 +210,19 @@ def test_regularisation_keeps_the_proposal_nearer_the_seed(synthetic):
                    if k.name.startswith("q") else abs(result.proposal.get(*k) - result.seed.get(*k))
                    for k in result.free)
 
-    free = refine([rec], seed, _synthetic_bounds, RefineOptions(channels=["LO"], max_iter=100))
+    free = refine([rec], seed, _synthetic_bounds,
+                  RefineOptions(channels=["LO"], min_tokens=1, max_iter=100))
+    # the prior is worth 10^4 frames per trust half-width against 262 frames at 0.5 mm
     held = refine([rec], seed, _synthetic_bounds,
-                  RefineOptions(channels=["LO"], max_iter=100, reg_lambda=10.0))
+                  RefineOptions(channels=["LO"], min_tokens=1, max_iter=100, reg_lambda=1e4,
+                                noise_mm=0.5))
     assert moved(held) < 0.8 * moved(free)
     assert held.after[rec.path.name]["LO"].rmse_mm > free.after[rec.path.name]["LO"].rmse_mm
 
 
 def test_multi_start_is_reproducible_from_its_random_seed(synthetic):
     truth, seed, rec = synthetic
-    opts = RefineOptions(channels=["LO"], max_iter=40, n_starts=3, random_seed=7)
+    opts = RefineOptions(channels=["LO"], min_tokens=1, max_iter=40, n_starts=3, random_seed=7)
     a = refine([rec], seed, _synthetic_bounds, opts)
     b = refine([rec], seed, _synthetic_bounds, opts)
     assert a.random_seed == 7 and a.history_entry().random_seed == 7
@@ -230,7 +234,7 @@ def test_multi_start_is_reproducible_from_its_random_seed(synthetic):
 def test_the_time_cap_stops_the_fit(synthetic):
     truth, seed, rec = synthetic
     result = refine([rec], seed, _synthetic_bounds,
-                    RefineOptions(channels=["LO"], max_iter=100, max_time_s=1e-3))
+                    RefineOptions(channels=["LO"], min_tokens=1, max_iter=100, max_time_s=1e-3))
     assert result.status == "time" and result.ok
     _within(result, _synthetic_bounds)
     _fixed_unchanged(result)

@@ -104,7 +104,8 @@ def _steps(recs, opts):
 def test_padding_the_recordings_changes_no_residual(demo):
     session, recs = demo
     bounds = _bounds(session)
-    opts = RefineOptions(channels=["LO"], adapt_offset=False)  # the raw residuals
+    opts = RefineOptions(channels=["LO"], adapt_offset=False,  # the raw residuals
+                         min_tokens=1)  # every phoneme its own values, alone or not
     joint = prepare_problem(recs, session.preset, bounds, opts)
     res, _ = _functions(joint)
     b, s = batch_arrays(joint, 1), shared_arrays(joint)

@@ -39,12 +39,13 @@ import dataclasses
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from .. import metrics, solvers
+from ..adapt import speaker_profiles
 from ..history import now_iso
 from ..metrics import ErrorStats
 from ..options import RefineOptions
@@ -53,13 +54,25 @@ from ..recording import Recording
 from ..solvers import Solution, Solver, Status
 from .functions import batch_arrays, problem_functions, shared_arrays
 from .params import FreeParam, ParamKey
-from .problem import Batched, Bounds, BoundsFn, Problem, Shared, prepare_problem
-from .result import BOUND_SIDES, RefineResult, statistics, where_they_ended
+from .problem import (
+    MIN_NOISE_MM,
+    Batched,
+    Bounds,
+    BoundsFn,
+    Problem,
+    ProblemShape,
+    Shared,
+    prepare_problem,
+    recording_names,
+)
+from .result import BOUND_SIDES, RefineResult, channel_statistics, statistics, where_they_ended
 
 __all__ = [
     "BOUND_SIDES", "Batched", "Bounds", "BoundsFn", "FreeParam", "ParamKey", "Problem",
+    "ProblemShape",
     "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "errors_on",
-    "prepare_problem", "problem_functions", "refine", "shared_arrays", "with_rate_reference",
+    "prepare_problem", "problem_functions", "proposal_of", "refine", "residual_noise",
+    "shared_arrays", "solve_problem", "with_rate_reference",
 ]
 
 ProgressFn = Callable[[dict[str, Any]], Any]
@@ -85,6 +98,7 @@ def refine(
     names: Sequence[str] | None = None,
     validation: Sequence[tuple[str, Recording]] = (),
     anchor: Preset | None = None,
+    speakers: Mapping[str, str] | None = None,
 ) -> RefineResult:
     """Refine ``preset``'s free parameters on ``recordings``; returns seed and proposal.
 
@@ -100,7 +114,10 @@ def refine(
     recordings (or parts of recordings, :func:`core.session.fit_and_validation`) the fit
     does not see, judged before and after (``result.validation_before`` / ``_after``).
     ``anchor``: the preset the trust box and the regularisation are centred on, when the fit
-    goes on from ``preset`` (a staged refinement); default ``preset``.
+    goes on from ``preset`` (a staged refinement); default ``preset``. ``speakers``: the
+    speaker of each recording by name (default: each recording its own): a speaker's
+    recordings share one offset, and the proposal carries a profile per speaker
+    (:func:`core.adapt.speaker_profiles`).
 
     Raises ValueError only for invalid ``options``; numerical trouble is in the status.
     """
@@ -108,17 +125,20 @@ def refine(
     options = options or RefineOptions()
     seed = with_rate_reference(preset, recordings, options)
     if problem is None:
-        problem = prepare_problem(recordings, seed, bounds, options, names, anchor)
+        given = recording_names(recordings) if names is None else list(names)
+        problem = prepare_problem(recordings, seed, bounds, options, given, anchor,
+                                  speakers=speakers_list(given, speakers))
     if solver is None:
         solver = options.solver()
-    run = _Run(problem, options, seed, t0, solver.backend, list(validation))
+    run = _Run(problem, options, seed, t0, solver.backend, list(validation), speakers)
     if not problem.channels or not problem.free:
         why = "nothing to fit: no free parameter on a channel with data"
         return run.finish(seed.copy(), Status.FAILED, why)
     if cancel is not None and cancel.is_set():
         return run.finish(seed.copy(), Status.CANCELLED, "cancelled before it started")
     try:
-        sol = _solve(problem, options, solver, t0, cancel, progress)
+        problem, sol = solve_problem(problem, options, solver, t0, cancel, progress)
+        run.problem = problem
     except Exception as exc:  # noqa: BLE001 - the caller gets a status, not a traceback
         return run.finish(seed.copy(), Status.FAILED, f"the solver failed: {exc}")
     if not sol.status.usable:
@@ -135,6 +155,46 @@ def refine(
     return run.finish(proposal, sol.status, message, sol, g_best, per_channel, rows)
 
 
+def speakers_list(names: Sequence[str], speakers: Mapping[str, str] | None
+                  ) -> list[str] | None:
+    """The speaker of each of ``names`` (None: each its own)."""
+    if speakers is None:
+        return None
+    return [speakers.get(n, n) for n in names]
+
+
+def solve_problem(problem: Problem, options: RefineOptions, solver: Solver,
+                  t0: float | None = None, cancel: threading.Event | None = None,
+                  progress: ProgressFn | None = None, start: np.ndarray | None = None
+                  ) -> tuple[Problem, Solution]:
+    """Solve a prepared problem (every channel x start; ``start``: (C * S, P) where to begin
+    instead of the problem's starts). Where the noise is estimated, up to
+    :data:`NOISE_PASSES` solves, each going on from the last under the noise sd its residuals
+    left. Returns the problem as last weighed, and the solution. May raise for a solver bug
+    (:func:`refine` turns that into a status)."""
+    t0 = time.perf_counter() if t0 is None else t0
+    sol = _solve(problem, options, solver, t0, cancel, progress, start)
+    for _ in range(NOISE_PASSES - 1):
+        if not (problem.noise_estimated and sol.status.usable
+                and not sol.status.stopped_early):
+            break
+        noise = residual_noise(problem, sol)
+        if np.all(np.abs(noise / problem.noise - 1.0) <= NOISE_TOL):
+            break
+        # the data weighed under the noise the fit left: go on from where it ended
+        scale = np.repeat((problem.noise / noise) ** 2, options.n_starts)
+        problem = problem.with_noise(noise)
+        sol = _continue(sol, _solve(problem, options, solver, t0, cancel, progress,
+                                    start=sol.x), scale)
+    return problem, sol
+
+
+def proposal_of(problem: Problem, options: RefineOptions, seed: Preset, sol: Solution
+                ) -> Preset:
+    """The preset a usable solution proposes: ``seed`` with each channel's best start."""
+    return _best_starts(problem, options, seed, sol)[0]
+
+
 def with_rate_reference(preset: Preset, recordings: Sequence[Recording],
                         options: RefineOptions) -> Preset:
     """A copy of ``preset``; when the fit frees ``T_rate`` (``options.rates_fitted``) and the
@@ -147,6 +207,46 @@ def with_rate_reference(preset: Preset, recordings: Sequence[Recording],
         if options.rates_fitted(rates):
             seed.rate_ref = round(sum(rates) / len(rates), 3)
     return seed
+
+
+#: at most this many solves when the noise is estimated: each after the first weighs the
+#: data under the noise sd the one before left (the first under the seed's residuals)
+NOISE_PASSES = 3
+#: the relative change of every channel's noise estimate below which it is left as it is
+NOISE_TOL = 0.1
+
+
+def residual_noise(problem: Problem, sol: Solution, keep_set: bool = True) -> np.ndarray:
+    """(C,) the noise sd (mm) each channel's best start leaves: the RMS of its data
+    residuals, over the frames less the free parameters and the recordings' offsets
+    (``keep_set``: a channel whose noise the user set keeps it)."""
+    C, S = len(problem.channels), sol.x.shape[0] // max(len(problem.channels), 1)
+    out = np.array(problem.noise, float)
+    if sol.residual is None:
+        return out
+    cost = sol.cost.reshape(C, S)
+    best = np.nanargmin(np.where(np.isfinite(cost), cost, np.inf), axis=1)
+    n_rows = sol.residual.shape[1] - problem.n_params
+    for c in range(C):
+        if keep_set and problem.noise_set and problem.noise_set[c]:
+            continue  # the user's
+        r = sol.residual[c * S + best[c], :n_rows] / problem.batched.wdata[c]
+        n = float(problem.n_data[c])
+        n_rec = int((np.asarray(problem.batched.mask[c]).sum(axis=1) > 0).sum())
+        dof = n - len(problem.params[c]) - n_rec * float(problem.batched.adapt[c])
+        if n > 0:
+            out[c] = max(math.sqrt(float(r @ r) / max(dof, 0.5 * n)), MIN_NOISE_MM)
+    return out
+
+
+def _continue(first: Solution, then: Solution, scale: np.ndarray) -> Solution:
+    """``then``, a solve that went on from ``first``'s end under data weights ``scale``
+    times ``first``'s (per batch row), with the counts of both and the cost at the seed
+    under the new weights (the prior is zero there)."""
+    return dataclasses.replace(then, cost0=first.cost0 * scale,
+                               n_evals=then.n_evals + first.n_evals,
+                               n_jac=then.n_jac + first.n_jac,
+                               n_iter=then.n_iter + first.n_iter)
 
 
 def _starts(problem: Problem, options: RefineOptions) -> np.ndarray:
@@ -163,12 +263,14 @@ def _starts(problem: Problem, options: RefineOptions) -> np.ndarray:
 
 
 def _solve(problem: Problem, options: RefineOptions, solver: Solver, t0: float,
-           cancel: threading.Event | None, progress: ProgressFn | None) -> Solution:
+           cancel: threading.Event | None, progress: ProgressFn | None,
+           start: np.ndarray | None = None) -> Solution:
     """Solve every channel x start: first the targets alone (if asked and useful), then
-    everything free from there. The counts of the two stages are added up."""
+    everything free from there. The counts of the two stages are added up. ``start``: (C *
+    S, P) where to start instead (a fit that goes on: no targets-first stage)."""
     res_fn, jac_fn = problem_functions(problem.variant, problem.use_shape, problem.kinds)
     S = options.n_starts
-    x0 = _starts(problem, options)
+    x0 = _starts(problem, options) if start is None else np.array(start, float)
     lo = np.repeat(problem.lo, S, axis=0)
     hi = np.repeat(problem.hi, S, axis=0)
 
@@ -183,7 +285,8 @@ def _solve(problem: Problem, options: RefineOptions, solver: Solver, t0: float,
                      for ks in problem.keys])
     is_T = np.repeat(is_T, S, axis=0)
     stage1 = None
-    if options.t_first and is_T.any() and not is_T[np.isfinite(lo)].all():
+    if (start is None and options.t_first and is_T.any()
+            and not is_T[np.isfinite(lo)].all()):
         # stage 1: the targets alone (same shapes: the others get an empty box)
         ftol = options.ftol
         if isinstance(solver, solvers.LevenbergMarquardt):
@@ -243,9 +346,10 @@ class _Run:
     """What :func:`refine` knows before it solves, to build the result at any exit."""
 
     def __init__(self, problem: Problem, options: RefineOptions, seed: Preset, t0: float,
-                 backend: str, validation: list[tuple[str, Recording]]) -> None:
+                 backend: str, validation: list[tuple[str, Recording]],
+                 speakers: Mapping[str, str] | None = None) -> None:
         self.problem, self.options, self.seed, self.t0 = problem, options, seed, t0
-        self.backend, self.validation = backend, validation
+        self.backend, self.validation, self.speakers = backend, validation, speakers
         named = list(zip(problem.names, problem.recordings, strict=True))
         self.before = errors_on(seed, named, options.channels)
         self.validation_before = errors_on(seed, validation, options.channels)
@@ -272,6 +376,11 @@ class _Run:
             message = message + " (" + "; ".join(problem.messages) + ")"
         per_channel = per_channel or {}
         named = list(zip(problem.names, problem.recordings, strict=True))
+        if status.usable and problem.channels:
+            found = speaker_profiles(proposal, named, problem.channels, self.speakers)
+            proposal.speakers = {**self.seed.speakers, **{
+                spk: {**self.seed.speakers.get(spk, {}), **prof}
+                for spk, prof in found.items()}}
         offsets = (_offsets(proposal, named, problem.channels)
                    if problem.batched.adapt.any() else {})
         return RefineResult(
@@ -292,6 +401,10 @@ class _Run:
             validation_before=self.validation_before,
             validation_after=errors_on(proposal, self.validation, options.channels),
             offsets=offsets, kept_seed=kept,
+            statistics=channel_statistics(
+                problem, options,
+                residual_noise(problem, sol, keep_set=False) if sol is not None
+                and status.usable else None),
         )
 
     def _guard(self, proposal: Preset) -> dict[str, tuple[float, float]]:

@@ -1,8 +1,8 @@
 """The residuals and the exact Jacobian of a refinement problem (jax), compiled once per
 problem structure.
 
-Residuals ``F(t) + rest - x(t)`` over every recording, NaN samples masked, scaled by
-``1 / sqrt(n)``, then the regularisation rows. The Jacobian is exact and cheap: every frame
+Residuals ``F(t) + rest - x(t)`` over every recording, NaN samples masked, over the noise sd,
+then the prior's rows. The Jacobian is exact and cheap: every frame
 gets its own copy of the per-segment parameters and of the target times and extents, so one
 reverse pass of the summed trajectory gives dF(t)/d(segment parameter) for all frames and
 segments at once; ``dt`` and ``k_R``, which act through the target times and extents alone,
@@ -89,15 +89,66 @@ def _over_recordings(fn, *args):
     return jax.lax.map(lambda a: fn(*a), args, batch_size=RECORDINGS_AT_ONCE)
 
 
-def _project(x, b):
-    """Residuals (R, N) or Jacobian rows (R, N, P) with each recording's mean over its data
-    frames taken out where ``b.adapt`` is 1: the per-recording offsets, fitted in closed form
-    for every value of the other parameters (variable projection; exact for the Jacobian too,
-    since an offset enters linearly with a constant basis)."""
-    n = jnp.maximum(b.mask.sum(axis=1), 1.0)
-    mean = x.sum(axis=1) / (n if x.ndim == 2 else n[:, None])
+def _project(x, b, s):
+    """Residuals (R, N) or Jacobian rows (R, N, P) with each speaker's mean over the data
+    frames of their recordings taken out where ``b.adapt`` is 1: the speakers' offsets,
+    fitted in closed form for every value of the other parameters (variable projection;
+    exact for the Jacobian too, since an offset enters linearly with a constant basis)."""
+    n = s.speaker.T @ b.mask.sum(axis=1)  # (S,) frames per speaker
+    total = jnp.tensordot(s.speaker.T, x.sum(axis=1), axes=1)  # (S,) or (S, P)
+    mean = total / (jnp.maximum(n, 1.0) if x.ndim == 2 else jnp.maximum(n, 1.0)[:, None])
+    per = jnp.tensordot(s.speaker, mean, axes=1)  # (R,) or (R, P)
     m = b.mask if x.ndim == 2 else b.mask[:, :, None]
-    return x - b.adapt * m * mean[:, None]
+    return x - b.adapt * m * per[:, None]
+
+
+#: the parameters whose derivatives :func:`_analytic_rows` writes down (no shape, no target
+#: times or extents moved): the common case, the targets and the dominance functions
+ANALYTIC = frozenset({"T", "a", "q_bw", "q_fw", "c_bw", "c_fw", "T_rate"})
+
+
+def _analytic_rows(times, start, end, seg, drate, variant, kind_idx):
+    """(k, N, n) dF(t) / d(segment value) of the parameters ``kind_idx``, written down: with
+    w_i = R_i D_i, omega_i = w_i / sum w and F = sum omega_i T_i,
+
+    * dF/dT_i = omega_i, dF/dT_rate_i = omega_i * drate;
+    * for a parameter v of w_i's logarithm, dF/dv = omega_i (T_i - F) d(log w_i)/dv:
+      1/a for ``a``, -|tau|^c for ``q`` and -q |tau|^c log|tau| for ``c`` (on its side).
+
+    The same values as differentiating :func:`core.model.evaluate`, several times faster
+    than the reverse pass through per-frame copies."""
+    p = _seg_params(seg, drate)
+    t_i, h_bw, h_fw = model.prepare(start, end, p, variant, jnp)
+    tau = times[:, None] - t_i[None, :]
+    neg = tau < 0
+    at = jnp.abs(tau)
+    q = jnp.where(neg, p["q_bw"], p["q_fw"])
+    c = jnp.where(neg, p["c_bw"], p["c_fw"])
+    pos = at > 0
+    log_at = jnp.log(jnp.where(pos, at, 1.0))
+    pw = jnp.where(pos, jnp.exp(c * log_at), 0.0)  # |tau|^c, 0 at tau = 0
+    x = at / jnp.where(neg, h_bw, h_fw)
+    x2 = x * x
+    log_w = jnp.log(p["a"]) - q * pw - 6.0 * x2 * x2
+    m = jax.lax.stop_gradient(jnp.max(log_w, axis=-1, keepdims=True))
+    w = jnp.exp(log_w - m)
+    omega = w / jnp.sum(w, axis=-1, keepdims=True)
+    f = jnp.sum(omega * p["T"], axis=-1, keepdims=True)
+    spread = omega * (p["T"] - f)
+    rows = []
+    for i in kind_idx:
+        name = PARAM_NAMES[int(i)]
+        if name == "T":
+            rows.append(omega)
+        elif name == "T_rate":
+            rows.append(omega * drate)
+        elif name == "a":
+            rows.append(spread / p["a"])
+        elif name.startswith("q_"):
+            rows.append(-spread * pw * (neg if name == "q_bw" else ~neg))
+        else:  # c_bw, c_fw
+            rows.append(-spread * q * pw * log_at * (neg if name == "c_bw" else ~neg))
+    return jnp.stack(rows)
 
 
 def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
@@ -113,6 +164,7 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
     kind_idx = np.array([IDX[n] for n in kinds], dtype=np.int64)
     direct = [i for i in kind_idx if PARAM_NAMES[i] not in _PREPARED]
     via_pre = [i for i in kind_idx if PARAM_NAMES[i] in _PREPARED]
+    analytic = not use_shape and set(kinds) <= ANALYTIC
 
     def residual(g, b, s):
         table, _ = _table(g, b)
@@ -122,8 +174,9 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
 
         f = _over_recordings(one, s.times, s.start, s.end, s.ph, s.valid, s.drate)
-        r = _project(b.mask * (f + b.rest[:, None] - b.obs) * b.wdata, b)
-        return jnp.concatenate([r.reshape(-1)[s.rows], b.regw * (g - b.g0)])
+        r = _project(b.mask * (f + b.rest[:, None] - b.obs) * b.wdata, b, s)
+        rows = jnp.take(r.reshape(-1), s.rows, mode="fill", fill_value=0.0)
+        return jnp.concatenate([rows, b.regw * (g - b.g0)])
 
     def jacobian(g, b, s):
         table, dv_dg = _table(g, b)
@@ -132,6 +185,9 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
         def one(times, start, end, ph, valid, drate, mask):
             N, n = times.shape[0], ph.shape[0]
             seg = _rec_segments(table, ph, valid)  # (K, n)
+            if analytic:
+                Gk = _analytic_rows(times, start, end, seg, drate, variant, kind_idx)
+                return (mask * b.wdata)[:, None] * _gather(Gk, ph, valid, N)
             p = _seg_params(seg, drate)
             pre = model.prepare(start, end, p, variant, jnp)
 
@@ -166,17 +222,21 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             for j, i in enumerate(direct):
                 grads[int(i)] = G[j]
             Gk = jnp.stack([grads[int(i)] for i in kind_idx])  # (k, N, n): dF_t / d(segment)
-            # chain each segment's value to its vector entry, then sum the per-segment
-            # derivatives into the free parameters (index P = fixed; padding is fixed)
+            return (mask * b.wdata)[:, None] * _gather(Gk, ph, valid, N)
+
+        def _gather(Gk, ph, valid, N):
+            """(N, P): each segment's value chained to its vector entry, the per-segment
+            derivatives summed into the free parameters (index P = fixed; padding is
+            fixed)."""
             Gk = Gk * dv_dg[kind_idx][:, ph][:, None, :]
             sel = jnp.where(valid[None, :], b.fidx[kind_idx][:, ph], P).reshape(-1)
             cols = jnp.transpose(Gk, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
-            Jx = jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T  # (N, P)
-            return (mask * b.wdata)[:, None] * Jx
+            return jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T
 
         J = _project(_over_recordings(one, s.times, s.start, s.end, s.ph, s.valid, s.drate,
-                                      b.mask), b)
-        return jnp.concatenate([J.reshape(-1, P)[s.rows], jnp.diag(b.regw)], axis=0)
+                                      b.mask), b, s)
+        rows = jnp.take(J.reshape(-1, P), s.rows, axis=0, mode="fill", fill_value=0.0)
+        return jnp.concatenate([rows, jnp.diag(b.regw)], axis=0)
 
     return residual, jacobian
 

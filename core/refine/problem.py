@@ -22,12 +22,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .. import metrics
+from .. import metrics, synthesis
 from ..bounds import ParamBound, default_bound, default_trust
 from ..labels import REST
 from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
-from ..phonemes import tie_key
+from ..phonemes import LEVELS, tie_key
 from ..preset import Preset
 from ..recording import MAX_SPEECH_RATE, Recording
 from ..recording_refs import unique_name
@@ -74,7 +74,8 @@ class Shared(NamedTuple):
 
     ``times`` (R, N); ``start``, ``end``, ``ph`` (phoneme index), ``valid`` (R, n);
     ``drate`` (R,) speech rate minus the preset's reference; ``rows``: the residual rows of
-    the frames that exist in the flattened (R * N) order."""
+    the frames that exist in the flattened (R * N) order; ``speaker`` (R, S): which speaker
+    each recording is (one-hot; padding recordings none), whose offset it shares."""
 
     times: Any
     start: Any
@@ -83,6 +84,30 @@ class Shared(NamedTuple):
     valid: Any
     drate: Any
     rows: Any
+    speaker: Any
+
+
+class ProblemShape(NamedTuple):
+    """The array sizes of a prepared problem, which decide what is compiled: problems of one
+    shape (and one set of free parameter names) share their compiled functions. A
+    :func:`prepare_problem` given a shape pads its arrays to at least these sizes: the
+    phonemes of its table (``inventory``, every phoneme a table may name), ``params`` (P),
+    ``recordings`` (the fitted pieces R, a long recording's windows each one), ``frames`` (N)
+    and ``segments`` (n) per piece, ``rows`` (the residuals of the frames that exist) and
+    ``speakers`` (S)."""
+
+    inventory: tuple[str, ...] = ()
+    params: int = 1
+    recordings: int = 1
+    frames: int = 1
+    segments: int = 1
+    rows: int = 0
+    speakers: int = 1
+
+    def cover(self, other: ProblemShape) -> ProblemShape:
+        """The smallest shape that holds both."""
+        return ProblemShape(tuple(sorted(set(self.inventory) | set(other.inventory))),
+                            *(max(a, b) for a, b in zip(self[1:], other[1:], strict=True)))
 
 
 @dataclass
@@ -92,6 +117,11 @@ class Problem:
     ``channels``: the channels actually fitted; ``params[c]``: the free parameters of channel
     c in vector order; ``g0``, ``lo``, ``hi``, ``half`` (C, P): their seeds, boxes and trust
     half-widths in internal coordinates, padded to P; ``messages``: what was left out and why.
+    ``noise`` (C,): the noise sd (mm) the data are weighed by (``batched.wdata`` is its
+    inverse), set by ``options.noise_mm`` or, ``noise_estimated``, from the residuals.
+    ``tokens[c]``: the tokens of each phoneme with data on channel c; ``sparse[c]``: for each
+    phoneme with fewer than ``options.min_tokens``, where its values come from (the class it
+    moves with, or ``"seed"``).
     """
 
     channels: list[str]
@@ -111,6 +141,11 @@ class Problem:
     shared: Shared
     n_data: np.ndarray  # (C,) frames with data per channel
     messages: list[str]
+    noise: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    noise_estimated: bool = False
+    noise_set: list[bool] = dataclasses.field(default_factory=list)
+    tokens: list[dict[str, int]] = dataclasses.field(default_factory=list)
+    sparse: list[dict[str, str]] = dataclasses.field(default_factory=list)
 
     @property
     def keys(self) -> list[list[ParamKey]]:
@@ -131,21 +166,42 @@ class Problem:
         names = {k.name for k in self.free}
         return tuple(n for n in PARAM_NAMES if n in names)
 
+    @property
+    def shape(self) -> ProblemShape:
+        return ProblemShape(tuple(self.phonemes), self.n_params, *self.shared.times.shape,
+                            self.shared.start.shape[1], int(self.shared.rows.size),
+                            self.shared.speaker.shape[1])
+
+    def with_noise(self, noise: np.ndarray) -> Problem:
+        """This problem with the data weighed under another noise sd per channel (mm)."""
+        noise = np.asarray(noise, float)
+        return dataclasses.replace(self, noise=noise,
+                                   batched=self.batched._replace(wdata=1.0 / noise))
+
 
 def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
                     options: RefineOptions, names: Sequence[str] | None = None,
-                    anchor: Preset | None = None) -> Problem:
+                    anchor: Preset | None = None, shape: ProblemShape | None = None,
+                    speakers: Sequence[str] | None = None) -> Problem:
     """Turn recordings, seed and bounds into arrays; ValueError only for bad options.
 
     ``names``: the recordings' names in results (default: their file names, made unique).
     ``anchor``: the preset the trust box and the regularisation are centred on, when the fit
-    goes on from ``preset`` rather than starting at the seed (default: ``preset``)."""
+    goes on from ``preset`` rather than starting at the seed (default: ``preset``).
+    ``shape``: pad the arrays to at least this shape (:class:`ProblemShape`), so that
+    problems on other recordings (the folds of a cross-validation) compile once.
+    ``speakers``: each recording's speaker (default: each recording its own); the
+    recordings of one speaker share their offset where offsets are fitted."""
     options.check()
+    shape = shape or ProblemShape()
     bound_of = resolve_bounds(bounds)
     messages: list[str] = []
-    recs, names = _labelled(recordings, names, messages)
+    if speakers is not None and len(speakers) != len(recordings):
+        raise ValueError("every recording needs a speaker")
+    recs, names, kept = _labelled(recordings, names, messages)
+    speaker_of = list(names) if speakers is None else [speakers[i] for i in kept]
     phon_lists = [preset.label_map.map_all([s.label for s in r.phones]) for r in recs]
-    inventory = sorted({p for pl in phon_lists for p in pl})
+    inventory = sorted({p for pl in phon_lists for p in pl} | set(shape.inventory))
     channels = _fitted_channels(options.channels, recs, messages)
 
     rates = [r for r in (metrics.recording_rate(x, preset) for x in recs) if r is not None]
@@ -155,13 +211,15 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     fidx = np.full((len(channels), K, n_ph), -1, dtype=np.int64)
     moff = np.zeros((len(channels), K, n_ph))
     params: list[list[FreeParam]] = []
+    tokens = [token_counts(recs, phon_lists, ch) for ch in channels]
+    sparse: list[dict[str, str]] = []
     for c, ch in enumerate(channels):
-        present = {p for r, pl in zip(recs, phon_lists, strict=True) if _has_data(r, ch)
-                   for p in pl}
-        params.append(_channel_params(ch, inventory, present, preset, anchor or preset,
-                                      bound_of, options, base[c], fidx[c], moff[c],
-                                      messages, free_rate))
-    P = max([len(ps) for ps in params] + [1])
+        groups, notes = token_groups(tokens[c], options)
+        sparse.append(notes)
+        params.append(_channel_params(ch, inventory, set(tokens[c]), groups, preset,
+                                      anchor or preset, bound_of, options, base[c], fidx[c],
+                                      moff[c], messages, free_rate))
+    P = max([len(ps) for ps in params] + [shape.params])
     fidx = np.where(fidx < 0, P, fidx)  # P = "fixed" (one past the vector)
     g0 = _pad([[p.g0 for p in ps] for ps in params], P, 0.0)
     x0 = _pad([[p.x0 for p in ps] for ps in params], P, 0.0)
@@ -170,11 +228,13 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     half = _pad([[p.half for p in ps] for ps in params], P, 1.0)
     islog = _pad([[p.log_scale for p in ps] for ps in params], P, 0.0).astype(bool)
 
-    pieces = [w for r in recs for w in windows(r, metrics.recording_rate(r, preset))]
+    split = [windows(r, metrics.recording_rate(r, preset)) for r in recs]
+    pieces = [w for ws in split for w in ws]
+    piece_speaker = [spk for ws, spk in zip(split, speaker_of, strict=True) for _ in ws]
     piece_phons = [preset.label_map.map_all([s.label for s in r.phones]) for r in pieces]
     shared, steps = _segments(pieces, piece_phons, {p: i for i, p in enumerate(inventory)},
-                              preset, options)
-    obs, mask, rest, n_data = _observations(pieces, channels, steps, shared.times.shape[1],
+                              preset, options, shape, piece_speaker)
+    obs, mask, rest, n_data = _observations(pieces, channels, steps, shared.times.shape,
                                             messages)
     reg = math.sqrt(options.reg_lambda) / half
     n_free = np.array([[len(ps)] for ps in params] or [[0]])
@@ -183,15 +243,128 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
         any(p.name in ("b_bw", "b_fw") for ps in params for p in ps)
         or np.any(base[:, [IDX["b_bw"], IDX["b_fw"]], :] != 0.0)
     )
+    adapt = options.offsets_fitted(len(set(speaker_of)))
+    given = [options.noise_of(ch) for ch in channels]
+    guess = seed_noise(pieces, [ch for ch, v in zip(channels, given, strict=True) if v is None],
+                       steps, preset, adapt)
+    guesses = iter(guess)
+    noise = np.array([next(guesses) if v is None else v for v in given], float)
     batched = Batched(g0=g0, islog=islog, base=base, fidx=fidx, moff=moff, regw=reg,
-                      wdata=1.0 / np.sqrt(np.maximum(n_data, 1.0)), obs=obs, mask=mask,
-                      rest=rest,
-                      adapt=np.full(len(channels), float(options.offsets_fitted(len(recs)))))
+                      wdata=1.0 / noise, obs=obs, mask=mask, rest=rest,
+                      adapt=np.full(len(channels), float(adapt)))
     return Problem(
         channels=channels, params=params, recordings=recs, names=names, phonemes=inventory,
         variant=preset.variant, use_shape=use_shape, n_params=P, g0=g0, x0=x0, lo=lo, hi=hi,
         half=half, batched=batched, shared=shared, n_data=n_data, messages=messages,
+        noise=noise, noise_estimated=any(v is None for v in given), tokens=tokens,
+        sparse=sparse, noise_set=[v is not None for v in given],
     )
+
+
+#: the smallest noise sd (mm) a fit assumes: below it, a model that happens to fit nearly
+#: exactly would weigh its data without limit against the prior
+MIN_NOISE_MM = 1e-3
+
+
+def seed_noise(pieces: Sequence[Any], channels: Sequence[str], steps: Sequence[int],
+               preset: Preset, adapt: bool) -> np.ndarray:
+    """(C,) a first noise sd per channel (mm): the RMS of the seed's residuals on the fitted
+    frames (after each recording's offset where offsets are fitted). The fit then refines it
+    from its own residuals (:func:`core.refine.solve_problem`)."""
+    out = np.ones(len(channels))
+    for c, ch in enumerate(channels):
+        ss, n = 0.0, 0
+        for r, step in zip(pieces, steps, strict=True):
+            if ch not in r.channels:
+                continue
+            y = np.asarray(r.channels[ch], float)[::step]
+            f = synthesis.trajectory(preset, r.phones, np.asarray(r.times, float)[::step], ch,
+                                     speech_rate=metrics.recording_rate(r, preset),
+                                     speaker=False)
+            d = y - float(r.rest.get(ch, 0.0)) - f
+            d = d[np.isfinite(d)]
+            if d.size == 0:
+                continue
+            if adapt:
+                d = d - d.mean()
+            ss, n = ss + float(d @ d), n + d.size
+        if n:
+            out[c] = max(math.sqrt(ss / n), MIN_NOISE_MM)
+    return out
+
+
+def token_counts(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]], channel: str
+                 ) -> dict[str, int]:
+    """How many tokens (segments) of each phoneme have data on ``channel``: at least one
+    finite frame inside the segment."""
+    out: dict[str, int] = {}
+    for r, pl in zip(recs, phon_lists, strict=True):
+        y = r.channels.get(channel)
+        if y is None:
+            continue
+        ok = np.isfinite(np.asarray(y, float))
+        if not ok.any():
+            continue
+        times = np.asarray(r.times, float)
+        cum = np.concatenate([[0], np.cumsum(ok)])
+        starts = np.searchsorted(times, [s.start for s in r.phones], side="left")
+        ends = np.searchsorted(times, [s.end for s in r.phones], side="left")
+        for ph, a, b in zip(pl, starts, ends, strict=True):
+            if cum[b] > cum[a]:
+                out[ph] = out.get(ph, 0) + 1
+    return out
+
+
+def token_groups(tokens: Mapping[str, int], options: RefineOptions
+                 ) -> tuple[dict[str, tuple[str, bool]], dict[str, str]]:
+    """Which phonemes of a channel share values: ``{phoneme: (group, pooled)}`` for every
+    phoneme that gets values from the data, and for the sparse ones (fewer tokens than
+    ``options.min_tokens`` in their own group) where they went instead.
+
+    A group is the phoneme itself (``tie`` ``"phoneme"``) or its class at ``tie_level``. A
+    group with too few tokens is pooled with the other sparse groups of its class one level
+    up, and so on up to the most general level (vowels, consonants); ``pooled`` says so
+    (its members then move together, keeping the seed's differences). What is still too
+    sparse at the top stays at the seed."""
+    start = 0 if options.tie == "phoneme" else LEVELS.index(options.tie_level)
+    need = options.min_tokens
+    groups: dict[str, tuple[str, bool]] = {}
+    notes: dict[str, str] = {}
+    pending: dict[str, list[str]] = {}
+    for ph in sorted(tokens):
+        pending.setdefault(_group_key(ph, start), []).append(ph)
+    for level in range(start, len(LEVELS)):
+        if level > start:
+            merged: dict[str, list[str]] = {}
+            for members in pending.values():
+                for ph in members:
+                    merged.setdefault(_group_key(ph, level), []).append(ph)
+            pending = merged
+        left: dict[str, list[str]] = {}
+        for key, members in pending.items():
+            if sum(tokens[ph] for ph in members) >= need:
+                for ph in members:
+                    groups[ph] = (key, level > start)
+                    if level > start:
+                        notes[ph] = f"with the {_class_words(key)}"
+            else:
+                left[key] = members
+        pending = left
+    for members in pending.values():
+        for ph in members:
+            notes[ph] = "seed"
+    return groups, notes
+
+
+def _group_key(phoneme: str, level: int) -> str:
+    return phoneme if level == 0 else f"{LEVELS[level]}:{tie_key(phoneme, level)}"
+
+
+def _class_words(key: str) -> str:
+    """``"broad:labial consonant"`` -> ``"labial consonants"`` (for reports)."""
+    name = key.split(":", 1)[-1]
+    return name if name.endswith("s") else name + "s"
+
 
 
 #: a recording with more segments than this is fitted in windows of this many segments
@@ -255,19 +428,20 @@ def recording_names(recordings: Sequence[Any]) -> list[str]:
 
 
 def _labelled(recordings: Sequence[Any], names: Sequence[str] | None, messages: list[str]
-              ) -> tuple[list[Any], list[str]]:
-    """The recordings with phone labels, and their names."""
+              ) -> tuple[list[Any], list[str], list[int]]:
+    """The recordings with phone labels, their names, and their indices in ``recordings``."""
     given = recording_names(recordings) if names is None else list(names)
     if len(given) != len(recordings) or len(set(given)) != len(given):
         raise ValueError("every recording needs a name of its own")
-    recs, names = [], []
-    for r, nm in zip(recordings, given, strict=True):
+    recs, names, kept = [], [], []
+    for i, (r, nm) in enumerate(zip(recordings, given, strict=True)):
         if not getattr(r, "phones", None):
             messages.append(f"{nm}: no phone labels; left out of the fit")
             continue
         recs.append(r)
         names.append(nm)
-    return recs, names
+        kept.append(i)
+    return recs, names, kept
 
 
 def _has_data(recording: Any, channel: str) -> bool:
@@ -299,40 +473,48 @@ def _trust_half(name: str, b: ParamBound, options: RefineOptions) -> float:
     return t
 
 
-def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset: Preset,
+def _channel_params(ch: str, inventory: Sequence[str], present: set[str],
+                    token_group: Mapping[str, tuple[str, bool]], preset: Preset,
                     anchor: Preset, bound_of: BoundsFn, options: RefineOptions,
                     base: np.ndarray, fidx: np.ndarray, moff: np.ndarray,
                     messages: list[str], free_rate: bool = False) -> list[FreeParam]:
     """The free parameters of one channel, in vector order; fills the channel's table of
     starting values ``base`` (K, n_phonemes), vector indices ``fidx`` (K, n_phonemes) and
-    member offsets ``moff`` in place. With ``options.tie == "class"`` the phonemes of one
-    class share a parameter (its seed the mean of theirs in internal coordinates), which also
-    sets the preset's other members of that class; with ``"shift"`` they move together by one
-    shift (internal coordinates: mm for targets, a factor for the rates), keeping their
-    differences. ``free_rate``: every phoneme's ``T_rate`` is free too."""
+    member offsets ``moff`` in place. ``present``: the phonemes with data on the channel;
+    ``token_group``: each phoneme with values from the data and its group
+    (:func:`token_groups`); the others keep the seed's. With
+    ``options.tie == "class"`` the phonemes of one class share a parameter (its seed the mean
+    of theirs in internal coordinates), which also sets the preset's other members of that
+    class; with ``"shift"`` they move together by one shift (internal coordinates: mm for
+    targets, a factor for the rates), keeping their differences, as the sparse phonemes
+    pooled into a class do. ``free_rate``: every phoneme's ``T_rate`` is free too."""
     groups: dict[tuple[str, str], list[tuple[int, str]]] = {}  # (group, name) -> members
+    pooled: dict[str, bool] = {}
     for j, ph in enumerate(inventory):
         vals = preset.params(ph, ch)
         for name in PARAM_NAMES:
             base[IDX[name], j] = vals[name]
-        if ph not in present:
+        if ph not in token_group:
             continue
+        group, pooled[group] = token_group[ph]
         for name in PARAM_NAMES:
             b = bound_of(ph, ch, name)
             if name == "T_rate" and (preset.rate_ref is None or ph == REST):
                 continue
             if not (b.free or (name == "T_rate" and free_rate)):
                 continue
-            groups.setdefault((_group(ph, options), name), []).append((j, ph))
-    shift = options.tie == "shift"
+            groups.setdefault((group, name), []).append((j, ph))
     out: list[FreeParam] = []
     for (group, name), members in groups.items():
         ph0 = members[0][1]
         b = bound_of(ph0, ch, name)
         names = [ph for _, ph in members]
-        if options.tie != "phoneme":  # the preset's members of the class not in the data
+        shift = options.tie == "shift" or (pooled[group] and options.tie == "phoneme")
+        if options.tie != "phoneme" and not pooled[group]:
+            # the preset's members of the class not in the data
+            start = LEVELS.index(options.tie_level)
             names += [ph for ph in sorted(preset.phonemes) if ph not in names
-                      and ph not in present and _group(ph, options) == group
+                      and ph not in present and _group_key(ph, start) == group
                       and bound_of(ph, ch, name).free]
         seeds = [to_internal(name, _inside(anchor.get(ph, ch, name), b, f"{ph}/{ch}/{name}",
                                            messages)) for ph in names[:len(members)]]
@@ -355,11 +537,6 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str], preset
                              members=tuple(names) if len(names) > 1 else (),
                              offsets=tuple(offsets) if shift and len(names) > 1 else ()))
     return out
-
-
-def _group(phoneme: str, options: RefineOptions) -> str:
-    """The name of the parameter group a phoneme's values belong to."""
-    return phoneme if options.tie == "phoneme" else tie_key(phoneme, options.tie_level)
 
 
 def _inside(value: float, b: ParamBound, where: str, messages: list[str]) -> float:
@@ -386,14 +563,16 @@ def _frame_step(recording: Any, max_rate_hz: float | None) -> int:
 
 
 def _segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
-              ph_index: Mapping[str, int], preset: Preset, options: RefineOptions
-              ) -> tuple[Shared, list[int]]:
-    """The recordings' segments and (decimated) frames, padded; and each one's frame step."""
+              ph_index: Mapping[str, int], preset: Preset, options: RefineOptions,
+              shape: ProblemShape, speakers: Sequence[str]) -> tuple[Shared, list[int]]:
+    """The recordings' segments and (decimated) frames, padded (to at least ``shape``: the
+    recordings past the real ones have no segments and no frames), with each one's speaker;
+    and each one's frame step."""
     steps = [_frame_step(r, options.max_rate_hz) for r in recs]
     frames = [np.asarray(r.times, float)[::k] for r, k in zip(recs, steps, strict=True)]
-    R = len(recs)
-    n_max = max([len(r.phones) for r in recs] + [1])
-    N_max = max([f.size for f in frames] + [1])
+    R = max(len(recs), shape.recordings)
+    n_max = max([len(r.phones) for r in recs] + [shape.segments])
+    N_max = max([f.size for f in frames] + [shape.frames])
     start, end = np.zeros((R, n_max)), np.zeros((R, n_max))
     ph = np.zeros((R, n_max), np.int64)
     valid = np.zeros((R, n_max), bool)
@@ -414,16 +593,25 @@ def _segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
         rate = metrics.recording_rate(r, preset)
         drates[i] = 0.0 if (rate is None or preset.rate_ref is None) else rate - preset.rate_ref
         row_index.append(i * N_max + np.arange(N))
+    for i in range(len(recs), R):  # padding recordings: blocking segments far apart
+        start[i] = end[i] = FAR * np.arange(1, n_max + 1)
     rows = np.concatenate(row_index) if row_index else np.zeros(0, np.int64)
+    # padding rows point past the residuals: the gather fills them with 0
+    rows = np.concatenate([rows, np.full(max(shape.rows - rows.size, 0), R * N_max, np.int64)])
+    names = list(dict.fromkeys(speakers))
+    speaker = np.zeros((R, max(len(names), shape.speakers)))
+    for i, spk in enumerate(speakers):
+        speaker[i, names.index(spk)] = 1.0
     return Shared(times=times, start=start, end=end, ph=ph, valid=valid, drate=drates,
-                  rows=rows), steps
+                  rows=rows, speaker=speaker), steps
 
 
 def _observations(recs: Sequence[Any], channels: Sequence[str], steps: Sequence[int],
-                  N_max: int, messages: list[str]
+                  size: tuple[int, int], messages: list[str]
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(C, R, N) observations and mask, (C, R) rest values, (C,) frames with data."""
-    C, R = len(channels), len(recs)
+    """(C, R, N) observations and mask, (C, R) rest values, (C,) frames with data; ``size``
+    the padded (R, N)."""
+    C, (R, N_max) = len(channels), size
     obs, mask = np.zeros((C, R, N_max)), np.zeros((C, R, N_max))
     rest, n_data = np.zeros((C, R)), np.zeros(C)
     for i, (r, step) in enumerate(zip(recs, steps, strict=True)):

@@ -34,7 +34,8 @@ class RefineResult:
     Jacobian at the proposal (NaN where not determined). ``correlations``: pairs with |r| >=
     the threshold, strongest first. ``status``: a :class:`core.solvers.Status` (when it is
     not usable the proposal equals the seed). ``per_channel``: cost and status of each fitted
-    channel.
+    channel. ``statistics``: per channel what the fit assumed and found
+    (:func:`channel_statistics`; a selection adds its cross-validated error).
     """
 
     seed: Preset
@@ -64,6 +65,7 @@ class RefineResult:
     offsets: dict[str, dict[str, float]] = field(default_factory=dict)
     selection: dict[str, Any] = field(default_factory=dict)
     kept_seed: dict[str, tuple[float, float]] = field(default_factory=dict)
+    statistics: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -87,7 +89,41 @@ class RefineResult:
             validation_after=errs(self.validation_after),
             selection=json.loads(json.dumps(self.selection)),
             kept_seed={c: list(v) for c, v in self.kept_seed.items()},
+            statistics=json.loads(json.dumps(self.statistics)),
         )
+
+
+def channel_statistics(problem: Problem, options: RefineOptions,
+                       residual_sd: np.ndarray | None = None) -> dict[str, dict[str, Any]]:
+    """Per fitted channel what a fit assumed and found, as JSON-ready values:
+
+    ``noise_mm`` the noise sd the data were weighed by and ``noise`` how it came (``"set"``
+    by the user, or ``"estimated"`` from the residuals); ``residual_sd_mm`` the sd the fit's
+    residuals left (over the frames less the free parameters) and ``reduced_chi2`` its
+    square over the noise's (about 1 when the noise is right); ``prior_frames`` the prior's
+    strength in frames' worth of evidence (moving a parameter by its trust half-width costs
+    as much as that many frames each one noise sd off); ``frames`` the frames fitted;
+    ``free`` the free parameters; ``tokens`` the tokens of each phoneme; ``sparse`` each
+    phoneme with fewer than ``min_tokens``, and where its values come from instead."""
+    out: dict[str, dict[str, Any]] = {}
+    for c, ch in enumerate(problem.channels):
+        noise = float(problem.noise[c]) if len(problem.noise) else math.nan
+        sd = None if residual_sd is None else float(residual_sd[c])
+        given = bool(problem.noise_set[c]) if problem.noise_set else False
+        out[ch] = {
+            "noise_mm": _round(noise), "noise": "set" if given else "estimated",
+            "residual_sd_mm": None if sd is None else _round(sd),
+            "reduced_chi2": None if sd is None or not noise > 0 else _round((sd / noise) ** 2),
+            "prior_frames": options.reg_lambda, "frames": int(problem.n_data[c]),
+            "free": len(problem.params[c]), "min_tokens": options.min_tokens,
+            "tokens": dict(sorted(problem.tokens[c].items())) if problem.tokens else {},
+            "sparse": dict(sorted(problem.sparse[c].items())) if problem.sparse else {},
+        }
+    return out
+
+
+def _round(v: float) -> float | None:
+    return round(v, 6) if math.isfinite(v) else None
 
 
 def where_they_ended(params: list[FreeParam], seed: Preset, proposal: Preset, usable: bool
