@@ -186,6 +186,7 @@ def fit_report(result: RefineResult, title: str = "") -> str:
                  f"{result.elapsed_s:.2f} s")
     if result.selection:
         lines += selection_text(result.selection)
+    lines += statistics_text(result.statistics)
     warnings = warning_rows(result)
     if warnings:
         lines.append(f"look at ({len(warnings)}):")
@@ -196,20 +197,105 @@ def fit_report(result: RefineResult, title: str = "") -> str:
 
 
 def selection_text(selection: Mapping[str, Any]) -> list[str]:
-    """The model-selection table: validation RMSE of every candidate per channel."""
+    """The model selection in words: how it was judged, and per candidate its
+    cross-validated RMSE per channel, the seed's first; then what each channel kept."""
+    if selection.get("method") == "none":
+        return [f"model selection: {selection.get('why', 'nothing to cross-validate on')}"]
     cands = selection.get("candidates", [])
-    seed = selection.get("seed_validation_rmse_mm", {})
+    seed = selection.get("seed_cv_rmse_mm", {})
     chans = list(seed)
     w = max([len(c["label"]) for c in cands] + [10])
-    lines = ["model selection (validation RMSE, mm):",
-             f"  {'candidate':<{w}}  " + "  ".join(f"{c:>6}" for c in chans) + "    time"]
-    lines.append(f"  {'seed':<{w}}  " + "  ".join(_mm(seed.get(c), 6) for c in chans))
+    lines = [f"model selection: cross-validated over {selection.get('folds')} folds of "
+             f"{selection.get('n_groups')} {selection.get('groups', 'utterance')}s "
+             "(RMSE on the held-out folds, mm; ± the sd over folds):",
+             f"  {'candidate':<{w}}  " + "  ".join(f"{c:>13}" for c in chans) + "    time"]
+    lines.append(f"  {'seed':<{w}}  " + "  ".join(f"{_mm(seed.get(c), 6)}       "
+                                                  for c in chans))
     for c in cands:
-        v = c["validation_rmse_mm"]
-        lines.append(f"  {c['label']:<{w}}  " + "  ".join(_mm(v.get(ch), 6) for ch in chans)
+        v, sd = c.get("cv_rmse_mm", {}), c.get("cv_sd_mm", {})
+        lines.append(f"  {c['label']:<{w}}  "
+                     + "  ".join(f"{_mm(v.get(ch), 6)} ±{_mm(sd.get(ch), 5)}" for ch in chans)
                      + f"  {c['elapsed_s']:5.1f} s")
     chosen = selection.get("chosen", {})
     lines.append("  kept: " + ", ".join(f"{c} {chosen[c]}" for c in chosen))
+    return lines
+
+
+def statistics_text(statistics: Mapping[str, Mapping[str, Any]], tokens: int = 12
+                    ) -> list[str]:
+    """Per channel, what a fit assumed and found (:attr:`RefineResult.statistics`): the
+    noise, the prior, the frames, the cross-validated error, the tokens per phoneme (the
+    ``tokens`` commonest, then how many more) and the sparse phonemes."""
+    lines = []
+    for ch, st in statistics.items():
+        noise = st.get("noise_mm")
+        head = (f"{ch}: noise sd {_mm(noise, 0).strip()} mm ({st.get('noise', '?')})"
+                if noise is not None else f"{ch}:")
+        if st.get("reduced_chi2") is not None:
+            head += f", residual sd {st['residual_sd_mm']:.3f} mm"
+        head += (f"; prior {st.get('prior_frames', 0):g} frames' worth per trust half-width, "
+                 f"against {st.get('frames', 0)} frames and {st.get('free', 0)} free "
+                 "parameters")
+        lines.append(head)
+        if st.get("cv_rmse_mm") is not None:
+            sd = st.get("cv_sd_mm")
+            lines.append(f"  expected error on new speech: {st['cv_rmse_mm']:.3f}"
+                         + (f" ± {sd:.3f}" if sd is not None else "")
+                         + f" mm (cross-validated, {st.get('folds')} folds; kept "
+                         f"{st.get('chosen')})")
+        elif st.get("cv"):
+            lines.append(f"  expected error on new speech: unknown ({st['cv']})")
+        toks = st.get("tokens", {})
+        if toks:
+            common = sorted(toks.items(), key=lambda kv: (-kv[1], kv[0]))
+            text = ", ".join(f"{ph} {n}" for ph, n in common[:tokens])
+            if len(common) > tokens:
+                text += f", and {len(common) - tokens} more"
+            lines.append(f"  tokens: {text}")
+        sparse = st.get("sparse", {})
+        if sparse:
+            groups: dict[str, list[str]] = {}
+            for ph, where in sparse.items():
+                groups.setdefault(where, []).append(f"{ph} ({toks.get(ph, 0)})")
+            lines.append(f"  fewer than {st.get('min_tokens', '?')} tokens: " + "; ".join(
+                f"{', '.join(v)} {'kept at the seed' if k == 'seed' else 'move ' + k}"
+                for k, v in groups.items()))
+    return lines
+
+
+def decision_lines(result: RefineResult | HistoryEntry) -> list[str]:
+    """Per fitted channel, in words, what a refinement decided and on what evidence: the
+    setting a selection kept and the error to expect on new speech (cross-validated, with
+    its spread, beside the seed's), then the noise, the prior's strength, the frames, and
+    how many phonemes got values of their own, moved with their class, or kept the seed."""
+    sel = result.selection or {}
+    lines = []
+    for ch, st in result.statistics.items():
+        head = f"{ch}:"
+        if sel.get("method") == "cross-validation":
+            cv, sd = st.get("cv_rmse_mm"), st.get("cv_sd_mm")
+            seed = sel.get("seed_cv_rmse_mm", {}).get(ch)
+            head += f" kept {st.get('chosen')}"
+            if cv is not None:
+                head += (f"; expected error on new speech {cv:.2f}"
+                         + (f" ± {sd:.2f}" if sd is not None else "") + " mm")
+                if seed is not None:
+                    head += f" (the seed's {seed:.2f})"
+            head += (f", {sel.get('folds')}-fold cross-validation over "
+                     f"{sel.get('n_groups')} {sel.get('groups', 'utterance')}s")
+        elif sel.get("method") == "none":
+            head += f" {sel.get('why')}"
+        lines.append(head)
+        toks = st.get("tokens", {})
+        sparse = st.get("sparse", {})
+        n_seed = sum(1 for v in sparse.values() if v == "seed")
+        noise = st.get("noise_mm")
+        lines.append(
+            f"  noise {'-' if noise is None else f'{noise:.2f}'} mm ({st.get('noise')}), "
+            f"prior {st.get('prior_frames', 0):g} frames' worth, {st.get('frames', 0)} "
+            f"frames; {len(toks) - len(sparse)} phonemes with values of their own, "
+            f"{len(sparse) - n_seed} moved with their class, {n_seed} kept at the seed "
+            f"(fewer than {st.get('min_tokens')} tokens)")
     return lines
 
 
@@ -233,6 +319,8 @@ def summary_line(result: RefineResult) -> str:
 def progress_line(info: Mapping[str, Any]) -> str:
     """One line for a progress report of :func:`core.refine.refine` or the selection."""
     parts = []
+    if "stage" in info:
+        parts.append(str(info["stage"]))
     if "candidate" in info:
         parts.append(f"candidate {info['candidate']} of {info['of']} ({info['label']})")
     if "iteration" in info:
@@ -240,7 +328,7 @@ def progress_line(info: Mapping[str, Any]) -> str:
     if "n_evals" in info:
         parts.append(f"{info['n_evals']} evaluations")
     if info.get("best_cost") is not None:
-        parts.append(f"cost {info['best_cost']:.4g} mm²")
+        parts.append(f"cost {info['best_cost']:.4g}")
     return ", ".join(parts)
 
 
@@ -288,6 +376,6 @@ def history_details(entry: HistoryEntry) -> str:
 
 
 __all__ = ["FIT_PART", "POOLED", "VALIDATION_PART", "ErrorRow", "WarningRow",
-           "channel_summary", "error_rows", "error_table_text", "fit_report", "history_details",
-           "history_line", "overfit_verdicts", "progress_line", "selection_text",
-           "summary_line", "warning_rows"]
+           "channel_summary", "decision_lines", "error_rows", "error_table_text", "fit_report",
+           "history_details", "history_line", "overfit_verdicts", "progress_line", "selection_text",
+           "statistics_text", "summary_line", "warning_rows"]

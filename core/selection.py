@@ -1,16 +1,32 @@
-"""Model selection: refinements under several settings, judged on what they were not fitted on.
+"""Model selection by cross-validation over utterances, then a refit on everything.
 
-A refinement can always lower the error on its own recordings; what a curated preset needs is
-a lower error on speech it has not seen. :func:`select` runs the refinement once per
-:class:`Candidate` (how strongly it is pulled towards the seed, whether phonemes of a class
-share their values, which parameters may move) on the session's fit parts, scores every
-candidate's proposal on the validation parts, and keeps, channel by channel, the candidate
-with the lowest validation RMSE — or the seed, where no candidate beats it. Each candidate
-also stops early: it is refined in stages of growing iteration counts, and the stage after
-which its validation error is lowest is the one kept.
+A fit is a statistical estimate (:mod:`core.refine`: the squared residuals summed over the
+frames under a noise sd, a prior of fixed strength towards the seed). What is left to choose
+is how strong that prior is and which parameters may move, and no fit can choose them from
+its own residuals: those always prefer a weaker prior and more freedom. So :func:`select`
+judges every :class:`Candidate` of a grid the usual way:
 
-The result is an ordinary :class:`core.refine.RefineResult` (its proposal combines the
-chosen candidates) with the table of candidates in ``result.selection``.
+1. **Folds.** The fit recordings (utterances) are dealt into K folds (:func:`folds`, every
+   utterance wholly inside one; K = :data:`MAX_FOLDS` at most, one utterance a fold below).
+2. **Cross-validation.** For each fold, the grid is fitted on the other folds and each
+   candidate's preset predicts the fold's utterances, which it has not seen. A channel's
+   cross-validated RMSE is pooled over all folds' frames; its spread is the sd of the
+   folds' RMSEs. The grid is a path: a candidate starts where the one before it ended (same
+   tie), so a weaker prior or more freedom goes on from the stronger, simpler fit
+   (a continuation, which also keeps a fit away from local minima far from the seed).
+3. **Choice.** Per channel, the candidate with the lowest cross-validated RMSE, unless it
+   does not beat the seed's by :data:`MARGIN` (the seed is kept).
+4. **Refit.** The path is fitted again on all fit recordings, and each channel takes its
+   chosen candidate's values. The cross-validated RMSE is the error to expect on new speech.
+
+Recordings with the role ``validate`` (and held-out spans) take no part in any of this: they
+judge the final preset, and with the validation guard a channel they find worse keeps the
+seed. A session with a single fit utterance has nothing to cross-validate on: it is refitted
+with its own settings and the result says so.
+
+The noise sd of each channel is estimated once, from a targets-only fit on all fit
+recordings, and then held for every fit of the selection, so that one candidate's prior means
+the same in every fold.
 """
 
 from __future__ import annotations
@@ -22,26 +38,47 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from . import metrics
-from .bounds import ParamBound
+from .bounds import WILDCARD, ParamBound
+from .history import now_iso
+from .labels import REST
 from .options import RefineOptions
 from .preset import Preset
 from .recording import Recording
-from .refine import ParamKey, RefineResult, Status, errors_on, refine
+from .refine import (
+    ParamKey,
+    Problem,
+    ProblemShape,
+    RefineResult,
+    Status,
+    errors_on,
+    prepare_problem,
+    proposal_of,
+    refine,
+    residual_noise,
+    solve_problem,
+    speakers_list,
+    with_rate_reference,
+)
 from .session import Session
 
 #: parameters a candidate frees when it says "targets and dominance" / "targets only"
 DOMINANCE = ("T", "q_bw", "q_fw", "c_bw", "c_fw")
 TARGETS = ("T",)
 
+Named = tuple[str, Recording]
+ProgressFn = Callable[[dict[str, Any]], Any]
+
 
 @dataclass(frozen=True)
 class Candidate:
-    """One setting of the refinement to try: ``reg_lambda`` (pull towards the seed, see
-    :class:`RefineOptions`), ``tie`` (``"phoneme"``: every phoneme its own values;
-    ``"class"``: phonemes of a class share them; ``"shift"``: they move together) at
-    ``tie_level`` (:data:`core.phonemes.LEVELS`) and ``free`` (the parameter names that may
-    move, within the session's free flags)."""
+    """One setting of the refinement to try: ``reg_lambda`` (the prior's strength in frames'
+    worth of evidence, see :class:`RefineOptions`), ``tie`` (``"phoneme"``: every phoneme its
+    own values, sparse ones pooled; ``"class"``: phonemes of a class share them; ``"shift"``:
+    they move together) at ``tie_level`` (:data:`core.phonemes.LEVELS`) and ``free`` (the
+    parameter names that may move, within the session's free flags)."""
 
     reg_lambda: float
     tie: str = "phoneme"
@@ -58,208 +95,453 @@ class Candidate:
         return {"reg_lambda": self.reg_lambda, "tie": self.tie, "tie_level": self.tie_level,
                 "free": list(self.free)}
 
+    def follows(self, other: Candidate | None) -> bool:
+        """Whether this candidate goes on from ``other``'s fit (the same tie)."""
+        return (other is not None and other.tie == self.tie
+                and other.tie_level == self.tie_level)
 
-#: the candidates :func:`select` tries by default. Not the full product of lambda x tie x
-#: free parameters (24 fits, minutes on two cores): measured on the bundled recordings
-#: (bench/generalise.py: leave one recording out and split halves), what carries over to
-#: unseen speech is a strong pull towards the seed on the targets alone. Freeing the dominance
-#: rates and exponents or dt, or lambda = 0, made held-out recordings worse (a plain
-#: lambda = 0 fit: +60 to +100 % raw RMSE); a grid with them ended 4 % worse than the seed on
-#: average. Among target-only grids, per-phoneme targets (with or without classes sharing
-#: one value) gained 1 % on average but made one held-out part 50 % worse: a phoneme's
-#: target learnt from one or two tokens does not carry over. One shift per broad class
-#: (rounded vowels, labial consonants, ...) or per kind (vowels, consonants), learnt from
-#: all their tokens, gained 2 % with no held-out part more than 9 % worse. So: shifts of
-#: the targets, per broad class and per kind, the pull from 3 to 100.
-GRID: tuple[Candidate, ...] = tuple(
-    Candidate(lam, "shift", TARGETS, level) for lam in (3.0, 10.0, 30.0, 100.0)
-    for level in ("kind", "broad"))
 
-#: how much lower (relative) a candidate's validation RMSE must be than the seed's to be kept
-#: instead of it: a small validation set cannot tell apart differences smaller than that
-MARGIN = 0.05
+#: the candidates :func:`select` tries by default, in path order: the targets alone under a
+#: prior from strong to weak, then the targets with the dominance rates and exponents, again
+#: from strong to weak. The prior's strengths are in frames' worth of evidence per parameter
+#: moved by its trust half-width: 10^4 holds a parameter within a few hundredths of its trust
+#: box of the seed on a few sentences; 10 lets a few hundred tokens decide.
+GRID: tuple[Candidate, ...] = (
+    *(Candidate(lam, "phoneme", TARGETS) for lam in (1e4, 1e3, 1e2, 10.0)),
+    *(Candidate(lam, "phoneme", DOMINANCE) for lam in (1e3, 1e2, 10.0)),
+)
 
-#: iteration counts of the early-stopping stages (cumulative)
-STAGES: tuple[int, ...] = (10, 40, 200)
+#: how much lower (relative) a candidate's cross-validated RMSE must be than the seed's to be
+#: kept instead of it: differences smaller than that are within what a few folds can tell
+MARGIN = 0.02
+
+#: the most folds of a cross-validation (fewer utterances: one a fold)
+MAX_FOLDS = 5
+
+#: the relative cost decrease at which a fit of the selection counts as converged, and its
+#: iteration cap: each candidate goes on from the one before, so that the last digits of a
+#: cost (its changes are in units of the noise variance) decide nothing
+FTOL = 1e-6
+MAX_ITER = 60
+
+#: the prior's strength of the targets-only fit that estimates the noise sd
+NOISE_PRIOR = 100.0
+
+
+def folds(groups: Sequence[str], n_folds: int = MAX_FOLDS) -> list[list[int]]:
+    """The indices of ``groups`` (one group name per item: an utterance, a speaker) dealt
+    into folds, every group wholly inside one fold: groups by size, largest first, each into
+    the fold with the fewest items so far (scikit-learn's ``GroupKFold``). At most
+    ``n_folds`` folds, at most one per group; deterministic."""
+    members: dict[str, list[int]] = {}
+    for i, g in enumerate(groups):
+        members.setdefault(g, []).append(i)
+    k = min(n_folds, len(members))
+    out: list[list[int]] = [[] for _ in range(k)]
+    for _g, idx in sorted(members.items(), key=lambda kv: (-len(kv[1]), kv[0])):
+        min(out, key=len).extend(idx)
+    return [sorted(f) for f in out]
 
 
 @dataclass
 class CandidateRow:
-    """How one candidate did: per channel validation and fit RMSE (mm, pooled over frames),
-    the stage kept (its iteration count), and the time it took."""
+    """How one candidate did: per channel its cross-validated RMSE (mm, pooled over the
+    folds' frames), the sd of the folds' RMSEs and each fold's RMSE; and the time its fits
+    took."""
 
     candidate: Candidate
-    validation_rmse: dict[str, float] = field(default_factory=dict)
-    fit_rmse: dict[str, float] = field(default_factory=dict)
-    stage: dict[str, int] = field(default_factory=dict)
+    cv_rmse: dict[str, float] = field(default_factory=dict)
+    cv_sd: dict[str, float] = field(default_factory=dict)
+    fold_rmse: dict[str, list[float]] = field(default_factory=dict)
     elapsed_s: float = 0.0
-    status: str = ""
 
     def to_json(self) -> dict[str, Any]:
-        def clean(d: dict[str, float]) -> dict[str, float | None]:
-            return {k: (None if not math.isfinite(v) else round(v, 6)) for k, v in d.items()}
-
         return {"candidate": self.candidate.to_json(), "label": self.candidate.label,
-                "validation_rmse_mm": clean(self.validation_rmse),
-                "fit_rmse_mm": clean(self.fit_rmse), "stage": dict(self.stage),
-                "elapsed_s": round(self.elapsed_s, 3), "status": self.status}
+                "cv_rmse_mm": _clean(self.cv_rmse), "cv_sd_mm": _clean(self.cv_sd),
+                "fold_rmse_mm": {c: [_num(v) for v in vs] for c, vs in self.fold_rmse.items()},
+                "elapsed_s": round(self.elapsed_s, 3)}
 
 
-def _rmse(table: dict[str, dict[str, metrics.ErrorStats]], channels: Sequence[str]
-          ) -> dict[str, float]:
-    """Per channel RMSE pooled over the recordings of an error table (NaN without frames)."""
-    out = {}
-    for c in channels:
-        p = metrics.pooled_errors(per[c] for per in table.values() if c in per)
-        out[c] = math.nan if p is None else p.rmse_mm
-    return out
+def _num(v: float) -> float | None:
+    return None if not math.isfinite(v) else round(float(v), 6)
+
+
+def _clean(d: dict[str, float]) -> dict[str, float | None]:
+    return {k: _num(v) for k, v in d.items()}
 
 
 def bounds_for(session: Session, free: tuple[str, ...]
                ) -> Callable[[str, str, str], ParamBound]:
-    """The session's bounds with only the parameters named in ``free`` left free."""
+    """The session's bounds (ranges and trust boxes) with the parameters named in ``free``
+    free and the others fixed: the selection decides which kinds of parameter move. What
+    the session says of one phoneme (an entry naming it) stands, and so does the rest
+    class's target, which is the rest value unless the session frees it."""
     def bound(phoneme: str, channel: str, name: str) -> ParamBound:
         b = session.bound(phoneme, channel, name)
-        return b if (name in free or not b.free) else replace(b, free=False)
+        if name not in free:
+            return replace(b, free=False) if b.free else b
+        own = ((phoneme, channel, name) in session.bounds
+               or (phoneme, WILDCARD, name) in session.bounds)
+        if b.free or own or (phoneme == REST and name == "T"):
+            return b
+        return replace(b, free=True)
 
     return bound
 
 
-def _merge(seed: Preset, chosen: dict[str, Preset]) -> Preset:
-    """The seed with each channel's values taken from the preset chosen for it."""
-    out = seed.copy()
-    for ch, p in chosen.items():
-        for ph in p.phonemes:
-            if ch in p.phonemes[ph]:
-                for name, v in p.params(ph, ch).items():
-                    if v != out.get(ph, ch, name):
-                        out.set(ph, ch, name, v)
-    return out
+class _Sums:
+    """Squared errors and frame counts per channel, added up over held-out parts."""
+
+    def __init__(self, channels: Sequence[str]) -> None:
+        self.sse = dict.fromkeys(channels, 0.0)
+        self.n = dict.fromkeys(channels, 0)
+
+    def add(self, preset: Preset, parts: Sequence[Named]) -> dict[str, float]:
+        """Add ``preset``'s errors on ``parts``; returns their RMSE per channel."""
+        table = errors_on(preset, parts, list(self.sse))
+        out = {}
+        for c in self.sse:
+            p = metrics.pooled_errors(per[c] for per in table.values() if c in per)
+            if p is None or not p.n:
+                out[c] = math.nan
+                continue
+            self.sse[c] += p.rmse_mm ** 2 * p.n
+            self.n[c] += p.n
+            out[c] = p.rmse_mm
+        return out
+
+    def rmse(self) -> dict[str, float]:
+        return {c: math.sqrt(self.sse[c] / self.n[c]) if self.n[c] else math.nan
+                for c in self.sse}
 
 
 @dataclass
-class _Best:
-    """The best stage so far of one channel: its validation RMSE, the result, the candidate
-    (-1 = the seed) and the stage's iteration count."""
+class _Path:
+    """What a fit along the grid needs: the session (bounds), the seed, the options every
+    candidate shares (with the noise held), cancel, progress, and the shape each kind of
+    candidate is padded to in each role (its folds share one, the refit has its own), so
+    that each compiles once."""
 
-    rmse: float
-    result: RefineResult | None = None
-    candidate: int = -1
-    stage: int = 0
+    session: Session
+    seed: Preset
+    options: RefineOptions
+    cancel: threading.Event | None
+    progress: ProgressFn | None
+    speakers: dict[str, str] | None = None
+    shapes: dict[tuple[Any, str], ProblemShape] = field(default_factory=dict)
+
+    def plan(self, grid: Sequence[Candidate], roles: dict[str, list[Sequence[Named]]]
+             ) -> None:
+        """The shapes of ``grid``'s kinds of candidate over each role's sets of parts."""
+        for cand in grid:
+            for role, sets in roles.items():
+                key = (_kind(cand), role)
+                if key in self.shapes:
+                    continue
+                shape = ProblemShape()
+                for parts in sets:
+                    shape = shape.cover(self.problem(parts, cand, self.seed).shape)
+                self.shapes[key] = shape
+
+    def problem(self, parts: Sequence[Named], cand: Candidate, start: Preset,
+                role: str | None = None) -> Problem:
+        names = [n for n, _ in parts]
+        return prepare_problem([r for _, r in parts], start,
+                               bounds_for(self.session, cand.free), self.options_of(cand),
+                               names, anchor=self.seed,
+                               shape=None if role is None else self.shapes.get((_kind(cand),
+                                                                                 role)),
+                               speakers=speakers_list(names, self.speakers))
+
+    def fits(self, parts: Sequence[Named], grid: Sequence[Candidate], upto: int, what: str,
+             role: str, validation: Sequence[Named] | None = None
+             ) -> list[Preset | RefineResult | None]:
+        """Each candidate of ``grid[:upto + 1]`` fitted on ``parts`` along the path (None
+        where a fit failed: the path goes on from the seed); ``role`` names the shape its
+        problems are padded to. Without ``validation``, each fit's proposal alone (a fold
+        needs no more); with it, each fit's whole :class:`RefineResult`, judged on it."""
+        recs, names = [r for _, r in parts], [n for n, _ in parts]
+        solver = self.options.solver()
+        out: list[Preset | RefineResult | None] = []
+        current, before = self.seed, None
+        for k, cand in enumerate(grid[: upto + 1]):
+            if self.cancel is not None and self.cancel.is_set():
+                break
+            if not cand.follows(before):
+                current = self.seed
+
+            def report(info: dict[str, Any], k: int = k, cand: Candidate = cand) -> None:
+                if self.progress is not None:
+                    self.progress({**info, "stage": what, "candidate": k + 1,
+                                   "of": len(grid), "label": cand.label})
+
+            opts = self.options_of(cand)
+            problem = self.problem(parts, cand, current, role)
+            found: Preset | RefineResult | None = None
+            if validation is not None:
+                res = refine(recs, current, bounds_for(self.session, cand.free), opts,
+                             progress=report, cancel=self.cancel, problem=problem,
+                             solver=solver, names=names, validation=validation,
+                             anchor=self.seed, speakers=self.speakers)
+                if res.ok and res.status != Status.CANCELLED:
+                    found = res
+            elif problem.channels and problem.free:
+                problem, sol = solve_problem(problem, opts, solver, cancel=self.cancel,
+                                             progress=report)
+                if sol.status.usable and sol.status != Status.CANCELLED:
+                    found = proposal_of(problem, opts, current, sol)
+            out.append(found)
+            after = found.proposal if isinstance(found, RefineResult) else found
+            current, before = (after or self.seed), cand
+        return out
+
+    def options_of(self, cand: Candidate) -> RefineOptions:
+        return replace(self.options, reg_lambda=cand.reg_lambda, tie=cand.tie,
+                       tie_level=cand.tie_level, guard_validation=False, max_time_s=None,
+                       ftol=max(self.options.ftol, FTOL),
+                       max_iter=min(self.options.max_iter, MAX_ITER))
+
+
+def _kind(cand: Candidate) -> tuple[Any, ...]:
+    """What of a candidate decides its problem's shape."""
+    return (cand.free, cand.tie, cand.tie_level)
+
+
+def estimate_noise(session: Session, fit: Sequence[Named], options: RefineOptions,
+                   cancel: threading.Event | None = None,
+                   speakers: dict[str, str] | None = None) -> dict[str, float]:
+    """Per channel the noise sd (mm) a targets-only fit on ``fit`` leaves (its residuals'
+    RMS over the frames less its parameters), or the one ``options`` sets."""
+    opts = replace(options, reg_lambda=NOISE_PRIOR, tie="phoneme", guard_validation=False,
+                   max_time_s=None, ftol=max(options.ftol, FTOL))
+    recs, names = [r for _, r in fit], [n for n, _ in fit]
+    problem = prepare_problem(recs, session.preset, bounds_for(session, TARGETS), opts, names,
+                              speakers=speakers_list(names, speakers))
+    out = {ch: float(v) for ch, v in zip(problem.channels, problem.noise, strict=True)}
+    if problem.free and problem.noise_estimated:
+        problem, sol = solve_problem(problem, opts, opts.solver(), cancel=cancel)
+        if sol.status.usable:
+            noise = residual_noise(problem, sol)
+            out = {ch: float(v) for ch, v in zip(problem.channels, noise, strict=True)}
+    return out
 
 
 def select(
     session: Session,
-    fit: Sequence[tuple[str, Recording]],
-    validation: Sequence[tuple[str, Recording]],
+    fit: Sequence[Named],
+    validation: Sequence[Named],
     options: RefineOptions,
     grid: Sequence[Candidate] = GRID,
-    stages: Sequence[int] = STAGES,
-    progress: Callable[[dict[str, Any]], Any] | None = None,
+    progress: ProgressFn | None = None,
     cancel: threading.Event | None = None,
     margin: float = MARGIN,
+    n_folds: int = MAX_FOLDS,
+    speakers: dict[str, str] | None = None,
+    by_speaker: bool = False,
 ) -> RefineResult:
-    """Refine under every candidate of ``grid`` and keep, per channel, the best on
-    ``validation`` (see the module docstring). ``options`` gives everything a candidate
-    does not set (channels, caps, backend, offsets); ``options.max_time_s`` caps the whole
-    selection. Needs at least one validation part; raises ValueError otherwise."""
-    if not validation:
-        raise ValueError("model selection needs validation recordings (a recording with "
-                         "role 'validate', or a fit span)")
+    """Choose per channel the candidate of ``grid`` with the lowest RMSE cross-validated over
+    the utterances of ``fit``, refit it on all of them, and judge the result on
+    ``validation`` (see the module docstring). ``options`` gives everything a candidate does
+    not set (channels, backend, offsets, noise, the validation guard). ``groups``: one name
+    per fit part that folds keep together (default: each part its own, an utterance).
+    ``progress`` gets the refinement's reports with ``stage`` (``"fold 2 of 5"``,
+    ``"refit"``), ``candidate``, ``of`` and ``label``. With fewer than two groups there is
+    nothing to cross-validate on: the session's own settings are refitted and
+    ``result.selection["method"]`` says ``"none"``."""
     t0 = time.perf_counter()
     channels = list(options.channels)
-    seed = session.preset.copy()
-    names, recs = [n for n, _ in fit], [r for _, r in fit]
-    val_seed = errors_on(seed, validation, channels)
-    # the seed's score carries the margin: a candidate must beat it by that much
-    best = {c: _Best(v * (1.0 - margin)) for c, v in _rmse(val_seed, channels).items()
-            if math.isfinite(v)}
-    rows: list[CandidateRow] = []
-    last: RefineResult | None = None
-    for k, cand in enumerate(grid):
+    seed = with_rate_reference(session.preset, [r for _, r in fit], options)
+    fit = [(n, r) for n, r in fit if r.phones]
+    groups = [(speakers or {}).get(n, n) if by_speaker else n for n, _ in fit]
+    parts = folds(groups, n_folds)
+    if len(parts) < 2:
+        return _single(session, fit, validation, options, grid[0], progress, cancel, t0,
+                       speakers, "speaker" if by_speaker else "utterance")
+    noise = estimate_noise(session, fit, options, cancel, speakers)
+    path = _Path(session, seed, replace(options, noise_mm=noise), cancel, progress, speakers)
+    trains = [[p for i, p in enumerate(fit) if i not in set(held)] for held in parts]
+    path.plan(grid, {"fit": [*trains, fit]})
+    rows = [CandidateRow(c) for c in grid]
+    sums = [_Sums(channels) for _ in grid]
+    seed_sums = _Sums(channels)
+    for k, (held, train) in enumerate(zip(parts, trains, strict=True)):
+        test = [fit[i] for i in held]
+        seed_sums.add(seed, test)
+        t1 = time.perf_counter()
+        presets = path.fits(train, grid, len(grid) - 1, f"fold {k + 1} of {len(parts)}",
+                            "fit")
+        for j, preset in enumerate(presets):
+            per = sums[j].add(seed if preset is None else preset, test)
+            for c, v in per.items():
+                rows[j].fold_rmse.setdefault(c, []).append(v)
+        share = (time.perf_counter() - t1) / max(len(presets), 1)
+        for row in rows:
+            row.elapsed_s += share
         if cancel is not None and cancel.is_set():
             break
-        row, t1 = CandidateRow(cand), time.perf_counter()
-        bounds = bounds_for(session, cand.free)
-        current, done = seed, 0
-        own: dict[str, _Best] = {}
-
-        def report(info: dict[str, Any], k: int = k, cand: Candidate = cand) -> None:
-            if progress is not None:
-                progress({**info, "candidate": k + 1, "of": len(grid), "label": cand.label})
-
-        for it in stages:
-            left = (None if options.max_time_s is None
-                    else options.max_time_s - (time.perf_counter() - t0))
-            if left is not None and left <= 0:
-                break
-            opts = replace(options, reg_lambda=cand.reg_lambda, tie=cand.tie,
-                           tie_level=cand.tie_level,
-                           max_iter=max(1, it - done), max_time_s=left,
-                           guard_validation=False)  # the selection judges on validation
-            res = refine(recs, current, bounds, opts, progress=report, cancel=cancel,
-                         names=names, validation=validation, anchor=seed)
-            last, done, current = res, it, res.proposal
-            row.status = res.status.value
-            if not res.ok:
-                break
-            better = False
-            for c, v in _rmse(res.validation_after, channels).items():
-                if math.isfinite(v) and v < own.get(c, _Best(math.inf)).rmse:
-                    own[c] = _Best(v, res, k, it)
-                    better = True
-            if res.status == Status.CONVERGED or res.status.stopped_early or not better:
-                break  # converged, out of time, or validation no better than a stage ago
-        row.validation_rmse = {c: b.rmse for c, b in own.items()}
-        row.stage = {c: b.stage for c, b in own.items()}
-        row.fit_rmse = _rmse(errors_on(current, fit, channels), channels)
-        row.elapsed_s = time.perf_counter() - t1
-        rows.append(row)
-        for c, b in own.items():
-            if c in best and b.rmse < best[c].rmse:
-                best[c] = b
-    if last is None:
-        raise ValueError("the selection was cancelled before its first candidate")
-    return _combined(last, seed, fit, validation, channels, best, grid, rows, val_seed, t0)
+    for row, s in zip(rows, sums, strict=True):
+        row.cv_rmse = s.rmse()
+        row.cv_sd = {c: float(np.std(v, ddof=1)) if len(v) > 1 else math.nan
+                     for c, v in row.fold_rmse.items()}
+    seed_cv = seed_sums.rmse()
+    chosen: dict[str, int] = {}
+    for c in channels:
+        best = min(range(len(rows)), key=lambda j: _key(rows[j].cv_rmse.get(c, math.nan)))
+        v = rows[best].cv_rmse.get(c, math.nan)
+        if math.isfinite(v) and math.isfinite(seed_cv[c]) and v < seed_cv[c] * (1 - margin):
+            chosen[c] = best
+    upto = max(chosen.values(), default=-1)
+    refit = path.fits(fit, grid, upto, "refit", "fit", validation) if upto >= 0 else []
+    results: dict[str, RefineResult] = {}
+    for c, j in list(chosen.items()):
+        if j < len(refit) and refit[j] is not None:
+            results[c] = refit[j]
+        else:
+            chosen.pop(c)
+    summary = {
+        "method": "cross-validation", "folds": len(parts),
+        "groups": "speaker" if by_speaker else "utterance", "n_groups": len(set(groups)),
+        "noise_mm": {c: _num(v) for c, v in noise.items()},
+        "noise": {c: "set" if options.noise_of(c) is not None else "estimated"
+                  for c in noise},
+        "seed_cv_rmse_mm": _clean(seed_cv),
+        "chosen": {c: (grid[chosen[c]].label if c in chosen else "seed") for c in channels},
+        "chosen_candidate": {c: (grid[chosen[c]].to_json() if c in chosen else None)
+                             for c in channels},
+        "expected_rmse_mm": {c: _num(rows[chosen[c]].cv_rmse[c] if c in chosen
+                                     else seed_cv[c]) for c in channels},
+        "expected_sd_mm": {c: _num(rows[chosen[c]].cv_sd[c]) if c in chosen else None
+                           for c in channels},
+        "candidates": [r.to_json() for r in rows],
+    }
+    return _result(seed, fit, validation, options, grid, chosen, results, summary, t0,
+                   cancel)
 
 
-def _combined(last: RefineResult, seed: Preset, fit: Sequence[tuple[str, Recording]],
-              validation: Sequence[tuple[str, Recording]], channels: list[str],
-              best: dict[str, _Best], grid: Sequence[Candidate], rows: list[CandidateRow],
-              val_seed: dict[str, dict[str, metrics.ErrorStats]], t0: float) -> RefineResult:
-    """One result for the channels' chosen candidates: their values, warnings and errors."""
-    chosen = {c: b.result for c, b in best.items() if b.result is not None}
-    proposal = _merge(seed, {c: r.proposal for c, r in chosen.items()})
+def _key(v: float) -> float:
+    return v if math.isfinite(v) else math.inf
+
+
+def _take_channel(target: Preset, source: Preset, channel: str) -> None:
+    """``target`` takes ``source``'s values on ``channel`` wherever they differ."""
+    for ph in source.phonemes:
+        if channel in source.phonemes[ph]:
+            for name, v in source.params(ph, channel).items():
+                if v != target.get(ph, channel, name):
+                    target.set(ph, channel, name, v)
+
+
+def _result(seed: Preset, fit: Sequence[Named], validation: Sequence[Named],
+            options: RefineOptions, grid: Sequence[Candidate], chosen: dict[str, int],
+            results: dict[str, RefineResult], summary: dict[str, Any], t0: float,
+            cancel: threading.Event | None) -> RefineResult:
+    """The selection as one :class:`RefineResult`: per channel the values, bounds, standard
+    errors and offsets of its chosen candidate's refit (the seed's where none was chosen),
+    judged on ``validation``; with the validation guard a channel the validation finds worse
+    goes back to the seed."""
+    channels = list(options.channels)
+    fitted = dict(results)  # what was fitted, whatever the guard then keeps
+    proposal = seed.copy()
+    for c, res in results.items():
+        _take_channel(proposal, res.proposal, c)
+    val_before = errors_on(seed, validation, channels)
+    val_after = errors_on(proposal, validation, channels)
+    kept: dict[str, tuple[float, float]] = {}
+    if options.guard_validation and validation:
+        for c in list(results):
+            b = metrics.pooled_errors(per[c] for per in val_before.values() if c in per)
+            a = metrics.pooled_errors(per[c] for per in val_after.values() if c in per)
+            if b is not None and a is not None and a.rmse_mm > b.rmse_mm:
+                kept[c] = (b.rmse_mm, a.rmse_mm)
+                _take_channel(proposal, seed, c)
+                results.pop(c)
+                summary["chosen"][c] = "seed (the validation guard)"
+                summary["expected_rmse_mm"][c] = summary["seed_cv_rmse_mm"].get(c)
+                summary["expected_sd_mm"][c] = None
+        if kept:
+            val_after = errors_on(proposal, validation, channels)
 
     def mine(keys: Sequence[ParamKey], res: RefineResult) -> list[ParamKey]:
-        return [k for k in keys if chosen.get(k.channel) is res]
+        return [k for k in keys if results.get(k.channel) is res]
 
-    results = list({id(r): r for r in chosen.values()}.values())
-    kept = ", ".join(f"{c} {grid[b.candidate].label if b.candidate >= 0 else 'seed'}"
-                     for c, b in best.items())
-    return replace(
-        last, seed=seed, proposal=proposal,
-        before=errors_on(seed, fit, channels), after=errors_on(proposal, fit, channels),
-        validation_before=val_seed, validation_after=errors_on(proposal, validation, channels),
-        at_bound=[k for r in results for k in mine(r.at_bound, r)],
-        unmoved=[k for r in results for k in mine(r.unmoved, r)],
-        bound_side={k: v for r in results for k, v in r.bound_side.items()
-                    if chosen.get(k.channel) is r},
-        stderr={k: v for r in results for k, v in r.stderr.items() if chosen.get(k.channel) is r},
-        correlations=[t for r in results for t in r.correlations
-                      if chosen.get(t[0].channel) is r],
-        free=[k for r in results for k in mine(r.free, r)],
+    distinct = list({id(r): r for r in results.values()}.values())
+    kept_text = ", ".join(f"{c} {summary['chosen'][c]}" for c in channels)
+    offsets: dict[str, dict[str, float]] = {}
+    for c, res in results.items():
+        for rec, per in res.offsets.items():
+            if c in per:
+                offsets.setdefault(rec, {})[c] = per[c]
+    proposal.provenance = dict(proposal.provenance)
+    proposal.provenance["refined"] = {
+        "time": now_iso(), "status": "converged", "channels": channels,
+        "selection": "cross-validation",
+        "chosen": {c: summary["chosen"][c] for c in channels}}
+    return RefineResult(
+        seed=seed, proposal=proposal, before=errors_on(seed, fit, channels),
+        after=errors_on(proposal, fit, channels),
+        at_bound=[k for r in distinct for k in mine(r.at_bound, r)],
+        unmoved=[k for r in distinct for k in mine(r.unmoved, r)],
+        stderr={k: v for r in distinct for k, v in r.stderr.items()
+                if results.get(k.channel) is r},
+        correlations=[t for r in distinct for t in r.correlations
+                      if results.get(t[0].channel) is r],
+        n_evals=sum(r.n_evals for r in distinct), n_jac=sum(r.n_jac for r in distinct),
+        n_iter=max([r.n_iter for r in distinct] + [0]),
         elapsed_s=time.perf_counter() - t0,
-        message=f"model selection over {len(rows)} candidate(s); kept {kept}",
-        selection={
-            "seed_validation_rmse_mm": {c: round(b, 6) for c, b in
-                                        _rmse(val_seed, channels).items() if math.isfinite(b)},
-            "chosen": {c: (grid[b.candidate].label if b.candidate >= 0 else "seed")
-                       for c, b in best.items()},
-            "candidates": [r.to_json() for r in rows],
-        },
+        status=Status.CANCELLED if cancel is not None and cancel.is_set() else Status.CONVERGED,
+        message=(f"cross-validated over {summary['folds']} folds of {summary['n_groups']} "
+                 f"{summary['groups']}s, refitted on all of them; kept {kept_text}"),
+        random_seed=options.random_seed, options=options,
+        free=[k for r in distinct for k in mine(r.free, r)],
+        bound_side={k: v for r in distinct for k, v in r.bound_side.items()
+                    if results.get(k.channel) is r},
+        per_channel={c: r.per_channel.get(c, {}) for c, r in results.items()},
+        validation_before=val_before, validation_after=val_after,
+        offsets=offsets, selection=summary, kept_seed=kept,
+        statistics=_statistics(fitted, summary, channels),
     )
 
 
-__all__ = ["DOMINANCE", "GRID", "MARGIN", "STAGES", "TARGETS", "Candidate", "CandidateRow",
-           "select"]
+def _statistics(results: dict[str, RefineResult], summary: dict[str, Any],
+                channels: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Per channel its chosen candidate's refit's statistics (what it assumed and found),
+    with the cross-validated error of what the channel keeps (the error to expect on new
+    speech) and its spread over the folds."""
+    out: dict[str, dict[str, Any]] = {}
+    for c in channels:
+        st = dict(results[c].statistics.get(c, {})) if c in results else {
+            "noise_mm": summary["noise_mm"].get(c), "noise": "estimated"}
+        st["noise"] = summary["noise"].get(c, st.get("noise"))
+        st.update({"cv_rmse_mm": summary["expected_rmse_mm"].get(c),
+                   "cv_sd_mm": summary["expected_sd_mm"].get(c),
+                   "folds": summary["folds"], "chosen": summary["chosen"].get(c)})
+        out[c] = st
+    return out
+
+
+def _single(session: Session, fit: Sequence[Named], validation: Sequence[Named],
+            options: RefineOptions, cand: Candidate, progress: ProgressFn | None,
+            cancel: threading.Event | None, t0: float, speakers: dict[str, str] | None,
+            unit: str) -> RefineResult:
+    """One group (an utterance, or a speaker): nothing to cross-validate on, so nothing is
+    chosen: the grid's first, most cautious candidate is fitted, and the result says so."""
+    recs, names = [r for _, r in fit], [n for n, _ in fit]
+    opts = replace(options, reg_lambda=cand.reg_lambda, tie=cand.tie,
+                   tie_level=cand.tie_level)
+    res = refine(recs, session.preset, bounds_for(session, cand.free), opts, progress=progress,
+                 cancel=cancel, names=names, validation=validation, speakers=speakers)
+    why = (f"one fit {unit}: nothing to cross-validate on, so no setting was chosen; "
+           f"fitted with the most cautious one ({cand.label})")
+    res.selection = {"method": "none", "why": why, "folds": 0, "n_groups": 1, "groups": unit,
+                     "chosen": dict.fromkeys(options.channels, cand.label),
+                     "chosen_candidate": dict.fromkeys(options.channels, cand.to_json())}
+    res.message = f"{why}; {res.message}"
+    res.elapsed_s = time.perf_counter() - t0
+    for st in res.statistics.values():
+        st.update({"cv_rmse_mm": None, "cv_sd_mm": None, "folds": 0, "chosen": cand.label,
+                   "cv": f"one fit {unit}: nothing to cross-validate on"})
+    return res
+
+
+__all__ = ["DOMINANCE", "GRID", "MARGIN", "MAX_FOLDS", "TARGETS", "Candidate", "CandidateRow",
+           "bounds_for", "estimate_noise", "folds", "select"]

@@ -112,9 +112,10 @@ ACTIONS: tuple[Action, ...] = (
     Action("refine", "&Refine", "&Model", 0, lambda w: w.refinement.start(), shortcut="Ctrl+R",
            tip="run the guarded refinement in the background",
            enabled=lambda w: w.refinement.can_refine()),
-    Action("refine_select", "Refine with &Validation", "&Model", 0,
+    Action("refine_select", "&Cross-validate", "&Model", 0,
            lambda w: w.refinement.start_selection(),
-           tip="model selection: keep the candidate with the lowest validation error",
+           tip="model selection: the prior's strength and what moves chosen by "
+               "cross-validation over the fit recordings, then refitted on all of them",
            enabled=lambda w: w.refinement.can_select()),
     Action("cancel_refinement", "&Cancel Refinement", "&Model", 0,
            lambda w: w.refinement.cancel(), shortcut="Esc",

@@ -1,6 +1,7 @@
-"""The Refinement panel: the session's refinement settings, Refine / Refine with validation
-and Cancel, the running worker, the proposal against its seed on the fit and the validation
-parts with its warnings, Accept and Reject, and the session's history of refinements."""
+"""The Refinement panel: the session's refinement settings, Refine / Cross-validate and
+Cancel, the running worker, the proposal against its seed on the fit and the validation parts
+with its warnings, what it decided and on what evidence, Accept and Reject, and the session's
+history of refinements."""
 
 from __future__ import annotations
 
@@ -15,8 +16,9 @@ from PySide6 import QtCore, QtWidgets
 from core import report
 from core.errors import UserError
 from core.options import RefineOptions
-from core.recording_refs import validates
+from core.recording_refs import FIT
 from core.session import fit_and_validation
+from core.speakers import part_speakers
 
 from .commands import DecideProposal
 from .document import Document
@@ -38,9 +40,10 @@ if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.selection import Candidate
 
 REFINE_HINT = ("Refine fits the parameters ticked free (Parameters panel) to the fit parts "
-               "of the recordings and judges it on the validation parts; Refine with "
-               "validation also chooses λ and the tie by the validation error. You then "
-               "accept or reject the proposal.")
+               "of the recordings and judges it on the validation parts; Cross-validate "
+               "also chooses the prior's strength λ and what moves by cross-validation over "
+               "the fit recordings, then refits on all of them. You then accept or reject "
+               "the proposal.")
 _HISTORY_TIP = ("refinements of this session, newest first: accepted or rejected, the fitted "
                 "channels' RMSE before\u2192after, when; saved with the session. Undo (Ctrl+Z) "
                 "takes the last one back.")
@@ -71,7 +74,7 @@ class RefinePanel(QtWidgets.QWidget):
         super().__init__(parent)
         self.doc, self.messages = doc, messages
         self.worker: RefineWorker | None = None
-        #: the candidates of Refine with validation (None: core.selection.GRID)
+        #: the candidates of Cross-validate (None: core.selection.GRID)
         self.selection_grid: Sequence[Candidate] | None = None
         self._t0 = 0.0
         self._history_shown: int | None = None
@@ -81,10 +84,13 @@ class RefinePanel(QtWidgets.QWidget):
                                   "fit parts with the settings above, judged on the "
                                   "validation parts; the result is a proposal you accept or "
                                   "reject")
-        self.select_btn = _button("Refine with validation", "select_button",
-                                  "model selection: refine under several λ, ties and dt "
-                                  "free/fixed, and keep per channel the candidate with the "
-                                  "lowest validation error (needs validation parts)")
+        self.select_btn = _button("Cross-validate", "select_button",
+                                  "model selection: refine under several strengths of the "
+                                  "prior λ and sets of free parameters, each judged by "
+                                  "cross-validation over the fit recordings (folds of "
+                                  "utterances it did not see); keep per channel the best, "
+                                  "refitted on all fit recordings. Validation parts take no "
+                                  "part: they judge the result")
         self.cancel_btn = _button("Cancel", "cancel_button", "stop the running refinement (Esc)")
         self.cancel_btn.setEnabled(False)
         self.progress = QtWidgets.QProgressBar()
@@ -94,6 +100,8 @@ class RefinePanel(QtWidgets.QWidget):
         self.verdicts = _label("")
         self.verdicts.setObjectName("overfit_verdicts")
         self.verdicts.setStyleSheet("color: #aa0000; font-weight: bold")
+        self.decision = _label("")
+        self.decision.setObjectName("fit_decision")
         self.proposal_caption = _label(
             "The proposal against the seed (the values it started from), in mm:")
         self.proposal_table = proposal_table()
@@ -150,7 +158,7 @@ class RefinePanel(QtWidgets.QWidget):
             buttons.addWidget(w)
         buttons.addWidget(self.progress, 1)
         g.addLayout(buttons)
-        for w, stretch in ((self.refine_status, 0), (self.verdicts, 0),
+        for w, stretch in ((self.refine_status, 0), (self.verdicts, 0), (self.decision, 0),
                            (self.proposal_caption, 0), (self.proposal_table, 3),
                            (self.warnings_label, 0), (self.warnings, 2)):
             g.addWidget(w, stretch)
@@ -172,7 +180,8 @@ class RefinePanel(QtWidgets.QWidget):
         return not self.running() and bool(self.doc.recordings)
 
     def can_select(self) -> bool:
-        return self.can_refine() and any(validates(ref, rec) for ref, rec in self.doc.pairs)
+        return self.can_refine() and any(
+            ref.role == FIT and rec.phones for ref, rec in self.doc.pairs)
 
     def can_accept(self) -> bool:
         return self.can_reject() and self.doc.proposal is not None and self.doc.proposal.ok
@@ -215,6 +224,7 @@ class RefinePanel(QtWidgets.QWidget):
             self.messages.error("Cannot refine", str(exc))
             return
         fit, validation = fit_and_validation(self.doc.pairs)
+        speakers = part_speakers(self.doc.pairs)
         if not any(rec.phones for _, rec in fit):
             self.messages.error("Cannot refine", "no fit recording has phone labels: give "
                                 "a labelled recording the role fit")
@@ -227,11 +237,12 @@ class RefinePanel(QtWidgets.QWidget):
                 from core.selection import GRID, select
 
                 return select(session, fit, validation, options, GRID if grid is None
-                              else grid, progress=progress, cancel=cancel)
+                              else grid, progress=progress, cancel=cancel, speakers=speakers)
             from core.refine import refine
 
             return refine([r for _, r in fit], preset, session, options, progress=progress,
-                          cancel=cancel, names=[n for n, _ in fit], validation=validation)
+                          cancel=cancel, names=[n for n, _ in fit], validation=validation,
+                          speakers=speakers)
 
         w = RefineWorker(job, session, self)
         w.progressed.connect(self._on_progress)
@@ -241,7 +252,7 @@ class RefinePanel(QtWidgets.QWidget):
         self.worker = w
         self.doc.set_locked(True)  # an edit now would be lost on Accept
         self._t0 = time.monotonic()
-        what = "Model selection" if selection else "Refining"
+        what = "Cross-validating" if selection else "Refining"
         self.refine_status.setText(f"{what}\u2026 (the first run compiles the model, which "
                                    "takes a few seconds)")
         self._update_buttons()
@@ -313,6 +324,11 @@ class RefinePanel(QtWidgets.QWidget):
         verdicts = [] if res is None else report.overfit_verdicts(res)
         self.verdicts.setText("\n".join(verdicts))
         self.verdicts.setVisible(bool(verdicts))
+        decision = [] if res is None else report.decision_lines(res)
+        self.decision.setText("\n".join(decision))
+        self.decision.setToolTip("" if res is None else "\n".join(
+            report.statistics_text(res.statistics)))
+        self.decision.setVisible(bool(decision))
         self.view.refresh()
         self._update_buttons()
 

@@ -53,10 +53,11 @@ def test_role_set_through_the_widget_is_undoable_and_saved(qtbot, tmp_path):
     doc, panel = win.doc, win.recordings
     ref0 = doc.session.recordings[0]
     assert ref0.role == "fit" and panel.role.currentText() == "fit"
-    assert not win.refinement.select_btn.isEnabled()  # nothing validates yet
+    assert win.refinement.select_btn.isEnabled()  # a fit recording to cross-validate on
     panel.role.setFocus()
     qtbot.keyClick(panel.role, QtCore.Qt.Key.Key_Down)  # fit -> validate, as a user does
     assert doc.session.recordings[0].role == VALIDATE
+    assert not win.refinement.select_btn.isEnabled()  # nothing to fit
     assert doc.pairs[0][0] is doc.session.recordings[0]
     assert panel.rec_list.item(0).text().endswith("[validate]")
     assert not panel.span.isEnabled() and panel.span.text() == "all of it validates"
@@ -178,29 +179,43 @@ def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
     assert (doc.phoneme, doc.channel) == (phoneme, channel)
 
 
-def test_refine_with_validation_from_the_panel_keeps_the_best_candidate(qtbot):
+def test_cross_validate_from_the_panel_says_what_it_kept_and_on_what_evidence(qtbot):
+    """The demo session's real recordings: the HPRC and EMU sentences fit (their first two
+    thirds), MOCHA validates. Cross-validate holds each fit sentence out in turn, keeps the
+    better candidate, refits on both, and the panel says in words what it kept, the error
+    to expect on new speech with its spread, the noise, the prior and the tokens."""
+    from core.options import RefineOptions
     from core.selection import TARGETS, Candidate
+    from tests.paths import SESSIONS
 
-    win = make_window(qtbot)
-    doc, ref_panel = win.doc, win.refinement
-    _free_lo_targets(doc.session)
-    assert not ref_panel.select_btn.isEnabled()  # no validation part yet
-    win.recordings.span.setValue(60)
+    session = Session.load(SESSIONS / "demo.json")
+    pairs, problems = session.load_all()
+    assert not problems
+    win = make_window(qtbot, recordings=[r for _, r in pairs], session=session)
+    ref_panel = win.refinement
+    ref_panel.refine_options = lambda: RefineOptions(channels=["LO"], max_iter=15)
+    ref_panel.selection_grid = [Candidate(1e4, "phoneme", TARGETS),
+                                Candidate(1e3, "phoneme", TARGETS)]
     assert ref_panel.select_btn.isEnabled()
-    ref_panel.selection_grid = [Candidate(0.0, "phoneme", TARGETS),
-                                Candidate(10.0, "phoneme", TARGETS)]
     qtbot.mouseClick(ref_panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
     assert ref_panel.running()
     qtbot.waitUntil(lambda: ref_panel.worker is None, timeout=180_000)
-    res = doc.proposal
+    res = win.doc.proposal
     assert res is not None and res.ok, ref_panel.refine_status.text()
-    table = res.selection["candidates"]
-    assert [c["label"] for c in table] == [c.label for c in ref_panel.selection_grid]
-    # the kept LO value is the lowest validation RMSE of the seed and the candidates
-    best = min([res.selection["seed_validation_rmse_mm"]["LO"]]
-               + [c["validation_rmse_mm"]["LO"] for c in table])
-    pooled = report.channel_summary(res, report.VALIDATION_PART)["LO"][1]
-    assert pooled == pytest.approx(best, abs=1e-6)
+    sel = res.selection
+    assert sel["method"] == "cross-validation" and sel["folds"] == 2
+    assert [c["label"] for c in sel["candidates"]] == [c.label for c in ref_panel.selection_grid]
+    st = res.statistics["LO"]
+    text = ref_panel.decision.text()
+    assert ref_panel.decision.isVisible() and text == "\n".join(report.decision_lines(res))
+    assert text.startswith(f"LO: kept {sel['chosen']['LO']}")
+    if st["cv_rmse_mm"] is not None and sel["chosen"]["LO"] != "seed":
+        assert f"expected error on new speech {st['cv_rmse_mm']:.2f}" in text
+    assert f"noise {st['noise_mm']:.2f} mm (estimated)" in text
+    assert "2-fold cross-validation over 2 utterances" in text
+    assert "tokens:" in ref_panel.decision.toolTip()
+    # the validation part (MOCHA) judged the final preset and took no part in the choice
+    assert any("fsew0" in name for name in res.validation_after)
     rows = report.error_rows(res)
     t = ref_panel.proposal_table
     assert [t.item(k, 3).text() for k in range(t.rowCount())] == [

@@ -4,7 +4,6 @@ model selection, and the schema that carries them."""
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import replace
 
 import numpy as np
@@ -14,7 +13,7 @@ from core import metrics, report, synthesis
 from core.options import RefineOptions
 from core.phonemes import tie_key
 from core.refine import prepare_problem, refine
-from core.selection import TARGETS, Candidate, select
+from core.selection import DOMINANCE, TARGETS, Candidate, select
 from core.session import HELD_OUT, SCHEMA_VERSION, VALIDATE, Session, fit_and_validation
 from tests.paths import HPRC_SESSION, SESSIONS
 from tests.recordings import tiled_recording
@@ -94,25 +93,24 @@ def test_the_validation_guard_keeps_the_seed_where_the_fit_overfits(hprc_halves,
                 and "/LO/" in f"/{w.parameter}/"]
 
 
-def test_model_selection_never_keeps_what_validation_rejects(hprc_halves, plain_fit):
+def test_model_selection_on_one_utterance_says_so_and_still_guards(hprc_halves, plain_fit):
+    """One fit utterance: nothing to cross-validate on. The selection says so, fits its most
+    cautious candidate, and the held-out half still judges the result."""
     session, fit, val, _ = hprc_halves
     options = RefineOptions.from_settings(session.settings, LO)
-    grid = [Candidate(0.0, "phoneme", ("T", "q_bw", "q_fw", "c_bw", "c_fw")),
-            Candidate(10.0, "phoneme", TARGETS)]
-    result = select(session, fit, val, options, grid=grid, stages=(5, 20), margin=0.0)
-    table = result.selection
-    assert [c["label"] for c in table["candidates"]] == [c.label for c in grid]
-    seed_val = table["seed_validation_rmse_mm"]["LO"]
+    grid = [Candidate(1e4, "phoneme", TARGETS), Candidate(0.0, "phoneme", DOMINANCE)]
+    result = select(session, fit, val, options, grid=grid)
+    assert result.ok and result.selection["method"] == "none"
+    assert "nothing to cross-validate on" in result.selection["why"]
+    assert result.selection["chosen"]["LO"] == grid[0].label
+    assert result.statistics["LO"]["cv_rmse_mm"] is None
+    assert "nothing to cross-validate on" in result.statistics["LO"]["cv"]
+    seed_val = metrics.pooled_errors(per["LO"] for per in result.validation_before.values())
     kept = metrics.pooled_errors(per["LO"] for per in result.validation_after.values())
-    assert kept.rmse_mm <= seed_val + 1e-6  # never worse than the seed on validation
-    chosen = table["chosen"]["LO"]
-    vals = {c["label"]: c["validation_rmse_mm"].get("LO") for c in table["candidates"]}
-    best = min((v, k) for k, v in vals.items() if v is not None)
-    assert chosen == (best[1] if best[0] < seed_val else "seed")
-    assert math.isclose(kept.rmse_mm, min(best[0], seed_val), abs_tol=1e-6)
-    # the unregularised candidate is the plain fit's setting: its validation error is worse
-    assert vals[grid[0].label] > seed_val or chosen != grid[0].label
-    assert "model selection" in report.fit_report(result)
+    assert kept.rmse_mm <= seed_val.rmse_mm + 1e-9  # the guard: never worse on validation
+    text = report.fit_report(result)
+    assert "nothing to cross-validate on" in text and "expected error on new speech: unknown" \
+        in text
 
 
 def test_tied_classes_share_one_value_and_pass_it_to_the_class_mates(hprc_session,
@@ -266,7 +264,7 @@ def test_a_schema_1_session_opens_with_ids_roles_and_no_spans(tmp_path):
     s.recordings[1].role = VALIDATE
     s.save(tmp_path / "new.json")
     again = json.loads((tmp_path / "new.json").read_text())
-    assert again["schema_version"] == SCHEMA_VERSION == 2
+    assert again["schema_version"] == SCHEMA_VERSION == 3
     assert [r["role"] for r in again["recordings"]][:2] == ["fit", "validate"]
     assert Session.load(tmp_path / "new.json").recordings[1].role == VALIDATE
 

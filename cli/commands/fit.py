@@ -9,9 +9,10 @@ a channel overfits (fit error down, validation error up); then the status and th
 worth a look (at a bound, strongly correlated, unmoved).
 
 ``--select`` runs the model selection (:mod:`core.selection`): the refinement under several
-settings (regularisation, phonemes tied by class, which parameters move), each stopped early
-on validation, keeping per channel the best on the validation frames, or the seed where no
-candidate beats it. It needs validation recordings or fit spans.
+settings (the prior's strength, which parameters move), cross-validated over the fit
+recordings (folds of utterances), keeping per channel the setting with the lowest
+cross-validated error (or the seed where none beats it), refitted on all fit recordings.
+Validation recordings and held-out spans take no part in it: they judge the final preset.
 
 Nothing is written unless ``--out`` is given: asking for ``--out`` accepts the proposal, i.e.
 the written session's values are the proposal and its history holds the seed and the
@@ -47,8 +48,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="SESSION",
                         help="accept the proposal and write the session here")
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
+    parser.add_argument("--folds", choices=("utterance", "speaker"), default="utterance",
+                        help="what --select's cross-validation holds out together: an "
+                             "utterance (new speech of the speakers fitted; the default) or "
+                             "a speaker (a new speaker)")
     parser.add_argument("--select", action="store_true",
-                        help="model selection: several settings, the best on validation kept")
+                        help="model selection: the prior's strength and what moves chosen by "
+                             "cross-validation over the fit recordings, then a refit on all")
     parser.add_argument("--backend", choices=("jaxopt", "scipy"), help="solver backend")
     parser.add_argument("--max-iter", type=int, metavar="N", help="iteration cap")
     parser.add_argument("--max-time", type=float, metavar="S", help="time cap in seconds")
@@ -83,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
     from core.options import RefineOptions
     from core.recording import rate_text
     from core.session import HELD_OUT, Session, fit_and_validation
+    from core.speakers import part_speakers
 
     session = Session.load(args.session)
     pairs, problems = session.load_all(accept_changed=args.accept_changed)
@@ -108,20 +115,19 @@ def run(args: argparse.Namespace) -> int:
     except (TypeError, ValueError) as exc:
         raise UserError(f"bad refinement settings: {exc}", args.session) from None
     fit, validation = fit_and_validation(pairs)
+    speakers = part_speakers(pairs)
     if not any(rec.phones for _, rec in fit):
         raise UserError("nothing to fit: no fit recording has phone labels", args.session)
     if args.select:
         from core.selection import select
 
-        if not validation:
-            raise UserError("--select needs validation: give a recording the role "
-                            "'validate' or a fit span", args.session)
-        result = select(session, fit, validation, options)
+        result = select(session, fit, validation, options, speakers=speakers,
+                        by_speaker=args.folds == "speaker")
     else:
         from core.refine import refine
 
         result = refine([r for _, r in fit], session.preset, session, options,
-                        names=[n for n, _ in fit], validation=validation)
+                        names=[n for n, _ in fit], validation=validation, speakers=speakers)
     written = entry_id = None
     if args.out and result.ok:
         entry = session.accept(result.history_entry())
@@ -144,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
             "at_bound": ["/".join(k) for k in result.at_bound],
             "unmoved": ["/".join(k) for k in result.unmoved],
             "offsets_mm": result.offsets, "selection": result.selection or None,
+            "statistics": result.statistics,
             "out": None if written is None else str(written), "history_id": entry_id,
             "problems": problems,
         }, allow_nan=False))
