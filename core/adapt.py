@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .metrics import ErrorStats, channel_samples, pooled_figures
-from .preset import Preset, SpeakerChannel
+from .preset import Preset, Profile, SpeakerChannel
 
 #: fewest finite frames (pooled) for which a channel is adapted
 MIN_FRAMES = 50
@@ -104,3 +106,35 @@ def adapt(
         result[ch] = ChannelAdaptation(ch, outcome, reason, before, pooled_figures(samples),
                                        preset.speaker_channel(ch), prof)
     return AdaptResult(out, result)
+
+
+def speaker_profiles(
+    preset: Preset, named: Sequence[tuple[str, Any]], channels: Sequence[str],
+    speakers: Mapping[str, str] | None = None, min_frames: int = MIN_FRAMES,
+    max_gain: float = MAX_GAIN,
+) -> dict[str, Profile]:
+    """A profile per speaker of the named recordings (``speakers``: recording name ->
+    speaker; default: each recording its own): per channel the offset and gain :func:`adapt`
+    fits on all of the speaker's recordings onto the bare model (the preset's own profile
+    left out), and the speaker's rest (their recordings' median rest: one value when they
+    share the speaker's rest, :func:`core.speakers.with_speaker_rest`). A channel :func:`adapt`
+    leaves alone keeps offset 0 and gain 1."""
+    bare = preset.copy()
+    bare.speaker = {}
+    groups: dict[str, list[Any]] = {}
+    for name, rec in named:
+        groups.setdefault((speakers or {}).get(name, name), []).append(rec)
+    out: dict[str, Profile] = {}
+    for spk, recs in groups.items():
+        chans = [c for c in channels if any(c in r.channels for r in recs)]
+        if not chans:
+            continue
+        res = adapt(bare, recs, chans, min_frames, max_gain)
+        prof = {}
+        for ch in chans:
+            rest = float(np.median([r.rest[ch] for r in recs if ch in r.channels]))
+            a = res.channels[ch]
+            base = a.profile_after if a.outcome is Outcome.ADAPTED else SpeakerChannel()
+            prof[ch] = SpeakerChannel(base.offset_mm, base.gain, rest)
+        out[spk] = prof
+    return out

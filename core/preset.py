@@ -6,6 +6,9 @@ arrays that :mod:`core.model` evaluates, applying the label map and the speech r
 A preset may carry a speaker profile: per channel an offset (mm) and a gain that map the
 model's trajectory F onto one speaker's movement, ``offset + gain * F`` (still a displacement
 from the recording's rest). :func:`core.synthesis.trajectory` applies it; absent = identity.
+It may also carry named profiles, one per speaker a fit saw (``speakers``), each with the
+speaker's rest value per channel; :meth:`Preset.for_speaker` makes one of them the profile
+applied.
 A phoneme the preset has no entry for (on a channel) takes the values of its nearest class
 (:mod:`core.phonemes`) that has at least one member in the preset on that channel: the mean
 of the members' values, geometric for log-scale parameters (``q_bw``, ``q_fw``). A phoneme
@@ -96,10 +99,12 @@ SPEAKER_GAIN_LIMIT = 100.0
 @dataclass(frozen=True)
 class SpeakerChannel:
     """One channel of a speaker profile: the model's displacement F becomes
-    ``offset_mm + gain * F`` (mm)."""
+    ``offset_mm + gain * F`` (mm); ``rest_mm``: the speaker's rest value, which the
+    displacement is from (None = each recording's own)."""
 
     offset_mm: float = 0.0
     gain: float = 1.0
+    rest_mm: float | None = None
 
     def apply(self, f: np.ndarray) -> np.ndarray:
         """``offset_mm + gain * f``; the identity profile returns ``f`` itself."""
@@ -109,22 +114,30 @@ class SpeakerChannel:
 
     def then(self, offset_mm: float, gain: float) -> SpeakerChannel:
         """The profile that applies this one and then ``offset_mm + gain * (...)``."""
-        return SpeakerChannel(offset_mm + gain * self.offset_mm, gain * self.gain)
+        return SpeakerChannel(offset_mm + gain * self.offset_mm, gain * self.gain,
+                              self.rest_mm)
 
     def to_json(self) -> dict[str, float]:
-        return {"offset_mm": float(self.offset_mm), "gain": float(self.gain)}
+        out = {"offset_mm": float(self.offset_mm), "gain": float(self.gain)}
+        if self.rest_mm is not None:
+            out["rest_mm"] = float(self.rest_mm)
+        return out
 
     @classmethod
     def from_json(cls, data: Any, where: str = "speaker.") -> SpeakerChannel:
         """Validate one channel's profile; ValueError names the field that is wrong."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{where.rstrip('.')} must be an object {{\"offset_mm\", \"gain\"}}")
-        unknown = sorted(set(data) - {"offset_mm", "gain"})
+        unknown = sorted(set(data) - {"offset_mm", "gain", "rest_mm"})
         if unknown:
-            raise ValueError(f"{where}{unknown[0]} is not a speaker field (offset_mm, gain)")
-        vals = {}
-        for name, default in (("offset_mm", 0.0), ("gain", 1.0)):
+            raise ValueError(f"{where}{unknown[0]} is not a speaker field (offset_mm, gain, "
+                             "rest_mm)")
+        vals: dict[str, Any] = {}
+        for name, default in (("offset_mm", 0.0), ("gain", 1.0), ("rest_mm", None)):
             v = data.get(name, default)
+            if v is None and default is None:
+                vals[name] = None
+                continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"{where}{name} must be a finite number, not {v!r}")
             vals[name] = float(v)
@@ -133,10 +146,13 @@ class SpeakerChannel:
         if not 1.0 / lim < g < lim:
             raise ValueError(f"{where}gain = {g} is out of range (must be between "
                              f"{1.0 / lim} and {lim})")
-        return cls(vals["offset_mm"], g)
+        return cls(vals["offset_mm"], g, vals["rest_mm"])
 
 
 IDENTITY = SpeakerChannel()
+
+#: a speaker profile: per channel its offset, gain and rest
+Profile = dict[str, SpeakerChannel]
 @dataclass(frozen=True)
 class Resolution:
     """Where a label's values come from: ``source`` is ``entry`` (the phoneme's own),
@@ -176,6 +192,8 @@ class Preset:
     provenance: dict[str, Any] = field(default_factory=dict)
     #: speaker profile per channel (offset, gain on F); a channel not named is the identity
     speaker: dict[str, SpeakerChannel] = field(default_factory=dict)
+    #: named speaker profiles (the speakers a fit saw); :meth:`for_speaker` applies one
+    speakers: dict[str, Profile] = field(default_factory=dict)
 
     # -- values ------------------------------------------------------------------------
     def params(self, phoneme: str, channel: str) -> dict[str, float]:
@@ -250,6 +268,16 @@ class Preset:
         """The speaker profile of ``channel`` (the identity if the preset has none)."""
         return self.speaker.get(channel, IDENTITY)
 
+    def for_speaker(self, name: str) -> Preset:
+        """A copy whose applied profile is speaker ``name``'s (:attr:`speakers`); KeyError
+        saying which speakers there are if the preset has no profile of that name."""
+        if name not in self.speakers:
+            known = ", ".join(sorted(self.speakers)) or "none"
+            raise KeyError(f"the preset has no profile of speaker {name!r} (it has: {known})")
+        out = self.copy()
+        out.speaker = dict(self.speakers[name])
+        return out
+
     def copy(self) -> Preset:
         return Preset.from_json(self.to_json())
 
@@ -319,8 +347,16 @@ class Preset:
                 for ch in sorted(self.speaker, key=lambda c: (
                     order.index(c) if c in order else len(order), c))
             }
+        if self.speakers:
+            out["speakers"] = {name: {ch: prof[ch].to_json() for ch in self._ordered(prof)}
+                               for name, prof in sorted(self.speakers.items())}
         out["provenance"] = dict(self.provenance)
         return out
+
+    @staticmethod
+    def _ordered(channels: Iterable[str]) -> list[str]:
+        order = list(CHANNELS)
+        return sorted(channels, key=lambda c: (order.index(c) if c in order else len(order), c))
 
     def channel_names(self) -> list[str]:
         names = set(self.channels)
@@ -386,6 +422,14 @@ class Preset:
         speaker = {
             str(ch): SpeakerChannel.from_json(v, f"speaker.{ch}.") for ch, v in speaker_in.items()
         }
+        speakers_in = data.get("speakers", {}) or {}
+        if not isinstance(speakers_in, Mapping) or not all(
+                isinstance(v, Mapping) for v in speakers_in.values()):
+            raise ValueError("speakers must be an object {name: {channel: {\"offset_mm\", "
+                             "\"gain\", \"rest_mm\"}}}")
+        speakers = {str(name): {str(ch): SpeakerChannel.from_json(v, f"speakers.{name}.{ch}.")
+                                for ch, v in prof.items()}
+                    for name, prof in speakers_in.items()}
         return cls(
             phonemes=phonemes,
             channels={k: dict(v) for k, v in channels.items()},
@@ -394,6 +438,7 @@ class Preset:
             rate_ref=None if rate_ref is None else float(rate_ref),
             provenance=dict(prov),
             speaker=speaker,
+            speakers=speakers,
         )
 
     @classmethod

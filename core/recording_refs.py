@@ -73,7 +73,10 @@ class RecordingRef:
     session (format ``"phones"``), held inline with no file: ``path`` is then only its name,
     and the recording has no data (see :func:`core.timings.phones_recording`).
     ``rate_override``: the recording's speech rate (phones/s) set by the user, which the
-    model takes instead of the rate of its labels (None = from the labels).
+    model takes instead of the rate of its labels (None = from the labels). ``speaker``: who
+    speaks (None = the recording is a speaker of its own, named by its id): the recordings of
+    one speaker share a rest value, an offset in speaker-adaptive fitting, and a profile in the
+    preset (:mod:`core.speakers`).
     """
 
     path: str
@@ -87,10 +90,16 @@ class RecordingRef:
     fit_span: tuple[float, float] | None = None
     phones: list[Segment] | None = None
     rate_override: float | None = None
+    speaker: str | None = None
 
     @property
     def name(self) -> str:
         return Path(self.path).name
+
+    @property
+    def speaker_name(self) -> str:
+        """The speaker's name: :attr:`speaker`, else the recording's own id."""
+        return self.speaker or self.id
 
     def to_json(self) -> dict[str, Any]:
         out = {"id": self.id, "path": self.path, "sha256": self.sha256, "format": self.format,
@@ -101,6 +110,8 @@ class RecordingRef:
             out["phones"] = [[s.label, s.start, s.end] for s in self.phones]
         if self.rate_override is not None:  # optional: absent = from the labels
             out["rate_override"] = self.rate_override
+        if self.speaker is not None:  # optional: absent = a speaker of its own
+            out["speaker"] = self.speaker
         return out
 
     @classmethod
@@ -142,6 +153,10 @@ class RecordingRef:
         phones = data.get("phones")
         if phones is not None:
             phones = _phones_json(phones, f"{where}.phones")
+        speaker = data.get("speaker")
+        if speaker is not None and (not isinstance(speaker, str) or not speaker.strip()
+                                    or len(speaker) > 200):
+            raise ValueError(f"{where}.speaker must be a name (a non-empty string) or null")
         rate = data.get("rate_override")
         if rate is not None:
             try:
@@ -154,7 +169,7 @@ class RecordingRef:
             rest_override={str(k): finite_number(v, f"{where}.rest_override.{k}")
                            for k, v in rest.items()},
             labels=data.get("labels"), id=rid, role=role, fit_span=span, phones=phones,
-            rate_override=rate,
+            rate_override=rate, speaker=None if speaker is None else speaker.strip(),
         )
 
 

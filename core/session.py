@@ -58,6 +58,7 @@ from .recording_refs import (
     unique_name,
 )
 from .schema import MIGRATIONS, SCHEMA_VERSION, migrate
+from .speakers import with_speaker_rest
 from .timings import PHONES_FORMAT, phones_recording
 
 FORMAT = "coartic-session"
@@ -284,7 +285,9 @@ class Session:
     def load_all(self, *, accept_changed: bool = False
                  ) -> tuple[list[tuple[RecordingRef, Recording]], list[str]]:
         """Every recording that loads, with its reference, and one message per recording
-        that does not (missing, changed, unreadable). Never raises for one bad recording."""
+        that does not (missing, changed, unreadable). Never raises for one bad recording. The
+        recordings of a speaker who has several share the speaker's rest
+        (:func:`core.speakers.with_speaker_rest`)."""
         pairs: list[tuple[RecordingRef, Recording]] = []
         problems: list[str] = []
         for ref in self.recordings:
@@ -294,7 +297,7 @@ class Session:
                 problems.append(str(exc))
             except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the session
                 problems.append(f"{ref.path}: cannot be read ({type(exc).__name__}: {exc})")
-        return pairs, problems
+        return with_speaker_rest(pairs), problems
 
     def load_recordings(self, *, accept_changed: bool = False
                         ) -> tuple[list[Recording], list[str]]:

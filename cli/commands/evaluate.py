@@ -3,11 +3,14 @@ Pearson r, the RMSE of the constant rest baseline, and the errors after the leas
 offset and gain that map the model onto the data (the preset frozen).
 
 Each recording is compared with the model's trajectory plus that recording's own rest values
-(the median over its rest segments), over its finite samples. A speaker profile in the preset
-is applied; the adapted offset and gain are then on top of it. Channels default to those both
-the preset and the recording have. The text table ends with a pooled row per channel: the
-figures over the frames of all recordings together (one offset and gain for all, as
-``coartic adapt`` fits them). With ``--json`` prints one JSON object:
+(the median over its rest segments), over its finite samples. A speaker profile in the
+preset is applied; the adapted offset and gain are then on top of it. ``--speaker NAME``
+applies that speaker's profile of the preset instead (the speakers a fit saw), with the
+speaker's rest, estimated over all their fitted recordings, in place of each recording's
+own. Channels default to those both the preset and the recording have. The text table ends
+with a pooled row per channel: the figures over the frames of all recordings together (one
+offset and gain for all, as ``coartic adapt`` fits them). With ``--json`` prints one JSON
+object:
 ``{"recordings": [{"path": ..., "channels": {"LO": {"rmse_mm", "mae_mm", "n", "corr",
 "baseline_rmse_mm", "adapted": {"rmse_mm", "mae_mm", "offset_mm", "gain"}}}}],
 "pooled": {"LO": {...}}}``, plus ``"speaker"`` (the preset's profile) when it has one.
@@ -37,7 +40,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recordings", nargs="+", metavar="RECORDING", help="recording files")
     parser.add_argument("--channels", nargs="+", metavar="CH",
                         help=f"channels to compare (known: {' '.join(CHANNELS)})")
+    parser.add_argument("--speaker", metavar="NAME",
+                        help="apply this speaker's profile of the preset (its offset and gain, "
+                             "and its rest instead of each recording's own)")
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
+
+
+def speaker_preset(preset: Preset, name: str | None, where: str) -> Preset:
+    """``preset`` with speaker ``name``'s profile applied (itself when ``name`` is None);
+    UserError naming the preset when it has no such profile."""
+    if name is None:
+        return preset
+    try:
+        return preset.for_speaker(name)
+    except KeyError as exc:
+        raise UserError(str(exc.args[0]), where) from None
 
 
 @dataclass
@@ -63,8 +80,11 @@ def compare(preset: Preset, paths: Sequence[str], channels: Sequence[str] | None
 
     in_preset = {c for chs in preset.phonemes.values() for c in chs}
     out = []
+    rest = {c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
     for path in paths:
         rec = load_recording(path, label_map=preset.label_map)
+        if rest:  # the speaker's rest, not the recording's own
+            rec = rec.with_rest({**rec.rest_override, **rest})
         if channels:
             chans = [c for c in channels if c in rec.channels]
             notes.extend(f"{path}: no {c} channel" for c in channels if c not in rec.channels)
@@ -99,6 +119,7 @@ def pooled(compared: Sequence[Compared]) -> dict[str, ErrorStats]:
 
 def profile_text(preset: Preset) -> str:
     return ", ".join(f"{c} {p.offset_mm:+.3f} mm x {p.gain:.4f}"
+                     + ("" if p.rest_mm is None else f", rest {p.rest_mm:.3f} mm")
                      for c, p in preset.speaker.items())
 
 
@@ -124,7 +145,7 @@ def table_header(w: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    preset = Preset.load(args.preset)
+    preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
     check_channels(args.channels)
     notes: list[str] = []
     compared = compare(preset, args.recordings, args.channels, notes)
@@ -138,13 +159,16 @@ def run(args: argparse.Namespace) -> int:
         }
         if preset.speaker:
             out["speaker"] = {c: p.to_json() for c, p in preset.speaker.items()}
+            if args.speaker:
+                out["speaker_name"] = args.speaker
         print(json.dumps(out, allow_nan=False))
         return 0
     for n in notes:
         print(f"note: {n}", file=sys.stderr)
     if preset.speaker:
-        print(f"the preset's speaker profile is applied ({profile_text(preset)}); "
-              "offset and gain below are on top of it")
+        whose = f"speaker {args.speaker}'s" if args.speaker else "the preset's speaker"
+        print(f"{whose} profile is applied ({profile_text(preset)}); offset and gain below "
+              "are on top of it")
     pooled_name = f"pooled ({len(per_rec)})"
     w = max([len(p) for p, _ in per_rec] + [9, len(pooled_name)])
     print(table_header(w))

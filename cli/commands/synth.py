@@ -5,10 +5,12 @@ chosen by name or given with --tier, or a .lab file in seconds or HTK 100 ns uni
 --phones, a typed string of NAME:MS items ("_:200 b:80 a:120 _:200").
 
 --format csv (default): time_s and one column per channel, the model's displacements from
-rest in mm (absolute positions with --rest). --format fap: an MPEG-4 FAP file in FAP units
-(--mns0, --mw0: the head's mouth-nose separation and mouth width in mm). --format livelink:
-a Live Link Face CSV of ARKit blendshape weights 0-1. Which channel drives which FAP or
-blendshape is a mapping file (--mapping overrides the one shipped). See docs/formats.md.
+rest in mm (absolute positions with --rest, or with --speaker from the speaker's rest).
+--speaker NAME applies that speaker's profile of the preset (its offset and gain). --format
+fap: an MPEG-4 FAP file in FAP units (--mns0, --mw0: the head's mouth-nose separation and
+mouth width in mm). --format livelink: a Live Link Face CSV of ARKit blendshape weights 0-1.
+Which channel drives which FAP or blendshape is a mapping file (--mapping overrides the one
+shipped). See docs/formats.md.
 
 --rate-scale F speaks the phones F times as fast (durations divided by F) and applies the
 preset's speech-rate behaviour (T_rate from model.rate_ref)."""
@@ -20,6 +22,7 @@ import math
 import sys
 from pathlib import Path
 
+from cli.commands.evaluate import speaker_preset
 from core import animation
 from core.errors import UserError, shown
 from core.files import write_atomic
@@ -48,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "speech-rate behaviour (default 1)")
     parser.add_argument("--channels", nargs="+", metavar="CH",
                         help="channels to animate (default: every channel of the preset)")
+    parser.add_argument("--speaker", metavar="NAME",
+                        help="apply this speaker's profile of the preset (offset and gain; "
+                             "csv: positions from the speaker's rest)")
     parser.add_argument("--tier", help="TextGrid tier holding the phones")
     parser.add_argument("--rest", nargs="+", metavar="CH=MM", default=[],
                         help="csv: add a rest value to a channel (LO=25.2): absolute positions")
@@ -84,8 +90,9 @@ def run(args: argparse.Namespace) -> int:
                         f"not {args.fps}")
     if not (math.isfinite(args.rate_scale) and args.rate_scale > 0):
         raise UserError(f"--rate-scale must be a positive number, not {args.rate_scale}")
-    preset = Preset.load(args.preset)
-    rest = _rest_values(args.rest)
+    preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
+    rest = {**({c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
+               if args.speaker else {}), **_rest_values(args.rest)}
     where, phones, warnings = _phones(args)
     if args.rate_scale != 1.0:
         phones = scale_rate(phones, args.rate_scale)
