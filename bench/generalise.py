@@ -11,15 +11,18 @@ Folds over the bundled labelled recordings (HPRC F01, EMU 0020, MOCHA fsew0 001)
 
 Per fold three presets are judged on the test part: the unrefined seed (the demo preset),
 the plain refinement (per-phoneme values, lambda = 0, targets and dominance free, no
-speaker adaptation, no selection) and the selected refinement (what Refine gives with the
-demo session's settings: speaker-adaptive, model selection on validation parts held out of
-the fold's training recordings, :mod:`core.selection`). Reported per channel: the raw RMSE
+speaker adaptation, no selection) and the selected refinement (what ``coartic fit --select``
+gives with the demo session's settings, :mod:`core.selection`: the settings chosen by
+cross-validation over the fold's training recordings, each held out in turn, then refitted
+on all of them; with fewer than five recordings to hold out, as here, it keeps the seed).
+The row ``forced`` shows why: the same cross-validation made to choose from the two or three
+recordings a fold has. Reported per channel: the raw RMSE
 (the test recording's own rest), the speaker-adapted RMSE (offset and gain fitted on the
 test part, preset frozen), Pearson r, the rest baseline, and each preset's ratio against the
 seed; and the time each refinement took.
 
 A fourth row, ``ceiling``, is not a preset anyone could export: the targets refined on the
-test part itself (the selection's family: targets only, every phoneme its own, a light pull
+test part itself (targets only, every phoneme its own however few its tokens, a light pull
 of lambda = 1 towards the seed, no offset so that the targets take up the rest's error too).
 No preset of that family fitted elsewhere can do better on the test part than this, so it
 shows how much of a held-out error is left for model selection to win and how much is the
@@ -44,36 +47,16 @@ from core import metrics  # noqa: E402
 from core.options import RefineOptions  # noqa: E402
 from core.preset import Preset  # noqa: E402
 from core.recording import Recording  # noqa: E402
-from core.recording_refs import HELD_OUT  # noqa: E402
 from core.refine import refine  # noqa: E402
 from core.selection import MARGIN, TARGETS, bounds_for, select  # noqa: E402
 from core.session import Session, default_bound  # noqa: E402
 
 Part = tuple[str, Recording]
 
-#: the share of each training recording fitted by the selection; the rest validates
-INNER_FIT = 0.7
-
-
 def halves(rec: Recording) -> tuple[Recording, Recording]:
     t = rec.times
     mid = 0.5 * (t[0] + t[-1])
     return rec.masked(t < mid), rec.masked(t >= mid)
-
-
-def inner_split(parts: list[Part]) -> tuple[list[Part], list[Part]]:
-    """The selection's own fit and validation parts inside a fold's training parts: the
-    first :data:`INNER_FIT` of each part's data frames fit, the rest validates."""
-    fit, val = [], []
-    for name, rec in parts:
-        ok = np.zeros(rec.n_frames, bool)
-        for v in rec.channels.values():
-            ok |= np.isfinite(v)
-        idx = np.flatnonzero(ok)
-        cut = rec.times[idx[int(INNER_FIT * (idx.size - 1))]] if idx.size else rec.end
-        fit.append((name, rec.masked(rec.times < cut)))
-        val.append((HELD_OUT.format(name), rec.masked(rec.times >= cut)))
-    return fit, val
 
 
 def folds(pairs: list[Part]) -> list[tuple[str, list[Part], list[Part]]]:
@@ -111,7 +94,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--channels", nargs="+", default=["LO", "LLO", "JO"])
     ap.add_argument("--margin", type=float, default=MARGIN,
-                    help="how much a candidate must beat the seed on validation (relative)")
+                    help="how much a candidate must beat the seed's cross-validated error "
+                         "(relative)")
+    ap.add_argument("--min-tokens", type=int,
+                    help="the fewest tokens for a phoneme's own values (default: the session's)")
     args = ap.parse_args()
     session = Session.load(ROOT / "sessions" / "demo.json")
     pairs, problems = session.load_all()
@@ -122,9 +108,9 @@ def main() -> int:
     settings = session.settings
     plain = replace(RefineOptions.from_settings(settings, channels), reg_lambda=0.0,
                     tie="phoneme", adapt_offset=False, guard_validation=False)
-    product = RefineOptions.from_settings(settings, channels)
+    product = RefineOptions.from_settings(settings, channels, min_tokens=args.min_tokens)
     ceiling = replace(RefineOptions.from_settings(settings, channels), reg_lambda=1.0,
-                      tie="phoneme", adapt_offset=False, guard_validation=False)
+                      tie="phoneme", adapt_offset=False, guard_validation=False, min_tokens=1)
     results: dict[str, list[tuple[str, str, str, metrics.ErrorStats]]] = {}
     times: dict[str, list[float]] = {"plain": [], "selected": []}
     for label, fit, test in folds(labelled):
@@ -138,19 +124,22 @@ def main() -> int:
         times["plain"].append(time.perf_counter() - t0)
         results.setdefault("plain", []).extend(
             (label, n, c, e) for n, c, e in judge(res.proposal, test, channels))
-        inner_fit, inner_val = inner_split(fit)
         t0 = time.perf_counter()
-        sel = select(session, inner_fit, inner_val, product, margin=args.margin)
+        sel = select(session, fit, [], product, margin=args.margin)
         times["selected"].append(time.perf_counter() - t0)
         results.setdefault("selected", []).extend(
             (label, n, c, e) for n, c, e in judge(sel.proposal, test, channels))
+        forced = select(session, fit, [], product, margin=args.margin, min_groups=2)
+        results.setdefault("forced", []).extend(
+            (label, n, c, e) for n, c, e in judge(forced.proposal, test, channels))
         for name, rec in test:
             best = refine([rec], session.preset, bounds_for(session, TARGETS), ceiling,
                           names=[name])
             results.setdefault("ceiling", []).extend(
                 (label, n, c, e) for n, c, e in judge(best.proposal, [(name, rec)], channels))
         print(f"  plain {times['plain'][-1]:.1f} s, selected {times['selected'][-1]:.1f} s "
-              f"(kept: {sel.selection['chosen']})", flush=True)
+              f"(kept: {sel.selection['chosen']}; forced on {len(fit)} folds: "
+              f"{forced.selection['chosen']})", flush=True)
     report(results, times, channels)
     return 0
 
@@ -166,7 +155,7 @@ def report(results, times, channels) -> None:
     print(f"{'preset':<9} {'ch':<4} {'raw':>6} {'adapted':>8} {'r':>6} "
           f"{'baseline':>8} {'raw/seed':>9} {'worst':>6}")
     verdict: dict[str, list[tuple[str, float, float, float, float]]] = {}
-    for name in ("seed", "plain", "selected", "ceiling"):
+    for name in ("seed", "plain", "selected", "forced", "ceiling"):
         for ch in channels:
             rows = [(f, n, e) for f, n, c, e in results[name] if c == ch]
             raw = [e.rmse_mm for _, _, e in rows]
@@ -176,7 +165,7 @@ def report(results, times, channels) -> None:
                   f"{_mean([e.corr for _, _, e in rows]):6.2f} "
                   f"{_mean([e.baseline_rmse_mm for _, _, e in rows]):8.2f} "
                   f"{_mean(ratio):9.3f} {max(ratio):6.3f}")
-            if name in ("selected", "ceiling"):
+            if name in ("selected", "forced", "ceiling"):
                 verdict.setdefault(name, []).append(
                     (ch, _mean(ratio), max(ratio), _mean(adapted),
                      _mean([e.corr for _, _, e in rows])))

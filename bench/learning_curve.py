@@ -64,8 +64,11 @@ def held_out(preset: Path, test: list[Path]) -> dict[str, float]:
     return {c: pooled[c]["rmse_mm"] for c in CHANNELS}
 
 
-def session_for(folder: Path, n: int, paths: list[Path], seed: Preset) -> Path:
+def session_for(folder: Path, n: int, paths: list[Path], seed: Preset,
+                settings: dict | None = None) -> Path:
     s = Session.new(seed.copy())
+    for k, v in (settings or {}).items():
+        setattr(s.settings, k, v)
     s.path = folder / f"SYNTHETIC-session-{n:03d}.json"
     for p in paths[:n]:
         s.add_recording(p)
@@ -75,12 +78,14 @@ def session_for(folder: Path, n: int, paths: list[Path], seed: Preset) -> Path:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 3, 10, 30, 100])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 3, 10, 20, 30, 100])
     ap.add_argument("--test", type=int, default=40, help="held-out utterances")
     ap.add_argument("--spec", default="{}", help="JSON of CorpusSpec fields to change")
     ap.add_argument("--seed", type=int, default=0, help="the corpus's random seed")
     ap.add_argument("--folder", help="where to write the corpus (default: a temporary one)")
     ap.add_argument("--plot", help="write the learning curves as a PNG here")
+    ap.add_argument("--settings", default="{}",
+                    help="JSON of session settings to change from the defaults (to compare)")
     args = ap.parse_args()
     seed = Preset.load(SEED)
     spec = replace(CorpusSpec(), **json.loads(args.spec), channels=CHANNELS, seed=args.seed,
@@ -96,7 +101,7 @@ def main() -> None:
         start = held_out(folder / "seed.json", test)
         rows: dict[int, tuple[dict[str, float], float, dict]] = {}
         for n in args.sizes:
-            session = session_for(folder, n, fit_paths, seed)
+            session = session_for(folder, n, fit_paths, seed, json.loads(args.settings))
             fitted = folder / f"SYNTHETIC-fitted-{n:03d}.json"
             preset = folder / f"SYNTHETIC-preset-{n:03d}.json"
             t0 = time.perf_counter()

@@ -6,7 +6,7 @@ the recovery tests, where the right answer must be known.
 
 * **The truth**: a preset (by default the demo's seed) with every speech phoneme's target
   moved by a few mm and its dominance rates by a factor (a common factor for the corpus and
-  a spread per phoneme and side).
+  a spread per phoneme and side), and if asked its exponents.
 * **The utterances**: English-like phone strings of the preset's inventory (syllables of
   optional onset consonants, a vowel and an optional coda, words of one to three syllables,
   a pause at each end and now and then between words), durations drawn per phone kind.
@@ -53,6 +53,7 @@ class CorpusSpec:
     target_shift_mm: float = 2.5  # sd of the truth's target moves from the seed
     rate_factor: float = 1.4  # the truth's dominance rates: the seed's times this factor ...
     rate_spread: float = 1.3  # ... times a factor per phoneme and side (log-normal, this sd)
+    exponent_sd: float = 0.0  # sd of the truth's exponents c around the seed's (kept in 0.5-3)
     token_jitter_mm: float = 0.8  # sd of a token's target around its phoneme's
     noise_mm: float = 0.25  # sd of the white sensor noise
     words: tuple[int, int] = (4, 9)  # words per utterance
@@ -72,6 +73,10 @@ def truth_preset(seed: Preset, spec: CorpusSpec, rng: np.random.Generator) -> Pr
             for name in ("q_bw", "q_fw"):
                 f = spec.rate_factor * math.exp(rng.normal(0.0, math.log(spec.rate_spread)))
                 truth.set(ph, ch, name, seed.get(ph, ch, name) * f)
+            if spec.exponent_sd > 0:
+                for name in ("c_bw", "c_fw"):
+                    c = seed.get(ph, ch, name) + rng.normal(0.0, spec.exponent_sd)
+                    truth.set(ph, ch, name, min(max(c, 0.5), 3.0))
     truth.provenance = {"source": "synthetic truth (bench/synthetic_corpus.py)",
                         "seed": spec.seed}
     return truth

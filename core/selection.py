@@ -11,18 +11,22 @@ judges every :class:`Candidate` of a grid the usual way:
 2. **Cross-validation.** For each fold, the grid is fitted on the other folds and each
    candidate's preset predicts the fold's utterances, which it has not seen. A channel's
    cross-validated RMSE is pooled over all folds' frames; its spread is the sd of the
-   folds' RMSEs. The grid is a path: a candidate starts where the one before it ended (same
-   tie), so a weaker prior or more freedom goes on from the stronger, simpler fit
-   (a continuation, which also keeps a fit away from local minima far from the seed).
-3. **Choice.** Per channel, the candidate with the lowest cross-validated RMSE, unless it
-   does not beat the seed's by :data:`MARGIN` (the seed is kept).
+   folds' RMSEs. The grid is a path (:func:`start_of`): a candidate starts where a simpler
+   one ended, so a weaker prior or more freedom goes on from the stronger, simpler fit (a
+   continuation, which also keeps a fit away from local minima far from the seed).
+3. **Choice.** Per channel the candidate with the lowest cross-validated RMSE
+   (:func:`choose`), if it beats the seed fold by fold, beyond the standard error of the
+   differences and by :data:`MARGIN`; else the seed. Cross-validation needs at least
+   :data:`MIN_GROUPS` utterances to choose from: with fewer, no fold can say much about the
+   next utterance, and the seed is kept.
 4. **Refit.** The path is fitted again on all fit recordings, and each channel takes its
    chosen candidate's values. The cross-validated RMSE is the error to expect on new speech.
 
 Recordings with the role ``validate`` (and held-out spans) take no part in any of this: they
 judge the final preset, and with the validation guard a channel they find worse keeps the
-seed. A session with a single fit utterance has nothing to cross-validate on: it is refitted
-with its own settings and the result says so.
+seed. A session with fewer than :data:`MIN_GROUPS` fit utterances has too little to
+cross-validate on: the seed is kept and the result says so (Refine still fits them with the
+session's own settings).
 
 The noise sd of each channel is estimated once, from a targets-only fit on all fit
 recordings, and then held for every fit of the selection, so that one candidate's prior means
@@ -53,6 +57,7 @@ from .refine import (
     ProblemShape,
     RefineResult,
     Status,
+    channel_statistics,
     errors_on,
     prepare_problem,
     proposal_of,
@@ -101,11 +106,12 @@ class Candidate:
                 and other.tie_level == self.tie_level)
 
 
-#: the candidates :func:`select` tries by default, in path order: the targets alone under a
-#: prior from strong to weak, then the targets with the dominance rates and exponents, again
-#: from strong to weak. The prior's strengths are in frames' worth of evidence per parameter
-#: moved by its trust half-width: 10^4 holds a parameter within a few hundredths of its trust
-#: box of the seed on a few sentences; 10 lets a few hundred tokens decide.
+#: the candidates :func:`select` tries by default, in path order, from the simplest to the
+#: freest: the targets alone under a prior from strong to weak, then the targets with the
+#: dominance rates and exponents, again from strong to weak. The prior's strengths are in
+#: frames' worth of evidence per parameter moved by its trust half-width: 10^4 holds a
+#: parameter within a few hundredths of its trust box of the seed on a few sentences; 10
+#: lets a few hundred tokens decide.
 GRID: tuple[Candidate, ...] = (
     *(Candidate(lam, "phoneme", TARGETS) for lam in (1e4, 1e3, 1e2, 10.0)),
     *(Candidate(lam, "phoneme", DOMINANCE) for lam in (1e3, 1e2, 10.0)),
@@ -117,12 +123,16 @@ MARGIN = 0.02
 
 #: the most folds of a cross-validation (fewer utterances: one a fold)
 MAX_FOLDS = 5
+#: the fewest groups (utterances, or speakers) cross-validation chooses with. On the bundled
+#: recordings (bench/generalise.py), folds of two or three sentences of other speakers
+#: agreed on settings that then made the held-out parts worse
+MIN_GROUPS = 5
 
 #: the relative cost decrease at which a fit of the selection counts as converged, and its
 #: iteration cap: each candidate goes on from the one before, so that the last digits of a
 #: cost (its changes are in units of the noise variance) decide nothing
 FTOL = 1e-6
-MAX_ITER = 60
+MAX_ITER = 40
 
 #: the prior's strength of the targets-only fit that estimates the noise sd
 NOISE_PRIOR = 100.0
@@ -232,25 +242,28 @@ class _Path:
 
     def plan(self, grid: Sequence[Candidate], roles: dict[str, list[Sequence[Named]]]
              ) -> None:
-        """The shapes of ``grid``'s kinds of candidate over each role's sets of parts."""
+        """The shapes of ``grid``'s kinds of candidate over each role's sets of parts: the
+        buckets of the largest set, each as large as any set needs."""
         for cand in grid:
             for role, sets in roles.items():
                 key = (_kind(cand), role)
                 if key in self.shapes:
                     continue
-                shape = ProblemShape()
+                largest = max(sets, key=len)
+                edges = ProblemShape(frames=self.problem(largest, cand, self.seed).shape.frames)
+                shape = edges
                 for parts in sets:
-                    shape = shape.cover(self.problem(parts, cand, self.seed).shape)
+                    shape = shape.cover(self.problem(parts, cand, self.seed, shape=edges).shape)
                 self.shapes[key] = shape
 
     def problem(self, parts: Sequence[Named], cand: Candidate, start: Preset,
-                role: str | None = None) -> Problem:
+                role: str | None = None, shape: ProblemShape | None = None) -> Problem:
         names = [n for n, _ in parts]
+        if shape is None and role is not None:
+            shape = self.shapes.get((_kind(cand), role))
         return prepare_problem([r for _, r in parts], start,
                                bounds_for(self.session, cand.free), self.options_of(cand),
-                               names, anchor=self.seed,
-                               shape=None if role is None else self.shapes.get((_kind(cand),
-                                                                                 role)),
+                               names, anchor=self.seed, shape=shape,
                                speakers=speakers_list(names, self.speakers))
 
     def fits(self, parts: Sequence[Named], grid: Sequence[Candidate], upto: int, what: str,
@@ -263,12 +276,12 @@ class _Path:
         recs, names = [r for _, r in parts], [n for n, _ in parts]
         solver = self.options.solver()
         out: list[Preset | RefineResult | None] = []
-        current, before = self.seed, None
+        proposals: list[Preset | None] = []
         for k, cand in enumerate(grid[: upto + 1]):
             if self.cancel is not None and self.cancel.is_set():
                 break
-            if not cand.follows(before):
-                current = self.seed
+            j = start_of(grid, k)
+            current = self.seed if j is None or proposals[j] is None else proposals[j]
 
             def report(info: dict[str, Any], k: int = k, cand: Candidate = cand) -> None:
                 if self.progress is not None:
@@ -276,6 +289,8 @@ class _Path:
                                    "of": len(grid), "label": cand.label})
 
             opts = self.options_of(cand)
+            if j is not None and proposals[j] is not None and "T" in grid[j].free:
+                opts = replace(opts, t_first=False)  # its targets were fitted already
             problem = self.problem(parts, cand, current, role)
             found: Preset | RefineResult | None = None
             if validation is not None:
@@ -291,8 +306,7 @@ class _Path:
                 if sol.status.usable and sol.status != Status.CANCELLED:
                     found = proposal_of(problem, opts, current, sol)
             out.append(found)
-            after = found.proposal if isinstance(found, RefineResult) else found
-            current, before = (after or self.seed), cand
+            proposals.append(found.proposal if isinstance(found, RefineResult) else found)
         return out
 
     def options_of(self, cand: Candidate) -> RefineOptions:
@@ -300,6 +314,24 @@ class _Path:
                        tie_level=cand.tie_level, guard_validation=False, max_time_s=None,
                        ftol=max(self.options.ftol, FTOL),
                        max_iter=min(self.options.max_iter, MAX_ITER))
+
+
+def start_of(grid: Sequence[Candidate], k: int) -> int | None:
+    """Which earlier candidate's fit candidate ``k`` of the path starts from (None: the
+    seed): the one before it with the same free parameters (a weaker prior goes on from a
+    stronger one), else one with the same tie and prior that frees fewer (more freedom goes
+    on from the same prior's fit), else the one before it with the same tie."""
+    cand = grid[k]
+    if k == 0 or not cand.follows(grid[k - 1]):
+        return None
+    if grid[k - 1].free == cand.free:
+        return k - 1
+    for j in range(k - 1, -1, -1):
+        other = grid[j]
+        if (cand.follows(other) and other.reg_lambda == cand.reg_lambda
+                and set(other.free) < set(cand.free)):
+            return j
+    return k - 1
 
 
 def _kind(cand: Candidate) -> tuple[Any, ...]:
@@ -338,6 +370,7 @@ def select(
     n_folds: int = MAX_FOLDS,
     speakers: dict[str, str] | None = None,
     by_speaker: bool = False,
+    min_groups: int = MIN_GROUPS,
 ) -> RefineResult:
     """Choose per channel the candidate of ``grid`` with the lowest RMSE cross-validated over
     the utterances of ``fit``, refit it on all of them, and judge the result on
@@ -345,18 +378,17 @@ def select(
     not set (channels, backend, offsets, noise, the validation guard). ``groups``: one name
     per fit part that folds keep together (default: each part its own, an utterance).
     ``progress`` gets the refinement's reports with ``stage`` (``"fold 2 of 5"``,
-    ``"refit"``), ``candidate``, ``of`` and ``label``. With fewer than two groups there is
-    nothing to cross-validate on: the session's own settings are refitted and
-    ``result.selection["method"]`` says ``"none"``."""
+    ``"refit"``), ``candidate``, ``of`` and ``label``. With fewer than :data:`MIN_GROUPS`
+    groups the seed is kept and ``result.selection["method"]`` says ``"none"`` and why."""
     t0 = time.perf_counter()
     channels = list(options.channels)
     seed = with_rate_reference(session.preset, [r for _, r in fit], options)
     fit = [(n, r) for n, r in fit if r.phones]
     groups = [(speakers or {}).get(n, n) if by_speaker else n for n, _ in fit]
     parts = folds(groups, n_folds)
-    if len(parts) < 2:
-        return _single(session, fit, validation, options, grid[0], progress, cancel, t0,
-                       speakers, "speaker" if by_speaker else "utterance")
+    if len(set(groups)) < max(min_groups, 2):
+        return _too_few(session, seed, fit, validation, options, len(set(groups)),
+                        "speaker" if by_speaker else "utterance", speakers, t0, min_groups)
     noise = estimate_noise(session, fit, options, cancel, speakers)
     path = _Path(session, seed, replace(options, noise_mm=noise), cancel, progress, speakers)
     trains = [[p for i, p in enumerate(fit) if i not in set(held)] for held in parts]
@@ -364,9 +396,11 @@ def select(
     rows = [CandidateRow(c) for c in grid]
     sums = [_Sums(channels) for _ in grid]
     seed_sums = _Sums(channels)
+    seed_folds: dict[str, list[float]] = {c: [] for c in channels}
     for k, (held, train) in enumerate(zip(parts, trains, strict=True)):
         test = [fit[i] for i in held]
-        seed_sums.add(seed, test)
+        for c, v in seed_sums.add(seed, test).items():
+            seed_folds[c].append(v)
         t1 = time.perf_counter()
         presets = path.fits(train, grid, len(grid) - 1, f"fold {k + 1} of {len(parts)}",
                             "fit")
@@ -386,10 +420,10 @@ def select(
     seed_cv = seed_sums.rmse()
     chosen: dict[str, int] = {}
     for c in channels:
-        best = min(range(len(rows)), key=lambda j: _key(rows[j].cv_rmse.get(c, math.nan)))
-        v = rows[best].cv_rmse.get(c, math.nan)
-        if math.isfinite(v) and math.isfinite(seed_cv[c]) and v < seed_cv[c] * (1 - margin):
-            chosen[c] = best
+        j = choose([seed_cv[c]] + [r.cv_rmse.get(c, math.nan) for r in rows],
+                   [seed_folds[c]] + [r.fold_rmse.get(c, []) for r in rows], margin)
+        if j is not None:
+            chosen[c] = j
     upto = max(chosen.values(), default=-1)
     refit = path.fits(fit, grid, upto, "refit", "fit", validation) if upto >= 0 else []
     results: dict[str, RefineResult] = {}
@@ -405,6 +439,7 @@ def select(
         "noise": {c: "set" if options.noise_of(c) is not None else "estimated"
                   for c in noise},
         "seed_cv_rmse_mm": _clean(seed_cv),
+        "seed_fold_rmse_mm": {c: [_num(v) for v in vs] for c, vs in seed_folds.items()},
         "chosen": {c: (grid[chosen[c]].label if c in chosen else "seed") for c in channels},
         "chosen_candidate": {c: (grid[chosen[c]].to_json() if c in chosen else None)
                              for c in channels},
@@ -420,6 +455,29 @@ def select(
 
 def _key(v: float) -> float:
     return v if math.isfinite(v) else math.inf
+
+
+def _se(values: Sequence[float]) -> float:
+    """The standard error of the mean of ``values`` (0 for fewer than two)."""
+    v = [x for x in values if math.isfinite(x)]
+    return float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else 0.0
+
+
+def choose(cv: Sequence[float], fold_rmse: Sequence[Sequence[float]],
+           margin: float = MARGIN) -> int | None:
+    """The candidate with the lowest cross-validated RMSE, if it beats the seed: ``cv[0]``
+    is the seed's RMSE and ``cv[1:]`` the candidates', with ``fold_rmse`` their folds' (the
+    seed's first). The best must beat the seed fold by fold, by more than the standard error
+    of their differences, and by ``margin`` overall. Returns its index in ``cv[1:]``, or
+    None for the seed."""
+    best = min(range(1, len(cv)), key=lambda j: _key(cv[j]), default=None)
+    if best is None or not math.isfinite(cv[best]) or not math.isfinite(cv[0]):
+        return None
+    diff = [a - b for a, b in zip(fold_rmse[best], fold_rmse[0], strict=True)
+            if math.isfinite(a) and math.isfinite(b)]
+    if not diff or np.mean(diff) + _se(diff) >= 0 or not cv[best] < cv[0] * (1 - margin):
+        return None
+    return best - 1
 
 
 def _take_channel(target: Preset, source: Preset, channel: str) -> None:
@@ -519,29 +577,36 @@ def _statistics(results: dict[str, RefineResult], summary: dict[str, Any],
     return out
 
 
-def _single(session: Session, fit: Sequence[Named], validation: Sequence[Named],
-            options: RefineOptions, cand: Candidate, progress: ProgressFn | None,
-            cancel: threading.Event | None, t0: float, speakers: dict[str, str] | None,
-            unit: str) -> RefineResult:
-    """One group (an utterance, or a speaker): nothing to cross-validate on, so nothing is
-    chosen: the grid's first, most cautious candidate is fitted, and the result says so."""
+def _too_few(session: Session, seed: Preset, fit: Sequence[Named],
+             validation: Sequence[Named], options: RefineOptions, n_groups: int, unit: str,
+             speakers: dict[str, str] | None, t0: float, need: int) -> RefineResult:
+    """Fewer than :data:`MIN_GROUPS` groups: too few for cross-validation to choose from.
+    The seed is kept, and the result says so, with what a fit would have had to go on (the
+    tokens, the noise the seed's residuals leave)."""
+    channels = list(options.channels)
+    why = (f"{n_groups} fit {unit}{'' if n_groups == 1 else 's'}: too few to choose settings "
+           f"by cross-validation (it needs at least {max(need, 2)}); the seed is kept")
     recs, names = [r for _, r in fit], [n for n, _ in fit]
-    opts = replace(options, reg_lambda=cand.reg_lambda, tie=cand.tie,
-                   tie_level=cand.tie_level)
-    res = refine(recs, session.preset, bounds_for(session, cand.free), opts, progress=progress,
-                 cancel=cancel, names=names, validation=validation, speakers=speakers)
-    why = (f"one fit {unit}: nothing to cross-validate on, so no setting was chosen; "
-           f"fitted with the most cautious one ({cand.label})")
-    res.selection = {"method": "none", "why": why, "folds": 0, "n_groups": 1, "groups": unit,
-                     "chosen": dict.fromkeys(options.channels, cand.label),
-                     "chosen_candidate": dict.fromkeys(options.channels, cand.to_json())}
-    res.message = f"{why}; {res.message}"
-    res.elapsed_s = time.perf_counter() - t0
-    for st in res.statistics.values():
-        st.update({"cv_rmse_mm": None, "cv_sd_mm": None, "folds": 0, "chosen": cand.label,
-                   "cv": f"one fit {unit}: nothing to cross-validate on"})
-    return res
+    statistics: dict[str, dict[str, Any]] = {}
+    if recs:
+        problem = prepare_problem(recs, seed, session, options, names,
+                                  speakers=speakers_list(names, speakers))
+        statistics = channel_statistics(problem, options)
+    for st in statistics.values():
+        st.update({"cv_rmse_mm": None, "cv_sd_mm": None, "folds": 0, "chosen": "seed",
+                   "cv": why})
+    before = errors_on(seed, fit, channels)
+    val = errors_on(seed, validation, channels)
+    return RefineResult(
+        seed=seed, proposal=seed.copy(), before=before, after=before, at_bound=[],
+        unmoved=[], stderr={}, correlations=[], n_evals=0, n_jac=0, n_iter=0,
+        elapsed_s=time.perf_counter() - t0, status=Status.CONVERGED, message=why,
+        random_seed=options.random_seed, options=options, validation_before=val,
+        validation_after=val, statistics=statistics,
+        selection={"method": "none", "why": why, "folds": 0, "n_groups": n_groups,
+                   "groups": unit, "chosen": dict.fromkeys(channels, "seed"),
+                   "chosen_candidate": dict.fromkeys(channels)})
 
 
-__all__ = ["DOMINANCE", "GRID", "MARGIN", "MAX_FOLDS", "TARGETS", "Candidate", "CandidateRow",
-           "bounds_for", "estimate_noise", "folds", "select"]
+__all__ = ["DOMINANCE", "GRID", "MARGIN", "MAX_FOLDS", "MIN_GROUPS", "TARGETS", "Candidate",
+           "CandidateRow", "bounds_for", "choose", "estimate_noise", "folds", "select"]

@@ -179,13 +179,12 @@ def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
     assert (doc.phoneme, doc.channel) == (phoneme, channel)
 
 
-def test_cross_validate_from_the_panel_says_what_it_kept_and_on_what_evidence(qtbot):
-    """The demo session's real recordings: the HPRC and EMU sentences fit (their first two
-    thirds), MOCHA validates. Cross-validate holds each fit sentence out in turn, keeps the
-    better candidate, refits on both, and the panel says in words what it kept, the error
-    to expect on new speech with its spread, the noise, the prior and the tokens."""
+def test_cross_validate_on_the_demo_says_two_sentences_are_too_few(qtbot):
+    """The demo session's real recordings: two fit sentences (HPRC and EMU) are too few for
+    cross-validation to choose from. The panel says so, the proposal is the seed, and the
+    validation part (MOCHA) still judges it."""
     from core.options import RefineOptions
-    from core.selection import TARGETS, Candidate
+    from core.selection import MIN_GROUPS
     from tests.paths import SESSIONS
 
     session = Session.load(SESSIONS / "demo.json")
@@ -194,32 +193,67 @@ def test_cross_validate_from_the_panel_says_what_it_kept_and_on_what_evidence(qt
     win = make_window(qtbot, recordings=[r for _, r in pairs], session=session)
     ref_panel = win.refinement
     ref_panel.refine_options = lambda: RefineOptions(channels=["LO"], max_iter=15)
-    ref_panel.selection_grid = [Candidate(1e4, "phoneme", TARGETS),
-                                Candidate(1e3, "phoneme", TARGETS)]
     assert ref_panel.select_btn.isEnabled()
+    qtbot.mouseClick(ref_panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: ref_panel.worker is None, timeout=180_000)
+    res = win.doc.proposal
+    assert res is not None and res.ok and res.selection["method"] == "none"
+    text = ref_panel.decision.text()
+    assert text.startswith("LO: 2 fit utterances: too few to choose settings by "
+                           f"cross-validation (it needs at least {MIN_GROUPS})")
+    assert res.proposal.phonemes == session.preset.phonemes
+    assert "tokens:" in ref_panel.decision.toolTip()
+    assert any("fsew0" in name for name in res.validation_after)
+
+
+def test_cross_validate_from_the_panel_says_what_it_kept_and_on_what_evidence(
+        qtbot, tmp_path):
+    """SYNTHETIC (cross-validation needs five utterances; the bundle has three): six
+    utterances of a known truth. Cross-validate holds each out in turn, keeps the better
+    candidate, refits on all, and the panel says in words what it kept, the error to expect
+    on new speech with its spread, the noise, the prior and the tokens."""
+    from bench.synthetic_corpus import CorpusSpec, make_corpus
+    from core.options import RefineOptions
+    from core.preset import Preset
+    from core.selection import TARGETS, Candidate
+    from tests.paths import DEMO_PRESET
+
+    seed = Preset.load(DEMO_PRESET)
+    corpus = make_corpus(tmp_path / "SYNTHETIC-corpus", seed,
+                         CorpusSpec(n_utterances=6, channels=("LO",), words=(3, 5), seed=5))
+    session = Session.new(seed.copy())
+    session.path = corpus.folder / "SYNTHETIC-session.json"
+    recs = [session.add_recording(p) for p in corpus.paths]
+    win = make_window(qtbot, recordings=recs, session=session)
+    ref_panel = win.refinement
+    ref_panel.refine_options = lambda: RefineOptions(channels=["LO"], max_iter=15)
+    ref_panel.selection_grid = [Candidate(1e4, "phoneme", TARGETS),
+                                Candidate(1e2, "phoneme", TARGETS)]
     qtbot.mouseClick(ref_panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
     assert ref_panel.running()
     qtbot.waitUntil(lambda: ref_panel.worker is None, timeout=180_000)
     res = win.doc.proposal
     assert res is not None and res.ok, ref_panel.refine_status.text()
     sel = res.selection
-    assert sel["method"] == "cross-validation" and sel["folds"] == 2
+    assert sel["method"] == "cross-validation" and sel["folds"] == 5 and sel["n_groups"] == 6
     assert [c["label"] for c in sel["candidates"]] == [c.label for c in ref_panel.selection_grid]
     st = res.statistics["LO"]
     text = ref_panel.decision.text()
     assert ref_panel.decision.isVisible() and text == "\n".join(report.decision_lines(res))
-    assert text.startswith(f"LO: kept {sel['chosen']['LO']}")
-    if st["cv_rmse_mm"] is not None and sel["chosen"]["LO"] != "seed":
-        assert f"expected error on new speech {st['cv_rmse_mm']:.2f}" in text
+    assert sel["chosen"]["LO"] != "seed"  # the seed is 2-3 mm off the truth: it learns
+    assert text.startswith(f"LO: kept {sel['chosen']['LO']}; expected error on new speech "
+                           f"{st['cv_rmse_mm']:.2f} ± {st['cv_sd_mm']:.2f} mm (the seed's "
+                           f"{sel['seed_cv_rmse_mm']['LO']:.2f})")
+    assert "5-fold cross-validation over 6 utterances" in text
     assert f"noise {st['noise_mm']:.2f} mm (estimated)" in text
-    assert "2-fold cross-validation over 2 utterances" in text
     assert "tokens:" in ref_panel.decision.toolTip()
-    # the validation part (MOCHA) judged the final preset and took no part in the choice
-    assert any("fsew0" in name for name in res.validation_after)
     rows = report.error_rows(res)
     t = ref_panel.proposal_table
     assert [t.item(k, 3).text() for k in range(t.rowCount())] == [
         _num(r.after.rmse_mm) for r in rows]
+    # Accept: the session's values are the refit's
+    qtbot.mouseClick(ref_panel.accept_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert win.doc.session.preset.to_json() == res.proposal.to_json()
 
 
 def test_tie_and_its_level_are_chosen_in_the_panel_and_undone(qtbot):

@@ -13,7 +13,7 @@ from core import metrics, report, synthesis
 from core.options import RefineOptions
 from core.phonemes import tie_key
 from core.refine import prepare_problem, refine
-from core.selection import DOMINANCE, TARGETS, Candidate, select
+from core.selection import DOMINANCE, MIN_GROUPS, TARGETS, Candidate, select
 from core.session import HELD_OUT, SCHEMA_VERSION, VALIDATE, Session, fit_and_validation
 from tests.paths import HPRC_SESSION, SESSIONS
 from tests.recordings import tiled_recording
@@ -93,24 +93,25 @@ def test_the_validation_guard_keeps_the_seed_where_the_fit_overfits(hprc_halves,
                 and "/LO/" in f"/{w.parameter}/"]
 
 
-def test_model_selection_on_one_utterance_says_so_and_still_guards(hprc_halves, plain_fit):
-    """One fit utterance: nothing to cross-validate on. The selection says so, fits its most
-    cautious candidate, and the held-out half still judges the result."""
+def test_model_selection_on_too_few_utterances_says_so_and_keeps_the_seed(hprc_halves):
+    """One fit utterance: too few for cross-validation to choose from. The selection says
+    so, keeps the seed, and still reports the tokens and what validation finds."""
     session, fit, val, _ = hprc_halves
     options = RefineOptions.from_settings(session.settings, LO)
     grid = [Candidate(1e4, "phoneme", TARGETS), Candidate(0.0, "phoneme", DOMINANCE)]
     result = select(session, fit, val, options, grid=grid)
     assert result.ok and result.selection["method"] == "none"
-    assert "nothing to cross-validate on" in result.selection["why"]
-    assert result.selection["chosen"]["LO"] == grid[0].label
-    assert result.statistics["LO"]["cv_rmse_mm"] is None
-    assert "nothing to cross-validate on" in result.statistics["LO"]["cv"]
-    seed_val = metrics.pooled_errors(per["LO"] for per in result.validation_before.values())
-    kept = metrics.pooled_errors(per["LO"] for per in result.validation_after.values())
-    assert kept.rmse_mm <= seed_val.rmse_mm + 1e-9  # the guard: never worse on validation
+    why = result.selection["why"]
+    assert why.startswith("1 fit utterance: too few") and f"at least {MIN_GROUPS}" in why
+    assert result.proposal.phonemes == session.preset.phonemes
+    st = result.statistics["LO"]
+    assert st["cv_rmse_mm"] is None and st["cv"] == why and st["chosen"] == "seed"
+    rec = fit[0][1]  # the first half: a token is a phone with data in it
+    heard = [s for s in rec.phones if np.isfinite(rec.channels["LO"][rec.frames_in(s)]).any()]
+    assert 0 < sum(st["tokens"].values()) == len(heard) < len(rec.phones)
+    assert result.validation_after == result.validation_before
     text = report.fit_report(result)
-    assert "nothing to cross-validate on" in text and "expected error on new speech: unknown" \
-        in text
+    assert why in text and "expected error on new speech: unknown" in text
 
 
 def test_tied_classes_share_one_value_and_pass_it_to_the_class_mates(hprc_session,
@@ -214,11 +215,11 @@ def test_class_mates_heard_only_where_a_channel_is_missing_follow_their_class(
         assert result.proposal.get(ph, "LO", "T") == result.proposal.get(ms[0], "LO", "T"), ph
 
 
-def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hprc_recording,
-                                                                monkeypatch):
+def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hprc_recording):
     """SYNTHETIC: two copies of the HPRC sentence whose lip opening is the seed's model plus
-    a known offset each (+2 and -3 mm): the speaker-adaptive fit finds both offsets and leaves
-    the targets where they were, where a fit without offsets bends them."""
+    a known offset each (+2 and -3 mm). The speaker-adaptive fit's offsets average to zero
+    over the frames (+2.5 and -2.5): their common level, -0.5 mm, is the phonemes' to fit,
+    and every target (the rest's too, free in this session) takes it; nothing else moves."""
     seed = hprc_session.preset
     rec = hprc_recording
     rate = metrics.recording_rate(rec, seed)
@@ -229,22 +230,43 @@ def test_speaker_offsets_are_fitted_with_the_phonemes_synthetic(hprc_session, hp
         chans["LO"] = rec.rest["LO"] + f + off
         recs.append(replace(rec, channels=chans, rest_override=dict(rec.rest)))
     options = replace(RefineOptions.from_settings(hprc_session.settings, LO),
-                      adapt_offset=True, max_iter=30)
+                      adapt_offset=True, max_iter=30, reg_lambda=0.0)
     result = refine(recs, seed, hprc_session, options, names=["plus", "minus"])
     assert result.ok
-    assert result.offsets["plus"]["LO"] == pytest.approx(2.0, abs=1e-6)
-    assert result.offsets["minus"]["LO"] == pytest.approx(-3.0, abs=1e-6)
-    moved = [abs(result.proposal.get(*k) - seed.get(*k)) for k in result.free]
-    assert max(moved) < 1e-6
-    plain = refine(recs, seed, hprc_session, replace(options, adapt_offset=False),
-                   names=["plus", "minus"])
-    assert max(abs(plain.proposal.get(*k) - seed.get(*k)) for k in plain.free) > 0.1
-    # where the raw fit error rises, the window's line says why when offsets were fitted
-    assert "raw RMSE rose" not in report.summary_line(result)
-    monkeypatch.setattr(report, "channel_summary",
-                        lambda r, part: {"LO": (3.0, 3.2)} if part == report.FIT_PART else {})
-    assert "raw RMSE rose on LO" in report.summary_line(result)
-    assert "raw RMSE rose" not in report.summary_line(plain)  # no offsets: nothing to say
+    assert result.offsets["plus"]["LO"] == pytest.approx(2.5, abs=1e-5)
+    assert result.offsets["minus"]["LO"] == pytest.approx(-2.5, abs=1e-5)
+    for k in result.free:
+        moved = result.proposal.get(*k) - seed.get(*k)
+        assert moved == pytest.approx(-0.5 if k.name == "T" else 0.0, abs=1e-4), k
+    assert result.after["plus"]["LO"].adapted.rmse_mm < 1e-4
+
+
+def test_recordings_of_one_speaker_share_one_offset(hprc_session, hprc_recording):
+    """SYNTHETIC: four copies of the HPRC sentence, two readings each of two speakers, the
+    model plus +2 mm for speaker A and -2 mm for B: with the speakers named, each speaker
+    has one offset (+2, -2), the same on both of their recordings, and the targets stay."""
+    seed = hprc_session.preset
+    rec = hprc_recording
+    f = synthesis.trajectory(seed, rec.phones, rec.times, "LO",
+                             speech_rate=metrics.recording_rate(rec, seed))
+    recs, names = [], ["A1", "A2", "B1", "B2"]
+    for off in (2.0, 2.0, -2.0, -2.0):
+        chans = dict(rec.channels)
+        chans["LO"] = rec.rest["LO"] + f + off
+        recs.append(replace(rec, channels=chans, rest_override=dict(rec.rest)))
+    speakers = {"A1": "A", "A2": "A", "B1": "B", "B2": "B"}
+    options = replace(RefineOptions.from_settings(hprc_session.settings, LO), max_iter=20)
+    problem = prepare_problem(recs, seed, hprc_session, options, names,
+                              speakers=[speakers[n] for n in names])
+    assert problem.shared.speaker[0].shape == (4, 2) and problem.batched.adapt[0] == 1.0
+    result = refine(recs, seed, hprc_session, options, names=names, speakers=speakers)
+    assert result.ok
+    for n in names:
+        assert result.offsets[n]["LO"] == pytest.approx(2.0 if n[0] == "A" else -2.0,
+                                                        abs=1e-5)
+    assert max(abs(result.proposal.get(*k) - seed.get(*k)) for k in result.free) < 1e-4
+    assert set(result.proposal.speakers) == {"A", "B"}
+    assert result.proposal.speakers["A"]["LO"].offset_mm == pytest.approx(2.0, abs=1e-3)
 
 
 def test_a_schema_1_session_opens_with_ids_roles_and_no_spans(tmp_path):
@@ -319,7 +341,7 @@ def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_
     windowed = prepare_problem([long], hprc_session.preset, hprc_session, options)
     monkeypatch.setattr(problem, "WINDOW", 10_000)
     whole = prepare_problem([long], hprc_session.preset, hprc_session, options)
-    assert windowed.shared.times.shape[0] == 2 and whole.shared.times.shape[0] == 1
+    assert windowed.n_pieces == 2 and whole.n_pieces == 1
     # the context segments stand in for the rest of the recording: to well below the
     # sensors' noise (0.01 mm)
     np.testing.assert_allclose(residuals(windowed), residuals(whole), rtol=0, atol=1e-2)

@@ -69,7 +69,7 @@ from .result import BOUND_SIDES, RefineResult, channel_statistics, statistics, w
 
 __all__ = [
     "BOUND_SIDES", "Batched", "Bounds", "BoundsFn", "FreeParam", "ParamKey", "Problem",
-    "ProblemShape",
+    "ProblemShape", "channel_statistics",
     "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "errors_on",
     "prepare_problem", "problem_functions", "proposal_of", "refine", "residual_noise",
     "shared_arrays", "solve_problem", "with_rate_reference",
@@ -232,7 +232,8 @@ def residual_noise(problem: Problem, sol: Solution, keep_set: bool = True) -> np
             continue  # the user's
         r = sol.residual[c * S + best[c], :n_rows] / problem.batched.wdata[c]
         n = float(problem.n_data[c])
-        n_rec = int((np.asarray(problem.batched.mask[c]).sum(axis=1) > 0).sum())
+        n_rec = int(sum((np.asarray(m[c]).sum(axis=1) > 0).sum()
+                        for m in problem.batched.mask))
         dof = n - len(problem.params[c]) - n_rec * float(problem.batched.adapt[c])
         if n > 0:
             out[c] = max(math.sqrt(float(r @ r) / max(dof, 0.5 * n)), MIN_NOISE_MM)

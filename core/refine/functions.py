@@ -89,17 +89,33 @@ def _over_recordings(fn, *args):
     return jax.lax.map(lambda a: fn(*a), args, batch_size=RECORDINGS_AT_ONCE)
 
 
-def _project(x, b, s):
-    """Residuals (R, N) or Jacobian rows (R, N, P) with each speaker's mean over the data
-    frames of their recordings taken out where ``b.adapt`` is 1: the speakers' offsets,
-    fitted in closed form for every value of the other parameters (variable projection;
-    exact for the Jacobian too, since an offset enters linearly with a constant basis)."""
-    n = s.speaker.T @ b.mask.sum(axis=1)  # (S,) frames per speaker
-    total = jnp.tensordot(s.speaker.T, x.sum(axis=1), axes=1)  # (S,) or (S, P)
-    mean = total / (jnp.maximum(n, 1.0) if x.ndim == 2 else jnp.maximum(n, 1.0)[:, None])
-    per = jnp.tensordot(s.speaker, mean, axes=1)  # (R,) or (R, P)
-    m = b.mask if x.ndim == 2 else b.mask[:, :, None]
-    return x - b.adapt * m * per[:, None]
+def _project(xs, b, s):
+    """Residuals (R_b, N_b) or Jacobian rows (R_b, N_b, P), one array per bucket, with the
+    speakers' offsets taken out where ``b.adapt`` is 1: each speaker's mean over the data
+    frames of their recordings (in whichever buckets), less the mean over all frames. The
+    offsets are fitted in closed form for every value of the other parameters (variable
+    projection; exact for the Jacobian too, since an offset enters linearly with a constant
+    basis), under the constraint that they average to zero over the frames: the speakers'
+    common level is the phonemes' to fit (otherwise the rest target and every offset could
+    trade it without end), and one speaker has no offset."""
+    n = sum(spk.T @ m.sum(axis=1) for spk, m in zip(s.speaker, b.mask, strict=True))  # (S,)
+    total = sum(jnp.tensordot(spk.T, x.sum(axis=1), axes=1)
+                for spk, x in zip(s.speaker, xs, strict=True))  # (S,) or (S, P)
+    extra = (1,) * (xs[0].ndim - 2)
+    overall = total.sum(axis=0) / jnp.maximum(n.sum(), 1.0)
+    mean = (total / jnp.maximum(n, 1.0).reshape((-1,) + extra) - overall) * (
+        n > 0).reshape((-1,) + extra)
+    out = []
+    for spk, m, x in zip(s.speaker, b.mask, xs, strict=True):
+        per = jnp.tensordot(spk, mean, axes=1)  # (R_b,) or (R_b, P)
+        out.append(x - b.adapt * (m if x.ndim == 2 else m[:, :, None]) * per[:, None])
+    return out
+
+
+def _flat_rows(xs, s, P=None):
+    """The residual rows (or Jacobian rows) of the frames that exist, from the buckets'."""
+    flat = jnp.concatenate([x.reshape(-1) if P is None else x.reshape(-1, P) for x in xs])
+    return jnp.take(flat, s.rows, axis=0, mode="fill", fill_value=0.0)
 
 
 #: the parameters whose derivatives :func:`_analytic_rows` writes down (no shape, no target
@@ -173,9 +189,12 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             p = _seg_params(_rec_segments(table, ph, valid), drate)
             return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
 
-        f = _over_recordings(one, s.times, s.start, s.end, s.ph, s.valid, s.drate)
-        r = _project(b.mask * (f + b.rest[:, None] - b.obs) * b.wdata, b, s)
-        rows = jnp.take(r.reshape(-1), s.rows, mode="fill", fill_value=0.0)
+        parts = []
+        for k in range(len(s.times)):
+            f = _over_recordings(one, s.times[k], s.start[k], s.end[k], s.ph[k], s.valid[k],
+                                 s.drate[k])
+            parts.append(b.mask[k] * (f + b.rest[k][:, None] - b.obs[k]) * b.wdata)
+        rows = _flat_rows(_project(parts, b, s), s)
         return jnp.concatenate([rows, b.regw * (g - b.g0)])
 
     def jacobian(g, b, s):
@@ -233,9 +252,9 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             cols = jnp.transpose(Gk, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
             return jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T
 
-        J = _project(_over_recordings(one, s.times, s.start, s.end, s.ph, s.valid, s.drate,
-                                      b.mask), b, s)
-        rows = jnp.take(J.reshape(-1, P), s.rows, axis=0, mode="fill", fill_value=0.0)
+        parts = [_over_recordings(one, s.times[k], s.start[k], s.end[k], s.ph[k], s.valid[k],
+                                  s.drate[k], b.mask[k]) for k in range(len(s.times))]
+        rows = _flat_rows(_project(parts, b, s), s, P)
         return jnp.concatenate([rows, jnp.diag(b.regw)], axis=0)
 
     return residual, jacobian

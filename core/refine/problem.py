@@ -5,10 +5,12 @@ the free parameters of every fitted channel (:class:`FreeParam`) and two pytrees
 compiled functions, :class:`Batched` (one row per channel, later per channel x start) and
 :class:`Shared` (the recordings' segments and frames, the same for every row).
 
-Every recording is padded to the same number of segments and frames (padding segments carry
-no weight, padded frames have a zero mask), so the compiled functions map over recordings
-and compile once whatever their number; the residual rows are gathered back to the frames
-that exist, recording after recording.
+The recordings are sorted by length into a few buckets (:data:`MAX_BUCKETS`), and within a
+bucket padded to the same number of segments and frames (padding segments carry no weight,
+padded frames have a zero mask): the compiled functions map over each bucket's recordings
+and compile once whatever their number, and a short utterance is not padded to the longest
+one's size (the cost of a recording grows with its frames times its segments). The residual
+rows are gathered back to the frames that exist, bucket after bucket.
 """
 
 from __future__ import annotations
@@ -51,10 +53,10 @@ class Batched(NamedTuple):
     (K, n_phonemes) the seed's parameter table; ``fidx`` (K, n_phonemes) the vector index of
     each free entry (P = fixed); ``moff`` (K, n_phonemes) each free entry's offset from its
     vector entry, internal coordinates (0 but under ``tie: shift``, where the members of a
-    class keep their differences); ``regw`` (P,) regularisation weights; ``wdata`` the data
-    weight 1 / sqrt(n); ``obs``, ``mask`` (R, N) observations and their mask; ``rest`` (R,);
-    ``adapt``: 1 where every recording gets its own offset (projected out of the residuals),
-    else 0."""
+    class keep their differences); ``regw`` (P,) the prior's weights, sqrt(lambda) / trust
+    half-width; ``wdata`` the data weight 1 / noise sd (1/mm); ``obs``, ``mask``: per bucket
+    (R_b, N_b) observations and their mask; ``rest``: per bucket (R_b,); ``adapt``: 1 where
+    every speaker gets its own offset (projected out of the residuals), else 0."""
 
     g0: Any
     islog: Any
@@ -70,12 +72,14 @@ class Batched(NamedTuple):
 
 
 class Shared(NamedTuple):
-    """The recordings' padded segments and frames, the same for every row.
+    """The recordings' padded segments and frames, the same for every row: every field but
+    ``rows`` a tuple with one array per bucket of recordings.
 
-    ``times`` (R, N); ``start``, ``end``, ``ph`` (phoneme index), ``valid`` (R, n);
-    ``drate`` (R,) speech rate minus the preset's reference; ``rows``: the residual rows of
-    the frames that exist in the flattened (R * N) order; ``speaker`` (R, S): which speaker
-    each recording is (one-hot; padding recordings none), whose offset it shares."""
+    ``times`` (R_b, N_b); ``start``, ``end``, ``ph`` (phoneme index), ``valid`` (R_b, n_b);
+    ``drate`` (R_b,) speech rate minus the preset's reference; ``speaker`` (R_b, S): which
+    speaker each recording is (one-hot; padding recordings none), whose offset it shares;
+    ``rows``: the residual rows of the frames that exist, in the order of the buckets'
+    flattened (R_b * N_b) residuals one after the other."""
 
     times: Any
     start: Any
@@ -92,22 +96,34 @@ class ProblemShape(NamedTuple):
     shape (and one set of free parameter names) share their compiled functions. A
     :func:`prepare_problem` given a shape pads its arrays to at least these sizes: the
     phonemes of its table (``inventory``, every phoneme a table may name), ``params`` (P),
-    ``recordings`` (the fitted pieces R, a long recording's windows each one), ``frames`` (N)
-    and ``segments`` (n) per piece, ``rows`` (the residuals of the frames that exist) and
-    ``speakers`` (S)."""
+    and per bucket ``recordings`` (the fitted pieces, a long recording's windows each one),
+    ``frames`` and ``segments`` per piece; ``rows`` (the residuals of the frames that exist)
+    and ``speakers`` (S). Given ``frames``, a problem's pieces go into the first bucket
+    long enough for them (the last takes the rest); empty = buckets of its own."""
 
     inventory: tuple[str, ...] = ()
     params: int = 1
-    recordings: int = 1
-    frames: int = 1
-    segments: int = 1
+    recordings: tuple[int, ...] = ()
+    frames: tuple[int, ...] = ()
+    segments: tuple[int, ...] = ()
     rows: int = 0
     speakers: int = 1
 
     def cover(self, other: ProblemShape) -> ProblemShape:
-        """The smallest shape that holds both."""
-        return ProblemShape(tuple(sorted(set(self.inventory) | set(other.inventory))),
-                            *(max(a, b) for a, b in zip(self[1:], other[1:], strict=True)))
+        """The smallest shape that holds both (of one bucketing: the same ``frames``, or
+        one of them without buckets)."""
+        def per_bucket(a: tuple[int, ...], b: tuple[int, ...]) -> tuple[int, ...]:
+            if not a or not b:
+                return a or b
+            if len(a) != len(b):
+                raise ValueError("shapes of different bucketings do not cover each other")
+            return tuple(max(x, y) for x, y in zip(a, b, strict=True))
+
+        return ProblemShape(
+            tuple(sorted(set(self.inventory) | set(other.inventory))),
+            max(self.params, other.params), per_bucket(self.recordings, other.recordings),
+            per_bucket(self.frames, other.frames), per_bucket(self.segments, other.segments),
+            max(self.rows, other.rows), max(self.speakers, other.speakers))
 
 
 @dataclass
@@ -168,9 +184,17 @@ class Problem:
 
     @property
     def shape(self) -> ProblemShape:
-        return ProblemShape(tuple(self.phonemes), self.n_params, *self.shared.times.shape,
-                            self.shared.start.shape[1], int(self.shared.rows.size),
-                            self.shared.speaker.shape[1])
+        sh = self.shared
+        return ProblemShape(tuple(self.phonemes), self.n_params,
+                            tuple(t.shape[0] for t in sh.times),
+                            tuple(t.shape[1] for t in sh.times),
+                            tuple(v.shape[1] for v in sh.start), int(sh.rows.size),
+                            sh.speaker[0].shape[1])
+
+    @property
+    def n_pieces(self) -> int:
+        """The recordings (and windows of long ones) fitted, without the padding ones."""
+        return int(sum(v.any(axis=1).sum() for v in self.shared.valid))
 
     def with_noise(self, noise: np.ndarray) -> Problem:
         """This problem with the data weighed under another noise sd per channel (mm)."""
@@ -232,10 +256,10 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     pieces = [w for ws in split for w in ws]
     piece_speaker = [spk for ws, spk in zip(split, speaker_of, strict=True) for _ in ws]
     piece_phons = [preset.label_map.map_all([s.label for s in r.phones]) for r in pieces]
-    shared, steps = _segments(pieces, piece_phons, {p: i for i, p in enumerate(inventory)},
-                              preset, options, shape, piece_speaker)
-    obs, mask, rest, n_data = _observations(pieces, channels, steps, shared.times.shape,
-                                            messages)
+    shared, steps, groups = _segments(pieces, piece_phons,
+                                      {p: i for i, p in enumerate(inventory)}, preset,
+                                      options, shape, piece_speaker)
+    obs, mask, rest, n_data = _observations(pieces, channels, steps, shared, groups, messages)
     reg = math.sqrt(options.reg_lambda) / half
     n_free = np.array([[len(ps)] for ps in params] or [[0]])
     reg = np.where(np.arange(P)[None, :] < n_free, reg, 0.0)
@@ -562,71 +586,115 @@ def _frame_step(recording: Any, max_rate_hz: float | None) -> int:
     return max(1, int(math.floor(rate / max_rate_hz + 1e-9)))
 
 
+#: at most this many buckets of recordings of similar length; a bucket of fewer than
+#: :data:`BUCKET_SIZE` recordings is not worth its own compiled loop
+MAX_BUCKETS = 4
+BUCKET_SIZE = 12
+
+
+def buckets(frames: Sequence[int], edges: Sequence[int] = ()) -> list[list[int]]:
+    """The indices of pieces with ``frames`` frames, sorted into buckets of similar length:
+    with ``edges``, each into the first bucket with at least that many frames (the last
+    bucket takes the rest); else into equal shares of the pieces sorted by length, as many
+    as :data:`MAX_BUCKETS` and :data:`BUCKET_SIZE` allow. Within a bucket the pieces keep
+    their order."""
+    order = sorted(range(len(frames)), key=lambda i: (frames[i], i))
+    if edges:
+        out: list[list[int]] = [[] for _ in edges]
+        for i in order:
+            b = next((k for k, e in enumerate(edges) if frames[i] <= e), len(edges) - 1)
+            out[b].append(i)
+    else:
+        n = max(1, min(MAX_BUCKETS, len(order) // BUCKET_SIZE))
+        out = [order[k * len(order) // n:(k + 1) * len(order) // n] for k in range(n)]
+    return [sorted(members) for members in out]  # each in the recordings' order
+
+
 def _segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
               ph_index: Mapping[str, int], preset: Preset, options: RefineOptions,
-              shape: ProblemShape, speakers: Sequence[str]) -> tuple[Shared, list[int]]:
-    """The recordings' segments and (decimated) frames, padded (to at least ``shape``: the
-    recordings past the real ones have no segments and no frames), with each one's speaker;
-    and each one's frame step."""
+              shape: ProblemShape, speakers: Sequence[str]
+              ) -> tuple[Shared, list[int], list[list[int]]]:
+    """The recordings' segments and (decimated) frames in buckets (:func:`buckets`), each
+    padded (to at least ``shape``: the recordings past the real ones have no segments and
+    no frames), with each one's speaker; each one's frame step; the buckets' members."""
     steps = [_frame_step(r, options.max_rate_hz) for r in recs]
     frames = [np.asarray(r.times, float)[::k] for r, k in zip(recs, steps, strict=True)]
-    R = max(len(recs), shape.recordings)
-    n_max = max([len(r.phones) for r in recs] + [shape.segments])
-    N_max = max([f.size for f in frames] + [shape.frames])
-    start, end = np.zeros((R, n_max)), np.zeros((R, n_max))
-    ph = np.zeros((R, n_max), np.int64)
-    valid = np.zeros((R, n_max), bool)
-    times = np.zeros((R, N_max))
-    drates = np.zeros(R)
-    row_index = []
-    for i, (r, pl, tm) in enumerate(zip(recs, phon_lists, frames, strict=True)):
-        n, N = len(r.phones), tm.size
-        # padding segments: far past the last one and from each other, blocking (k_R = 1),
-        # so the last real target's forward extent is ~FAR instead of infinite, which
-        # changes neither R nor S in float64 (|tau| / FAR underflows)
-        far = FAR * np.arange(1, n_max - n + 1)
-        start[i] = np.concatenate([[s.start for s in r.phones], far])
-        end[i] = np.concatenate([[s.end for s in r.phones], far])
-        ph[i, :n] = [ph_index[p] for p in pl]
-        valid[i, :n] = True
-        times[i] = np.concatenate([tm, np.full(N_max - N, tm[-1] if N else 0.0)])
-        rate = metrics.recording_rate(r, preset)
-        drates[i] = 0.0 if (rate is None or preset.rate_ref is None) else rate - preset.rate_ref
-        row_index.append(i * N_max + np.arange(N))
-    for i in range(len(recs), R):  # padding recordings: blocking segments far apart
-        start[i] = end[i] = FAR * np.arange(1, n_max + 1)
+    groups = buckets([f.size for f in frames], shape.frames)
+    names = list(dict.fromkeys(speakers))
+    n_spk = max(len(names), shape.speakers)
+    fields: dict[str, list[np.ndarray]] = {k: [] for k in Shared._fields if k != "rows"}
+    row_index, base = [], 0
+    for b, members in enumerate(groups):
+        def at_least(sizes: tuple[int, ...], b: int = b) -> int:
+            return sizes[b] if b < len(sizes) else 1
+
+        R = max(len(members), at_least(shape.recordings))
+        n_max = max([len(recs[i].phones) for i in members] + [at_least(shape.segments)])
+        N_max = max([frames[i].size for i in members] + [at_least(shape.frames)])
+        start, end = np.zeros((R, n_max)), np.zeros((R, n_max))
+        ph = np.zeros((R, n_max), np.int64)
+        valid = np.zeros((R, n_max), bool)
+        times = np.zeros((R, N_max))
+        drates = np.zeros(R)
+        speaker = np.zeros((R, n_spk))
+        for j, i in enumerate(members):
+            r, tm = recs[i], frames[i]
+            n, N = len(r.phones), tm.size
+            # padding segments: far past the last one and from each other, blocking
+            # (k_R = 1), so the last real target's forward extent is ~FAR instead of
+            # infinite, which changes neither R nor S in float64 (|tau| / FAR underflows)
+            far = FAR * np.arange(1, n_max - n + 1)
+            start[j] = np.concatenate([[s.start for s in r.phones], far])
+            end[j] = np.concatenate([[s.end for s in r.phones], far])
+            ph[j, :n] = [ph_index[p] for p in phon_lists[i]]
+            valid[j, :n] = True
+            times[j] = np.concatenate([tm, np.full(N_max - N, tm[-1] if N else 0.0)])
+            rate = metrics.recording_rate(r, preset)
+            drates[j] = (0.0 if (rate is None or preset.rate_ref is None)
+                         else rate - preset.rate_ref)
+            speaker[j, names.index(speakers[i])] = 1.0
+            row_index.append(base + j * N_max + np.arange(N))
+        for j in range(len(members), R):  # padding recordings: blocking segments far apart
+            start[j] = end[j] = FAR * np.arange(1, n_max + 1)
+        base += R * N_max
+        for k, v in (("times", times), ("start", start), ("end", end), ("ph", ph),
+                     ("valid", valid), ("drate", drates), ("speaker", speaker)):
+            fields[k].append(v)
     rows = np.concatenate(row_index) if row_index else np.zeros(0, np.int64)
     # padding rows point past the residuals: the gather fills them with 0
-    rows = np.concatenate([rows, np.full(max(shape.rows - rows.size, 0), R * N_max, np.int64)])
-    names = list(dict.fromkeys(speakers))
-    speaker = np.zeros((R, max(len(names), shape.speakers)))
-    for i, spk in enumerate(speakers):
-        speaker[i, names.index(spk)] = 1.0
-    return Shared(times=times, start=start, end=end, ph=ph, valid=valid, drate=drates,
-                  rows=rows, speaker=speaker), steps
+    rows = np.concatenate([rows, np.full(max(shape.rows - rows.size, 0), base, np.int64)])
+    return Shared(rows=rows, **{k: tuple(v) for k, v in fields.items()}), steps, groups
 
 
 def _observations(recs: Sequence[Any], channels: Sequence[str], steps: Sequence[int],
-                  size: tuple[int, int], messages: list[str]
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(C, R, N) observations and mask, (C, R) rest values, (C,) frames with data; ``size``
-    the padded (R, N)."""
-    C, (R, N_max) = len(channels), size
-    obs, mask = np.zeros((C, R, N_max)), np.zeros((C, R, N_max))
-    rest, n_data = np.zeros((C, R)), np.zeros(C)
-    for i, (r, step) in enumerate(zip(recs, steps, strict=True)):
-        for c, ch in enumerate(channels):
-            if ch not in r.channels:
-                continue
-            y = np.asarray(r.channels[ch], float)[::step]
-            ok = ~np.isnan(y)
-            obs[c, i, : y.size] = np.where(ok, y, 0.0)
-            mask[c, i, : y.size] = ok
-            rest[c, i] = float(r.rest.get(ch, 0.0)) if hasattr(r, "rest") else 0.0
-            if not math.isfinite(rest[c, i]):
-                rest[c, i] = 0.0
-                mask[c, i] = 0.0
-                messages.append(f"{ch}: the rest value of a recording is not finite; "
-                                "its frames are left out")
-            n_data[c] += mask[c, i].sum()
-    return obs, mask, rest, n_data
+                  shared: Shared, groups: Sequence[Sequence[int]], messages: list[str]
+                  ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...],
+                             tuple[np.ndarray, ...], np.ndarray]:
+    """Per bucket of ``shared`` (its members ``groups``) the (C, R_b, N_b) observations and
+    mask and the (C, R_b) rest values; and (C,) the frames with data."""
+    C = len(channels)
+    obs, mask, rest = [], [], []
+    n_data = np.zeros(C)
+    for members, times in zip(groups, shared.times, strict=True):
+        R, N_max = times.shape
+        o, m, rs = np.zeros((C, R, N_max)), np.zeros((C, R, N_max)), np.zeros((C, R))
+        for j, i in enumerate(members):
+            r, step = recs[i], steps[i]
+            for c, ch in enumerate(channels):
+                if ch not in r.channels:
+                    continue
+                y = np.asarray(r.channels[ch], float)[::step]
+                ok = ~np.isnan(y)
+                o[c, j, : y.size] = np.where(ok, y, 0.0)
+                m[c, j, : y.size] = ok
+                rs[c, j] = float(r.rest.get(ch, 0.0)) if hasattr(r, "rest") else 0.0
+                if not math.isfinite(rs[c, j]):
+                    rs[c, j] = 0.0
+                    m[c, j] = 0.0
+                    messages.append(f"{ch}: the rest value of a recording is not finite; "
+                                    "its frames are left out")
+                n_data[c] += m[c, j].sum()
+        obs.append(o)
+        mask.append(m)
+        rest.append(rs)
+    return tuple(obs), tuple(mask), tuple(rest), n_data
