@@ -111,10 +111,12 @@ class Candidate:
 #: dominance rates and exponents, again from strong to weak. The prior's strengths are in
 #: frames' worth of evidence per parameter moved by its trust half-width: 10^4 holds a
 #: parameter within a few hundredths of its trust box of the seed on a few sentences; 10
-#: lets a few hundred tokens decide.
+#: lets a few hundred tokens decide. The dominance stops at 10^2: on a hundred utterances of
+#: a known truth (bench/learning_curve.py) 10 was never chosen, and took the most iterations
+#: of all.
 GRID: tuple[Candidate, ...] = (
     *(Candidate(lam, "phoneme", TARGETS) for lam in (1e4, 1e3, 1e2, 10.0)),
-    *(Candidate(lam, "phoneme", DOMINANCE) for lam in (1e3, 1e2, 10.0)),
+    *(Candidate(lam, "phoneme", DOMINANCE) for lam in (1e3, 1e2)),
 )
 
 #: how much lower (relative) a candidate's cross-validated RMSE must be than the seed's to be
@@ -341,14 +343,16 @@ def _kind(cand: Candidate) -> tuple[Any, ...]:
 
 def estimate_noise(session: Session, fit: Sequence[Named], options: RefineOptions,
                    cancel: threading.Event | None = None,
-                   speakers: dict[str, str] | None = None) -> dict[str, float]:
+                   speakers: dict[str, str] | None = None,
+                   shape: ProblemShape | None = None) -> dict[str, float]:
     """Per channel the noise sd (mm) a targets-only fit on ``fit`` leaves (its residuals'
-    RMS over the frames less its parameters), or the one ``options`` sets."""
-    opts = replace(options, reg_lambda=NOISE_PRIOR, tie="phoneme", guard_validation=False,
-                   max_time_s=None, ftol=max(options.ftol, FTOL))
+    RMS over the frames less its parameters), or the one ``options`` sets. ``shape``: pad
+    the problem so (to share the compiled functions of the selection's fits)."""
+    opts = replace(options, reg_lambda=NOISE_PRIOR, tie="phoneme", tie_level="narrow",
+                   guard_validation=False, max_time_s=None, ftol=max(options.ftol, FTOL))
     recs, names = [r for _, r in fit], [n for n, _ in fit]
     problem = prepare_problem(recs, session.preset, bounds_for(session, TARGETS), opts, names,
-                              speakers=speakers_list(names, speakers))
+                              speakers=speakers_list(names, speakers), shape=shape)
     out = {ch: float(v) for ch, v in zip(problem.channels, problem.noise, strict=True)}
     if problem.free and problem.noise_estimated:
         problem, sol = solve_problem(problem, opts, opts.solver(), cancel=cancel)
@@ -389,10 +393,15 @@ def select(
     if len(set(groups)) < max(min_groups, 2):
         return _too_few(session, seed, fit, validation, options, len(set(groups)),
                         "speaker" if by_speaker else "utterance", speakers, t0, min_groups)
-    noise = estimate_noise(session, fit, options, cancel, speakers)
-    path = _Path(session, seed, replace(options, noise_mm=noise), cancel, progress, speakers)
+    # the shapes first (any noise will do: it changes no size), then the noise, estimated
+    # in the targets' shape, then the noise held for every fit
+    path = _Path(session, seed, replace(options, noise_mm=1.0), cancel, progress, speakers)
     trains = [[p for i, p in enumerate(fit) if i not in set(held)] for held in parts]
-    path.plan(grid, {"fit": [*trains, fit]})
+    noise_kind = Candidate(NOISE_PRIOR, "phoneme", TARGETS)
+    path.plan([noise_kind, *grid], {"fit": [*trains, fit]})
+    noise = estimate_noise(session, fit, options, cancel, speakers,
+                           path.shapes[(_kind(noise_kind), "fit")])
+    path.options = replace(options, noise_mm=noise)
     rows = [CandidateRow(c) for c in grid]
     sums = [_Sums(channels) for _ in grid]
     seed_sums = _Sums(channels)

@@ -17,10 +17,9 @@ sentence alone, every frame fitted: the paper's in-sample accuracy).
 
 The demo session judges every refinement on what it was not fitted on: the HPRC and EMU
 sentences are fitted on their first two thirds (their last thirds validate), and the MOCHA
-sentence, another speaker, only validates. Its settings are the ones the model selection
-keeps on the bundled recordings (``bench/generalise.py``): the targets alone, pulled towards
-the seed (lambda = 10), an offset per recording, and the validation guard (a channel the fit
-makes worse on validation keeps the seed).
+sentence, another speaker, only validates. Its settings: the targets alone, pulled towards
+the seed (lambda = 10^4 frames' worth), an offset per recording, and the validation guard (a
+channel the fit makes worse on validation keeps the seed).
 """
 
 from __future__ import annotations
@@ -140,7 +139,10 @@ def make_demo(preset: Preset) -> Session:
     for name in ("q_bw", "q_fw", "c_bw", "c_fw", "dt"):
         b = demo.bound(WILDCARD, WILDCARD, name)
         demo.set_bound(WILDCARD, WILDCARD, name, ParamBound(b.lower, b.upper, False, b.trust))
-    demo.settings.reg_lambda = 10.0
+    # the prior, in frames' worth of evidence per trust half-width: 10^4 against the ~1,100
+    # frames the demo fits holds the targets near the seed (the pull schema 2's lambda = 10
+    # had, see core/schema.py); Cross-validate needs five sentences and keeps the seed here
+    demo.settings.reg_lambda = 1e4
     # the three speakers' rates differ (12.2, 8.3 and 10.6 phones/s) mostly by language and
     # by EMU's long final /n/, not by how fast one speaker talks: the targets' rate
     # dependence is not fitted (on it: validation LO 2.75 mm instead of 2.70, twice the time)

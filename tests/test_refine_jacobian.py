@@ -91,7 +91,11 @@ def test_the_jacobian_is_the_derivative_of_the_residuals(demo, variant, tie):
     scale = np.max(np.abs(J_ad))
     assert np.max(np.abs(J - J_ad)) <= 1e-9 * scale
     n_rows = sum(len(r.times[::k]) for r, k in zip(recs, _steps(recs, opts), strict=True))
-    assert J.shape[1] == n_rows + problem.n_params
+    assert problem.rows.size == n_rows  # the frames that exist; the others are zero rows
+    padded = sum(t.size for t in problem.shared.times)
+    assert J.shape[1] == padded + problem.n_params
+    others = np.setdiff1d(np.arange(padded), problem.rows)
+    assert np.all(J[:, others] == 0.0)
 
 
 def _steps(recs, opts):
@@ -110,14 +114,14 @@ def test_padding_the_recordings_changes_no_residual(demo):
     res, _ = _functions(joint)
     b, s = batch_arrays(joint, 1), shared_arrays(joint)
     r_joint = np.asarray(res(jnp.asarray(joint.g0), b, s))[0]
-    r_joint = r_joint[: r_joint.size - joint.n_params] / joint.batched.wdata[0]
+    r_joint = r_joint[joint.rows] / joint.batched.wdata[0]
     offset = 0
     for rec in recs:
         alone = prepare_problem([rec], session.preset, bounds, opts)
         res1, _ = _functions(alone)
         b1, s1 = batch_arrays(alone, 1), shared_arrays(alone)
         r1 = np.asarray(res1(jnp.asarray(alone.g0), b1, s1))[0]
-        r1 = r1[: r1.size - alone.n_params] / alone.batched.wdata[0]
+        r1 = r1[alone.rows] / alone.batched.wdata[0]
         # the joint problem's seed is the same preset: compare on the same parameter values
         np.testing.assert_allclose(r_joint[offset: offset + r1.size], r1, rtol=0, atol=1e-12)
         offset += r1.size

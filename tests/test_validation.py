@@ -336,7 +336,7 @@ def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_
         res, _ = problem_functions(prob.variant, prob.use_shape, prob.kinds)
         rows = jax.tree.map(lambda a: a[0], batch_arrays(prob, 1))
         r = np.asarray(jax.jit(res)(prob.g0[0], rows, shared_arrays(prob)))
-        return r[: r.size - prob.n_params] / prob.batched.wdata[0]
+        return r[prob.rows] / prob.batched.wdata[0]
 
     windowed = prepare_problem([long], hprc_session.preset, hprc_session, options)
     monkeypatch.setattr(problem, "WINDOW", 10_000)

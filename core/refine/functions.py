@@ -1,8 +1,8 @@
 """The residuals and the exact Jacobian of a refinement problem (jax), compiled once per
 problem structure.
 
-Residuals ``F(t) + rest - x(t)`` over every recording, NaN samples masked, over the noise sd,
-then the prior's rows. The Jacobian is exact and cheap: every frame
+Residuals ``F(t) + rest - x(t)`` over every recording, NaN samples and padded frames masked
+(zero rows), over the noise sd, then the prior's rows. The Jacobian is exact and cheap: every frame
 gets its own copy of the per-segment parameters and of the target times and extents, so one
 reverse pass of the summed trajectory gives dF(t)/d(segment parameter) for all frames and
 segments at once; ``dt`` and ``k_R``, which act through the target times and extents alone,
@@ -112,10 +112,11 @@ def _project(xs, b, s):
     return out
 
 
-def _flat_rows(xs, s, P=None):
-    """The residual rows (or Jacobian rows) of the frames that exist, from the buckets'."""
-    flat = jnp.concatenate([x.reshape(-1) if P is None else x.reshape(-1, P) for x in xs])
-    return jnp.take(flat, s.rows, axis=0, mode="fill", fill_value=0.0)
+def _flat_rows(xs, P=None):
+    """The buckets' residual rows (or Jacobian rows) one after the other. The padded frames'
+    rows are zero and stay: they add nothing to the cost or to J^T J, and gathering the rows
+    of the frames that exist would cost a third of a Jacobian."""
+    return jnp.concatenate([x.reshape(-1) if P is None else x.reshape(-1, P) for x in xs])
 
 
 #: the parameters whose derivatives :func:`_analytic_rows` writes down (no shape, no target
@@ -194,7 +195,7 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
             f = _over_recordings(one, s.times[k], s.start[k], s.end[k], s.ph[k], s.valid[k],
                                  s.drate[k])
             parts.append(b.mask[k] * (f + b.rest[k][:, None] - b.obs[k]) * b.wdata)
-        rows = _flat_rows(_project(parts, b, s), s)
+        rows = _flat_rows(_project(parts, b, s))
         return jnp.concatenate([rows, b.regw * (g - b.g0)])
 
     def jacobian(g, b, s):
@@ -254,7 +255,7 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
 
         parts = [_over_recordings(one, s.times[k], s.start[k], s.end[k], s.ph[k], s.valid[k],
                                   s.drate[k], b.mask[k]) for k in range(len(s.times))]
-        rows = _flat_rows(_project(parts, b, s), s, P)
+        rows = _flat_rows(_project(parts, b, s), P)
         return jnp.concatenate([rows, jnp.diag(b.regw)], axis=0)
 
     return residual, jacobian

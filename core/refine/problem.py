@@ -77,9 +77,9 @@ class Shared(NamedTuple):
 
     ``times`` (R_b, N_b); ``start``, ``end``, ``ph`` (phoneme index), ``valid`` (R_b, n_b);
     ``drate`` (R_b,) speech rate minus the preset's reference; ``speaker`` (R_b, S): which
-    speaker each recording is (one-hot; padding recordings none), whose offset it shares;
-    ``rows``: the residual rows of the frames that exist, in the order of the buckets'
-    flattened (R_b * N_b) residuals one after the other."""
+    speaker each recording is (one-hot; padding recordings none), whose offset it shares.
+    The residuals are the buckets' flattened (R_b * N_b) ones one after the other
+    (:attr:`Problem.rows` says which are frames that exist)."""
 
     times: Any
     start: Any
@@ -87,7 +87,6 @@ class Shared(NamedTuple):
     ph: Any
     valid: Any
     drate: Any
-    rows: Any
     speaker: Any
 
 
@@ -97,16 +96,15 @@ class ProblemShape(NamedTuple):
     :func:`prepare_problem` given a shape pads its arrays to at least these sizes: the
     phonemes of its table (``inventory``, every phoneme a table may name), ``params`` (P),
     and per bucket ``recordings`` (the fitted pieces, a long recording's windows each one),
-    ``frames`` and ``segments`` per piece; ``rows`` (the residuals of the frames that exist)
-    and ``speakers`` (S). Given ``frames``, a problem's pieces go into the first bucket
-    long enough for them (the last takes the rest); empty = buckets of its own."""
+    ``frames`` and ``segments`` per piece; and ``speakers`` (S). Given ``frames``, a
+    problem's pieces go into the first bucket long enough for them (the last takes the
+    rest); empty = buckets of its own."""
 
     inventory: tuple[str, ...] = ()
     params: int = 1
     recordings: tuple[int, ...] = ()
     frames: tuple[int, ...] = ()
     segments: tuple[int, ...] = ()
-    rows: int = 0
     speakers: int = 1
 
     def cover(self, other: ProblemShape) -> ProblemShape:
@@ -123,7 +121,7 @@ class ProblemShape(NamedTuple):
             tuple(sorted(set(self.inventory) | set(other.inventory))),
             max(self.params, other.params), per_bucket(self.recordings, other.recordings),
             per_bucket(self.frames, other.frames), per_bucket(self.segments, other.segments),
-            max(self.rows, other.rows), max(self.speakers, other.speakers))
+            max(self.speakers, other.speakers))
 
 
 @dataclass
@@ -135,6 +133,7 @@ class Problem:
     half-widths in internal coordinates, padded to P; ``messages``: what was left out and why.
     ``noise`` (C,): the noise sd (mm) the data are weighed by (``batched.wdata`` is its
     inverse), set by ``options.noise_mm`` or, ``noise_estimated``, from the residuals.
+    ``rows``: which residual rows are frames that exist (the others are padding, zero).
     ``tokens[c]``: the tokens of each phoneme with data on channel c; ``sparse[c]``: for each
     phoneme with fewer than ``options.min_tokens``, where its values come from (the class it
     moves with, or ``"seed"``).
@@ -157,6 +156,7 @@ class Problem:
     shared: Shared
     n_data: np.ndarray  # (C,) frames with data per channel
     messages: list[str]
+    rows: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
     noise: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     noise_estimated: bool = False
     noise_set: list[bool] = dataclasses.field(default_factory=list)
@@ -188,8 +188,7 @@ class Problem:
         return ProblemShape(tuple(self.phonemes), self.n_params,
                             tuple(t.shape[0] for t in sh.times),
                             tuple(t.shape[1] for t in sh.times),
-                            tuple(v.shape[1] for v in sh.start), int(sh.rows.size),
-                            sh.speaker[0].shape[1])
+                            tuple(v.shape[1] for v in sh.start), sh.speaker[0].shape[1])
 
     @property
     def n_pieces(self) -> int:
@@ -256,9 +255,9 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     pieces = [w for ws in split for w in ws]
     piece_speaker = [spk for ws, spk in zip(split, speaker_of, strict=True) for _ in ws]
     piece_phons = [preset.label_map.map_all([s.label for s in r.phones]) for r in pieces]
-    shared, steps, groups = _segments(pieces, piece_phons,
-                                      {p: i for i, p in enumerate(inventory)}, preset,
-                                      options, shape, piece_speaker)
+    shared, steps, groups, rows = _segments(pieces, piece_phons,
+                                            {p: i for i, p in enumerate(inventory)}, preset,
+                                            options, shape, piece_speaker)
     obs, mask, rest, n_data = _observations(pieces, channels, steps, shared, groups, messages)
     reg = math.sqrt(options.reg_lambda) / half
     n_free = np.array([[len(ps)] for ps in params] or [[0]])
@@ -280,7 +279,7 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
         channels=channels, params=params, recordings=recs, names=names, phonemes=inventory,
         variant=preset.variant, use_shape=use_shape, n_params=P, g0=g0, x0=x0, lo=lo, hi=hi,
         half=half, batched=batched, shared=shared, n_data=n_data, messages=messages,
-        noise=noise, noise_estimated=any(v is None for v in given), tokens=tokens,
+        rows=rows, noise=noise, noise_estimated=any(v is None for v in given), tokens=tokens,
         sparse=sparse, noise_set=[v is not None for v in given],
     )
 
@@ -613,10 +612,11 @@ def buckets(frames: Sequence[int], edges: Sequence[int] = ()) -> list[list[int]]
 def _segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
               ph_index: Mapping[str, int], preset: Preset, options: RefineOptions,
               shape: ProblemShape, speakers: Sequence[str]
-              ) -> tuple[Shared, list[int], list[list[int]]]:
+              ) -> tuple[Shared, list[int], list[list[int]], np.ndarray]:
     """The recordings' segments and (decimated) frames in buckets (:func:`buckets`), each
     padded (to at least ``shape``: the recordings past the real ones have no segments and
-    no frames), with each one's speaker; each one's frame step; the buckets' members."""
+    no frames), with each one's speaker; each one's frame step; the buckets' members; the
+    residual rows of the frames that exist."""
     steps = [_frame_step(r, options.max_rate_hz) for r in recs]
     frames = [np.asarray(r.times, float)[::k] for r, k in zip(recs, steps, strict=True)]
     groups = buckets([f.size for f in frames], shape.frames)
@@ -661,9 +661,7 @@ def _segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
                      ("valid", valid), ("drate", drates), ("speaker", speaker)):
             fields[k].append(v)
     rows = np.concatenate(row_index) if row_index else np.zeros(0, np.int64)
-    # padding rows point past the residuals: the gather fills them with 0
-    rows = np.concatenate([rows, np.full(max(shape.rows - rows.size, 0), base, np.int64)])
-    return Shared(rows=rows, **{k: tuple(v) for k, v in fields.items()}), steps, groups
+    return Shared(**{k: tuple(v) for k, v in fields.items()}), steps, groups, rows
 
 
 def _observations(recs: Sequence[Any], channels: Sequence[str], steps: Sequence[int],
