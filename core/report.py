@@ -264,39 +264,43 @@ def statistics_text(statistics: Mapping[str, Mapping[str, Any]], tokens: int = 1
 
 
 def decision_lines(result: RefineResult | HistoryEntry) -> list[str]:
-    """Per fitted channel, in words, what a refinement decided and on what evidence: the
-    setting a selection kept and the error to expect on new speech (cross-validated, with
-    its spread, beside the seed's), then the noise, the prior's strength, the frames, and
-    how many phonemes got values of their own, moved with their class, or kept the seed."""
+    """One line per fitted channel saying what a selection decided: the setting kept and the
+    error to expect on new speech (cross-validated, with its spread over the folds, beside
+    the seed's), or why nothing was chosen. A plain refinement: its noise and prior."""
     sel = result.selection or {}
     lines = []
     for ch, st in result.statistics.items():
-        head = f"{ch}:"
         if sel.get("method") == "cross-validation":
             cv, sd = st.get("cv_rmse_mm"), st.get("cv_sd_mm")
             seed = sel.get("seed_cv_rmse_mm", {}).get(ch)
-            head += f" kept {st.get('chosen')}"
+            line = f"{ch}: kept {st.get('chosen')}"
             if cv is not None:
-                head += (f"; expected error on new speech {cv:.2f}"
-                         + (f" ± {sd:.2f}" if sd is not None else "") + " mm")
+                line += (f"; {cv:.2f}" + (f" ± {sd:.2f}" if sd is not None else "")
+                         + " mm expected on new speech")
                 if seed is not None:
-                    head += f" (the seed's {seed:.2f})"
-            head += (f", {sel.get('folds')}-fold cross-validation over "
-                     f"{sel.get('n_groups')} {sel.get('groups', 'utterance')}s")
+                    line += f" (seed {seed:.2f})"
         elif sel.get("method") == "none":
-            head += f" {sel.get('why')}"
-        lines.append(head)
-        toks = st.get("tokens", {})
-        sparse = st.get("sparse", {})
-        n_seed = sum(1 for v in sparse.values() if v == "seed")
-        noise = st.get("noise_mm")
-        lines.append(
-            f"  noise {'-' if noise is None else f'{noise:.2f}'} mm ({st.get('noise')}), "
+            line = f"{ch}: {sel.get('why')}"
+        else:
+            line = f"{ch}: {evidence_line(st)}"
+        lines.append(line)
+    if sel.get("method") == "cross-validation":
+        lines.append(f"({sel.get('folds')}-fold cross-validation over {sel.get('n_groups')} "
+                     f"{sel.get('groups', 'utterance')}s; refitted on all of them)")
+    return lines
+
+
+def evidence_line(st: Mapping[str, Any]) -> str:
+    """What one channel's fit had to go on: the noise, the prior, the frames, and how many
+    phonemes got values of their own, moved with their class, or kept the seed."""
+    toks, sparse = st.get("tokens", {}), st.get("sparse", {})
+    n_seed = sum(1 for v in sparse.values() if v == "seed")
+    noise = st.get("noise_mm")
+    return (f"noise {'-' if noise is None else f'{noise:.2f}'} mm ({st.get('noise')}), "
             f"prior {st.get('prior_frames', 0):g} frames' worth, {st.get('frames', 0)} "
             f"frames; {len(toks) - len(sparse)} phonemes with values of their own, "
             f"{len(sparse) - n_seed} moved with their class, {n_seed} kept at the seed "
             f"(fewer than {st.get('min_tokens')} tokens)")
-    return lines
 
 
 def summary_line(result: RefineResult) -> str:
@@ -376,6 +380,7 @@ def history_details(entry: HistoryEntry) -> str:
 
 
 __all__ = ["FIT_PART", "POOLED", "VALIDATION_PART", "ErrorRow", "WarningRow",
-           "channel_summary", "decision_lines", "error_rows", "error_table_text", "fit_report",
-           "history_details", "history_line", "overfit_verdicts", "progress_line", "selection_text",
-           "statistics_text", "summary_line", "warning_rows"]
+           "channel_summary", "decision_lines", "error_rows", "error_table_text",
+           "evidence_line", "fit_report", "history_details", "history_line",
+           "overfit_verdicts", "progress_line", "selection_text", "statistics_text",
+           "summary_line", "warning_rows"]

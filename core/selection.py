@@ -92,9 +92,11 @@ class Candidate:
 
     @property
     def label(self) -> str:
-        what = "T" if self.free == TARGETS else "+".join(self.free)
-        tie = self.tie if self.tie == "phoneme" else f"{self.tie} ({self.tie_level})"
-        return f"λ={self.reg_lambda:g}, {tie}, {what}"
+        """``"T+q+c, λ=100"``: what moves (``q`` and ``c`` both sides), the tie where
+        phonemes do not each have their own, and the prior's strength."""
+        what = {TARGETS: "T", DOMINANCE: "T+q+c"}.get(self.free, "+".join(self.free))
+        tie = "" if self.tie == "phoneme" else f", {self.tie} ({self.tie_level})"
+        return f"{what}{tie}, λ={self.reg_lambda:g}"
 
     def to_json(self) -> dict[str, Any]:
         return {"reg_lambda": self.reg_lambda, "tie": self.tie, "tie_level": self.tie_level,

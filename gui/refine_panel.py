@@ -327,7 +327,8 @@ class RefinePanel(QtWidgets.QWidget):
         decision = [] if res is None else report.decision_lines(res)
         self.decision.setText("\n".join(decision))
         self.decision.setToolTip("" if res is None else "\n".join(
-            report.statistics_text(res.statistics)))
+            [f"{ch}: {report.evidence_line(st)}" for ch, st in res.statistics.items()]
+            + report.statistics_text(res.statistics)))
         self.decision.setVisible(bool(decision))
         self.view.refresh()
         self._update_buttons()

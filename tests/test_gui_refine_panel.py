@@ -241,12 +241,12 @@ def test_cross_validate_from_the_panel_says_what_it_kept_and_on_what_evidence(
     text = ref_panel.decision.text()
     assert ref_panel.decision.isVisible() and text == "\n".join(report.decision_lines(res))
     assert sel["chosen"]["LO"] != "seed"  # the seed is 2-3 mm off the truth: it learns
-    assert text.startswith(f"LO: kept {sel['chosen']['LO']}; expected error on new speech "
-                           f"{st['cv_rmse_mm']:.2f} ± {st['cv_sd_mm']:.2f} mm (the seed's "
+    assert text.startswith(f"LO: kept {sel['chosen']['LO']}; {st['cv_rmse_mm']:.2f} ± "
+                           f"{st['cv_sd_mm']:.2f} mm expected on new speech (seed "
                            f"{sel['seed_cv_rmse_mm']['LO']:.2f})")
     assert "5-fold cross-validation over 6 utterances" in text
-    assert f"noise {st['noise_mm']:.2f} mm (estimated)" in text
-    assert "tokens:" in ref_panel.decision.toolTip()
+    tip = ref_panel.decision.toolTip()
+    assert f"noise {st['noise_mm']:.2f} mm (estimated)" in tip and "tokens:" in tip
     rows = report.error_rows(res)
     t = ref_panel.proposal_table
     assert [t.item(k, 3).text() for k in range(t.rowCount())] == [
