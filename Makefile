@@ -46,6 +46,7 @@ bench: $(STAMP)
 	QT_QPA_PLATFORM=offscreen $(BIN)/python bench/gui_soak.py
 	$(BIN)/python bench/long_csv.py
 	$(BIN)/python bench/generalise.py
+	$(BIN)/python bench/learning_curve.py
 	$(BIN)/python bench/long_fit.py
 
 clean:

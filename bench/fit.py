@@ -45,6 +45,9 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 FREE = ("T", "q_bw", "q_fw", "c_bw", "c_fw", "k_R")
+#: the noise sd both the refinement and the naive peer weigh the data by (held, so that
+#: their costs compare), and every phoneme its own values however few its tokens
+NOISE_MM = 1.0
 
 
 def bench_bounds(session):
@@ -81,7 +84,7 @@ def naive_fit(rec, preset, keys, lo, hi, x0, target, max_s):
     base = preset.segment_params(labels, "LO", rate)
     phon = preset.label_map.map_all(labels)
     where = [(k.name, np.array([i for i, p in enumerate(phon) if p == k.phoneme])) for k in keys]
-    w = 1.0 / math.sqrt(ok.sum())
+    w = 1.0 / NOISE_MM
     count = [0]
     best = {"cost": math.inf, "t_target": None}
     t0 = time.perf_counter()
@@ -177,7 +180,7 @@ def main() -> int:
 
     def run(backend, label):
         opts = RefineOptions(channels=["LO"], backend=backend, max_iter=args.max_iter,
-                             max_time_s=None)
+                             max_time_s=None, noise_mm=NOISE_MM, min_tokens=1)
         t0 = time.perf_counter()
         r = refine([rec], seed, bounds, opts)
         cold = time.perf_counter() - t0
@@ -196,7 +199,8 @@ def main() -> int:
     run("scipy", "scipy-jax (TRF)")
 
     if not args.skip_naive:
-        problem = prepare_problem([rec], seed, bounds, RefineOptions(channels=["LO"]))
+        problem = prepare_problem([rec], seed, bounds, RefineOptions(
+            channels=["LO"], noise_mm=NOISE_MM, min_tokens=1))
         keys = problem.keys[0]
         lo = np.array([p.trust_lower for p in problem.params[0]])
         hi = np.array([p.trust_upper for p in problem.params[0]])

@@ -109,15 +109,18 @@ class Candidate:
 
 
 #: the candidates :func:`select` tries by default, in path order, from the simplest to the
-#: freest: the targets alone under a prior from strong to weak, then the targets with the
-#: dominance rates and exponents, again from strong to weak. The prior's strengths are in
-#: frames' worth of evidence per parameter moved by its trust half-width: 10^4 holds a
-#: parameter within a few hundredths of its trust box of the seed on a few sentences; 10
-#: lets a few hundred tokens decide. The dominance stops at 10^2: on a hundred utterances of
-#: a known truth (bench/learning_curve.py) 10 was never chosen, and took the most iterations
-#: of all.
+#: freest: the targets alone under a prior from strong to weak, with two ties between (the
+#: targets of a kind, vowels or consonants, or of a broad class moving by one shift, learnt
+#: from all their tokens), then the targets with the dominance rates and exponents, again
+#: from strong to weak. The prior's strengths are in frames' worth of evidence per parameter
+#: moved by its trust half-width: 10^4 holds a parameter within a few hundredths of its
+#: trust box of the seed on a few sentences; 10 lets a few hundred tokens decide. The
+#: dominance stops at 10^2: on a hundred utterances of a known truth
+#: (bench/learning_curve.py) 10 was never chosen, and took the most iterations of all.
 GRID: tuple[Candidate, ...] = (
-    *(Candidate(lam, "phoneme", TARGETS) for lam in (1e4, 1e3, 1e2, 10.0)),
+    Candidate(1e4, "phoneme", TARGETS),
+    *(Candidate(1e2, "shift", TARGETS, level) for level in ("kind", "broad")),
+    *(Candidate(lam, "phoneme", TARGETS) for lam in (1e3, 1e2, 10.0)),
     *(Candidate(lam, "phoneme", DOMINANCE) for lam in (1e3, 1e2)),
 )
 
@@ -322,20 +325,18 @@ class _Path:
 
 def start_of(grid: Sequence[Candidate], k: int) -> int | None:
     """Which earlier candidate's fit candidate ``k`` of the path starts from (None: the
-    seed): the one before it with the same free parameters (a weaker prior goes on from a
-    stronger one), else one with the same tie and prior that frees fewer (more freedom goes
-    on from the same prior's fit), else the one before it with the same tie."""
+    seed): the latest with the same tie and the same free parameters (a weaker prior goes on
+    from a stronger one), else the latest with the same tie and prior that frees fewer (more
+    freedom goes on from the same prior's fit), else the seed."""
     cand = grid[k]
-    if k == 0 or not cand.follows(grid[k - 1]):
-        return None
-    if grid[k - 1].free == cand.free:
-        return k - 1
-    for j in range(k - 1, -1, -1):
-        other = grid[j]
-        if (cand.follows(other) and other.reg_lambda == cand.reg_lambda
-                and set(other.free) < set(cand.free)):
+    same = [j for j in range(k) if cand.follows(grid[j])]
+    for j in reversed(same):
+        if grid[j].free == cand.free:
             return j
-    return k - 1
+    for j in reversed(same):
+        if grid[j].reg_lambda == cand.reg_lambda and set(grid[j].free) < set(cand.free):
+            return j
+    return None
 
 
 def _kind(cand: Candidate) -> tuple[Any, ...]:
