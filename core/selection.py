@@ -425,6 +425,11 @@ def select(
             row.elapsed_s += share
         if cancel is not None and cancel.is_set():
             break
+    if cancel is not None and cancel.is_set():
+        return _seed_kept(session, seed, fit, validation, options, len(set(groups)),
+                          "speaker" if by_speaker else "utterance", speakers, t0,
+                          "cancelled during the cross-validation; the seed is kept",
+                          Status.CANCELLED)
     for row, s in zip(rows, sums, strict=True):
         row.cv_rmse = s.rmse()
         row.cv_sd = {c: float(np.std(v, ddof=1)) if len(v) > 1 else math.nan
@@ -592,12 +597,20 @@ def _statistics(results: dict[str, RefineResult], summary: dict[str, Any],
 def _too_few(session: Session, seed: Preset, fit: Sequence[Named],
              validation: Sequence[Named], options: RefineOptions, n_groups: int, unit: str,
              speakers: dict[str, str] | None, t0: float, need: int) -> RefineResult:
-    """Fewer than :data:`MIN_GROUPS` groups: too few for cross-validation to choose from.
-    The seed is kept, and the result says so, with what a fit would have had to go on (the
-    tokens, the noise the seed's residuals leave)."""
-    channels = list(options.channels)
+    """Fewer than :data:`MIN_GROUPS` groups: too few for cross-validation to choose from."""
     why = (f"{n_groups} fit {unit}{'' if n_groups == 1 else 's'}: too few to choose settings "
            f"by cross-validation (it needs at least {max(need, 2)}); the seed is kept")
+    return _seed_kept(session, seed, fit, validation, options, n_groups, unit, speakers, t0,
+                      why, Status.CONVERGED)
+
+
+def _seed_kept(session: Session, seed: Preset, fit: Sequence[Named],
+               validation: Sequence[Named], options: RefineOptions, n_groups: int, unit: str,
+               speakers: dict[str, str] | None, t0: float, why: str, status: Status
+               ) -> RefineResult:
+    """A selection that keeps the seed (``why``): the result says so, with what a fit would
+    have had to go on (the tokens, the noise the seed's residuals leave)."""
+    channels = list(options.channels)
     recs, names = [r for _, r in fit], [n for n, _ in fit]
     statistics: dict[str, dict[str, Any]] = {}
     if recs:
@@ -612,7 +625,7 @@ def _too_few(session: Session, seed: Preset, fit: Sequence[Named],
     return RefineResult(
         seed=seed, proposal=seed.copy(), before=before, after=before, at_bound=[],
         unmoved=[], stderr={}, correlations=[], n_evals=0, n_jac=0, n_iter=0,
-        elapsed_s=time.perf_counter() - t0, status=Status.CONVERGED, message=why,
+        elapsed_s=time.perf_counter() - t0, status=status, message=why,
         random_seed=options.random_seed, options=options, validation_before=val,
         validation_after=val, statistics=statistics,
         selection={"method": "none", "why": why, "folds": 0, "n_groups": n_groups,

@@ -261,3 +261,27 @@ def test_an_older_sessions_prior_keeps_its_pull(tmp_path):
     old.write_text(json.dumps(data).replace('"../data/', '"../../data/'))
     s = Session.load(old)
     assert s.settings.reg_lambda == 10.0 * V2_LAMBDA_FRAMES
+
+
+def test_cancel_stops_the_selection_and_keeps_the_seed(corpus):
+    """Cancel (the window's button) from another thread while the folds run: the selection
+    stops at the next iteration and keeps the seed, saying so."""
+    import threading
+
+    from core.solvers import Status
+
+    c, fit, _ = corpus
+    cancel = threading.Event()
+    seen = []
+
+    def progress(info):
+        seen.append(info)
+        if info.get("stage") == "fold 2 of 5":
+            cancel.set()
+
+    res = select(Session.new(c.seed.copy()), fit, [], RefineOptions(channels=LO),
+                 grid=GRID[:2], progress=progress, cancel=cancel)
+    assert res.status is Status.CANCELLED and res.ok
+    assert res.proposal.phonemes == c.seed.phonemes
+    assert "cancelled" in res.message and res.selection["method"] == "none"
+    assert not any(i.get("stage") == "fold 3 of 5" for i in seen)
