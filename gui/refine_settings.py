@@ -20,8 +20,14 @@ from .document import Document
 OFFSETS: dict[str, bool | None] = {"auto": None, "on": True, "off": False}
 
 _TIPS = {
-    "reg_lambda": "λ: how strongly the fit is pulled towards the seed (0 = not at all); a "
-                  "larger λ trades fit error for values that carry over to other speech",
+    "reg_lambda": "λ: the prior's strength, how strongly the fit is pulled towards the seed, "
+                  "in frames' worth of evidence: moving a parameter by its trust half-width "
+                  "costs as much as λ frames each one noise sd off (0 = no pull). It does not "
+                  "grow with the data: with more utterances the data win",
+    "noise_mm": "the noise sd (mm) the data are weighed by, on every fitted channel; "
+                "estimated: from the fit's own residuals",
+    "min_tokens": "a phoneme with fewer tokens than this in the fitted data gets no values of "
+                  "its own: it moves with its class's sparse phonemes, or keeps the seed",
     "tie": "phoneme: every phoneme its own values; class: phonemes of one class share them "
            "(for sparse data); shift: the phonemes of a class move together by one shift and "
            "keep their differences (what some tokens show carries over to the others)",
@@ -49,9 +55,17 @@ class RefineSettings(QtWidgets.QWidget):
             box.setToolTip(f"fit channel {ch}")
             box.toggled.connect(self._on_channels)
         self.reg_lambda = QtWidgets.QDoubleSpinBox()
-        self.reg_lambda.setRange(0.0, 1000.0)
-        self.reg_lambda.setDecimals(3)
-        self.reg_lambda.setSingleStep(0.1)
+        self.reg_lambda.setRange(0.0, 1e8)
+        self.reg_lambda.setDecimals(1)
+        self.reg_lambda.setStepType(QtWidgets.QAbstractSpinBox.StepType.AdaptiveDecimalStepType)
+        self.noise = QtWidgets.QDoubleSpinBox()
+        self.noise.setRange(0.0, 100.0)
+        self.noise.setDecimals(2)
+        self.noise.setSingleStep(0.05)
+        self.noise.setSuffix(" mm")
+        self.noise.setSpecialValueText("estimated")
+        self.min_tokens = QtWidgets.QSpinBox()
+        self.min_tokens.setRange(1, 10_000)
         self.tie = QtWidgets.QComboBox()
         self.tie.addItems(list(TIES))
         self.tie_level = QtWidgets.QComboBox()
@@ -68,15 +82,20 @@ class RefineSettings(QtWidgets.QWidget):
         self.n_starts = QtWidgets.QSpinBox()
         self.n_starts.setRange(1, 64)
         fields: dict[str, QtWidgets.QWidget] = {
-            "reg_lambda": self.reg_lambda, "tie": self.tie, "tie_level": self.tie_level,
+            "reg_lambda": self.reg_lambda, "noise_mm": self.noise,
+            "min_tokens": self.min_tokens, "tie": self.tie, "tie_level": self.tie_level,
             "adapt_offset": self.offsets,
             "max_iter": self.max_iter, "max_time_s": self.max_time, "n_starts": self.n_starts}
         for name, w in fields.items():
             w.setObjectName(f"setting_{name}")
             w.setToolTip(_TIPS[name])
-        for spin in (self.reg_lambda, self.max_iter, self.max_time, self.n_starts):
+        for spin in (self.reg_lambda, self.noise, self.min_tokens, self.max_iter,
+                     self.max_time, self.n_starts):
             spin.setKeyboardTracking(False)
         self.reg_lambda.valueChanged.connect(lambda v: self._set("reg_lambda", float(v)))
+        self.noise.valueChanged.connect(
+            lambda v: self._set("noise_mm", float(v) if v > 0 else None))
+        self.min_tokens.valueChanged.connect(lambda v: self._set("min_tokens", int(v)))
         self.tie.activated.connect(lambda k: self._set("tie", self.tie.itemText(k)))
         self.tie_level.activated.connect(
             lambda k: self._set("tie_level", self.tie_level.itemText(k)))
@@ -108,7 +127,8 @@ class RefineSettings(QtWidgets.QWidget):
         tie_row.setSpacing(2)
         tie_row.addWidget(self.tie)
         tie_row.addWidget(self.tie_level)
-        pairs = (("λ:", self.reg_lambda), ("tie:", tie), ("offsets:", self.offsets),
+        pairs = (("λ:", self.reg_lambda), ("tie:", tie), ("noise:", self.noise),
+                 ("min tokens:", self.min_tokens), ("offsets:", self.offsets),
                  ("iterations:", self.max_iter), ("time cap:", self.max_time),
                  ("starts:", self.n_starts))
         for k, (text, w) in enumerate(pairs):
@@ -121,13 +141,17 @@ class RefineSettings(QtWidgets.QWidget):
     def refresh(self) -> None:
         """Show the session's settings."""
         s = self.doc.session.settings
-        widgets = [*self.channels.values(), self.reg_lambda, self.tie, self.tie_level,
-                   self.offsets,
+        widgets = [*self.channels.values(), self.reg_lambda, self.noise, self.min_tokens,
+                   self.tie, self.tie_level, self.offsets,
                    self.max_iter, self.max_time, self.n_starts]
         blockers = [QtCore.QSignalBlocker(w) for w in widgets]
         for ch, box in self.channels.items():
             box.setChecked(ch in s.channels)
         self.reg_lambda.setValue(s.reg_lambda)
+        one = s.noise_mm if not isinstance(s.noise_mm, dict) else None
+        self.noise.setValue(0.0 if one is None else one)
+        self.noise.setEnabled(not isinstance(s.noise_mm, dict))  # per channel: in the file
+        self.min_tokens.setValue(s.min_tokens)
         self.tie.setCurrentText(s.tie)
         self.tie_level.setCurrentText(s.tie_level)
         self.tie_level.setEnabled(s.tie != "phoneme")

@@ -102,6 +102,20 @@ def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
     assert doc.session.settings.max_iter == 15 and doc.session.settings.reg_lambda == 0.5
     doc.undo_stack.undo()
     assert doc.session.settings.reg_lambda == 0.0 and s.reg_lambda.value() == 0.0
+    # the prior, the noise and the tokens are typed, as a user does
+    tokens0 = doc.session.settings.min_tokens
+    for box, text in ((s.reg_lambda, "20000"), (s.noise, "0.5"), (s.min_tokens, "3")):
+        box.lineEdit().selectAll()
+        qtbot.keyClicks(box.lineEdit(), text)
+        qtbot.keyClick(box.lineEdit(), QtCore.Qt.Key.Key_Return)
+    st = doc.session.settings
+    assert (st.reg_lambda, st.noise_mm, st.min_tokens) == (20000.0, 0.5, 3)
+    s.noise.setValue(0.0)  # down to "estimated"
+    assert doc.session.settings.noise_mm is None and s.noise.text() == "estimated"
+    for _ in range(4):
+        doc.undo_stack.undo()
+    assert doc.session.settings.reg_lambda == 0.0 and s.reg_lambda.value() == 0.0
+    assert doc.session.settings.min_tokens == tokens0 == s.min_tokens.value()
     s.channels["LLO"].setChecked(True)
     assert doc.session.fit_channels == ["LO", "LLO"]
     s.channels["LLO"].setChecked(False)
