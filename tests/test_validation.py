@@ -307,7 +307,7 @@ def test_bad_roles_and_spans_are_refused_with_the_field_named(tmp_path, field, v
 def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_session,
                                                                    hprc_recording,
                                                                    monkeypatch):
-    from core.refine import batch_arrays, problem, problem_functions, shared_arrays
+    from core.refine import batch_arrays, frames, problem_functions, shared_arrays
 
     long = tiled_recording(hprc_recording, 12)  # 31 s, 336 phones: two windows of the fit
     # the second half spoken faster: the windows' own labels give other speech rates
@@ -317,7 +317,7 @@ def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_
                                          end=half + 0.8 * (s.end - half))
         for s in long.phones])
     rate = metrics.recording_rate(long, hprc_session.preset)
-    pieces = problem.windows(long, rate)
+    pieces = frames.windows(long, rate)
     assert len(pieces) == 2
     own = [metrics.recording_rate(replace(p, rate_override=None), hprc_session.preset)
            for p in pieces]
@@ -339,7 +339,7 @@ def test_a_long_recording_is_fitted_in_windows_that_change_next_to_nothing(hprc_
         return r[prob.rows] / prob.batched.wdata[0]
 
     windowed = prepare_problem([long], hprc_session.preset, hprc_session, options)
-    monkeypatch.setattr(problem, "WINDOW", 10_000)
+    monkeypatch.setattr(frames, "WINDOW", 10_000)
     whole = prepare_problem([long], hprc_session.preset, hprc_session, options)
     assert windowed.n_pieces == 2 and whole.n_pieces == 1
     # the context segments stand in for the rest of the recording: to well below the

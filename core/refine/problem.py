@@ -5,12 +5,10 @@ the free parameters of every fitted channel (:class:`FreeParam`) and two pytrees
 compiled functions, :class:`Batched` (one row per channel, later per channel x start) and
 :class:`Shared` (the recordings' segments and frames, the same for every row).
 
-The recordings are sorted by length into a few buckets (:data:`MAX_BUCKETS`), and within a
-bucket padded to the same number of segments and frames (padding segments carry no weight,
-padded frames have a zero mask): the compiled functions map over each bucket's recordings
-and compile once whatever their number, and a short utterance is not padded to the longest
-one's size (the cost of a recording grows with its frames times its segments). The residual
-rows are gathered back to the frames that exist, bucket after bucket.
+How the recordings become padded arrays (windows, buckets of similar length) is
+:mod:`.frames`; which phonemes share values when some have too few tokens, :mod:`.tokens`.
+The data are weighed by a noise sd per channel (:func:`seed_noise` gives a first one), the
+prior by sqrt(lambda) over each parameter's trust half-width.
 """
 
 from __future__ import annotations
@@ -29,22 +27,19 @@ from ..bounds import ParamBound, default_bound, default_trust
 from ..labels import REST
 from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
-from ..phonemes import LEVELS, tie_key
+from ..phonemes import LEVELS
 from ..preset import Preset
-from ..recording import MAX_SPEECH_RATE, Recording
 from ..recording_refs import unique_name
 from ..session import Session
+from .frames import ProblemShape, Shared, observations, segments, windows
 from .params import FreeParam, ParamKey, from_internal, to_internal
+from .tokens import group_key, token_counts, token_groups
 
 BoundsFn = Callable[[str, str, str], ParamBound]
 Bounds = Session | BoundsFn | Mapping[tuple[str, str, str], ParamBound] | None
 
 K = len(PARAM_NAMES)
 IDX = {n: i for i, n in enumerate(PARAM_NAMES)}
-
-#: spacing (s) of the padding segments past a recording's last one
-FAR = 1e300
-
 
 class Batched(NamedTuple):
     """Arrays with a leading row axis (channel, or channel x start); P = padded vector length.
@@ -69,59 +64,6 @@ class Batched(NamedTuple):
     mask: Any
     rest: Any
     adapt: Any
-
-
-class Shared(NamedTuple):
-    """The recordings' padded segments and frames, the same for every row: every field but
-    ``rows`` a tuple with one array per bucket of recordings.
-
-    ``times`` (R_b, N_b); ``start``, ``end``, ``ph`` (phoneme index), ``valid`` (R_b, n_b);
-    ``drate`` (R_b,) speech rate minus the preset's reference; ``speaker`` (R_b, S): which
-    speaker each recording is (one-hot; padding recordings none), whose offset it shares.
-    The residuals are the buckets' flattened (R_b * N_b) ones one after the other
-    (:attr:`Problem.rows` says which are frames that exist)."""
-
-    times: Any
-    start: Any
-    end: Any
-    ph: Any
-    valid: Any
-    drate: Any
-    speaker: Any
-
-
-class ProblemShape(NamedTuple):
-    """The array sizes of a prepared problem, which decide what is compiled: problems of one
-    shape (and one set of free parameter names) share their compiled functions. A
-    :func:`prepare_problem` given a shape pads its arrays to at least these sizes: the
-    phonemes of its table (``inventory``, every phoneme a table may name), ``params`` (P),
-    and per bucket ``recordings`` (the fitted pieces, a long recording's windows each one),
-    ``frames`` and ``segments`` per piece; and ``speakers`` (S). Given ``frames``, a
-    problem's pieces go into the first bucket long enough for them (the last takes the
-    rest); empty = buckets of its own."""
-
-    inventory: tuple[str, ...] = ()
-    params: int = 1
-    recordings: tuple[int, ...] = ()
-    frames: tuple[int, ...] = ()
-    segments: tuple[int, ...] = ()
-    speakers: int = 1
-
-    def cover(self, other: ProblemShape) -> ProblemShape:
-        """The smallest shape that holds both (of one bucketing: the same ``frames``, or
-        one of them without buckets)."""
-        def per_bucket(a: tuple[int, ...], b: tuple[int, ...]) -> tuple[int, ...]:
-            if not a or not b:
-                return a or b
-            if len(a) != len(b):
-                raise ValueError("shapes of different bucketings do not cover each other")
-            return tuple(max(x, y) for x, y in zip(a, b, strict=True))
-
-        return ProblemShape(
-            tuple(sorted(set(self.inventory) | set(other.inventory))),
-            max(self.params, other.params), per_bucket(self.recordings, other.recordings),
-            per_bucket(self.frames, other.frames), per_bucket(self.segments, other.segments),
-            max(self.speakers, other.speakers))
 
 
 @dataclass
@@ -255,10 +197,10 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     pieces = [w for ws in split for w in ws]
     piece_speaker = [spk for ws, spk in zip(split, speaker_of, strict=True) for _ in ws]
     piece_phons = [preset.label_map.map_all([s.label for s in r.phones]) for r in pieces]
-    shared, steps, groups, rows = _segments(pieces, piece_phons,
-                                            {p: i for i, p in enumerate(inventory)}, preset,
-                                            options, shape, piece_speaker)
-    obs, mask, rest, n_data = _observations(pieces, channels, steps, shared, groups, messages)
+    shared, steps, groups, rows = segments(pieces, piece_phons,
+                                           {p: i for i, p in enumerate(inventory)}, preset,
+                                           options, shape, piece_speaker)
+    obs, mask, rest, n_data = observations(pieces, channels, steps, shared, groups, messages)
     reg = math.sqrt(options.reg_lambda) / half
     n_free = np.array([[len(ps)] for ps in params] or [[0]])
     reg = np.where(np.arange(P)[None, :] < n_free, reg, 0.0)
@@ -313,118 +255,6 @@ def seed_noise(pieces: Sequence[Any], channels: Sequence[str], steps: Sequence[i
             ss, n = ss + float(d @ d), n + d.size
         if n:
             out[c] = max(math.sqrt(ss / n), MIN_NOISE_MM)
-    return out
-
-
-def token_counts(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]], channel: str
-                 ) -> dict[str, int]:
-    """How many tokens (segments) of each phoneme have data on ``channel``: at least one
-    finite frame inside the segment."""
-    out: dict[str, int] = {}
-    for r, pl in zip(recs, phon_lists, strict=True):
-        y = r.channels.get(channel)
-        if y is None:
-            continue
-        ok = np.isfinite(np.asarray(y, float))
-        if not ok.any():
-            continue
-        times = np.asarray(r.times, float)
-        cum = np.concatenate([[0], np.cumsum(ok)])
-        starts = np.searchsorted(times, [s.start for s in r.phones], side="left")
-        ends = np.searchsorted(times, [s.end for s in r.phones], side="left")
-        for ph, a, b in zip(pl, starts, ends, strict=True):
-            if cum[b] > cum[a]:
-                out[ph] = out.get(ph, 0) + 1
-    return out
-
-
-def token_groups(tokens: Mapping[str, int], options: RefineOptions
-                 ) -> tuple[dict[str, tuple[str, bool]], dict[str, str]]:
-    """Which phonemes of a channel share values: ``{phoneme: (group, pooled)}`` for every
-    phoneme that gets values from the data, and for the sparse ones (fewer tokens than
-    ``options.min_tokens`` in their own group) where they went instead.
-
-    A group is the phoneme itself (``tie`` ``"phoneme"``) or its class at ``tie_level``. A
-    group with too few tokens is pooled with the other sparse groups of its class one level
-    up, and so on up to the most general level (vowels, consonants); ``pooled`` says so
-    (its members then move together, keeping the seed's differences). What is still too
-    sparse at the top stays at the seed."""
-    start = 0 if options.tie == "phoneme" else LEVELS.index(options.tie_level)
-    need = options.min_tokens
-    groups: dict[str, tuple[str, bool]] = {}
-    notes: dict[str, str] = {}
-    pending: dict[str, list[str]] = {}
-    for ph in sorted(tokens):
-        pending.setdefault(_group_key(ph, start), []).append(ph)
-    for level in range(start, len(LEVELS)):
-        if level > start:
-            merged: dict[str, list[str]] = {}
-            for members in pending.values():
-                for ph in members:
-                    merged.setdefault(_group_key(ph, level), []).append(ph)
-            pending = merged
-        left: dict[str, list[str]] = {}
-        for key, members in pending.items():
-            if sum(tokens[ph] for ph in members) >= need:
-                for ph in members:
-                    groups[ph] = (key, level > start)
-                    if level > start:
-                        notes[ph] = f"with the {_class_words(key)}"
-            else:
-                left[key] = members
-        pending = left
-    for members in pending.values():
-        for ph in members:
-            notes[ph] = "seed"
-    return groups, notes
-
-
-def _group_key(phoneme: str, level: int) -> str:
-    return phoneme if level == 0 else f"{LEVELS[level]}:{tie_key(phoneme, level)}"
-
-
-def _class_words(key: str) -> str:
-    """``"broad:labial consonant"`` -> ``"labial consonants"`` (for reports)."""
-    name = key.split(":", 1)[-1]
-    return name if name.endswith("s") else name + "s"
-
-
-
-#: a recording with more segments than this is fitted in windows of this many segments
-WINDOW = 300
-#: segments of context on each side of a window: they shape the trajectory inside it
-#: (the dominance of a target a few segments away is not yet negligible) but have no frames
-CONTEXT = 12
-
-
-def windows(recording: Recording, speech_rate: float | None = None) -> list[Recording]:
-    """A long recording as windows of :data:`WINDOW` segments for the fit, so that its
-    memory is bounded by a window and not by the recording: each window has the frames of
-    its own segments (every frame in exactly one window) and :data:`CONTEXT` segments of
-    context on each side; all keep the recording's rest and its speech rate
-    (``speech_rate``, as the model takes it for the whole recording: a window's own labels
-    would give another). Shorter recordings: themselves. The speaker offset of a windowed
-    recording is fitted per window."""
-    phones = recording.phones
-    if len(phones) <= WINDOW:
-        return [recording]
-    out = []
-    times = recording.times
-    for a in range(0, len(phones), WINDOW):
-        b = min(a + WINDOW, len(phones))
-        t_lo = -math.inf if a == 0 else phones[a].start
-        t_hi = math.inf if b == len(phones) else phones[b].start
-        inside = np.flatnonzero((times >= t_lo) & (times < t_hi))
-        if inside.size == 0:
-            continue
-        i0, i1 = int(inside[0]), int(inside[-1]) + 1
-        out.append(dataclasses.replace(
-            recording, t0=float(times[i0]), channels={c: v[i0:i1] for c, v in
-                                                      recording.channels.items()},
-            sensors={}, audio=None, phones=phones[max(0, a - CONTEXT): b + CONTEXT],
-            words=[], rest_override=dict(recording.rest),
-            rate_override=recording.rate_override if speech_rate is None
-            or not 0 < speech_rate <= MAX_SPEECH_RATE else speech_rate))
     return out
 
 
@@ -537,7 +367,7 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str],
             # the preset's members of the class not in the data
             start = LEVELS.index(options.tie_level)
             names += [ph for ph in sorted(preset.phonemes) if ph not in names
-                      and ph not in present and _group_key(ph, start) == group
+                      and ph not in present and group_key(ph, start) == group
                       and bound_of(ph, ch, name).free]
         seeds = [to_internal(name, _inside(anchor.get(ph, ch, name), b, f"{ph}/{ch}/{name}",
                                            messages)) for ph in names[:len(members)]]
@@ -576,123 +406,3 @@ def _pad(rows: Sequence[Sequence[float]], P: int, fill: float) -> np.ndarray:
         len(rows), P)
 
 
-def _frame_step(recording: Any, max_rate_hz: float | None) -> int:
-    """Every how many frames the fit uses (see ``RefineOptions.max_rate_hz``)."""
-    times = np.asarray(recording.times, float)
-    if max_rate_hz is None or times.size <= 1:
-        return 1
-    rate = float(getattr(recording, "rate", 0.0) or 1.0 / np.median(np.diff(times)))
-    return max(1, int(math.floor(rate / max_rate_hz + 1e-9)))
-
-
-#: at most this many buckets of recordings of similar length; a bucket of fewer than
-#: :data:`BUCKET_SIZE` recordings is not worth its own compiled loop
-MAX_BUCKETS = 4
-BUCKET_SIZE = 12
-
-
-def buckets(frames: Sequence[int], edges: Sequence[int] = ()) -> list[list[int]]:
-    """The indices of pieces with ``frames`` frames, sorted into buckets of similar length:
-    with ``edges``, each into the first bucket with at least that many frames (the last
-    bucket takes the rest); else into equal shares of the pieces sorted by length, as many
-    as :data:`MAX_BUCKETS` and :data:`BUCKET_SIZE` allow. Within a bucket the pieces keep
-    their order."""
-    order = sorted(range(len(frames)), key=lambda i: (frames[i], i))
-    if edges:
-        out: list[list[int]] = [[] for _ in edges]
-        for i in order:
-            b = next((k for k, e in enumerate(edges) if frames[i] <= e), len(edges) - 1)
-            out[b].append(i)
-    else:
-        n = max(1, min(MAX_BUCKETS, len(order) // BUCKET_SIZE))
-        out = [order[k * len(order) // n:(k + 1) * len(order) // n] for k in range(n)]
-    return [sorted(members) for members in out]  # each in the recordings' order
-
-
-def _segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
-              ph_index: Mapping[str, int], preset: Preset, options: RefineOptions,
-              shape: ProblemShape, speakers: Sequence[str]
-              ) -> tuple[Shared, list[int], list[list[int]], np.ndarray]:
-    """The recordings' segments and (decimated) frames in buckets (:func:`buckets`), each
-    padded (to at least ``shape``: the recordings past the real ones have no segments and
-    no frames), with each one's speaker; each one's frame step; the buckets' members; the
-    residual rows of the frames that exist."""
-    steps = [_frame_step(r, options.max_rate_hz) for r in recs]
-    frames = [np.asarray(r.times, float)[::k] for r, k in zip(recs, steps, strict=True)]
-    groups = buckets([f.size for f in frames], shape.frames)
-    names = list(dict.fromkeys(speakers))
-    n_spk = max(len(names), shape.speakers)
-    fields: dict[str, list[np.ndarray]] = {k: [] for k in Shared._fields if k != "rows"}
-    row_index, base = [], 0
-    for b, members in enumerate(groups):
-        def at_least(sizes: tuple[int, ...], b: int = b) -> int:
-            return sizes[b] if b < len(sizes) else 1
-
-        R = max(len(members), at_least(shape.recordings))
-        n_max = max([len(recs[i].phones) for i in members] + [at_least(shape.segments)])
-        N_max = max([frames[i].size for i in members] + [at_least(shape.frames)])
-        start, end = np.zeros((R, n_max)), np.zeros((R, n_max))
-        ph = np.zeros((R, n_max), np.int64)
-        valid = np.zeros((R, n_max), bool)
-        times = np.zeros((R, N_max))
-        drates = np.zeros(R)
-        speaker = np.zeros((R, n_spk))
-        for j, i in enumerate(members):
-            r, tm = recs[i], frames[i]
-            n, N = len(r.phones), tm.size
-            # padding segments: far past the last one and from each other, blocking
-            # (k_R = 1), so the last real target's forward extent is ~FAR instead of
-            # infinite, which changes neither R nor S in float64 (|tau| / FAR underflows)
-            far = FAR * np.arange(1, n_max - n + 1)
-            start[j] = np.concatenate([[s.start for s in r.phones], far])
-            end[j] = np.concatenate([[s.end for s in r.phones], far])
-            ph[j, :n] = [ph_index[p] for p in phon_lists[i]]
-            valid[j, :n] = True
-            times[j] = np.concatenate([tm, np.full(N_max - N, tm[-1] if N else 0.0)])
-            rate = metrics.recording_rate(r, preset)
-            drates[j] = (0.0 if (rate is None or preset.rate_ref is None)
-                         else rate - preset.rate_ref)
-            speaker[j, names.index(speakers[i])] = 1.0
-            row_index.append(base + j * N_max + np.arange(N))
-        for j in range(len(members), R):  # padding recordings: blocking segments far apart
-            start[j] = end[j] = FAR * np.arange(1, n_max + 1)
-        base += R * N_max
-        for k, v in (("times", times), ("start", start), ("end", end), ("ph", ph),
-                     ("valid", valid), ("drate", drates), ("speaker", speaker)):
-            fields[k].append(v)
-    rows = np.concatenate(row_index) if row_index else np.zeros(0, np.int64)
-    return Shared(**{k: tuple(v) for k, v in fields.items()}), steps, groups, rows
-
-
-def _observations(recs: Sequence[Any], channels: Sequence[str], steps: Sequence[int],
-                  shared: Shared, groups: Sequence[Sequence[int]], messages: list[str]
-                  ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...],
-                             tuple[np.ndarray, ...], np.ndarray]:
-    """Per bucket of ``shared`` (its members ``groups``) the (C, R_b, N_b) observations and
-    mask and the (C, R_b) rest values; and (C,) the frames with data."""
-    C = len(channels)
-    obs, mask, rest = [], [], []
-    n_data = np.zeros(C)
-    for members, times in zip(groups, shared.times, strict=True):
-        R, N_max = times.shape
-        o, m, rs = np.zeros((C, R, N_max)), np.zeros((C, R, N_max)), np.zeros((C, R))
-        for j, i in enumerate(members):
-            r, step = recs[i], steps[i]
-            for c, ch in enumerate(channels):
-                if ch not in r.channels:
-                    continue
-                y = np.asarray(r.channels[ch], float)[::step]
-                ok = ~np.isnan(y)
-                o[c, j, : y.size] = np.where(ok, y, 0.0)
-                m[c, j, : y.size] = ok
-                rs[c, j] = float(r.rest.get(ch, 0.0)) if hasattr(r, "rest") else 0.0
-                if not math.isfinite(rs[c, j]):
-                    rs[c, j] = 0.0
-                    m[c, j] = 0.0
-                    messages.append(f"{ch}: the rest value of a recording is not finite; "
-                                    "its frames are left out")
-                n_data[c] += m[c, j].sum()
-        obs.append(o)
-        mask.append(m)
-        rest.append(rs)
-    return tuple(obs), tuple(mask), tuple(rest), n_data
