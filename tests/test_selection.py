@@ -285,3 +285,25 @@ def test_cancel_stops_the_selection_and_keeps_the_seed(corpus):
     assert res.proposal.phonemes == c.seed.phonemes
     assert "cancelled" in res.message and res.selection["method"] == "none"
     assert not any(i.get("stage") == "fold 3 of 5" for i in seen)
+
+
+def test_folds_by_speaker_hold_each_speaker_out_whole(corpus):
+    """``--folds speaker``: the question is a new speaker, so each speaker's utterances stay
+    in one fold; two speakers are too few to choose from, and the command says so."""
+    c, _, _ = corpus
+    s = Session.new(c.seed.copy())
+    s.path = c.folder / "SYNTHETIC-two-speakers.json"
+    for i, p in enumerate(c.paths[:6]):
+        s.add_recording(p)
+        s.recordings[-1].speaker = f"SYNTHETIC-S{i % 2 + 1}"
+    s.fit_channels = LO
+    s.save(s.path)
+    code, text = _run(["fit", s.path, "--select", "--folds", "speaker", "--json"])
+    assert code == 0, text
+    sel = json.loads(text)["selection"]
+    assert sel["groups"] == "speaker" and sel["n_groups"] == 2
+    assert sel["why"].startswith("2 fit speakers: too few")
+    # by utterance, the same six are enough
+    code, text = _run(["fit", s.path, "--select", "--json"])
+    sel = json.loads(text)["selection"]
+    assert code == 0 and sel["method"] == "cross-validation" and sel["n_groups"] == 6
