@@ -34,6 +34,13 @@ H_MIN = 1e-6
 
 _TINY = 1e-300
 
+#: a k_R within this of 1 blocks as 1 does. The fit's solvers keep a bounded parameter a
+#: millionth of its range inside its bounds, and a blocking phoneme at 1 - 10^-6 must still
+#: block: past the utterance's last block the chain of extents meets the infinite one, so a
+#: weight of 10^-6 instead of 0 would make the extents before it infinite, not almost the
+#: same (a fit with k_R free then optimised a model its proposal did not have).
+BLOCK_TOL = 1e-5
+
 
 def _is_jax(xp: Any) -> bool:
     return getattr(xp, "__name__", "").startswith("jax")
@@ -95,7 +102,7 @@ def _forward_extents(xp: Any, t: Array, k_R: Array, variant: str) -> Array:
         return inf
     d = t[..., 1:] - t[..., :-1]  # t_{i+1} - t_i, i = 0..n-2
     k_next = k_R[..., 1:]
-    blocked = k_next >= 1.0
+    blocked = k_next >= 1.0 - BLOCK_TOL
     w = (1.0 - k_next) if variant == "monotone" else k_next
     # a subnormal weight counts as zero: XLA flushes subnormals to zero, numpy does not
     w = xp.where(blocked | (w < _TINY), 0.0, w)
@@ -114,7 +121,7 @@ def extents(
 
     ``variant``: ``"monotone"`` (w = 1 - k_R of the neighbour, the default) or ``"printed"``
     (w = k_R of the neighbour, the paper's formula read literally). A neighbour with k_R = 1
-    always gives the plain distance between the two targets.
+    (within :data:`BLOCK_TOL`) always gives the plain distance between the two targets.
     """
     if variant not in VARIANTS:
         raise ValueError(f"unknown model variant {variant!r} (expected one of {VARIANTS})")

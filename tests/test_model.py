@@ -108,6 +108,26 @@ def test_extents_are_infinite_past_the_edges():
     assert np.isinf(h_fw).all()
 
 
+@pytest.mark.parametrize("variant", ["monotone", "printed"])
+def test_a_k_R_a_millionth_below_1_blocks_as_1_does(variant):
+    """A fit's solver keeps a bounded k_R a millionth of its range inside [0, 1]: a blocking
+    phoneme there must still block, or the extents before the utterance's last block (whose
+    own forward extent is infinite) jump to infinity and the fitted model is another one."""
+    from core.solvers import EDGE
+
+    t = np.array([0.05, 0.2, 0.3, 0.45])
+    start, end = segments([0.1, 0.1, 0.15, 0.1, 0.2])
+    p = params(5, T=[0.0, 8.0, -2.0, 6.0, 0.0], k_R=[1.0, 0.0, 1.0, 0.3, 1.0])
+    near = dict(p, k_R=np.where(p["k_R"] == 1.0, 1.0 - EDGE, p["k_R"]))
+    k = np.array([1.0, 0.0, 1.0, 1.0])
+    h_at, h_near = model.extents(t, k, variant), model.extents(t, k - EDGE * (k == 1.0), variant)
+    np.testing.assert_array_equal(np.isinf(h_at[1]), np.isinf(h_near[1]))
+    np.testing.assert_allclose(h_near[1][:-1], h_at[1][:-1], rtol=1e-4)
+    times = np.linspace(0.0, end[-1], 200)
+    np.testing.assert_allclose(model.evaluate(times, start, end, near, variant),
+                               model.evaluate(times, start, end, p, variant), atol=1e-4)
+
+
 def test_edge_segments_before_first_and_after_last_target():
     start, end = segments([0.2, 0.1, 0.3])
     p = params(3, T=[4.0, -3.0, 6.0], k_R=1.0, b_bw=0.5, b_fw=-0.5, q_bw=40, q_fw=40)
