@@ -6,7 +6,7 @@ the recovery tests, where the right answer must be known.
 
 * **The truth**: a preset (by default the demo's seed) with every speech phoneme's target
   moved by a few mm and its dominance rates by a factor (a common factor for the corpus and
-  a spread per phoneme and side), and if asked its exponents.
+  a spread per phoneme and side), and if asked its exponents and resistances.
 * **The utterances**: English-like phone strings of the preset's inventory (syllables of
   optional onset consonants, a vowel and an optional coda, words of one to three syllables,
   a pause at each end and now and then between words), durations drawn per phone kind.
@@ -54,6 +54,7 @@ class CorpusSpec:
     rate_factor: float = 1.4  # the truth's dominance rates: the seed's times this factor ...
     rate_spread: float = 1.3  # ... times a factor per phoneme and side (log-normal, this sd)
     exponent_sd: float = 0.0  # sd of the truth's exponents c around the seed's (kept in 0.5-3)
+    resistance_sd: float = 0.0  # sd of the truth's resistance k_R around the seed's (in 0-1)
     token_jitter_mm: float = 0.8  # sd of a token's target around its phoneme's
     noise_mm: float = 0.25  # sd of the white sensor noise
     words: tuple[int, int] = (4, 9)  # words per utterance
@@ -77,6 +78,9 @@ def truth_preset(seed: Preset, spec: CorpusSpec, rng: np.random.Generator) -> Pr
                 for name in ("c_bw", "c_fw"):
                     c = seed.get(ph, ch, name) + rng.normal(0.0, spec.exponent_sd)
                     truth.set(ph, ch, name, min(max(c, 0.5), 3.0))
+            if spec.resistance_sd > 0:
+                k = seed.get(ph, ch, "k_R") + rng.normal(0.0, spec.resistance_sd)
+                truth.set(ph, ch, "k_R", min(max(k, 0.0), 1.0))
     truth.provenance = {"source": "synthetic truth (bench/synthetic_corpus.py)",
                         "seed": spec.seed}
     return truth

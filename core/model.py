@@ -34,11 +34,13 @@ H_MIN = 1e-6
 
 _TINY = 1e-300
 
-#: a k_R within this of 1 blocks as 1 does. The fit's solvers keep a bounded parameter a
-#: millionth of its range inside its bounds, and a blocking phoneme at 1 - 10^-6 must still
-#: block: past the utterance's last block the chain of extents meets the infinite one, so a
-#: weight of 10^-6 instead of 0 would make the extents before it infinite, not almost the
-#: same (a fit with k_R free then optimised a model its proposal did not have).
+#: a weight w below this cuts the chain of extents from the infinite one past the
+#: utterance's end (the extents before it are finite). The fit's solvers keep a bounded
+#: parameter a millionth of its range inside its bounds, so a blocking k_R of 1 is 1 - 10^-6
+#: to them: under "monotone" its weight 10^-6 must still cut the chain (the extents then
+#: differ from the block's by a millionth, and the fit can unblock it smoothly), not make
+#: every extent before it infinite; under "printed", where w = k_R, a k_R that close to 1
+#: blocks as 1 does.
 BLOCK_TOL = 1e-5
 
 
@@ -102,15 +104,17 @@ def _forward_extents(xp: Any, t: Array, k_R: Array, variant: str) -> Array:
         return inf
     d = t[..., 1:] - t[..., :-1]  # t_{i+1} - t_i, i = 0..n-2
     k_next = k_R[..., 1:]
-    blocked = k_next >= 1.0 - BLOCK_TOL
-    w = (1.0 - k_next) if variant == "monotone" else k_next
+    if variant == "monotone":
+        w = 1.0 - k_next  # continuous in k_R up to the block at 1 (w = 0)
+    else:
+        w = xp.where(k_next >= 1.0 - BLOCK_TOL, 0.0, k_next)
     # a subnormal weight counts as zero: XLA flushes subnormals to zero, numpy does not
-    w = xp.where(blocked | (w < _TINY), 0.0, w)
+    w = xp.where(w < _TINY, 0.0, w)
     h = _suffix_linear_scan(xp, d, w)
-    # h_fw_{n-1} is infinite, so h_fw_i is infinite unless a zero weight (a block, or
+    # h_fw_{n-1} is infinite, so h_fw_i is infinite unless a (near) zero weight (a block, or
     # k_R = 0 under "printed") cuts the chain between i and the end: 0 * inf = 0.
-    zeros_from_here = xp.flip(xp.cumsum(xp.flip(w == 0.0, axis=-1), axis=-1), axis=-1)
-    h = xp.where(zeros_from_here > 0, h, np.inf)
+    cuts = xp.flip(xp.cumsum(xp.flip(w < BLOCK_TOL, axis=-1), axis=-1), axis=-1)
+    h = xp.where(cuts > 0, h, np.inf)
     return xp.concatenate([h, inf], axis=-1)
 
 
@@ -121,7 +125,8 @@ def extents(
 
     ``variant``: ``"monotone"`` (w = 1 - k_R of the neighbour, the default) or ``"printed"``
     (w = k_R of the neighbour, the paper's formula read literally). A neighbour with k_R = 1
-    (within :data:`BLOCK_TOL`) always gives the plain distance between the two targets.
+    always gives the plain distance between the two targets (:data:`BLOCK_TOL`: and one
+    a millionth below 1, under "monotone" that distance and a millionth of the next extent).
     """
     if variant not in VARIANTS:
         raise ValueError(f"unknown model variant {variant!r} (expected one of {VARIANTS})")

@@ -135,6 +135,9 @@ def test_fit_select_cross_validates_and_refits_on_everything(corpus, cli_fit):
     assert {r["id"] for r in out["after"]["recordings"]} == {n for n, _ in fit}
     cv = {x["label"]: x["cv_rmse_mm"]["LO"] for x in sel["candidates"]}
     assert cv[chosen] == min(cv.values()) < sel["seed_cv_rmse_mm"]["LO"]
+    # freeing k_R too goes on from the dominance's fit under the same prior: the seed's
+    # blocking phonemes (k_R = 1) keep blocking, so it cannot do much worse than its start
+    assert cv["T+q+c+k_R, λ=100"] <= 1.05 * cv["T+q+c, λ=100"]
     # it learnt: on utterances nobody fitted, near the truth and far below the seed
     seed_err, truth_err, fit_err = (_rmse(p, test) for p in (c.seed, c.truth, preset))
     assert fit_err < 0.6 * seed_err and fit_err < 1.8 * truth_err

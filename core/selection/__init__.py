@@ -53,6 +53,7 @@ from .grid import (
     MAX_FOLDS,
     MIN_GROUPS,
     NOISE_PRIOR,
+    RESISTANCE,
     TARGETS,
     Candidate,
     Named,
@@ -172,6 +173,6 @@ def select(
 
 
 
-__all__ = ["DOMINANCE", "GRID", "MARGIN", "MAX_FOLDS", "MIN_GROUPS", "TARGETS", "Candidate",
-           "CandidateRow", "bounds_for", "choose", "estimate_noise", "folds", "select",
+__all__ = ["DOMINANCE", "GRID", "MARGIN", "MAX_FOLDS", "MIN_GROUPS", "RESISTANCE", "TARGETS",
+           "Candidate", "CandidateRow", "bounds_for", "choose", "estimate_noise", "folds", "select",
            "start_of"]

@@ -16,9 +16,11 @@ from ..labels import REST
 from ..recording import Recording
 from ..session import Session
 
-#: parameters a candidate frees when it says "targets and dominance" / "targets only"
-DOMINANCE = ("T", "q_bw", "q_fw", "c_bw", "c_fw")
+#: parameters a candidate frees when it says "targets only" / "targets and dominance" /
+#: "targets, dominance and resistance"
 TARGETS = ("T",)
+DOMINANCE = ("T", "q_bw", "q_fw", "c_bw", "c_fw")
+RESISTANCE = (*DOMINANCE, "k_R")
 
 Named = tuple[str, Recording]
 ProgressFn = Callable[[dict[str, Any]], Any]
@@ -41,7 +43,8 @@ class Candidate:
     def label(self) -> str:
         """``"T+q+c, λ=100"``: what moves (``q`` and ``c`` both sides), the tie where
         phonemes do not each have their own, and the prior's strength."""
-        what = {TARGETS: "T", DOMINANCE: "T+q+c"}.get(self.free, "+".join(self.free))
+        what = {TARGETS: "T", DOMINANCE: "T+q+c", RESISTANCE: "T+q+c+k_R"}.get(
+            self.free, "+".join(self.free))
         tie = "" if self.tie == "phoneme" else f", {self.tie} ({self.tie_level})"
         return f"{what}{tie}, λ={self.reg_lambda:g}"
 
@@ -59,16 +62,18 @@ class Candidate:
 #: freest: the targets alone under a prior from strong to weak, with two ties between (the
 #: targets of a kind, vowels or consonants, or of a broad class moving by one shift, learnt
 #: from all their tokens), then the targets with the dominance rates and exponents, again
-#: from strong to weak. The prior's strengths are in frames' worth of evidence per parameter
-#: moved by its trust half-width: 10^4 holds a parameter within a few hundredths of its
-#: trust box of the seed on a few sentences; 10 lets a few hundred tokens decide. The
-#: dominance stops at 10^2: on a hundred utterances of a known truth
-#: (bench/learning_curve.py) 10 was never chosen, and took the most iterations of all.
+#: from strong to weak, and last with the resistance coefficients k_R as well. The prior's
+#: strengths are in frames' worth of evidence per parameter moved by its trust half-width:
+#: 10^4 holds a parameter within a few hundredths of its trust box of the seed on a few
+#: sentences; 10 lets a few hundred tokens decide. The dominance stops at 10^2: on a hundred
+#: utterances of a known truth (bench/learning_curve.py) 10 was never chosen, and took the
+#: most iterations of all.
 GRID: tuple[Candidate, ...] = (
     Candidate(1e4, "phoneme", TARGETS),
     *(Candidate(1e2, "shift", TARGETS, level) for level in ("kind", "broad")),
     *(Candidate(lam, "phoneme", TARGETS) for lam in (1e3, 1e2, 10.0)),
     *(Candidate(lam, "phoneme", DOMINANCE) for lam in (1e3, 1e2)),
+    Candidate(1e2, "phoneme", RESISTANCE),
 )
 
 #: how much lower (relative) a candidate's cross-validated RMSE must be than the seed's to be
@@ -110,15 +115,16 @@ def bounds_for(session: Session, free: tuple[str, ...]
                ) -> Callable[[str, str, str], ParamBound]:
     """The session's bounds (ranges and trust boxes) with the parameters named in ``free``
     free and the others fixed: the selection decides which kinds of parameter move. What
-    the session says of one phoneme (an entry naming it) stands, and so does the rest
-    class's target, which is the rest value unless the session frees it."""
+    the session says of one phoneme (an entry naming it) stands, and so do the rest class's
+    target (the rest value) and resistance (a pause blocks coarticulation) unless the
+    session frees them."""
     def bound(phoneme: str, channel: str, name: str) -> ParamBound:
         b = session.bound(phoneme, channel, name)
         if name not in free:
             return replace(b, free=False) if b.free else b
         own = ((phoneme, channel, name) in session.bounds
                or (phoneme, WILDCARD, name) in session.bounds)
-        if b.free or own or (phoneme == REST and name == "T"):
+        if b.free or own or (phoneme == REST and name in ("T", "k_R")):
             return b
         return replace(b, free=True)
 
