@@ -72,7 +72,7 @@ __all__ = [
     "ProblemShape", "channel_statistics",
     "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "errors_on",
     "prepare_problem", "problem_functions", "proposal_of", "refine", "residual_noise",
-    "shared_arrays", "solve_problem", "with_rate_reference",
+    "shared_arrays", "solve_problem", "with_rate_reference", "worse_on_validation",
 ]
 
 ProgressFn = Callable[[dict[str, Any]], Any]
@@ -417,16 +417,27 @@ class _Run:
         after = errors_on(proposal, self.validation, self.options.channels)
         kept = {}
         for c, params in zip(self.problem.channels, self.problem.params, strict=True):
-            b = metrics.pooled_errors(per[c] for per in self.validation_before.values()
-                                      if c in per)
-            a = metrics.pooled_errors(per[c] for per in after.values() if c in per)
-            if b is None or a is None or not a.rmse_mm > b.rmse_mm:
+            worse = worse_on_validation(self.validation_before, after, c)
+            if worse is None:
                 continue
-            kept[c] = (b.rmse_mm, a.rmse_mm)
+            kept[c] = worse
             for p in params:
                 for ph in p.phonemes:
                     proposal.set(ph, c, p.name, self.seed.get(ph, c, p.name))
         return kept
+
+
+def worse_on_validation(before: dict[str, dict[str, ErrorStats]],
+                        after: dict[str, dict[str, ErrorStats]], channel: str
+                        ) -> tuple[float, float] | None:
+    """The pooled validation RMSE of ``channel`` before and after (mm) if the proposal
+    raised it (the validation guard then keeps the seed there), else None. ``before``,
+    ``after``: :func:`errors_on` tables."""
+    b = metrics.pooled_errors(per[channel] for per in before.values() if channel in per)
+    a = metrics.pooled_errors(per[channel] for per in after.values() if channel in per)
+    if b is None or a is None or not a.rmse_mm > b.rmse_mm:
+        return None
+    return b.rmse_mm, a.rmse_mm
 
 
 def _offsets(preset: Preset, named: Sequence[tuple[str, Recording]], channels: Sequence[str]

@@ -97,7 +97,7 @@ def select(
     parts = folds(groups, n_folds)
     if len(set(groups)) < max(min_groups, 2):
         return too_few(session, seed, fit, validation, options, len(set(groups)),
-                        "speaker" if by_speaker else "utterance", speakers, t0, min_groups)
+                       "speaker" if by_speaker else "utterance", speakers, t0, min_groups)
     # the shapes first (any noise will do: it changes no size), then the noise, estimated
     # in the targets' shape, then the noise held for every fit
     path = FitPath(session, seed, replace(options, noise_mm=1.0), cancel, progress, speakers)
@@ -129,9 +129,9 @@ def select(
             break
     if cancel is not None and cancel.is_set():
         return seed_kept(session, seed, fit, validation, options, len(set(groups)),
-                          "speaker" if by_speaker else "utterance", speakers, t0,
-                          "cancelled during the cross-validation; the seed is kept",
-                          Status.CANCELLED)
+                         "speaker" if by_speaker else "utterance", speakers, t0,
+                         "cancelled during the cross-validation; the seed is kept",
+                         Status.CANCELLED)
     for row, s in zip(rows, sums, strict=True):
         row.cv_rmse = s.rmse()
         row.cv_sd = {c: float(np.std(v, ddof=1)) if len(v) > 1 else math.nan
@@ -168,8 +168,7 @@ def select(
                            for c in channels},
         "candidates": [r.to_json() for r in rows],
     }
-    return combined_result(seed, fit, validation, options, grid, chosen, results, summary, t0,
-                   cancel)
+    return combined_result(seed, fit, validation, options, results, summary, t0, cancel)
 
 
 

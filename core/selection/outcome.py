@@ -9,7 +9,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from .. import metrics
 from ..history import now_iso
 from ..options import RefineOptions
 from ..preset import Preset
@@ -21,9 +20,10 @@ from ..refine import (
     errors_on,
     prepare_problem,
     speakers_list,
+    worse_on_validation,
 )
 from ..session import Session
-from .grid import Candidate, Named
+from .grid import Named
 
 
 def take_channel(target: Preset, source: Preset, channel: str) -> None:
@@ -36,9 +36,9 @@ def take_channel(target: Preset, source: Preset, channel: str) -> None:
 
 
 def combined_result(seed: Preset, fit: Sequence[Named], validation: Sequence[Named],
-            options: RefineOptions, grid: Sequence[Candidate], chosen: dict[str, int],
-            results: dict[str, RefineResult], summary: dict[str, Any], t0: float,
-            cancel: threading.Event | None) -> RefineResult:
+                    options: RefineOptions, results: dict[str, RefineResult],
+                    summary: dict[str, Any], t0: float, cancel: threading.Event | None
+                    ) -> RefineResult:
     """The selection as one :class:`RefineResult`: per channel the values, bounds, standard
     errors and offsets of its chosen candidate's refit (the seed's where none was chosen),
     judged on ``validation``; with the validation guard a channel the validation finds worse
@@ -53,10 +53,9 @@ def combined_result(seed: Preset, fit: Sequence[Named], validation: Sequence[Nam
     kept: dict[str, tuple[float, float]] = {}
     if options.guard_validation and validation:
         for c in list(results):
-            b = metrics.pooled_errors(per[c] for per in val_before.values() if c in per)
-            a = metrics.pooled_errors(per[c] for per in val_after.values() if c in per)
-            if b is not None and a is not None and a.rmse_mm > b.rmse_mm:
-                kept[c] = (b.rmse_mm, a.rmse_mm)
+            worse = worse_on_validation(val_before, val_after, c)
+            if worse is not None:
+                kept[c] = worse
                 take_channel(proposal, seed, c)
                 results.pop(c)
                 summary["chosen"][c] = "seed (the validation guard)"
@@ -107,7 +106,7 @@ def combined_result(seed: Preset, fit: Sequence[Named], validation: Sequence[Nam
 
 
 def channel_table(results: dict[str, RefineResult], summary: dict[str, Any],
-                channels: Sequence[str]) -> dict[str, dict[str, Any]]:
+                  channels: Sequence[str]) -> dict[str, dict[str, Any]]:
     """Per channel its chosen candidate's refit's statistics (what it assumed and found),
     with the cross-validated error of what the channel keeps (the error to expect on new
     speech) and its spread over the folds."""
@@ -124,19 +123,19 @@ def channel_table(results: dict[str, RefineResult], summary: dict[str, Any],
 
 
 def too_few(session: Session, seed: Preset, fit: Sequence[Named],
-             validation: Sequence[Named], options: RefineOptions, n_groups: int, unit: str,
-             speakers: dict[str, str] | None, t0: float, need: int) -> RefineResult:
+            validation: Sequence[Named], options: RefineOptions, n_groups: int, unit: str,
+            speakers: dict[str, str] | None, t0: float, need: int) -> RefineResult:
     """Fewer than :data:`MIN_GROUPS` groups: too few for cross-validation to choose from."""
     why = (f"{n_groups} fit {unit}{'' if n_groups == 1 else 's'}: too few to choose settings "
            f"by cross-validation (it needs at least {max(need, 2)}); the seed is kept")
     return seed_kept(session, seed, fit, validation, options, n_groups, unit, speakers, t0,
-                      why, Status.CONVERGED)
+                     why, Status.CONVERGED)
 
 
 def seed_kept(session: Session, seed: Preset, fit: Sequence[Named],
-               validation: Sequence[Named], options: RefineOptions, n_groups: int, unit: str,
-               speakers: dict[str, str] | None, t0: float, why: str, status: Status
-               ) -> RefineResult:
+              validation: Sequence[Named], options: RefineOptions, n_groups: int, unit: str,
+              speakers: dict[str, str] | None, t0: float, why: str, status: Status
+              ) -> RefineResult:
     """A selection that keeps the seed (``why``): the result says so, with what a fit would
     have had to go on (the tokens, the noise the seed's residuals leave)."""
     channels = list(options.channels)
