@@ -87,19 +87,48 @@ def from_slider(name: str, pos: int, span: tuple[float, float]) -> float:
 OUTSIDE_STYLE = "QDoubleSpinBox { background: #ffd6d6; }"
 
 
-def pass_undo_to_window(widget: QtWidgets.QWidget) -> None:
-    """Ctrl+Z / redo in ``widget`` (a value box) reach the window's undo, not the box's."""
+def pass_undo_to_window(widget: QtWidgets.QAbstractSpinBox) -> None:
+    """Ctrl+Z / redo in ``widget`` (a value box) reach the window's undo, not the box's,
+    except while the box holds typing not yet confirmed (Return or leaving the box): then
+    the first Ctrl+Z takes the typing back to the box's value, and only the next one is the
+    window's."""
     widget.installEventFilter(_UNDO_KEYS)
     for child in widget.findChildren(QtWidgets.QLineEdit):
         child.installEventFilter(_UNDO_KEYS)
 
 
+def unconfirmed_typing(box: QtWidgets.QAbstractSpinBox) -> bool:
+    """Whether the box shows text typed but not yet made its value."""
+    if not isinstance(box, QtWidgets.QDoubleSpinBox | QtWidgets.QSpinBox):
+        return False
+    shown = box.prefix() + box.textFromValue(box.value()) + box.suffix()
+    return box.lineEdit().text() != shown
+
+
+def revert_typing(box: QtWidgets.QAbstractSpinBox) -> None:
+    """The box shows its value again (the typing is dropped, nothing is set)."""
+    box.lineEdit().setText(box.prefix() + box.textFromValue(box.value()) + box.suffix())
+    box.selectAll()
+
+
 class _UndoKeys(QtCore.QObject):
     def eventFilter(self, obj: QtCore.QObject, ev: QtCore.QEvent) -> bool:  # noqa: N802
-        if ev.type() == QtCore.QEvent.Type.ShortcutOverride and (
-                ev.matches(QtGui.QKeySequence.StandardKey.Undo)
-                or ev.matches(QtGui.QKeySequence.StandardKey.Redo)):
-            ev.ignore()  # not the box's: the window's shortcut takes it
+        kind = ev.type()
+        if kind not in (QtCore.QEvent.Type.ShortcutOverride, QtCore.QEvent.Type.KeyPress):
+            return False
+        undo = ev.matches(QtGui.QKeySequence.StandardKey.Undo)
+        if not (undo or ev.matches(QtGui.QKeySequence.StandardKey.Redo)):
+            return False
+        box = obj if isinstance(obj, QtWidgets.QAbstractSpinBox) else obj.parent()
+        typing = isinstance(box, QtWidgets.QAbstractSpinBox) and unconfirmed_typing(box)
+        if kind == QtCore.QEvent.Type.ShortcutOverride:
+            if typing and undo:
+                ev.accept()  # the box's: its key press below takes the typing back
+            else:
+                ev.ignore()  # not the box's: the window's shortcut takes it
+            return True
+        if typing and undo:  # the key press of an undo the box kept
+            revert_typing(box)
             return True
         return False
 
