@@ -11,6 +11,7 @@ from .files import brief
 from .labels import REST
 from .params import PARAM_SPECS
 from .preset import check_value
+from .units import range_text, value_text
 
 #: parameters a refinement may change unless the session says otherwise (for every phoneme,
 #: except the rest class's target, which is the recording's rest value by definition)
@@ -109,8 +110,10 @@ def outside_text(name: str, value: float, lower: float, upper: float) -> str:
     if lower <= value <= upper:
         return ""
     clipped = min(max(value, lower), upper)
-    return (f"{name} = {value:.4g} is outside its bounds [{lower:.4g}, {upper:.4g}]: the "
-            f"refinement starts from {clipped:.4g}, the value clipped into the bounds")
+    return (f"{value_text(name, value)} is outside its bounds "
+            f"{range_text(name, lower, upper)}: the refinement starts from "
+            f"{value_text(name, clipped).split(' = ', 1)[1]}, the value clipped into the "
+            "bounds")
 
 
 def default_bound(phoneme: str, channel: str, name: str) -> ParamBound:

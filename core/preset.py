@@ -69,6 +69,14 @@ def clamp_magnitude(name: str, value: float) -> float:
     return value if cap is None else min(max(value, -cap), cap)
 
 
+def value_range(name: str) -> tuple[float, float]:
+    """The closed span around the values :func:`check_value` accepts for ``name`` (an open
+    end, such as a rate's 0, is the span's end but refused itself)."""
+    cap = _MAGNITUDE.get(name, math.inf)
+    lo, hi, _, _ = _VALID.get(name, (None, None, False, False))
+    return (-cap if lo is None else lo), (cap if hi is None else hi)
+
+
 def check_value(name: str, value: Any, where: str = "") -> float:
     """A parameter value as float, or ValueError saying what is wrong with it."""
     if name not in DEFAULTS:

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from PySide6 import QtGui
 
+from core import units
 from core.options import RefineOptions
 from core.preset import Preset
 from core.recording import Recording
@@ -25,8 +26,11 @@ if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
 _SET_PARAM_ID = 1001
 
 
-def _fmt(v: float) -> str:
-    return f"{v:.4g}"
+def _change(name: str, old: float, new: float) -> str:
+    """``10 \u2192 7 ms``: a parameter's old and new value in the unit it is shown in."""
+    u = units.unit(name)
+    return (f"{units.number_text(name, old)} \u2192 {units.number_text(name, new)}"
+            + (f" {u}" if u else ""))
 
 
 class SetParam(QtGui.QUndoCommand):
@@ -34,7 +38,7 @@ class SetParam(QtGui.QUndoCommand):
 
     def __init__(self, doc: Document, phoneme: str, channel: str, name: str, old: float,
                  new: float, stroke: int | None = None) -> None:
-        super().__init__(f"{name} of {phoneme} on {channel}: {_fmt(old)} \u2192 {_fmt(new)}")
+        super().__init__(f"{name} of {phoneme} on {channel}: {_change(name, old, new)}")
         self.doc, self.phoneme, self.channel, self.name = doc, phoneme, channel, name
         self.old, self.new, self.stroke = old, new, stroke
 
@@ -47,8 +51,8 @@ class SetParam(QtGui.QUndoCommand):
         if (other.phoneme, other.channel, other.name) != (self.phoneme, self.channel, self.name):
             return False
         self.new = other.new
-        self.setText(f"{self.name} of {self.phoneme} on {self.channel}: {_fmt(self.old)} "
-                     f"\u2192 {_fmt(self.new)}")
+        self.setText(f"{self.name} of {self.phoneme} on {self.channel}: "
+                     f"{_change(self.name, self.old, self.new)}")
         return True
 
     def redo(self) -> None:
@@ -63,8 +67,8 @@ class MoveTarget(QtGui.QUndoCommand):
 
     def __init__(self, doc: Document, phoneme: str, channel: str,
                  old: tuple[float, float], new: tuple[float, float]) -> None:
-        super().__init__(f"move target of {phoneme} on {channel} to T = {new[0]:.2f} mm, "
-                         f"dt = {new[1] * 1000:.0f} ms")
+        super().__init__(f"move target of {phoneme} on {channel} to "
+                         f"{units.value_text('T', new[0])}, {units.value_text('dt', new[1])}")
         self.doc, self.phoneme, self.channel = doc, phoneme, channel
         self.old, self.new = old, new
 

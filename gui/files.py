@@ -18,6 +18,7 @@ from core.errors import UserError
 from core.jsonio import write_json_atomic
 from core.preset import Preset
 from core.session import export_preset as session_preset
+from core.session import outside_bounds
 
 from .commands import AddRecording, ReplacePreset
 from .document import Document
@@ -257,7 +258,23 @@ class Files(QtCore.QObject):
 
     def export_preset(self, path: str | Path) -> bool:
         """The session's current values as a preset file, with the provenance that
-        ``coartic export`` writes (:func:`core.session.export_preset`)."""
+        ``coartic export`` writes (:func:`core.session.export_preset`). Values outside their
+        bounds are named first, and written only if the user goes on (a non-interactive
+        window writes them and says so); False when nothing was written (yet)."""
+        outside = outside_bounds(self.doc.session)
+        if outside and self.interactive:
+            listed = "\n".join(outside[:12]) + (
+                f"\n... and {len(outside) - 12} more" if len(outside) > 12 else "")
+            self.messages.ask(
+                "Values outside their bounds", f"The preset for {path} would carry "
+                f"{len(outside)} value(s) outside their bounds, which no refinement of "
+                f"this session would give:\n{listed}", "Export Anyway",
+                lambda: self.write_preset(path, outside))
+            return False
+        return self.write_preset(path, outside)
+
+    def write_preset(self, path: str | Path, outside: list[str] | None = None) -> bool:
+        """Write the preset file (see :meth:`export_preset`)."""
         try:
             session_preset(self.doc.session).save(path)
         except UserError as exc:
@@ -266,7 +283,9 @@ class Files(QtCore.QObject):
         except (OSError, ValueError) as exc:
             self.messages.error("Cannot export the preset", f"{path}: {exc}")
             return False
-        self.messages.status(f"preset written to {path}")
+        self.messages.status(f"preset written to {path}" + (
+            f" with {len(outside)} value(s) outside their bounds ({outside[0]}"
+            + (", ..." if len(outside) > 1 else "") + ")" if outside else ""), 10000)
         return True
 
     # ---- plots

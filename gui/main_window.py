@@ -29,7 +29,7 @@ from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
 from .mouth_preview import MouthPreview
 from .param_panel import ParamPanel
-from .param_table import ParamTable
+from .param_table import ParamTable, ParamTablePane
 from .plot_items import KEY_HTML
 from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
@@ -79,7 +79,7 @@ class MainWindow(QtWidgets.QMainWindow):
                  self._dock("Parameters", self._scrolled(self.panel), _RIGHT),
                  self._dock("Refinement", self.refinement, _RIGHT),
                  self._dock("Mouth preview", self.mouth, _LEFT),
-                 self._dock("Table of parameters", self.param_table, _RIGHT)]
+                 self._dock("Table of parameters", ParamTablePane(self.param_table), _RIGHT)]
         self.tabifyDockWidget(docks[2], docks[5])
         docks[2].raise_()
         self.action_set = ActionSet(self, self)
@@ -141,6 +141,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.recordingsChanged.connect(self._show_warnings)
         doc.aboutToReset.connect(self.clock.stop)
         self.panel.refused.connect(lambda why: self.status.showMessage(f"not set: {why}", 8000))
+        self.param_table.refused.connect(lambda why: self.status.showMessage(why, 15000))
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
         doc.undo_stack.indexChanged.connect(self._update_title)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import shiboken6
 from PySide6 import QtCore, QtWidgets
@@ -52,6 +53,20 @@ class Messages(QtCore.QObject):
         font.setBold(True)
         for label in box.findChildren(QtWidgets.QLabel, "qt_msgbox_label"):
             label.setFont(font)
+        box.setWindowModality(QtCore.Qt.WindowModality.WindowModal)
+        return self._open(box)
+
+    def ask(self, title: str, text: str, action: str,
+            on_yes: Callable[[], object]) -> QtWidgets.QMessageBox:
+        """A non-blocking question: ``action`` (the button that goes ahead: ``on_yes()``)
+        or Cancel (nothing happens)."""
+        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Warning, title, title,
+                                    QtWidgets.QMessageBox.StandardButton.Cancel, self.window)
+        box.setTextFormat(QtCore.Qt.TextFormat.PlainText)
+        box.setInformativeText(text)
+        yes = box.addButton(action, QtWidgets.QMessageBox.ButtonRole.AcceptRole)
+        box.setDefaultButton(QtWidgets.QMessageBox.StandardButton.Cancel)
+        yes.clicked.connect(lambda _=False: on_yes())
         box.setWindowModality(QtCore.Qt.WindowModality.WindowModal)
         return self._open(box)
 

@@ -11,14 +11,16 @@ import dataclasses
 import itertools
 import math
 
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtWidgets
 
+from core import units
 from core.bounds import check_bound, outside_text
 from core.params import PARAM_SPECS, VARIANTS, half_dominance_time
-from core.preset import check_value
+from core.preset import check_value, value_range
 
 from .commands import SetBound, SetParam, SetVariant
 from .document import ALL, Document
+from .value_boxes import BoundBox, fit_width, pass_undo_to_window
 
 #: the parameters the panel shows, in order
 PANEL_PARAMS = ("T", "dt", "a", "q_bw", "q_fw", "c_bw", "c_fw", "k_R", "b_bw", "b_fw",
@@ -26,11 +28,6 @@ PANEL_PARAMS = ("T", "dt", "a", "q_bw", "q_fw", "c_bw", "c_fw", "k_R", "b_bw", "
 SLIDER_STEPS = 1000
 _strokes = itertools.count(1)
 
-#: display scale and unit in the panel (dt in ms; stored in s)
-_DISPLAY = {"dt": (1000.0, "ms"), "T": (1.0, "mm"), "q_bw": (1.0, "s\u207b\u1d9c"),
-            "q_fw": (1.0, "s\u207b\u1d9c")}
-_DECIMALS = {"T": 2, "dt": 1, "a": 3, "q_bw": 2, "q_fw": 2, "c_bw": 3, "c_fw": 3, "k_R": 3,
-             "b_bw": 3, "b_fw": 3, "p_bw": 3, "p_fw": 3}
 _HELP = {
     "T": "target: displacement from the channel's rest value. Drag a cross in the plot too.",
     "dt": "target time offset from the segment's midpoint (kept inside the segment).",
@@ -87,55 +84,6 @@ def from_slider(name: str, pos: int, span: tuple[float, float]) -> float:
 OUTSIDE_STYLE = "QDoubleSpinBox { background: #ffd6d6; }"
 
 
-def pass_undo_to_window(widget: QtWidgets.QAbstractSpinBox) -> None:
-    """Ctrl+Z / redo in ``widget`` (a value box) reach the window's undo, not the box's,
-    except while the box holds typing not yet confirmed (Return or leaving the box): then
-    the first Ctrl+Z takes the typing back to the box's value, and only the next one is the
-    window's."""
-    widget.installEventFilter(_UNDO_KEYS)
-    for child in widget.findChildren(QtWidgets.QLineEdit):
-        child.installEventFilter(_UNDO_KEYS)
-
-
-def unconfirmed_typing(box: QtWidgets.QAbstractSpinBox) -> bool:
-    """Whether the box shows text typed but not yet made its value."""
-    if not isinstance(box, QtWidgets.QDoubleSpinBox | QtWidgets.QSpinBox):
-        return False
-    shown = box.prefix() + box.textFromValue(box.value()) + box.suffix()
-    return box.lineEdit().text() != shown
-
-
-def revert_typing(box: QtWidgets.QAbstractSpinBox) -> None:
-    """The box shows its value again (the typing is dropped, nothing is set)."""
-    box.lineEdit().setText(box.prefix() + box.textFromValue(box.value()) + box.suffix())
-    box.selectAll()
-
-
-class _UndoKeys(QtCore.QObject):
-    def eventFilter(self, obj: QtCore.QObject, ev: QtCore.QEvent) -> bool:  # noqa: N802
-        kind = ev.type()
-        if kind not in (QtCore.QEvent.Type.ShortcutOverride, QtCore.QEvent.Type.KeyPress):
-            return False
-        undo = ev.matches(QtGui.QKeySequence.StandardKey.Undo)
-        if not (undo or ev.matches(QtGui.QKeySequence.StandardKey.Redo)):
-            return False
-        box = obj if isinstance(obj, QtWidgets.QAbstractSpinBox) else obj.parent()
-        typing = isinstance(box, QtWidgets.QAbstractSpinBox) and unconfirmed_typing(box)
-        if kind == QtCore.QEvent.Type.ShortcutOverride:
-            if typing and undo:
-                ev.accept()  # the box's: its key press below takes the typing back
-            else:
-                ev.ignore()  # not the box's: the window's shortcut takes it
-            return True
-        if typing and undo:  # the key press of an undo the box kept
-            revert_typing(box)
-            return True
-        return False
-
-
-_UNDO_KEYS = _UndoKeys()
-
-
 class ParamRow(QtCore.QObject):
     """The widgets of one parameter."""
 
@@ -144,7 +92,7 @@ class ParamRow(QtCore.QObject):
         super().__init__(panel)
         self.panel, self.name = panel, name
         spec = PARAM_SPECS[name]
-        scale, unit = _DISPLAY.get(name, (1.0, spec.unit))
+        scale, unit = units.scale(name), units.unit(name)
         self.scale = scale
         tip = f"<b>{name}</b> \u2014 {spec.meaning}" + (f" ({unit})" if unit else "")
         tip += f"<br>{_HELP.get(name, '')}"
@@ -158,19 +106,21 @@ class ParamRow(QtCore.QObject):
         self.slider.setObjectName(f"slider_{name}")
         self.spin = QtWidgets.QDoubleSpinBox()
         self.spin.setObjectName(f"spin_{name}")
-        self.spin.setDecimals(_DECIMALS.get(name, 3))
+        self.spin.setDecimals(units.DECIMALS.get(name, 3))
         self.spin.setKeyboardTracking(False)
         self.spin.setStepType(QtWidgets.QAbstractSpinBox.StepType.AdaptiveDecimalStepType)
         lo, hi = self._value_limits()
         self.spin.setRange(lo * scale, hi * scale)
         self.spin.setToolTip(tip)
         self.spin.setMinimumWidth(80)
+        fit_width(self.spin, (spec.lower, spec.upper, -spec.upper))
         self.unit = QtWidgets.QLabel(unit)
         self.info = QtWidgets.QLabel("")
-        self.info.setMinimumWidth(62)
         if name in ("q_bw", "q_fw"):
             self.info.setToolTip("half-dominance time: how far from the target the dominance "
-                                 "falls to half (ms)")
+                                 "falls to half (ms; s from 1 s)")
+            self.info.setMinimumWidth(max(self.info.fontMetrics().horizontalAdvance(t)
+                                          for t in units.HALF_TIME_WIDEST) + 4)
         self.free = QtWidgets.QCheckBox()
         self.free.setObjectName(f"free_{name}")
         self.free.setToolTip(f"free: the refinement may change {name}; unchecked = fixed")
@@ -196,23 +146,23 @@ class ParamRow(QtCore.QObject):
             pass_undo_to_window(w)
 
     def _value_limits(self) -> tuple[float, float]:
+        """Every value the model takes (the box never shows a clamped one), a rate's up to
+        ten times the top of its default bounds."""
         s = PARAM_SPECS[self.name]
-        if self.name == "T":
-            return -1000.0, 1000.0
-        if self.name == "dt":
-            return -5.0, 5.0
-        lo = s.lower if not s.log_scale else s.lower
-        hi = s.upper if self.name in ("a", "k_R", "b_bw", "b_fw") else s.upper * 10
-        return lo, hi
+        lo, hi = value_range(self.name)
+        return lo, (min(hi, s.upper * 10) if s.log_scale else hi)
 
     def _bound_spin(self, tip: str) -> QtWidgets.QDoubleSpinBox:
-        w = QtWidgets.QDoubleSpinBox()
-        w.setDecimals(_DECIMALS.get(self.name, 3))
+        w = BoundBox()
+        w.setDecimals(units.DECIMALS.get(self.name, 3))
         w.setKeyboardTracking(False)
-        w.setRange(-1e6, 1e6)
+        lo, hi = self._value_limits()
+        w.setRange(lo * self.scale, hi * self.scale)
         w.setStepType(QtWidgets.QAbstractSpinBox.StepType.AdaptiveDecimalStepType)
         w.setToolTip(tip)
-        w.setMinimumWidth(62)
+        w.setMinimumWidth(48)
+        s = PARAM_SPECS[self.name]
+        fit_width(w, (s.lower * self.scale, s.upper * self.scale))
         return w
 
     # -- model -> widgets -----------------------------------------------------------------
@@ -243,6 +193,8 @@ class ParamRow(QtCore.QObject):
             self.lower.setEnabled(bool(bound.free))
             self.upper.setEnabled(bool(bound.free))
         self.bounds = (float(bound.lower), float(bound.upper))
+        for box in (self.lower, self.upper, self.spin):
+            fit_width(box, (v * self.scale for v in self.bounds))
         span = slider_range(self.name, *self.bounds)
         if span != self.span:
             self.span = span
@@ -364,7 +316,7 @@ class ParamPanel(QtWidgets.QWidget):
             side = name[2:]
             q = doc.value(doc.phoneme, doc.channel, name)
             c = doc.value(doc.phoneme, doc.channel, f"c_{side}")
-            row.info.setText(f"t\u00bd {half_dominance_time(q, c) * 1000:.0f} ms")
+            row.info.setText(units.half_time_text(half_dominance_time(q, c)))
 
     def _show_bound(self, name: str) -> None:
         doc = self.doc

@@ -47,3 +47,168 @@ def test_ctrl_z_in_a_value_box_first_takes_back_the_typing_then_undoes(qtbot):
     assert doc.undo_stack.index() == steps - 1
     assert doc.value(ph, ch, "a") == pytest.approx(a0)
     assert a_box.value() == pytest.approx(a0)
+
+
+def paste(qtbot, table, text: str) -> None:
+    QtWidgets.QApplication.clipboard().setText(text)
+    table.setFocus()
+    qtbot.keyClick(table, QtCore.Qt.Key.Key_V, CTRL)
+
+
+def test_the_table_and_the_panel_read_and_show_dt_in_ms(qtbot):
+    """Before the fix the table took and showed dt in s, the panel in ms: a pasted 7 was
+    7 s."""
+    win = make_window(qtbot)
+    doc, table = win.doc, win.param_table
+    ch = doc.channel
+    doc.select(phoneme="B")
+    col = {table.horizontalHeaderItem(c).text(): c for c in range(table.columnCount())}
+    assert "dt (ms)" in col and "T (mm)" in col
+    assert win.panel.rows["dt"].unit.text() == "ms"
+    table.setCurrentCell(table.row(table.cell_of("B", "T")), col["T (mm)"])
+    paste(qtbot, table, "-3.3\t7\n")
+    assert doc.value("B", ch, "T") == pytest.approx(-3.3)
+    assert doc.value("B", ch, "dt") == pytest.approx(0.007)  # 7 ms, as the header says
+    assert table.cell_of("B", "dt").data(QtCore.Qt.ItemDataRole.EditRole) == pytest.approx(7)
+    assert win.panel.rows["dt"].spin.value() == pytest.approx(7.0)
+
+
+def test_a_pasted_value_outside_its_bounds_is_refused_with_the_cell_and_bounds(qtbot):
+    win = make_window(qtbot)
+    doc, table = win.doc, win.param_table
+    ch = doc.channel
+    b = doc.bound("B", ch, "dt")
+    t0, dt0 = doc.value("B", ch, "T"), doc.value("B", ch, "dt")
+    steps = doc.undo_stack.count()
+    table.setCurrentCell(table.row(table.cell_of("B", "T")), 1)
+    paste(qtbot, table, f"-3.3\t{b.upper * 1000 + 6500:g}\n")
+    # all or nothing: neither T nor dt moved, no undo step, and the status line says why
+    assert (doc.value("B", ch, "T"), doc.value("B", ch, "dt")) == (t0, dt0)
+    assert doc.undo_stack.count() == steps
+    why = win.status.currentMessage()
+    assert "dt of B" in why and "outside its bounds" in why
+    assert f"[{b.lower * 1000:g}, {b.upper * 1000:g}] ms" in why
+    # a cell that is not a number is named too
+    paste(qtbot, table, "-3.3\tfast\n")
+    assert doc.value("B", ch, "T") == t0 and "'fast' is not a number" in win.status.currentMessage()
+
+
+def test_the_panel_shows_a_large_dt_as_it_is(qtbot):
+    """Before the fix dt = 7 s showed as a clamped 5000.0 ms."""
+    win = make_window(qtbot)
+    win.panel.push_value("dt", 7.0, None)
+    assert win.doc.value(win.doc.phoneme, win.doc.channel, "dt") == 7.0
+    spin = win.panel.rows["dt"].spin
+    assert spin.value() == pytest.approx(7000.0) and spin.text() == "7000.0"
+    assert "7000 ms is outside its bounds" in spin.toolTip()
+
+
+def test_exporting_values_outside_their_bounds_asks_first_and_names_them(qtbot, tmp_path):
+    import json
+
+    win = make_window(qtbot)
+    doc = win.doc
+    ph, ch = doc.phoneme, doc.channel
+    b = doc.bound(ph, ch, "dt")
+    win.panel.push_value("dt", b.upper + 0.2, None)
+    out = tmp_path / "preset.json"
+    assert win.files.export_preset(out) is False
+    box = win.messages.last
+    assert box is not None and box.isVisible()
+    assert f"dt of {ph} on {ch}: {(b.upper + 0.2) * 1000:g} ms" in box.informativeText()
+    assert not out.exists()  # nothing written before the answer
+    box.button(QtWidgets.QMessageBox.StandardButton.Cancel).click()
+    assert not out.exists()
+    win.files.export_preset(out)
+    go = next(bt for bt in win.messages.last.buttons() if bt.text() == "Export Anyway")
+    go.click()
+    saved = json.loads(out.read_text())
+    assert saved["phonemes"][ph][ch]["dt"] == pytest.approx(b.upper + 0.2)  # the file: s
+    assert "outside their bounds" in win.status.currentMessage()
+    # inside the bounds again: written at once, without a question
+    win.panel.push_value("dt", b.upper, None)
+    out.unlink()
+    shown = win.messages.last
+    assert win.files.export_preset(out) is True and out.exists()
+    assert win.messages.last is shown
+
+
+def table_tab(qtbot, win):
+    dock = win.findChild(QtWidgets.QDockWidget, "dock_table")
+    dock.show()
+    dock.raise_()
+    qtbot.waitUntil(lambda: win.param_table.isVisible())
+    QtWidgets.QApplication.processEvents()
+    return dock
+
+
+def test_the_table_says_which_channel_it_shows(qtbot):
+    win = make_window(qtbot)
+    table_tab(qtbot, win)
+    caption = win.findChild(QtWidgets.QLabel, "param_table_caption")
+    assert caption is not None and caption.isVisible()
+    assert f"<b>{win.doc.channel}</b>" in caption.text()
+    assert f"{win.param_table.rowCount()} phonemes" in caption.text()
+    other = next(c for c in win.doc.channels() if c != win.doc.channel)
+    win.panel.channel.setCurrentText(other)
+    assert win.doc.channel == other and f"<b>{other}</b>" in caption.text()
+
+
+def test_the_table_opens_sorted_by_phoneme_a_to_z(qtbot):
+    """Before the fix it opened sorted Z to A."""
+    win = make_window(qtbot)
+    table = win.param_table
+    names = [table.item(r, 0).text() for r in range(table.rowCount())]
+    assert len(names) > 10
+    assert names == sorted(names, key=lambda n: (n.casefold(), n))
+
+
+def test_the_phoneme_column_stays_when_the_table_scrolls_sideways(qtbot):
+    win = make_window(qtbot)
+    table = win.param_table
+    table_tab(qtbot, win)
+    bar = table.horizontalScrollBar()
+    assert bar.maximum() > 0  # the table is wider than its dock
+    bar.setValue(bar.maximum())
+    QtWidgets.QApplication.processEvents()
+    assert table.columnViewportPosition(0) < 0  # the table's own column 0 scrolled away
+    for row in (0, 3):
+        y = table.rowViewportPosition(row) + table.rowHeight(row) // 2
+        at = table.viewport().mapTo(table, QtCore.QPoint(6, y))
+        shown = table.childAt(at)
+        view = shown.parent()  # a view's viewport
+        assert isinstance(view, QtWidgets.QTableView)
+        idx = view.indexAt(view.viewport().mapFrom(table, at))
+        assert idx.column() == 0 and idx.data() == table.item(row, 0).text()
+
+
+def test_copy_has_headers_and_phonemes_and_pastes_back_by_them(qtbot):
+    win = make_window(qtbot)
+    doc, table = win.doc, win.param_table
+    ch = doc.channel
+    table_tab(qtbot, win)
+    rows = [table.row(table.cell_of(ph, "T")) for ph in ("B", "P")]
+    table.clearSelection()
+    for r in rows:
+        for c in (1, 2):  # T and dt
+            table.setCurrentCell(r, c, QtCore.QItemSelectionModel.SelectionFlag.Select)
+    table.setFocus()
+    qtbot.keyClick(table, QtCore.Qt.Key.Key_C, CTRL)
+    text = QtWidgets.QApplication.clipboard().text()
+    lines = text.rstrip("\n").split("\n")
+    assert lines[0] == "phoneme\tT (mm)\tdt (ms)"
+    first = sorted(("B", "P"), key=lambda n: rows[("B", "P").index(n)])
+    for line, ph in zip(lines[1:], first, strict=True):
+        name, t, dt = line.split("\t")
+        assert name == ph
+        assert float(t) == pytest.approx(doc.value(ph, ch, "T"))
+        assert float(dt) == pytest.approx(doc.value(ph, ch, "dt") * 1000)
+    before = {ph: (doc.value(ph, ch, "T"), doc.value(ph, ch, "dt")) for ph in ("B", "P")}
+    for ph in ("B", "P"):
+        table.set_values([(ph, "T", before[ph][0] + 2.0), (ph, "dt", before[ph][1] + 0.004)])
+    # pasted anywhere, the copy goes back to its own phonemes and parameters
+    table.setCurrentCell(0, 7)
+    paste(qtbot, table, text)
+    for ph in ("B", "P"):
+        assert doc.value(ph, ch, "T") == pytest.approx(before[ph][0])
+        assert doc.value(ph, ch, "dt") == pytest.approx(before[ph][1])

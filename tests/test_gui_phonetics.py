@@ -406,11 +406,11 @@ def test_parameter_table_edit_changes_the_model_and_undo_restores_it(qtbot):
     doc.undo_stack.undo()
     assert doc.value("B", doc.channel, "T") == before
     np.testing.assert_allclose(win.plots.plots[doc.channel].model.yData, curve)
-    # copy out and paste back as a spreadsheet does: tab-separated, one undo step
+    # copy out and paste back as a spreadsheet does: tab-separated, one undo step (dt in ms)
     table.setCurrentCell(table.row(table.cell_of("B", "T")), 1)
-    n = table.paste_text("-7\t0.01\n")
+    n = table.paste_text("-7\t10\n")
     assert n == 2 and doc.value("B", doc.channel, "T") == -7.0
-    assert doc.value("B", doc.channel, "dt") == 0.01
+    assert doc.value("B", doc.channel, "dt") == pytest.approx(0.01)
     doc.undo_stack.undo()
     assert doc.value("B", doc.channel, "T") == before
 
