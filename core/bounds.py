@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from .files import brief
 from .labels import REST
 from .params import PARAM_SPECS
-from .preset import check_value
+from .preset import Preset, check_value
 from .units import range_text, value_text
 
 #: parameters a refinement may change unless the session says otherwise (for every phoneme,
@@ -114,6 +114,24 @@ def outside_text(name: str, value: float, lower: float, upper: float) -> str:
             f"{range_text(name, lower, upper)}: the refinement starts from "
             f"{value_text(name, clipped).split(' = ', 1)[1]}, the value clipped into the "
             "bounds")
+
+
+def outside_bounds(preset: Preset, bound: Callable[[str, str, str], ParamBound]) -> list[str]:
+    """Each value of ``preset`` outside its bounds (``bound(phoneme, channel, name)``: a
+    session's), in words and in the units shown (``dt of B on LO: 7000 ms, its bounds
+    [-500, 500] ms``): what an exported preset would carry that no refinement would give."""
+    out = []
+    for ph, chans in preset.phonemes.items():
+        for ch, values in chans.items():
+            for name, v in values.items():
+                if name not in PARAM_SPECS:
+                    continue
+                b = bound(ph, ch, name)
+                if not b.lower <= v <= b.upper:
+                    out.append(f"{name} of {ph} on {ch}: "
+                               f"{value_text(name, v).split(' = ', 1)[1]}, its bounds "
+                               f"{range_text(name, b.lower, b.upper)}")
+    return out
 
 
 def default_bound(phoneme: str, channel: str, name: str) -> ParamBound:

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import units
 from .bounds import (
     DEFAULT_FREE,
     DEFAULT_TRUST,
@@ -478,24 +477,6 @@ class Session:
         return target
 
 
-def outside_bounds(session: Session) -> list[str]:
-    """Each value of the session's preset outside its bounds, in words and in the units
-    shown (``dt of B on LO: 7000 ms, its bounds [-500, 500] ms``): what an exported preset
-    would carry that no refinement of the session would have given."""
-    out = []
-    for ph, chans in session.preset.phonemes.items():
-        for ch, values in chans.items():
-            for name, v in values.items():
-                if name not in PARAM_SPECS:
-                    continue
-                b = session.bound(ph, ch, name)
-                if not b.lower <= v <= b.upper:
-                    out.append(f"{name} of {ph} on {ch}: "
-                               f"{units.value_text(name, v).split(' = ', 1)[1]}, its bounds "
-                               f"{units.range_text(name, b.lower, b.upper)}")
-    return out
-
-
 def export_preset(session: Session) -> Preset:
     """The session's current values as a stand-alone preset, with provenance."""
     preset = session.preset.copy()
@@ -517,5 +498,5 @@ __all__ = [
     "WILDCARD", "BoundKey",
     "HELD_OUT", "MIGRATIONS", "ROLES", "SCHEMA_VERSION", "VALIDATE", "HistoryEntry",
     "ParamBound", "RecordingRef", "Session", "allowed_roots", "check_inside", "default_bound",
-    "default_trust", "export_preset", "outside_bounds", "fit_and_validation", "migrate", "now_iso",
+    "default_trust", "export_preset", "fit_and_validation", "migrate", "now_iso",
 ]

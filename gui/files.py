@@ -14,11 +14,11 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
+from core.bounds import outside_bounds
 from core.errors import UserError
 from core.jsonio import write_json_atomic
 from core.preset import Preset
 from core.session import export_preset as session_preset
-from core.session import outside_bounds
 
 from .commands import AddRecording, ReplacePreset
 from .document import Document
@@ -261,7 +261,7 @@ class Files(QtCore.QObject):
         ``coartic export`` writes (:func:`core.session.export_preset`). Values outside their
         bounds are named first, and written only if the user goes on (a non-interactive
         window writes them and says so); False when nothing was written (yet)."""
-        outside = outside_bounds(self.doc.session)
+        outside = outside_bounds(self.doc.session.preset, self.doc.session.bound)
         if outside and self.interactive:
             listed = "\n".join(outside[:12]) + (
                 f"\n... and {len(outside) - 12} more" if len(outside) > 12 else "")
