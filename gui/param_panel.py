@@ -156,8 +156,7 @@ class ParamRow(QtCore.QObject):
         w = BoundBox()
         w.setDecimals(units.DECIMALS.get(self.name, 3))
         w.setKeyboardTracking(False)
-        lo, hi = self._value_limits()
-        w.setRange(lo * self.scale, hi * self.scale)
+        w.setRange(-1e6, 1e6)  # wide: a bound the session refuses is typed, then refused
         w.setStepType(QtWidgets.QAbstractSpinBox.StepType.AdaptiveDecimalStepType)
         w.setToolTip(tip)
         w.setMinimumWidth(48)

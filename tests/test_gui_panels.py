@@ -212,3 +212,49 @@ def test_copy_has_headers_and_phonemes_and_pastes_back_by_them(qtbot):
     for ph in ("B", "P"):
         assert doc.value(ph, ch, "T") == pytest.approx(before[ph][0])
         assert doc.value(ph, ch, "dt") == pytest.approx(before[ph][1])
+
+
+def shows_whole(widget: QtWidgets.QWidget, text: str) -> bool:
+    room = widget.lineEdit().width() if isinstance(widget, QtWidgets.QAbstractSpinBox) \
+        else widget.width()
+    return widget.fontMetrics().horizontalAdvance(text) <= room
+
+
+@pytest.mark.parametrize("q, c", [(0.6931471805599453 / 0.303, 1.0), (0.05, 0.7), (0.01, 0.3)])
+def test_the_half_dominance_time_fits_beside_its_box(qtbot, q, c):
+    """Before the fix "t\u00bd 303 ms" ran into the free column."""
+    win = make_window(qtbot)
+    win.panel.push_value("c_bw", c, None)
+    win.panel.push_value("q_bw", q, None)
+    QtWidgets.QApplication.processEvents()
+    row = win.panel.rows["q_bw"]
+    text = row.info.text()
+    assert text.startswith("t\u00bd ")
+    if q > 2:
+        assert text == "t\u00bd 303 ms"
+    assert shows_whole(row.info, text)
+    assert row.info.geometry().right() < row.free.geometry().left()
+
+
+def test_bounds_are_written_whole_without_trailing_zeros(qtbot):
+    """Before the fix an upper bound of 10000 showed as "10000." cut off."""
+    win = make_window(qtbot)
+    row = win.panel.rows["q_bw"]
+    win.panel.push_bound("q_bw", upper=10000.0)
+    win.panel.push_bound("q_bw", lower=0.05)
+    QtWidgets.QApplication.processEvents()
+    assert win.doc.bound(win.doc.phoneme, win.doc.channel, "q_bw").upper == 10000.0
+    assert row.upper.text() == "10000" and row.lower.text() == "0.05"
+    for box in (row.upper, row.lower):
+        assert shows_whole(box, box.text())
+    dt = win.panel.rows["dt"]
+    dt_lower = win.doc.bound(win.doc.phoneme, win.doc.channel, "dt").lower
+    assert dt.lower.text() == f"{dt_lower * 1000:g}"
+    # every box of the panel shows its whole text
+    for r in win.panel.rows.values():
+        for box in (r.spin, r.lower, r.upper):
+            assert shows_whole(box, box.text()), (r.name, box.text())
+    # a typed bound is read back in the box's unit: 250 ms is 0.25 s
+    type_into(qtbot, dt.upper, "250", confirm=True)
+    assert win.doc.bound(win.doc.phoneme, win.doc.channel, "dt").upper == pytest.approx(0.25)
+    assert dt.upper.text() == "250"
