@@ -41,6 +41,8 @@ class Workbench(Protocol):
     def step_phoneme(self, step: int) -> None: ...
     def show_shortcuts(self) -> QtWidgets.QMessageBox: ...
     def show_about(self) -> None: ...
+    def tab_side_panels(self) -> None: ...
+    def show_side_panels(self, on: bool) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -101,6 +103,13 @@ ACTIONS: tuple[Action, ...] = (
            tip="dominance times temporal resistance, scaled by the target"),
     Action("reset_zoom", "&Reset Zoom", "&View", 0, lambda w: w.plots.reset_views(),
            shortcut="Ctrl+0"),
+    Action("tab_side_panels", "&Tab Side Panels", "&View", 2, lambda w: w.tab_side_panels(),
+           shortcut="Ctrl+Shift+T",
+           tip="every side panel as a tab, in one column on the right: the plots get the "
+               "rest of the window"),
+    Action("side_panels", "Show Side &Panels", "&View", 2, checked=True,
+           toggled=lambda w, on: w.show_side_panels(on), shortcut="Ctrl+Shift+P",
+           tip="hide the side panels (the plots take the whole window), or show them again"),
     Action("previous_recording", "Previous Recording", "&View", 1,
            lambda w: w.recordings.step(-1), shortcut="PgUp"),
     Action("next_recording", "Next Recording", "&View", 1, lambda w: w.recordings.step(1),

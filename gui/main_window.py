@@ -38,6 +38,9 @@ from .synth_dialog import SynthDialog, open_synth_dialog
 
 _LEFT = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
 _RIGHT = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
+#: a window narrower than this, with no layout of the user's, opens with its side panels as
+#: tabs in one column (a 1366 x 768 laptop), wider ones with a column on each side
+COMPACT_BELOW_PX = 1500
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -82,6 +85,9 @@ class MainWindow(QtWidgets.QMainWindow):
                  self._dock("Table of parameters", ParamTablePane(self.param_table), _RIGHT)]
         self.tabifyDockWidget(docks[2], docks[5])
         docks[2].raise_()
+        #: the side panels by their first word (recordings, error, parameters, ...)
+        self.docks = {d.objectName().removeprefix("dock_"): d for d in docks}
+        self._hidden_docks: list[QtWidgets.QDockWidget] = []
         self.action_set = ActionSet(self, self)
         follow_undo_stack(self.action_set, self.doc.undo_stack)
         self.recent_menu = QtWidgets.QMenu("Open Recent", self)
@@ -91,7 +97,9 @@ class MainWindow(QtWidgets.QMainWindow):
             ("&View", 2): [d.toggleViewAction() for d in docks]})
         self.status = self.statusBar()
         self._connect()
-        self.resize(1500, 950)
+        room = self.screen().availableGeometry() if self.screen() is not None else None
+        self.resize(min(1500, room.width()) if room else 1500,
+                    min(950, room.height()) if room else 950)  # a laptop's screen: less
         # the Error dock shows every channel of both tables; the saved layout wins over this
         self.resizeDocks([docks[0], docks[1], docks[4]], [330, 360, 260],
                          QtCore.Qt.Orientation.Vertical)
@@ -160,13 +168,63 @@ class MainWindow(QtWidgets.QMainWindow):
             self.restoreGeometry(geo)
         state = s.value("window_state")
         self._laid_out = state is not None and self.restoreState(state)
+        if self._laid_out and not any(d.toggleViewAction().isChecked()
+                                      for d in self.docks.values()):
+            self._hidden_docks = list(self.docks.values())  # hidden when the window closed
+            with QtCore.QSignalBlocker(self.action_set["side_panels"]):
+                self.action_set["side_panels"].setChecked(False)
 
     def showEvent(self, ev: QtGui.QShowEvent) -> None:  # noqa: N802 (Qt API)
         super().showEvent(ev)
         if not self._laid_out:  # no layout of the user's: the width goes to the plots
             self._laid_out = True
-            QtCore.QTimer.singleShot(0, self, lambda: self.resizeDocks(
-                self._side_docks, [300, 500], QtCore.Qt.Orientation.Horizontal))
+            if self.width() < COMPACT_BELOW_PX:  # a laptop: the panels as tabs on one side
+                self.tab_side_panels()
+            else:
+                QtCore.QTimer.singleShot(0, self, lambda: self.resizeDocks(
+                    self._side_docks, [300, 500], QtCore.Qt.Orientation.Horizontal))
+
+    # ================================================================ side panels
+    def tab_side_panels(self) -> None:
+        """Every side panel as a tab in one column on the right: the editing ones
+        (Parameters, Table of parameters, Recordings) above the judging ones (Refinement,
+        Error, Mouth preview). The plots get the rest of the window's width."""
+        self.show_side_panels(True)
+        top = [self.docks[k] for k in ("parameters", "table", "recordings")]
+        bottom = [self.docks[k] for k in ("refinement", "error", "mouth")]
+        for d in (*top, *bottom):
+            d.setFloating(False)
+            d.show()
+        self.addDockWidget(_RIGHT, top[0])
+        self.splitDockWidget(top[0], bottom[0], QtCore.Qt.Orientation.Vertical)
+        for group in (top, bottom):
+            for d in group[1:]:
+                self.tabifyDockWidget(group[0], d)
+            group[0].raise_()
+        # the Refinement panel's settings need their height; the Parameters panel scrolls
+        low = min(max(bottom[0].sizeHint().height(), self.height() * 11 // 20),
+                  self.height() - 240)
+        self.resizeDocks([top[0], bottom[0]], [self.height() - low, low],
+                         QtCore.Qt.Orientation.Vertical)
+        self.resizeDocks([top[0]], [top[0].minimumSizeHint().width()],
+                         QtCore.Qt.Orientation.Horizontal)
+
+    def show_side_panels(self, on: bool) -> None:
+        """Hide every side panel (the plots take the whole window), or show again those
+        that were shown."""
+        action = self.action_set["side_panels"]
+        if action.isChecked() != on:
+            with QtCore.QSignalBlocker(action):
+                action.setChecked(on)
+        if on:
+            for d in self._hidden_docks:
+                d.show()
+            self._hidden_docks = []
+        else:
+            shown = [d for d in self.docks.values() if d.toggleViewAction().isChecked()]
+            self._hidden_docks += shown
+            for d in shown:
+                d.hide()
 
     # ================================================================ reactions
     def _show_selection(self, phoneme: str, channel: str) -> None:

@@ -258,3 +258,88 @@ def test_bounds_are_written_whole_without_trailing_zeros(qtbot):
     type_into(qtbot, dt.upper, "250", confirm=True)
     assert win.doc.bound(win.doc.phoneme, win.doc.channel, "dt").upper == pytest.approx(0.25)
     assert dt.upper.text() == "250"
+
+
+def laptop_window(qtbot, width: int = 1366, height: int = 768):
+    """The demo window opened on a laptop's screen, with no layout saved."""
+    from gui.app import application
+    from gui.document import Document
+    from gui.main_window import MainWindow
+    from tests.gui_support import hprc_recording, hprc_session, settle
+
+    application()
+    session = hprc_session()
+    doc = Document(session, list(zip(session.recordings, [hprc_recording()], strict=True)))
+    doc._reset_selection()
+    win = MainWindow(doc, autosave=False)
+    qtbot.addWidget(win)
+    win.resize(width, height)
+    win.show()
+    qtbot.waitExposed(win)
+    settle()
+    return win
+
+
+def side(win, key: str) -> QtWidgets.QDockWidget:
+    return win.findChild(QtWidgets.QDockWidget, f"dock_{key}")
+
+
+def panels(win) -> list[QtWidgets.QDockWidget]:
+    return win.findChildren(QtWidgets.QDockWidget)
+
+
+def test_at_1366x768_the_side_panels_tab_into_one_column_or_hide(qtbot):
+    from tests.gui_support import settle
+
+    win = make_window(qtbot)  # opened wide: a column of panels on each side
+    win.resize(1366, 768)
+    settle()
+    assert win.dockWidgetArea(side(win, "recordings")) != win.dockWidgetArea(
+        side(win, "parameters"))
+    two_columns = win.plots.width()
+    qtbot.keyClick(win, QtCore.Qt.Key.Key_T,
+                   CTRL | QtCore.Qt.KeyboardModifier.ShiftModifier)  # View > Tab Side Panels
+    settle()
+    right = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
+    assert all(win.dockWidgetArea(d) == right for d in panels(win))
+    assert {side(win, "table"), side(win, "recordings")} <= set(
+        win.tabifiedDockWidgets(side(win, "parameters")))
+    assert {side(win, "error"), side(win, "mouth")} <= set(
+        win.tabifiedDockWidgets(side(win, "refinement")))
+    tabbed = win.plots.width()
+    assert tabbed > two_columns + 200 and tabbed > win.width() * 0.55
+    # hidden, the plots take the whole width; shown again, the panels are where they were
+    qtbot.keyClick(win, QtCore.Qt.Key.Key_P, CTRL | QtCore.Qt.KeyboardModifier.ShiftModifier)
+    settle()
+    assert not any(d.isVisible() for d in panels(win))
+    assert not win.action_set["side_panels"].isChecked()
+    assert win.centralWidget().width() >= win.width() - 4
+    win.action_set["side_panels"].trigger()
+    settle()
+    assert all(d.isVisible() for d in panels(win))
+    assert win.plots.width() == pytest.approx(tabbed, abs=4)
+
+
+def test_a_laptop_window_opens_with_its_panels_as_tabs(qtbot):
+    """Before the fix the side panels took 800 of 1366 px, the plots 554."""
+    win = laptop_window(qtbot)
+    assert win.width() == 1366
+    assert win.plots.width() > 0.6 * win.width()
+    assert len(win.tabifiedDockWidgets(side(win, "parameters"))) == 2
+    wide = laptop_window(qtbot, 1700, 1000)  # a wide screen keeps a column on each side
+    assert wide.dockWidgetArea(side(wide, "recordings")) == \
+        QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
+
+
+def test_side_panels_hidden_when_the_window_closed_come_back_with_the_action(qtbot):
+    win = laptop_window(qtbot)
+    win.action_set["side_panels"].trigger()
+    assert not any(d.isVisible() for d in panels(win))
+    assert win.close()
+    again = laptop_window(qtbot)  # the layout saved on closing is restored
+    assert not any(d.isVisible() for d in panels(again))
+    assert not again.action_set["side_panels"].isChecked()
+    again.action_set["side_panels"].trigger()
+    QtWidgets.QApplication.processEvents()
+    assert all(d.toggleViewAction().isChecked() for d in panels(again))
+    assert side(again, "parameters").isVisible() and side(again, "refinement").isVisible()
