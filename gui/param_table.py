@@ -187,6 +187,22 @@ class ParamTable(QtWidgets.QTableWidget):
         if hasattr(self, "frozen"):
             self.frozen.place()
 
+    def moveCursor(self, action: QtWidgets.QAbstractItemView.CursorAction,  # noqa: N802
+                   modifiers: QtCore.Qt.KeyboardModifier) -> QtCore.QModelIndex:
+        """A cell reached by the keys is scrolled out from under the phoneme column."""
+        current = super().moveCursor(action, modifiers)
+        hidden = self.visualRect(current).left() - self.columnWidth(0)
+        if current.column() > 0 and hidden < 0:
+            bar = self.horizontalScrollBar()
+            bar.setValue(bar.value() + hidden)
+        return current
+
+    def scrollTo(self, index: QtCore.QModelIndex,  # noqa: N802 (Qt API)
+                 hint: QtWidgets.QAbstractItemView.ScrollHint = (
+                     QtWidgets.QAbstractItemView.ScrollHint.EnsureVisible)) -> None:
+        if index.column() > 0:  # the phoneme column is always in view
+            super().scrollTo(index, hint)
+
     def _on_changed(self, phoneme: str, channel: str) -> None:
         """One phoneme changed (a slider step): only its cells, without re-sorting."""
         if channel not in ("", self.doc.channel):

@@ -180,6 +180,14 @@ def test_the_phoneme_column_stays_when_the_table_scrolls_sideways(qtbot):
         assert isinstance(view, QtWidgets.QTableView)
         idx = view.indexAt(view.viewport().mapFrom(table, at))
         assert idx.column() == 0 and idx.data() == table.item(row, 0).text()
+    # walking left with the keys brings each cell out from under the phoneme column
+    table.setFocus()
+    table.setCurrentCell(2, table.columnCount() - 1)
+    for _ in range(table.columnCount() - 2):
+        qtbot.keyClick(table, QtCore.Qt.Key.Key_Left)
+        rect = table.visualRect(table.currentIndex())
+        assert rect.left() >= table.columnWidth(0) - 1, table.currentColumn()
+    assert table.currentColumn() == 1
 
 
 def test_copy_has_headers_and_phonemes_and_pastes_back_by_them(qtbot):
