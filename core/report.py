@@ -13,9 +13,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from . import units
 from .history import HistoryEntry
 from .metrics import ErrorStats
 from .metrics import pooled_errors as pooled
+from .params import PARAM_SPECS
 
 if TYPE_CHECKING:  # jax is loaded only when a refinement runs
     from .refine import RefineResult
@@ -57,6 +59,16 @@ class WarningRow:
     what: str
     value: float
     bound: float | None
+
+    def text(self, v: float | None) -> str:
+        """``v`` (the value or the bound) in the unit it is shown in: ``500 ms``."""
+        if v is None:
+            return ""
+        name = self.parameter.rsplit("/", 1)[-1]
+        if name not in PARAM_SPECS:
+            return f"{v:.4g}"
+        u = units.unit(name)
+        return units.number_text(name, v) + (f" {u}" if u else "")
 
 
 def _channels(*tables: ErrorTable) -> list[str]:
@@ -190,7 +202,7 @@ def fit_report(result: RefineResult, title: str = "") -> str:
     warnings = warning_rows(result)
     if warnings:
         lines.append(f"look at ({len(warnings)}):")
-        lines += [f"  {w.parameter}: {w.what} ({w.value:.4g})" for w in warnings[:25]]
+        lines += [f"  {w.parameter}: {w.what} ({w.text(w.value)})" for w in warnings[:25]]
         if len(warnings) > 25:
             lines.append(f"  ... and {len(warnings) - 25} more")
     return "\n".join(lines)

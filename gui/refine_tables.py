@@ -111,8 +111,7 @@ def fill_warnings(t: QtWidgets.QTableWidget, result: RefineResult | None) -> Non
     rows = [] if result is None else report.warning_rows(result)
     t.setRowCount(len(rows))
     for r, w in enumerate(rows):
-        for c, text in enumerate((w.parameter, w.what, f"{w.value:.4g}",
-                                  "" if w.bound is None else f"{w.bound:.4g}")):
+        for c, text in enumerate((w.parameter, w.what, w.text(w.value), w.text(w.bound))):
             item = QtWidgets.QTableWidgetItem(text)
             if c == 0:
                 item.setData(QtCore.Qt.ItemDataRole.UserRole, w.parameter)
