@@ -188,8 +188,10 @@ class MainWindow(QtWidgets.QMainWindow):
     def tab_side_panels(self) -> None:
         """Every side panel as a tab in one column on the right: the editing ones
         (Parameters, Table of parameters, Recordings) above the judging ones (Refinement,
-        Error, Mouth preview). The plots get the rest of the window's width."""
+        Error, Mouth preview). The plots get the rest of the window's width; a panel the
+        user closed takes its place there but stays closed."""
         self.show_side_panels(True)
+        closed = [d for d in self.docks.values() if not d.toggleViewAction().isChecked()]
         top = [self.docks[k] for k in ("parameters", "table", "recordings")]
         bottom = [self.docks[k] for k in ("refinement", "error", "mouth")]
         for d in (*top, *bottom):
@@ -208,6 +210,8 @@ class MainWindow(QtWidgets.QMainWindow):
                          QtCore.Qt.Orientation.Vertical)
         self.resizeDocks([top[0]], [top[0].minimumSizeHint().width()],
                          QtCore.Qt.Orientation.Horizontal)
+        for d in closed:
+            d.hide()
 
     def show_side_panels(self, on: bool) -> None:
         """Hide every side panel (the plots take the whole window), or show again those
