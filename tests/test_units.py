@@ -42,3 +42,22 @@ def test_the_values_outside_their_bounds_of_the_demo_session_are_named():
     named = outside_bounds(s.preset, s.bound)
     assert named == [f"dt of {ph} on {ch}: {(b.upper + 0.25) * 1000:g} ms, its bounds "
                      f"{units.range_text('dt', b.lower, b.upper)}"]
+
+
+def test_coartic_export_warns_of_values_outside_their_bounds(tmp_path, capsys):
+    import json
+
+    from cli.main import main
+    from core.session import Session
+    from tests.paths import HPRC_SESSION
+
+    s = Session.load(HPRC_SESSION)
+    ph, ch = next((p, c) for p, chans in s.preset.phonemes.items() for c in chans)
+    b = s.bound(ph, ch, "dt")
+    s.preset.set(ph, ch, "dt", b.lower - 0.1)
+    s.save(tmp_path / "s.json")
+    out = tmp_path / "p.json"
+    assert main(["export", str(tmp_path / "s.json"), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"dt of {ph} on {ch}: {(b.lower - 0.1) * 1000:g} ms" in err
+    assert json.loads(out.read_text())["phonemes"][ph][ch]["dt"] == pytest.approx(b.lower - 0.1)
