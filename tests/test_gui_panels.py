@@ -326,6 +326,12 @@ def test_at_1366x768_the_side_panels_tab_into_one_column_or_hide(qtbot):
     settle()
     assert all(d.isVisible() for d in panels(win))
     assert win.plots.width() == pytest.approx(tabbed, abs=4)
+    # a panel the user closed stays closed when the panels are tabbed again
+    side(win, "mouth").toggleViewAction().trigger()
+    win.action_set["tab_side_panels"].trigger()
+    settle()
+    assert not side(win, "mouth").isVisible()
+    assert side(win, "error").toggleViewAction().isChecked()
 
 
 def test_a_laptop_window_opens_with_its_panels_as_tabs(qtbot):
