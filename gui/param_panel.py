@@ -113,7 +113,7 @@ class ParamRow(QtCore.QObject):
         self.spin.setRange(lo * scale, hi * scale)
         self.spin.setToolTip(tip)
         self.spin.setMinimumWidth(80)
-        fit_width(self.spin, (spec.lower, spec.upper, -spec.upper))
+        fit_width(self.spin, (spec.lower * scale, spec.upper * scale, -spec.upper * scale))
         self.unit = QtWidgets.QLabel(unit)
         self.info = QtWidgets.QLabel("")
         if name in ("q_bw", "q_fw"):

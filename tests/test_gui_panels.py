@@ -100,6 +100,7 @@ def test_the_panel_shows_a_large_dt_as_it_is(qtbot):
     assert win.doc.value(win.doc.phoneme, win.doc.channel, "dt") == 7.0
     spin = win.panel.rows["dt"].spin
     assert spin.value() == pytest.approx(7000.0) and spin.text() == "7000.0"
+    assert shows_whole(spin, spin.text())
     assert "7000 ms is outside its bounds" in spin.toolTip()
 
 
