@@ -34,6 +34,14 @@ PHONEME_HEADER = "phoneme"
 _MAX_NAMED = 4
 
 
+def _number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 class _PhonemeItem(QtWidgets.QTableWidgetItem):
     """A phoneme's name: sorts A to Z whatever the case (``a`` beside ``A``)."""
 
@@ -65,6 +73,8 @@ class _FrozenColumn(QtWidgets.QTableView):
         head.sectionClicked.connect(self._sort)
         table.viewport().stackUnder(self)
         table.horizontalHeader().sectionResized.connect(self._resized)
+        table.horizontalHeader().sortIndicatorChanged.connect(
+            lambda col, order: self.horizontalHeader().setSortIndicator(col, order))
         table.verticalHeader().sectionResized.connect(
             lambda row, _old, new: self.setRowHeight(row, new))
         self.verticalScrollBar().valueChanged.connect(table.verticalScrollBar().setValue)
@@ -139,7 +149,7 @@ class ParamTable(QtWidgets.QTableWidget):
         """What the table shows: the channel, in words, and how many phonemes."""
         ch = self.doc.channel
         what = CHANNELS.get(ch, "")
-        return (f"Channel <b>{ch}</b>" + (f" ({what})" if what else "")
+        return (f"Channel <b>{ch}</b>" + (f", {what}" if what else "")
                 + f": {self.rowCount()} phonemes" if ch else "No channel")
 
     def refresh(self) -> None:
@@ -339,7 +349,8 @@ class ParamTable(QtWidgets.QTableWidget):
         first = [c.strip() for c in grid[0]]
         named = [units.name_of_header(c) for c in first]
         rows_of = {self.item(r, 0).data(_ROLE_PHONEME): r for r in range(self.rowCount())}
-        if any(n in PANEL_PARAMS for n in named) or PHONEME_HEADER in first:  # with headers
+        if not any(map(_number, first)) and (  # a header line: names, not numbers
+                PHONEME_HEADER in first or any(n in PANEL_PARAMS for n in named)):
             cols: list[str | None] = []
             for head, n in zip(first, named, strict=True):
                 if n == PHONEME_HEADER or (n not in PANEL_PARAMS and not head):

@@ -162,6 +162,17 @@ def test_the_table_opens_sorted_by_phoneme_a_to_z(qtbot):
     names = [table.item(r, 0).text() for r in range(table.rowCount())]
     assert len(names) > 10
     assert names == sorted(names, key=lambda n: (n.casefold(), n))
+    # sorted by T, then a click on the phoneme header: A to Z again
+    table_tab(qtbot, win)
+    table.sortByColumn(1, QtCore.Qt.SortOrder.DescendingOrder)
+    assert [table.item(r, 0).text() for r in range(table.rowCount())] != names
+    fixed = table.findChild(QtWidgets.QTableView, "param_table_phonemes")
+    assert fixed.horizontalHeader().sortIndicatorSection() == 1  # no arrow on phoneme
+    head = fixed.horizontalHeader()
+    qtbot.mouseClick(head.viewport(), QtCore.Qt.MouseButton.LeftButton,
+                     pos=QtCore.QPoint(head.sectionSize(0) // 2, head.height() // 2))
+    assert [table.item(r, 0).text() for r in range(table.rowCount())] == names
+    assert table.horizontalHeader().sortIndicatorSection() == 0
 
 
 def test_the_phoneme_column_stays_when_the_table_scrolls_sideways(qtbot):
