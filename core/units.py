@@ -54,6 +54,19 @@ def name_of_header(text: str) -> str:
     return text.split("(", 1)[0].strip()
 
 
+def header_unit_ok(text: str) -> bool:
+    """Whether a header's unit (``dt (ms)``: ms), if it gives one, is the unit its parameter
+    is shown in (a rate's may be written ``s^-c``, as SPEC section 1 does)."""
+    name = name_of_header(text)
+    if "(" not in text or name not in PARAM_SPECS:
+        return True
+    given = text.split("(", 1)[1].rsplit(")", 1)[0].replace(" ", "")
+    same = {unit(name).replace(" ", "")}
+    if scale(name) == 1.0:
+        same.add(PARAM_SPECS[name].unit.replace(" ", ""))
+    return given in same
+
+
 def number_text(name: str, value: float, decimals: int | None = None) -> str:
     """A stored value as a short text in its shown unit: its decimals without trailing
     zeros (``10000``, ``0.5``, ``-500``)."""

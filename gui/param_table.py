@@ -359,7 +359,7 @@ class ParamTable(QtWidgets.QTableWidget):
                     problems.append(f"column {head!r} is not a parameter of the table")
                     cols.append(None)
                 else:
-                    if head != n and head != units.header(n):
+                    if not units.header_unit_ok(head):
                         problems.append(f"column {head!r}: {n} is in "
                                         f"{units.unit(n) or 'no unit'} here")
                     cols.append(n)

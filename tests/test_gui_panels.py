@@ -369,3 +369,15 @@ def test_side_panels_hidden_when_the_window_closed_come_back_with_the_action(qtb
     QtWidgets.QApplication.processEvents()
     assert all(d.toggleViewAction().isChecked() for d in panels(again))
     assert side(again, "parameters").isVisible() and side(again, "refinement").isVisible()
+
+
+def test_a_paste_whose_header_gives_another_unit_is_refused(qtbot):
+    win = make_window(qtbot)
+    doc, table = win.doc, win.param_table
+    ch = doc.channel
+    dt0 = doc.value("B", ch, "dt")
+    paste(qtbot, table, "phoneme\tdt (s)\nB\t0.01\n")
+    assert doc.value("B", ch, "dt") == dt0
+    assert "column 'dt (s)': dt is in ms here" in win.status.currentMessage()
+    paste(qtbot, table, "phoneme\tdt (ms)\nB\t10\n")
+    assert doc.value("B", ch, "dt") == pytest.approx(0.01)

@@ -18,6 +18,13 @@ def test_shown_and_stored_are_each_others_inverse(name):
     assert units.name_of_header(units.header(name)) == name
 
 
+def test_a_header_in_another_unit_is_told_apart():
+    assert units.header_unit_ok("dt (ms)") and units.header_unit_ok("dt")
+    assert not units.header_unit_ok("dt (s)")
+    assert units.header_unit_ok("q_bw (s^-c)") and units.header_unit_ok("T(mm)")
+    assert not units.header_unit_ok("T (cm)")
+
+
 def test_dt_is_shown_in_ms_and_the_words_use_it():
     assert units.shown("dt", 0.007) == pytest.approx(7.0)
     assert units.header("dt") == "dt (ms)" and units.header("a") == "a"
