@@ -273,16 +273,18 @@ class ParamTable(QtWidgets.QTableWidget):
 
     def set_values(self, changes: list[tuple[str, str, object]]) -> int:
         """Set (phoneme, parameter, value in the model's unit) cells as one undo step;
-        returns how many changed (a value that is not allowed is left as it was)."""
+        returns how many changed (a value that is not allowed is left as it was, and
+        :attr:`refused` says why)."""
         doc = self.doc
         if doc.locked:
             self.refresh()
             return 0
-        todo = []
+        todo, refused = [], []
         for ph, name, raw in changes:
             try:
                 v = check_value(name, raw)
-            except ValueError:
+            except ValueError as exc:
+                refused.append(f"{name} of {ph}: {exc}")
                 continue
             old = doc.value(ph, doc.channel, name)
             if v != old:
@@ -295,6 +297,8 @@ class ParamTable(QtWidgets.QTableWidget):
             doc.undo_stack.endMacro()
         if not todo:
             self.refresh()
+        if refused:
+            self.refused.emit("not set: " + "; ".join(refused))
         return len(todo)
 
     def _on_double_click(self, item: QtWidgets.QTableWidgetItem) -> None:

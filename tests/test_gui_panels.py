@@ -381,3 +381,23 @@ def test_a_paste_whose_header_gives_another_unit_is_refused(qtbot):
     assert "column 'dt (s)': dt is in ms here" in win.status.currentMessage()
     paste(qtbot, table, "phoneme\tdt (ms)\nB\t10\n")
     assert doc.value("B", ch, "dt") == pytest.approx(0.01)
+
+
+def test_a_value_typed_into_a_cell_that_the_model_refuses_says_why(qtbot):
+    win = make_window(qtbot)
+    doc, table = win.doc, win.param_table
+    table_tab(qtbot, win)
+    item = table.cell_of("B", "k_R")
+    k0 = doc.value("B", doc.channel, "k_R")
+    table.setCurrentItem(item)
+    table.setFocus()
+    qtbot.keyClick(table, QtCore.Qt.Key.Key_F2)  # edit the current cell
+    editor = QtWidgets.QApplication.focusWidget()
+    assert editor is not None and editor is not table
+    qtbot.keyClick(editor, QtCore.Qt.Key.Key_A, CTRL)
+    qtbot.keyClicks(editor, "5")
+    qtbot.keyClick(editor, QtCore.Qt.Key.Key_Tab)  # leaves the cell: its value is set
+    QtWidgets.QApplication.processEvents()
+    assert doc.value("B", doc.channel, "k_R") == k0
+    assert "k_R of B" in win.status.currentMessage()
+    assert "out of range" in win.status.currentMessage()
