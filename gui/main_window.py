@@ -215,14 +215,15 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def show_side_panels(self, on: bool) -> None:
         """Hide every side panel (the plots take the whole window), or show again those
-        that were shown."""
+        that were shown (every one if none is open)."""
         action = self.action_set["side_panels"]
         if action.isChecked() != on:
             with QtCore.QSignalBlocker(action):
                 action.setChecked(on)
         if on:
-            for d in self._hidden_docks:
-                d.show()
+            closed = not any(d.toggleViewAction().isChecked() for d in self.docks.values())
+            for d in self._hidden_docks or (list(self.docks.values()) if closed else []):
+                d.show()  # none hidden here and none open: every panel
             self._hidden_docks = []
         else:
             shown = [d for d in self.docks.values() if d.toggleViewAction().isChecked()]

@@ -401,3 +401,15 @@ def test_a_value_typed_into_a_cell_that_the_model_refuses_says_why(qtbot):
     assert doc.value("B", doc.channel, "k_R") == k0
     assert "k_R of B" in win.status.currentMessage()
     assert "out of range" in win.status.currentMessage()
+
+
+def test_show_side_panels_opens_them_all_when_each_was_closed_by_hand(qtbot):
+    win = make_window(qtbot)
+    for d in panels(win):
+        d.toggleViewAction().trigger()
+    assert not any(d.isVisible() for d in panels(win))
+    action = win.action_set["side_panels"]
+    action.trigger()  # checked: the user hides them (nothing left to hide)
+    action.trigger()  # and shows them
+    QtWidgets.QApplication.processEvents()
+    assert all(d.toggleViewAction().isChecked() for d in panels(win))
