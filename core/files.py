@@ -110,12 +110,35 @@ def read_bounded(path: str | Path, limit: int, what: str = "file",
             raise FormatError(f"too large for a {what} ({size:,} bytes; the limit is "
                               f"{limit:,})", path)
         try:
-            data = fh.read(limit + 1 if head is None else head)
+            data = _read_upto(fh, limit + 1 if head is None else head, size)
         except OSError as exc:
             raise UserError(f"cannot read the {what} ({os_reason(exc)})", path) from None
+        except MemoryError:
+            raise UserError(f"cannot read the {what}: its {size:,} bytes do not fit in the "
+                            "memory this process may use", path) from None
     if len(data) > limit:
         raise FormatError(f"too large for a {what} (over {limit:,} bytes)", path)
     return data
+
+
+#: the most :func:`_read_upto` asks for at once beyond the file's size
+_CHUNK = 1 << 20
+
+
+def _read_upto(fh: IO[bytes], want: int, size: int) -> bytes:
+    """At most ``want`` bytes of ``fh``: first as many as its ``size`` says and one more (to
+    see it grew), then on in chunks. Never a buffer of ``want`` bytes up front: Python
+    allocates the whole of ``read(n)`` first, which fails under an address-space limit."""
+    parts: list[bytes] = []
+    got, step = 0, min(want, size + 1)
+    while got < want:
+        part = fh.read(step)
+        if not part:
+            break
+        parts.append(part)
+        got += len(part)
+        step = min(_CHUNK, want - got)
+    return b"".join(parts)
 
 
 def _read_umask() -> int:
