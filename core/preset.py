@@ -9,6 +9,9 @@ from the recording's rest). :func:`core.synthesis.trajectory` applies it; absent
 It may also carry named profiles, one per speaker a fit saw (``speakers``), each with the
 speaker's rest value per channel; :meth:`Preset.for_speaker` makes one of them the profile
 applied.
+A label finds its entry by :meth:`Preset.name_of`, the one lookup of every front end. Keys
+and labels are read by the same label map, so a preset keyed by the Italian SAMPA ``a``,
+``p``, ... serves labels ``a``, ``p``, ... and ``AA``, ``P``, ... alike.
 A phoneme the preset has no entry for (on a channel) takes the values of its nearest class
 (:mod:`core.phonemes`) that has at least one member in the preset on that channel: the mean
 of the members' values, geometric for log-scale parameters (``q_bw``, ``q_fw``). A phoneme
@@ -194,6 +197,46 @@ class Preset:
     speaker: dict[str, SpeakerChannel] = field(default_factory=dict)
     #: named speaker profiles (the speakers a fit saw); :meth:`for_speaker` applies one
     speakers: dict[str, Profile] = field(default_factory=dict)
+    _index: tuple[Any, dict[str, str], dict[str, str]] | None = field(
+        default=None, init=False, repr=False, compare=False)
+
+    # -- names -------------------------------------------------------------------------
+    def name_of(self, label: str) -> str:
+        """The name under which this preset holds a raw label's values: the label's group
+        (label map), the label itself if it is a key, its model phoneme if that is a key, the
+        key whose model phoneme it is, else its model phoneme (which then takes a class's
+        values or the defaults). ``synth``, ``evaluate``, ``fit`` and the window all ask this."""
+        raw = label.strip()
+        if raw in self.phonemes and raw not in self.label_map.groups:
+            return raw
+        ph = self.label_map(label)
+        if ph in self.phonemes:
+            return ph
+        return self._model_index()[2].get(ph, ph)
+
+    def names_of(self, labels: Iterable[str]) -> list[str]:
+        """:meth:`name_of` of each label, in order."""
+        seen: dict[str, str] = {}
+        return [seen.get(lab) or seen.setdefault(lab, self.name_of(lab)) for lab in labels]
+
+    def model_phoneme(self, name: str) -> str:
+        """The inventory phoneme a key or label name stands for (its label-map reading), by
+        which its classes are found; a name nothing reads stays itself."""
+        return self._model_index()[1].get(name) or self.label_map(name)
+
+    def _model_index(self) -> tuple[Any, dict[str, str], dict[str, str]]:
+        """``(stamp, key -> model phoneme, model phoneme -> key)``, rebuilt when the keys or
+        the label map change; a phoneme's key is itself, else the first key reading as it."""
+        lm = self.label_map
+        stamp = (tuple(self.phonemes), id(lm), lm.alphabet, lm.strip_stress, lm.rest_labels,
+                 tuple(lm.groups.items()))
+        if self._index is None or self._index[0] != stamp:
+            model_of = {k: lm(k) for k in self.phonemes}
+            key_of: dict[str, str] = {}
+            for k in sorted(self.phonemes, key=lambda k: (model_of[k] != k, k)):
+                key_of.setdefault(model_of[k], k)
+            self._index = (stamp, model_of, key_of)
+        return self._index
 
     # -- values ------------------------------------------------------------------------
     def params(self, phoneme: str, channel: str) -> dict[str, float]:
@@ -219,10 +262,12 @@ class Preset:
 
     def _class_of(self, phoneme: str, channel: str | None) -> tuple[str | None, tuple[str, ...]]:
         """The nearest class of ``phoneme`` with members in the preset (on ``channel``, or on
-        any channel if None), and those members; ``(None, ())`` if there is none."""
-        for key in class_chain(phoneme):
+        any channel if None), and those members (keys of the preset); ``(None, ())`` if there
+        is none."""
+        key_of = self._model_index()[2]
+        for key in class_chain(self.model_phoneme(phoneme)):
             members = tuple(
-                m for m in class_members(key)
+                m for m in (key_of.get(c, c) for c in class_members(key))
                 if m != phoneme and m in self.phonemes
                 and (channel in self.phonemes[m] if channel is not None else self.phonemes[m])
             )
@@ -233,7 +278,7 @@ class Preset:
     def resolve(self, label: str, channel: str | None = None) -> Resolution:
         """Where the values of a raw ``label`` come from (on ``channel``, or on any channel
         when None): its phoneme's own entry, a class, or the defaults."""
-        ph = self.label_map(label)
+        ph = self.name_of(label)
         own = self.phonemes.get(ph)
         if own is not None and (channel in own if channel is not None else True):
             return Resolution(label, ph, "entry")
@@ -312,7 +357,7 @@ class Preset:
         index: dict[str, int] = {}  # one lookup per distinct label
         idx = np.fromiter((index.setdefault(lab, len(index)) for lab in labels), dtype=np.intp,
                           count=len(labels))
-        phonemes = [self.label_map(lab) for lab in index]
+        phonemes = [self.name_of(lab) for lab in index]
         table = np.asarray([[[vals[name] for name in PARAM_NAMES]
                              for vals in (self.params(ph, ch) for ph in phonemes)]
                             for ch in channels], dtype=float)

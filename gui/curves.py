@@ -88,7 +88,7 @@ def channel_curves(
     start = np.asarray([s.start for s in segs], dtype=float)
     end = np.asarray([s.end for s in segs], dtype=float)
     p = preset.segment_params(labels, channel, metrics.recording_rate(recording, preset))
-    phon = preset.label_map.map_all(labels)
+    phon = preset.names_of(labels)
     if preset_only:
         f = model.evaluate(times, start, end, p, preset.variant)
         return ChannelCurves(shifted, obs, f + rest, empty, empty, empty, empty, empty,

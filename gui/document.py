@@ -164,7 +164,7 @@ class Document(QtCore.QObject):
         rec = self.recording
         if rec is not None:
             for s in segments_of(rec):
-                ph = self.preset.label_map(s.label)
+                ph = self.preset.name_of(s.label)
                 if ph not in out:
                     out.append(ph)
         out += [p for p in self.preset.phoneme_names() if p not in out]

@@ -224,7 +224,7 @@ class MainWindow(QtWidgets.QMainWindow):
         rec, doc = self.doc.recording, self.doc
         if rec is None:
             return None
-        mine = [s for s in rec.phones if doc.preset.label_map(s.label) == doc.phoneme]
+        mine = [s for s in rec.phones if doc.preset.name_of(s.label) == doc.phoneme]
         seg = next((s for s in mine if s.start <= doc.cursor_time < s.end),
                    mine[0] if mine else None)
         return None if seg is None else (float(seg.start), float(seg.end))

@@ -315,8 +315,8 @@ class ParamPanel(QtWidgets.QWidget):
         rec = doc.recording
         if rec is not None:
             labels = sorted({s.label for s in rec.phones
-                             if doc.preset.label_map(s.label) == doc.phoneme})
-            n = sum(1 for s in rec.phones if doc.preset.label_map(s.label) == doc.phoneme)
+                             if doc.preset.name_of(s.label) == doc.phoneme})
+            n = sum(1 for s in rec.phones if doc.preset.name_of(s.label) == doc.phoneme)
             self.occurrences.setText(
                 f"{n} segment(s) of this recording: labels {', '.join(labels) or '-'}"
                 if n else "not in this recording")

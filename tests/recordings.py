@@ -30,3 +30,35 @@ def tiled_recording(rec: Any, times: int, audio: bool = False) -> Any:
         sensors={k: np.tile(v, (times, 1)) for k, v in rec.sensors.items()},
         phones=tile(rec.phones), words=tile(rec.words), audio=sound,
         rest_override=dict(rec.rest))
+
+
+def italian_symbols() -> dict[str, str]:
+    """Model phoneme -> its Italian SAMPA symbol (the paper's alphabet: ``a``, ``p``, ``S``,
+    ...; the first single symbol of the ``sampa-it`` table)."""
+    from core.phonemes import SYMBOL_TABLES
+
+    out: dict[str, str] = {}
+    for sym, ph in SYMBOL_TABLES["sampa-it"].items():
+        if len(sym) == 1 or sym in ("tS", "dZ", "ts", "dz"):
+            out.setdefault(ph, sym)
+    return out
+
+
+def italian_preset(preset: Any) -> Any:
+    """A copy of ``preset`` keyed by Italian SAMPA symbols wherever the phoneme has one (the
+    others keep their names), with an empty label map."""
+    from core.labels import LabelMap
+
+    sym = italian_symbols()
+    out = preset.copy()
+    out.phonemes = {sym.get(ph, ph): chans for ph, chans in preset.phonemes.items()}
+    out.label_map = LabelMap()
+    return out
+
+
+def italian_labels(segments: list, label_map: Any) -> list:
+    """The segments relabelled in Italian SAMPA where ``label_map``'s phoneme has a symbol."""
+    from core.recording import Segment
+
+    sym = italian_symbols()
+    return [Segment(sym.get(label_map(s.label), s.label), s.start, s.end) for s in segments]

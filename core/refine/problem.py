@@ -165,7 +165,7 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
         raise ValueError("every recording needs a speaker")
     recs, names, kept = _labelled(recordings, names, messages)
     speaker_of = list(names) if speakers is None else [speakers[i] for i in kept]
-    phon_lists = [preset.label_map.map_all([s.label for s in r.phones]) for r in recs]
+    phon_lists = [preset.names_of([s.label for s in r.phones]) for r in recs]
     inventory = sorted({p for pl in phon_lists for p in pl} | set(shape.inventory))
     channels = _fitted_channels(options.channels, recs, messages)
 
@@ -179,7 +179,7 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     tokens = [token_counts(recs, phon_lists, ch) for ch in channels]
     sparse: list[dict[str, str]] = []
     for c, ch in enumerate(channels):
-        groups, notes = token_groups(tokens[c], options)
+        groups, notes = token_groups(tokens[c], options, preset.model_phoneme)
         sparse.append(notes)
         params.append(_channel_params(ch, inventory, set(tokens[c]), groups, preset,
                                       anchor or preset, bound_of, options, base[c], fidx[c],
@@ -196,7 +196,7 @@ def prepare_problem(recordings: Sequence[Any], preset: Preset, bounds: Bounds,
     split = [windows(r, metrics.recording_rate(r, preset)) for r in recs]
     pieces = [w for ws in split for w in ws]
     piece_speaker = [spk for ws, spk in zip(split, speaker_of, strict=True) for _ in ws]
-    piece_phons = [preset.label_map.map_all([s.label for s in r.phones]) for r in pieces]
+    piece_phons = [preset.names_of([s.label for s in r.phones]) for r in pieces]
     shared, steps, groups, rows = segments(pieces, piece_phons,
                                            {p: i for i, p in enumerate(inventory)}, preset,
                                            options, shape, piece_speaker)
@@ -367,7 +367,8 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str],
             # the preset's members of the class not in the data
             start = LEVELS.index(options.tie_level)
             names += [ph for ph in sorted(preset.phonemes) if ph not in names
-                      and ph not in present and group_key(ph, start) == group
+                      and ph not in present
+                      and group_key(ph, start, preset.model_phoneme) == group
                       and bound_of(ph, ch, name).free]
         seeds = [to_internal(name, _inside(anchor.get(ph, ch, name), b, f"{ph}/{ch}/{name}",
                                            messages)) for ph in names[:len(members)]]

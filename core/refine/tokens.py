@@ -8,13 +8,13 @@ sparse phonemes of their class, and which keep the seed.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from ..options import RefineOptions
-from ..phonemes import LEVELS, tie_key
+from ..phonemes import LEVELS, phoneme_class
 
 
 def token_counts(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]], channel: str
@@ -39,7 +39,8 @@ def token_counts(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]], chann
     return out
 
 
-def token_groups(tokens: Mapping[str, int], options: RefineOptions
+def token_groups(tokens: Mapping[str, int], options: RefineOptions,
+                 model_of: Callable[[str], str] | None = None,
                  ) -> tuple[dict[str, tuple[str, bool]], dict[str, str]]:
     """Which phonemes of a channel share values: ``{phoneme: (group, pooled)}`` for every
     phoneme that gets values from the data, and for the sparse ones (fewer tokens than
@@ -49,20 +50,21 @@ def token_groups(tokens: Mapping[str, int], options: RefineOptions
     group with too few tokens is pooled with the other sparse groups of its class one level
     up, and so on up to the most general level (vowels, consonants); ``pooled`` says so
     (its members then move together, keeping the seed's differences). What is still too
-    sparse at the top stays at the seed."""
+    sparse at the top stays at the seed. ``model_of``: the inventory phoneme a name stands
+    for, whose classes it has (:meth:`core.preset.Preset.model_phoneme`; default: itself)."""
     start = 0 if options.tie == "phoneme" else LEVELS.index(options.tie_level)
     need = options.min_tokens
     groups: dict[str, tuple[str, bool]] = {}
     notes: dict[str, str] = {}
     pending: dict[str, list[str]] = {}
     for ph in sorted(tokens):
-        pending.setdefault(group_key(ph, start), []).append(ph)
+        pending.setdefault(group_key(ph, start, model_of), []).append(ph)
     for level in range(start, len(LEVELS)):
         if level > start:
             merged: dict[str, list[str]] = {}
             for members in pending.values():
                 for ph in members:
-                    merged.setdefault(group_key(ph, level), []).append(ph)
+                    merged.setdefault(group_key(ph, level, model_of), []).append(ph)
             pending = merged
         left: dict[str, list[str]] = {}
         for key, members in pending.items():
@@ -80,8 +82,13 @@ def token_groups(tokens: Mapping[str, int], options: RefineOptions
     return groups, notes
 
 
-def group_key(phoneme: str, level: int) -> str:
-    return phoneme if level == 0 else f"{LEVELS[level]}:{tie_key(phoneme, level)}"
+def group_key(phoneme: str, level: int, model_of: Callable[[str], str] | None = None) -> str:
+    """The group of a phoneme (a preset's name) at ``level``: itself at level 0, else the
+    class of the inventory phoneme it stands for (``model_of``), or itself if it has none."""
+    if level == 0:
+        return phoneme
+    key = phoneme_class(phoneme if model_of is None else model_of(phoneme), level)
+    return f"{LEVELS[level]}:{key or phoneme}"
 
 
 def _class_words(key: str) -> str:
