@@ -15,9 +15,9 @@ import core
 from core.session import Session
 
 from .document import Document
-from .files import APP_NAME
 from .main_thread import collect_garbage_on_the_main_thread
 from .main_window import MainWindow
+from .user_settings import APP_NAME
 
 
 def demo_session() -> Path:

@@ -19,12 +19,15 @@ from core.recording import Recording
 from .document import Document
 from .messages import Messages
 from .synth_dialog import add_footer, unknown_symbols
+from .user_settings import settings
 
 #: the file suffix and dialog filter of each format
 SUFFIXES = {"csv": ".csv", "fap": ".fap", "livelink": ".csv"}
 FILTERS = {"csv": "Trajectories CSV (*.csv)", "fap": "MPEG-4 FAP file (*.fap)",
            "livelink": "Live Link Face CSV (*.csv)"}
 MAPPING_FILTER = "Mapping files (*.json);;All files (*)"
+#: the user's settings key of the last file written (an absolute path)
+LAST_FILE_KEY = "export_animation/file"
 
 
 class ExportDialog(QtWidgets.QDialog):
@@ -60,7 +63,7 @@ class ExportDialog(QtWidgets.QDialog):
         self.mapping.setPlaceholderText("the shipped mapping")
         self.mapping.setToolTip("FAP / Live Link: a mapping file replacing the shipped one")
         form.addRow("Mapping", self._with_browse(self.mapping, self._browse_mapping))
-        self.out = QtWidgets.QLineEdit()
+        self.out = QtWidgets.QLineEdit(str(settings().value(LAST_FILE_KEY, "") or ""))
         form.addRow("File", self._with_browse(self.out, self._browse_out))
         self.message, self.buttons = add_footer(self, form)
         self.format.currentIndexChanged.connect(self._on_format)
@@ -96,13 +99,21 @@ class ExportDialog(QtWidgets.QDialog):
         self.mw0.setEnabled(fmt == "fap")
         self.absolute.setEnabled(fmt == "csv")
         self.mapping.setEnabled(fmt != "csv")
+        self.out.setText(str(self._file_for(fmt)))
+
+    def _file_for(self, fmt: str) -> Path:
+        """The file shown for ``fmt``: the one in the field (else the last one written, else
+        the recording's name beside the session) with the format's suffix, as an absolute
+        path."""
         rec = self.doc.recording
-        stem = Path(self.out.text()).stem if self.out.text() else (
-            rec.path.stem if rec is not None else "animation")
-        folder = self.doc.path.parent if self.doc.path else Path.cwd()
-        if self.out.text():
-            folder = Path(self.out.text()).parent
-        self.out.setText(str(folder / (stem + SUFFIXES[fmt])))
+        text = self.out.text().strip()
+        if text:
+            path = Path(text).expanduser()
+        else:
+            folder = self.doc.path.parent if self.doc.path else Path.cwd()
+            path = folder / (rec.path.stem if rec is not None else "animation")
+        path = path.absolute()
+        return (path if path.name else path / "animation").with_suffix(SUFFIXES[fmt])
 
     def _browse_mapping(self) -> None:
         path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Mapping file", "",
@@ -126,17 +137,18 @@ class ExportDialog(QtWidgets.QDialog):
         if not out:
             raise UserError("choose the file to write")
         fmt = self.fmt()
-        settings = animation.ExportSettings(self.mns0.value(), self.mw0.value(),
-                                            self.mapping.text().strip() or None)
+        options = animation.ExportSettings(self.mns0.value(), self.mw0.value(),
+                                           self.mapping.text().strip() or None)
         rest = dict(rec.rest) if fmt == "csv" and self.absolute.isChecked() else None
         warnings = animation.export(out, self.doc.preset, rec.phones, fmt, self.fps.value(),
-                                    settings=settings, rest=rest,
+                                    settings=options, rest=rest,
                                     speech_rate=recording_rate(rec, self.doc.preset))
         unknown = unknown_symbols(self.doc.preset, [s.label for s in rec.phones])
         if unknown:
             warnings = [f"the preset has no entry or class for {', '.join(unknown)}; their "
                         "segments use the default parameters", *warnings]
-        self.written = Path(out)
+        self.written = Path(out).expanduser().absolute()
+        settings().setValue(LAST_FILE_KEY, str(self.written))
         return warnings
 
     def accept(self) -> None:

@@ -24,8 +24,8 @@ from .document import Document
 from .messages import Messages
 from .plot_export import export_figure
 from .plots import PlotStack
+from .user_settings import settings
 
-APP_NAME = "coartic"
 MAX_RECENT = 8
 AUTOSAVE_MS = 30_000
 SESSION_FILTER = "coartic sessions (*.json);;All files (*)"
@@ -33,15 +33,6 @@ PRESET_FILTER = "coartic presets (*.json);;All files (*)"
 RECORDING_FILTER = ("Recordings (*.mat *.json *.ema *.pos *.lab *.TextGrid *.c3d *.csv *.wav);;"
                     "All files (*)")
 _BUTTON = QtWidgets.QMessageBox.StandardButton
-
-
-def settings() -> QtCore.QSettings:
-    """The user's settings (recent files, geometry): never inside a session."""
-    app = QtCore.QCoreApplication.instance()
-    org = (app.organizationName() if app else "") or APP_NAME
-    name = (app.applicationName() if app else "") or APP_NAME
-    return QtCore.QSettings(QtCore.QSettings.Format.IniFormat,
-                            QtCore.QSettings.Scope.UserScope, org, name)
 
 
 def autosave_path(session_path: Path | None) -> Path:

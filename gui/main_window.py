@@ -24,7 +24,7 @@ from .cursor import CursorReadout
 from .document import Document
 from .error_panel import ErrorPanel
 from .export_dialog import ExportDialog, open_export_dialog
-from .files import Files, settings
+from .files import Files
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
 from .mouth_preview import MouthPreview
@@ -35,6 +35,7 @@ from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
 from .synth_dialog import SynthDialog, open_synth_dialog
+from .user_settings import settings
 
 _LEFT = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
 _RIGHT = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
