@@ -21,6 +21,7 @@ import numpy as np
 from .errors import FormatError, UserError
 from .files import write_atomic
 from .jsonio import read_json_file
+from .labels import REST
 from .params import CHANNELS
 from .preset import Preset
 from .recording import Segment
@@ -71,7 +72,8 @@ class Animation:
     """Trajectories sampled at ``fps``: frame k at ``times[k] = times[0] + k / fps``.
 
     ``channels``: displacements from rest (mm); ``rest``: what the CSV adds to give absolute
-    positions (empty = displacements)."""
+    positions (empty = displacements); ``pose``: the rest pose (:func:`rest_pose`), from which
+    the talking-head formats move the face (:meth:`face`)."""
 
     times: np.ndarray
     fps: float
@@ -80,6 +82,25 @@ class Animation:
     preset: Preset
     name: str = "coartic"
     rest: dict[str, float] = field(default_factory=dict)
+    pose: dict[str, float] = field(default_factory=dict)
+
+    def face(self, channel: str) -> np.ndarray:
+        """The channel's displacement from the rest pose (mm): what moves the face, so that
+        a pause is the neutral face."""
+        return self.channels[channel] - self.pose.get(channel, 0.0)
+
+
+def rest_pose(preset: Preset, channels: Sequence[str], speech_rate: float | None = None
+              ) -> dict[str, float]:
+    """Per channel the trajectory in a long pause (mm): the rest class's target (at the speech
+    rate) through the preset's speaker profile. Zero for a preset whose rest target is 0 and
+    which has no profile; otherwise the level of the pauses a fit found beside the recordings'
+    rest values (the rest target, a speaker's offset), which is no movement of the face."""
+    if not channels:
+        return {}
+    T = preset.channels_segment_params([REST], list(channels), speech_rate)["T"][:, 0]
+    return {c: float(preset.speaker_channel(c).apply(np.asarray(t)))
+            for c, t in zip(channels, T, strict=True)}
 
 
 def frame_times(start: float, end: float, fps: float) -> np.ndarray:
@@ -112,7 +133,8 @@ def animate(
     rate = labels_rate(phones, preset.label_map) if speech_rate is None else speech_rate
     f = trajectories(preset, phones, times, chans, speech_rate=rate)
     units = {c: preset.channels.get(c, {}).get("unit", "mm") for c in chans}
-    return Animation(times, float(fps), f, units, preset, name, dict(rest or {}))
+    return Animation(times, float(fps), f, units, preset, name, dict(rest or {}),
+                     rest_pose(preset, chans, rate))
 
 
 # -- text building -------------------------------------------------------------------------
@@ -246,7 +268,7 @@ def fap_values(
     mm = np.zeros((anim.times.size, len(faps)))
     col = {f: i for i, f in enumerate(faps)}
     for d in drives:
-        mm[:, col[int(d.target)]] += d.scale * anim.channels[d.channel]
+        mm[:, col[int(d.target)]] += d.scale * anim.face(d.channel)
     unit = np.array([(mw0_mm if f in HORIZONTAL_FAPS else mns0_mm) / 1024.0 for f in faps])
     return faps, np.rint(mm / unit).astype(np.int64)
 
@@ -273,8 +295,10 @@ def fap_text(
 # -- Live Link Face (ARKit) ------------------------------------------------------------------
 
 def preset_extreme(preset: Preset, channel: str, sign: int) -> float:
-    """The preset's largest ``sign x T`` on ``channel`` over its phonemes (0 if none)."""
-    vals = [sign * preset.get(ph, channel, "T") for ph in preset.phonemes
+    """The preset's largest ``sign x (T - T_rest)`` on ``channel`` over its phonemes (0 if
+    none): the farthest its targets take the face from the rest class's target."""
+    rest = preset.get(preset.name_of(REST), channel, "T")
+    vals = [sign * (preset.get(ph, channel, "T") - rest) for ph in preset.phonemes
             if channel in preset.phonemes[ph]]
     return max([0.0, *vals])
 
@@ -293,7 +317,7 @@ def arkit_weights(anim: Animation, mapping: OutputMapping) -> tuple[np.ndarray, 
             warnings.append(f"{d.target}: the preset has no target with "
                             f"{'+' if d.sign > 0 else '-'}{d.channel}; the shape stays 0")
             continue
-        w[:, index[d.target]] += d.scale * d.sign * anim.channels[d.channel] / full
+        w[:, index[d.target]] += d.scale * d.sign * anim.face(d.channel) / full
     return np.clip(w, 0.0, 1.0), warnings
 
 
