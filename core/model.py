@@ -310,6 +310,8 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     t_i, h_bw, h_fw = prepare(start, end, p, variant)
     if n == 1:
         return np.full(N, float(p["T"][0]))
+    if N == 0:
+        return np.empty(0)
     cut = _negligible_cut(n, float(np.max(np.abs(p["T"]))), tol)
     log_a = np.log(p["a"])
     # half-cells: group 2k = [mid_{k-1}, t_k) (backward side of k), 2k+1 = [t_k, mid_k)
@@ -331,21 +333,13 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
     sq = {s: np.where(fw_group, p[f"{s}_fw"][owner], p[f"{s}_bw"][owner]) for s in ("q", "c")}
     h_own = np.where(fw_group, h_fw[owner], h_bw[owner])
     m_low, _ = sided_log_weight(np, at_far, log_a[owner], sq["q"], sq["c"], h_own)
-    # the window of targets each group can need: from per-target reaches (see _reach),
-    # bounded on each side by a monotone search over prefix/suffix maxima of the reaches
-    level = _level_of(m_low)
-    lo_idx, hi_idx = _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level)
-    # candidate pairs (group g, target j) inside the window, each with its side fixed:
-    # targets before the group see it forwards, targets after it backwards; screened in
-    # slices of groups small enough to stay in cache
+    # candidate pairs (group g, target j): each target with the groups within its reach
+    # (see _reach), each pair with its side fixed: targets before the group see it
+    # forwards, targets after it backwards; screened in blocks small enough to stay in cache
     table = _sided_table(p, t_i, log_a, h_bw, h_fw)  # (8, 2n): backward, then forward
-    width = np.where(has, hi_idx - lo_idx, 0)  # groups without frames need nothing
     floor = m_low - cut
 
-    def screen(g0: int, g1: int) -> tuple[np.ndarray, np.ndarray]:
-        w = width[g0:g1]
-        pg = np.repeat(np.arange(g0, g1), w)
-        pj = lo_idx[pg] + (np.arange(pg.size) - np.repeat(np.cumsum(w) - w, w))
+    def screen(pg: np.ndarray, pj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         own = pj == owner[pg]
         col = pj + n * np.where(own, fw_group[pg], pj < owner[pg])
         t_j, la_j, q_j, c_j, h_j, b_j, pe_j = np.take(table[:7], col, axis=1)
@@ -359,13 +353,13 @@ def _fast_one(times, start, end, p, variant, tol) -> np.ndarray:
         keep = (ub >= floor[pg]) | own
         return pg[keep], col[keep]
 
-    total = np.cumsum(width)
-    cuts = np.searchsorted(total, np.arange(_CHUNK_PAIRS, total[-1], _CHUNK_PAIRS))
-    slices = np.concatenate([[0], cuts, [n_groups]])
-    slices = slices[np.diff(slices, prepend=-1) > 0]
-    kept = [screen(g0, g1) for g0, g1 in zip(slices[:-1], slices[1:], strict=False)]
+    kept = [screen(pg, pj) for pg, pj in _candidates(t_i, p, log_a, h_bw, h_fw, cut, lo_t,
+                                                      hi_t, _level_of(m_low), has)]
     pg = np.concatenate([k[0] for k in kept])
-    sided = np.take(table, np.concatenate([k[1] for k in kept]), axis=1)
+    # by group, and within a group by target (the order the candidates came in)
+    order = np.argsort(pg, kind="stable")
+    pg = pg[order]
+    sided = np.take(table, np.concatenate([k[1] for k in kept])[order], axis=1)
     kcount = np.bincount(pg, minlength=n_groups)
     slot_start = np.cumsum(kcount) - kcount
     out = np.empty(N)
@@ -419,41 +413,37 @@ def _reach(log_a, q, c, h, cut: float, floor: float) -> np.ndarray:
     return np.minimum(by_d, by_r)
 
 
-def _windows(t_i, p, log_a, h_bw, h_fw, cut, owner, lo_t, hi_t, level):
-    """[lo, hi) target indices each group must consider (a superset of the needed ones)."""
+def _candidates(t_i, p, log_a, h_bw, h_fw, cut, lo_t, hi_t, level, has):
+    """Blocks of candidate pairs ``(groups, targets)``: for every target the frame groups
+    within its reach on each side (:func:`_reach` at the group's tabulated floor), and its
+    own two groups; a superset of the pairs whose weight is not negligible. A target's groups
+    are consecutive (groups are in time order), so each target gives one run of them; the
+    pairs come target by target, each target's groups in order."""
     n = t_i.shape[0]
-    lo_idx = owner.copy()
-    hi_idx = owner + 1
-    for lev in np.flatnonzero(np.bincount(level)):
-        sel = np.flatnonzero(level == lev)
-        if lev >= _LEVELS.size:
-            lo_idx[sel], hi_idx[sel] = 0, n
+    j_all = np.arange(n)
+    for lev in np.flatnonzero(np.bincount(level[has])):
+        sel = np.flatnonzero(has & (level == lev))
+        if lev >= _LEVELS.size:  # below every floor: every target
+            yield np.tile(sel, n), np.repeat(j_all, sel.size)
             continue
         floor = float(_LEVELS[lev])
-        # targets right of a group are seen backwards, left of it forwards
+        # a target after a group is seen backwards from the group's last frame, one before
+        # it forwards from its first; groups 2j and 2j + 1 are its own
         r_bw = _reach(log_a, p["q_bw"], p["c_bw"], h_bw, cut, floor)
         r_fw = _reach(log_a, p["q_fw"], p["c_fw"], h_fw, cut, floor)
-        suffix = np.concatenate([np.maximum.accumulate(r_bw[::-1])[::-1], [-np.inf]])
-        prefix = np.concatenate([[-np.inf], np.maximum.accumulate(r_fw)])
-        hi_idx[sel] = _right_edge(t_i, suffix, owner[sel], hi_t[sel])
-        lo_idx[sel] = _left_edge(t_i, prefix, owner[sel], lo_t[sel])
-    return lo_idx, hi_idx
-
-
-def _right_edge(t_i, suffix, owner, hi_t):
-    """First J > owner with max_{j >= J} r_bw_j < t_J - hi_t (n if none): the targets from
-    J on are all too far to matter. t_J - max_{j >= J} r_bw_j grows with J, so this is a
-    sorted search."""
-    n = t_i.shape[0]
-    key = np.append(t_i - suffix[:n], np.inf)
-    return np.clip(np.searchsorted(key, hi_t, side="right"), owner + 1, n)
-
-
-def _left_edge(t_i, prefix, owner, lo_t):
-    """Largest J <= owner with max_{j < J} r_fw_j < lo_t - t_{J-1}: the targets before J
-    are all too far to matter. t_{J-1} + max_{j < J} r_fw_j grows with J (sorted search)."""
-    key = np.append(-np.inf, t_i + prefix[1:])  # key[J] for J = 0..n
-    return np.clip(np.searchsorted(key, lo_t, side="left"), 1, owner + 1) - 1
+        first = np.minimum(np.searchsorted(hi_t[sel], t_i - r_bw, side="left"),
+                           np.searchsorted(sel, 2 * j_all, side="left"))
+        last = np.maximum(np.searchsorted(lo_t[sel], t_i + r_fw, side="right"),
+                          np.searchsorted(sel, 2 * j_all + 2, side="left"))
+        count = last - first
+        total = np.cumsum(count)
+        cuts = np.searchsorted(total, np.arange(_CHUNK_PAIRS, total[-1], _CHUNK_PAIRS))
+        blocks = np.unique(np.concatenate([[0], cuts, [n]]))
+        for j0, j1 in zip(blocks[:-1], blocks[1:], strict=True):
+            c = count[j0:j1]
+            pj = np.repeat(j_all[j0:j1], c)
+            pos = np.arange(pj.size) + np.repeat(first[j0:j1] - (np.cumsum(c) - c), c)
+            yield sel[pos], pj
 
 
 def _sided_table(p, t_i, log_a, h_bw, h_fw) -> np.ndarray:
