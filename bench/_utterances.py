@@ -71,12 +71,16 @@ def preset_json(inv: dict[str, np.ndarray]) -> dict:
 def pho_text(rng: np.random.Generator, n: int, inv: dict[str, np.ndarray]) -> str:
     """A .pho text of n phones of the inventory (durations in whole ms, a pause every 8-20
     phones), as :func:`utterance` draws them."""
-    n_phon = inv["T"].shape[1]
-    ids = rng.integers(1, n_phon, n)
+    return pho_of(rng, n, phone_names(inv["T"].shape[1]))
+
+
+def pho_of(rng: np.random.Generator, n: int, names: list[str]) -> str:
+    """A .pho text of n phones drawn from ``names`` (``names[0]`` the pause, one every 8-20
+    phones; durations in whole ms, 45-120, pauses 100-400)."""
+    ids = rng.integers(1, len(names), n)
     gaps = np.cumsum(rng.integers(8, 21, n))
     ids[gaps[gaps < n]] = 0
     ids[0] = ids[-1] = 0
     dur = np.rint(rng.uniform(45, 120, n))
     dur[ids == 0] = np.rint(rng.uniform(100, 400, int((ids == 0).sum())))
-    names = phone_names(n_phon)
     return "".join(f"{names[i]} {int(d)}\n" for i, d in zip(ids, dur, strict=True))

@@ -10,11 +10,14 @@ is then taken on that sample.
 
 End to end: ``coartic synth`` run as a command (interpreter start, imports, reading a .pho
 file of 45,000 phones, the model, writing the file) for each output format at 100 fps, 6
-channels, from a preset made of the same synthetic inventory, beside the model alone on
-the same phones; with each run's CPU time (all its threads) and the load average, since on a
-shared machine the wall time says as much about the others' work as about this one. The
-project's modules are byte-compiled first, as Python does on its own after a program's first
-run wherever ``PYTHONDONTWRITEBYTECODE`` is not set (it is on some build machines).
+channels, from a preset made of the same synthetic inventory, and as a CSV from the demo
+preset on 45,000 of its own phones (7 channels), each beside the model alone on the same
+phones (the ratio says what the command adds to it) and the CSV text beside
+``numpy.savetxt`` of the same trajectories; with each run's CPU time (all its threads) and
+the load average, since on a shared machine the wall time says as much about the others'
+work as about this one. The project's modules are byte-compiled first, as Python does on
+its own after a program's first run wherever ``PYTHONDONTWRITEBYTECODE`` is not set (it is
+on some build machines).
 
     .venv/bin/python bench/model_scaling.py [--quick | --end-to-end]
 """
@@ -22,6 +25,7 @@ run wherever ``PYTHONDONTWRITEBYTECODE`` is not set (it is on some build machine
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import resource
@@ -35,13 +39,21 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._utterances import CHANNELS6, inventory, pho_text, preset_json, utterance  # noqa: E402
-from core import model  # noqa: E402
+from bench._utterances import (  # noqa: E402
+    CHANNELS6,
+    inventory,
+    pho_of,
+    pho_text,
+    preset_json,
+    utterance,
+)
+from core import animation, model  # noqa: E402
 from core.preset import Preset  # noqa: E402
 from core.synthesis import trajectories  # noqa: E402
 from core.timings import read_timings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+DEMO_PRESET = ROOT / "sessions" / "demo_preset.json"
 
 DENSE_PAIRS_MAX = 6e7  # frames x phones x channels evaluated densely at most
 
@@ -66,34 +78,66 @@ def dense(times, start, end, p):
     return out
 
 
+def _cpu_best(repeat: int, fn, *args) -> tuple[float, float, object]:
+    """(best wall s, best CPU s of this process over its threads, the result)."""
+    wall, cpu, out = np.inf, np.inf, None
+    for _ in range(repeat):
+        c0, t0 = time.process_time(), time.perf_counter()
+        out = fn(*args)
+        wall, cpu = min(wall, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return wall, cpu, out
+
+
+def _savetxt(anim: animation.Animation) -> str:
+    buf = io.StringIO()
+    np.savetxt(buf, np.column_stack([anim.times, *anim.channels.values()]), fmt="%.6f",
+               delimiter=",", header="", comments="")
+    return buf.getvalue()
+
+
 def end_to_end(n: int = 45_000, fps: float = 100.0) -> None:
     rng = np.random.default_rng(2026)
     inv = inventory(rng)
+    demo = Preset.load(DEMO_PRESET)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        (folder / "preset.json").write_text(json.dumps(preset_json(inv)))
-        (folder / "speech.pho").write_text(pho_text(rng, n, inv))
-        preset = Preset.load(folder / "preset.json")
-        phones = read_timings(folder / "speech.pho")
-        times = np.arange(0.0, phones[-1].end, 1.0 / fps)
+        (folder / "synthetic.json").write_text(json.dumps(preset_json(inv)))
+        (folder / "synthetic.pho").write_text(pho_text(rng, n, inv))
+        (folder / "demo.pho").write_text(
+            pho_of(rng, n, ["_"] + [ph for ph in demo.phoneme_names() if ph != "#"]))
         subprocess.run([sys.executable, "-m", "compileall", "-q", "core", "cli"], cwd=ROOT,
                        check=True, capture_output=True)
-        t_model, _ = best_of(2, trajectories, preset, phones, times, CHANNELS6)
-        print(f"end to end: {n} phones ({phones[-1].end / 3600:.2f} h), {len(CHANNELS6)} "
-              f"channels, {fps:g} fps, {times.size} frames; model alone {t_model:.2f} s")
-        for fmt in ("csv", "fap", "livelink"):
-            out = folder / f"out.{fmt}"
-            cmd = [sys.executable, "-m", "cli.main", "synth", "--preset",
-                   str(folder / "preset.json"), "--labels", str(folder / "speech.pho"),
-                   "--out", str(out), "--format", fmt, "--fps", f"{fps:g}"]
-            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t0 = time.perf_counter()
-            subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True)
-            t = time.perf_counter() - t0
-            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpu = r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
-            print(f"  coartic synth --format {fmt:<8} {t:6.2f} s  (CPU {cpu:5.2f} s over its "
-                  f"threads; {out.stat().st_size / 1e6:.0f} MB)", flush=True)
+        cases = (("the synthetic inventory", folder / "synthetic.json", folder / "synthetic.pho",
+                  ("csv", "fap", "livelink")),
+                 ("the demo preset", DEMO_PRESET, folder / "demo.pho", ("csv",)))
+        for what, preset_path, pho, formats in cases:
+            preset = Preset.load(preset_path)
+            phones = read_timings(pho)
+            times = np.arange(0.0, phones[-1].end, 1.0 / fps)
+            chans = preset.channel_names()
+            t_model, c_model, _ = _cpu_best(2, trajectories, preset, phones, times, chans)
+            print(f"end to end, {what}: {n} phones ({phones[-1].end / 3600:.2f} h), "
+                  f"{len(chans)} channels, {fps:g} fps, {times.size} frames; model alone "
+                  f"{t_model:.2f} s (CPU {c_model:.2f} s)")
+            anim = animation.animate(preset, phones, fps)
+            t_csv, _, _ = _cpu_best(2, animation.csv_text, anim)
+            t_peer, _, _ = _cpu_best(1, _savetxt, anim)
+            print(f"  CSV text {t_csv:.2f} s; numpy.savetxt of the same {t_peer:.2f} s "
+                  f"({t_peer / t_csv:.1f}x)")
+            for fmt in formats:
+                out = folder / f"out.{fmt}"
+                cmd = [sys.executable, "-m", "cli.main", "synth", "--preset", str(preset_path),
+                       "--labels", str(pho), "--out", str(out), "--format", fmt, "--fps",
+                       f"{fps:g}"]
+                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True)
+                t = time.perf_counter() - t0
+                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu = r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
+                print(f"  coartic synth --format {fmt:<8} {t:6.2f} s  (CPU {cpu:5.2f} s over "
+                      f"its threads; {t / t_model:.2f}x the model alone; "
+                      f"{out.stat().st_size / 1e6:.0f} MB)", flush=True)
         print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
