@@ -1,9 +1,10 @@
 """Every command that reads a file works under an address-space limit (``ulimit -v``, common
 on shared lab servers), and a file too large to read is refused in one line.
 
-Each command runs in a subprocess whose address space is limited to 4 GiB before it starts
-(``resource.setrlimit(RLIMIT_AS)``): enough for the program and its libraries, not for a
-buffer of the 4 GiB a recording may have, so a reader that asks for its limit up front fails.
+Each command runs in a subprocess that limits its own address space to 4 GiB before it
+imports anything (``resource.setrlimit(RLIMIT_AS)``): enough for the program and its
+libraries, not for a buffer of the 4 GiB a recording may have, so a reader that asks for its
+limit up front fails.
 """
 
 from __future__ import annotations
@@ -24,15 +25,17 @@ AG501 = DATA / "ag501" / "0021.pos"
 MOCHA_LAB = MOCHA.with_suffix(".lab")
 
 
-def _limited() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (LIMIT, LIMIT))
+#: the child limits itself, then runs ``coartic`` (no preexec_fn: forking a process that
+#: runs threads, as one that imported jax does, may deadlock)
+BOOT = ("import resource, runpy, sys; "
+        f"resource.setrlimit(resource.RLIMIT_AS, ({LIMIT}, {LIMIT})); "
+        "sys.argv[0] = 'coartic'; runpy.run_module('cli.main', run_name='__main__')")
 
 
 def coartic(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT), "JAX_PLATFORMS": "cpu"}
-    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=600,
-                          preexec_fn=_limited)
+    return subprocess.run([sys.executable, "-c", BOOT, *map(str, args)], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=600)
 
 
 @pytest.mark.parametrize("args", [
