@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from .files import brief
-from .labels import REST
 from .params import PARAM_SPECS
 from .preset import check_value
+from .recording import is_rest
 
 #: parameters a refinement may change unless the session says otherwise (for every phoneme,
 #: except the rest class's target, which is the recording's rest value by definition)
@@ -114,11 +114,12 @@ def outside_text(name: str, value: float, lower: float, upper: float) -> str:
 
 
 def default_bound(phoneme: str, channel: str, name: str) -> ParamBound:
-    """The SPEC table's bounds; free if ``name`` is in :data:`DEFAULT_FREE` (rest's T fixed)."""
+    """The SPEC table's bounds; free if ``name`` is in :data:`DEFAULT_FREE` (rest's T fixed:
+    ``#``, or a name that reads as rest, such as ``_``)."""
     if name not in PARAM_SPECS:
         raise KeyError(f"unknown parameter {name!r}")
     s = PARAM_SPECS[name]
-    free = name in DEFAULT_FREE and not (phoneme == REST and name == "T")
+    free = name in DEFAULT_FREE and not (name == "T" and is_rest(phoneme))
     return ParamBound(s.lower, s.upper, free, None)
 
 

@@ -34,10 +34,10 @@ def tiled_recording(rec: Any, times: int, audio: bool = False) -> Any:
 
 def italian_symbols() -> dict[str, str]:
     """Model phoneme -> its Italian SAMPA symbol (the paper's alphabet: ``a``, ``p``, ``S``,
-    ...; the first single symbol of the ``sampa-it`` table)."""
+    ...; the first single symbol of the ``sampa-it`` table), ``_`` (MBROLA's) for rest."""
     from core.phonemes import SYMBOL_TABLES
 
-    out: dict[str, str] = {}
+    out: dict[str, str] = {"#": "_"}
     for sym, ph in SYMBOL_TABLES["sampa-it"].items():
         if len(sym) == 1 or sym in ("tS", "dZ", "ts", "dz"):
             out.setdefault(ph, sym)

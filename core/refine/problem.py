@@ -24,11 +24,11 @@ import numpy as np
 
 from .. import metrics, synthesis
 from ..bounds import ParamBound, default_bound, default_trust
-from ..labels import REST
 from ..options import RefineOptions
 from ..params import PARAM_NAMES, PARAM_SPECS
 from ..phonemes import LEVELS
 from ..preset import Preset
+from ..recording import is_rest
 from ..recording_refs import unique_name
 from ..session import Session
 from .frames import ProblemShape, Shared, observations, segments, windows
@@ -352,7 +352,8 @@ def _channel_params(ch: str, inventory: Sequence[str], present: set[str],
         group, pooled[group] = token_group[ph]
         for name in PARAM_NAMES:
             b = bound_of(ph, ch, name)
-            if name == "T_rate" and (preset.rate_ref is None or ph == REST):
+            if name == "T_rate" and (preset.rate_ref is None
+                                     or is_rest(ph, preset.label_map)):
                 continue
             if not (b.free or (name == "T_rate" and free_rate)):
                 continue

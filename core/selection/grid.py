@@ -12,8 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..bounds import WILDCARD, ParamBound
-from ..labels import REST
-from ..recording import Recording
+from ..recording import Recording, is_rest
 from ..session import Session
 
 #: parameters a candidate frees when it says "targets only" / "targets and dominance" /
@@ -124,7 +123,7 @@ def bounds_for(session: Session, free: tuple[str, ...]
             return replace(b, free=False) if b.free else b
         own = ((phoneme, channel, name) in session.bounds
                or (phoneme, WILDCARD, name) in session.bounds)
-        if b.free or own or (phoneme == REST and name in ("T", "k_R")):
+        if b.free or own or (name in ("T", "k_R") and is_rest(phoneme)):
             return b
         return replace(b, free=True)
 
