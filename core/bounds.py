@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from .files import brief
-from .labels import REST
 from .params import PARAM_SPECS
 from .preset import Preset, check_value
+from .recording import is_rest
 from .units import range_text, value_text
 
 #: parameters a refinement may change unless the session says otherwise (for every phoneme,
@@ -135,11 +135,12 @@ def outside_bounds(preset: Preset, bound: Callable[[str, str, str], ParamBound])
 
 
 def default_bound(phoneme: str, channel: str, name: str) -> ParamBound:
-    """The SPEC table's bounds; free if ``name`` is in :data:`DEFAULT_FREE` (rest's T fixed)."""
+    """The SPEC table's bounds; free if ``name`` is in :data:`DEFAULT_FREE` (rest's T fixed:
+    ``#``, or a name that reads as rest, such as ``_``)."""
     if name not in PARAM_SPECS:
         raise KeyError(f"unknown parameter {name!r}")
     s = PARAM_SPECS[name]
-    free = name in DEFAULT_FREE and not (phoneme == REST and name == "T")
+    free = name in DEFAULT_FREE and not (name == "T" and is_rest(phoneme))
     return ParamBound(s.lower, s.upper, free, None)
 
 

@@ -24,7 +24,7 @@ from .cursor import CursorReadout
 from .document import Document
 from .error_panel import ErrorPanel
 from .export_dialog import ExportDialog, open_export_dialog
-from .files import Files, settings
+from .files import Files
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
 from .mouth_preview import MouthPreview
@@ -35,6 +35,7 @@ from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
 from .synth_dialog import SynthDialog, open_synth_dialog
+from .user_settings import settings
 
 _LEFT = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
 _RIGHT = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
@@ -288,7 +289,7 @@ class MainWindow(QtWidgets.QMainWindow):
         rec, doc = self.doc.recording, self.doc
         if rec is None:
             return None
-        mine = [s for s in rec.phones if doc.preset.label_map(s.label) == doc.phoneme]
+        mine = [s for s in rec.phones if doc.preset.name_of(s.label) == doc.phoneme]
         seg = next((s for s in mine if s.start <= doc.cursor_time < s.end),
                    mine[0] if mine else None)
         return None if seg is None else (float(seg.start), float(seg.end))
