@@ -11,20 +11,17 @@ from pathlib import Path
 import pyqtgraph as pg
 from PySide6 import QtWidgets
 
-import core
 from core.session import Session
 
 from .document import Document
-from .files import APP_NAME
+from .files import APP_NAME, bundled
 from .main_thread import collect_garbage_on_the_main_thread
 from .main_window import MainWindow
 
 
 def demo_session() -> Path:
     """The bundled demo session (``sessions/demo.json`` beside the package)."""
-    # core.__file__ is None when the editable install exposes core as a namespace package
-    pkg = Path(core.__file__).parent if core.__file__ else Path(next(iter(core.__path__)))
-    return pkg.resolve().parent / "sessions" / "demo.json"
+    return bundled("demo.json")
 
 
 def application(argv: list[str] | None = None) -> QtWidgets.QApplication:

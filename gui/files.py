@@ -14,6 +14,7 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
+import core
 from core.errors import UserError
 from core.jsonio import write_json_atomic
 from core.preset import Preset
@@ -33,6 +34,18 @@ PRESET_FILTER = "coartic presets (*.json);;All files (*)"
 RECORDING_FILTER = ("Recordings (*.mat *.json *.ema *.pos *.lab *.TextGrid *.c3d *.csv *.wav);;"
                     "All files (*)")
 _BUTTON = QtWidgets.QMessageBox.StandardButton
+
+
+def bundled(name: str) -> Path:
+    """A file of the bundled ``sessions/`` folder beside the package (the demo session, the
+    default preset)."""
+    # core.__file__ is None when the editable install exposes core as a namespace package
+    pkg = Path(core.__file__).parent if core.__file__ else Path(next(iter(core.__path__)))
+    return pkg.resolve().parent / "sessions" / name
+
+
+#: the preset a session without values starts from when a recording is added to it
+DEFAULT_PRESET = "demo_preset.json"
 
 
 def settings() -> QtCore.QSettings:
@@ -199,10 +212,30 @@ class Files(QtCore.QObject):
         if paths:
             self.add_recordings(paths)
 
+    def start_from_default_preset(self) -> str | None:
+        """A session without recordings and without values (every target 0 mm: a straight
+        line) takes the bundled default preset, as the demo does, as one undo step (before
+        its first recording is read: the preset's label map reads its labels). Returns what
+        the status line says, or None when the session keeps its own values."""
+        if self.doc.session.recordings or self.doc.preset.phonemes:
+            return None
+        path = bundled(DEFAULT_PRESET)
+        try:
+            preset = Preset.load(path)
+        except UserError as exc:  # no bundled preset: the recording opens on the defaults
+            return f"the default preset could not be read ({exc}): every target is 0 mm"
+        self.doc.undo_stack.push(ReplacePreset(self.doc, preset,
+                                               f"start from the default preset {path.name}"))
+        return (f"started from the bundled default preset {path.name} (phonetic rules of "
+                "thumb, not fitted); File \u2192 Import Preset replaces it")
+
     def add_recordings(self, paths: list[str | Path]) -> int:
-        """Add recordings to the session (one undo step each); errors go to one dialog."""
+        """Add recordings to the session (one undo step each); errors go to one dialog. A
+        session without values first takes the default preset
+        (:meth:`start_from_default_preset`)."""
         problems: list[str] = []
         added = 0
+        started = self.start_from_default_preset() if paths else None
         for p in paths:
             try:
                 ref, rec = self.doc.session.open_recording(p)
@@ -216,6 +249,11 @@ class Files(QtCore.QObject):
             added += 1
         if added:
             self.doc.set_current(len(self.doc.recordings) - 1)
+        elif started is not None and not self.doc.session.recordings:
+            self.doc.undo_stack.undo()  # nothing was added: the session stays as it was
+            started = None
+        if started is not None:
+            self.messages.status(f"{self.doc.recording.path.name}: {started}", 15000)
         if problems:
             self.messages.error("Some files could not be opened as recordings"
                                 if len(problems) > 1 else "Cannot open the recording",
