@@ -49,7 +49,13 @@ class FitView(QtWidgets.QDialog):
         self.residual_legend = self.residuals.addLegend(
             offset=(10, 5), brush=pg.mkBrush(255, 255, 255, 210))
         self.residuals.addLine(y=0, pen=pg.mkPen((180, 180, 180)))
-        self.residuals.setXLink(self.compare)
+        # one time axis, kept by value: pyqtgraph's own X link maps through the plots'
+        # pixels, and a hidden plot's stale geometry cut the other's axis short
+        self._syncing = False
+        self._shown_on: object = None  # the recording whose span the axis was set to
+        for src, dst in ((self.compare, self.residuals), (self.residuals, self.compare)):
+            src.getViewBox().sigXRangeChanged.connect(
+                lambda _vb, rng, dst=dst: self._follow(dst, rng))
         self.curves = {name: self.compare.plot([], [], pen=pen, name=name)
                        for name, pen in PENS.items()}
         self.span = pg.LinearRegionItem(movable=False, brush=pg.mkBrush(255, 200, 80, 40),
@@ -98,6 +104,21 @@ class FitView(QtWidgets.QDialog):
         self.closed.emit()
         super().closeEvent(ev)
 
+    def _follow(self, dst: pg.PlotWidget, rng: tuple[float, float]) -> None:
+        if not self._syncing:
+            self._syncing = True
+            try:
+                dst.setXRange(*rng, padding=0)
+            finally:
+                self._syncing = False
+
+    def _show_span(self, rec: object, t0: float, t1: float) -> None:
+        """Another recording: both plots show all of it (a zoom is kept while it stays)."""
+        if rec is not self._shown_on:
+            self._shown_on = rec
+            self.compare.setXRange(t0, t1, padding=0.01)
+            self.residuals.setXRange(t0, t1, padding=0.01)
+
     # -- drawing ------------------------------------------------------------------------
     def _on_changed(self, phoneme: str = "", channel: str = ALL) -> None:  # noqa: ARG002
         if channel in (ALL, self.doc.channel):  # the curves are the selected channel's
@@ -121,6 +142,7 @@ class FitView(QtWidgets.QDialog):
             return
         t = np.asarray(rec.times, float)
         y = np.asarray(data, float)
+        self._show_span(rec, float(rec.t0), float(rec.end))
         self.curves["recorded"].setData(t, y, connect="finite")
         missing = []
         for name, preset in self.presets().items():
