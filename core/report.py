@@ -177,8 +177,11 @@ def fit_report(result: RefineResult, title: str = "") -> str:
     """Everything worth knowing about a refinement, as text."""
     lines = []
     if title:
-        lines.append(f"{title}: {len(result.free)} free parameters, channels "
-                     f"{' '.join(result.options.channels)}, backend {result.backend}")
+        lines.append(f"{title}: {len(result.free)} free parameters"
+                     + (" in what it kept" if result.selection else "")
+                     + f", channels {' '.join(result.options.channels)}, backend "
+                     f"{result.backend}")
+    lines += ["decision: " + line for line in decision_lines(result)]
     lines += error_table_text(error_rows(result))
     lines += overfit_verdicts(result)
     lines.append(f"status: {result.status.value}: {result.message}")
@@ -264,30 +267,57 @@ def statistics_text(statistics: Mapping[str, Mapping[str, Any]], tokens: int = 1
 
 
 def decision_lines(result: RefineResult | HistoryEntry) -> list[str]:
-    """One line per fitted channel saying what a selection decided: the setting kept and the
-    error to expect on new speech (cross-validated, with its spread over the folds, beside
-    the seed's), or why nothing was chosen. A plain refinement: its noise and prior."""
+    """One line per fitted channel saying in words what the refinement decided and why: the
+    values it keeps (a selection: the candidate, with the error to expect on new speech,
+    cross-validated, with its spread over the folds, beside the seed's; a plain refinement:
+    the proposal, with what the validation parts found), or that the seed was kept and why
+    (the validation guard, no candidate better than the seed, too few utterances)."""
     sel = result.selection or {}
+    cv_run = sel.get("method") == "cross-validation"
+    fit = channel_summary(result, FIT_PART)
+    val = channel_summary(result, VALIDATION_PART)
     lines = []
     for ch, st in result.statistics.items():
-        if sel.get("method") == "cross-validation":
-            cv, sd = st.get("cv_rmse_mm"), st.get("cv_sd_mm")
-            seed = sel.get("seed_cv_rmse_mm", {}).get(ch)
-            line = f"{ch}: kept {st.get('chosen')}"
-            if cv is not None:
-                line += (f"; {cv:.2f}" + (f" ± {sd:.2f}" if sd is not None else "")
-                         + " mm expected on new speech")
-                if seed is not None:
-                    line += f" (seed {seed:.2f})"
+        if ch in result.kept_seed:
+            vb, va = result.kept_seed[ch]
+            what = "its choice" if cv_run else "the proposal"
+            line = (f"{ch}: kept the seed: {what} raised the validation RMSE {vb:.2f} \u2192 "
+                    f"{va:.2f} mm (the validation guard)")
         elif sel.get("method") == "none":
             line = f"{ch}: {sel.get('why')}"
+        elif cv_run:
+            chosen = st.get("chosen")
+            line = (f"{ch}: kept the seed: no candidate beat it fold by fold" if chosen == "seed"
+                    else f"{ch}: kept {chosen}")
+            cv, sd = st.get("cv_rmse_mm"), st.get("cv_sd_mm")
+            seed = sel.get("seed_cv_rmse_mm", {}).get(ch)
+            if cv is not None:
+                line += (f"; {cv:.2f}" + (f" \u00b1 {sd:.2f}" if sd is not None else "")
+                         + " mm expected on new speech")
+                if seed is not None and chosen != "seed":
+                    line += f" (seed {seed:.2f})"
         else:
-            line = f"{ch}: {evidence_line(st)}"
+            line = f"{ch}: {_judged(fit.get(ch), val.get(ch))}"
         lines.append(line)
-    if sel.get("method") == "cross-validation":
+    if cv_run:
         lines.append(f"({sel.get('folds')}-fold cross-validation over {sel.get('n_groups')} "
                      f"{sel.get('groups', 'utterance')}s; refitted on all of them)")
     return lines
+
+
+def _judged(fit: tuple[float, float] | None, val: tuple[float, float] | None) -> str:
+    """What a plain refinement proposes on one channel, in words, with the pooled RMSE
+    (before, after) on the fit and the validation parts."""
+    on_fit = "" if fit is None else f"fit RMSE {fit[0]:.2f} \u2192 {fit[1]:.2f} mm"
+    if val is None:
+        return ("the proposal" + (f" ({on_fit})" if on_fit else "")
+                + "; no validation part judges it")
+    vb, va = val
+    verdict = ("better on the validation parts" if va < vb else
+               "no better on the validation parts" if va == vb else
+               "worse on the validation parts")
+    return (f"the proposal, {verdict}: validation RMSE {vb:.2f} \u2192 {va:.2f} mm"
+            + (f" ({on_fit})" if on_fit else ""))
 
 
 def evidence_line(st: Mapping[str, Any]) -> str:
