@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .bounds import finite_number
 from .errors import UserError, shown
 from .files import excerpt
@@ -206,11 +208,18 @@ def unique_name(name: str, taken: Iterable[str]) -> str:
 HELD_OUT = "{} (held out)"
 
 
+def takes_part(rec: Recording) -> bool:
+    """Whether a recording can be fitted or judge a fit: it has phone labels (the model has
+    something to place) and recorded data (a recording synthesised from phones has none)."""
+    return bool(rec.phones) and any(np.isfinite(np.asarray(v, float)).any()
+                                    for v in rec.channels.values())
+
+
 def validates(ref: RecordingRef, rec: Recording) -> bool:
     """Whether :func:`fit_and_validation` gives this recording a validation part (without
-    building it): it has phone labels, and is a ``validate`` recording or has frames outside
-    its fit span."""
-    if not rec.phones:
+    building it): it takes part (:func:`takes_part`), and is a ``validate`` recording or has
+    frames outside its fit span."""
+    if not takes_part(rec):
         return False
     if ref.role == VALIDATE:
         return True
@@ -226,14 +235,15 @@ def fit_and_validation(pairs: Iterable[tuple[RecordingRef, Recording]]
 
     A ``fit`` recording is fitted whole, or, with a ``fit_span``, on the frames inside the
     span while the frames outside validate (as ``"<id> (held out)"``); a ``validate``
-    recording only validates; recordings without phone labels are in neither. Each part
+    recording only validates; recordings without phone labels or without data (synthesised
+    from phones) are in neither (:func:`takes_part`). Each part
     keeps all of the recording's labels and its rest
     values (the other part's frames are missing data)."""
     fit: list[tuple[str, Recording]] = []
     val: list[tuple[str, Recording]] = []
     for ref, rec in pairs:
-        if not rec.phones:
-            continue  # nothing to fit, nothing to judge: the model stays at rest
+        if not takes_part(rec):
+            continue  # nothing to fit, nothing to judge
         if ref.role == VALIDATE:
             val.append((ref.id, rec))
         elif ref.fit_span is None:

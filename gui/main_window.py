@@ -138,7 +138,6 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.selectionChanged.connect(self._show_selection)
         doc.recordingsChanged.connect(self._update_audio)
         doc.recordingsChanged.connect(self.action_set.refresh)
-        doc.recordingsChanged.connect(self._show_warnings)
         doc.aboutToReset.connect(self.clock.stop)
         self.panel.refused.connect(lambda why: self.status.showMessage(f"not set: {why}", 8000))
         doc.pathChanged.connect(self._update_title)
@@ -170,14 +169,6 @@ class MainWindow(QtWidgets.QMainWindow):
     # ================================================================ reactions
     def _show_selection(self, phoneme: str, channel: str) -> None:
         self.status.showMessage(f"selected: phoneme {phoneme} on channel {channel}", 4000)
-
-    def _show_warnings(self) -> None:
-        """What the loader noticed about the selected recording, on the status line."""
-        rec = self.doc.recording
-        if rec is not None and rec.warnings:
-            more = f" (+{len(rec.warnings) - 1} more: see its tooltip in Recordings)" \
-                if len(rec.warnings) > 1 else ""
-            self.status.showMessage(f"{rec.path.name}: {rec.warnings[0]}{more}")
 
     def _show_lock(self, locked: bool) -> None:
         if locked:

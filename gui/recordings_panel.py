@@ -6,11 +6,16 @@ from __future__ import annotations
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.recording import MAX_SPEECH_RATE, Recording, check_speech_rate, speech_rate
+from core.recording_refs import takes_part
 from core.session import FIT, ROLES, VALIDATE, RecordingRef
 
 from .commands import RemoveRecording, SetRecordingRate, SetRecordingRef
 from .curves import segments_of
 from .document import Document
+from .messages import warnings_line
+
+_ROLE_TIP = ("fit: the refinement fits this recording (or the part of it set on the right); "
+             "validate: it only judges the refinement")
 
 
 class RecordingsPanel(QtWidgets.QWidget):
@@ -26,6 +31,7 @@ class RecordingsPanel(QtWidgets.QWidget):
             QtWidgets.QStyle.StandardPixmap.SP_MessageBoxWarning)
         self.rec_list = QtWidgets.QListWidget()
         self.rec_list.setObjectName("recordings_list")
+        self.rec_list.setWordWrap(True)  # a load warning is a line under the name
         self.rec_list.setToolTip("Recordings of the session. Select one to tune on it; tick "
                                  "others to overlay them (aligned at the phone chosen below).")
         self.rec_list.currentRowChanged.connect(self._on_row)
@@ -63,14 +69,17 @@ class RecordingsPanel(QtWidgets.QWidget):
             self.rec_list.clear()
             for k, rec in enumerate(d.recordings):
                 ref = d.pairs[k][0]
-                item = QtWidgets.QListWidgetItem(rec.path.name + role_mark(ref, rec))
+                text = rec.path.name + role_mark(ref, rec)
                 tip = (f"{rec.path}\n{rec.format}, {rec.rate:g} Hz, {rec.duration:.2f} s, "
                        f"{len(segments_of(rec))} phones; channels {', '.join(rec.channels)}\n"
                        f"{role_text(ref, rec)}")
                 if rec.warnings:
-                    item.setIcon(self._warning_icon)
+                    text += f"\n\u26a0 {warnings_line(rec.warnings, 48, 'hover')}"
                     tip += "\n\nWhen it was loaded:\n" + "\n".join(
                         f"\u2022 {w}" for w in rec.warnings)
+                item = QtWidgets.QListWidgetItem(text)
+                if rec.warnings:
+                    item.setIcon(self._warning_icon)
                 item.setToolTip(tip)
                 item.setFlags(item.flags() | QtCore.Qt.ItemFlag.ItemIsUserCheckable)
                 item.setCheckState(QtCore.Qt.CheckState.Checked if k in d.overlays
@@ -115,8 +124,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         self.role = QtWidgets.QComboBox()
         self.role.setObjectName("role_combo")
         self.role.addItems(list(ROLES))
-        self.role.setToolTip("fit: the refinement fits this recording (or the part of it "
-                             "set on the right); validate: it only judges the refinement")
+        self.role.setToolTip(_ROLE_TIP)
         self.role.activated.connect(self._on_role)
         self.span = QtWidgets.QSpinBox()
         self.span.setObjectName("fit_span_spin")
@@ -144,8 +152,13 @@ class RecordingsPanel(QtWidgets.QWidget):
                 self.span.setEnabled(False)
                 return
             ref, rec = d.pairs[d.current]
-            self.role.setCurrentText(ref.role)
-            labelled = bool(rec.phones)  # without phones there is nothing to fit or judge
+            labelled = takes_part(rec)  # without phones or data: nothing to fit or judge
+            if labelled:
+                self.role.setCurrentText(ref.role)
+            else:  # no role in fitting: the box says so, not "fit"
+                self.role.setCurrentIndex(-1)
+                self.role.setPlaceholderText("none")
+            self.role.setToolTip(role_text(ref, rec) if not labelled else _ROLE_TIP)
             self.role.setEnabled(labelled and not d.locked)
             self.span.setEnabled(labelled and ref.role == FIT and not d.locked)
             if labelled and ref.role == FIT:
@@ -155,7 +168,7 @@ class RecordingsPanel(QtWidgets.QWidget):
             else:  # no share of it is fitted: the box says so, not the last fit's share
                 self.span.setMinimum(0)
                 self.span.setSpecialValueText("all of it validates" if labelled
-                                              else "not fitted")
+                                              else "not fitted: " + no_part(rec))
                 self.span.setValue(0)
 
     def _on_role(self, index: int) -> None:
@@ -281,10 +294,18 @@ def span_percent(ref: RecordingRef, rec: Recording) -> int:
     return round(100 * (ref.fit_span[1] - t0) / (t1 - t0)) if t1 > t0 else 100
 
 
+def no_part(rec: Recording) -> str:
+    """Why a recording takes no part in fitting ("" when it does)."""
+    if not rec.phones:
+        return "no phones"
+    return "" if takes_part(rec) else "no data"
+
+
 def role_mark(ref: RecordingRef, rec: Recording) -> str:
     """What the list shows after a recording's name when it is not simply fitted whole."""
-    if not rec.phones:
-        return "  [no phones: shown only]"
+    why = no_part(rec)
+    if why:
+        return f"  [{why}: shown only]"
     if ref.role == VALIDATE:
         return "  [validate]"
     return "" if ref.fit_span is None else f"  [fit {span_percent(ref, rec)} %]"
@@ -294,9 +315,13 @@ def role_text(ref: RecordingRef, rec: Recording) -> str:
     if not rec.phones:
         return ("no phone labels: the model has nothing to place, so the refinement neither "
                 "fits nor validates on it (it is shown, and its words if it has any)")
+    if not takes_part(rec):
+        return ("no recorded data (synthesised from phones): the refinement neither fits nor "
+                "validates on it; its model curves are shown and tuned like any other's")
     if ref.role == VALIDATE:
         return "validates the refinement (not fitted)"
     if ref.fit_span is None:
         return "fitted by the refinement"
     return (f"fitted from {ref.fit_span[0]:.2f} to {ref.fit_span[1]:.2f} s; the rest "
             "validates")
+
