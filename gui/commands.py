@@ -17,7 +17,7 @@ from core.preset import Preset
 from core.recording import Recording
 from core.session import ParamBound, RecordingRef
 
-from .document import Document
+from .document import Document, Key, key_names
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
@@ -125,17 +125,24 @@ class ReplacePreset(QtGui.QUndoCommand):
 class DecideProposal(QtGui.QUndoCommand):
     """Accept a refinement (its proposal becomes the session's values) or reject it, through
     :meth:`core.session.Session.accept` / :meth:`~core.session.Session.reject`; undo restores
-    the preset and the history as they were."""
+    the preset and the history as they were. ``keep``: values edited after the proposal
+    arrived (:meth:`Document.proposal_edits`), which an accept leaves as the user set them;
+    the history entry says which."""
 
-    def __init__(self, doc: Document, result: RefineResult, accepted: bool) -> None:
+    def __init__(self, doc: Document, result: RefineResult, accepted: bool,
+                 keep: dict[Key, float] | None = None) -> None:
         super().__init__("accept refinement" if accepted else "reject refinement")
         self.doc, self.accepted = doc, accepted
+        self.keep = dict(keep or {}) if accepted else {}
         self.entry = result.history_entry()
+        if self.keep:
+            self.entry.message += (" (accepted keeping the values edited after the proposal "
+                                   f"arrived: {key_names(sorted(self.keep))})")
         self.old_preset = doc.preset.copy()
         self.old_history = list(doc.history())
 
     def redo(self) -> None:
-        self.doc.decide(self.entry, self.accepted)
+        self.doc.decide(self.entry, self.accepted, self.keep)
 
     def undo(self) -> None:
         self.entry.accepted = None

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from PySide6 import QtCore, QtGui
 
 from core.options import RefineOptions
-from core.params import CHANNELS
+from core.params import CHANNELS, PARAM_NAMES
 from core.preset import Preset
 from core.recording import Recording
 from core.session import HistoryEntry, ParamBound, RecordingRef, Session
@@ -27,6 +27,27 @@ if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
 
 ALL = ""
+
+#: one parameter: (phoneme, channel, name)
+Key = tuple[str, str, str]
+
+
+def edited_since(seed: Preset, current: Preset) -> dict[Key, float]:
+    """The parameters whose value in ``current`` differs from ``seed`` (what was edited since
+    a refinement started from ``seed``), with their current values."""
+    out: dict[Key, float] = {}
+    for ph in sorted({*seed.phonemes, *current.phonemes}):
+        for ch in sorted({*seed.phonemes.get(ph, {}), *current.phonemes.get(ph, {})}):
+            was, now = seed.params(ph, ch), current.params(ph, ch)
+            out.update({(ph, ch, n): now[n] for n in PARAM_NAMES if now[n] != was[n]})
+    return out
+
+
+def key_names(keys: list[Key], most: int = 6) -> str:
+    """``B/LO/T, AH/LO/q_bw`` (the first ``most``, then how many more)."""
+    names = ["/".join(k) for k in keys]
+    more = len(names) - most
+    return ", ".join(names[:most]) + (f" and {more} more" if more > 0 else "")
 
 
 class Document(QtCore.QObject):
@@ -295,10 +316,15 @@ class Document(QtCore.QObject):
         self.session.settings = dataclasses.replace(settings, channels=list(settings.channels))
         self.settingsChanged.emit()
 
-    def decide(self, entry: HistoryEntry, accepted: bool) -> None:
-        """Accept or reject a refinement (:meth:`Session.accept` / :meth:`Session.reject`)."""
+    def decide(self, entry: HistoryEntry, accepted: bool,
+               keep: dict[Key, float] | None = None) -> None:
+        """Accept or reject a refinement (:meth:`Session.accept` / :meth:`Session.reject`).
+        ``keep``: values edited after the proposal arrived, which an accept leaves as the
+        user set them (the proposal's everywhere else)."""
         if accepted:
             self.session.accept(entry)
+            for (ph, ch, name), v in (keep or {}).items():
+                self.preset.set(ph, ch, name, v)
             self._reset_selection()
             self.changed.emit(ALL, ALL)
             self.selectionChanged.emit(self.phoneme, self.channel)
@@ -341,6 +367,12 @@ class Document(QtCore.QObject):
         return ref, rec
 
     # -- proposal ---------------------------------------------------------------------
+    def proposal_edits(self) -> dict[Key, float]:
+        """The values edited since the proposal's refinement started from its seed (none
+        without a proposal): an accept keeps them (:meth:`decide`)."""
+        res = self.proposal
+        return {} if res is None else edited_since(res.seed, self.preset)
+
     def set_proposal(self, result: RefineResult | None) -> None:
         self.proposal = result
         self.proposal_preset = None if result is None else result.proposal.copy()

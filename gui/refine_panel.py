@@ -16,12 +16,12 @@ from PySide6 import QtCore, QtWidgets
 from core import report
 from core.errors import UserError
 from core.options import RefineOptions
-from core.recording_refs import FIT
+from core.recording_refs import FIT, takes_part
 from core.session import fit_and_validation
 from core.speakers import part_speakers
 
 from .commands import DecideProposal
-from .document import Document
+from .document import Document, key_names
 from .fit_view import FitView
 from .messages import Messages
 from .refine_settings import RefineSettings
@@ -49,10 +49,16 @@ _HISTORY_TIP = ("refinements of this session, newest first: accepted or rejected
                 "takes the last one back.")
 
 
+SEED_CAPTION = "The proposal against the seed (the values it started from), in mm:"
+#: the rows a proposal's table and its warnings show at least
+MIN_TABLE_ROWS = 6
+
+
 def _button(text: str, name: str, tip: str) -> QtWidgets.QPushButton:
     b = QtWidgets.QPushButton(text)
     b.setObjectName(name)
     b.setToolTip(tip)
+    b.setProperty("tip", tip)
     return b
 
 
@@ -100,10 +106,16 @@ class RefinePanel(QtWidgets.QWidget):
         self.verdicts = _label("")
         self.verdicts.setObjectName("overfit_verdicts")
         self.verdicts.setStyleSheet("color: #aa0000; font-weight: bold")
+        self.blocked = _label("")
+        self.blocked.setObjectName("refine_blocked")
+        self.blocked.setStyleSheet("color: #8a5a00")
         self.decision = _label("")
         self.decision.setObjectName("fit_decision")
-        self.proposal_caption = _label(
-            "The proposal against the seed (the values it started from), in mm:")
+        self.decision.setStyleSheet("font-weight: bold")
+        self.stale = _label("")
+        self.stale.setObjectName("proposal_stale")
+        self.stale.setStyleSheet("color: #8a5a00; font-weight: bold")
+        self.proposal_caption = _label(SEED_CAPTION)
         self.proposal_table = proposal_table()
         self.warnings_label = _label("Look at:")
         self.warnings = warnings_table()
@@ -134,6 +146,8 @@ class RefinePanel(QtWidgets.QWidget):
         self.history.setAlternatingRowColors(True)
         self.history.setToolTip(_HISTORY_TIP)
         self.history_label = QtWidgets.QLabel("History")
+        self.tabs = QtWidgets.QTabWidget()
+        self.tabs.setObjectName("refine_tabs")
         self._lay_out()
         self.refine_btn.clicked.connect(self.start)
         self.select_btn.clicked.connect(self.start_selection)
@@ -144,12 +158,15 @@ class RefinePanel(QtWidgets.QWidget):
         doc.proposalChanged.connect(self._show_proposal)
         doc.historyChanged.connect(self._show_history)
         doc.recordingsChanged.connect(self._update_buttons)
+        doc.changed.connect(self._show_stale)
         self._show_proposal()
         self._show_history()
 
     def _lay_out(self) -> None:
-        """One column, the history under the proposal: beside it, it took the width the
-        proposal's table needs (and the panel was too wide for a laptop's screen)."""
+        """One column: the settings, the buttons, what the run says and decided, Accept and
+        Reject; then the proposal's errors, what to look at and the history as tabs, each
+        with the panel's whole height below (one above the other, a table had room for a
+        row and a half at 1600 x 1000)."""
         g = QtWidgets.QVBoxLayout(self)
         g.setContentsMargins(4, 4, 4, 4)
         g.addWidget(self.settings)
@@ -158,30 +175,59 @@ class RefinePanel(QtWidgets.QWidget):
             buttons.addWidget(w)
         buttons.addWidget(self.progress, 1)
         g.addLayout(buttons)
-        for w, stretch in ((self.refine_status, 0), (self.verdicts, 0), (self.decision, 0),
-                           (self.proposal_caption, 0), (self.proposal_table, 3),
-                           (self.warnings_label, 0), (self.warnings, 2)):
-            g.addWidget(w, stretch)
+        for w in (self.blocked, self.refine_status, self.verdicts, self.decision, self.stale):
+            g.addWidget(w)
         decide = QtWidgets.QHBoxLayout()
         for w in (self.accept_btn, self.reject_btn, self.details_btn, self.residuals_btn,
                   self.compare_btn):
             decide.addWidget(w)
         decide.addStretch(1)
         g.addLayout(decide)
-        g.addWidget(self.history_label)
-        g.addWidget(self.history, 1)
-        self.history.setMaximumHeight(150)  # the room goes to the proposal's tables
+        errors = QtWidgets.QWidget()
+        lay = QtWidgets.QVBoxLayout(errors)
+        lay.setContentsMargins(2, 2, 2, 2)
+        lay.addWidget(self.proposal_caption)
+        lay.addWidget(self.proposal_table, 1)
+        look = QtWidgets.QWidget()
+        lay = QtWidgets.QVBoxLayout(look)
+        lay.setContentsMargins(2, 2, 2, 2)
+        lay.addWidget(self.warnings_label)
+        lay.addWidget(self.warnings, 1)
+        history = QtWidgets.QWidget()
+        lay = QtWidgets.QVBoxLayout(history)
+        lay.setContentsMargins(2, 2, 2, 2)
+        lay.addWidget(self.history_label)
+        lay.addWidget(self.history, 1)
+        for w, text in ((errors, "Proposal"), (look, "Look at"), (history, "History")):
+            self.tabs.addTab(w, text)
+        self.tabs.setMinimumHeight(MIN_TABLE_ROWS * self.proposal_table.verticalHeader()
+                                   .defaultSectionSize() + 90)
+        g.addWidget(self.tabs, 1)
 
     # ---- state
     def running(self) -> bool:
         return self.worker is not None
 
+    def why_not(self) -> str:
+        """Why nothing can be refined on the session's recordings ("" when it can)."""
+        pairs = self.doc.pairs
+        if not pairs:
+            return "Refine needs a recording: add one (File \u2192 Open Recordings)."
+        if not any(takes_part(rec) for _, rec in pairs):
+            return ("Refine needs a recording with phone labels and recorded data: "
+                    + ("none has phone labels" if not any(r.phones for _, r in pairs)
+                       else "the labelled ones have no data (synthesised from phones)")
+                    + ", so the model has nothing to be fitted to.")
+        if not any(ref.role == FIT and takes_part(rec) for ref, rec in pairs):
+            return ("Refine needs a recording with the role fit (Recordings panel): every "
+                    "labelled recording only validates.")
+        return ""
+
     def can_refine(self) -> bool:
-        return not self.running() and bool(self.doc.recordings)
+        return not self.running() and not self.why_not()
 
     def can_select(self) -> bool:
-        return self.can_refine() and any(
-            ref.role == FIT and rec.phones for ref, rec in self.doc.pairs)
+        return self.can_refine()
 
     def can_accept(self) -> bool:
         return self.can_reject() and self.doc.proposal is not None and self.doc.proposal.ok
@@ -190,6 +236,11 @@ class RefinePanel(QtWidgets.QWidget):
         return self.doc.proposal is not None and not self.running()
 
     def _update_buttons(self) -> None:
+        why = self.why_not()
+        self.blocked.setText(why)
+        self.blocked.setVisible(bool(why))
+        for b in (self.refine_btn, self.select_btn):
+            b.setToolTip(why or b.property("tip"))
         self.refine_btn.setEnabled(self.can_refine())
         self.select_btn.setEnabled(self.can_select())
         self.cancel_btn.setEnabled(self.running())
@@ -225,9 +276,8 @@ class RefinePanel(QtWidgets.QWidget):
             return
         fit, validation = fit_and_validation(self.doc.pairs)
         speakers = part_speakers(self.doc.pairs)
-        if not any(rec.phones for _, rec in fit):
-            self.messages.error("Cannot refine", "no fit recording has phone labels: give "
-                                "a labelled recording the role fit")
+        if not fit:
+            self.messages.error("Cannot refine", self.why_not() or "no fit recording")
             return
         self.doc.set_proposal(None)
         preset, session, grid = self.doc.preset.copy(), self.doc.session, self.selection_grid
@@ -314,13 +364,16 @@ class RefinePanel(QtWidgets.QWidget):
     # ---- the proposal and the decision
     def _show_proposal(self) -> None:
         res = self.doc.proposal
-        for w in (self.proposal_caption, self.proposal_table, self.warnings_label,
-                  self.warnings):
-            w.setVisible(res is not None)
+        self.tabs.setTabVisible(0, res is not None)
+        self.tabs.setTabVisible(1, res is not None)
+        self.tabs.setCurrentIndex(0 if res is not None else 2)
         fill_proposal(self.proposal_table, res)
         fill_warnings(self.warnings, res)
-        self.warnings_label.setText(f"Look at ({self.warnings.rowCount()}):"
-                                    if self.warnings.rowCount() else "Nothing to look at.")
+        n = self.warnings.rowCount()
+        self.warnings.setVisible(bool(n))
+        self.warnings_label.setText(f"Look at ({n}): click a row to select its phoneme and "
+                                    "channel" if n else "Nothing to look at.")
+        self.tabs.setTabText(1, f"Look at ({n})")
         verdicts = [] if res is None else report.overfit_verdicts(res)
         self.verdicts.setText("\n".join(verdicts))
         self.verdicts.setVisible(bool(verdicts))
@@ -330,8 +383,22 @@ class RefinePanel(QtWidgets.QWidget):
             [f"{ch}: {report.evidence_line(st)}" for ch, st in res.statistics.items()]
             + report.statistics_text(res.statistics)))
         self.decision.setVisible(bool(decision))
+        self._show_stale()
         self.view.refresh()
         self._update_buttons()
+
+    def _show_stale(self, *_changed: str) -> None:
+        """Values edited since the proposal arrived: the panel names them; Accept keeps
+        them and takes the proposal's values elsewhere."""
+        edits = sorted(self.doc.proposal_edits())
+        self.stale.setVisible(bool(edits))
+        self.proposal_caption.setText(SEED_CAPTION if not edits else
+                                      "The proposal against its seed (the values it started "
+                                      "from, before your edits), in mm:")
+        if edits:
+            self.stale.setText(f"You changed {key_names(edits)} since the proposal arrived: "
+                               "Accept keeps your values there and takes the proposal's "
+                               "everywhere else.")
 
     def _on_warning(self, row: int, _column: int) -> None:
         target = warning_target(self.warnings, row)
@@ -358,10 +425,13 @@ class RefinePanel(QtWidgets.QWidget):
         res = self.doc.proposal
         if res is None or not (self.can_accept() if accepted else self.can_reject()):
             return
-        self.doc.undo_stack.push(DecideProposal(self.doc, res, accepted=accepted))
+        keep = self.doc.proposal_edits() if accepted else {}
+        self.doc.undo_stack.push(DecideProposal(self.doc, res, accepted=accepted, keep=keep))
         self.doc.set_proposal(None)
-        self.refine_status.setText("Proposal accepted (Ctrl+Z undoes it)." if accepted
-                                   else "Proposal rejected.")
+        kept = (f" Kept your values of {key_names(sorted(keep))}, changed after the proposal "
+                "arrived." if keep else "")
+        self.refine_status.setText(f"Proposal accepted.{kept} (Ctrl+Z undoes it)"
+                                   if accepted else "Proposal rejected.")
 
     def _show_history(self) -> None:
         self.history.clear()
@@ -372,6 +442,7 @@ class RefinePanel(QtWidgets.QWidget):
             self.history.addItem(item)
         self.history_label.setText(f"History ({len(entries)})" if entries
                                    else "History (no refinement yet)")
+        self.tabs.setTabText(2, f"History ({len(entries)})")
         shown = self._history_shown
         if shown is not None and len(entries) < shown and self.doc.proposal is None \
                 and not self.running():

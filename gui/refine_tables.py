@@ -53,6 +53,9 @@ def _table(columns: list[str], name: str) -> QtWidgets.QTableWidget:
     t.setObjectName(name)
     t.setHorizontalHeaderLabels(columns)
     t.verticalHeader().setVisible(False)
+    # rows as tall as their text: the side panel shows twice as many
+    t.verticalHeader().setMinimumSectionSize(t.fontMetrics().height() + 4)
+    t.verticalHeader().setDefaultSectionSize(t.fontMetrics().height() + 6)
     t.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
     t.setWordWrap(False)
     t.setTextElideMode(QtCore.Qt.TextElideMode.ElideNone)
