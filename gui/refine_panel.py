@@ -85,6 +85,17 @@ class RefinePanel(QtWidgets.QWidget):
         self._t0 = 0.0
         self._history_shown: int | None = None
         self.settings = RefineSettings(doc)
+        self.settings_btn = QtWidgets.QToolButton()
+        self.settings_btn.setObjectName("settings_toggle")
+        self.settings_btn.setText("Settings")
+        self.settings_btn.setCheckable(True)
+        self.settings_btn.setChecked(True)
+        self.settings_btn.setAutoRaise(True)
+        self.settings_btn.setToolButtonStyle(QtCore.Qt.ToolButtonStyle.ToolButtonTextBesideIcon)
+        self.settings_btn.setToolTip("show or hide the refinement settings (folded while a "
+                                     "proposal is shown, to give its tables the room)")
+        self.settings_btn.toggled.connect(self._fold_settings)
+        self._fold_settings(True)
         self.refine_btn = _button("Refine (Ctrl+R)", "refine_button",
                                   "run the guarded refinement of the free parameters on the "
                                   "fit parts with the settings above, judged on the "
@@ -169,6 +180,7 @@ class RefinePanel(QtWidgets.QWidget):
         row and a half at 1600 x 1000)."""
         g = QtWidgets.QVBoxLayout(self)
         g.setContentsMargins(4, 4, 4, 4)
+        g.addWidget(self.settings_btn)
         g.addWidget(self.settings)
         buttons = QtWidgets.QHBoxLayout()
         for w in (self.refine_btn, self.select_btn, self.cancel_btn):
@@ -362,8 +374,14 @@ class RefinePanel(QtWidgets.QWidget):
         self.refine_status.setText(REFINE_HINT)
 
     # ---- the proposal and the decision
+    def _fold_settings(self, shown: bool) -> None:
+        self.settings.setVisible(shown)
+        self.settings_btn.setArrowType(QtCore.Qt.ArrowType.DownArrow if shown
+                                       else QtCore.Qt.ArrowType.RightArrow)
+
     def _show_proposal(self) -> None:
         res = self.doc.proposal
+        self.settings_btn.setChecked(res is None)  # a proposal: its tables take the room
         self.tabs.setTabVisible(0, res is not None)
         self.tabs.setTabVisible(1, res is not None)
         self.tabs.setCurrentIndex(0 if res is not None else 2)
