@@ -663,7 +663,7 @@ def test_drop_recording_files_on_the_window(qtbot):
     win.dropEvent(ev)
     assert len(win.doc.recordings) == 1
     assert (win.recordings.rec_list.count() == 1
-            and win.recordings.rec_list.item(0).text() == "fsew0_001.ema")
+            and win.recordings.rec_list.item(0).text().splitlines()[0] == "fsew0_001.ema")
     assert list(win.plots.plots) == list(mocha.channels)
     np.testing.assert_array_equal(win.plots.plots["LO"].observed.yData, mocha.channels["LO"])
     win.doc.undo_stack.undo()

@@ -404,7 +404,8 @@ def test_a_recording_without_phones_says_it_is_shown_only(qtbot):
     assert not ag.phones
     win = make_window(qtbot, recordings=[ag])
     panel = win.recordings
-    assert panel.rec_list.item(0).text().endswith("[no phones: shown only]")
+    # the name's line says so; the next one is what its loading noticed
+    assert panel.rec_list.item(0).text().splitlines()[0].endswith("[no phones: shown only]")
     assert "neither fits nor validates" in panel.rec_list.item(0).toolTip()
     assert not panel.role.isEnabled() and not panel.span.isEnabled()
 
