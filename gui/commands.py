@@ -17,7 +17,7 @@ from core.preset import Preset
 from core.recording import Recording
 from core.session import ParamBound, RecordingRef
 
-from .document import Document, Key, key_names
+from .document import Document, Edits
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
@@ -130,14 +130,14 @@ class DecideProposal(QtGui.QUndoCommand):
     the history entry says which."""
 
     def __init__(self, doc: Document, result: RefineResult, accepted: bool,
-                 keep: dict[Key, float] | None = None) -> None:
+                 keep: Edits | None = None) -> None:
         super().__init__("accept refinement" if accepted else "reject refinement")
         self.doc, self.accepted = doc, accepted
-        self.keep = dict(keep or {}) if accepted else {}
+        self.keep = keep if accepted and keep else Edits()
         self.entry = result.history_entry()
         if self.keep:
-            self.entry.message += (" (accepted keeping the values edited after the proposal "
-                                   f"arrived: {key_names(sorted(self.keep))})")
+            self.entry.message += (" (accepted keeping what was edited after the proposal "
+                                   f"arrived: {self.keep.names()})")
         self.old_preset = doc.preset.copy()
         self.old_history = list(doc.history())
 

@@ -50,6 +50,25 @@ def key_names(keys: list[Key], most: int = 6) -> str:
     return ", ".join(names[:most]) + (f" and {more} more" if more > 0 else "")
 
 
+@dataclasses.dataclass(frozen=True)
+class Edits:
+    """What was edited since a proposal's refinement started from its seed: parameter
+    values, and the model variant (None: the seed's)."""
+
+    values: dict[Key, float] = dataclasses.field(default_factory=dict)
+    variant: str | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.values) or self.variant is not None
+
+    def names(self) -> str:
+        """``B/LO/T, the model variant (printed)``."""
+        bits = [key_names(sorted(self.values))] if self.values else []
+        if self.variant is not None:
+            bits.append(f"the model variant ({self.variant})")
+        return ", ".join(bits)
+
+
 class Document(QtCore.QObject):
     """The session being edited, as the widgets see it."""
 
@@ -316,15 +335,17 @@ class Document(QtCore.QObject):
         self.session.settings = dataclasses.replace(settings, channels=list(settings.channels))
         self.settingsChanged.emit()
 
-    def decide(self, entry: HistoryEntry, accepted: bool,
-               keep: dict[Key, float] | None = None) -> None:
+    def decide(self, entry: HistoryEntry, accepted: bool, keep: Edits | None = None) -> None:
         """Accept or reject a refinement (:meth:`Session.accept` / :meth:`Session.reject`).
-        ``keep``: values edited after the proposal arrived, which an accept leaves as the
-        user set them (the proposal's everywhere else)."""
+        ``keep``: what was edited after the proposal arrived, which an accept leaves as the
+        user set it (the proposal's values everywhere else)."""
         if accepted:
             self.session.accept(entry)
-            for (ph, ch, name), v in (keep or {}).items():
+            keep = keep or Edits()
+            for (ph, ch, name), v in keep.values.items():
                 self.preset.set(ph, ch, name, v)
+            if keep.variant is not None:
+                self.preset.variant = keep.variant
             self._reset_selection()
             self.changed.emit(ALL, ALL)
             self.selectionChanged.emit(self.phoneme, self.channel)
@@ -367,11 +388,15 @@ class Document(QtCore.QObject):
         return ref, rec
 
     # -- proposal ---------------------------------------------------------------------
-    def proposal_edits(self) -> dict[Key, float]:
-        """The values edited since the proposal's refinement started from its seed (none
-        without a proposal): an accept keeps them (:meth:`decide`)."""
+    def proposal_edits(self) -> Edits:
+        """What was edited since the proposal's refinement started from its seed (nothing
+        without a proposal): an accept keeps it (:meth:`decide`)."""
         res = self.proposal
-        return {} if res is None else edited_since(res.seed, self.preset)
+        if res is None:
+            return Edits()
+        variant = self.preset.variant
+        return Edits(edited_since(res.seed, self.preset),
+                     None if variant == res.seed.variant else variant)
 
     def set_proposal(self, result: RefineResult | None) -> None:
         self.proposal = result

@@ -21,7 +21,7 @@ from core.session import fit_and_validation
 from core.speakers import part_speakers
 
 from .commands import DecideProposal
-from .document import Document, key_names
+from .document import Document
 from .fit_view import FitView
 from .messages import Messages
 from .refine_settings import RefineSettings
@@ -408,13 +408,13 @@ class RefinePanel(QtWidgets.QWidget):
     def _show_stale(self, *_changed: str) -> None:
         """Values edited since the proposal arrived: the panel names them; Accept keeps
         them and takes the proposal's values elsewhere."""
-        edits = sorted(self.doc.proposal_edits())
+        edits = self.doc.proposal_edits()
         self.stale.setVisible(bool(edits))
         self.proposal_caption.setText(SEED_CAPTION if not edits else
                                       "The proposal against its seed (the values it started "
                                       "from, before your edits), in mm:")
         if edits:
-            self.stale.setText(f"You changed {key_names(edits)} since the proposal arrived: "
+            self.stale.setText(f"You changed {edits.names()} since the proposal arrived: "
                                "Accept keeps your values there and takes the proposal's "
                                "everywhere else.")
 
@@ -443,11 +443,11 @@ class RefinePanel(QtWidgets.QWidget):
         res = self.doc.proposal
         if res is None or not (self.can_accept() if accepted else self.can_reject()):
             return
-        keep = self.doc.proposal_edits() if accepted else {}
+        keep = self.doc.proposal_edits()
         self.doc.undo_stack.push(DecideProposal(self.doc, res, accepted=accepted, keep=keep))
         self.doc.set_proposal(None)
-        kept = (f" Kept your values of {key_names(sorted(keep))}, changed after the proposal "
-                "arrived." if keep else "")
+        kept = (f" Kept your values of {keep.names()}, changed after the proposal arrived."
+                if accepted and keep else "")
         self.refine_status.setText(f"Proposal accepted.{kept} (Ctrl+Z undoes it)"
                                    if accepted else "Proposal rejected.")
 

@@ -245,9 +245,16 @@ def test_accept_keeps_an_edit_made_after_the_proposal_arrived(qtbot):
     assert doc.value("B", "LO", "T") == pytest.approx(0.95)
     assert ref.stale.isVisible() and ref.stale.text().startswith("You changed B/LO/T since")
     assert "before your edits" in ref.proposal_caption.text()
+    # the model variant chosen after the proposal too (the arrow keys on the closed box)
+    assert res.seed.variant == "monotone"
+    win.panel.variant.setFocus()
+    qtbot.keyClick(win.panel.variant, QtCore.Qt.Key.Key_Down)
+    assert doc.preset.variant == "printed"
+    assert "B/LO/T, the model variant (printed)" in ref.stale.text()
     qtbot.mouseClick(ref.accept_btn, QtCore.Qt.MouseButton.LeftButton)
-    # the edit stands; every other value the refinement moved is the proposal's
+    # the edits stand; every other value the refinement moved is the proposal's
     assert doc.value("B", "LO", "T") == pytest.approx(0.95)
+    assert doc.preset.variant == "printed"
     for ph in moved:
         if ph != "B":
             assert doc.value(ph, "LO", "T") == proposal.get(ph, "LO", "T")
@@ -258,9 +265,10 @@ def test_accept_keeps_an_edit_made_after_the_proposal_arrived(qtbot):
     model = np.asarray(win.plots.plots["LO"].model.yData)
     np.testing.assert_allclose(model, metrics.predicted_channel(doc.preset, rec, "LO"))
     assert not np.allclose(model, metrics.predicted_channel(proposal, rec, "LO"))
-    # Undo: the values as they were just before Accept, the edit included
+    # Undo: the values as they were just before Accept, the edits included
     doc.undo_stack.undo()
     assert doc.value("B", "LO", "T") == pytest.approx(0.95)
+    assert doc.preset.variant == "printed"
     assert doc.value(other, "LO", "T") == seed.get(other, "LO", "T")
     assert len(doc.history()) == n_history
 
