@@ -32,12 +32,17 @@ ALL = ""
 Key = tuple[str, str, str]
 
 
-def edited_since(seed: Preset, current: Preset) -> dict[Key, float]:
+def edited_since(seed: Preset, current: Preset,
+                 only: tuple[str, str] | None = None) -> dict[Key, float]:
     """The parameters whose value in ``current`` differs from ``seed`` (what was edited since
-    a refinement started from ``seed``), with their current values."""
+    a refinement started from ``seed``), with their current values; ``only``: of that one
+    (phoneme, channel)."""
     out: dict[Key, float] = {}
-    for ph in sorted({*seed.phonemes, *current.phonemes}):
-        for ch in sorted({*seed.phonemes.get(ph, {}), *current.phonemes.get(ph, {})}):
+    phonemes = [only[0]] if only else sorted({*seed.phonemes, *current.phonemes})
+    for ph in phonemes:
+        channels = [only[1]] if only else sorted({*seed.phonemes.get(ph, {}),
+                                                  *current.phonemes.get(ph, {})})
+        for ch in channels:
             was, now = seed.params(ph, ch), current.params(ph, ch)
             out.update({(ph, ch, n): now[n] for n in PARAM_NAMES if now[n] != was[n]})
     return out
@@ -107,6 +112,8 @@ class Document(QtCore.QObject):
         self.align_phone: int | None = None
         self.proposal: RefineResult | None = None
         self.proposal_preset: Preset | None = None
+        #: the proposal the edits were last compared for, and the edited values
+        self._edits: tuple[object, dict[Key, float]] = (None, {})
         self.undo_stack = QtGui.QUndoStack(self)
         self.phoneme = ""
         self.channel = ""
@@ -388,15 +395,22 @@ class Document(QtCore.QObject):
         return ref, rec
 
     # -- proposal ---------------------------------------------------------------------
-    def proposal_edits(self) -> Edits:
+    def proposal_edits(self, phoneme: str = ALL, channel: str = ALL) -> Edits:
         """What was edited since the proposal's refinement started from its seed (nothing
-        without a proposal): an accept keeps it (:meth:`decide`)."""
+        without a proposal): an accept keeps it (:meth:`decide`). ``phoneme``, ``channel``:
+        only they changed since the last call (what :attr:`changed` said), so only they are
+        compared again (a slider step stays cheap)."""
         res = self.proposal
         if res is None:
             return Edits()
+        if phoneme and channel and self._edits[0] is res:
+            values = {k: v for k, v in self._edits[1].items() if k[:2] != (phoneme, channel)}
+            values.update(edited_since(res.seed, self.preset, (phoneme, channel)))
+        else:
+            values = edited_since(res.seed, self.preset)
+        self._edits = (res, values)
         variant = self.preset.variant
-        return Edits(edited_since(res.seed, self.preset),
-                     None if variant == res.seed.variant else variant)
+        return Edits(dict(values), None if variant == res.seed.variant else variant)
 
     def set_proposal(self, result: RefineResult | None) -> None:
         self.proposal = result

@@ -405,10 +405,10 @@ class RefinePanel(QtWidgets.QWidget):
         self.view.refresh()
         self._update_buttons()
 
-    def _show_stale(self, *_changed: str) -> None:
+    def _show_stale(self, phoneme: str = "", channel: str = "") -> None:
         """Values edited since the proposal arrived: the panel names them; Accept keeps
         them and takes the proposal's values elsewhere."""
-        edits = self.doc.proposal_edits()
+        edits = self.doc.proposal_edits(phoneme, channel)
         self.stale.setVisible(bool(edits))
         self.proposal_caption.setText(SEED_CAPTION if not edits else
                                       "The proposal against its seed (the values it started "
