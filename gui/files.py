@@ -212,22 +212,23 @@ class Files(QtCore.QObject):
         if paths:
             self.add_recordings(paths)
 
-    def start_from_default_preset(self) -> str | None:
+    def start_from_default_preset(self) -> tuple[str, bool] | None:
         """A session without recordings and without values (every target 0 mm: a straight
         line) takes the bundled default preset, as the demo does, as one undo step (before
         its first recording is read: the preset's label map reads its labels). Returns what
-        the status line says, or None when the session keeps its own values."""
+        the status line says and whether the step was pushed, or None when the session
+        keeps its own values."""
         if self.doc.session.recordings or self.doc.preset.phonemes:
             return None
         path = bundled(DEFAULT_PRESET)
         try:
             preset = Preset.load(path)
         except UserError as exc:  # no bundled preset: the recording opens on the defaults
-            return f"the default preset could not be read ({exc}): every target is 0 mm"
+            return f"the default preset could not be read ({exc}): every target is 0 mm", False
         self.doc.undo_stack.push(ReplacePreset(self.doc, preset,
                                                f"start from the default preset {path.name}"))
         return (f"started from the bundled default preset {path.name} (phonetic rules of "
-                "thumb, not fitted); File \u2192 Import Preset replaces it")
+                "thumb, not fitted); File \u2192 Import Preset replaces it"), True
 
     def add_recordings(self, paths: list[str | Path]) -> int:
         """Add recordings to the session (one undo step each); errors go to one dialog. A
@@ -249,11 +250,10 @@ class Files(QtCore.QObject):
             added += 1
         if added:
             self.doc.set_current(len(self.doc.recordings) - 1)
-        elif started is not None and not self.doc.session.recordings:
+            if started is not None:
+                self.messages.status(f"{self.doc.recording.path.name}: {started[0]}", 15000)
+        elif started is not None and started[1]:
             self.doc.undo_stack.undo()  # nothing was added: the session stays as it was
-            started = None
-        if started is not None:
-            self.messages.status(f"{self.doc.recording.path.name}: {started}", 15000)
         if problems:
             self.messages.error("Some files could not be opened as recordings"
                                 if len(problems) > 1 else "Cannot open the recording",

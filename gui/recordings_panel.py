@@ -152,22 +152,22 @@ class RecordingsPanel(QtWidgets.QWidget):
                 self.span.setEnabled(False)
                 return
             ref, rec = d.pairs[d.current]
-            labelled = takes_part(rec)  # without phones or data: nothing to fit or judge
-            if labelled:
+            takes = takes_part(rec)  # without phones or data: nothing to fit or judge
+            if takes:
                 self.role.setCurrentText(ref.role)
             else:  # no role in fitting: the box says so, not "fit"
                 self.role.setCurrentIndex(-1)
                 self.role.setPlaceholderText("none")
-            self.role.setToolTip(role_text(ref, rec) if not labelled else _ROLE_TIP)
-            self.role.setEnabled(labelled and not d.locked)
-            self.span.setEnabled(labelled and ref.role == FIT and not d.locked)
-            if labelled and ref.role == FIT:
+            self.role.setToolTip(role_text(ref, rec) if not takes else _ROLE_TIP)
+            self.role.setEnabled(takes and not d.locked)
+            self.span.setEnabled(takes and ref.role == FIT and not d.locked)
+            if takes and ref.role == FIT:
                 self.span.setSpecialValueText("")
                 self.span.setMinimum(5)
                 self.span.setValue(span_percent(ref, rec))
             else:  # no share of it is fitted: the box says so, not the last fit's share
                 self.span.setMinimum(0)
-                self.span.setSpecialValueText("all of it validates" if labelled
+                self.span.setSpecialValueText("all of it validates" if takes
                                               else "not fitted: " + no_part(rec))
                 self.span.setValue(0)
 

@@ -70,6 +70,17 @@ def test_a_recording_opened_alone_starts_from_the_default_preset_and_says_so(qtb
     assert not doc.recordings and not doc.preset.phonemes
 
 
+def test_a_file_that_does_not_open_leaves_a_new_session_as_it_was(qtbot, tmp_path):
+    bad = tmp_path / "broken.mat"
+    bad.write_bytes(b"not a MATLAB file")
+    win = make_window(qtbot, recordings=[])
+    assert win.files.add_recordings([bad]) == 0
+    assert str(bad.name) in win.messages.last.informativeText()
+    doc = win.doc
+    assert not doc.preset.phonemes and not doc.session.recordings
+    assert not doc.undo_stack.canUndo()
+
+
 def test_a_session_with_values_keeps_them_when_a_recording_is_added(qtbot):
     win = make_window(qtbot)  # the HPRC demo session: its own values
     doc = win.doc
