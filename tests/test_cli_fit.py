@@ -95,6 +95,12 @@ def test_fit_without_out_writes_nothing(tmp_path, capsys):
     assert main(["fit", str(src), "--max-iter", "3"]) == 0
     out, err = capsys.readouterr()
     assert "RMSE before" in out and "pass --out" in out
+    # what it decided, per channel, first: nothing validates it in this session
+    decided = [line for line in out.splitlines() if line.startswith("decision: ")]
+    assert decided and all(" the proposal (fit RMSE " in line
+                           and line.endswith("; no validation part judges it")
+                           for line in decided)
+    assert out.splitlines().index(decided[0]) == 1
     assert f"note: {s.recordings[0].id}: speech rate 14.0 phones/s (set by the user; " in err
     assert src.read_bytes() == before
 

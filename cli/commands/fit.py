@@ -2,11 +2,13 @@
 
 Seeded from the session's current values. Recordings with role ``fit`` are fitted (with a
 ``fit_span``, only that part; the rest of the recording validates), recordings with role
-``validate`` only judge the fit. Prints per channel, for every recording and pooled, the RMSE
-before and after on the fitted and on the validation frames, with the proposal's MAE, Pearson
-r, the rest baseline (the do-nothing model) and the speaker-adapted RMSE; says in words when
-a channel overfits (fit error down, validation error up); then the status and the parameters
-worth a look (at a bound, strongly correlated, unmoved).
+``validate`` only judge the fit. Prints first, per channel, what the refinement decided in
+words (the proposal kept, and what the validation frames found; or the seed kept, and why);
+then per channel, for every recording and pooled, the RMSE before and after on the fitted and
+on the validation frames, with the proposal's MAE, Pearson r, the rest baseline (the
+do-nothing model) and the speaker-adapted RMSE; says in words when a channel overfits (fit
+error down, validation error up); then the status and the parameters worth a look (at a
+bound, strongly correlated, unmoved).
 
 ``--select`` runs the model selection (:mod:`core.selection`): the refinement under several
 settings (the prior's strength, which parameters move), cross-validated over the fit
