@@ -50,8 +50,6 @@ _HISTORY_TIP = ("refinements of this session, newest first: accepted or rejected
 
 
 SEED_CAPTION = "The proposal against the seed (the values it started from), in mm:"
-#: the rows a proposal's table and its warnings show at least
-MIN_TABLE_ROWS = 6
 
 
 def _button(text: str, name: str, tip: str) -> QtWidgets.QPushButton:
@@ -174,19 +172,18 @@ class RefinePanel(QtWidgets.QWidget):
         self._show_history()
 
     def _lay_out(self) -> None:
-        """One column: the settings, the buttons, what the run says and decided, Accept and
-        Reject; then the proposal's errors, what to look at and the history as tabs, each
-        with the panel's whole height below (one above the other, a table had room for a
-        row and a half at 1600 x 1000)."""
+        """One column: the buttons (the settings' toggle first), the settings, what the run
+        says and decided, Accept and Reject; then the proposal's errors, what to look at and
+        the history as tabs, each with the panel's whole height below (one above the other, a
+        table had room for a row and a half at 1600 x 1000)."""
         g = QtWidgets.QVBoxLayout(self)
         g.setContentsMargins(4, 4, 4, 4)
-        g.addWidget(self.settings_btn)
-        g.addWidget(self.settings)
         buttons = QtWidgets.QHBoxLayout()
-        for w in (self.refine_btn, self.select_btn, self.cancel_btn):
+        for w in (self.settings_btn, self.refine_btn, self.select_btn, self.cancel_btn):
             buttons.addWidget(w)
         buttons.addWidget(self.progress, 1)
         g.addLayout(buttons)
+        g.addWidget(self.settings)  # under its toggle, on the buttons' row
         for w in (self.blocked, self.refine_status, self.verdicts, self.decision, self.stale):
             g.addWidget(w)
         decide = QtWidgets.QHBoxLayout()
@@ -212,8 +209,6 @@ class RefinePanel(QtWidgets.QWidget):
         lay.addWidget(self.history, 1)
         for w, text in ((errors, "Proposal"), (look, "Look at"), (history, "History")):
             self.tabs.addTab(w, text)
-        self.tabs.setMinimumHeight(MIN_TABLE_ROWS * self.proposal_table.verticalHeader()
-                                   .defaultSectionSize() + 90)
         g.addWidget(self.tabs, 1)
 
     # ---- state
