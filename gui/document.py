@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from PySide6 import QtCore, QtGui
 
 from core.options import RefineOptions
-from core.params import CHANNELS
+from core.params import CHANNELS, PARAM_NAMES
 from core.preset import Preset
 from core.recording import Recording
 from core.session import HistoryEntry, ParamBound, RecordingRef, Session
@@ -27,6 +27,51 @@ if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
 
 ALL = ""
+
+#: one parameter: (phoneme, channel, name)
+Key = tuple[str, str, str]
+
+
+def edited_since(seed: Preset, current: Preset,
+                 only: tuple[str, str] | None = None) -> dict[Key, float]:
+    """The parameters whose value in ``current`` differs from ``seed`` (what was edited since
+    a refinement started from ``seed``), with their current values; ``only``: of that one
+    (phoneme, channel)."""
+    out: dict[Key, float] = {}
+    phonemes = [only[0]] if only else sorted({*seed.phonemes, *current.phonemes})
+    for ph in phonemes:
+        channels = [only[1]] if only else sorted({*seed.phonemes.get(ph, {}),
+                                                  *current.phonemes.get(ph, {})})
+        for ch in channels:
+            was, now = seed.params(ph, ch), current.params(ph, ch)
+            out.update({(ph, ch, n): now[n] for n in PARAM_NAMES if now[n] != was[n]})
+    return out
+
+
+def key_names(keys: list[Key], most: int = 6) -> str:
+    """``B/LO/T, AH/LO/q_bw`` (the first ``most``, then how many more)."""
+    names = ["/".join(k) for k in keys]
+    more = len(names) - most
+    return ", ".join(names[:most]) + (f" and {more} more" if more > 0 else "")
+
+
+@dataclasses.dataclass(frozen=True)
+class Edits:
+    """What was edited since a proposal's refinement started from its seed: parameter
+    values, and the model variant (None: the seed's)."""
+
+    values: dict[Key, float] = dataclasses.field(default_factory=dict)
+    variant: str | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.values) or self.variant is not None
+
+    def names(self) -> str:
+        """``B/LO/T, the model variant (printed)``."""
+        bits = [key_names(sorted(self.values))] if self.values else []
+        if self.variant is not None:
+            bits.append(f"the model variant ({self.variant})")
+        return ", ".join(bits)
 
 
 class Document(QtCore.QObject):
@@ -67,6 +112,8 @@ class Document(QtCore.QObject):
         self.align_phone: int | None = None
         self.proposal: RefineResult | None = None
         self.proposal_preset: Preset | None = None
+        #: the proposal the edits were last compared for, and the edited values
+        self._edits: tuple[object, dict[Key, float]] = (None, {})
         self.undo_stack = QtGui.QUndoStack(self)
         self.phoneme = ""
         self.channel = ""
@@ -295,10 +342,17 @@ class Document(QtCore.QObject):
         self.session.settings = dataclasses.replace(settings, channels=list(settings.channels))
         self.settingsChanged.emit()
 
-    def decide(self, entry: HistoryEntry, accepted: bool) -> None:
-        """Accept or reject a refinement (:meth:`Session.accept` / :meth:`Session.reject`)."""
+    def decide(self, entry: HistoryEntry, accepted: bool, keep: Edits | None = None) -> None:
+        """Accept or reject a refinement (:meth:`Session.accept` / :meth:`Session.reject`).
+        ``keep``: what was edited after the proposal arrived, which an accept leaves as the
+        user set it (the proposal's values everywhere else)."""
         if accepted:
             self.session.accept(entry)
+            keep = keep or Edits()
+            for (ph, ch, name), v in keep.values.items():
+                self.preset.set(ph, ch, name, v)
+            if keep.variant is not None:
+                self.preset.variant = keep.variant
             self._reset_selection()
             self.changed.emit(ALL, ALL)
             self.selectionChanged.emit(self.phoneme, self.channel)
@@ -341,6 +395,23 @@ class Document(QtCore.QObject):
         return ref, rec
 
     # -- proposal ---------------------------------------------------------------------
+    def proposal_edits(self, phoneme: str = ALL, channel: str = ALL) -> Edits:
+        """What was edited since the proposal's refinement started from its seed (nothing
+        without a proposal): an accept keeps it (:meth:`decide`). ``phoneme``, ``channel``:
+        only they changed since the last call (what :attr:`changed` said), so only they are
+        compared again (a slider step stays cheap)."""
+        res = self.proposal
+        if res is None:
+            return Edits()
+        if phoneme and channel and self._edits[0] is res:
+            values = {k: v for k, v in self._edits[1].items() if k[:2] != (phoneme, channel)}
+            values.update(edited_since(res.seed, self.preset, (phoneme, channel)))
+        else:
+            values = edited_since(res.seed, self.preset)
+        self._edits = (res, values)
+        variant = self.preset.variant
+        return Edits(dict(values), None if variant == res.seed.variant else variant)
+
     def set_proposal(self, result: RefineResult | None) -> None:
         self.proposal = result
         self.proposal_preset = None if result is None else result.proposal.copy()
