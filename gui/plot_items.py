@@ -618,8 +618,10 @@ class TargetCrossItem(ViewSizedItem):
     size at any zoom) from a cached pixmap, dragged one at a time.
 
     One item for the lot: a plot has one cross per segment, and every item in the scene costs
-    on every frame of a zoom or pan, in view or not. A press within :attr:`REACH` pixels of a
-    cross takes it (the nearest one); anywhere else the press goes through to the plot.
+    on every frame of a zoom or pan, in view or not. A cross is taken only by a press on it
+    (within :attr:`REACH` pixels of its centre, the cross as drawn) that the hover had
+    highlighted first; any other press goes through to the plot, which pans: on a dense
+    recording the crosses are a few pixels apart, and a press beside one is a pan.
     """
 
     #: a cross was pressed or clicked (its index)
@@ -630,7 +632,7 @@ class TargetCrossItem(ViewSizedItem):
     sigFinished = QtCore.Signal(int)
 
     SIZE = 13  # px
-    REACH = SIZE / 2 + 4  # px from a cross's centre that still take it
+    REACH = SIZE / 2  # px from a cross's centre (either way) that are on it
     EDGE_SIZE = 11  # px: the triangle of a target above or below the value range
     EDGE_PAD = 7  # px from the plot's edge to the triangle's centre
     EDGE_TIP = "a target outside the shown range (Ctrl+wheel zooms the values)"
@@ -759,7 +761,7 @@ class TargetCrossItem(ViewSizedItem):
             return
         if ev.isStart():
             k = self.cross_at(ev.buttonDownPos())
-            if k is None:
+            if k is None or k != self._hover:
                 ev.ignore()  # the plot pans
                 return
             self.sigPressed.emit(k)
@@ -791,6 +793,11 @@ class TargetCrossItem(ViewSizedItem):
             self.sigPressed.emit(k)
 
     def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        """The cross under the pointer is highlighted (:data:`TARGET_HOVER_PEN`): the one a
+        press there takes. With a button held (the press itself, a drag) the highlight
+        stays as it was: what a drag takes is what was highlighted before the press."""
+        if not ev.isExit() and not ev.acceptable:
+            return  # a button is held
         k = None if ev.isExit() else self.cross_at(ev.pos())
         hover = k if k is not None and self.movable and ev.acceptDrags(
             QtCore.Qt.MouseButton.LeftButton) else None

@@ -1,0 +1,90 @@
+"""The channel plots as a user meets them: taking a target cross and panning beside one, the
+layout of a small screen, the legend and the exported figure."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from PySide6 import QtCore, QtWidgets
+
+from tests.gui_support import (
+    hprc_recording,
+    make_window,
+    mouse_drag,
+    mouse_move_gap_s,
+    send_mouse,
+    settle,
+    view_to_widget,
+)
+from tests.recordings import tiled_recording
+
+pytestmark = pytest.mark.usefixtures("isolated_settings")
+
+
+def _dense_window(qtbot):
+    """The window on the real sentence tiled to 33 s, the view on 8 s of it: crosses a
+    dozen pixels apart."""
+    win = make_window(qtbot)
+    doc = win.doc
+    doc.reset(doc.session, [(doc.pairs[doc.current][0], tiled_recording(hprc_recording(), 13))])
+    settle()
+    win.plots.plots["LO"].plot.getViewBox().zoom_time(12.0, 20.0)
+    settle()
+    return win
+
+
+def _beside_a_cross(cp, gap_px: float) -> tuple[int, QtCore.QPointF]:
+    """A cross in view and the point ``gap_px`` to its right, farther than the cross's size
+    from every cross."""
+    item = cp.crosses.item
+    px, py = item.pixelWidth(), item.pixelHeight()
+    (x0, x1), (y0, y1) = cp.plot.getViewBox().viewRange()
+    for k in item.shown_indices().tolist():
+        p = item.pos_of(k) + QtCore.QPointF(gap_px * px, 0)
+        if not (x0 < p.x() < x1 and y0 + 15 * py < p.y() < y1 - 15 * py):
+            continue
+        d = np.maximum(np.abs(item.xs - p.x()) / px, np.abs(item.ys - p.y()) / py)
+        if d.min() > item.SIZE / 2 + 1:
+            return k, p
+    raise AssertionError("no cross with room beside it")
+
+
+def test_a_press_beside_a_cross_pans_and_a_press_on_a_hovered_cross_drags_it(qtbot):
+    win = _dense_window(qtbot)
+    doc = win.doc
+    cp = win.plots.plots["LO"]
+    vb = cp.plot.getViewBox()
+    item = cp.crosses.item
+    spacing = vb.width() / item.shown_indices().size
+    assert spacing < 20  # dense: the crosses are a dozen pixels apart
+    values = {(ph, ch): (doc.value(ph, ch, "T"), doc.value(ph, ch, "dt"))
+              for ph in set(cp.curves.phonemes) for ch in win.plots.plots}
+    # a press 9 px beside a cross (within what used to take it) and a drag pan the view
+    k, beside = _beside_a_cross(cp, 9.0)
+    start = view_to_widget(win.plots, cp.plot, beside.x(), beside.y())
+    (x0, x1), _ = vb.viewRange()
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(-80, 0))
+    (a0, a1), _ = vb.viewRange()
+    assert a0 - x0 == pytest.approx(80 * (x1 - x0) / vb.width(), rel=0.1)  # it panned
+    assert a1 - a0 == pytest.approx(x1 - x0)
+    assert not cp.crosses.dragging and doc.undo_stack.count() == 0
+    assert {key: (doc.value(*key, "T"), doc.value(*key, "dt")) for key in values} == values
+    settle()
+    # the pointer on a cross highlights it; a press there and a drag move its target
+    k = int(item.shown_indices()[len(item.shown_indices()) // 2])
+    ph = cp.curves.phonemes[k]
+    pos = item.pos_of(k)
+    on = view_to_widget(win.plots, cp.plot, pos.x(), pos.y())
+    time.sleep(mouse_move_gap_s())
+    send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove, on,
+               QtCore.Qt.MouseButton.NoButton)
+    QtWidgets.QApplication.processEvents()
+    assert item._hover == k
+    T0 = doc.value(ph, "LO", "T")
+    (x0, x1), _ = vb.viewRange()
+    mouse_drag(win.plots.viewport(), on, on + QtCore.QPointF(0, -30))
+    assert doc.value(ph, "LO", "T") == pytest.approx(T0 + 30 * item.pixelHeight(), rel=0.15)
+    assert vb.viewRange()[0] == pytest.approx([x0, x1])  # no pan
+    assert doc.undo_stack.count() == 1 and (doc.phoneme, doc.channel) == (ph, "LO")
