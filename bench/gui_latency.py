@@ -49,14 +49,8 @@ def vb_width(win: object) -> float:
     return next(iter(win.plots.plots.values())).plot.getViewBox().width()
 
 
-def zoom_pan_frames(app: object, win: object, frames: int = 60) -> list[float]:
-    """Wall time (ms) of each frame of a zoom in, a pan and a zoom out of the whole view,
-    the acoustic panes included (their recompute when the view rests is timed too)."""
-    from PySide6 import QtCore
-
-    vb = next(iter(win.plots.plots.values())).plot.getViewBox()
-    rec = win.doc.recording
-    t0, t1 = float(rec.t0), float(rec.end)
+def zoom_pan_spans(t0: float, t1: float, frames: int = 60) -> list[tuple[float, float]]:
+    """The views of a zoom in from the whole of t0..t1 to 2 s, a pan of 5 s and a zoom out."""
     spans = []
     for k in range(frames):  # zoom from the whole recording to 2 s
         w = (t1 - t0) * (2.0 / (t1 - t0)) ** (k / (frames - 1))
@@ -64,17 +58,31 @@ def zoom_pan_frames(app: object, win: object, frames: int = 60) -> list[float]:
     a, b = spans[-1]
     spans += [(a + d, b + d) for d in np.linspace(0, 5.0, frames)]  # pan 5 s
     spans += spans[:frames][::-1]  # zoom out
-    out = []
-    for x0, x1 in spans:
+    return spans
+
+
+def zoom_pan_frames(app: object, win: object, peer: object) -> tuple[list[float], list[float]]:
+    """Wall time (ms) of each frame of a zoom in, a pan and a zoom out of the whole view,
+    the acoustic panes included (their recompute when the view rests is timed too), and of
+    the same frame of ``peer`` (:class:`bench._merged_peer.MergedPeer`) right after."""
+    from PySide6 import QtCore
+
+    vb = next(iter(win.plots.plots.values())).plot.getViewBox()
+    rec = win.doc.recording
+    out, theirs = [], []
+    for x0, x1 in zoom_pan_spans(float(rec.t0), float(rec.end)):
         t = time.perf_counter()
         vb.setXRange(x0, x1, padding=0)
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
         out.append((time.perf_counter() - t) * 1000)
+        t = time.perf_counter()
+        peer.frame(x0, x1)
+        theirs.append((time.perf_counter() - t) * 1000)
     t = time.perf_counter()
     win.plots.acoustic.recompute()
     app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
     out.append((time.perf_counter() - t) * 1000)
-    return out
+    return out, theirs
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from PySide6 import QtCore, QtWidgets
 
+    from bench._merged_peer import MergedPeer
     from bench._window import offscreen_window
 
     app, win = offscreen_window([args.session] if args.session else [], 1600, 1000, "bench")
@@ -101,9 +110,11 @@ def main(argv: list[str] | None = None) -> int:
     channel = "LO" if "LO" in doc.channels() else doc.channels()[0]
     doc.select(phoneme, channel)
     app.processEvents()
+    peer = MergedPeer(app, win)
 
     per: dict[str, list[float]] = {}
     per_cpu: dict[str, list[float]] = {}
+    peer_ms: list[float] = []
     for name in PARAMS:
         slider = win.panel.rows[name].slider
         lo, hi = slider.minimum(), slider.maximum()
@@ -122,9 +133,13 @@ def main(argv: list[str] | None = None) -> int:
             slider.setValue(int(pos))
             app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
             dt = time.perf_counter() - t0
+            c1 = time.thread_time()
+            t1 = time.perf_counter()
+            peer.step(channel)  # the same step, drawn the plain way
             if k >= 3:  # the first steps warm caches
                 times.append(dt * 1000)
-                cpu.append((time.thread_time() - c0) * 1000)
+                cpu.append((c1 - c0) * 1000)
+                peer_ms.append((time.perf_counter() - t1) * 1000)
         slider.setSliderDown(False)
         per[name] = times
         per_cpu[name] = cpu
@@ -138,10 +153,14 @@ def main(argv: list[str] | None = None) -> int:
                       for k, v in per.items()},
         "median_ms": float(np.median(all_ms)), "p95_ms": float(np.percentile(all_ms, 95)),
         "cpu_median_ms": float(np.median(cpu_ms)), "cpu_p95_ms": float(np.percentile(cpu_ms, 95)),
+        "peer_median_ms": float(np.median(peer_ms)),
+        "peer_p95_ms": float(np.percentile(peer_ms, 95)),
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         "undo_steps": doc.undo_stack.count(),
     }
     out["meets_target"] = out["median_ms"] <= MEDIAN_MS and out["p95_ms"] <= P95_MS
+    out["peer_ratio"] = out["median_ms"] / out["peer_median_ms"]
+    peer.close()
     out["acoustic_panes"] = win.plots.acoustic is not None and win.plots.acoustic.has_audio()
     # zoom and pan of a 30 s recording (the real one tiled), the acoustic panes shown
     doc.undo_stack.setClean()
@@ -154,8 +173,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"gui_latency: the channel plots are not laid out (heights {heights} px)",
               file=sys.stderr)
         return 2
-    passes = np.asarray([zoom_pan_frames(app, win) for _ in range(max(args.passes, 1))])
+    peer = MergedPeer(app, win)
+    both = [zoom_pan_frames(app, win, peer) for _ in range(max(args.passes, 1))]
+    peer.close()
+    passes = np.asarray([ours for ours, _ in both])
     frames = passes.min(axis=0)  # each frame's fastest pass
+    peer_frames = np.asarray([theirs for _, theirs in both]).min(axis=0)
     out["zoom_pan"] = {"duration_s": float(doc.recording.duration),
                        "plot_px": [round(vb_width(win)),
                                    round(min(heights))],
@@ -164,7 +187,10 @@ def main(argv: list[str] | None = None) -> int:
                        "p95_ms": float(np.percentile(frames, 95)),
                        "max_ms": float(frames.max()),
                        "pass_median_ms": np.median(passes, axis=1).tolist(),
-                       "pass_p95_ms": np.percentile(passes, 95, axis=1).tolist()}
+                       "pass_p95_ms": np.percentile(passes, 95, axis=1).tolist(),
+                       "peer_median_ms": float(np.median(peer_frames)),
+                       "peer_p95_ms": float(np.percentile(peer_frames, 95))}
+    out["zoom_pan"]["peer_ratio_p95"] = out["zoom_pan"]["p95_ms"] / out["zoom_pan"]["peer_p95_ms"]
     out["zoom_pan"]["meets_target"] = out["zoom_pan"]["p95_ms"] <= FRAME_MS
     win.close()
     QtWidgets.QApplication.processEvents()
@@ -182,6 +208,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  main-thread CPU per step: median {out['cpu_median_ms']:.2f} ms, p95 "
               f"{out['cpu_p95_ms']:.2f} ms (wall minus CPU = waiting for a core; load "
               f"average {out['load_average_1min']:.1f})")
+        print(f"  peer (plain pyqtgraph, merged items, the same steps): median "
+              f"{out['peer_median_ms']:.2f} ms, p95 {out['peer_p95_ms']:.2f} ms; ratio of the "
+              f"medians {out['peer_ratio']:.2f}")
         z = out["zoom_pan"]
         print(f"zoom/pan of a {z['duration_s']:.1f} s recording with waveform and spectrogram "
               f"({len(heights)} channel plots of {z['plot_px'][0]} x {z['plot_px'][1]} px), "
@@ -191,6 +220,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{'OK' if z['meets_target'] else 'MISSED'}")
         print("  single passes: median " + ", ".join(f"{v:.1f}" for v in z["pass_median_ms"])
               + " ms; p95 " + ", ".join(f"{v:.1f}" for v in z["pass_p95_ms"]) + " ms")
+        print(f"  peer (plain pyqtgraph, merged items, the same frames): median "
+              f"{z['peer_median_ms']:.2f} ms, p95 {z['peer_p95_ms']:.2f} ms; ratio of the "
+              f"p95s {z['peer_ratio_p95']:.2f}")
     return 0
 
 
