@@ -1,6 +1,7 @@
 """Export of the plots as a figure a journal can use: drawn with matplotlib from the same
 curves as the window (:mod:`gui.curves`, the model in :mod:`core.model`), as vector SVG or
-PDF (clipped to their axes, with axes, units and a legend) or as PNG. A target outside its
+PDF (clipped to their axes, with axes, units and a legend) or as PNG, under the word tier
+(when the recording has words) and the phone tier, as in the window. A target outside its
 bounds is red, as in the window (the same check, :func:`gui.targets.outside_bounds`).
 
 Only the span and the channels shown in the window are drawn.
@@ -26,9 +27,11 @@ DATA, MODEL, PROPOSAL, SELECTED = "#282828", "#005ab5", "#aa3377", "#e68c00"
 OUTSIDE = TARGET_OUT_PEN.color().name()
 
 
-def _phone_row(ax: object, segs: list, x0: float, x1: float) -> list[tuple[object, float]]:
-    """The phone labels as a tier over the plots, Praat's way: a boundary at each segment's
-    edges and its label centred in the part of it in view. Returns (label, segment width)."""
+def _tier_row(ax: object, segs: list, x0: float, x1: float,
+              name: str) -> list[tuple[object, float]]:
+    """The labels of ``segs`` (the phones, the words) as a tier over the plots, Praat's way:
+    a boundary at each segment's edges and its label centred in the part of it in view, the
+    tier's ``name`` beside it. Returns (label, segment width)."""
     ax.set_ylim(0, 1)
     ax.set_yticks([])
     ax.tick_params(bottom=False, labelbottom=False)
@@ -40,7 +43,7 @@ def _phone_row(ax: object, segs: list, x0: float, x1: float) -> list[tuple[objec
         ax.axvline(s.start, color="0.45", lw=0.5)
         out.append((ax.text(0.5 * (a + b), 0.5, s.label, ha="center", va="center",
                             fontsize=7, clip_on=True), b - a))
-    ax.set_ylabel("phones", fontsize=7, rotation=0, ha="right", va="center")
+    ax.set_ylabel(name, fontsize=7, rotation=0, ha="right", va="center")
     return out
 
 
@@ -74,12 +77,18 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
     # odd ones: so does the figure, wherever its span starts)
     shown = [(k, s) for k, s in enumerate(segments_of(rec)) if s.end > x0 and s.start < x1]
     segs = [s for _, s in shown]
-    height = 1.3 + 1.45 * len(channels)  # inches: the phone row, the plots, the legend
+    words = [w for w in rec.words if w.label.strip() and w.end > x0 and w.start < x1]
+    tiers = [("words", words)] if words else []
+    tiers.append(("phones", segs))
+    # inches: the tier rows, the plots, the legend
+    height = 1.1 + 0.2 * len(tiers) + 1.45 * len(channels)
     fig = Figure(figsize=(7.0, height))
     FigureCanvasAgg(fig)  # a renderer, to measure the labels
-    tier, *axes = fig.subplots(len(channels) + 1, 1, sharex=True, gridspec_kw={
-        "height_ratios": [0.18] + [1.0] * len(channels)})
-    labels = _phone_row(tier, segs, x0, x1)
+    panes = list(fig.subplots(len(tiers) + len(channels), 1, sharex=True, gridspec_kw={
+        "height_ratios": [0.18] * len(tiers) + [1.0] * len(channels)}))
+    axes = panes[len(tiers):]
+    labels = [(ax, _tier_row(ax, segments, x0, x1, name))
+              for ax, (name, segments) in zip(panes, tiers, strict=False)]
     for ax, ch in zip(axes, channels, strict=True):
         c = channel_curves(doc.preset, rec, ch, selected=doc.phoneme, with_rd=False)
         for k, s in shown:
@@ -132,6 +141,7 @@ def export_figure(doc: Document, path: str | Path, channels: list[str],
     fig.suptitle(rec.path.name, fontsize=9)
     rows = -(-len(names) // 4)
     fig.tight_layout(rect=(0, (0.12 + 0.16 * rows) / height, 1, 1), h_pad=0.6)
-    _drop_crowded(tier, labels)
+    for ax, texts in labels:
+        _drop_crowded(ax, texts)
     with atomic_write(path, "wb") as fh:  # the folder's checks, and no half-written file
         fig.savefig(fh, format=fmt, dpi=200)

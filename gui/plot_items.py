@@ -828,17 +828,23 @@ class TargetCrossItem(ViewSizedItem):
         return None
 
 
+def _hex(pen: QtGui.QPen) -> str:
+    return pen.color().name()
+
+
+#: the legend's entries: (colour, what it shows), each colour the pen's that draws it
 _KEY = (
-    ("#282828", "\u2501 recorded"),
-    ("#005ab5", "\u2501 model (F + rest)"),
-    ("#005ab5", "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
-    ("#005ab5", "\u2716 target (drag it)"),
-    ("#e68c00", "\u2716 \u2504 selected phoneme"),
-    ("#d50000", "\u2716 target outside its bounds"),
-    ("#aa3377", "\u254c refinement proposal"),
-    ("#56b4e9", "\u2501 overlaid recording"),
-    ("#969696", "- - rest"),
-    ("#c80000", "\u2502 time cursor (drag it)"),
+    (_hex(DATA_PEN), "\u2501 recorded"),
+    (_hex(MODEL_PEN), "\u2501 model (F + rest)"),
+    (_hex(DOM_PEN), "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
+    (_hex(TARGET_PEN), "\u2716 target"),
+    (_hex(TARGET_HOVER_PEN), "\u2716 target under the pointer (press to drag it)"),
+    (_hex(TARGET_SEL_PEN), "\u2716 \u2504 selected phoneme"),
+    (_hex(TARGET_OUT_PEN), "\u2716 target outside its bounds"),
+    (_hex(PROPOSAL_PEN), "\u254c refinement proposal"),
+    (_hex(OVERLAY_MODEL_PEN), "\u2501 overlaid recording"),
+    (_hex(REST_PEN), "- - rest"),
+    (_hex(CURSOR_PEN), "\u2502 time cursor (drag it)"),
 )
 #: the legend above the plots (an entry never breaks across lines)
 KEY_HTML = " &nbsp; ".join(

@@ -88,3 +88,60 @@ def test_a_press_beside_a_cross_pans_and_a_press_on_a_hovered_cross_drags_it(qtb
     assert doc.value(ph, "LO", "T") == pytest.approx(T0 + 30 * item.pixelHeight(), rel=0.15)
     assert vb.viewRange()[0] == pytest.approx([x0, x1])  # no pan
     assert doc.undo_stack.count() == 1 and (doc.phoneme, doc.channel) == (ph, "LO")
+
+
+def test_the_legend_names_every_colour_a_cross_is_drawn_in_the_hover_included(qtbot):
+    from gui.plot_items import TARGET_HOVER_PEN, target_pen
+
+    win = make_window(qtbot)
+    key = next(lab for lab in win.findChildren(QtWidgets.QLabel) if "recorded" in lab.text())
+    entries: dict[str, list[str]] = {}  # colour -> its entries' texts
+    for span in key.text().split("<span style='color:")[1:]:
+        colour, rest = span.split("'>", 1)
+        entries.setdefault(colour, []).append(rest.split("</span>")[0].replace("&nbsp;", " "))
+    # the pens a cross is drawn with: in each state, and under the pointer
+    pens = [target_pen(sel, out) for sel in (False, True) for out in (False, True)]
+    for pen in pens + [TARGET_HOVER_PEN]:
+        texts = entries.get(pen.color().name(), [])
+        assert any("\u2716" in t for t in texts), (pen.color().name(), entries)
+    hover = entries[TARGET_HOVER_PEN.color().name()]
+    assert any("pointer" in t and "drag" in t for t in hover)
+    # and a cross under the pointer is drawn in that colour
+    cp = win.plots.plots["LO"]
+    k = cp.curves.phonemes.index("ER")
+    pos = cp.crosses.pos(k)
+    time.sleep(mouse_move_gap_s())
+    send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove,
+               view_to_widget(win.plots, cp.plot, pos.x(), pos.y()),
+               QtCore.Qt.MouseButton.NoButton)
+    QtWidgets.QApplication.processEvents()
+    image = win.plots.grab().toImage()
+    at = view_to_widget(win.plots, cp.plot, pos.x(), pos.y()).toPoint()
+    colours = {image.pixelColor(at.x() + dx, at.y() + dy).name()
+               for dx in range(-3, 4) for dy in range(-3, 4)}
+    assert TARGET_HOVER_PEN.color().name() in colours
+
+
+def test_the_exported_figure_has_the_word_tier_over_the_phone_tier(qtbot, tmp_path):
+    import matplotlib
+
+    win = make_window(qtbot)
+    rec = win.doc.recording
+    words = [w.label for w in rec.words if w.label.strip()]
+    assert "BIRCH" in words
+    win.plots.plots["LO"].plot.getViewBox().zoom_time(0.0, 1.4)  # the words in view only
+    out = tmp_path / "figure.svg"
+    with matplotlib.rc_context({"svg.fonttype": "none"}):  # the text as text, to read it
+        assert win.files.export_plot(out)
+    svg = out.read_text()
+    assert ">words<" in svg and ">phones<" in svg
+    shown = [w.label for w in rec.words if w.label.strip() and w.start < 1.4]
+    for label in shown:  # every word in the span, once each time it is said there
+        assert svg.count(f">{label}<") >= shown.count(label), label
+    assert ">PLANKS<" not in svg  # said after the span
+    # the words' tier is above the phones' one, BIRCH in the words' row
+    import re
+
+    y = {label: float(m.group(1)) for label in ("words", "phones", "BIRCH")
+         for m in [re.search(rf'y="([-\d.]+)"[^>]*>{label}<', svg)]}
+    assert y["words"] < y["phones"] and y["BIRCH"] == pytest.approx(y["words"], abs=1)
