@@ -16,8 +16,10 @@ from PySide6 import QtCore, QtWidgets
 from core import acoustics
 from core.recording import Recording
 
+from .axes import ValueAxis
+from .backdrop import PlotBackdrop
 from .navigation import TimeViewBox
-from .plot_items import PlotBackdrop, ValueAxis, quiet_axes
+from .plot_items import quiet_axes
 from .tiers import TierItem
 from .time_curve import TimeCurve
 

@@ -1,6 +1,6 @@
 """The target crosses of one channel plot: one per segment, all drawn by one
 :class:`TargetCrossItem`, red while their target lies outside its bounds, dragged to move the
-target.
+target (:class:`TargetCrosses` places them and turns a drag into the target's T and dt).
 
 The check of a target against its bounds is :func:`outside_bounds` (the value box's check,
 :func:`core.bounds.outside_text`), used by the window and by the figure export alike.
@@ -8,8 +8,11 @@ The check of a target against its bounds is :func:`outside_bounds` (the value bo
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pyqtgraph as pg
+from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, MouseDragEvent
 from PySide6 import QtCore, QtGui
 
 from core.bounds import outside_text
@@ -17,11 +20,290 @@ from core.preset import clamp_magnitude
 
 from .curves import ChannelCurves, segments_of
 from .document import Document
-from .plot_items import TargetCrossItem, target_pen
+from .plot_items import (
+    TARGET_HOVER_PEN,
+    TARGET_OUT_PEN,
+    TARGET_OUT_SEL_PEN,
+    TARGET_PEN,
+    TARGET_SEL_PEN,
+    ViewSizedItem,
+)
 
 #: targets closer than this on average (px): the crosses are hidden until you zoom in (more
 #: would be a blur of overlapping crosses, and cost on every frame of a zoom)
 MIN_TARGET_SPACING_PX = 8.0
+
+
+#: the symbols' pixmaps, drawn once: by (what, size, device pixel ratio)
+_SYMBOLS: dict[tuple[object, int, float], QtGui.QPixmap] = {}
+
+
+def _symbol(key: object, full: int, ratio: float,
+            draw: Callable[[QtGui.QPainter, float], None]) -> QtGui.QPixmap:
+    """A ``full`` px square pixmap that ``draw(painter, centre)`` fills, antialiased, once
+    per ``key`` and device pixel ratio."""
+    pm = _SYMBOLS.get((key, full, ratio))
+    if pm is None:
+        pm = QtGui.QPixmap(int(full * ratio), int(full * ratio))
+        pm.setDevicePixelRatio(ratio)
+        pm.fill(QtCore.Qt.GlobalColor.transparent)
+        q = QtGui.QPainter(pm)
+        q.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing)
+        draw(q, full / 2)
+        q.end()
+        _SYMBOLS[(key, full, ratio)] = pm
+    return pm
+
+
+def _cross_pixmap(pen: QtGui.QPen, size: int, ratio: float) -> QtGui.QPixmap:
+    """An antialiased 'x' of ``size`` px drawn once per pen and reused by every target."""
+    def draw(q: QtGui.QPainter, c: float) -> None:
+        round_pen = QtGui.QPen(pen)
+        round_pen.setCapStyle(QtCore.Qt.PenCapStyle.RoundCap)
+        q.setPen(round_pen)
+        h = size / 2 * 0.72
+        q.drawLine(QtCore.QPointF(c - h, c - h), QtCore.QPointF(c + h, c + h))
+        q.drawLine(QtCore.QPointF(c - h, c + h), QtCore.QPointF(c + h, c - h))
+
+    return _symbol(("x", pen.color().rgba(), pen.widthF()), size + int(pen.widthF() * 2) + 2,
+                   ratio, draw)
+
+
+def _triangle_pixmap(up: bool, size: int, ratio: float, colour: QtGui.QColor) -> QtGui.QPixmap:
+    """A filled triangle in ``colour`` (the target's cross's: red outside its bounds),
+    pointing up or down, drawn once."""
+    def draw(q: QtGui.QPainter, c: float) -> None:
+        q.setPen(QtGui.QPen(colour, 1))
+        q.setBrush(colour)
+        h = size / 2
+        tip, base = (c - h, c + h * 0.75) if up else (c + h, c - h * 0.75)
+        q.drawPolygon(QtGui.QPolygonF([QtCore.QPointF(c, tip), QtCore.QPointF(c - h, base),
+                                       QtCore.QPointF(c + h, base)]))
+
+    return _symbol(("up" if up else "down", size, colour.rgba()), size + 2, ratio, draw)
+
+
+def target_pen(selected: bool, outside: bool) -> QtGui.QPen:
+    """A cross's pen: red while its target lies outside its bounds (thicker when its phoneme
+    is selected), else the selection's orange or the model's blue."""
+    if outside:
+        return TARGET_OUT_SEL_PEN if selected else TARGET_OUT_PEN
+    return TARGET_SEL_PEN if selected else TARGET_PEN
+
+
+class TargetCrossItem(ViewSizedItem):
+    """Every target cross of one plot as one item: drawn in device pixels (they keep their
+    size at any zoom) from a cached pixmap, dragged one at a time.
+
+    One item for the lot: a plot has one cross per segment, and every item in the scene costs
+    on every frame of a zoom or pan, in view or not. A cross is taken only by a press on it
+    (within :attr:`REACH` pixels of its centre, the cross as drawn) that the hover had
+    highlighted first; any other press goes through to the plot, which pans: on a dense
+    recording the crosses are a few pixels apart, and a press beside one is a pan.
+    """
+
+    #: a cross was pressed or clicked (its index)
+    sigPressed = QtCore.Signal(int)
+    #: a cross is dragged: (index, x, y) where the mouse puts it, in view coordinates
+    sigDragged = QtCore.Signal(int, float, float)
+    #: a drag ended (its index)
+    sigFinished = QtCore.Signal(int)
+
+    SIZE = 13  # px
+    REACH = SIZE / 2  # px from a cross's centre (either way) that are on it
+    EDGE_SIZE = 11  # px: the triangle of a target above or below the value range
+    EDGE_PAD = 7  # px from the plot's edge to the triangle's centre
+    EDGE_TIP = "a target outside the shown range (Ctrl+wheel zooms the values)"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.xs = np.zeros(0)
+        self.ys = np.zeros(0)
+        self.pens: list[QtGui.QPen] = []
+        #: crosses (and edge triangles) are drawn while those in view are at least this many
+        #: pixels of the plot's width apart on average (closer: none, until you zoom in)
+        self.min_spacing_px: float | None = None
+        self.describe: Callable[[int], str] | None = None  # index -> tooltip text
+        self.movable = True
+        self.moving: int | None = None  # the cross being dragged
+        self._hover: int | None = None
+        self._offset = QtCore.QPointF()
+        self.setZValue(50)
+
+    # -- contents ---------------------------------------------------------------------------
+    def set_crosses(self, xs: np.ndarray, ys: np.ndarray, pens: list[QtGui.QPen]) -> None:
+        if bool(len(xs)) != bool(len(self.xs)):
+            self.prepareGeometryChange()  # the bounding rect appears or goes
+        self.xs = np.asarray(xs, dtype=float).copy()
+        self.ys = np.asarray(ys, dtype=float).copy()
+        self.pens = list(pens)
+        self.update()
+
+    def set_position(self, k: int, x: float, y: float) -> None:
+        self.xs[k], self.ys[k] = x, y
+        self.update()
+
+    def pos_of(self, k: int) -> QtCore.QPointF:
+        """Where cross ``k`` is drawn (view coordinates)."""
+        return QtCore.QPointF(float(self.xs[k]), float(self.ys[k]))
+
+    def pen_of(self, k: int) -> QtGui.QPen:
+        """The pen cross ``k`` is drawn with (hover aside)."""
+        return self.pens[k]
+
+    def _in_view(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the crosses drawn, the targets above the value range, those below), among those
+        in the view's time span (cut ones at its sides included): none while they are closer
+        than :attr:`min_spacing_px`. A target beyond the value range is its edge triangle;
+        the cross being dragged is drawn wherever it is."""
+        none = np.zeros(0, dtype=np.int64)
+        vr, px, _ = self.view_scale()
+        inside = none
+        if vr is not None and self.isVisible() and len(self.xs):
+            m_x = self.REACH * px
+            inside = np.flatnonzero((self.xs >= vr.left() - m_x) & (self.xs <= vr.right() + m_x))
+            if self.min_spacing_px is not None and px > 0 and \
+                    inside.size * self.min_spacing_px > vr.width() / px:
+                inside = none
+        above = below = shown = inside
+        if inside.size:
+            if self.moving is not None:
+                inside = inside[inside != self.moving]
+            ys = self.ys[inside]
+            above, below = inside[ys > vr.bottom()], inside[ys < vr.top()]
+            shown = inside[(ys >= vr.top()) & (ys <= vr.bottom())]
+        if self.moving is not None:
+            shown = np.append(shown, self.moving)
+        return shown, above, below
+
+    def shown_indices(self) -> np.ndarray:
+        """The crosses drawn: those in view (see :meth:`_in_view`)."""
+        return self._in_view()[0]
+
+    def off_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the crosses in the view's time span above its value range, those below): each
+        drawn as a triangle on that edge, pointing to where it is."""
+        return self._in_view()[1:]
+
+    # -- drawing ----------------------------------------------------------------------------
+    def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
+        return super().boundingRect() if len(self.xs) else QtCore.QRectF()
+
+    def paint(self, p: QtGui.QPainter, *args: object) -> None:
+        ks, above, below = self._in_view()
+        tr = p.transform()
+        ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
+        xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
+        ys = tr.m12() * self.xs[ks] + tr.m22() * self.ys[ks] + tr.m32()
+        pixmaps: dict[int, tuple[QtGui.QPixmap, float]] = {}  # per pen drawn
+        p.save()
+        p.resetTransform()
+        for k, x, y in zip(ks.tolist(), xs.tolist(), ys.tolist(), strict=True):
+            pen = TARGET_HOVER_PEN if k == self._hover else self.pens[k]
+            got = pixmaps.get(id(pen))
+            if got is None:
+                pm = _cross_pixmap(pen, self.SIZE, ratio)
+                got = pixmaps[id(pen)] = (pm, pm.width() / pm.devicePixelRatio() / 2)
+            p.drawPixmap(QtCore.QPointF(x - got[1], y - got[1]), got[0])
+        self._paint_edges(p, tr, ratio, above, below)
+        p.restore()
+
+    def _paint_edges(self, p: QtGui.QPainter, tr: QtGui.QTransform, ratio: float,
+                     above: np.ndarray, below: np.ndarray) -> None:
+        vr = self.view_scale()[0]
+        if vr is None or not (above.size or below.size):
+            return
+        y_hi = tr.map(QtCore.QPointF(0, vr.bottom())).y()  # the top edge, in pixels
+        y_lo = tr.map(QtCore.QPointF(0, vr.top())).y()
+        for ks, up, y in ((above, True, y_hi + self.EDGE_PAD), (below, False,
+                                                                 y_lo - self.EDGE_PAD)):
+            xs = tr.m11() * self.xs[ks] + tr.m21() * self.ys[ks] + tr.m31()
+            for k, x in zip(ks.tolist(), xs.tolist(), strict=True):
+                pm = _triangle_pixmap(up, self.EDGE_SIZE, ratio, self.pens[k].color())
+                h = pm.width() / pm.devicePixelRatio() / 2
+                p.drawPixmap(QtCore.QPointF(x - h, y - h), pm)
+
+    # -- the mouse --------------------------------------------------------------------------
+    def cross_at(self, pos: QtCore.QPointF) -> int | None:
+        """The drawn cross nearest to ``pos`` (view coordinates) within :attr:`REACH` px."""
+        ks = self.shown_indices()
+        _, px, py = self.view_scale()
+        if not ks.size or not px or not py:
+            return None
+        d = np.maximum(np.abs(self.xs[ks] - pos.x()) / px, np.abs(self.ys[ks] - pos.y()) / py)
+        j = int(np.argmin(d))
+        return int(ks[j]) if d[j] <= self.REACH else None
+
+    def mouseDragEvent(self, ev: MouseDragEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        if ev.button() != QtCore.Qt.MouseButton.LeftButton:
+            return
+        if ev.isStart():
+            k = self.cross_at(ev.buttonDownPos())
+            if k is None or k != self._hover:
+                ev.ignore()  # the plot pans
+                return
+            self.sigPressed.emit(k)
+            if not self.movable:
+                return
+            self._offset = self.pos_of(k) - ev.buttonDownPos()
+            self.moving = k
+        k = self.moving
+        if k is None:
+            return
+        ev.accept()
+        to = self._offset + ev.pos()
+        self.sigDragged.emit(k, to.x(), to.y())
+        if ev.isFinish():
+            self.moving = None
+            self.sigFinished.emit(k)
+
+    def mouseClickEvent(self, ev: MouseClickEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        if ev.button() == QtCore.Qt.MouseButton.RightButton and self.moving is not None:
+            ev.accept()  # a right click ends the drag where it is
+            k, self.moving = self.moving, None
+            self.sigFinished.emit(k)
+            return
+        if ev.button() != QtCore.Qt.MouseButton.LeftButton or self.moving is not None:
+            return
+        k = self.cross_at(ev.pos())
+        if k is not None:
+            ev.accept()
+            self.sigPressed.emit(k)
+
+    def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
+        """The cross under the pointer is highlighted (:data:`TARGET_HOVER_PEN`): the one a
+        press there takes. With a button held (the press itself, a drag) the highlight
+        stays as it was: what a drag takes is what was highlighted before the press."""
+        if not ev.isExit() and not ev.acceptable:
+            return  # a button is held
+        k = None if ev.isExit() else self.cross_at(ev.pos())
+        hover = k if k is not None and self.movable and ev.acceptDrags(
+            QtCore.Qt.MouseButton.LeftButton) else None
+        if hover != self._hover:
+            self._hover = hover
+            self.update()
+        if k is None and not ev.isExit():
+            e = self.edge_at(ev.pos())
+            if e is not None:
+                text = self.describe(e).split("\n")[0] if self.describe is not None else ""
+                self.setToolTip(f"{self.EDGE_TIP}\n{text}".strip())
+                return
+        self.setToolTip("" if k is None or self.describe is None else self.describe(k))
+
+    def edge_at(self, pos: QtCore.QPointF) -> int | None:
+        """The edge triangle under ``pos`` (view coordinates), by its target's index."""
+        above, below = self.off_range()
+        vr, px, py = self.view_scale()
+        if vr is None or not px or not py:
+            return None
+        for ks, y in ((above, vr.bottom() - self.EDGE_PAD * py),
+                      (below, vr.top() + self.EDGE_PAD * py)):
+            if ks.size and abs(pos.y() - y) / py <= self.EDGE_SIZE / 2 + 2:
+                d = np.abs(self.xs[ks] - pos.x()) / px
+                j = int(np.argmin(d))
+                if d[j] <= self.EDGE_SIZE / 2 + 2:
+                    return int(ks[j])
+        return None
 
 
 def outside_bounds(doc: Document, phoneme: str, channel: str) -> str:

@@ -10,7 +10,7 @@ A curve whose times are sorted (a channel, the waveform) is clipped to the windo
 downsampled, keeping each chunk's minimum and maximum (its peaks). A curve of NaN-separated
 runs (the dominances, whose runs overlap in time) is drawn whole, every k-th point of each
 run (its ends kept) where a run has more points than pixels; its caller gives it only the
-runs in view (:class:`gui.plot_items.InViewRuns`).
+runs in view (:class:`InViewRuns`).
 """
 
 from __future__ import annotations
@@ -265,3 +265,51 @@ class TimeCurve(pg.GraphicsObject):
                 p.setTransform(base * QtGui.QTransform.fromTranslate(0.0, dy))
             p.drawPath(path)
         p.setTransform(base)
+
+
+class InViewRuns:
+    """A NaN-separated curve of runs (one run per segment: the dominances), given to its item
+    only for the runs that reach into a window around the view: the runs of a long recording
+    outside the view would otherwise be stroked, dotted, on every frame of a pan. The window
+    is kept while it covers the view (:func:`gui.time_curve.covers`), so that a pan or a zoom
+    does not hand the item new runs on every frame."""
+
+    MARGIN = 0.5  # of the view's width, on each side
+
+    def __init__(self, item: TimeCurve) -> None:
+        self.item = item
+        self.x = np.zeros(0)
+        self.y = np.zeros(0)
+        self._run = np.zeros(0, dtype=np.int64)  # per point: its run (a gap: the run before)
+        self._lo = np.zeros(0)  # per run: its time span
+        self._hi = np.zeros(0)
+        self._shown: np.ndarray | None = None  # the runs given to the item
+        self.window: tuple[float, float] | None = None  # the span they were chosen for
+
+    def set_data(self, x: np.ndarray, y: np.ndarray, view: tuple[float, float]) -> None:
+        self.x, self.y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        self._run, first, _ = runs_of(self.x)
+        finite = np.isfinite(self.x)
+        self._lo, self._hi = np.full(first.size, np.inf), np.full(first.size, -np.inf)
+        np.minimum.at(self._lo, self._run[finite], self.x[finite])
+        np.maximum.at(self._hi, self._run[finite], self.x[finite])
+        self._shown = None
+        self.window = None
+        self.show(*view)
+
+    def show(self, x0: float, x1: float) -> None:
+        """Give the item the runs that reach into x0..x1 and its margins (unless those given
+        still cover the view)."""
+        if self.window is not None and covers(self.window, x0, x1):
+            return
+        m = self.MARGIN * (x1 - x0)
+        self.window = (x0 - m, x1 + m)
+        shown = (self._hi >= x0 - m) & (self._lo <= x1 + m)
+        if self._shown is not None and np.array_equal(shown, self._shown):
+            return
+        self._shown = shown
+        if shown.all():
+            self.item.setData(self.x, self.y)
+        else:
+            keep = shown[self._run]
+            self.item.setData(self.x[keep], self.y[keep])

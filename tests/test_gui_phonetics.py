@@ -285,7 +285,7 @@ def test_only_the_dominances_reaching_into_the_view_are_drawn(qtbot):
     assert 0 < shown < runs
     # every run drawn reaches into the view and its margins, and every run that reaches
     # into the view is drawn
-    from gui.plot_items import InViewRuns
+    from gui.time_curve import InViewRuns
 
     margin = InViewRuns.MARGIN * 0.3
     pieces = np.split(x, np.flatnonzero(np.isnan(x)) + 1)

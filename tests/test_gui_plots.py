@@ -91,7 +91,8 @@ def test_a_press_beside_a_cross_pans_and_a_press_on_a_hovered_cross_drags_it(qtb
 
 
 def test_the_legend_names_every_colour_a_cross_is_drawn_in_the_hover_included(qtbot):
-    from gui.plot_items import TARGET_HOVER_PEN, target_pen
+    from gui.plot_items import TARGET_HOVER_PEN
+    from gui.targets import target_pen
 
     win = make_window(qtbot)
     key = next(lab for lab in win.findChildren(QtWidgets.QLabel) if "recorded" in lab.text())
