@@ -43,7 +43,8 @@ def _pane(label: str, height: int, edges: bool = True) -> tuple[pg.PlotItem, Plo
     backdrop = PlotBackdrop(p.getAxis("left"), lines=False, bands=edges, edges_only=True)
     p.addItem(backdrop, ignoreBounds=True)
     p.setMaximumHeight(height)
-    p.setMinimumHeight(height // 2)
+    # the pane itself, not the plot: the top one carries the stack's title as well
+    p.getViewBox().setMinimumHeight(height // 2)
     return p, backdrop
 
 

@@ -144,7 +144,9 @@ class CursorReadout(QtWidgets.QLabel):
         seg = next((s for s in rec.phones if s.start <= t < s.end), None)
         where = f" in {seg.label}" if seg is not None else ""
         parts = [f"<b>{t:.3f} s</b>{where}"] + [
-            f"{ch} <span style='color:#282828'>{_mm(d)}</span>/"
+            f"{ch}&nbsp;<span style='color:#282828'>{_mm(d)}</span>/"
             f"<span style='color:#005ab5'>{_mm(m)}</span>"
             for ch, (d, m) in self.values.items()]
-        self.setText(" &nbsp; ".join(parts))
+        text = " &nbsp; ".join(parts)  # a channel's entry never breaks across lines
+        if text != self.text():
+            self.setText(text)

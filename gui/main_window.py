@@ -112,7 +112,7 @@ class MainWindow(QtWidgets.QMainWindow):
                        "reset the zoom.")
         cl.addWidget(key)
         cl.addWidget(self.readout)
-        cl.addWidget(self.plots, 1)
+        cl.addWidget(self.plots.area, 1)  # the plots, scrolled where the window is low
         return central
 
     @staticmethod

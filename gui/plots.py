@@ -20,10 +20,16 @@ from .document import ALL, Document
 from .plot_items import BACKGROUND
 
 TITLE_PT = 10.0
+#: the least height (px) of a channel plot's data area: lower, its value ticks run into each
+#: other and its title no longer fits; where the window has not the room for all the plots at
+#: this height, the stack scrolls (:attr:`PlotStack.area`)
+MIN_PLOT_PX = 80
 
 
 class PlotStack(pg.GraphicsLayoutWidget):
-    """One plot per channel, stacked, with a linked time axis."""
+    """One plot per channel, stacked, with a linked time axis, in a scroll area
+    (:attr:`area`, what the window shows): where the plots cannot all be
+    :data:`MIN_PLOT_PX` high, it scrolls them up and down."""
 
     #: (phoneme, channel) the user clicked in a band or on a target
     selectRequested = QtCore.Signal(str, str)
@@ -32,6 +38,11 @@ class PlotStack(pg.GraphicsLayoutWidget):
         super().__init__(parent=parent)
         self.doc = doc
         self.setBackground(BACKGROUND)
+        self.area = QtWidgets.QScrollArea()
+        self.area.setWidgetResizable(True)  # the plots fill it, down to their least height
+        self.area.setFrameShape(QtWidgets.QFrame.Shape.NoFrame)
+        self.area.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.area.setWidget(self)
         self.plots: dict[str, ChannelPlot] = {}
         self.hidden: set[str] = set()
         self.show_targets = True
@@ -134,6 +145,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self._limit_time(shown)
         self._title_plot = shown[0] if shown and rec is not None else None
         self._show_title()
+        for cp in self.plots.values():
+            cp.plot.getViewBox().setMinimumHeight(MIN_PLOT_PX)
+        self.updateGeometry()  # a new least height (minimumSizeHint) for the scroll area
         # emptied, the layout shrank to its minimum; only a resize of the view would give it
         # the view's size again
         self.ci.setGeometry(self.range)
@@ -159,6 +173,12 @@ class PlotStack(pg.GraphicsLayoutWidget):
         for p in shown:
             p.getViewBox().setLimits(xMin=lo - pad, xMax=hi + pad, minXRange=self.MIN_SPAN_S,
                                      maxXRange=hi - lo + 2 * pad)
+
+    def minimumSizeHint(self) -> QtCore.QSize:  # noqa: N802 (Qt API)
+        """As low as the panes and the plots can be (:data:`MIN_PLOT_PX`): the scroll area
+        (:attr:`area`) scrolls a stack it cannot show whole at that height."""
+        least = self.ci.effectiveSizeHint(QtCore.Qt.SizeHint.MinimumSize)
+        return QtCore.QSize(super().minimumSizeHint().width(), int(np.ceil(least.height())))
 
     def resizeEvent(self, ev: QtGui.QResizeEvent) -> None:  # noqa: N802 (Qt API)
         super().resizeEvent(ev)

@@ -146,3 +146,52 @@ def test_the_exported_figure_has_the_word_tier_over_the_phone_tier(qtbot, tmp_pa
     y = {label: float(m.group(1)) for label in ("words", "phones", "BIRCH")
          for m in [re.search(rf'y="([-\d.]+)"[^>]*>{label}<', svg)]}
     assert y["words"] < y["phones"] and y["BIRCH"] == pytest.approx(y["words"], abs=1)
+
+
+def _shown_at(win, width: int, height: int) -> None:
+    win.resize(width, height)
+    for _ in range(3):
+        settle()
+
+
+def test_at_1366_by_768_every_plot_is_readable_or_the_stack_scrolls_and_a_resize_keeps_the_span(
+        qtbot):
+    win = make_window(qtbot)
+    stack = win.plots
+    MIN_PLOT_PX = 80
+    _shown_at(win, 1366, 768)
+    assert (win.width(), win.height()) == (1366, 768)
+    area = stack.parentWidget()  # the scroll area around the stack, if any
+    while area is not None and not isinstance(area, QtWidgets.QScrollArea):
+        area = area.parentWidget()
+    scrolls = area is not None and area.verticalScrollBar().maximum() > 0
+    heights = {ch: cp.plot.getViewBox().height() for ch, cp in stack.plots.items()}
+    assert len(heights) == 7
+    assert min(heights.values()) >= MIN_PLOT_PX or scrolls, heights
+    assert min(heights.values()) >= MIN_PLOT_PX  # here the plots do not fit: they scroll
+    assert scrolls and stack.height() > area.viewport().height()
+    # the value axes carry their units; the panes above keep their room
+    for ch, cp in stack.plots.items():
+        assert cp.plot.getAxis("left").labelText == f"{ch} (mm)"
+    assert all(p.getViewBox().height() >= 30 for p in stack.acoustic.plots)
+    # scrolled to the bottom, the time axis is there, under the last plot
+    area.verticalScrollBar().setValue(area.verticalScrollBar().maximum())
+    settle()
+    last = list(stack.plots.values())[-1].plot
+    axis = last.getAxis("bottom")
+    bottom = stack.mapTo(area.viewport(), stack.mapFromScene(
+        axis.sceneBoundingRect().bottomLeft().toPoint()))
+    assert axis.isVisible() and 0 < bottom.y() <= area.viewport().height()
+    # resizes keep the view's time span: the whole recording, then a zoom
+    rec = win.doc.recording
+    span = stack.visible_span()
+    assert span[0] <= rec.t0 and span[1] >= rec.end
+    for size in ((1600, 1000), (1037, 684), (1366, 768)):
+        _shown_at(win, *size)
+        assert stack.visible_span() == pytest.approx(span), size
+    stack.plots["LO"].plot.getViewBox().zoom_time(1.0, 1.6)
+    for size in ((1600, 1000), (1366, 768)):
+        _shown_at(win, *size)
+        assert stack.visible_span() == pytest.approx((1.0, 1.6)), size
+        for cp in stack.plots.values():
+            assert cp.plot.getViewBox().viewRange()[0] == pytest.approx([1.0, 1.6])
