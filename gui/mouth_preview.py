@@ -34,6 +34,9 @@ REDRAW_MS = 30
 #: what each view shows (mm, x and y ranges)
 FRONTAL_RANGE = ((-36.0, 36.0), (-22.0, 22.0))
 PROFILE_RANGE = ((-8.0, 20.0), (-40.0, 35.0))
+#: the height (px) of a column's title: the rest of a low dock goes to the drawings (the
+#: views' names are written in their corner, not in rows of their own)
+TITLE_PX = 18
 
 
 def _same(now: tuple, then: tuple | None) -> bool:
@@ -58,9 +61,10 @@ class MouthView:
     def __init__(self, layout: pg.GraphicsLayout, column: int, title: str,
                  colors: tuple[QtGui.QColor, QtGui.QColor]) -> None:
         line, fill = colors
-        self.title = layout.addLabel(title, row=0, col=column, color=line.name(), size="10pt")
-        self.frontal = self._view(layout, 2, column, FRONTAL_RANGE)
-        self.profile = self._view(layout, 4, column, PROFILE_RANGE)
+        self.title = layout.addLabel(title, row=0, col=column, color=line.name(), size="9pt")
+        self.title.setMaximumHeight(TITLE_PX)
+        self.frontal = self._view(layout, 1, column, FRONTAL_RANGE)
+        self.profile = self._view(layout, 2, column, PROFILE_RANGE)
         rest_pen = QtGui.QPen(QtGui.QColor(150, 150, 150), 0, QtCore.Qt.PenStyle.DashLine)
         rest_pen.setCosmetic(True)
         rest = mouth_shape({})  # the neutral mouth, dashed behind: what moved from rest
@@ -123,12 +127,21 @@ class MouthPreview(QtWidgets.QWidget):
                              "recording (right), each from the front and from the side; "
                              "displacements from rest applied to a neutral mouth")
         layout = self.view.ci
+        layout.setContentsMargins(1, 1, 1, 1)
+        layout.layout.setSpacing(3)
         self.model_view = MouthView(layout, 0, "model", MODEL_COLORS)
         self.data_view = MouthView(layout, 1, "recorded", DATA_COLORS)
-        for row, text in ((1, "front"), (3, "side (facing right)")):
-            layout.addLabel(text, row=row, col=0, colspan=2, color="#777", size="8pt")
-        layout.layout.setRowStretchFactor(2, 2)
-        layout.layout.setRowStretchFactor(4, 3)
+        for vb, text in ((self.model_view.frontal, "front"),
+                         (self.model_view.profile, "side, facing right")):
+            name = QtWidgets.QGraphicsSimpleTextItem(text, vb)  # in the view's top left
+            font = name.font()
+            font.setPointSizeF(7.0)
+            name.setFont(font)
+            name.setBrush(QtGui.QColor(120, 120, 120))
+            name.setPos(3, 1)
+            name.setZValue(20)
+        layout.layout.setRowStretchFactor(1, 2)
+        layout.layout.setRowStretchFactor(2, 3)
         lay.addWidget(self.view, 1)
         row = QtWidgets.QHBoxLayout()
         self.slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)

@@ -195,3 +195,19 @@ def test_at_1366_by_768_every_plot_is_readable_or_the_stack_scrolls_and_a_resize
         assert stack.visible_span() == pytest.approx((1.0, 1.6)), size
         for cp in stack.plots.values():
             assert cp.plot.getViewBox().viewRange()[0] == pytest.approx([1.0, 1.6])
+
+
+def test_at_1366_by_768_the_mouth_preview_draws_the_mouths_large_enough_to_read(qtbot):
+    win = make_window(qtbot)
+    _shown_at(win, 1366, 768)
+    mouth = win.mouth
+    assert mouth.isVisible()
+    for view in (mouth.model_view, mouth.data_view):
+        # the lips from the front at least 30 px high, the profiles' 12
+        assert view.lips.sceneBoundingRect().height() >= 30
+        assert view.upper.sceneBoundingRect().height() >= 12
+        assert view.frontal.height() >= 50 and view.profile.height() >= 60
+    # what the views are is written in them
+    names = [item.text() for item in mouth.view.scene().items()
+             if isinstance(item, QtWidgets.QGraphicsSimpleTextItem)]
+    assert "front" in names and any(n.startswith("side") for n in names)
