@@ -12,6 +12,12 @@ the fastest of its passes, what the frame itself costs: on a shared machine a si
 slowed at random moments by up to 1.7x (the same code gives a p95 of 13 to 25 ms from one pass
 to the next), and the figures of each pass are printed beside it.
 
+Each step and each frame is followed by the same step or frame of a peer
+(:class:`bench._merged_peer.MergedPeer`): the recording drawn the plain pyqtgraph way, the
+channels as lanes of one plot with one item per kind. Its figures are taken at the same
+moments as the window's, under the same load, and the ratio is printed: on this shared
+machine the ratio is what compares from one run to the next.
+
     QT_QPA_PLATFORM=offscreen .venv/bin/python bench/gui_latency.py [SESSION] [--steps N]
         [--passes N]
 """
