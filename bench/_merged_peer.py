@@ -4,7 +4,8 @@ items.
 One ``GraphicsLayoutWidget`` of the plot stack's size: a waveform pane (one ``PlotDataItem``
 of the whole audio, ``clipToView`` and peak downsampling), a spectrogram pane (one
 ``ImageItem`` of the whole recording), and one plot with the channels as lanes, each offset
-by its lane: one ``PlotDataItem`` for all the recorded lanes, one for all the model lanes, one
+by its lane: one ``PlotDataItem`` (thin pens, drawn whole) for all the recorded lanes, one for
+all the model lanes, one
 for all the dominance curves (NaN separators, ``connect="finite"``; solid, not dotted) and one
 ``ScatterPlotItem`` for all the target crosses. A slider step recomputes the changed
 channel's curves (:func:`gui.curves.channel_curves`, as the window does) and sets the merged
@@ -20,6 +21,7 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
 from core import acoustics
+from core.preset import Preset
 from gui.curves import ChannelCurves, channel_curves
 
 
@@ -68,9 +70,8 @@ class MergedPeer:
                                           brush=pg.mkBrush((0, 90, 181)))
         for item in (self.dominance, self.data, self.model, self.crosses):
             self.lanes.addItem(item)
-        for item in (self.data, self.model, self.dominance):
-            item.setClipToView(True)
-            item.setDownsampling(auto=True, method="peak")
+        # the merged lanes are drawn whole: pyqtgraph's clipping and downsampling presume one
+        # evenly spaced series, and lanes one after the other restart their times
         lane = 0.0
         for ch in self.channels:
             c = self._curves(ch)
@@ -84,8 +85,8 @@ class MergedPeer:
         for _ in range(3):
             app.processEvents()
 
-    def _curves(self, channel: str) -> ChannelCurves:
-        c = channel_curves(self.doc.preset, self.doc.recording, channel,
+    def _curves(self, channel: str, preset: Preset | None = None) -> ChannelCurves:
+        c = channel_curves(preset or self.doc.preset, self.doc.recording, channel,
                            selected=self.doc.phoneme, with_rd=False)
         self.curves[channel] = c
         return c
@@ -110,10 +111,10 @@ class MergedPeer:
         keep = np.isfinite(x)
         self.crosses.setData(x[keep], y[keep])
 
-    def step(self, channel: str) -> None:
-        """A slider step on ``channel``: its curves recomputed, the merged items set, the
-        view repainted."""
-        self._curves(channel)
+    def step(self, channel: str, preset: Preset | None = None) -> None:
+        """A slider step on ``channel``: its curves recomputed under ``preset`` (by default
+        the window's), the merged items set, the view repainted."""
+        self._curves(channel, preset)
         self._set_all()
         self.app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
 

@@ -12,10 +12,10 @@ the fastest of its passes, what the frame itself costs: on a shared machine a si
 slowed at random moments by up to 1.7x (the same code gives a p95 of 13 to 25 ms from one pass
 to the next), and the figures of each pass are printed beside it.
 
-Each step and each frame is followed by the same step or frame of a peer
-(:class:`bench._merged_peer.MergedPeer`): the recording drawn the plain pyqtgraph way, the
-channels as lanes of one plot with one item per kind. Its figures are taken at the same
-moments as the window's, under the same load, and the ratio is printed: on this shared
+Each slider sweep and each pass of the zoom and pan is followed by the same steps or frames
+of a peer (:class:`bench._merged_peer.MergedPeer`): the recording drawn the plain pyqtgraph
+way, the channels as lanes of one plot with one item per kind. Its figures are taken within
+seconds of the window's, under the same load, and the ratio is printed: on this shared
 machine the ratio is what compares from one run to the next.
 
     QT_QPA_PLATFORM=offscreen .venv/bin/python bench/gui_latency.py [SESSION] [--steps N]
@@ -67,27 +67,42 @@ def zoom_pan_spans(t0: float, t1: float, frames: int = 60) -> list[tuple[float, 
     return spans
 
 
+def rest(app: object) -> None:
+    """Let the window's deferred work (timers of 30 to 150 ms) run before the peer is timed,
+    so that neither is timed doing the other's work."""
+    from PySide6 import QtCore
+
+    end = time.perf_counter() + 0.3
+    while time.perf_counter() < end:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
+        time.sleep(0.01)
+
+
 def zoom_pan_frames(app: object, win: object, peer: object) -> tuple[list[float], list[float]]:
     """Wall time (ms) of each frame of a zoom in, a pan and a zoom out of the whole view,
-    the acoustic panes included (their recompute when the view rests is timed too), and of
-    the same frame of ``peer`` (:class:`bench._merged_peer.MergedPeer`) right after."""
+    the acoustic panes included (their recompute when the view rests is timed too), and then
+    of the same frames of ``peer`` (:class:`bench._merged_peer.MergedPeer`)."""
     from PySide6 import QtCore
 
     vb = next(iter(win.plots.plots.values())).plot.getViewBox()
     rec = win.doc.recording
+    spans = zoom_pan_spans(float(rec.t0), float(rec.end))
     out, theirs = [], []
-    for x0, x1 in zoom_pan_spans(float(rec.t0), float(rec.end)):
+    for x0, x1 in spans:
         t = time.perf_counter()
         vb.setXRange(x0, x1, padding=0)
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
         out.append((time.perf_counter() - t) * 1000)
-        t = time.perf_counter()
-        peer.frame(x0, x1)
-        theirs.append((time.perf_counter() - t) * 1000)
     t = time.perf_counter()
     win.plots.acoustic.recompute()
     app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
     out.append((time.perf_counter() - t) * 1000)
+    rest(app)
+    for x0, x1 in spans:
+        t = time.perf_counter()
+        peer.frame(x0, x1)
+        theirs.append((time.perf_counter() - t) * 1000)
+    rest(app)
     return out, theirs
 
 
@@ -131,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         win.panel.rows[name].stroke = 10_000 + len(per)
         times = []
         cpu = []
+        before = doc.preset.copy()  # the peer replays the sweep's values from here
+        values = []
         for k, pos in enumerate(path):
             if pos == slider.value():
                 pos = pos + (1 if pos < hi else -1)
@@ -139,14 +156,18 @@ def main(argv: list[str] | None = None) -> int:
             slider.setValue(int(pos))
             app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
             dt = time.perf_counter() - t0
-            c1 = time.thread_time()
-            t1 = time.perf_counter()
-            peer.step(channel)  # the same step, drawn the plain way
             if k >= 3:  # the first steps warm caches
                 times.append(dt * 1000)
-                cpu.append((c1 - c0) * 1000)
-                peer_ms.append((time.perf_counter() - t1) * 1000)
+                cpu.append((time.thread_time() - c0) * 1000)
+            values.append(doc.value(phoneme, channel, name))
         slider.setSliderDown(False)
+        rest(app)  # what the window deferred (the preview, the error tables) runs now
+        for k, v in enumerate(values):  # the same steps, drawn the plain way
+            before.set(phoneme, channel, name, v)
+            t1 = time.perf_counter()
+            peer.step(channel, before)
+            if k >= 3:
+                peer_ms.append((time.perf_counter() - t1) * 1000)
         per[name] = times
         per_cpu[name] = cpu
     all_ms = np.concatenate([np.asarray(v) for v in per.values()])
