@@ -272,10 +272,11 @@ class TargetCrossItem(ViewSizedItem):
 
     def hoverEvent(self, ev: HoverEvent) -> None:  # noqa: N802 (pyqtgraph API)
         """The cross under the pointer is highlighted (:data:`TARGET_HOVER_PEN`): the one a
-        press there takes. With a button held (the press itself, a drag) the highlight
-        stays as it was: what a drag takes is what was highlighted before the press."""
-        if not ev.isExit() and not ev.acceptable:
-            return  # a button is held
+        press there takes. With a button held (the press itself, a drag, even one whose
+        first move leaves the plot) or once the pointer left the view, the highlight stays
+        as it was: what a drag takes is what was highlighted before the press."""
+        if not ev.acceptable:
+            return  # a button is held, or the pointer left the view
         k = None if ev.isExit() else self.cross_at(ev.pos())
         hover = k if k is not None and self.movable and ev.acceptDrags(
             QtCore.Qt.MouseButton.LeftButton) else None

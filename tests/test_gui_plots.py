@@ -211,3 +211,23 @@ def test_at_1366_by_768_the_mouth_preview_draws_the_mouths_large_enough_to_read(
     names = [item.text() for item in mouth.view.scene().items()
              if isinstance(item, QtWidgets.QGraphicsSimpleTextItem)]
     assert "front" in names and any(n.startswith("side") for n in names)
+
+
+def test_a_hovered_cross_is_taken_by_a_drag_whose_first_move_leaves_the_plot(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    cp = win.plots.plots["LO"]
+    item = cp.crosses.item
+    vb = cp.plot.getViewBox()
+    # the highest cross: dragged up, the first move is past the plot's top edge
+    ks = item.shown_indices()
+    k = int(ks[np.argmax(item.ys[ks])])
+    ph = cp.curves.phonemes[k]
+    pos = item.pos_of(k)
+    on = view_to_widget(win.plots, cp.plot, pos.x(), pos.y())
+    top = view_to_widget(win.plots, cp.plot, pos.x(), vb.viewRange()[1][1]).y()
+    assert on.y() - top < 40
+    T0 = doc.value(ph, "LO", "T")
+    mouse_drag(win.plots.viewport(), on, on + QtCore.QPointF(0, -40), steps=1)  # a flick
+    assert doc.value(ph, "LO", "T") > T0 + 1.0
+    assert doc.undo_stack.count() == 1
