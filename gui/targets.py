@@ -29,9 +29,11 @@ from .plot_items import (
     ViewSizedItem,
 )
 
-#: targets closer than this on average (px): the crosses are hidden until you zoom in (more
-#: would be a blur of overlapping crosses, and cost on every frame of a zoom)
-MIN_TARGET_SPACING_PX = 8.0
+#: targets closer than this on average (px): the crosses are hidden until you zoom in. A cross
+#: is 13 px wide and is taken only by a press on it: closer, they overlap into a blur that no
+#: press can tell apart, and cost on every frame of a zoom (the densest frames of a zoom into a
+#: long recording were those with the crosses 8 to 12 px apart)
+MIN_TARGET_SPACING_PX = 12.0
 
 
 #: the symbols' pixmaps, drawn once: by (what, size, device pixel ratio)

@@ -24,13 +24,13 @@ pytestmark = pytest.mark.usefixtures("isolated_settings")
 
 
 def _dense_window(qtbot):
-    """The window on the real sentence tiled to 33 s, the view on 8 s of it: crosses a
+    """The window on the real sentence tiled to 33 s, the view on 5 s of it: crosses a
     dozen pixels apart."""
     win = make_window(qtbot)
     doc = win.doc
     doc.reset(doc.session, [(doc.pairs[doc.current][0], tiled_recording(hprc_recording(), 13))])
     settle()
-    win.plots.plots["LO"].plot.getViewBox().zoom_time(12.0, 20.0)
+    win.plots.plots["LO"].plot.getViewBox().zoom_time(12.0, 17.0)
     settle()
     return win
 
