@@ -113,7 +113,7 @@ _KEY = (
     (_hex(MODEL_PEN), "\u2501 model (F + rest)"),
     (_hex(DOM_PEN), "\u2504 dominance \u00d7 target (T\u00b7D + rest)"),
     (_hex(TARGET_PEN), "\u2716 target"),
-    (_hex(TARGET_HOVER_PEN), "\u2716 target under the pointer (press to drag it)"),
+    (_hex(TARGET_HOVER_PEN), "\u2716 under the pointer (drag it)"),
     (_hex(TARGET_SEL_PEN), "\u2716 \u2504 selected phoneme"),
     (_hex(TARGET_OUT_PEN), "\u2716 target outside its bounds"),
     (_hex(PROPOSAL_PEN), "\u254c refinement proposal"),
