@@ -12,6 +12,12 @@ the fastest of its passes, what the frame itself costs: on a shared machine a si
 slowed at random moments by up to 1.7x (the same code gives a p95 of 13 to 25 ms from one pass
 to the next), and the figures of each pass are printed beside it.
 
+Each slider sweep and each pass of the zoom and pan is followed by the same steps or frames
+of a peer (:class:`bench._merged_peer.MergedPeer`): the recording drawn the plain pyqtgraph
+way, the channels as lanes of one plot with one item per kind. Its figures are taken within
+seconds of the window's, under the same load, and the ratio is printed: on this shared
+machine the ratio is what compares from one run to the next.
+
     QT_QPA_PLATFORM=offscreen .venv/bin/python bench/gui_latency.py [SESSION] [--steps N]
         [--passes N]
 """
@@ -49,14 +55,8 @@ def vb_width(win: object) -> float:
     return next(iter(win.plots.plots.values())).plot.getViewBox().width()
 
 
-def zoom_pan_frames(app: object, win: object, frames: int = 60) -> list[float]:
-    """Wall time (ms) of each frame of a zoom in, a pan and a zoom out of the whole view,
-    the acoustic panes included (their recompute when the view rests is timed too)."""
-    from PySide6 import QtCore
-
-    vb = next(iter(win.plots.plots.values())).plot.getViewBox()
-    rec = win.doc.recording
-    t0, t1 = float(rec.t0), float(rec.end)
+def zoom_pan_spans(t0: float, t1: float, frames: int = 60) -> list[tuple[float, float]]:
+    """The views of a zoom in from the whole of t0..t1 to 2 s, a pan of 5 s and a zoom out."""
     spans = []
     for k in range(frames):  # zoom from the whole recording to 2 s
         w = (t1 - t0) * (2.0 / (t1 - t0)) ** (k / (frames - 1))
@@ -64,7 +64,30 @@ def zoom_pan_frames(app: object, win: object, frames: int = 60) -> list[float]:
     a, b = spans[-1]
     spans += [(a + d, b + d) for d in np.linspace(0, 5.0, frames)]  # pan 5 s
     spans += spans[:frames][::-1]  # zoom out
-    out = []
+    return spans
+
+
+def rest(app: object) -> None:
+    """Let the window's deferred work (timers of 30 to 150 ms) run before the peer is timed,
+    so that neither is timed doing the other's work."""
+    from PySide6 import QtCore
+
+    end = time.perf_counter() + 0.3
+    while time.perf_counter() < end:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
+        time.sleep(0.01)
+
+
+def zoom_pan_frames(app: object, win: object, peer: object) -> tuple[list[float], list[float]]:
+    """Wall time (ms) of each frame of a zoom in, a pan and a zoom out of the whole view,
+    the acoustic panes included (their recompute when the view rests is timed too), and then
+    of the same frames of ``peer`` (:class:`bench._merged_peer.MergedPeer`)."""
+    from PySide6 import QtCore
+
+    vb = next(iter(win.plots.plots.values())).plot.getViewBox()
+    rec = win.doc.recording
+    spans = zoom_pan_spans(float(rec.t0), float(rec.end))
+    out, theirs = [], []
     for x0, x1 in spans:
         t = time.perf_counter()
         vb.setXRange(x0, x1, padding=0)
@@ -74,7 +97,13 @@ def zoom_pan_frames(app: object, win: object, frames: int = 60) -> list[float]:
     win.plots.acoustic.recompute()
     app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
     out.append((time.perf_counter() - t) * 1000)
-    return out
+    rest(app)
+    for x0, x1 in spans:
+        t = time.perf_counter()
+        peer.frame(x0, x1)
+        theirs.append((time.perf_counter() - t) * 1000)
+    rest(app)
+    return out, theirs
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from PySide6 import QtCore, QtWidgets
 
+    from bench._merged_peer import MergedPeer
     from bench._window import offscreen_window
 
     app, win = offscreen_window([args.session] if args.session else [], 1600, 1000, "bench")
@@ -101,9 +131,11 @@ def main(argv: list[str] | None = None) -> int:
     channel = "LO" if "LO" in doc.channels() else doc.channels()[0]
     doc.select(phoneme, channel)
     app.processEvents()
+    peer = MergedPeer(app, win)
 
     per: dict[str, list[float]] = {}
     per_cpu: dict[str, list[float]] = {}
+    peer_ms: list[float] = []
     for name in PARAMS:
         slider = win.panel.rows[name].slider
         lo, hi = slider.minimum(), slider.maximum()
@@ -114,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         win.panel.rows[name].stroke = 10_000 + len(per)
         times = []
         cpu = []
+        before = doc.preset.copy()  # the peer replays the sweep's values from here
+        values = []
         for k, pos in enumerate(path):
             if pos == slider.value():
                 pos = pos + (1 if pos < hi else -1)
@@ -125,7 +159,15 @@ def main(argv: list[str] | None = None) -> int:
             if k >= 3:  # the first steps warm caches
                 times.append(dt * 1000)
                 cpu.append((time.thread_time() - c0) * 1000)
+            values.append(doc.value(phoneme, channel, name))
         slider.setSliderDown(False)
+        rest(app)  # what the window deferred (the preview, the error tables) runs now
+        for k, v in enumerate(values):  # the same steps, drawn the plain way
+            before.set(phoneme, channel, name, v)
+            t1 = time.perf_counter()
+            peer.step(channel, before)
+            if k >= 3:
+                peer_ms.append((time.perf_counter() - t1) * 1000)
         per[name] = times
         per_cpu[name] = cpu
     all_ms = np.concatenate([np.asarray(v) for v in per.values()])
@@ -138,10 +180,14 @@ def main(argv: list[str] | None = None) -> int:
                       for k, v in per.items()},
         "median_ms": float(np.median(all_ms)), "p95_ms": float(np.percentile(all_ms, 95)),
         "cpu_median_ms": float(np.median(cpu_ms)), "cpu_p95_ms": float(np.percentile(cpu_ms, 95)),
+        "peer_median_ms": float(np.median(peer_ms)),
+        "peer_p95_ms": float(np.percentile(peer_ms, 95)),
         "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         "undo_steps": doc.undo_stack.count(),
     }
     out["meets_target"] = out["median_ms"] <= MEDIAN_MS and out["p95_ms"] <= P95_MS
+    out["peer_ratio"] = out["median_ms"] / out["peer_median_ms"]
+    peer.close()
     out["acoustic_panes"] = win.plots.acoustic is not None and win.plots.acoustic.has_audio()
     # zoom and pan of a 30 s recording (the real one tiled), the acoustic panes shown
     doc.undo_stack.setClean()
@@ -154,8 +200,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"gui_latency: the channel plots are not laid out (heights {heights} px)",
               file=sys.stderr)
         return 2
-    passes = np.asarray([zoom_pan_frames(app, win) for _ in range(max(args.passes, 1))])
+    peer = MergedPeer(app, win)
+    both = [zoom_pan_frames(app, win, peer) for _ in range(max(args.passes, 1))]
+    peer.close()
+    passes = np.asarray([ours for ours, _ in both])
     frames = passes.min(axis=0)  # each frame's fastest pass
+    peer_frames = np.asarray([theirs for _, theirs in both]).min(axis=0)
     out["zoom_pan"] = {"duration_s": float(doc.recording.duration),
                        "plot_px": [round(vb_width(win)),
                                    round(min(heights))],
@@ -164,7 +214,10 @@ def main(argv: list[str] | None = None) -> int:
                        "p95_ms": float(np.percentile(frames, 95)),
                        "max_ms": float(frames.max()),
                        "pass_median_ms": np.median(passes, axis=1).tolist(),
-                       "pass_p95_ms": np.percentile(passes, 95, axis=1).tolist()}
+                       "pass_p95_ms": np.percentile(passes, 95, axis=1).tolist(),
+                       "peer_median_ms": float(np.median(peer_frames)),
+                       "peer_p95_ms": float(np.percentile(peer_frames, 95))}
+    out["zoom_pan"]["peer_ratio_p95"] = out["zoom_pan"]["p95_ms"] / out["zoom_pan"]["peer_p95_ms"]
     out["zoom_pan"]["meets_target"] = out["zoom_pan"]["p95_ms"] <= FRAME_MS
     win.close()
     QtWidgets.QApplication.processEvents()
@@ -182,6 +235,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  main-thread CPU per step: median {out['cpu_median_ms']:.2f} ms, p95 "
               f"{out['cpu_p95_ms']:.2f} ms (wall minus CPU = waiting for a core; load "
               f"average {out['load_average_1min']:.1f})")
+        print(f"  peer (plain pyqtgraph, merged items, the same steps): median "
+              f"{out['peer_median_ms']:.2f} ms, p95 {out['peer_p95_ms']:.2f} ms; ratio of the "
+              f"medians {out['peer_ratio']:.2f}")
         z = out["zoom_pan"]
         print(f"zoom/pan of a {z['duration_s']:.1f} s recording with waveform and spectrogram "
               f"({len(heights)} channel plots of {z['plot_px'][0]} x {z['plot_px'][1]} px), "
@@ -191,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
               f"{'OK' if z['meets_target'] else 'MISSED'}")
         print("  single passes: median " + ", ".join(f"{v:.1f}" for v in z["pass_median_ms"])
               + " ms; p95 " + ", ".join(f"{v:.1f}" for v in z["pass_p95_ms"]) + " ms")
+        print(f"  peer (plain pyqtgraph, merged items, the same frames): median "
+              f"{z['peer_median_ms']:.2f} ms, p95 {z['peer_p95_ms']:.2f} ms; ratio of the "
+              f"p95s {z['peer_ratio_p95']:.2f}")
     return 0
 
 

@@ -16,8 +16,10 @@ from PySide6 import QtCore, QtWidgets
 from core import acoustics
 from core.recording import Recording
 
+from .axes import ValueAxis
+from .backdrop import PlotBackdrop
 from .navigation import TimeViewBox
-from .plot_items import PlotBackdrop, ValueAxis, quiet_axes
+from .plot_items import quiet_axes
 from .tiers import TierItem
 from .time_curve import TimeCurve
 
@@ -41,7 +43,8 @@ def _pane(label: str, height: int, edges: bool = True) -> tuple[pg.PlotItem, Plo
     backdrop = PlotBackdrop(p.getAxis("left"), lines=False, bands=edges, edges_only=True)
     p.addItem(backdrop, ignoreBounds=True)
     p.setMaximumHeight(height)
-    p.setMinimumHeight(height // 2)
+    # the pane itself, not the plot: the top one carries the stack's title as well
+    p.getViewBox().setMinimumHeight(height // 2)
     return p, backdrop
 
 
