@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     from PySide6 import QtCore, QtWidgets
 
     from bench._window import offscreen_window
-    from core.preset import clamp_magnitude
+    from core.values import clamp_magnitude
     from tests.gui_support import mouse_drag, view_to_widget
 
     warnings: list[str] = []

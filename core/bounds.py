@@ -9,9 +9,10 @@ from typing import Any
 
 from .files import brief
 from .params import PARAM_SPECS
-from .preset import Preset, check_value
+from .preset import Preset
 from .recording import is_rest
 from .units import range_text, value_text
+from .values import check_value
 
 #: parameters a refinement may change unless the session says otherwise (for every phoneme,
 #: except the rest class's target, which is the recording's rest value by definition)
@@ -66,7 +67,7 @@ class ParamBound:
     def from_json(cls, data: Mapping[str, Any], where: str = "bound") -> ParamBound:
         """Validate one bounds entry; ValueError names the field. With a known ``param`` in
         ``data``, lower and upper must be values the parameter may take (a log-scale rate's
-        lower bound above 0, ``k_R`` within [0, 1], ...: :func:`core.preset.check_value`)."""
+        lower bound above 0, ``k_R`` within [0, 1], ...: :func:`core.values.check_value`)."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{where} must be an object")
         lo = finite_number(data.get("lower"), f"{where}.lower")
@@ -83,7 +84,7 @@ class ParamBound:
 def check_bound(name: str | None, bound: ParamBound, where: str = "bound") -> ParamBound:
     """``bound`` if parameter ``name`` may have it, else ValueError saying what is wrong:
     lower and upper must be values the parameter may take (a log-scale rate's lower bound
-    above 0, ``k_R`` within [0, 1], ...: :func:`core.preset.check_value`), lower not above
+    above 0, ``k_R`` within [0, 1], ...: :func:`core.values.check_value`), lower not above
     upper, a trust within its limits (a factor for a log-scale rate). The one check of a
     bound, wherever it comes from (a session file, the window). ``name`` None or unknown:
     the checks that need no parameter."""

@@ -215,20 +215,6 @@ def takes_part(rec: Recording) -> bool:
                                     for v in rec.channels.values())
 
 
-def validates(ref: RecordingRef, rec: Recording) -> bool:
-    """Whether :func:`fit_and_validation` gives this recording a validation part (without
-    building it): it takes part (:func:`takes_part`), and is a ``validate`` recording or has
-    frames outside its fit span."""
-    if not takes_part(rec):
-        return False
-    if ref.role == VALIDATE:
-        return True
-    if ref.fit_span is None:
-        return False
-    t = rec.times
-    return not ((t >= ref.fit_span[0]) & (t < ref.fit_span[1])).all()
-
-
 def fit_and_validation(pairs: Iterable[tuple[RecordingRef, Recording]]
                        ) -> tuple[list[tuple[str, Recording]], list[tuple[str, Recording]]]:
     """The named recordings a refinement fits, and those that judge it.

@@ -9,8 +9,8 @@ Recording paths are relative to the session file's folder (``/`` separators); sa
 another folder rewrites them. ``bounds`` lists only explicit entries; ``"*"`` as phoneme or
 channel makes an entry apply to all (see :meth:`Session.bound`). Files of an older
 ``schema_version`` are migrated on load (the chain in :data:`MIGRATIONS`); a newer one is
-refused with a message. Saving is atomic (temporary file,
-fsync, rename), so a crash mid-save leaves the previous file intact.
+refused with a message. Saving is atomic (temporary file, fsync, rename), so a crash
+mid-save leaves the previous file intact.
 """
 
 from __future__ import annotations
@@ -62,8 +62,6 @@ from .speakers import with_speaker_rest
 from .timings import PHONES_FORMAT, phones_recording
 
 FORMAT = "coartic-session"
-
-# -- the session --------------------------------------------------------------------------------
 
 _KNOWN_KEYS = {"format", "schema_version", "model", "label_map", "recordings", "preset",
                "bounds", "fit_channels", "settings", "history", "extras"}

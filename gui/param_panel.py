@@ -16,7 +16,7 @@ from PySide6 import QtCore, QtWidgets
 from core import units
 from core.bounds import check_bound, outside_text
 from core.params import PARAM_SPECS, VARIANTS, half_dominance_time
-from core.preset import check_value, value_range
+from core.values import check_value, value_range
 
 from .commands import SetBound, SetParam, SetVariant
 from .document import ALL, Document

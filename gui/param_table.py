@@ -19,7 +19,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from core import units
 from core.bounds import outside_text
 from core.params import CHANNELS
-from core.preset import check_value
+from core.values import check_value
 
 from .commands import SetParam
 from .document import Document

@@ -16,7 +16,7 @@ from pyqtgraph.GraphicsScene.mouseEvents import HoverEvent, MouseClickEvent, Mou
 from PySide6 import QtCore, QtGui
 
 from core.bounds import outside_text
-from core.preset import clamp_magnitude
+from core.values import clamp_magnitude
 
 from .curves import ChannelCurves, segments_of
 from .document import Document
