@@ -204,23 +204,33 @@ class Files(QtCore.QObject):
         if paths:
             self.add_recordings(paths)
 
-    def start_from_default_preset(self) -> tuple[str, bool] | None:
-        """A session without recordings and without values (every target 0 mm: a straight
-        line) takes the bundled default preset, as the demo does, as one undo step (before
-        its first recording is read: the preset's label map reads its labels). Returns what
-        the status line says and whether the step was pushed, or None when the session
-        keeps its own values."""
+    def default_start(self) -> tuple[Preset | None, str] | None:
+        """What a session without recordings and without values (every target 0 mm: a
+        straight line) starts from: the bundled default preset, as the demo does, and what the
+        status line says of it (the preset is None when it cannot be read). None when the
+        session keeps its own values."""
         if self.doc.session.recordings or self.doc.preset.phonemes:
             return None
         path = bundled(DEFAULT_PRESET)
         try:
             preset = Preset.load(path)
         except UserError as exc:  # no bundled preset: the recording opens on the defaults
-            return f"the default preset could not be read ({exc}): every target is 0 mm", False
-        self.doc.undo_stack.push(ReplacePreset(self.doc, preset,
-                                               f"start from the default preset {path.name}"))
-        return (f"started from the bundled default preset {path.name} (phonetic rules of "
-                "thumb, not fitted); File \u2192 Import Preset replaces it"), True
+            return None, f"the default preset could not be read ({exc}): every target is 0 mm"
+        return preset, (f"started from the bundled default preset {path.name} (phonetic rules "
+                        "of thumb, not fitted); File \u2192 Import Preset replaces it")
+
+    def start_from_default_preset(self) -> tuple[str, bool] | None:
+        """Take :meth:`default_start`'s preset as one undo step (before a first recording is
+        read: the preset's label map reads its labels). Returns what the status line says
+        and whether the step was pushed, or None when the session keeps its own values."""
+        start = self.default_start()
+        if start is None:
+            return None
+        preset, said = start
+        if preset is not None:
+            self.doc.undo_stack.push(ReplacePreset(
+                self.doc, preset, f"start from the default preset {DEFAULT_PRESET}"))
+        return said, preset is not None
 
     def add_recordings(self, paths: list[str | Path]) -> int:
         """Add recordings to the session (one undo step each); errors go to one dialog. A

@@ -315,7 +315,10 @@ class MainWindow(QtWidgets.QMainWindow):
     # ================================================================ dialogs, events
     def synthesise(self) -> SynthDialog:
         """*File -> Synthesise from phones...* (the dialog is returned open)."""
-        return open_synth_dialog(self, self.doc, self.messages)
+        start = self.files.default_start()
+        return open_synth_dialog(self, self.doc, self.messages,
+                                 start=self.files.start_from_default_preset,
+                                 preset=start[0] if start is not None else None)
 
     def export_animation(self) -> ExportDialog:
         """*File -> Export animation...* (the dialog is returned open)."""

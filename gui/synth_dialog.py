@@ -6,6 +6,7 @@ step. Symbols the preset cannot place are named once each, in the dialog and the
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -140,19 +141,29 @@ def describe(result: Phones) -> str:
     return "; ".join(bits)
 
 
-def add_phones(doc: Document, messages: Messages, result: Phones) -> None:
-    """Add the phones as a recording without data (one undo step) and select it."""
+def add_phones(doc: Document, messages: Messages, result: Phones, note: str = "") -> None:
+    """Add the phones as a recording without data (one undo step) and select it; ``note``
+    (where its values came from) follows the status line's description."""
     ref, rec = doc.session.open_phones(result.phones, result.name)
     doc.undo_stack.push(AddRecording(doc, ref, rec))
     doc.set_current(len(doc.recordings) - 1)
-    messages.status(describe(result), 15000)
+    messages.status(describe(result) + (f"; {note}" if note else ""), 15000)
 
 
-def open_synth_dialog(parent: QtWidgets.QWidget, doc: Document,
-                      messages: Messages) -> SynthDialog:
-    """Show the dialog (window-modal, not blocking); its OK adds the phones."""
-    dialog = SynthDialog(doc.preset, parent)
-    dialog.accepted.connect(lambda: add_phones(doc, messages, dialog.result_phones)
-                            if dialog.result_phones is not None else None)
+def open_synth_dialog(parent: QtWidgets.QWidget, doc: Document, messages: Messages,
+                      start: Callable[[], tuple[str, bool] | None] | None = None,
+                      preset: Preset | None = None) -> SynthDialog:
+    """Show the dialog (window-modal, not blocking); its OK adds the phones. ``preset`` is
+    what they will be drawn with, if not the session's (the default preset an empty session
+    starts from), and ``start`` gives the session that preset as its OK adds the phones
+    (returning what it says and whether it pushed an undo step)."""
+    dialog = SynthDialog(preset if preset is not None else doc.preset, parent)
+
+    def accepted() -> None:
+        if dialog.result_phones is not None:
+            started = start() if start is not None else None
+            add_phones(doc, messages, dialog.result_phones, started[0] if started else "")
+
+    dialog.accepted.connect(accepted)
     dialog.open()
     return dialog

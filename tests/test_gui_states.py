@@ -70,6 +70,33 @@ def test_a_recording_opened_alone_starts_from_the_default_preset_and_says_so(qtb
     assert not doc.recordings and not doc.preset.phonemes
 
 
+def test_phones_synthesised_in_an_empty_window_start_from_the_default_preset(qtbot):
+    win = make_window(qtbot, recordings=[])
+    doc = win.doc
+    assert not doc.preset.phonemes and not doc.recordings
+    # cancelled: the session is as it was
+    dialog = win.synthesise()
+    dialog.buttons.button(QtWidgets.QDialogButtonBox.StandardButton.Cancel).click()
+    assert not doc.preset.phonemes and doc.undo_stack.count() == 0
+    # the dialog reads the phones with the preset they will be drawn with
+    dialog = win.synthesise()
+    assert dialog.preset.phonemes == Preset.load(DEMO_PRESET).phonemes
+    dialog.reject()
+    # accepted: the phones are drawn with the default preset's values, and the status says so
+    dialog = win.synthesise()
+    dialog.typed.setText("_:200 b:80 a:120 m:90 a:150 _:200")
+    dialog.buttons.button(QtWidgets.QDialogButtonBox.StandardButton.Ok).click()
+    assert not dialog.isVisible(), dialog.message.text()
+    assert doc.preset.phonemes == Preset.load(DEMO_PRESET).phonemes
+    assert "default preset" in _wait_status(qtbot, win, DEMO_PRESET.name)
+    model = np.asarray(win.plots.plots["LO"].model.yData, float)
+    np.testing.assert_allclose(model, metrics.predicted_channel(doc.preset, doc.recording, "LO"))
+    assert np.nanmax(model) - np.nanmin(model) > 5.0  # the lips close for /b/ and /m/
+    doc.undo_stack.undo()
+    doc.undo_stack.undo()
+    assert not doc.recordings and not doc.preset.phonemes
+
+
 def test_a_file_that_does_not_open_leaves_a_new_session_as_it_was(qtbot, tmp_path):
     bad = tmp_path / "broken.mat"
     bad.write_bytes(b"not a MATLAB file")
