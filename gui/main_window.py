@@ -42,6 +42,8 @@ _RIGHT = QtCore.Qt.DockWidgetArea.RightDockWidgetArea
 #: a window narrower than this, with no layout of the user's, opens with its side panels as
 #: tabs in one column (a 1366 x 768 laptop), wider ones with a column on each side
 COMPACT_BELOW_PX = 1500
+#: the tabbed layout folds the refinement settings in a window lower than this
+FOLD_SETTINGS_BELOW_PX = 900
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -203,8 +205,11 @@ class MainWindow(QtWidgets.QMainWindow):
             for d in group[1:]:
                 self.tabifyDockWidget(group[0], d)
             group[0].raise_()
-        # the Refinement panel's settings need their height; the Parameters panel scrolls
-        low = min(max(bottom[0].sizeHint().height(), self.height() * 11 // 20),
+        # the Parameters panel (the one a user tunes with) gets room for its rows; on a low
+        # screen the Refinement panel's settings fold (its Settings button unfolds them)
+        if self.height() < FOLD_SETTINGS_BELOW_PX:
+            self.refinement.settings_btn.setChecked(False)
+        low = min(max(bottom[0].minimumSizeHint().height(), self.height() * 2 // 5),
                   self.height() - 240)
         self.resizeDocks([top[0], bottom[0]], [self.height() - low, low],
                          QtCore.Qt.Orientation.Vertical)

@@ -357,6 +357,26 @@ def test_a_laptop_window_opens_with_its_panels_as_tabs(qtbot):
         QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
 
 
+def test_on_a_laptop_the_parameters_panel_shows_most_of_its_rows(qtbot):
+    """Before, the Refinement panel's settings took the column's lower 55 % and the
+    Parameters panel showed 3 of its 13 rows; now the settings fold and unfold by hand."""
+    win = laptop_window(qtbot)
+    panel = side(win, "parameters").widget()
+    rows = win.panel.rows
+    view = panel.rect()
+
+    def shown(name: str) -> bool:
+        spin = rows[name].spin
+        box = QtCore.QRect(spin.mapTo(panel, QtCore.QPoint(0, 0)), spin.size())
+        return view.contains(box)
+
+    assert sum(shown(n) for n in rows) >= 9, [n for n in rows if shown(n)]
+    settings = win.refinement.settings
+    assert not settings.isVisible()
+    qtbot.mouseClick(win.refinement.settings_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert settings.isVisible()
+
+
 def test_side_panels_hidden_when_the_window_closed_come_back_with_the_action(qtbot):
     win = laptop_window(qtbot)
     win.action_set["side_panels"].trigger()
