@@ -181,22 +181,23 @@ class PlotStack(pg.GraphicsLayoutWidget):
         return QtCore.QSize(super().minimumSizeHint().width(), int(np.ceil(least.height())))
 
     def resizeEvent(self, ev: QtGui.QResizeEvent) -> None:  # noqa: N802 (Qt API)
+        if self._show_title():  # cut to the new width first: the old title's width would
+            self.ci.layout.invalidate()  # hold the plots at the old one
         super().resizeEvent(ev)
-        self._show_title()
 
-    def _show_title(self) -> None:
+    def _show_title(self) -> bool:
         """The title over the top plot, its words cut to the width of the plots (a long
         recording's words would otherwise widen every plot past the window); all of it in
-        the tooltip."""
+        the tooltip. Whether its text changed."""
         plot = getattr(self, "_title_plot", None)
         if plot is None:
-            return
+            return False
         name, words, over = self._title()
         font = QtGui.QFont()
         font.setPointSizeF(TITLE_PT)
         fm = QtGui.QFontMetricsF(font)
         frame = f"{name} \u2014 \u201c\u201d{over}"
-        room = self.viewport().width() - 90 - fm.horizontalAdvance(frame)
+        room = self.viewport().width() - 100 - fm.horizontalAdvance(frame)
         shown = fm.elidedText(words, QtCore.Qt.TextElideMode.ElideRight, max(room, 40.0))
         extra = f" \u2014 \u201c{shown}\u201d" if words else ""
         text = f"{name}{extra}{over}"
@@ -204,6 +205,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
             plot.setTitle(text, size=f"{TITLE_PT:g}pt")
             full = f" \u2014 \u201c{words}\u201d" if words else ""
             plot.titleLabel.setToolTip(f"{name}{full}{over}")
+            return True
+        return False
 
     def on_lock(self, locked: bool) -> None:
         """No target can be dragged while a refinement runs on the values."""

@@ -197,6 +197,22 @@ def test_at_1366_by_768_every_plot_is_readable_or_the_stack_scrolls_and_a_resize
             assert cp.plot.getViewBox().viewRange()[0] == pytest.approx([1.0, 1.6])
 
 
+def test_a_window_made_narrower_shows_its_plots_whole(qtbot):
+    """Before, the title cut to the old width held the plots at it: opened at 1600 px and
+    narrowed to 1366, the plots were laid out 610 px wide in a 518 px view, their right
+    part (the end of the recording) cut off."""
+    win = make_window(qtbot)
+    stack = win.plots
+    _shown_at(win, 1600, 1000)
+    for size in ((1366, 768), (1200, 768)):
+        _shown_at(win, *size)
+        room = stack.viewport().width()
+        assert stack.ci.geometry().width() <= room + 0.5, size
+        for ch, cp in stack.plots.items():
+            right = stack.mapFromScene(cp.plot.getViewBox().sceneBoundingRect().topRight())
+            assert right.x() <= room, (size, ch)
+
+
 def test_at_1366_by_768_the_mouth_preview_draws_the_mouths_large_enough_to_read(qtbot):
     win = make_window(qtbot)
     _shown_at(win, 1366, 768)
