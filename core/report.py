@@ -124,20 +124,25 @@ def channel_summary(result: RefineResult | HistoryEntry, part: str
     return out
 
 
-def overfit_verdicts(result: RefineResult | HistoryEntry) -> list[str]:
-    """Plain words for each channel whose fit error fell while its validation error rose:
-    ``"LO overfits: validation RMSE 2.90 → 3.60 mm"`` (and ``"...; kept at the seed"`` for a
-    channel the validation guard took back)."""
+def overfitting(result: RefineResult | HistoryEntry) -> dict[str, str]:
+    """The channels whose fit error fell while their validation error rose, each with its
+    verdict in plain words: ``"LO overfits: validation RMSE 2.90 → 3.60 mm"`` (and ``"...;
+    kept at the seed"`` for a channel the validation guard took back)."""
     fit = channel_summary(result, FIT_PART)
     val = channel_summary(result, VALIDATION_PART)
-    out = [f"{ch} overfits: validation RMSE {vb:.2f} → {va:.2f} mm; kept at the seed"
-           for ch, (vb, va) in result.kept_seed.items()]
+    out = {ch: f"{ch} overfits: validation RMSE {vb:.2f} → {va:.2f} mm; kept at the seed"
+           for ch, (vb, va) in result.kept_seed.items()}
     for ch, (vb, va) in val.items():
         fb, fa = fit.get(ch, (math.nan, math.nan))
         if va > vb and not fa > fb:
-            out.append(f"{ch} overfits: validation RMSE {vb:.2f} → {va:.2f} mm "
-                       f"(fit {fb:.2f} → {fa:.2f} mm)")
+            out.setdefault(ch, f"{ch} overfits: validation RMSE {vb:.2f} → {va:.2f} mm "
+                               f"(fit {fb:.2f} → {fa:.2f} mm)")
     return out
+
+
+def overfit_verdicts(result: RefineResult | HistoryEntry) -> list[str]:
+    """The verdicts of :func:`overfitting`, one line each."""
+    return list(overfitting(result).values())
 
 
 def warning_rows(result: RefineResult) -> list[WarningRow]:
@@ -325,9 +330,11 @@ def _judged(fit: tuple[float, float] | None, val: tuple[float, float] | None) ->
         return ("the proposal" + (f" ({on_fit})" if on_fit else "")
                 + "; no validation part judges it")
     vb, va = val
-    verdict = ("better on the validation parts" if va < vb else
-               "no better on the validation parts" if va == vb else
-               "worse on the validation parts")
+    before, after = f"{vb:.2f}", f"{va:.2f}"  # as shown: 1.14 -> 1.14 is not "better"
+    verdict = ("as good on the validation parts" if before == after else
+               "better on the validation parts" if va < vb else
+               "worse on the validation parts" + (
+                   ", it overfits" if fit is not None and not fit[1] > fit[0] else ""))
     return (f"the proposal, {verdict}: validation RMSE {vb:.2f} \u2192 {va:.2f} mm"
             + (f" ({on_fit})" if on_fit else ""))
 

@@ -6,9 +6,10 @@ history of refinements."""
 from __future__ import annotations
 
 import dataclasses
+import html
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from PySide6 import QtCore, QtWidgets
@@ -67,6 +68,14 @@ def _label(text: str) -> QtWidgets.QLabel:
     return label
 
 
+def decision_html(lines: Sequence[str], overfitting: Collection[str]) -> str:
+    """The decision lines as the panel shows them, those of a channel that overfits
+    (:func:`core.report.overfitting`) in red."""
+    return "<br>".join(
+        f'<span style="color:#aa0000">{html.escape(line)}</span>'
+        if line.split(":", 1)[0] in overfitting else html.escape(line) for line in lines)
+
+
 class RefinePanel(QtWidgets.QWidget):
     """Runs one refinement at a time on the document's session and shows its proposal."""
 
@@ -112,15 +121,13 @@ class RefinePanel(QtWidgets.QWidget):
         self.progress.setRange(0, 0)
         self.progress.setVisible(False)
         self.refine_status = _label(REFINE_HINT)
-        self.verdicts = _label("")
-        self.verdicts.setObjectName("overfit_verdicts")
-        self.verdicts.setStyleSheet("color: #aa0000; font-weight: bold")
         self.blocked = _label("")
         self.blocked.setObjectName("refine_blocked")
         self.blocked.setStyleSheet("color: #8a5a00")
         self.decision = _label("")
         self.decision.setObjectName("fit_decision")
         self.decision.setStyleSheet("font-weight: bold")
+        self.decision.setTextFormat(QtCore.Qt.TextFormat.RichText)
         self.stale = _label("")
         self.stale.setObjectName("proposal_stale")
         self.stale.setStyleSheet("color: #8a5a00; font-weight: bold")
@@ -184,7 +191,7 @@ class RefinePanel(QtWidgets.QWidget):
         buttons.addWidget(self.progress, 1)
         g.addLayout(buttons)
         g.addWidget(self.settings)  # under its toggle, on the buttons' row
-        for w in (self.blocked, self.refine_status, self.verdicts, self.decision, self.stale):
+        for w in (self.blocked, self.refine_status, self.decision, self.stale):
             g.addWidget(w)
         decide = QtWidgets.QHBoxLayout()
         for w in (self.accept_btn, self.reject_btn, self.details_btn, self.residuals_btn,
@@ -387,11 +394,9 @@ class RefinePanel(QtWidgets.QWidget):
         self.warnings_label.setText(f"Look at ({n}): click a row to select its phoneme and "
                                     "channel" if n else "Nothing to look at.")
         self.tabs.setTabText(1, f"Look at ({n})")
-        verdicts = [] if res is None else report.overfit_verdicts(res)
-        self.verdicts.setText("\n".join(verdicts))
-        self.verdicts.setVisible(bool(verdicts))
         decision = [] if res is None else report.decision_lines(res)
-        self.decision.setText("\n".join(decision))
+        self.decision.setText(decision_html(decision, {} if res is None else
+                                            report.overfitting(res)))
         self.decision.setToolTip("" if res is None else "\n".join(
             [f"{ch}: {report.evidence_line(st)}" for ch, st in res.statistics.items()]
             + report.statistics_text(res.statistics)))

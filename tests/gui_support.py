@@ -219,3 +219,10 @@ def view_to_widget(plot_widget: Any, plot_item: Any, x: float, y: float) -> QtCo
     """Where the data point (x, y) of ``plot_item`` is in ``plot_widget``'s viewport."""
     scene = plot_item.getViewBox().mapViewToScene(QtCore.QPointF(x, y))
     return QtCore.QPointF(plot_widget.mapFromScene(scene))
+
+
+def shown_text(label: QtWidgets.QLabel) -> str:
+    """A label's text as the user reads it (rich text without its markup, a line a line)."""
+    doc = QtGui.QTextDocument()
+    doc.setHtml(label.text())
+    return doc.toPlainText().replace("\u2028", "\n")

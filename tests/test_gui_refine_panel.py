@@ -17,7 +17,7 @@ from PySide6 import QtCore, QtGui  # noqa: E402
 
 from core import metrics, report  # noqa: E402
 from core.session import HELD_OUT, VALIDATE, Session  # noqa: E402
-from tests.gui_support import make_window  # noqa: E402
+from tests.gui_support import make_window, shown_text  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
 
@@ -145,7 +145,12 @@ def test_refine_from_the_panel_with_a_fit_span_accept_and_undo(qtbot, tmp_path):
         assert red == row.worse  # validation rows: the whole row is red
     val = [r for r in rows if r.part == "validation"]
     assert val and val[0].recording == HELD_OUT.format(doc.session.recordings[0].id)
-    assert ref_panel.verdicts.text() == "\n".join(report.overfit_verdicts(res))
+    # each fitted channel said once, in words; a channel that overfits in red
+    decision = ref_panel.decision
+    assert shown_text(decision) == "\n".join(report.decision_lines(res))
+    for line in report.decision_lines(res):
+        red = f'<span style="color:#aa0000">{line}</span>' in decision.text()
+        assert red == (line.split(":", 1)[0] in report.overfitting(res)), line
     # residuals and the comparison, on demand
     qtbot.mouseClick(ref_panel.compare_btn, QtCore.Qt.MouseButton.LeftButton)
     qtbot.mouseClick(ref_panel.residuals_btn, QtCore.Qt.MouseButton.LeftButton)
@@ -212,7 +217,7 @@ def test_cross_validate_on_the_demo_says_two_sentences_are_too_few(qtbot):
     qtbot.waitUntil(lambda: ref_panel.worker is None, timeout=180_000)
     res = win.doc.proposal
     assert res is not None and res.ok and res.selection["method"] == "none"
-    text = ref_panel.decision.text()
+    text = shown_text(ref_panel.decision)
     assert text.startswith("LO: 2 fit utterances: too few to choose settings by "
                            f"cross-validation (it needs at least {MIN_GROUPS})")
     assert res.proposal.phonemes == session.preset.phonemes
@@ -252,7 +257,7 @@ def test_cross_validate_from_the_panel_says_what_it_kept_and_on_what_evidence(
     assert sel["method"] == "cross-validation" and sel["folds"] == 5 and sel["n_groups"] == 6
     assert [c["label"] for c in sel["candidates"]] == [c.label for c in ref_panel.selection_grid]
     st = res.statistics["LO"]
-    text = ref_panel.decision.text()
+    text = shown_text(ref_panel.decision)
     assert ref_panel.decision.isVisible() and text == "\n".join(report.decision_lines(res))
     assert sel["chosen"]["LO"] != "seed"  # the seed is 2-3 mm off the truth: it learns
     assert text.startswith(f"LO: kept {sel['chosen']['LO']}; {st['cv_rmse_mm']:.2f} ± "

@@ -21,7 +21,7 @@ from core import metrics, report  # noqa: E402
 from core.loaders import load_recording  # noqa: E402
 from core.preset import Preset  # noqa: E402
 from core.session import Session, fit_and_validation  # noqa: E402
-from tests.gui_support import make_window, settle  # noqa: E402
+from tests.gui_support import make_window, settle, shown_text  # noqa: E402
 from tests.paths import DATA, DEMO_PRESET, EMU, HPRC, MOCHA, SESSIONS  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
@@ -321,11 +321,11 @@ def test_the_panel_says_what_a_validated_refinement_decided(qtbot):
     res = _refine(qtbot, win)
     assert "LO" not in res.kept_seed  # the guard let it through
     vb, va = _pooled_validation(seed, doc), _pooled_validation(res.proposal, doc)
-    text = ref.decision.text()
+    text = shown_text(ref.decision)
     assert ref.decision.isVisible() and text == "\n".join(report.decision_lines(res))
-    verdict = "better" if va < vb else "worse" if va > vb else "no better"
-    assert text.startswith(f"LO: the proposal, {verdict} on the validation parts: "
-                           f"validation RMSE {vb:.2f} \u2192 {va:.2f} mm (fit RMSE ")
+    verdict = ("as good" if f"{va:.2f}" == f"{vb:.2f}" else "better" if va < vb else "worse")
+    assert text.startswith(f"LO: the proposal, {verdict} on the validation parts")
+    assert f": validation RMSE {vb:.2f} \u2192 {va:.2f} mm (fit RMSE " in text
     qtbot.mouseClick(ref.details_btn, QtCore.Qt.MouseButton.LeftButton)
     body = ref.details.findChild(QtWidgets.QPlainTextEdit).toPlainText().splitlines()
     assert body[1] == f"decision: {text}"
@@ -347,7 +347,7 @@ def test_the_validation_guard_says_it_kept_the_seed_and_why(qtbot):
                for ph in seed.phonemes)  # the seed's values on LO
     kb, ka = res.kept_seed["LO"]
     assert kb == pytest.approx(vb) and ka > kb
-    assert ref.decision.text() == (
+    assert shown_text(ref.decision) == (
         f"LO: kept the seed: the proposal raised the validation RMSE {vb:.2f} \u2192 "
         f"{ka:.2f} mm (the validation guard)")
 

@@ -376,3 +376,18 @@ def test_recordings_at_different_rates_fit_how_the_targets_follow_the_rate(hprc_
     assert one.rate_ref is None
     alone = prepare_problem([rec], one, hprc_session, options)
     assert "T_rate" not in {k.name for k in alone.free}
+
+
+def test_a_plain_refinement_is_judged_in_words_on_the_figures_it_shows():
+    """1.14 -> 1.14 mm read "better" when the unrounded after was lower; a validation RMSE
+    that rose while the fit's fell is said to overfit."""
+    judged = report._judged  # the words of decision_lines for a plain refinement
+    assert judged((2.0, 1.5), (1.1412, 1.1398)).startswith(
+        "the proposal, as good on the validation parts: validation RMSE 1.14 → 1.14 mm")
+    assert judged((2.0, 1.5), (1.20, 1.10)).startswith("the proposal, better on the")
+    assert judged((2.0, 1.5), (1.10, 1.30)).startswith(
+        "the proposal, worse on the validation parts, it overfits: validation RMSE 1.10 → 1.30")
+    assert judged((1.5, 1.6), (1.10, 1.30)).startswith(
+        "the proposal, worse on the validation parts: validation")
+    assert judged((2.0, 1.5), None) == ("the proposal (fit RMSE 2.00 → 1.50 mm); no validation "
+                                        "part judges it")
