@@ -99,7 +99,7 @@ class TargetCrossItem(ViewSizedItem):
 
     One item for the lot: a plot has one cross per segment, and every item in the scene costs
     on every frame of a zoom or pan, in view or not. A cross is taken only by a press on it
-    (within :attr:`REACH` pixels of its centre, the cross as drawn) that the hover had
+    (on one of its strokes, the cross as drawn: :meth:`cross_at`) that the hover had
     highlighted first; any other press goes through to the plot, which pans: on a dense
     recording the crosses are a few pixels apart, and a press beside one is a pan.
     """
@@ -112,7 +112,8 @@ class TargetCrossItem(ViewSizedItem):
     sigFinished = QtCore.Signal(int)
 
     SIZE = 13  # px
-    REACH = SIZE / 2  # px from a cross's centre (either way) that are on it
+    REACH = SIZE / 2  # px from a cross's centre (either way): its square
+    STROKE_REACH = 2.5  # px from one of its strokes that are on it (the pen and a hand's slip)
     EDGE_SIZE = 11  # px: the triangle of a target above or below the value range
     EDGE_PAD = 7  # px from the plot's edge to the triangle's centre
     EDGE_TIP = "a target outside the shown range (Ctrl+wheel zooms the values)"
@@ -227,14 +228,21 @@ class TargetCrossItem(ViewSizedItem):
 
     # -- the mouse --------------------------------------------------------------------------
     def cross_at(self, pos: QtCore.QPointF) -> int | None:
-        """The drawn cross nearest to ``pos`` (view coordinates) within :attr:`REACH` px."""
+        """The drawn cross whose strokes ``pos`` (view coordinates) is on: within its square
+        (:attr:`REACH` px of its centre either way) and :attr:`STROKE_REACH` px of one of its
+        diagonals; of several, the nearest stroke."""
         ks = self.shown_indices()
         _, px, py = self.view_scale()
         if not ks.size or not px or not py:
             return None
-        d = np.maximum(np.abs(self.xs[ks] - pos.x()) / px, np.abs(self.ys[ks] - pos.y()) / py)
-        j = int(np.argmin(d))
-        return int(ks[j]) if d[j] <= self.REACH else None
+        dx = np.abs(self.xs[ks] - pos.x()) / px
+        dy = np.abs(self.ys[ks] - pos.y()) / py
+        # on a stroke: within the cross's square and near one of its two diagonals (the gaps
+        # between the arms are beside it, as is the space around it)
+        stroke = np.abs(dx - dy) / np.sqrt(2.0)
+        stroke[np.maximum(dx, dy) > self.REACH] = np.inf
+        j = int(np.argmin(stroke))
+        return int(ks[j]) if stroke[j] <= self.STROKE_REACH else None
 
     def mouseDragEvent(self, ev: MouseDragEvent) -> None:  # noqa: N802 (pyqtgraph API)
         if ev.button() != QtCore.Qt.MouseButton.LeftButton:

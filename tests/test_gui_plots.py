@@ -90,6 +90,51 @@ def test_a_press_beside_a_cross_pans_and_a_press_on_a_hovered_cross_drags_it(qtb
     assert doc.undo_stack.count() == 1 and (doc.phoneme, doc.channel) == (ph, "LO")
 
 
+def test_the_gap_between_a_crosss_arms_is_beside_it_and_its_strokes_are_on_it(qtbot):
+    """Before, a cross's whole 13 px square took a press: 6 px right of its centre, in the
+    empty gap between its arms, a pan dragged the target instead."""
+    win = make_window(qtbot)
+    doc = win.doc
+    cp = win.plots.plots["LO"]
+    vb = cp.plot.getViewBox()
+    item = cp.crosses.item
+    px, py = item.pixelWidth(), item.pixelHeight()
+    (x0, x1), (y0, y1) = vb.viewRange()
+    for k in item.shown_indices().tolist():  # a cross with no other within twice its size
+        c = item.pos_of(k)
+        d = np.maximum(np.abs(item.xs - c.x()) / px, np.abs(item.ys - c.y()) / py)
+        d[k] = np.inf
+        if d.min() > 2 * item.SIZE and x0 < c.x() < x1 and y0 + 20 * py < c.y() < y1 - 20 * py:
+            break
+    else:
+        raise AssertionError("no cross with room around it")
+
+    def hover(dx_px: float, dy_px: float) -> QtCore.QPointF:
+        at = view_to_widget(win.plots, cp.plot, c.x() + dx_px * px, c.y() + dy_px * py)
+        time.sleep(mouse_move_gap_s())
+        send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove, at,
+                   QtCore.Qt.MouseButton.NoButton)
+        QtWidgets.QApplication.processEvents()
+        return at
+
+    for gap in ((6, 0), (0, 6), (-6, 0), (0, -6)):  # the gaps between the arms
+        at = hover(*gap)
+        assert item._hover is None, gap
+    (a0, a1), _ = vb.viewRange()
+    mouse_drag(win.plots.viewport(), at, at + QtCore.QPointF(-60, 0))
+    assert vb.viewRange()[0][0] > a0 and doc.undo_stack.count() == 0  # it panned
+    settle()
+    c = item.pos_of(k)
+    (x0, x1), _ = vb.viewRange()
+    on = hover(4, 4)  # on an arm, 4 px out along its stroke
+    assert item._hover == k
+    ph = cp.curves.phonemes[k]
+    T0 = doc.value(ph, "LO", "T")
+    mouse_drag(win.plots.viewport(), on, on + QtCore.QPointF(0, -30))
+    assert doc.value(ph, "LO", "T") == pytest.approx(T0 + 30 * py, rel=0.15)
+    assert vb.viewRange()[0] == pytest.approx([x0, x1]) and doc.undo_stack.count() == 1
+
+
 def test_the_legend_names_every_colour_a_cross_is_drawn_in_the_hover_included(qtbot):
     from gui.plot_items import TARGET_HOVER_PEN
     from gui.targets import target_pen
