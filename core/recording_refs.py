@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,8 +11,6 @@ from typing import Any
 import numpy as np
 
 from .bounds import finite_number
-from .errors import UserError, shown
-from .files import excerpt
 from .recording import Recording, Segment, check_speech_rate
 
 #: a recording's role in a session: fitted by the refinement, or only judging it
@@ -25,48 +22,16 @@ ROLES = (FIT, VALIDATE)
 #: the longest recording or labels path a session may store (characters)
 _MAX_PATH = 4096
 
-#: environment variable naming folders (separated by ``os.pathsep``) whose files a session
-#: may reference although they lie outside the session's folder tree; ``*`` allows any folder
-ALLOW_PATHS_ENV = "COARTIC_ALLOW_PATHS"
-
-#: the recordings bundled with coartic: every session may reference them
-BUNDLED_DATA = Path(__file__).resolve().parent.parent / "data"
-
-
-def allowed_roots(session_folder: Path) -> list[Path] | None:
-    """The folders whose trees a session in ``session_folder`` may reference: its own, the
-    bundled data and those of :data:`ALLOW_PATHS_ENV`; None when that variable is ``*``."""
-    roots = [session_folder.resolve(), BUNDLED_DATA]
-    for item in os.environ.get(ALLOW_PATHS_ENV, "").split(os.pathsep):
-        item = item.strip()
-        if item == "*":
-            return None
-        if item:
-            roots.append(Path(item).expanduser().resolve())
-    return roots
-
-
-def check_inside(path: Path, session_folder: Path, stored: str, what: str) -> None:
-    """UserError unless ``path`` (resolved, symbolic links followed) lies in a folder tree
-    the session may reference (:func:`allowed_roots`)."""
-    roots = allowed_roots(session_folder)
-    if roots is None:
-        return
-    real = path.resolve()
-    if any(real == r or r in real.parents for r in roots):
-        return
-    raise UserError(f"the session's {what} path {shown(excerpt(stored, 80))} leads outside the "
-                    f"session's folder ({shown(session_folder)}); refused. To allow it, add its "
-                    f"folder to the environment variable {ALLOW_PATHS_ENV} (or open the file "
-                    "directly)", stored)
 
 @dataclass
 class RecordingRef:
     """A recording as the session knows it: where it is, what it was, how it was read.
 
     ``path`` (and ``labels``) are relative to the session file's folder once the session has
-    been saved (absolute before). ``mapping``: the loader's channel mapping as JSON (None =
-    the loader's default for the format); ``rest_override``: rest values (mm) set by the user.
+    been saved, where they can be (absolute before, and for a file on another drive or with
+    nothing but the root in common: :func:`core.session_paths.stored_path`).
+    ``mapping``: the loader's channel mapping as JSON (None = the loader's default for the
+    format); ``rest_override``: rest values (mm) set by the user.
     ``id``: the recording's name in this session, unique and stable (results and history
     are keyed by it; the file name unless two recordings share one). ``role``: ``"fit"``
     (the refinement fits it) or ``"validate"`` (it only judges the fit). ``fit_span``:

@@ -5,12 +5,12 @@ docs/formats.md): the recordings (:mod:`core.recording_refs`), the preset, the b
 (:mod:`core.bounds`), the refinement options (:class:`core.options.RefineOptions`) and the
 history (:mod:`core.history`), with a schema version (:mod:`core.schema`).
 
-Recording paths are relative to the session file's folder (``/`` separators); saving to
-another folder rewrites them. ``bounds`` lists only explicit entries; ``"*"`` as phoneme or
-channel makes an entry apply to all (see :meth:`Session.bound`). Files of an older
-``schema_version`` are migrated on load (the chain in :data:`MIGRATIONS`); a newer one is
-refused with a message. Saving is atomic (temporary file, fsync, rename), so a crash
-mid-save leaves the previous file intact.
+Recording paths are relative to the session file's folder where they can be, absolute
+otherwise (:mod:`core.session_paths`); saving to another folder rewrites them. ``bounds``
+lists only explicit entries; ``"*"`` as phoneme or channel makes an entry apply to all (see
+:meth:`Session.bound`). Files of an older ``schema_version`` are migrated on load (the
+chain in :data:`MIGRATIONS`); a newer one is refused with a message. Saving is atomic
+(temporary file, fsync, rename), so a crash mid-save leaves the previous file intact.
 """
 
 from __future__ import annotations
@@ -45,19 +45,16 @@ from .params import CHANNELS, PARAM_SPECS, VARIANTS
 from .preset import Preset
 from .recording import Recording, Segment, file_checksum
 from .recording_refs import (
-    ALLOW_PATHS_ENV,
-    BUNDLED_DATA,
     FIT,
     HELD_OUT,
     ROLES,
     VALIDATE,
     RecordingRef,
-    allowed_roots,
-    check_inside,
     fit_and_validation,
     unique_name,
 )
 from .schema import MIGRATIONS, SCHEMA_VERSION, migrate
+from .session_paths import resolve_stored, stored_path
 from .speakers import with_speaker_rest
 from .timings import PHONES_FORMAT, phones_recording
 
@@ -173,26 +170,8 @@ class Session:
 
     def resolve(self, ref: RecordingRef | str) -> Path:
         """The absolute path of a recording (or of any path stored in the session), relative
-        to the session's folder."""
-        p = Path(ref.path if isinstance(ref, RecordingRef) else ref).expanduser()
-        try:
-            return p if p.is_absolute() else (self.folder / p).resolve()
-        except (OSError, RuntimeError):  # a symbolic-link loop, a name too long
-            return self.folder / p
-
-    def resolve_checked(self, stored: str, what: str = "recording") -> Path:
-        """:meth:`resolve`, refusing (UserError) a path outside the session's folder tree
-        for a session read from a file (see :func:`check_inside`)."""
-        path = self.resolve(stored)
-        if self.path is not None:
-            check_inside(path, self.folder, stored, what)
-        return path
-
-    def _relative(self, path: Path, folder: Path) -> str:
-        try:
-            return Path(os.path.relpath(path, folder)).as_posix()
-        except ValueError:  # another drive
-            return Path(path).as_posix()
+        to the session's folder (:func:`core.session_paths.resolve_stored`)."""
+        return resolve_stored(ref.path if isinstance(ref, RecordingRef) else ref, self.folder)
 
     def open_recording(self, path: str | Path, *, format: str | None = None,
                        mapping: ChannelMapping | None = None,
@@ -206,7 +185,7 @@ class Session:
                              label_map=self.label_map)
 
         def stored(p: Path) -> str:
-            return self._relative(p, self.folder) if self.path else p.as_posix()
+            return stored_path(p, self.folder) if self.path else p.as_posix()
 
         ref = RecordingRef(
             path=stored(path), sha256=file_checksum(path), format=rec.format,
@@ -246,10 +225,8 @@ class Session:
         unreadable), naming the file."""
         if ref.phones is not None:
             return phones_recording(ref.phones, ref.path).with_rate(ref.rate_override)
-        path = self.resolve_checked(ref.path, "recording")
-        labels = None
-        if ref.labels:
-            labels = self.resolve_checked(ref.labels, "labels")
+        path = self.resolve(ref.path)
+        labels = None if not ref.labels else self.resolve(ref.labels)
         if not os.path.lexists(path):
             raise UserError(f"recording not found (moved or deleted?); the session expects it "
                             f"at {shown(path)}", ref.path)
@@ -459,9 +436,9 @@ class Session:
         folder = target.parent
         moved = [
             r if r.phones is not None else dataclasses.replace(
-                r, path=self._relative(self.resolve(r), folder),
-                labels=None if r.labels is None else self._relative(self.resolve(r.labels),
-                                                                    folder))
+                r, path=stored_path(self.resolve(r), folder),
+                labels=None if r.labels is None else stored_path(self.resolve(r.labels),
+                                                                 folder))
             for r in self.recordings
         ]
         old = self.recordings
@@ -492,9 +469,9 @@ def export_preset(session: Session) -> Preset:
 
 
 __all__ = [
-    "ALLOW_PATHS_ENV", "BUNDLED_DATA", "DEFAULT_FREE", "DEFAULT_TRUST", "FIT", "FORMAT",
+    "DEFAULT_FREE", "DEFAULT_TRUST", "FIT", "FORMAT",
     "WILDCARD", "BoundKey",
     "HELD_OUT", "MIGRATIONS", "ROLES", "SCHEMA_VERSION", "VALIDATE", "HistoryEntry",
-    "ParamBound", "RecordingRef", "Session", "allowed_roots", "check_inside", "default_bound",
+    "ParamBound", "RecordingRef", "Session", "default_bound",
     "default_trust", "export_preset", "fit_and_validation", "migrate", "now_iso",
 ]

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 import scipy.io
 
-from core import session as session_mod
 from core.errors import FormatError, UserError
 from core.jsonio import read_json_file
 from core.labels import LabelMap
@@ -83,7 +82,6 @@ def test_a_session_pointing_at_dev_zero_or_a_fifo_does_not_hang(tmp_path, monkey
     data["recordings"] = [dict(data["recordings"][0], path="/dev/zero"),
                           dict(data["recordings"][0], path="pipe.mat")]
     (tmp_path / "s.json").write_text(json.dumps(data))
-    monkeypatch.setenv(session_mod.ALLOW_PATHS_ENV, "*")  # let the path rule pass /dev/zero
     recs, problems = _within(20, Session.load(tmp_path / "s.json").load_recordings)
     assert recs == [] and len(problems) == 2
     assert "a device" in problems[0] and "FIFO" in problems[1]
@@ -437,44 +435,41 @@ def test_a_non_utf8_file_name_prints_under_a_strict_utf8_locale(tmp_path):
 # -- paths in a session --------------------------------------------------------------------------
 
 @pytest.mark.parametrize("where", ["../../../../../../../../etc/passwd", "/etc/passwd"])
-def test_session_paths_outside_its_folder_are_refused_and_never_quoted(tmp_path, monkeypatch,
-                                                                        where):
-    monkeypatch.delenv(session_mod.ALLOW_PATHS_ENV, raising=False)
+def test_a_session_path_to_a_file_that_is_no_recording_is_never_quoted(tmp_path, where):
     path = _session_with(tmp_path, lambda d: d["recordings"][0].update(path=where, sha256=None))
     recs, problems = Session.load(path).load_recordings()
-    assert recs == [] and len(problems) == 1
-    assert "outside the session's folder" in problems[0]
-    assert session_mod.ALLOW_PATHS_ENV in problems[0]
-    # allowed on purpose: read, but no line of the file is quoted in the message
-    monkeypatch.setenv(session_mod.ALLOW_PATHS_ENV, "*")
-    recs, problems = Session.load(path).load_recordings()
     passwd = Path("/etc/passwd").read_text().splitlines()
-    assert recs == [] and len(problems) == 1
+    assert recs == [] and len(problems) == 1 and "passwd" in problems[0]
     assert not any(line[:12] in problems[0] for line in passwd if len(line) >= 12)
 
 
-def test_labels_outside_the_session_folder_are_refused(tmp_path, monkeypatch):
-    monkeypatch.delenv(session_mod.ALLOW_PATHS_ENV, raising=False)
+def test_labels_that_are_no_labels_file_are_named_and_never_quoted(tmp_path):
     path = _session_with(tmp_path, lambda d: d["recordings"][0].update(
         path=str(HPRC), labels="/etc/hostname"))
     recs, problems = Session.load(path).load_recordings()
-    assert recs == [] and "labels path" in problems[0]
+    hostname = Path("/etc/hostname").read_text().strip()
+    assert recs == [] and len(problems) == 1 and "hostname" in problems[0]
+    assert not hostname or f"{hostname}" not in problems[0].replace("/etc/hostname", "")
 
 
-def test_a_symbolic_link_out_of_the_session_folder_is_refused(tmp_path, monkeypatch):
-    monkeypatch.delenv(session_mod.ALLOW_PATHS_ENV, raising=False)
+def test_a_symbolic_link_to_a_recording_elsewhere_follows_its_target(tmp_path):
     outside = tmp_path / "outside"
     outside.mkdir()
     shutil.copy(MOCHA, outside / MOCHA.name)
+    shutil.copy(MOCHA.with_suffix(".lab"), outside / MOCHA.with_suffix(".lab").name)
     inside = tmp_path / "work"
     inside.mkdir()
     os.symlink(outside / MOCHA.name, inside / "link.ema")
     s = Session.new()
     s.path = inside / "s.json"
-    s.add_recording(inside / "link.ema")  # opened by the user: fine
+    s.add_recording(inside / "link.ema")
     s.save()
     recs, problems = Session.load(inside / "s.json").load_recordings()
-    assert recs == [] and "outside the session's folder" in problems[0]
+    assert problems == [] and recs[0].phones
+    with open(outside / MOCHA.name, "a") as fh:  # the target changes: flagged
+        fh.write("\n")
+    recs, problems = Session.load(inside / "s.json").load_recordings()
+    assert recs == [] and "changed" in problems[0]
 
 
 # -- EMU database config -------------------------------------------------------------------------

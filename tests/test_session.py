@@ -282,21 +282,15 @@ def test_moved_and_changed_recordings_give_messages_not_crashes(tmp_path):
     assert len(recs) == 1 and len(problems) == 1
 
 
-def test_saving_elsewhere_rewrites_relative_paths(tmp_path, monkeypatch):
+def test_saving_elsewhere_rewrites_relative_paths(tmp_path):
     d, s = _copy_session(tmp_path)
     other = tmp_path / "other" / "deeper"
     s.save(other / "s2.json")
     raw = json.loads((other / "s2.json").read_text())
     assert raw["recordings"][0]["path"] == f"../../work/{HPRC.name}"
-    # outside the session's folder tree: refused unless the user allows that folder
-    monkeypatch.delenv(session_mod.ALLOW_PATHS_ENV, raising=False)
+    # outside the session's folder tree, and still found there
     recs, problems = Session.load(other / "s2.json").load_recordings()
-    assert recs == [] and len(problems) == 2
-    assert all("outside the session's folder" in p and session_mod.ALLOW_PATHS_ENV in p
-               for p in problems)
-    monkeypatch.setenv(session_mod.ALLOW_PATHS_ENV, str(d))
-    recs, problems = Session.load(other / "s2.json").load_recordings()
-    assert problems == [] and len(recs) == 2
+    assert problems == [] and [r.path for r in recs] == [d / HPRC.name, d / MOCHA.name]
 
 
 def test_rest_overrides_are_applied(tmp_path):

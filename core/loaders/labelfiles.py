@@ -20,7 +20,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..files import MAX_JSON_BYTES, excerpt
+from ..files import MAX_JSON_BYTES
 from ..jsonio import JsonValueError, parse_json
 from ..recording import Segment
 from ._common import decode_text, fail, read_bytes
@@ -153,7 +153,7 @@ def _lab(path: Path, text: str) -> LabelSet:
             try:
                 end = float(parts[0])
             except ValueError:
-                raise fail(path, f"line {n}: {excerpt(parts[0])} is not a time") from None
+                raise fail(path, f"line {n}: its first field is not a time") from None
             label = parts[2].strip() if len(parts) > 2 else ""
             out.append(Segment(label, prev, end))
             prev = end
@@ -166,12 +166,12 @@ def _lab(path: Path, text: str) -> LabelSet:
         if not parts:
             continue
         if len(parts) < 2:
-            raise fail(path, f"line {n}: expected 'start end label', got {excerpt(ln.strip())}")
+            raise fail(path, f"line {n}: expected 'start end label', found one field")
         try:
             a, b = float(parts[0]), float(parts[1])
         except ValueError:
-            raise fail(path, f"line {n}: expected 'start end label' with times, got "
-                       f"{excerpt(ln.strip())}") from None
+            raise fail(path, f"line {n}: expected 'start end label' with times, the start "
+                       "or the end is not a number") from None
         rows.append((parts[0], parts[1], a, b, parts[2].strip() if len(parts) > 2 else ""))
     if not rows:
         raise fail(path, "the .lab file has no segments")

@@ -1,0 +1,77 @@
+"""Sessions reference recordings wherever the user can read them: relative to the session's
+folder where that works (``study/sessions/`` beside ``study/ema/``), absolute otherwise."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+from core.session import Session
+from core.session_paths import stored_path
+from tests.paths import HPRC, MOCHA
+
+
+def _study(root):
+    """``root/study/ema`` with copies of the HPRC and MOCHA sentences (and MOCHA's labels),
+    and ``root/study/sessions/s.json`` referencing both."""
+    ema = root / "study" / "ema"
+    ema.mkdir(parents=True)
+    for f in (HPRC, MOCHA, MOCHA.with_suffix(".lab")):
+        shutil.copy(f, ema / f.name)
+    s = Session.new()
+    s.path = root / "study" / "sessions" / "s.json"
+    s.add_recording(ema / HPRC.name)
+    s.add_recording(ema / MOCHA.name)
+    s.save()
+    return ema, s.path
+
+
+def test_a_session_beside_its_recordings_folder_stores_and_opens_them(tmp_path):
+    ema, path = _study(tmp_path)
+    raw = json.loads(path.read_text())
+    assert [r["path"] for r in raw["recordings"]] == [f"../ema/{HPRC.name}",
+                                                      f"../ema/{MOCHA.name}"]
+    before = sorted(p.name for p in ema.iterdir())
+    recs, problems = Session.load(path).load_recordings()
+    assert problems == [] and [r.path for r in recs] == [ema / HPRC.name, ema / MOCHA.name]
+    assert recs[0].phones and recs[1].phones
+    assert sorted(p.name for p in ema.iterdir()) == before  # nothing written beside them
+
+
+def test_the_study_folder_moves_whole_and_a_changed_recording_is_flagged(tmp_path):
+    _study(tmp_path)
+    moved = tmp_path / "elsewhere" / "study"
+    moved.parent.mkdir()
+    (tmp_path / "study").rename(moved)
+    s = Session.load(moved / "sessions" / "s.json")
+    recs, problems = s.load_recordings()
+    assert problems == [] and len(recs) == 2
+    with open(moved / "ema" / MOCHA.name, "a") as fh:
+        fh.write("\n")
+    recs, problems = Session.load(moved / "sessions" / "s.json").load_recordings()
+    assert len(recs) == 1 and len(problems) == 1
+    assert MOCHA.name in problems[0] and "changed" in problems[0]
+
+
+def test_saving_elsewhere_rewrites_the_paths_up_and_across(tmp_path):
+    ema, path = _study(tmp_path)
+    s = Session.load(path)
+    s.save(tmp_path / "study" / "results" / "2026" / "s.json")
+    raw = json.loads((tmp_path / "study" / "results" / "2026" / "s.json").read_text())
+    assert raw["recordings"][0]["path"] == f"../../ema/{HPRC.name}"
+    recs, problems = Session.load(tmp_path / "study" / "results" / "2026" / "s.json"
+                                  ).load_recordings()
+    assert problems == [] and len(recs) == 2
+
+
+def test_a_recording_with_only_the_root_in_common_is_stored_absolute(tmp_path):
+    # the bundled data and the temporary folder share nothing but "/" here
+    assert stored_path(HPRC, tmp_path) == HPRC.as_posix()
+    s = Session.new()
+    s.path = tmp_path / "s.json"
+    s.add_recording(HPRC)
+    s.save()
+    assert json.loads(s.path.read_text())["recordings"][0]["path"] == HPRC.as_posix()
+    recs, problems = Session.load(s.path).load_recordings()
+    assert problems == [] and recs[0].path == HPRC
+    assert stored_path(tmp_path / "a" / "b.mat", tmp_path / "c") == "../a/b.mat"
