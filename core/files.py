@@ -22,10 +22,21 @@ from typing import IO, Any
 from .errors import FormatError, UserError, shown
 
 __all__ = [
-    "write_atomic",
+    "BUNDLED_SESSIONS", "DEFAULT_PRESET", "bundled", "write_atomic",
     "MAX_JSON_BYTES", "MAX_RECORDING_BYTES", "atomic_write", "brief", "check_regular", "excerpt",
     "os_reason", "read_bounded", "shown",
 ]
+
+#: the bundled ``sessions/`` folder beside the package: the demo sessions, the default preset
+BUNDLED_SESSIONS = Path(__file__).resolve().parent.parent / "sessions"
+#: the bundled preset a session without values starts from (a file of BUNDLED_SESSIONS)
+DEFAULT_PRESET = "demo_preset.json"
+
+
+def bundled(name: str) -> Path:
+    """A file of the bundled ``sessions/`` folder (the demo session, the default preset)."""
+    return BUNDLED_SESSIONS / name
+
 
 #: the largest recording file read (bytes): far above any articulography session
 MAX_RECORDING_BYTES = 4 << 30

@@ -11,10 +11,10 @@ from pathlib import Path
 import pyqtgraph as pg
 from PySide6 import QtWidgets
 
+from core.files import bundled
 from core.session import Session
 
 from .document import Document
-from .files import bundled
 from .main_thread import collect_garbage_on_the_main_thread
 from .main_window import MainWindow
 from .user_settings import APP_NAME

@@ -14,9 +14,9 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
-import core
 from core.bounds import outside_bounds
 from core.errors import UserError
+from core.files import DEFAULT_PRESET, bundled
 from core.jsonio import write_json_atomic
 from core.preset import Preset
 from core.session import export_preset as session_preset
@@ -35,18 +35,6 @@ PRESET_FILTER = "coartic presets (*.json);;All files (*)"
 RECORDING_FILTER = ("Recordings (*.mat *.json *.ema *.pos *.lab *.TextGrid *.c3d *.csv *.wav);;"
                     "All files (*)")
 _BUTTON = QtWidgets.QMessageBox.StandardButton
-
-
-def bundled(name: str) -> Path:
-    """A file of the bundled ``sessions/`` folder beside the package (the demo session, the
-    default preset)."""
-    # core.__file__ is None when the editable install exposes core as a namespace package
-    pkg = Path(core.__file__).parent if core.__file__ else Path(next(iter(core.__path__)))
-    return pkg.resolve().parent / "sessions" / name
-
-
-#: the preset a session without values starts from when a recording is added to it
-DEFAULT_PRESET = "demo_preset.json"
 
 
 def autosave_path(session_path: Path | None) -> Path:
