@@ -195,7 +195,7 @@ def compile_pattern(text: str) -> re.Pattern[str]:
     try:
         return re.compile(text)
     except re.error as exc:
-        raise UserError(f"--speaker-pattern {text!r} is not a regular expression ({exc})"
+        raise UserError(f"--speaker-pattern '{text}' is not a regular expression ({exc})"
                         ) from None
 
 
@@ -217,9 +217,9 @@ def _pattern_problems(sources: list[Source], pattern: re.Pattern[str]) -> list[s
         return []
     asked = [s for s in sources if not s.speaker]
     if len(misses) == len(asked):
-        return [f"--speaker-pattern {pattern.pattern!r} matches no file name (e.g. "
+        return [f"--speaker-pattern '{pattern.pattern}' matches no file name (e.g. "
                 f"{shown(misses[0])}): no speaker taken from it"]
-    return [f"--speaker-pattern {pattern.pattern!r} does not match {len(misses)} of "
+    return [f"--speaker-pattern '{pattern.pattern}' does not match {len(misses)} of "
             f"{len(asked)} file names (e.g. {shown(misses[0])}): their speaker is not set "
             "by it"]
 

@@ -220,3 +220,9 @@ def test_the_default_preset_is_the_bundled_one():
     from core.files import DEFAULT_PRESET, bundled
 
     assert bundled(DEFAULT_PRESET) == DEMO_PRESET
+
+
+def test_a_missing_list_file_is_one_line_naming_it(tmp_path, capsys):
+    code, err = _new(capsys, tmp_path / "s.json", "--list", tmp_path / "nolist.txt")
+    assert code == 2 and len(err) == 1 and "nolist.txt" in err[0]
+    assert "Traceback" not in err[0] and not (tmp_path / "s.json").exists()
