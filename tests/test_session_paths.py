@@ -65,13 +65,16 @@ def test_saving_elsewhere_rewrites_the_paths_up_and_across(tmp_path):
 
 
 def test_a_recording_with_only_the_root_in_common_is_stored_absolute(tmp_path):
-    # the bundled data and the temporary folder share nothing but "/" here
-    assert stored_path(HPRC, tmp_path) == HPRC.as_posix()
+    assert stored_path("/srv/ema/F01.mat", "/home/me/sessions") == "/srv/ema/F01.mat"
+    assert stored_path("/srv/ema/F01.mat", "/srv/sessions") == "../ema/F01.mat"
+    assert stored_path(tmp_path / "a" / "b.mat", tmp_path / "c") == "../a/b.mat"
+    # the bundled recording from a session in the temporary folder: stored either way (as
+    # the two folders lie here), it is found again
     s = Session.new()
     s.path = tmp_path / "s.json"
     s.add_recording(HPRC)
     s.save()
-    assert json.loads(s.path.read_text())["recordings"][0]["path"] == HPRC.as_posix()
+    stored = json.loads(s.path.read_text())["recordings"][0]["path"]
+    assert stored == stored_path(HPRC, tmp_path)
     recs, problems = Session.load(s.path).load_recordings()
     assert problems == [] and recs[0].path == HPRC
-    assert stored_path(tmp_path / "a" / "b.mat", tmp_path / "c") == "../a/b.mat"
