@@ -11,7 +11,7 @@ from .files import brief
 from .params import PARAM_SPECS
 from .preset import Preset
 from .recording import is_rest
-from .units import range_text, value_text
+from .units import amount_text, range_text, value_text
 from .values import check_value
 
 #: parameters a refinement may change unless the session says otherwise (for every phoneme,
@@ -113,7 +113,7 @@ def outside_text(name: str, value: float, lower: float, upper: float) -> str:
     clipped = min(max(value, lower), upper)
     return (f"{value_text(name, value)} is outside its bounds "
             f"{range_text(name, lower, upper)}: the refinement starts from "
-            f"{value_text(name, clipped).split(' = ', 1)[1]}, the value clipped into the "
+            f"{amount_text(name, clipped)}, the value clipped into the "
             "bounds")
 
 
@@ -130,7 +130,7 @@ def outside_bounds(preset: Preset, bound: Callable[[str, str, str], ParamBound])
                 b = bound(ph, ch, name)
                 if not b.lower <= v <= b.upper:
                     out.append(f"{name} of {ph} on {ch}: "
-                               f"{value_text(name, v).split(' = ', 1)[1]}, its bounds "
+                               f"{amount_text(name, v)}, its bounds "
                                f"{range_text(name, b.lower, b.upper)}")
     return out
 

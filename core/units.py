@@ -77,10 +77,15 @@ def number_text(name: str, value: float, decimals: int | None = None) -> str:
     return "0" if text == "-0" else text
 
 
-def value_text(name: str, value: float) -> str:
-    """A stored value with its unit, ``dt = -12.5 ms``."""
+def amount_text(name: str, value: float) -> str:
+    """A stored value in its shown unit, with the unit: ``-12.5 ms``."""
     u = unit(name)
-    return f"{name} = {number_text(name, value)}" + (f" {u}" if u else "")
+    return number_text(name, value) + (f" {u}" if u else "")
+
+
+def value_text(name: str, value: float) -> str:
+    """A stored value with its name and unit, ``dt = -12.5 ms``."""
+    return f"{name} = {amount_text(name, value)}"
 
 
 def range_text(name: str, lower: float, upper: float) -> str:

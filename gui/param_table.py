@@ -411,7 +411,7 @@ class ParamTable(QtWidgets.QTableWidget):
             except Exception:  # no session bounds for this phoneme
                 b = None
             if b is not None and not b.lower <= v <= b.upper:
-                problems.append(f"{where}: {units.value_text(name, v).split(' = ', 1)[1]} is "
+                problems.append(f"{where}: {units.amount_text(name, v)} is "
                                 f"outside its bounds {units.range_text(name, b.lower, b.upper)}")
                 continue
             changes.append((ph, name, v))
