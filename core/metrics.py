@@ -224,11 +224,13 @@ def recording_rate(recording: Any, preset: Preset) -> float | None:
     return recording_speech_rate(recording, preset.label_map)
 
 
-def predicted_channel(preset: Preset, recording: Any, channel: str) -> np.ndarray:
-    """F + rest of one channel at the recording's frames (mm): what is drawn against the data."""
+def predicted_channel(preset: Preset, recording: Any, channel: str,
+                      times: np.ndarray | None = None) -> np.ndarray:
+    """F + rest of one channel at the recording's frames (mm): what is drawn against the data;
+    at ``times`` (s, any order) instead of the frames when given."""
     rest = float(recording.rest.get(channel, 0.0))
     f = synthesis.trajectory(
-        preset, recording.phones, recording.times, channel,
+        preset, recording.phones, recording.times if times is None else times, channel,
         speech_rate=recording_rate(recording, preset),
     )
     return f + rest

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -193,7 +193,10 @@ def resample(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarra
 class TokenSet:
     """Tokens on one relative time axis (see the module docstring). ``recordings``: every
     recording a token's ``index`` points to. ``step`` (s): the axis's spacing, by default the
-    shortest frame period of the tokens' recordings."""
+    shortest frame period of the tokens' recordings. ``share``: the share of peak velocity
+    that finds the landmarks (:func:`core.kinematics.find_gesture`). ``from_rest``: curves
+    as displacements from each recording's rest value (tokens of several speakers then
+    share one target), else in mm as recorded."""
 
     tokens: list[Token]
     recordings: Sequence[Recording]
@@ -202,6 +205,7 @@ class TokenSet:
     after: float = DEFAULT_AFTER
     step: float | None = None
     share: float = 0.2
+    from_rest: bool = False
     _data: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
     _anchors: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
 
@@ -255,35 +259,50 @@ class TokenSet:
             out[i] = np.nan if t is None else t
         return out
 
-    def _grid(self, channel: str, curve_of) -> np.ndarray:
-        """Tokens x times of ``curve_of(recording index)`` (None: no such channel)."""
+    def _grid(self, channel: str,
+              curve_of: Callable[[int, np.ndarray], np.ndarray | None]) -> np.ndarray:
+        """Tokens x times of ``curve_of(recording index, times)`` at each token's times on
+        the relative axis (None: no such channel), NaN outside its recording, minus the
+        recording's rest with :attr:`from_rest`."""
         anchors = self.anchors(channel)
         out = np.full((len(self.tokens), self.times.size), np.nan)
-        curves: dict[int, np.ndarray | None] = {}
+        rows: dict[int, list[int]] = {}
         for i, tok in enumerate(self.tokens):
-            if tok.index not in curves:
-                curves[tok.index] = curve_of(tok.index)
-            y = curves[tok.index]
-            if y is not None and math.isfinite(anchors[i]):
-                out[i] = resample(self.recordings[tok.index].times, y, anchors[i] + self.times)
+            if math.isfinite(anchors[i]):
+                rows.setdefault(tok.index, []).append(i)
+        for k, idx in rows.items():
+            rec = self.recordings[k]
+            at = anchors[idx][:, None] + self.times[None, :]
+            y = curve_of(k, at.ravel())
+            if y is None:
+                continue
+            y = y.reshape(at.shape)
+            last = rec.times[-1] if rec.n_frames else rec.t0
+            y[(at < rec.t0 - 1e-9) | (at > last + 1e-9)] = np.nan
+            out[idx] = y - rec.rest.get(channel, 0.0) if self.from_rest else y
         return out
 
     def data(self, channel: str) -> np.ndarray:
-        """Every token's recorded ``channel`` on the relative axis (computed once)."""
+        """Every token's recorded ``channel`` on the relative axis, linearly interpolated
+        between frames (computed once)."""
         got = self._data.get(channel)
         if got is None:
-            got = self._data[channel] = self._grid(
-                channel, lambda k: self.recordings[k].channels.get(channel))
+            def curve(k: int, at: np.ndarray) -> np.ndarray | None:
+                rec = self.recordings[k]
+                x = rec.channels.get(channel)
+                return None if x is None else resample(rec.times, x, at)
+            got = self._data[channel] = self._grid(channel, curve)
         return got
 
     def model(self, preset: Preset, channel: str) -> np.ndarray:
-        """Every token's model curve (rest + F, as drawn against the data) on the relative
-        axis, at the same alignment as the data; the model is evaluated once per recording."""
-        def curve(k: int) -> np.ndarray | None:
+        """Every token's model curve (rest + F, as drawn against the data) evaluated at the
+        relative axis's times, at the same alignment as the data: one model evaluation per
+        recording, at those times only."""
+        def curve(k: int, at: np.ndarray) -> np.ndarray | None:
             rec = self.recordings[k]
             if channel not in rec.channels:
                 return None
-            return predicted_channel(preset, rec, channel)
+            return predicted_channel(preset, rec, channel, at)
         return self._grid(channel, curve)
 
     def curves(self, preset: Preset, channel: str) -> ChannelCurves:

@@ -115,18 +115,38 @@ def test_the_model_follows_the_preset_and_the_data_do_not(demo):
     tokens = find_tokens(session.preset, pairs, "B")
     ts = TokenSet(tokens, recs)
     before = ts.curves(session.preset, "LO")
-    for i, t in enumerate(tokens):  # the model is what the main plots draw, resampled
+    on_frames = 0
+    for i, t in enumerate(tokens):  # the model is what the main plots draw, at these times
         rec = recs[t.index]
         full = predicted_channel(session.preset, rec, "LO")
-        assert before.model[i] == pytest.approx(
-            np.interp(t.central.mid + ts.times, rec.times, full, left=np.nan, right=np.nan),
-            nan_ok=True)
+        at = t.central.mid + ts.times
+        frame = np.round((at - rec.t0) * rec.rate)
+        hit = (np.abs((at - rec.t0) * rec.rate - frame) < 1e-6) & (frame >= 0) & (
+            frame < rec.n_frames)
+        on_frames += int(hit.sum())
+        assert before.model[i, hit] == pytest.approx(full[frame[hit].astype(int)])
+        between = np.interp(at, rec.times, full, left=np.nan, right=np.nan)
+        assert np.nanmax(np.abs(before.model[i] - between)) < 0.5  # 10 ms frames at most
+    assert on_frames > 50
     moved = session.preset.copy()
     moved.set("B", "LO", "T", session.preset.params("B", "LO")["T"] + 4.0)
     after = ts.curves(moved, "LO")
     zero = int(np.argmin(np.abs(ts.times)))
     assert np.all(after.model[:, zero] - before.model[:, zero] > 0.5)
     assert np.array_equal(after.data, before.data, equal_nan=True)
+
+
+def test_curves_from_rest_share_one_zero(demo):
+    session, pairs = demo
+    recs = [r for _, r in pairs]
+    tokens = find_tokens(session.preset, pairs, "B")
+    plain = TokenSet(tokens, recs).curves(session.preset, "LO")
+    rel = TokenSet(tokens, recs, from_rest=True).curves(session.preset, "LO")
+    for i, t in enumerate(tokens):
+        rest = recs[t.index].rest["LO"]
+        assert rel.data[i] == pytest.approx(plain.data[i] - rest, nan_ok=True)
+        assert rel.model[i] == pytest.approx(plain.model[i] - rest, nan_ok=True)
+    assert len({recs[t.index].rest["LO"] for t in tokens}) == 2  # two speakers, two rests
 
 
 def test_a_channel_a_recording_lacks_counts_no_token_there(demo):
