@@ -18,6 +18,7 @@ from .files import Files
 from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
+from .tokens_view import open_tokens_view
 
 K = QtGui.QKeySequence.StandardKey
 MENUS = ("&File", "&Edit", "&View", "&Model", "&Audio", "&Help")
@@ -103,6 +104,10 @@ ACTIONS: tuple[Action, ...] = (
            tip="dominance times temporal resistance, scaled by the target"),
     Action("reset_zoom", "&Reset Zoom", "&View", 0, lambda w: w.plots.reset_views(),
            shortcut="Ctrl+0"),
+    Action("compare_tokens", "Compare &Tokens\u2026", "&View", 3,
+           lambda w: open_tokens_view(w, w.doc), shortcut="Ctrl+K",
+           tip="every token of the selected phoneme (or a typed sequence) in the session, "
+               "aligned, with data and model overlaid and their mean \u00b1 sd"),
     Action("tab_side_panels", "&Tab Side Panels", "&View", 2, lambda w: w.tab_side_panels(),
            shortcut="Ctrl+Shift+T",
            tip="every side panel as a tab, in one column on the right: the plots get the "

@@ -1,0 +1,359 @@
+"""Comparing tokens: every token of a phoneme or a phone sequence in the session, side by side.
+
+One plot per channel on one time axis relative to each token's alignment point (the central
+phone's start or centre, or a landmark of its gesture, :mod:`core.tokens`): every token's data
+(thin grey) and model (thin blue), and the mean \u00b1 sd of each (thick, over a band). The
+curves are displacements from each recording's rest, so that the tokens of several speakers
+share the phoneme's target, drawn as a dashed orange line: dragging it moves the target T (one
+undo step through the document, as a drag of a target cross on the main plots is) and every
+model curve follows during the drag.
+
+All the tokens of a kind are ONE pyqtgraph item (the curves joined with NaN separators,
+``connect="finite"``): a drag recomputes the model of its channel only, at the tokens' times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pyqtgraph as pg
+import shiboken6
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from core.errors import UserError
+from core.params import CHANNELS
+from core.tokens import (
+    DEFAULT_AFTER,
+    DEFAULT_BEFORE,
+    PHONE_ALIGNMENTS,
+    ChannelCurves,
+    TokenSet,
+    check_query,
+    find_tokens,
+    session_phonemes,
+)
+from core.values import clamp_magnitude
+
+from .commands import MoveTarget
+from .curves import channels_of
+from .document import ALL, Document
+from .plot_items import BACKGROUND, TARGET_HOVER_PEN
+
+TOKEN_DATA_PEN = pg.mkPen((60, 60, 60, 70), width=1)
+TOKEN_MODEL_PEN = pg.mkPen((0, 90, 181, 70), width=1)
+MEAN_DATA_PEN = pg.mkPen((30, 30, 30), width=2.4)
+MEAN_MODEL_PEN = pg.mkPen((0, 90, 181), width=2.4)
+DATA_BAND = QtGui.QColor(60, 60, 60, 45)
+MODEL_BAND = QtGui.QColor(0, 90, 181, 45)
+TARGET_LINE_PEN = pg.mkPen((230, 120, 0), width=2.4, style=QtCore.Qt.PenStyle.DashLine)
+ZERO_PEN = pg.mkPen((150, 150, 150, 160), width=1, style=QtCore.Qt.PenStyle.DotLine)
+
+KEY_HTML = " &nbsp; ".join(
+    f"<span style='color:{QtGui.QColor(*c).name()}'>{text}</span>" for c, text in (
+        ((90, 90, 90), "\u2500 each token's data"), ((0, 90, 181), "\u2500 each token's model"),
+        ((30, 30, 30), "\u2501 mean of the data"), ((0, 90, 181), "\u2501 mean of the model"),
+        ((120, 120, 120), "\u2592 \u00b1 1 sd"), ((230, 120, 0), "- - target T (drag it)")))
+
+ALIGNMENT_TITLES = {"start": "phone start", "centre": "phone centre", "onset": "onset",
+                    "peak_velocity": "peak velocity", "max_constriction": "max. constriction",
+                    "release": "release", "offset": "offset"}
+
+
+def joined(times: np.ndarray, curves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every curve of ``curves`` (tokens x times) one after the other on ``times``, a NaN
+    between two: what one item with ``connect="finite"`` draws as separate lines."""
+    n = curves.shape[0]
+    x = np.tile(np.append(times, np.nan), n)
+    y = np.hstack([curves, np.full((n, 1), np.nan)]).ravel()
+    return x, y
+
+
+class EnsembleItems:
+    """The curves of one kind (data or model) on one plot: the tokens as one item, the mean
+    and the mean \u00b1 sd band."""
+
+    def __init__(self, plot: pg.PlotItem, token_pen: QtGui.QPen, mean_pen: QtGui.QPen,
+                 band: QtGui.QColor, name: str) -> None:
+        self.tokens = pg.PlotDataItem(pen=token_pen, connect="finite", name=f"{name} tokens")
+        self.mean = pg.PlotDataItem(pen=mean_pen, name=f"{name} mean")
+        self._lo = pg.PlotCurveItem(pen=None)
+        self._hi = pg.PlotCurveItem(pen=None)
+        self.band = pg.FillBetweenItem(self._lo, self._hi, brush=band)
+        for item in (self.tokens, self.band, self.mean):
+            plot.addItem(item)
+        self.band.setZValue(-5)
+
+    def show(self, times: np.ndarray, curves: np.ndarray, mean: np.ndarray,
+             sd: np.ndarray) -> None:
+        self.tokens.setData(*joined(times, curves))
+        self.mean.setData(times, mean, connect="finite")
+        ok = np.isfinite(mean) & np.isfinite(sd)
+        self._lo.setData(times[ok], (mean - sd)[ok])
+        self._hi.setData(times[ok], (mean + sd)[ok])
+
+    def set_visible(self, tokens: bool, bands: bool) -> None:
+        self.tokens.setVisible(tokens)
+        self.mean.setVisible(bands)
+        self.band.setVisible(bands)
+
+
+class ChannelTokens:
+    """One channel's plot: data and model ensembles, the zero line and the target line."""
+
+    def __init__(self, plot: pg.PlotItem, channel: str) -> None:
+        self.plot, self.channel = plot, channel
+        self.data = EnsembleItems(plot, TOKEN_DATA_PEN, MEAN_DATA_PEN, DATA_BAND, "data")
+        self.model = EnsembleItems(plot, TOKEN_MODEL_PEN, MEAN_MODEL_PEN, MODEL_BAND, "model")
+        plot.addItem(pg.InfiniteLine(0.0, angle=90, pen=ZERO_PEN), ignoreBounds=True)
+        self.target = pg.InfiniteLine(0.0, angle=0, movable=True, pen=TARGET_LINE_PEN,
+                                      hoverPen=TARGET_HOVER_PEN)
+        self.target.setZValue(40)
+        plot.addItem(self.target, ignoreBounds=True)
+        self.curves: ChannelCurves | None = None
+
+
+class TokensView(QtWidgets.QWidget):
+    """The tokens of the typed phoneme or sequence, per channel (see the module text)."""
+
+    #: the token set was rebuilt (a new query, alignment or window)
+    rebuilt = QtCore.Signal()
+
+    def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setWindowTitle("Tokens")
+        self.doc = doc
+        self.tokens: TokenSet | None = None
+        self.phoneme = ""  # the preset name of the central phone: its target is dragged
+        self.plots: dict[str, ChannelTokens] = {}
+        self._drag_old: tuple[str, str, float, float] | None = None
+        self._build()
+        doc.changed.connect(self.on_changed)
+        doc.recordingsChanged.connect(self._on_recordings)
+        doc.lockChanged.connect(self._on_lock)
+
+    # -- construction -----------------------------------------------------------------------
+    def _build(self) -> None:
+        self.query = QtWidgets.QComboBox()
+        self.query.setEditable(True)
+        self.query.setInsertPolicy(QtWidgets.QComboBox.InsertPolicy.NoInsert)
+        self.query.setMinimumWidth(140)
+        self.query.setToolTip("a phoneme (B) or a sequence of phones (AA B AA); the "
+                              "central phone's target is the one shown and dragged")
+        self.query.lineEdit().returnPressed.connect(self.refresh)
+        self.query.activated.connect(lambda _i: self.refresh())
+        self.align = QtWidgets.QComboBox()
+        for a in PHONE_ALIGNMENTS:
+            self.align.addItem(ALIGNMENT_TITLES[a], a)
+        self.align.setCurrentIndex(PHONE_ALIGNMENTS.index("centre"))
+        self.align.currentIndexChanged.connect(lambda _i: self.refresh())
+        self.before = self._ms_box(DEFAULT_BEFORE, "window before the alignment point")
+        self.after = self._ms_box(DEFAULT_AFTER, "window after the alignment point")
+        self.show_tokens = QtWidgets.QCheckBox("Tokens")
+        self.show_bands = QtWidgets.QCheckBox("Mean \u00b1 sd")
+        for box in (self.show_tokens, self.show_bands):
+            box.setChecked(True)
+            box.toggled.connect(self._apply_visibility)
+        self.status = QtWidgets.QLabel()
+        self.status.setWordWrap(True)
+        key = QtWidgets.QLabel(KEY_HTML)
+        key.setStyleSheet("font-size: 9pt")
+        bar = QtWidgets.QHBoxLayout()
+        for w in (QtWidgets.QLabel("Phones:"), self.query, QtWidgets.QLabel("aligned at"),
+                  self.align, QtWidgets.QLabel("window (ms):"), self.before, self.after,
+                  self.show_tokens, self.show_bands):
+            bar.addWidget(w)
+        bar.addStretch(1)
+        self.graphics = pg.GraphicsLayoutWidget()
+        self.graphics.setBackground(BACKGROUND)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.addLayout(bar)
+        lay.addWidget(key)
+        lay.addWidget(self.status)
+        lay.addWidget(self.graphics, 1)
+        self.resize(900, 760)
+        self.fill_phonemes()
+
+    def _ms_box(self, seconds: float, tip: str) -> QtWidgets.QSpinBox:
+        box = QtWidgets.QSpinBox()
+        box.setRange(0, 2000)
+        box.setSingleStep(10)
+        box.setValue(int(round(seconds * 1000)))
+        box.setToolTip(tip)
+        box.editingFinished.connect(self.refresh)
+        return box
+
+    def fill_phonemes(self) -> None:
+        """Offer the session's phonemes, most frequent first (the typed text is kept)."""
+        text = self.query.currentText()
+        self.query.blockSignals(True)
+        self.query.clear()
+        self.query.addItems(session_phonemes(self.doc.preset, self.doc.recordings))
+        self.query.setEditText(text)
+        self.query.blockSignals(False)
+
+    # -- the tokens -------------------------------------------------------------------------
+    def set_query(self, text: str, align: str | None = None) -> None:
+        """Show the tokens of ``text`` (aligned at ``align`` if given)."""
+        if align is not None:
+            self.align.blockSignals(True)
+            self.align.setCurrentIndex(max(self.align.findData(align), 0))
+            self.align.blockSignals(False)
+        self.query.setEditText(text)
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Find the tokens of the typed query and draw them; a bad query is reported on the
+        status line and what was shown stays."""
+        if not shiboken6.isValid(self.graphics):
+            return  # the window is going away
+        doc = self.doc
+        pairs = [(ref.id, rec) for ref, rec in doc.pairs]
+        recs = [rec for _, rec in pairs]
+        try:
+            names = check_query(doc.preset, recs, self.query.currentText())
+            tokens = TokenSet(find_tokens(doc.preset, pairs, names), recs,
+                              align=self.align.currentData(),
+                              before=self.before.value() / 1000,
+                              after=self.after.value() / 1000, from_rest=True)
+        except UserError as exc:
+            self.status.setText(f"<span style='color:#b00000'>{exc}</span>")
+            return
+        self.tokens = tokens
+        self.phoneme = names[(len(names) - 1) // 2]
+        n_recs = len({t.index for t in tokens.tokens})
+        self.status.setText(f"{len(tokens)} token{'s' * (len(tokens) != 1)} of "
+                            f"{' '.join(names)} in {n_recs} recording{'s' * (n_recs != 1)}; "
+                            f"mm from each recording's rest. Drag the dashed line to move the "
+                            f"target T of {self.phoneme}.")
+        self._build_plots([ch for ch in channels_of(recs, list(CHANNELS))])
+        for ch in self.plots:
+            self._draw(ch, data=True)
+            self.plots[ch].plot.enableAutoRange()
+        self.rebuilt.emit()
+
+    def _build_plots(self, channels: Sequence[str]) -> None:
+        """One plot per channel (kept while the channels stay the same), the time axis
+        named after the alignment."""
+        if list(self.plots) != list(channels):
+            self._make_plots(channels)
+        if channels:
+            align = ALIGNMENT_TITLES[self.align.currentData()]
+            plot = self.plots[channels[-1]].plot
+            plot.setLabel("bottom", f"time from the {align}", units="s")
+
+    def _make_plots(self, channels: Sequence[str]) -> None:
+        self.graphics.clear()
+        self.plots = {}
+        first: pg.PlotItem | None = None
+        for row, ch in enumerate(channels):
+            plot = self.graphics.addPlot(row=row, col=0)
+            plot.setLabel("left", ch, units="mm")
+            plot.showGrid(x=True, y=True, alpha=0.15)
+            plot.setMenuEnabled(False)
+            if first is None:
+                first = plot
+            else:
+                plot.setXLink(first)
+            ct = ChannelTokens(plot, ch)
+            ct.target.setMovable(not self.doc.locked)
+            ct.target.sigPositionChanged.connect(lambda _l, c=ch: self._on_target_moved(c))
+            ct.target.sigPositionChangeFinished.connect(
+                lambda _l, c=ch: self._on_target_released(c))
+            self.plots[ch] = ct
+        for ch in channels[:-1]:
+            self.plots[ch].plot.getAxis("bottom").setStyle(showValues=False)
+        self._apply_visibility()
+
+    def _draw(self, channel: str, data: bool = False) -> None:
+        """Redraw ``channel``'s model curves (and its data with ``data``) and its target."""
+        ct, ts = self.plots[channel], self.tokens
+        if ts is None:
+            return
+        c = ts.curves(self.doc.preset, channel)
+        ct.curves = c
+        if data:
+            ct.data.show(c.times, c.data, c.data_band.mean, c.data_band.sd)
+        ct.model.show(c.times, c.model, c.model_band.mean, c.model_band.sd)
+        self._place_target(channel)
+
+    def _place_target(self, channel: str) -> None:
+        ct = self.plots[channel]
+        if self._drag_old is not None and self._drag_old[1] == channel:
+            return  # the line stays under the mouse
+        y = self.target_value(channel)
+        ct.target.blockSignals(True)
+        ct.target.setValue(y)
+        ct.target.blockSignals(False)
+
+    def target_value(self, channel: str) -> float:
+        """Where the target line of ``channel`` is drawn: T with the speaker profile."""
+        prof = self.doc.preset.speaker_channel(channel)
+        return float(prof.apply(np.asarray(self.doc.value(self.phoneme, channel, "T"))))
+
+    def _apply_visibility(self) -> None:
+        tokens, bands = self.show_tokens.isChecked(), self.show_bands.isChecked()
+        for ct in self.plots.values():
+            ct.data.set_visible(tokens, bands)
+            ct.model.set_visible(tokens, bands)
+
+    # -- the document ----------------------------------------------------------------------
+    def on_changed(self, phoneme: str, channel: str) -> None:  # noqa: ARG002 (any phoneme)
+        """A value changed: the model curves of that channel (all on ALL) follow."""
+        if self.tokens is None:
+            return
+        for ch in list(self.plots) if channel == ALL else [channel]:
+            if ch in self.plots:
+                self._draw(ch)
+
+    def _on_recordings(self) -> None:
+        self.fill_phonemes()
+        if self.tokens is not None:
+            self.refresh()
+
+    def _on_lock(self, locked: bool) -> None:
+        for ct in self.plots.values():
+            ct.target.setMovable(not locked)
+
+    # -- dragging the target ---------------------------------------------------------------
+    def _on_target_moved(self, channel: str) -> None:
+        """The line was dragged: the target follows live (no undo step yet)."""
+        d, ph = self.doc, self.phoneme
+        if d.locked or not ph:
+            return
+        prof = d.preset.speaker_channel(channel)
+        y = self.plots[channel].target.value()
+        T = clamp_magnitude("T", float((y - prof.offset_mm) / prof.gain))
+        if self._drag_old is None:
+            self._drag_old = (ph, channel, d.value(ph, channel, "T"),
+                              d.value(ph, channel, "dt"))
+            d.select(ph, channel)
+        d.apply_params(ph, channel, {"T": T})
+
+    def _on_target_released(self, channel: str) -> None:
+        """The drag ended: one undo step from where it started."""
+        if self._drag_old is None:
+            return
+        ph, ch, T0, dt0 = self._drag_old
+        self._drag_old = None
+        d = self.doc
+        new = (d.value(ph, ch, "T"), d.value(ph, ch, "dt"))
+        if new != (T0, dt0):
+            d.undo_stack.push(MoveTarget(d, ph, ch, (T0, dt0), new))
+        self._place_target(channel)
+
+
+def open_tokens_view(window: QtWidgets.QWidget, doc: Document) -> TokensView:
+    """The window's tokens view (made once, then raised), on the selected phoneme the first
+    time."""
+    view = getattr(window, "tokens_view", None)
+    if view is None:
+        view = TokensView(doc, window)
+        view.setWindowFlag(QtCore.Qt.WindowType.Window)
+        window.tokens_view = view
+        if doc.phoneme:
+            view.set_query(doc.phoneme)
+    view.show()
+    view.raise_()
+    view.activateWindow()
+    return view

@@ -1,0 +1,155 @@
+"""The tokens view on the demo session: typed phonemes, drawn tokens, a target dragged."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PySide6 import QtCore
+
+from tests.gui_support import make_window, mouse_drag, settle, view_to_widget
+
+pytestmark = pytest.mark.usefixtures("isolated_settings")
+
+
+@pytest.fixture(scope="module")
+def demo_pairs():
+    from core.session import Session
+    from tests.paths import SESSIONS
+
+    session = Session.load(SESSIONS / "demo.json")
+    pairs, problems = session.load_all()
+    assert not problems, problems
+    return pairs
+
+
+@pytest.fixture
+def view(qtbot, demo_pairs):
+    """A shown tokens view over a fresh copy of the demo session."""
+    from core.session import Session
+    from gui.document import Document
+    from gui.tokens_view import TokensView
+    from tests.paths import SESSIONS
+
+    session = Session.load(SESSIONS / "demo.json")
+    doc = Document(session, [(ref, rec) for ref, (_, rec) in zip(session.recordings,
+                                                                 demo_pairs, strict=True)])
+    v = TokensView(doc)
+    qtbot.addWidget(v)
+    v.resize(900, 900)
+    v.show()
+    qtbot.waitExposed(v)
+    return v
+
+
+def _type_query(qtbot, view, text: str) -> None:
+    edit = view.query.lineEdit()
+    edit.selectAll()
+    qtbot.keyClicks(edit, text)
+    qtbot.keyClick(edit, QtCore.Qt.Key.Key_Return)
+    settle()
+
+
+def _curves(item) -> list[np.ndarray]:
+    """The separate curves of one NaN-joined item, as drawn."""
+    x, y = item.getData()
+    cuts = np.flatnonzero(np.isnan(x))
+    return [c for c in np.split(y, cuts) if np.isfinite(c).any()]
+
+
+def _core_curves(view, channel: str):
+    from core.tokens import TokenSet, find_tokens
+
+    doc = view.doc
+    pairs = [(ref.id, rec) for ref, rec in doc.pairs]
+    ts = TokenSet(find_tokens(doc.preset, pairs, view.query.currentText()),
+                  [r for _, r in pairs], align=view.align.currentData(),
+                  before=view.before.value() / 1000, after=view.after.value() / 1000,
+                  from_rest=True)
+    return ts.curves(doc.preset, channel)
+
+
+def test_typed_phoneme_draws_every_token_and_the_mean(qtbot, view):
+    assert view.query.findText("B") >= 0  # the session's phonemes are offered
+    _type_query(qtbot, view, "AH")
+    want = _core_curves(view, "LO")
+    assert len(want.data) == 11
+    ct = view.plots["LO"]
+    assert len(_curves(ct.data.tokens)) == 11 and len(_curves(ct.model.tokens)) == 11
+    x, y = ct.data.mean.getData()
+    assert np.allclose(x, want.times) and np.allclose(y, want.data_band.mean)
+    _, ym = ct.model.mean.getData()
+    assert np.allclose(ym, want.model_band.mean)
+    assert "11 tokens of AH in 3 recordings" in view.status.text()
+    assert set(view.plots) == {"LO", "ULO", "LLO", "ULP", "LLP", "LW", "JO"}
+
+
+def test_bands_and_tokens_can_be_hidden(qtbot, view):
+    _type_query(qtbot, view, "N")
+    ct = view.plots["JO"]
+    assert ct.data.band.isVisible() and ct.model.tokens.isVisible()
+    qtbot.mouseClick(view.show_bands, QtCore.Qt.MouseButton.LeftButton)
+    assert not ct.data.band.isVisible() and not ct.model.mean.isVisible()
+    assert ct.data.tokens.isVisible()
+    qtbot.mouseClick(view.show_tokens, QtCore.Qt.MouseButton.LeftButton)
+    assert not ct.data.tokens.isVisible() and not ct.model.tokens.isVisible()
+
+
+def test_an_unknown_phoneme_is_reported_and_the_tokens_stay(qtbot, view):
+    _type_query(qtbot, view, "B")
+    shown = view.tokens
+    _type_query(qtbot, view, "AA QQ")
+    assert "'QQ'" in view.status.text() and "phonemes are" in view.status.text()
+    assert view.tokens is shown and len(_curves(view.plots["LO"].data.tokens)) == 2
+
+
+def test_start_alignment_changes_the_axis(qtbot, view):
+    _type_query(qtbot, view, "B")
+    centre = view.plots["LO"].data.mean.getData()[1].copy()
+    view.align.setCurrentIndex(view.align.findData("start"))
+    settle()
+    want = _core_curves(view, "LO")
+    got = view.plots["LO"].data.mean.getData()[1]
+    assert np.allclose(got, want.data_band.mean) and not np.allclose(got, centre)
+
+
+def test_dragging_the_target_moves_every_model_curve_and_undoes(qtbot, view):
+    _type_query(qtbot, view, "B")
+    doc, ct = view.doc, view.plots["LO"]
+    T0 = doc.value("B", "LO", "T")
+    before = [c.copy() for c in _curves(ct.model.tokens)]
+    data = [c.copy() for c in _curves(ct.data.tokens)]
+    assert ct.target.value() == pytest.approx(T0)
+    start = view_to_widget(view.graphics, ct.plot, 0.1, T0)
+    end = view_to_widget(view.graphics, ct.plot, 0.1, T0 + 5.0)
+    seen = []
+    mouse_drag(view.graphics.viewport(), start, end, steps=6,
+               between=lambda k: seen.append(doc.value("B", "LO", "T")))
+    T1 = doc.value("B", "LO", "T")
+    assert T1 == pytest.approx(T0 + 5.0, abs=0.3)
+    assert len(set(seen)) > 3  # the target followed during the drag
+    assert doc.undo_stack.count() == 1  # one undo step for the drag
+    after = _curves(ct.model.tokens)
+    for b, a in zip(before, after, strict=True):
+        assert np.nanmax(a - b) > 1.0  # every token's model moved towards the new target
+    assert all(np.array_equal(d, n, equal_nan=True)
+               for d, n in zip(data, _curves(ct.data.tokens), strict=True))
+    want = _core_curves(view, "LO")
+    assert np.allclose(ct.model.mean.getData()[1], want.model_band.mean)
+    assert ct.target.value() == pytest.approx(T1)
+    doc.undo_stack.undo()
+    settle()
+    assert doc.value("B", "LO", "T") == T0
+    assert ct.target.value() == pytest.approx(T0)
+    for b, a in zip(before, _curves(ct.model.tokens), strict=True):
+        assert np.allclose(a, b, equal_nan=True)
+
+
+def test_the_window_opens_the_view_on_the_selected_phoneme(qtbot):
+    win = make_window(qtbot)
+    win.doc.select("B", "LO")
+    win.action_set["compare_tokens"].trigger()
+    settle()
+    view = win.tokens_view
+    assert view.isVisible() and view.query.currentText() == "B"
+    assert len(view.tokens) == 1  # the HPRC sentence's one B
+    assert len(_curves(view.plots["LO"].data.tokens)) == 1
