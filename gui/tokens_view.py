@@ -101,10 +101,14 @@ class EnsembleItems:
 class ChannelTokens:
     """One channel's plot: data and model ensembles, the zero line and the target line."""
 
-    def __init__(self, plot: pg.PlotItem, channel: str) -> None:
+    def __init__(self, plot: pg.PlotItem, channel: str,
+                 kind: type[EnsembleItems] = EnsembleItems) -> None:
         self.plot, self.channel = plot, channel
-        self.data = EnsembleItems(plot, TOKEN_DATA_PEN, MEAN_DATA_PEN, DATA_BAND, "data")
-        self.model = EnsembleItems(plot, TOKEN_MODEL_PEN, MEAN_MODEL_PEN, MODEL_BAND, "model")
+        self.data = kind(plot, TOKEN_DATA_PEN, MEAN_DATA_PEN, DATA_BAND, "data")
+        # the data do not change during a drag: drawn once into a pixmap, then copied
+        self.data.tokens.curve.setCacheMode(
+            QtWidgets.QGraphicsItem.CacheMode.DeviceCoordinateCache)
+        self.model = kind(plot, TOKEN_MODEL_PEN, MEAN_MODEL_PEN, MODEL_BAND, "model")
         plot.addItem(pg.InfiniteLine(0.0, angle=90, pen=ZERO_PEN), ignoreBounds=True)
         self.target = pg.InfiniteLine(0.0, angle=0, movable=True, pen=TARGET_LINE_PEN,
                                       hoverPen=TARGET_HOVER_PEN)
@@ -118,6 +122,8 @@ class TokensView(QtWidgets.QWidget):
 
     #: the token set was rebuilt (a new query, alignment or window)
     rebuilt = QtCore.Signal()
+    #: how each kind of curves is drawn
+    ensemble: type[EnsembleItems] = EnsembleItems
 
     def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
@@ -255,7 +261,7 @@ class TokensView(QtWidgets.QWidget):
                 first = plot
             else:
                 plot.setXLink(first)
-            ct = ChannelTokens(plot, ch)
+            ct = ChannelTokens(plot, ch, self.ensemble)
             ct.target.setMovable(not self.doc.locked)
             ct.target.sigPositionChanged.connect(lambda _l, c=ch: self._on_target_moved(c))
             ct.target.sigPositionChangeFinished.connect(
@@ -327,6 +333,7 @@ class TokensView(QtWidgets.QWidget):
         if self._drag_old is None:
             self._drag_old = (ph, channel, d.value(ph, channel, "T"),
                               d.value(ph, channel, "dt"))
+            self.plots[channel].plot.disableAutoRange()  # the values hold still under the mouse
             d.select(ph, channel)
         d.apply_params(ph, channel, {"T": T})
 
@@ -336,6 +343,7 @@ class TokensView(QtWidgets.QWidget):
             return
         ph, ch, T0, dt0 = self._drag_old
         self._drag_old = None
+        self.plots[channel].plot.enableAutoRange()
         d = self.doc
         new = (d.value(ph, ch, "T"), d.value(ph, ch, "dt"))
         if new != (T0, dt0):
