@@ -11,11 +11,22 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from cli.commands import adapt, evaluate, export, figures, fit, gui, inspect, session, synth
+from cli.commands import (
+    adapt,
+    evaluate,
+    export,
+    figures,
+    fit,
+    gui,
+    inspect,
+    measure,
+    session,
+    synth,
+)
 from core.errors import UserError
 
 #: subcommand modules, in the order ``--help`` lists them
-MODULES = (gui, inspect, session, fit, evaluate, adapt, synth, export, figures)
+MODULES = (gui, inspect, session, fit, evaluate, adapt, synth, export, measure, figures)
 COMMANDS = tuple(m.NAME for m in MODULES)
 
 

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import UserError
+from .kinematics import find_gesture, velocity
 from .labels import REST
 from .metrics import predicted_channel
 from .preset import Preset
@@ -135,13 +136,14 @@ def find_tokens(preset: Preset, recordings: Sequence[tuple[str, Recording]],
 
 
 def gesture_span(token: Token, recording: Recording) -> tuple[float, float]:
-    """Where a token's gesture is looked for: from the middle of the phone before its central
-    phone to the middle of the phone after it (the central phone's own edge where there is
-    none), so that the closing movement before the phone and the release after it count."""
+    """Where a token's gesture is looked for: from the start of the phone before its central
+    phone to the end of the phone after it (the central phone's own edge where there is
+    none), so that the closing movement before the phone and the release after it count and
+    the phone lies in the span's middle, where the maximum constriction is looked for."""
     k = token.first + token.centre
     phones = recording.phones
-    lo = phones[k - 1].mid if k > 0 else phones[k].start
-    hi = phones[k + 1].mid if k + 1 < len(phones) else phones[k].end
+    lo = phones[k - 1].start if k > 0 else phones[k].start
+    hi = phones[k + 1].end if k + 1 < len(phones) else phones[k].end
     return lo, hi
 
 
@@ -242,8 +244,6 @@ class TokenSet:
         return got
 
     def _landmark_anchors(self, channel: str) -> np.ndarray:
-        from .kinematics import find_gesture, velocity
-
         out = np.full(len(self.tokens), np.nan)
         speeds: dict[int, np.ndarray] = {}
         for i, tok in enumerate(self.tokens):

@@ -14,6 +14,7 @@ All the tokens of a kind are ONE pyqtgraph item (the curves joined with NaN sepa
 
 from __future__ import annotations
 
+import html
 from collections.abc import Sequence
 
 import numpy as np
@@ -22,11 +23,12 @@ import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.errors import UserError
+from core.measure import token_rows, write_csv
 from core.params import CHANNELS
 from core.tokens import (
+    ALIGNMENTS,
     DEFAULT_AFTER,
     DEFAULT_BEFORE,
-    PHONE_ALIGNMENTS,
     ChannelCurves,
     TokenSet,
     check_query,
@@ -130,6 +132,7 @@ class TokensView(QtWidgets.QWidget):
         self.setWindowTitle("Tokens")
         self.doc = doc
         self.tokens: TokenSet | None = None
+        self.names: tuple[str, ...] = ()  # the query as preset names
         self.phoneme = ""  # the preset name of the central phone: its target is dragged
         self.plots: dict[str, ChannelTokens] = {}
         self._drag_old: tuple[str, str, float, float] | None = None
@@ -149,9 +152,12 @@ class TokensView(QtWidgets.QWidget):
         self.query.lineEdit().returnPressed.connect(self.refresh)
         self.query.activated.connect(lambda _i: self.refresh())
         self.align = QtWidgets.QComboBox()
-        for a in PHONE_ALIGNMENTS:
+        for a in ALIGNMENTS:
             self.align.addItem(ALIGNMENT_TITLES[a], a)
-        self.align.setCurrentIndex(PHONE_ALIGNMENTS.index("centre"))
+        self.align.setCurrentIndex(ALIGNMENTS.index("centre"))
+        self.align.setToolTip("where each token is put at 0: its central phone's start or "
+                              "centre, or a landmark of its gesture found in the data of "
+                              "each channel (a token without that landmark is left out there)")
         self.align.currentIndexChanged.connect(lambda _i: self.refresh())
         self.before = self._ms_box(DEFAULT_BEFORE, "window before the alignment point")
         self.after = self._ms_box(DEFAULT_AFTER, "window after the alignment point")
@@ -160,6 +166,19 @@ class TokensView(QtWidgets.QWidget):
         for box in (self.show_tokens, self.show_bands):
             box.setChecked(True)
             box.toggled.connect(self._apply_visibility)
+        self.share = QtWidgets.QSpinBox()
+        self.share.setRange(5, 95)
+        self.share.setSingleStep(5)
+        self.share.setValue(20)
+        self.share.setSuffix(" %")
+        self.share.setToolTip("share of peak velocity at which a gesture's onset and offset "
+                              "are found (for the landmark alignments and the measurements)")
+        self.share.editingFinished.connect(self.refresh)
+        self.export_button = QtWidgets.QPushButton("Export Measurements\u2026")
+        self.export_button.setToolTip("the landmarks, durations, displacements and peak "
+                                      "velocities of these tokens on every channel, data and "
+                                      "model, as a CSV (the file coartic measure writes)")
+        self.export_button.clicked.connect(self.export_dialog)
         self.status = QtWidgets.QLabel()
         self.status.setWordWrap(True)
         key = QtWidgets.QLabel(KEY_HTML)
@@ -167,7 +186,8 @@ class TokensView(QtWidgets.QWidget):
         bar = QtWidgets.QHBoxLayout()
         for w in (QtWidgets.QLabel("Phones:"), self.query, QtWidgets.QLabel("aligned at"),
                   self.align, QtWidgets.QLabel("window (ms):"), self.before, self.after,
-                  self.show_tokens, self.show_bands):
+                  QtWidgets.QLabel("share:"), self.share, self.show_tokens, self.show_bands,
+                  self.export_button):
             bar.addWidget(w)
         bar.addStretch(1)
         self.graphics = pg.GraphicsLayoutWidget()
@@ -221,11 +241,13 @@ class TokensView(QtWidgets.QWidget):
             tokens = TokenSet(find_tokens(doc.preset, pairs, names), recs,
                               align=self.align.currentData(),
                               before=self.before.value() / 1000,
-                              after=self.after.value() / 1000, from_rest=True)
+                              after=self.after.value() / 1000,
+                              share=self.share.value() / 100, from_rest=True)
         except UserError as exc:
-            self.status.setText(f"<span style='color:#b00000'>{exc}</span>")
+            self.status.setText(f"<span style='color:#b00000'>{html.escape(str(exc))}</span>")
             return
         self.tokens = tokens
+        self.names = names
         self.phoneme = names[(len(names) - 1) // 2]
         n_recs = len({t.index for t in tokens.tokens})
         self.status.setText(f"{len(tokens)} token{'s' * (len(tokens) != 1)} of "
@@ -302,6 +324,36 @@ class TokensView(QtWidgets.QWidget):
         for ct in self.plots.values():
             ct.data.set_visible(tokens, bands)
             ct.model.set_visible(tokens, bands)
+
+    # -- measurements ---------------------------------------------------------------------
+    def export_dialog(self) -> None:
+        """Ask where, then :meth:`export_measurements` there."""
+        if self.tokens is None:
+            self.status.setText("Type a phoneme first: there are no tokens to measure.")
+            return
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(
+            self, "Export Measurements", f"measurements_{'_'.join(self.names)}.csv",
+            "CSV (*.csv)")
+        if path:
+            self.export_measurements(path)
+
+    def export_measurements(self, path: str) -> bool:
+        """Write the shown tokens' measurements on every channel shown (as ``coartic measure``
+        does); a file that cannot be written is reported on the status line."""
+        ts = self.tokens
+        if ts is None:
+            return False
+        pairs = [(ref.id, rec) for ref, rec in self.doc.pairs]
+        try:
+            rows = token_rows(self.doc.preset, pairs, ts.tokens, list(self.plots),
+                              " ".join(self.names), ts.share)
+            write_csv(path, rows)
+        except UserError as exc:
+            self.status.setText(f"<span style='color:#b00000'>Measurements not written: "
+                                f"{html.escape(str(exc))}</span>")
+            return False
+        self.status.setText(html.escape(f"Wrote {len(rows)} rows of measurements to {path}."))
+        return True
 
     # -- the document ----------------------------------------------------------------------
     def on_changed(self, phoneme: str, channel: str) -> None:  # noqa: ARG002 (any phoneme)

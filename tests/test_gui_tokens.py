@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PySide6 import QtCore
 
-from tests.gui_support import make_window, mouse_drag, settle, view_to_widget
+from tests.gui_support import make_window, mouse_drag, settle, shown_text, view_to_widget
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
 
@@ -79,7 +79,7 @@ def test_typed_phoneme_draws_every_token_and_the_mean(qtbot, view):
     assert np.allclose(x, want.times) and np.allclose(y, want.data_band.mean)
     _, ym = ct.model.mean.getData()
     assert np.allclose(ym, want.model_band.mean)
-    assert "11 tokens of AH in 3 recordings" in view.status.text()
+    assert "11 tokens of AH in 3 recordings" in shown_text(view.status)
     assert set(view.plots) == {"LO", "ULO", "LLO", "ULP", "LLP", "LW", "JO"}
 
 
@@ -98,7 +98,7 @@ def test_an_unknown_phoneme_is_reported_and_the_tokens_stay(qtbot, view):
     _type_query(qtbot, view, "B")
     shown = view.tokens
     _type_query(qtbot, view, "AA QQ")
-    assert "'QQ'" in view.status.text() and "phonemes are" in view.status.text()
+    assert "'QQ'" in shown_text(view.status) and "phonemes are" in shown_text(view.status)
     assert view.tokens is shown and len(_curves(view.plots["LO"].data.tokens)) == 2
 
 
@@ -153,3 +153,35 @@ def test_the_window_opens_the_view_on_the_selected_phoneme(qtbot):
     assert view.isVisible() and view.query.currentText() == "B"
     assert len(view.tokens) == 1  # the HPRC sentence's one B
     assert len(_curves(view.plots["LO"].data.tokens)) == 1
+
+
+def test_export_measurements_writes_what_the_command_writes(qtbot, view, tmp_path,
+                                                             monkeypatch):
+    from PySide6 import QtWidgets
+
+    from cli.main import main
+    from tests.paths import SESSIONS
+
+    _type_query(qtbot, view, "b")  # read as B, as the command's --phones B is
+    ours = tmp_path / "window.csv"
+    monkeypatch.setattr(QtWidgets.QFileDialog, "getSaveFileName",
+                        lambda *a, **k: (str(ours), "CSV (*.csv)"))
+    qtbot.mouseClick(view.export_button, QtCore.Qt.MouseButton.LeftButton)
+    assert "Wrote 28 rows" in shown_text(view.status)
+    theirs = tmp_path / "cli.csv"
+    assert main(["measure", str(SESSIONS / "demo.json"), "--phones", "B", "--out",
+                 str(theirs)]) == 0
+    assert ours.read_bytes() == theirs.read_bytes()
+    assert not view.export_measurements(str(tmp_path))  # a folder: refused, said, kept
+    assert "not written" in shown_text(view.status) and "is a folder" in shown_text(view.status)
+    assert len(view.tokens) == 2
+
+
+def test_landmark_alignment_puts_each_tokens_landmark_at_zero(qtbot, view):
+    _type_query(qtbot, view, "AH B")
+    view.align.setCurrentIndex(view.align.findData("max_constriction"))
+    settle()
+    want = _core_curves(view, "LO")
+    x, y = view.plots["LO"].data.mean.getData()
+    assert np.allclose(y, want.data_band.mean, equal_nan=True)
+    assert "max. constriction" in view.plots["JO"].plot.getAxis("bottom").labelText

@@ -160,6 +160,28 @@ def test_a_channel_a_recording_lacks_counts_no_token_there(demo):
     assert c.data_band.count.max() == len(tokens) - len(lacking)
 
 
+def test_landmark_alignment_puts_each_gesture_landmark_at_zero(demo):
+    from core.kinematics import find_gesture, velocity
+    from core.tokens import gesture_span
+
+    session, pairs = demo
+    recs = [r for _, r in pairs]
+    tokens = find_tokens(session.preset, pairs, "AH")
+    ts = TokenSet(tokens, recs, align="max_constriction", share=0.2)
+    anchors = ts.anchors("LO")
+    for t, a in zip(tokens, anchors, strict=True):
+        rec = recs[t.index]
+        x = rec.channels["LO"]
+        g = find_gesture(rec.times, x, velocity(rec.times, x), gesture_span(t, rec), 0.2)
+        assert (np.isnan(a) and g.max_constriction is None) or a == g.max_constriction
+    found = int(np.isfinite(anchors).sum())
+    assert 0 < found
+    data = ts.data("LO")
+    zero = int(np.argmin(np.abs(ts.times)))
+    assert np.isfinite(data[:, zero]).sum() == found  # a token without it is left out
+    assert not np.array_equal(anchors, TokenSet(tokens, recs, align="centre").anchors("LO"))
+
+
 def test_band_of_no_tokens_is_empty():
     b = band(np.zeros((0, 5)))
     assert b.count.tolist() == [0] * 5 and np.all(np.isnan(b.mean)) and np.all(np.isnan(b.sd))
