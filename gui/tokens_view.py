@@ -78,7 +78,7 @@ class EnsembleItems:
     def __init__(self, plot: pg.PlotItem, token_pen: QtGui.QPen, mean_pen: QtGui.QPen,
                  band: QtGui.QColor, name: str) -> None:
         self.tokens = pg.PlotDataItem(pen=token_pen, connect="finite", name=f"{name} tokens")
-        self.mean = pg.PlotDataItem(pen=mean_pen, name=f"{name} mean")
+        self.mean = pg.PlotDataItem(pen=mean_pen, name=f"{name} mean", antialias=True)
         self._lo = pg.PlotCurveItem(pen=None)
         self._hi = pg.PlotCurveItem(pen=None)
         self.band = pg.FillBetweenItem(self._lo, self._hi, brush=band)
