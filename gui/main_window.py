@@ -35,6 +35,7 @@ from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
 from .synth_dialog import SynthDialog, open_synth_dialog
+from .tokens_view import offer_tokens_of_phoneme
 from .user_settings import settings
 
 _LEFT = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea
@@ -77,6 +78,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.errors = ErrorPanel(self.doc, self.plots)
         self.error_table = self.errors.table
         self.panel = ParamPanel(self.doc)
+        offer_tokens_of_phoneme(self.panel.phoneme, self, self.doc)
         self.refinement = RefinePanel(self.doc, self.messages)
         self.mouth = MouthPreview(self.doc)
         self.param_table = ParamTable(self.doc)

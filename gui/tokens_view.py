@@ -403,17 +403,36 @@ class TokensView(QtWidgets.QWidget):
         self._place_target(channel)
 
 
-def open_tokens_view(window: QtWidgets.QWidget, doc: Document) -> TokensView:
-    """The window's tokens view (made once, then raised), on the selected phoneme the first
-    time."""
+def open_tokens_view(window: QtWidgets.QWidget, doc: Document,
+                     query: str | None = None) -> TokensView:
+    """The window's tokens view (made once, then raised), on ``query`` if given, else on the
+    selected phoneme the first time."""
     view = getattr(window, "tokens_view", None)
     if view is None:
         view = TokensView(doc, window)
         view.setWindowFlag(QtCore.Qt.WindowType.Window)
         window.tokens_view = view
-        if doc.phoneme:
-            view.set_query(doc.phoneme)
+        query = query or doc.phoneme
+    if query:
+        view.set_query(query)
     view.show()
     view.raise_()
     view.activateWindow()
     return view
+
+
+def offer_tokens_of_phoneme(widget: QtWidgets.QWidget, window: QtWidgets.QWidget,
+                            doc: Document) -> None:
+    """A right-click on ``widget`` (the Parameters panel's phoneme box) offers *Compare
+    Tokens of* the selected phoneme."""
+    widget.setContextMenuPolicy(QtCore.Qt.ContextMenuPolicy.CustomContextMenu)
+
+    def show(pos: QtCore.QPoint) -> None:
+        menu = QtWidgets.QMenu(widget)
+        ph = doc.phoneme
+        act = menu.addAction(f"Compare Tokens of {ph}\u2026" if ph else "Compare Tokens\u2026")
+        act.triggered.connect(lambda: open_tokens_view(window, doc, ph or None))
+        menu.aboutToHide.connect(menu.deleteLater)
+        menu.popup(widget.mapToGlobal(pos))
+
+    widget.customContextMenuRequested.connect(show)

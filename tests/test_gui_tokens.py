@@ -185,3 +185,27 @@ def test_landmark_alignment_puts_each_tokens_landmark_at_zero(qtbot, view):
     x, y = view.plots["LO"].data.mean.getData()
     assert np.allclose(y, want.data_band.mean, equal_nan=True)
     assert "max. constriction" in view.plots["JO"].plot.getAxis("bottom").labelText
+
+
+def test_the_phoneme_box_offers_its_tokens(qtbot):
+    from PySide6 import QtWidgets
+
+    win = make_window(qtbot)
+    box = win.panel.phoneme
+
+    def right_click_and_take_first() -> list[str]:
+        box.customContextMenuRequested.emit(QtCore.QPoint(5, 5))
+        menu = QtWidgets.QApplication.activePopupWidget()
+        assert isinstance(menu, QtWidgets.QMenu)
+        offered = [a.text() for a in menu.actions()]
+        menu.actions()[0].trigger()
+        menu.close()
+        settle()
+        return offered
+
+    win.doc.select("P", "LO")
+    assert right_click_and_take_first() == ["Compare Tokens of P\u2026"]
+    assert win.tokens_view.query.currentText() == "P" and len(win.tokens_view.tokens) == 1
+    win.doc.select("M", "LO")
+    right_click_and_take_first()
+    assert win.tokens_view.query.currentText() == "M"  # the same view, on the new phoneme
