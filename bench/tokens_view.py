@@ -9,7 +9,9 @@ view. Prints median and p95 wall time (ms) per step.
 
 The peer is the same view drawing each token as a ``PlotDataItem`` of its own (400 items per
 plot, data and model), stepped alternately with the view under the same load; the ratio is
-printed.
+printed, with the CPU time per step and the load average. During a drag the model is not
+evaluated again: it is linear in the target (:meth:`core.tokens.TokenSet.target_response`),
+so both views redraw from the model at the drag's start and its change per mm.
 
     QT_QPA_PLATFORM=offscreen .venv/bin/python bench/tokens_view.py [--steps N] [--tokens N]
 """
@@ -77,13 +79,14 @@ def session_with_tokens(n: int) -> tuple[object, list]:
     return session, [(ref, long)]
 
 
-def step_ms(app: object, view: TokensView, y: float) -> float:
+def step_ms(app: object, view: TokensView, y: float) -> tuple[float, float]:
+    """(wall, CPU) ms of one drag step to the repainted view."""
     from PySide6 import QtCore
 
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     view.plots["LO"].target.setValue(y)
     app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
-    return (time.perf_counter() - t) * 1000
+    return (time.perf_counter() - t) * 1000, (time.process_time() - c) * 1000
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,13 +120,15 @@ def main(argv: list[str] | None = None) -> int:
         peer.append(step_ms(app, views[1], y))
     for v in views:  # end the drags as a release does: one undo step each
         v.plots["LO"].target.sigPositionChangeFinished.emit(v.plots["LO"].target)
-    ours_a, peer_a = np.array(ours[2:]), np.array(peer[2:])
-    med, p95 = np.median(ours_a), np.percentile(ours_a, 95)
-    pmed, pp95 = np.median(peer_a), np.percentile(peer_a, 95)
-    print(f"drag step, tokens view (one item per kind): median {med:.1f} ms, p95 {p95:.1f} ms")
+    ours_a, peer_a = np.array(ours[2:]), np.array(peer[2:])  # (wall, CPU) per step
+    med, p95 = np.median(ours_a[:, 0]), np.percentile(ours_a[:, 0], 95)
+    pmed, pp95 = np.median(peer_a[:, 0]), np.percentile(peer_a[:, 0], 95)
+    print(f"drag step, tokens view (one item per kind): median {med:.1f} ms, p95 {p95:.1f} ms"
+          f" (CPU median {np.median(ours_a[:, 1]):.1f} ms)")
     print(f"drag step, peer (one PlotDataItem per token): median {pmed:.1f} ms, "
-          f"p95 {pp95:.1f} ms")
+          f"p95 {pp95:.1f} ms (CPU median {np.median(peer_a[:, 1]):.1f} ms)")
     print(f"ratio peer / view: median {pmed / med:.2f}x, p95 {pp95 / p95:.2f}x")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     assert views[0].doc.undo_stack.count() == 1
     return 0
 

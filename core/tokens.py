@@ -210,6 +210,7 @@ class TokenSet:
     from_rest: bool = False
     _data: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
     _anchors: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
+    _data_band: dict[str, Band] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.align not in ALIGNMENTS:
@@ -307,5 +308,31 @@ class TokenSet:
 
     def curves(self, preset: Preset, channel: str) -> ChannelCurves:
         """Data, model and both bands of one channel."""
-        data, model = self.data(channel), self.model(preset, channel)
-        return ChannelCurves(self.times, data, model, band(data), band(model))
+        return self.with_model(channel, self.model(preset, channel))
+
+    def with_model(self, channel: str, model: np.ndarray) -> ChannelCurves:
+        """The curves of one channel with ``model`` (tokens x times) as the model."""
+        data = self.data(channel)
+        got = self._data_band.get(channel)
+        if got is None:
+            got = self._data_band[channel] = band(data)
+        return ChannelCurves(self.times, data, model, got, band(model))
+
+    def target_response(self, preset: Preset, phoneme: str, channel: str
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """``(model, change)`` of ``channel``: the model now, and its change per mm added to
+        the target T of ``phoneme``. The model is linear in each target (eq. 6: F = sum T S R
+        D / sum R D, whose weights do not depend on T; the speaker profile is affine), so
+        with T moved by ``d`` it is ``model + d * change``: a drag of the target redraws
+        from it without evaluating the model again."""
+        T0 = preset.params(phoneme, channel)["T"]
+        at, up = preset.copy(), preset.copy()
+        at.set(phoneme, channel, "T", T0)  # its own entry, as the drag will give it
+        step = 1.0
+        try:
+            up.set(phoneme, channel, "T", T0 + step)
+        except ValueError:  # at the largest target accepted: the other way
+            step = -1.0
+            up.set(phoneme, channel, "T", T0 + step)
+        base = self.model(at, channel)
+        return base, (self.model(up, channel) - base) / step

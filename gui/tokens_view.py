@@ -136,6 +136,9 @@ class TokensView(QtWidgets.QWidget):
         self.phoneme = ""  # the preset name of the central phone: its target is dragged
         self.plots: dict[str, ChannelTokens] = {}
         self._drag_old: tuple[str, str, float, float] | None = None
+        #: during a drag of T: (channel, T at its start, the model then, its change per mm)
+        self._fast: tuple[str, float, np.ndarray, np.ndarray] | None = None
+        self._drawn_from: tuple = ()  # the recordings the tokens were found in
         self._build()
         doc.changed.connect(self.on_changed)
         doc.recordingsChanged.connect(self._on_recordings)
@@ -247,6 +250,7 @@ class TokensView(QtWidgets.QWidget):
             self.status.setText(f"<span style='color:#b00000'>{html.escape(str(exc))}</span>")
             return
         self.tokens = tokens
+        self._drawn_from = self._recordings_key()
         self.names = names
         self.phoneme = names[(len(names) - 1) // 2]
         n_recs = len({t.index for t in tokens.tokens})
@@ -298,7 +302,12 @@ class TokensView(QtWidgets.QWidget):
         ct, ts = self.plots[channel], self.tokens
         if ts is None:
             return
-        c = ts.curves(self.doc.preset, channel)
+        fast = self._fast
+        if fast is not None and fast[0] == channel:  # a drag of T: the model is linear in it
+            moved = self.doc.value(self.phoneme, channel, "T") - fast[1]
+            c = ts.with_model(channel, fast[2] + moved * fast[3])
+        else:
+            c = ts.curves(self.doc.preset, channel)
         ct.curves = c
         if data:
             ct.data.show(c.times, c.data, c.data_band.mean, c.data_band.sd)
@@ -365,9 +374,22 @@ class TokensView(QtWidgets.QWidget):
                 self._draw(ch)
 
     def _on_recordings(self) -> None:
+        """Other recordings (one added or removed, another session): the tokens are found
+        again; if the query no longer has any, nothing of the old ones stays drawn."""
+        key = self._recordings_key()
+        if key == self._drawn_from:
+            return  # the current recording or the overlays changed: not the tokens
         self.fill_phonemes()
         if self.tokens is not None:
+            self.tokens = None
+            empty = np.zeros((0, 0))
+            for ct in self.plots.values():
+                for kind in (ct.data, ct.model):
+                    kind.show(np.zeros(0), empty, np.zeros(0), np.zeros(0))
             self.refresh()
+
+    def _recordings_key(self) -> tuple:
+        return tuple((ref.id, id(rec)) for ref, rec in self.doc.pairs)
 
     def _on_lock(self, locked: bool) -> None:
         for ct in self.plots.values():
@@ -385,6 +407,9 @@ class TokensView(QtWidgets.QWidget):
         if self._drag_old is None:
             self._drag_old = (ph, channel, d.value(ph, channel, "T"),
                               d.value(ph, channel, "dt"))
+            if self.tokens is not None:
+                self._fast = (channel, self._drag_old[2],
+                              *self.tokens.target_response(d.preset, ph, channel))
             self.plots[channel].plot.disableAutoRange()  # the values hold still under the mouse
             d.select(ph, channel)
         d.apply_params(ph, channel, {"T": T})
@@ -395,12 +420,13 @@ class TokensView(QtWidgets.QWidget):
             return
         ph, ch, T0, dt0 = self._drag_old
         self._drag_old = None
+        self._fast = None
         self.plots[channel].plot.enableAutoRange()
         d = self.doc
         new = (d.value(ph, ch, "T"), d.value(ph, ch, "dt"))
         if new != (T0, dt0):
             d.undo_stack.push(MoveTarget(d, ph, ch, (T0, dt0), new))
-        self._place_target(channel)
+        self._draw(channel)  # the model evaluated again, as after any other change
 
 
 def open_tokens_view(window: QtWidgets.QWidget, doc: Document,

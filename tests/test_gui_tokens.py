@@ -122,8 +122,13 @@ def test_dragging_the_target_moves_every_model_curve_and_undoes(qtbot, view):
     start = view_to_widget(view.graphics, ct.plot, 0.1, T0)
     end = view_to_widget(view.graphics, ct.plot, 0.1, T0 + 5.0)
     seen = []
-    mouse_drag(view.graphics.viewport(), start, end, steps=6,
-               between=lambda k: seen.append(doc.value("B", "LO", "T")))
+
+    def during(_k: int) -> None:  # what is drawn mid-drag is the model of the moved target
+        seen.append(doc.value("B", "LO", "T"))
+        mean = _core_curves(view, "LO").model_band.mean
+        assert np.allclose(ct.model.mean.getData()[1], mean, atol=1e-9)
+
+    mouse_drag(view.graphics.viewport(), start, end, steps=6, between=during)
     T1 = doc.value("B", "LO", "T")
     assert T1 == pytest.approx(T0 + 5.0, abs=0.3)
     assert len(set(seen)) > 3  # the target followed during the drag
@@ -142,6 +147,18 @@ def test_dragging_the_target_moves_every_model_curve_and_undoes(qtbot, view):
     assert ct.target.value() == pytest.approx(T0)
     for b, a in zip(before, _curves(ct.model.tokens), strict=True):
         assert np.allclose(a, b, equal_nan=True)
+
+
+def test_another_current_recording_keeps_the_tokens_and_a_removed_one_drops_them(qtbot, view):
+    _type_query(qtbot, view, "B")
+    shown = view.tokens
+    view.doc.set_current(1)
+    settle()
+    assert view.tokens is shown  # the same tokens: nothing found again
+    view.doc.remove_recording(0)  # the HPRC sentence and its B go
+    settle()
+    assert len(view.tokens) == 1 and view.tokens.tokens[0].central.label == "b"
+    assert len(_curves(view.plots["LO"].data.tokens)) == 1
 
 
 def test_the_window_opens_the_view_on_the_selected_phoneme(qtbot):

@@ -136,6 +136,21 @@ def test_the_model_follows_the_preset_and_the_data_do_not(demo):
     assert np.array_equal(after.data, before.data, equal_nan=True)
 
 
+@pytest.mark.parametrize("phoneme, channel", [("B", "LO"), ("AH", "JO")])
+def test_the_model_is_linear_in_a_target(demo, phoneme, channel):
+    session, pairs = demo
+    recs = [r for _, r in pairs]
+    ts = TokenSet(find_tokens(session.preset, pairs, phoneme), recs, from_rest=True)
+    base, change = ts.target_response(session.preset, phoneme, channel)
+    assert np.allclose(base, ts.model(session.preset, channel), equal_nan=True)
+    assert np.nanmax(np.abs(change)) > 0.1
+    for d in (-3.0, 2.5):
+        moved = session.preset.copy()
+        moved.set(phoneme, channel, "T", session.preset.params(phoneme, channel)["T"] + d)
+        assert np.allclose(base + d * change, ts.model(moved, channel), atol=1e-9,
+                           equal_nan=True)
+
+
 def test_curves_from_rest_share_one_zero(demo):
     session, pairs = demo
     recs = [r for _, r in pairs]
