@@ -262,6 +262,12 @@ class TokensView(QtWidgets.QWidget):
         for ch in self.plots:
             self._draw(ch, data=True)
             self.plots[ch].plot.enableAutoRange()
+        lacking = [f"{ch} {int(np.isfinite(tokens.anchors(ch)).sum())}" for ch in self.plots
+                   if not np.isfinite(tokens.anchors(ch)).all()]
+        if lacking:
+            self.status.setText(self.status.text() + html.escape(
+                f" Tokens with the {ALIGNMENT_TITLES[tokens.align]} found: "
+                f"{', '.join(lacking)} (all {len(tokens)} on the other channels)."))
         self.rebuilt.emit()
 
     def _build_plots(self, channels: Sequence[str]) -> None:

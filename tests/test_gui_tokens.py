@@ -195,13 +195,17 @@ def test_export_measurements_writes_what_the_command_writes(qtbot, view, tmp_pat
 
 
 def test_landmark_alignment_puts_each_tokens_landmark_at_zero(qtbot, view):
-    _type_query(qtbot, view, "AH B")
+    _type_query(qtbot, view, "AH")
     view.align.setCurrentIndex(view.align.findData("max_constriction"))
     settle()
     want = _core_curves(view, "LO")
     x, y = view.plots["LO"].data.mean.getData()
     assert np.allclose(y, want.data_band.mean, equal_nan=True)
     assert "max. constriction" in view.plots["JO"].plot.getAxis("bottom").labelText
+    found = int(np.isfinite(view.tokens.anchors("LO")).sum())
+    assert 0 < found < len(view.tokens)  # not every AH has a gesture in LO's data
+    assert len(_curves(view.plots["LO"].data.tokens)) == found
+    assert f"max. constriction found: LO {found}" in shown_text(view.status)
 
 
 def test_the_phoneme_box_offers_its_tokens(qtbot):
