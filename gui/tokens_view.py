@@ -322,6 +322,7 @@ class TokensView(QtWidgets.QWidget):
 
     def _place_target(self, channel: str) -> None:
         ct = self.plots[channel]
+        ct.target.setVisible(True)
         if self._drag_old is not None and self._drag_old[1] == channel:
             return  # the line stays under the mouse
         y = self.target_value(channel)
@@ -392,6 +393,7 @@ class TokensView(QtWidgets.QWidget):
             for ct in self.plots.values():
                 for kind in (ct.data, ct.model):
                     kind.show(np.zeros(0), empty, np.zeros(0), np.zeros(0))
+                ct.target.setVisible(False)  # no target to drag until tokens are found
             self.refresh()
 
     def _recordings_key(self) -> tuple:
@@ -405,7 +407,7 @@ class TokensView(QtWidgets.QWidget):
     def _on_target_moved(self, channel: str) -> None:
         """The line was dragged: the target follows live (no undo step yet)."""
         d, ph = self.doc, self.phoneme
-        if d.locked or not ph:
+        if d.locked or not ph or self.tokens is None:
             return
         prof = d.preset.speaker_channel(channel)
         y = self.plots[channel].target.value()

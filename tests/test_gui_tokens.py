@@ -52,6 +52,8 @@ def _type_query(qtbot, view, text: str) -> None:
 def _curves(item) -> list[np.ndarray]:
     """The separate curves of one NaN-joined item, as drawn."""
     x, y = item.getData()
+    if x is None:
+        return []
     cuts = np.flatnonzero(np.isnan(x))
     return [c for c in np.split(y, cuts) if np.isfinite(c).any()]
 
@@ -159,6 +161,15 @@ def test_another_current_recording_keeps_the_tokens_and_a_removed_one_drops_them
     settle()
     assert len(view.tokens) == 1 and view.tokens.tokens[0].central.label == "b"
     assert len(_curves(view.plots["LO"].data.tokens)) == 1
+    _type_query(qtbot, view, "DH")  # only the HPRC sentence and MOCHA's have it
+    view.doc.remove_recording(1)  # MOCHA's: now no recording has DH
+    settle()
+    assert view.tokens is None and "'DH'" in shown_text(view.status)
+    assert _curves(view.plots["LO"].data.tokens) == []
+    assert not view.plots["LO"].target.isVisible()
+    T = view.doc.value("DH", "LO", "T")
+    view.plots["LO"].target.setValue(T + 3)  # nothing to drag: the preset stays
+    assert view.doc.value("DH", "LO", "T") == T and view.doc.undo_stack.count() == 0
 
 
 def test_the_window_opens_the_view_on_the_selected_phoneme(qtbot):
