@@ -29,7 +29,6 @@ from core.tokens import (
     ALIGNMENTS,
     DEFAULT_AFTER,
     DEFAULT_BEFORE,
-    ChannelCurves,
     TokenSet,
     check_query,
     find_tokens,
@@ -116,14 +115,11 @@ class ChannelTokens:
                                       hoverPen=TARGET_HOVER_PEN)
         self.target.setZValue(40)
         plot.addItem(self.target, ignoreBounds=True)
-        self.curves: ChannelCurves | None = None
 
 
 class TokensView(QtWidgets.QWidget):
     """The tokens of the typed phoneme or sequence, per channel (see the module text)."""
 
-    #: the token set was rebuilt (a new query, alignment or window)
-    rebuilt = QtCore.Signal()
     #: how each kind of curves is drawn
     ensemble: type[EnsembleItems] = EnsembleItems
 
@@ -268,7 +264,6 @@ class TokensView(QtWidgets.QWidget):
             self.status.setText(self.status.text() + html.escape(
                 f" Tokens with the {ALIGNMENT_TITLES[tokens.align]} found: "
                 f"{', '.join(lacking)} (all {len(tokens)} on the other channels)."))
-        self.rebuilt.emit()
 
     def _build_plots(self, channels: Sequence[str]) -> None:
         """One plot per channel (kept while the channels stay the same), the time axis
@@ -314,7 +309,6 @@ class TokensView(QtWidgets.QWidget):
             c = ts.with_model(channel, fast[2] + moved * fast[3])
         else:
             c = ts.curves(self.doc.preset, channel)
-        ct.curves = c
         if data:
             ct.data.show(c.times, c.data, c.data_band.mean, c.data_band.sd)
         ct.model.show(c.times, c.model, c.model_band.mean, c.model_band.sd)
