@@ -9,10 +9,12 @@ sequence, the one before the middle).
 A :class:`TokenSet` puts the tokens on one time axis relative to an alignment point per token
 (the central phone's start or centre, or a landmark of its gesture, see
 :data:`LANDMARKS`), from ``before`` s before it to ``after`` s after it, at one ``step``. Per
-channel it gives every token's data and model curve resampled on that axis (NaN where the
-recording has no sample there) and the ensemble mean and sd of each, with the number of tokens
-that count at every time (:class:`Band`). The data are resampled once; the model is
-recomputed per recording (not per token) when the preset changes.
+channel it gives every token's data resampled on that axis and its model evaluated at the
+axis's times (NaN outside the recording and where it has no sample), and the ensemble mean
+and sd of each, with the number of tokens that count at every time (:class:`Band`). The data
+are resampled once; the model is evaluated once per recording (not per token) when the preset
+changes, and a drag of one target needs no evaluation at all
+(:meth:`TokenSet.target_response`: the model is linear in a target).
 """
 
 from __future__ import annotations
@@ -208,6 +210,8 @@ class TokenSet:
     step: float | None = None
     share: float = 0.2
     from_rest: bool = False
+    #: the relative time axis (s, 0 = the alignment point)
+    times: np.ndarray = field(init=False, repr=False)
     _data: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
     _anchors: dict[str, np.ndarray] = field(default_factory=dict, init=False, repr=False)
     _data_band: dict[str, Band] = field(default_factory=dict, init=False, repr=False)
