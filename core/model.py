@@ -214,6 +214,17 @@ def evaluate(
     Segments must be in time order and not overlap.
     """
     t_i, h_bw, h_fw = prepare(start, end, p, variant, xp)
+    return evaluate_prepared(times, t_i, h_bw, h_fw, p, resistance=resistance, shape=shape,
+                             xp=xp)
+
+
+def evaluate_prepared(
+    times: Array, t_i: Array, h_bw: Array, h_fw: Array, p: Mapping[str, Array], *,
+    resistance: bool = True, shape: bool = True, xp: Any = np,
+) -> Array:
+    """F(t) of :func:`evaluate` from the target times and extents of :func:`prepare`, which
+    do not depend on ``times``: a window of frames may be given the targets near it with
+    the extents of the whole utterance, and derivatives in ``times`` are those of F."""
     ex = lambda v: xp.expand_dims(v, -2)  # (..., 1, n)  # noqa: E731
     tau = times[:, None] - ex(t_i)  # (..., N, n)
     pe = {k: ex(v) for k, v in p.items()}
