@@ -139,6 +139,8 @@ class Recording:
     inside rest-class phones, or over the whole recording when there are none).
     ``rate_override``: the speech rate (phones/s) the user set, which the model takes instead
     of the rate of the labels (None = from the labels; see :func:`recording_speech_rate`).
+    ``lowpass`` / ``raw``: the low-pass filter its channels and sensors went through, and
+    the recording before it (None: raw; see :func:`core.conditioning.filtered_recording`).
     ``warnings``: everything the loader, the mapping and the rest computation noticed.
     """
 
@@ -161,6 +163,8 @@ class Recording:
     labels_path: Path | None = None
     source: str = ""
     meta: dict[str, str] = field(default_factory=dict)
+    lowpass: Any = None  # the core.conditioning.LowPass applied to channels and sensors
+    raw: Recording | None = field(default=None, repr=False)  # the unfiltered recording
     load_warnings: list[str] = field(default_factory=list)
     mapping_warnings: list[str] = field(default_factory=list)
     # computed

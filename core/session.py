@@ -33,6 +33,7 @@ from .bounds import (
     default_bound,
     default_trust,
 )
+from .conditioning import LowPass, filtered_recording
 from .errors import FormatError, UserError, shown
 from .files import check_regular, os_reason
 from .history import HistoryEntry, now_iso
@@ -61,7 +62,7 @@ from .timings import PHONES_FORMAT, phones_recording
 FORMAT = "coartic-session"
 
 _KNOWN_KEYS = {"format", "schema_version", "model", "label_map", "recordings", "preset",
-               "bounds", "fit_channels", "settings", "history", "extras"}
+               "bounds", "fit_channels", "settings", "history", "extras", "lowpass"}
 
 
 @dataclass
@@ -72,8 +73,9 @@ class Session:
     :meth:`bound` to read them (it falls back to :func:`default_bound`). ``settings``: the
     refinement options (their ``channels`` are the channels to fit, :attr:`fit_channels`,
     written as ``fit_channels`` in the file). ``extras``: anything a front end
-    wants to keep in the file (kept as is). ``path``: where the session was loaded from or
-    last saved (not part of the data).
+    wants to keep in the file (kept as is). ``lowpass``: the zero-phase low-pass the
+    recordings' data go through (:mod:`core.conditioning`; None = raw). ``path``: where
+    the session was loaded from or last saved (not part of the data).
     """
 
     preset: Preset = field(default_factory=Preset)
@@ -82,6 +84,7 @@ class Session:
     settings: RefineOptions = field(default_factory=RefineOptions)
     history: list[HistoryEntry] = field(default_factory=list)
     extras: dict[str, Any] = field(default_factory=dict)
+    lowpass: LowPass | None = None
     path: Path | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -261,17 +264,26 @@ class Session:
                  ) -> tuple[list[tuple[RecordingRef, Recording]], list[str]]:
         """Every recording that loads, with its reference, and one message per recording
         that does not (missing, changed, unreadable). Never raises for one bad recording. The
+        session's :attr:`lowpass` is applied (a recording it cannot apply to stays raw, with
+        a message). The
         recordings of a speaker who has several share the speaker's rest
         (:func:`core.speakers.with_speaker_rest`)."""
         pairs: list[tuple[RecordingRef, Recording]] = []
         problems: list[str] = []
         for ref in self.recordings:
             try:
-                pairs.append((ref, self.load_recording(ref, accept_changed=accept_changed)))
+                rec = self.load_recording(ref, accept_changed=accept_changed)
             except UserError as exc:
                 problems.append(str(exc))
+                continue
             except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the session
                 problems.append(f"{ref.path}: cannot be read ({type(exc).__name__}: {exc})")
+                continue
+            try:
+                rec = filtered_recording(rec, self.lowpass)
+            except ValueError as exc:  # kept raw (rec.lowpass is None), and said
+                problems.append(f"{ref.path}: {exc}; its data stay raw")
+            pairs.append((ref, rec))
         return with_speaker_rest(pairs), problems
 
     def load_recordings(self, *, accept_changed: bool = False
@@ -332,6 +344,8 @@ class Session:
             "settings": {k: v for k, v in self.settings.to_json().items() if k != "channels"},
             "history": [h.to_json() for h in self.history],
         }
+        if self.lowpass is not None:
+            out["lowpass"] = self.lowpass.to_json()
         if self.extras:
             out["extras"] = json.loads(json.dumps(self.extras))
         return out
@@ -399,6 +413,7 @@ class Session:
         if not isinstance(hist, list):
             raise ValueError("history must be a list")
         history = [HistoryEntry.from_json(h, f"history[{i}]") for i, h in enumerate(hist)]
+        lowpass = LowPass.from_json(data.get("lowpass"))
         extras = data.get("extras", {})
         if not isinstance(extras, Mapping):
             raise ValueError("extras must be an object")
@@ -408,7 +423,7 @@ class Session:
                 extras.setdefault(k, data[k])
         return cls(
             preset=preset, recordings=recordings, bounds=bounds, settings=options,
-            history=history,
+            history=history, lowpass=lowpass,
             extras=json.loads(json.dumps(extras)),
             path=None if path is None else Path(path),
         )

@@ -7,13 +7,17 @@ Each recording is compared with the model's trajectory plus that recording's own
 preset is applied; the adapted offset and gain are then on top of it. ``--speaker NAME``
 applies that speaker's profile of the preset instead (the speakers a fit saw), with the
 speaker's rest, estimated over all their fitted recordings, in place of each recording's
-own. Channels default to those both the preset and the recording have. The text table ends
-with a pooled row per channel: the figures over the frames of all recordings together (one
-offset and gain for all, as ``coartic adapt`` fits them). With ``--json`` prints one JSON
+own. ``--lowpass HZ [--order N]`` compares with the data through a zero-phase Butterworth
+low-pass (:mod:`core.conditioning`); the table's first line (``data: raw`` or ``data:
+filtered 12 Hz, order 4``) and the JSON's ``"data"`` say which. Channels default to those
+both the preset and the recording have. The text table ends with a pooled row per channel:
+the figures over the frames of all recordings together (one offset and gain for all, as
+``coartic adapt`` fits them). With ``--json`` prints one JSON
 object:
 ``{"recordings": [{"path": ..., "channels": {"LO": {"rmse_mm", "mae_mm", "n", "corr",
 "baseline_rmse_mm", "adapted": {"rmse_mm", "mae_mm", "offset_mm", "gain"}}}}],
-"pooled": {"LO": {...}}}``, plus ``"speaker"`` (the preset's profile) when it has one.
+"pooled": {"LO": {...}}, "data": "raw"}``, plus ``"speaker"`` (the preset's profile) when it
+has one.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from core.conditioning import LowPass, data_text, filtered_recording
 from core.errors import UserError
 from core.metrics import ChannelSamples, ErrorStats, channel_samples, pooled_figures
 from core.params import CHANNELS
@@ -43,7 +48,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speaker", metavar="NAME",
                         help="apply this speaker's profile of the preset (its offset and gain, "
                              "and its rest instead of each recording's own)")
+    parser.add_argument("--lowpass", type=float, metavar="HZ",
+                        help="compare with the data through a zero-phase Butterworth "
+                             "low-pass of this cutoff (default: the raw data)")
+    parser.add_argument("--order", type=int, default=4, metavar="N",
+                        help="the low-pass filter's order (default 4; with --lowpass)")
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
+
+
+def lowpass_arg(args: argparse.Namespace) -> LowPass | None:
+    """The filter ``--lowpass HZ --order N`` asks for (None without ``--lowpass``);
+    UserError for a cutoff or an order out of range."""
+    if args.lowpass is None:
+        return None
+    try:
+        return LowPass(args.lowpass, args.order)
+    except ValueError as exc:
+        raise UserError(f"--lowpass/--order: {exc}") from None
 
 
 def speaker_preset(preset: Preset, name: str | None, where: str) -> Preset:
@@ -72,10 +93,12 @@ def check_channels(channels: Sequence[str] | None) -> None:
 
 
 def compare(preset: Preset, paths: Sequence[str], channels: Sequence[str] | None,
-            notes: list[str]) -> list[Compared]:
-    """Load each recording (under the preset's label map) and compute, per channel, the data
-    and the model's ``rest + trajectory``; what is odd goes to ``notes``. Channels: those
-    given, else every channel both the preset and the recording have."""
+            notes: list[str], lowpass: LowPass | None = None) -> list[Compared]:
+    """Load each recording (under the preset's label map), filter it with ``lowpass`` if
+    given, and compute, per channel, the data and the model's ``rest + trajectory``; what is
+    odd goes to ``notes``. Channels: those given, else every channel both the preset and the
+    recording have. UserError naming the recording when the cutoff is not below its
+    Nyquist frequency."""
     from core.loaders import load_recording
 
     in_preset = {c for chs in preset.phonemes.values() for c in chs}
@@ -83,6 +106,12 @@ def compare(preset: Preset, paths: Sequence[str], channels: Sequence[str] | None
     rest = {c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
     for path in paths:
         rec = load_recording(path, label_map=preset.label_map)
+        try:
+            rec = filtered_recording(rec, lowpass)
+        except ValueError as exc:
+            raise UserError(str(exc), path) from None
+        notes.extend(f"{path}: {w}" for w in rec.load_warnings if lowpass and w.startswith(
+            lowpass.describe()))
         if rest:  # the speaker's rest, not the recording's own
             rec = rec.with_rest({**rec.rest_override, **rest})
         if channels:
@@ -147,8 +176,9 @@ def table_header(w: int) -> str:
 def run(args: argparse.Namespace) -> int:
     preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
     check_channels(args.channels)
+    lowpass = lowpass_arg(args)
     notes: list[str] = []
-    compared = compare(preset, args.recordings, args.channels, notes)
+    compared = compare(preset, args.recordings, args.channels, notes, lowpass)
     per_rec = [(r.path, {c: s.figures() for c, s in r.samples.items()}) for r in compared]
     pool = pooled(compared)
     if args.json:
@@ -156,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
             "recordings": [{"path": p, "channels": {c: e.to_json() for c, e in figs.items()}}
                            for p, figs in per_rec],
             "pooled": {c: e.to_json() for c, e in pool.items()},
+            "data": data_text(lowpass),
         }
         if preset.speaker:
             out["speaker"] = {c: p.to_json() for c, p in preset.speaker.items()}
@@ -169,6 +200,7 @@ def run(args: argparse.Namespace) -> int:
         whose = f"speaker {args.speaker}'s" if args.speaker else "the preset's speaker"
         print(f"{whose} profile is applied ({profile_text(preset)}); offset and gain below "
               "are on top of it")
+    print(f"data: {data_text(lowpass)}")
     pooled_name = f"pooled ({len(per_rec)})"
     w = max([len(p) for p, _ in per_rec] + [9, len(pooled_name)])
     print(table_header(w))

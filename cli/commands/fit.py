@@ -21,6 +21,9 @@ the written session's values are the proposal and its history holds the seed and
 proposal (accepted). ``--out`` may be the session itself. Options not given come from the
 session's ``settings``. With ``--json`` prints one JSON object: ``{"before": {"recordings":
 [...]}, "after": {...}, "validation": {"before": {...}, "after": {...}}, "status": ...}``.
+The data are those of the session, through its low-pass filter if it sets one (``lowpass``,
+docs/formats.md); the report's first line and the JSON's ``"data"`` say which: ``"raw"`` or
+``"filtered 12 Hz, order 4"``.
 Exit status: 0 for a usable fit, 1 when the fit failed (nothing is written), 2 for bad input.
 """
 
@@ -88,6 +91,7 @@ def errors_json(table: dict[str, dict[str, ErrorStats]], paths: dict[str, str]
 
 def run(args: argparse.Namespace) -> int:
     from core import report
+    from core.conditioning import data_text
     from core.options import RefineOptions
     from core.recording import rate_text
     from core.session import HELD_OUT, Session, fit_and_validation
@@ -98,6 +102,12 @@ def run(args: argparse.Namespace) -> int:
     if not pairs:
         why = "; ".join(problems) if problems else "the session has no recordings"
         raise UserError(f"nothing to fit: {why}", args.session)
+    unfiltered = [ref.id for ref, rec in pairs if rec.lowpass != session.lowpass]
+    if unfiltered:
+        raise UserError(f"the session's low-pass filter ({data_text(session.lowpass)}) cannot "
+                        f"be applied to {', '.join(unfiltered)}: "
+                        + "; ".join(problems), args.session)
+    data = data_text(session.lowpass)
     channels = args.channels or session.fit_channels or ["LO"]
     check_channels(channels)
     for flag, v in (("--max-iter", args.max_iter), ("--starts", args.starts)):
@@ -140,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     paths.update({HELD_OUT.format(ref.id): ref.path for ref, _ in pairs})
     if args.json:
         print(json.dumps({
-            "session": str(args.session),
+            "session": str(args.session), "data": data,
             "before": errors_json(result.before, paths),
             "after": errors_json(result.after, paths),
             "validation": {"before": errors_json(result.validation_before, paths),
@@ -162,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
         for ref, rec in pairs:
             if ref.rate_override is not None:
                 print(f"note: {ref.id}: speech rate {rate_text(rec)}", file=sys.stderr)
-        print(report.fit_report(result, f"fit {args.session}"))
+        print(report.fit_report(result, f"fit {args.session} (data {data})"))
         if written is not None:
             print(f"accepted: wrote {written} (history entry {entry_id})")
         elif args.out:
