@@ -18,6 +18,7 @@ from .files import Files
 from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
+from .signal_filter import edit_landmark_share, edit_signal_filter
 
 K = QtGui.QKeySequence.StandardKey
 MENUS = ("&File", "&Edit", "&View", "&Model", "&Audio", "&Help")
@@ -103,6 +104,25 @@ ACTIONS: tuple[Action, ...] = (
            tip="dominance times temporal resistance, scaled by the target"),
     Action("reset_zoom", "&Reset Zoom", "&View", 0, lambda w: w.plots.reset_views(),
            shortcut="Ctrl+0"),
+    Action("show_raw", "Show Ra&w Data", "&View", 3, shortcut="Ctrl+Shift+W",
+           toggled=lambda w, on: w.plots.set_raw(on),
+           tip="the raw data, faint, under the filtered (Model > Signal Filter)"),
+    Action("show_velocity", "Show &Velocity Lanes", "&View", 3, shortcut="Ctrl+Shift+V",
+           toggled=lambda w, on: w.plots.set_lanes(v=on),
+           tip="under each channel its velocity (mm/s), of the data and of the model"),
+    Action("show_acceleration", "Show Acce&leration Lanes", "&View", 3,
+           toggled=lambda w, on: w.plots.set_lanes(a=on),
+           tip="under each channel its acceleration (mm/s\u00b2), of the data and of the model"),
+    Action("show_speed", "Show Sensor &Speed Lanes", "&View", 3,
+           toggled=lambda w, on: w.plots.set_lanes(speed=on),
+           tip="under the channels each sensor's tangential velocity (mm/s)"),
+    Action("show_landmarks", "Show &Gesture Landmarks", "&View", 3, shortcut="Ctrl+G",
+           toggled=lambda w, on: w.plots.set_landmarks(on),
+           tip="onset, peak velocity, maximum constriction, release and offset of the chosen "
+               "phone's gesture, for data and model (MVIEW's findgest)"),
+    Action("landmark_share", "Landmark &Threshold\u2026", "&View", 3,
+           lambda w: edit_landmark_share(w.plots, w),
+           tip="the share of peak velocity at which onset and offset are found (20 %)"),
     Action("tab_side_panels", "&Tab Side Panels", "&View", 2, lambda w: w.tab_side_panels(),
            shortcut="Ctrl+Shift+T",
            tip="every side panel as a tab, in one column on the right: the plots get the "
@@ -126,6 +146,9 @@ ACTIONS: tuple[Action, ...] = (
            tip="model selection: the prior's strength and what moves chosen by "
                "cross-validation over the fit recordings, then refitted on all of them",
            enabled=lambda w: w.refinement.can_select()),
+    Action("signal_filter", "Signal &Filter\u2026", "&Model", 1,
+           lambda w: edit_signal_filter(w.doc, w),
+           tip="the session's zero-phase low-pass filter of the data (cutoff, order)"),
     Action("cancel_refinement", "&Cancel Refinement", "&Model", 0,
            lambda w: w.refinement.cancel(), shortcut="Esc",
            enabled=lambda w: w.refinement.running()),

@@ -21,6 +21,7 @@ from .axes import TimeAxis, ValueAxis
 from .backdrop import PlotBackdrop
 from .curves import ChannelCurves, align_offset, channel_curves, segment_arrays
 from .document import Document
+from .lanes import GestureMarks
 from .navigation import TimeViewBox
 from .plot_items import (
     DATA_PEN,
@@ -29,6 +30,7 @@ from .plot_items import (
     OVERLAY_DATA_PEN,
     OVERLAY_MODEL_PEN,
     PROPOSAL_PEN,
+    RAW_PEN,
     RD_PEN,
     SEL_PEN,
     quiet_axes,
@@ -64,6 +66,12 @@ class ChannelPlot(QtCore.QObject):
         self.observed = TimeCurve(DATA_PEN)
         self.model = TimeCurve(MODEL_PEN)
         self.proposal = TimeCurve(PROPOSAL_PEN)
+        #: the raw data under the filtered (where the session filters), on demand
+        self.raw = TimeCurve(RAW_PEN)
+        self.raw.setZValue(9)
+        self.raw.setVisible(False)
+        self.plot.addItem(self.raw)
+        self.show_raw = False
         for item in (self.dominance, self.rd, self.selected_dom):
             self.plot.addItem(item, ignoreBounds=True)  # the range follows data and model
             item.setZValue(1)
@@ -78,6 +86,7 @@ class ChannelPlot(QtCore.QObject):
         self.proposal.setZValue(12)
         self.plot.getViewBox().fit_items = [self.observed, self.model]
         self.crosses = TargetCrosses(doc, channel, self.plot)
+        self.marks = GestureMarks(self.plot)
         self.curves: ChannelCurves | None = None
         self.offsets: dict[int, float] = {}
         self.show_dominance = True
@@ -119,6 +128,7 @@ class ChannelPlot(QtCore.QObject):
                 self.observed.setData(c.times, c.observed)
             else:
                 self.observed.setData([], [])
+            self._draw_raw(rec)
         self.model.setData(c.times, c.model)
         if not structure and not self.crosses.dragging:
             self.plot.getViewBox().keep_in_view()
@@ -199,6 +209,18 @@ class ChannelPlot(QtCore.QObject):
             self.proposal.setData([], [])
         else:
             self.proposal.setData(pc.times, pc.model)
+
+    def _draw_raw(self, rec: Recording) -> None:
+        raw = rec.raw.channels.get(self.channel) if rec.raw is not None else None
+        shown = self.show_raw and raw is not None
+        self.raw.setData(rec.times, raw) if shown else self.raw.setData([], [])
+        self.raw.setVisible(shown)
+
+    def set_raw_shown(self, on: bool) -> None:
+        """Draw the raw data, faint, under the filtered data (where the session filters)."""
+        self.show_raw = on
+        if self.doc.recording is not None:
+            self._draw_raw(self.doc.recording)
 
     def _selected_mask(self, c: ChannelCurves) -> np.ndarray:
         return np.asarray([ph == self.doc.phoneme for ph in c.phonemes], dtype=bool)

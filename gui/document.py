@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui
 
+from core.conditioning import LowPass, filtered_recording
 from core.options import RefineOptions
 from core.params import CHANNELS, PARAM_NAMES
 from core.preset import Preset
@@ -359,6 +360,25 @@ class Document(QtCore.QObject):
         else:
             self.session.reject(entry)
         self.historyChanged.emit()
+
+    def apply_lowpass(self, lowpass: LowPass | None) -> None:
+        """Filter every loaded recording with the session's new low-pass (None: raw again);
+        check it first with :meth:`lowpass_problem`."""
+        self.session.lowpass = lowpass
+        self._loaded = {k: filtered_recording(rec, lowpass) for k, rec in self._loaded.items()}
+        self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
+
+    def lowpass_problem(self, lowpass: LowPass | None) -> str:
+        """Why ``lowpass`` cannot filter the loaded recordings ("" when it can): the cutoff
+        and the first recording whose Nyquist frequency it is not below."""
+        for ref, rec in self.pairs:
+            try:
+                if lowpass is not None:
+                    lowpass.check(rec.rate)
+            except ValueError as exc:
+                return f"{ref.id}: {exc}"
+        return ""
 
     def apply_history(self, entries: list[HistoryEntry]) -> None:
         self.session.history[:] = entries

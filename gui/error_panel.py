@@ -8,6 +8,7 @@ import math
 from PySide6 import QtCore, QtWidgets
 
 from core import metrics
+from core.conditioning import data_text
 from core.metrics import ErrorStats
 from core.params import CHANNELS
 from core.preset import Preset
@@ -213,6 +214,13 @@ class ErrorPanel(QtWidgets.QWidget):
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(0, 0, 0, 0)
         self.setMinimumWidth(300)
+        #: which data the figures compare with: "Data: raw", "Data: filtered 12 Hz, order 4"
+        self.data_label = QtWidgets.QLabel()
+        self.data_label.setObjectName("error_data")
+        doc.recordingsChanged.connect(lambda: self.data_label.setText(
+            f"Data: {data_text(doc.session.lowpass)}"))
+        self.data_label.setText(f"Data: {data_text(doc.session.lowpass)}")
+        lay.addWidget(self.data_label)
         lay.addWidget(self.table, 1)
         lay.addWidget(QtWidgets.QLabel("Fit and validation parts (pooled):"))
         lay.addWidget(self.parts, 1)

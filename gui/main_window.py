@@ -156,6 +156,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.undo_stack.cleanChanged.connect(self._update_title)
         doc.undo_stack.indexChanged.connect(self._update_title)
         self.refinement.stateChanged.connect(self.action_set.refresh)
+        self.plots.landmarksChanged.connect(lambda text: self.status.showMessage(text, 20000))
         doc.lockChanged.connect(self._show_lock)
         self.clock.stateChanged.connect(lambda _on: self.action_set.refresh())
         self.readout.refresh()
@@ -238,7 +239,9 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # ================================================================ reactions
     def _show_selection(self, phoneme: str, channel: str) -> None:
-        self.status.showMessage(f"selected: phoneme {phoneme} on channel {channel}", 4000)
+        marks = self.plots.landmarks_message
+        self.status.showMessage(f"selected: phoneme {phoneme} on channel {channel}"
+                                + (f"; {marks}" if marks else ""), 20000 if marks else 4000)
 
     def _show_lock(self, locked: bool) -> None:
         if locked:

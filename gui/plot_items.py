@@ -21,6 +21,7 @@ PROPOSAL_PEN = pg.mkPen((170, 51, 119), width=2.4, style=QtCore.Qt.PenStyle.Dash
 DOM_PEN = pg.mkPen((0, 90, 181, 190), width=1, style=QtCore.Qt.PenStyle.DotLine)
 RD_PEN = pg.mkPen((0, 140, 100, 140), width=1.0, style=QtCore.Qt.PenStyle.DashDotLine)
 SEL_PEN = pg.mkPen((230, 140, 0), width=2, style=QtCore.Qt.PenStyle.DotLine)
+RAW_PEN = pg.mkPen((40, 40, 40, 80), width=1.0)  # the raw data under the filtered
 OVERLAY_DATA_PEN = pg.mkPen((110, 110, 110, 150), width=1.2)
 OVERLAY_MODEL_PEN = pg.mkPen((86, 180, 233, 200), width=1.6)
 REST_PEN = pg.mkPen((150, 150, 150, 120), width=1, style=QtCore.Qt.PenStyle.DashLine)

@@ -11,12 +11,15 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from core import kinematics
+
 from .acoustic import AcousticPanes
 from .channel_plot import ChannelPlot
 from .commands import MoveTarget
 from .cursor import CursorLine
 from .curves import segment_arrays, segments_of
 from .document import ALL, Document
+from .lanes import ChannelLanes, SpeedLane, gesture_segment, gesture_span, landmarks_text
 from .plot_items import BACKGROUND
 
 TITLE_PT = 10.0
@@ -33,6 +36,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
 
     #: (phoneme, channel) the user clicked in a band or on a target
     selectRequested = QtCore.Signal(str, str)
+    #: what the gesture landmarks found and missed, in words (for the status line)
+    landmarksChanged = QtCore.Signal(str)
 
     def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent=parent)
@@ -48,6 +53,18 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.show_targets = True
         self.show_dominance = True
         self.show_rd = False
+        #: the optional lanes and overlays (View menu): raw data under the filtered, the
+        #: velocity and acceleration lanes, the sensors' speed lanes, gesture landmarks
+        self.show_raw = False
+        self.lanes_shown: dict[str, bool] = {"v": False, "a": False, "speed": False}
+        self.show_landmarks = False
+        self.landmark_share = 0.2
+        #: the phone last picked (a target pressed, a phone clicked): whose gesture is shown
+        self.picked: int | None = None
+        #: what the landmarks shown found and missed ("" when none are shown)
+        self.landmarks_message = ""
+        self.lanes: dict[str, ChannelLanes] = {}
+        self.speed_lanes: list[SpeedLane] = []
         self._drag_old: tuple[str, str, float, float] | None = None
         self.scene().sigMouseClicked.connect(self._on_click)
         self.selectRequested.connect(lambda ph, ch: self.doc.select(ph, ch))
@@ -100,6 +117,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
         for cp in self.plots.values():
             cp.deleteLater()
         self.plots = {}
+        self.lanes, self.speed_lanes = {}, []
+        self.picked = None
         chans = [c for c in self.doc.channels() if c not in self.hidden]
         rec = self.doc.recording
         self.acoustic = None
@@ -112,27 +131,43 @@ class PlotStack(pg.GraphicsLayoutWidget):
                 edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
             top = len(self.acoustic.plots)
         first: pg.PlotItem | None = None
-        for k, ch in enumerate(chans):
+        stacked: list[pg.PlotItem] = []
+        kinds = [k for k in ("v", "a") if self.lanes_shown[k]]
+        for ch in chans:
             cp = ChannelPlot(self.doc, ch)
             cp.bands.show_labels = self.acoustic is None  # else the tier pane shows them
             cp.set_visibility(self.show_targets, self.show_dominance, self.show_rd)
-            self.addItem(cp.plot, row=top + k, col=0)
-            if first is None:
-                first = cp.plot
-            else:
-                cp.plot.setXLink(first)
-            last = k == len(chans) - 1
-            if last:  # one time axis, under the stack (the others cost every frame)
-                cp.plot.setLabel("bottom", "time (s)")
-            else:
-                cp.plot.hideAxis("bottom")
+            cp.show_raw = self.show_raw
+            stacked.append(cp.plot)
+            if kinds and rec is not None and ch in rec.channels:
+                self.lanes[ch] = ChannelLanes(self.doc, ch, kinds)
+                stacked += list(self.lanes[ch].plots.values())
             cp.plot.getViewBox().timeZoomed.connect(self._fit_all)
             cp.crosses.pressed.connect(self._on_target_pressed)
             cp.crosses.dragged.connect(self._on_target_dragged)
             cp.crosses.released.connect(self._on_target_released)
             self.plots[ch] = cp
+        if self.lanes_shown["speed"] and rec is not None:
+            self.speed_lanes = [SpeedLane(self.doc, s) for s in rec.sensors]
+            stacked += [lane.plot for lane in self.speed_lanes]
+        for k, plot in enumerate(stacked):
+            self.addItem(plot, row=top + k, col=0)
+            if first is None:
+                first = plot
+            else:
+                plot.setXLink(first)
+            if k == len(stacked) - 1:  # one time axis, under the stack (the others cost
+                plot.setLabel("bottom", "time (s)")  # every frame)
+            else:
+                plot.hideAxis("bottom")
+        for cp in self.plots.values():
             cp.redraw(structure=True)
-        shown = [cp.plot for cp in self.plots.values()]
+        for lanes in self.lanes.values():
+            lanes.redraw(structure=True)
+        for lane in self.speed_lanes:
+            lane.redraw()
+        self._update_landmarks()
+        shown = stacked
         if self.acoustic is not None:
             if first is not None:
                 self.acoustic.link(first)
@@ -230,15 +265,81 @@ class PlotStack(pg.GraphicsLayoutWidget):
             for cp in self.plots.values():
                 cp.redraw()
                 cp.redraw_overlays()
+            for lanes in self.lanes.values():
+                lanes.redraw()
         elif channel in self.plots:
             cp = self.plots[channel]
             cp.redraw()
             if len(self.doc.shown_recordings()) > 1:
                 cp.redraw_overlays()
+            if channel in self.lanes:
+                self.lanes[channel].redraw()
+        if self.show_landmarks:
+            self._update_landmarks(None if channel == ALL else channel)
 
     def on_selection(self, phoneme: str, channel: str) -> None:
         for cp in self.plots.values():
             cp.update_selection()
+        self._update_landmarks()
+
+    # -- optional lanes, the raw data, gesture landmarks (View menu) ----------------------
+    def set_lanes(self, **shown: bool) -> None:
+        """Show or hide lanes: ``v`` (velocity), ``a`` (acceleration) under each channel,
+        ``speed`` (each sensor's tangential velocity) under them all."""
+        unknown = set(shown) - set(self.lanes_shown)
+        if unknown:
+            raise KeyError(f"no lane {sorted(unknown)[0]!r}")
+        if any(self.lanes_shown[k] != on for k, on in shown.items()):
+            self.lanes_shown.update(shown)
+            self.rebuild()
+
+    def set_raw(self, on: bool) -> None:
+        """Draw the raw data (faint) under the filtered, where the session filters."""
+        self.show_raw = on
+        for cp in self.plots.values():
+            cp.set_raw_shown(on)
+
+    def set_landmarks(self, on: bool | None = None, share: float | None = None) -> None:
+        """Show the gesture landmarks of the chosen phone, at ``share`` of peak velocity."""
+        if on is not None:
+            self.show_landmarks = on
+        if share is not None:
+            if not 0 < share < 1:
+                raise ValueError(f"the share of peak velocity must be between 0 and 1, "
+                                 f"not {share:g}")
+            self.landmark_share = share
+        self._update_landmarks()
+
+    def _update_landmarks(self, channel: str | None = None) -> None:
+        """Find and draw the landmarks on the selected channel's plot (when ``channel``,
+        what changed, is it or None); :attr:`landmarks_message` and the status line are
+        told what its data and model miss."""
+        doc = self.doc
+        rec = doc.recording
+        chosen = gesture_segment(doc, self.picked) if self.show_landmarks else None
+        cp = self.plots.get(doc.channel)
+        for ch, other in self.plots.items():
+            if ch != doc.channel or chosen is None:
+                other.marks.clear()
+        if channel is not None and channel != doc.channel:
+            return
+        if chosen is None or rec is None or cp is None or cp.curves is None:
+            self.landmarks_message = "" if not self.show_landmarks else (
+                f"landmarks: no phone of {doc.phoneme or '-'} on {doc.channel} here")
+        else:
+            _, seg = chosen
+            span = gesture_span(rec, seg)
+            t = rec.times
+            curves = {}
+            if cp.curves.observed is not None:
+                curves["data"] = (cp.curves.observed, kinematics.velocity(t, cp.curves.observed))
+            _, v, _ = kinematics.model_kinematics(doc.preset, rec, doc.channel)
+            curves["model"] = (cp.curves.model, v)
+            gestures = cp.marks.show(t, curves, span, self.landmark_share)
+            self.landmarks_message = landmarks_text(seg.label, span, doc.channel, gestures,
+                                                    self.landmark_share)
+        if self.landmarks_message:
+            self.landmarksChanged.emit(self.landmarks_message)
 
     def on_proposal(self) -> None:
         for cp in self.plots.values():
@@ -266,11 +367,16 @@ class PlotStack(pg.GraphicsLayoutWidget):
         x0, x1 = shown[0].getViewBox().viewRange()[0] if shown else (0.0, 0.0)
         return float(x0), float(x1)
 
+    def lane_plots(self) -> list[pg.PlotItem]:
+        """The optional lanes shown (velocity, acceleration, sensor speed), top to bottom."""
+        return [p for lanes in self.lanes.values() for p in lanes.plots.values()] + [
+            lane.plot for lane in self.speed_lanes]
+
     def _fit_all(self, start: float, end: float) -> None:  # noqa: ARG002 (the signal's)
         """After an explicit zoom in one plot (the time link has moved them all) every plot
         fits its values to the new span."""
-        for cp in self.plots.values():
-            vb = cp.plot.getViewBox()
+        for plot in [cp.plot for cp in self.plots.values()] + self.lane_plots():
+            vb = plot.getViewBox()
             vb.y_manual = False
             vb.fit_y()
 
@@ -306,6 +412,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
     def _on_target_pressed(self, channel: str, index: int) -> None:
         cp = self.plots[channel]
         if cp.curves is not None and index < len(cp.curves.phonemes):
+            self.picked = index
             self.selectRequested.emit(cp.curves.phonemes[index], channel)
 
     def _on_click(self, ev: MouseClickEvent) -> None:
@@ -325,7 +432,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
                 return
             self.doc.set_cursor(x)
             cp = self.plots.get(ch) if ch is not None else None
+            if k is not None:
+                self.picked = k
             if cp is not None and cp.curves is not None and k is not None \
                     and k < len(cp.curves.phonemes):
                 self.selectRequested.emit(cp.curves.phonemes[k], ch)
+            self._update_landmarks()
             return

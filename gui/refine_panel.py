@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from PySide6 import QtCore, QtWidgets
 
 from core import report
+from core.conditioning import data_text
 from core.errors import UserError
 from core.options import RefineOptions
 from core.recording_refs import FIT, takes_part
@@ -90,6 +91,7 @@ class RefinePanel(QtWidgets.QWidget):
         #: the candidates of Cross-validate (None: core.selection.GRID)
         self.selection_grid: Sequence[Candidate] | None = None
         self._t0 = 0.0
+        self.data = "raw"  # the data the last refinement compared with
         self._history_shown: int | None = None
         self.settings = RefineSettings(doc)
         self.settings_btn = QtWidgets.QToolButton()
@@ -295,6 +297,8 @@ class RefinePanel(QtWidgets.QWidget):
             return
         self.doc.set_proposal(None)
         preset, session, grid = self.doc.preset.copy(), self.doc.session, self.selection_grid
+        #: which data the refinement compares with (its reports say it)
+        self.data = data_text(session.lowpass)
 
         def job(progress: Progress, cancel: threading.Event) -> RefineResult:
             if selection:
@@ -354,7 +358,7 @@ class RefinePanel(QtWidgets.QWidget):
     def _on_done(self, result: RefineResult) -> None:
         if self._current():
             self.doc.set_proposal(result)
-            self.refine_status.setText(report.summary_line(result))
+            self.refine_status.setText(f"{report.summary_line(result)} (data {self.data})")
 
     def _on_failed(self, message: str) -> None:
         if self._current():
@@ -425,7 +429,7 @@ class RefinePanel(QtWidgets.QWidget):
 
     def show_details(self) -> None:
         if self.doc.proposal is not None:
-            self.details = details_dialog(self, self.doc.proposal)
+            self.details = details_dialog(self, self.doc.proposal, self.data)
 
     def _on_view_closed(self) -> None:
         for b in (self.residuals_btn, self.compare_btn):

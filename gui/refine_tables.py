@@ -130,12 +130,14 @@ def warning_target(t: QtWidgets.QTableWidget, row: int) -> tuple[str, str] | Non
     return (parts[0], parts[1]) if len(parts) == 3 else None
 
 
-def details_dialog(parent: QtWidgets.QWidget, result: RefineResult) -> QtWidgets.QDialog:
-    """The proposal's whole report (:func:`core.report.fit_report`) in a non-modal dialog."""
+def details_dialog(parent: QtWidgets.QWidget, result: RefineResult, data: str = "raw"
+                   ) -> QtWidgets.QDialog:
+    """The proposal's whole report (:func:`core.report.fit_report`) in a non-modal dialog;
+    ``data``: which data it compared with (``raw``, ``filtered 12 Hz, order 4``)."""
     dlg = QtWidgets.QDialog(parent)
     dlg.setObjectName("refinement_details")
     dlg.setWindowTitle("Refinement details")
-    text = QtWidgets.QPlainTextEdit(report.fit_report(result, "refinement"))
+    text = QtWidgets.QPlainTextEdit(report.fit_report(result, f"refinement (data {data})"))
     text.setReadOnly(True)
     text.setLineWrapMode(QtWidgets.QPlainTextEdit.LineWrapMode.NoWrap)
     text.setFont(QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.SystemFont.FixedFont))

@@ -1,0 +1,202 @@
+"""Kinematic lanes under the channel plots, and gesture landmarks on them.
+
+:class:`ChannelLanes`: a channel's velocity and acceleration lanes (optional, View menu),
+data and model alike: the data's by :func:`core.kinematics.velocity` of what the channel
+plot draws (filtered when the session filters), the model's from its exact derivatives
+(:func:`core.kinematics.model_kinematics`). :class:`SpeedLane`: a sensor's tangential
+velocity. :class:`GestureMarks`: the landmarks of :func:`core.kinematics.find_gesture` in
+the span around the chosen phone, drawn on a channel plot for data and model, with labels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtGui
+
+from core import kinematics
+from core.recording import Recording, Segment
+
+from .axes import TimeAxis, ValueAxis
+from .document import Document
+from .navigation import TimeViewBox
+from .plot_items import DATA_PEN, MODEL_PEN, quiet_axes
+from .time_curve import TimeCurve
+
+#: the least height (px) of a lane's data area (a channel plot's is 80)
+MIN_LANE_PX = 60
+#: how far (s) before and after the chosen phone its gesture is looked for
+GESTURE_PAD_S = 0.15
+#: the landmarks' labels, in order (:meth:`core.kinematics.Gesture.landmarks`)
+LANDMARKS = ("onset", "pv", "max", "release", "offset")
+
+LABEL_FONT = QtGui.QFont()
+LABEL_FONT.setPointSizeF(7.5)
+
+_UNITS = {"v": "mm/s", "a": "mm/s\u00b2"}
+_NAMES = {"v": "velocity", "a": "acceleration"}
+
+
+def lane_plot(label: str, tip: str) -> pg.PlotItem:
+    """An empty lane on the time axis of the channel plots, its value axis titled."""
+    plot = pg.PlotItem(viewBox=TimeViewBox(), axisItems={"left": ValueAxis(),
+                                                         "bottom": TimeAxis()})
+    plot.setLabel("left", label)
+    plot.getAxis("left").setWidth(58)
+    plot.getAxis("left").setToolTip(tip)
+    plot.hideButtons()
+    quiet_axes(plot)
+    plot.getViewBox().setMinimumHeight(MIN_LANE_PX)
+    return plot
+
+
+class ChannelLanes:
+    """The velocity (``"v"``) and acceleration (``"a"``) lanes of one channel, each with the
+    data's curve and the model's."""
+
+    def __init__(self, doc: Document, channel: str, kinds: Sequence[str]) -> None:
+        self.doc, self.channel = doc, channel
+        self.plots: dict[str, pg.PlotItem] = {}
+        self.data: dict[str, TimeCurve] = {}
+        self.model: dict[str, TimeCurve] = {}
+        for k in kinds:
+            plot = lane_plot(f"{channel} {k}",
+                             f"{channel}: {_NAMES[k]} ({_UNITS[k]}) of the data (black) and "
+                             "of the model (blue, its exact derivative)")
+            self.data[k], self.model[k] = TimeCurve(DATA_PEN), TimeCurve(MODEL_PEN)
+            for item in (self.data[k], self.model[k]):
+                plot.addItem(item)
+                item.setZValue(10)
+            plot.getViewBox().fit_items = [self.data[k], self.model[k]]
+            plot.addLine(y=0, pen=pg.mkPen((150, 150, 150, 120), width=1))
+            self.plots[k] = plot
+
+    def redraw(self, structure: bool = False) -> None:
+        """The model's curves (every change), and the data's too with ``structure``."""
+        rec = self.doc.recording
+        if rec is None or self.channel not in rec.channels:
+            for c in (*self.data.values(), *self.model.values()):
+                c.setData([], [])
+            return
+        t = rec.times
+        if structure:
+            x = rec.channels[self.channel]
+            derivs = {"v": kinematics.velocity(t, x)}
+            if "a" in self.data:
+                derivs["a"] = kinematics.acceleration(t, x)
+            for k, c in self.data.items():
+                c.setData(t, derivs[k])
+        _, v, a = kinematics.model_kinematics(self.doc.preset, rec, self.channel)
+        for k, c in self.model.items():
+            c.setData(t, v if k == "v" else a)
+        for plot in self.plots.values():
+            plot.getViewBox().fit_y()
+
+
+class SpeedLane:
+    """One sensor's tangential velocity (mm/s), from its (filtered) positions."""
+
+    def __init__(self, doc: Document, sensor: str) -> None:
+        self.doc, self.sensor = doc, sensor
+        self.plot = lane_plot(f"{sensor} speed", f"tangential velocity of sensor {sensor} "
+                                                 "(mm/s): the speed of its movement in space")
+        self.curve = TimeCurve(DATA_PEN)
+        self.plot.addItem(self.curve)
+        self.plot.getViewBox().fit_items = [self.curve]
+
+    def redraw(self) -> None:
+        rec = self.doc.recording
+        if rec is None or self.sensor not in rec.sensors:
+            self.curve.setData([], [])
+            return
+        self.curve.setData(rec.times, kinematics.sensor_speed(rec, self.sensor))
+        self.plot.getViewBox().fit_y()
+
+
+def gesture_segment(doc: Document, picked: int | None) -> tuple[int, Segment] | None:
+    """The phone whose gesture is looked for: the one picked (a target pressed, a phone
+    clicked on the tier) while it is of the selected phoneme, else the selected phoneme's
+    phone at the cursor, else its first."""
+    rec = doc.recording
+    if rec is None:
+        return None
+    phones = rec.phones
+    name = doc.preset.name_of
+    if picked is not None and 0 <= picked < len(phones) \
+            and name(phones[picked].label) == doc.phoneme:
+        return picked, phones[picked]
+    mine = [(k, s) for k, s in enumerate(phones) if name(s.label) == doc.phoneme]
+    at = [(k, s) for k, s in mine if s.start <= doc.cursor_time < s.end]
+    return (at or mine or [None])[0]
+
+
+def gesture_span(rec: Recording, seg: Segment) -> tuple[float, float]:
+    """The span (s) a phone's gesture is looked for in: the phone and
+    :data:`GESTURE_PAD_S` on each side, inside the recording."""
+    return (max(float(rec.t0), seg.start - GESTURE_PAD_S),
+            min(float(rec.end), seg.end + GESTURE_PAD_S))
+
+
+class GestureMarks:
+    """The landmarks of the data's and the model's gesture on one channel plot: a marker
+    and a label (onset, pv, max, release, offset) at each landmark found."""
+
+    PENS = {"data": DATA_PEN, "model": MODEL_PEN}
+
+    def __init__(self, plot: pg.PlotItem) -> None:
+        self.plot = plot
+        self.scatter: dict[str, pg.ScatterPlotItem] = {}
+        self.labels: dict[str, list[pg.TextItem]] = {"data": [], "model": []}
+        for who, pen in self.PENS.items():
+            s = pg.ScatterPlotItem(symbol="t" if who == "data" else "o", size=9,
+                                   pen=pen, brush=pg.mkBrush(pen.color()))
+            s.setZValue(20)
+            plot.addItem(s, ignoreBounds=True)
+            self.scatter[who] = s
+        self.gestures: dict[str, kinematics.Gesture] = {}
+
+    def clear(self) -> None:
+        for s in self.scatter.values():
+            s.setData([], [])
+        for items in self.labels.values():
+            for item in items:
+                item.setVisible(False)
+        self.gestures = {}
+
+    def show(self, times: np.ndarray, curves: dict[str, tuple[np.ndarray, np.ndarray]],
+             span: tuple[float, float], share: float) -> dict[str, kinematics.Gesture]:
+        """Find and draw the gestures of ``curves`` (``who -> (positions, velocity)``)."""
+        self.clear()
+        for who, (x, v) in curves.items():
+            g = kinematics.find_gesture(times, x, v, span, share)
+            self.gestures[who] = g
+            found = [(lab, t) for lab, t in zip(LANDMARKS, g.landmarks().values(),
+                                                strict=True) if t is not None]
+            ts = np.asarray([t for _, t in found], dtype=float)
+            ys = np.interp(ts, times, x) if ts.size else ts
+            self.scatter[who].setData(ts, ys)
+            items = self.labels[who]
+            while len(items) < len(found):
+                item = pg.TextItem(color=self.PENS[who].color(),
+                                   anchor=(0.5, 1.1) if who == "data" else (0.5, -0.1))
+                item.setFont(LABEL_FONT)
+                item.setZValue(21)
+                self.plot.addItem(item, ignoreBounds=True)
+                items.append(item)
+            for item, (lab, t), y in zip(items, found, ys, strict=False):
+                item.setText(lab)
+                item.setPos(t, y)
+                item.setVisible(True)
+        return self.gestures
+
+
+def landmarks_text(phone: str, span: tuple[float, float], channel: str,
+                   gestures: dict[str, kinematics.Gesture], share: float) -> str:
+    """The status line's account of the landmarks: what is missing, and why."""
+    head = (f"landmarks of {phone} ({span[0]:.3f}\u2013{span[1]:.3f} s) on {channel} at "
+            f"{share:.0%} of peak velocity")
+    parts = [f"{who}: {g.missing}" if g.missing else f"{who}: all found"
+             for who, g in gestures.items()]
+    return f"{head}: " + "; ".join(parts)
