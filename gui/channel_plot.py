@@ -211,7 +211,8 @@ class ChannelPlot(QtCore.QObject):
             self.proposal.setData(pc.times, pc.model)
 
     def _draw_raw(self, rec: Recording) -> None:
-        raw = rec.raw.channels.get(self.channel) if rec.raw is not None else None
+        before = getattr(rec, "raw", None)  # the recording before the session's filter
+        raw = before.channels.get(self.channel) if before is not None else None
         shown = self.show_raw and raw is not None
         self.raw.setData(rec.times, raw) if shown else self.raw.setData([], [])
         self.raw.setVisible(shown)
