@@ -18,8 +18,12 @@ way, the channels as lanes of one plot with one item per kind. Its figures are t
 seconds of the window's, under the same load, and the ratio is printed: on this shared
 machine the ratio is what compares from one run to the next.
 
+``--lanes`` then times the same slider sweeps with the velocity and acceleration lanes and
+the gesture landmarks shown, each right after the sweep without them, and prints both and
+their ratio.
+
     QT_QPA_PLATFORM=offscreen .venv/bin/python bench/gui_latency.py [SESSION] [--steps N]
-        [--passes N]
+        [--passes N] [--lanes]
 """
 
 from __future__ import annotations
@@ -106,15 +110,72 @@ def zoom_pan_frames(app: object, win: object, peer: object) -> tuple[list[float]
     return out, theirs
 
 
+def sweep(app: object, win: object, phoneme: str, channel: str, name: str, steps: int,
+          stroke: int) -> tuple[list[float], list[float], list[float]]:
+    """Drag parameter ``name``'s slider through ``steps`` values (one undo step): the wall
+    and main-thread CPU time (ms) of each step but the first three, and the values set."""
+    from PySide6 import QtCore
+
+    doc = win.doc
+    slider = win.panel.rows[name].slider
+    lo, hi = slider.minimum(), slider.maximum()
+    start = slider.value()
+    path = np.clip(start + np.round(40 * np.sin(np.linspace(0, 4 * np.pi, steps))),
+                   lo, hi).astype(int)
+    slider.setSliderDown(True)  # a drag: one undo step
+    win.panel.rows[name].stroke = stroke
+    times, cpu, values = [], [], []
+    for k, pos in enumerate(path):
+        if pos == slider.value():
+            pos = pos + (1 if pos < hi else -1)
+        t0 = time.perf_counter()
+        c0 = time.thread_time()
+        slider.setValue(int(pos))
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
+        dt = time.perf_counter() - t0
+        if k >= 3:  # the first steps warm caches
+            times.append(dt * 1000)
+            cpu.append((time.thread_time() - c0) * 1000)
+        values.append(doc.value(phoneme, channel, name))
+    slider.setSliderDown(False)
+    rest(app)  # what the window deferred (the preview, the error tables) runs now
+    return times, cpu, values
+
+
+def lanes_latency(app: object, win: object, phoneme: str, channel: str, steps: int
+                  ) -> dict[str, float]:
+    """Slider steps with the velocity and acceleration lanes and the gesture landmarks
+    shown, each parameter's sweep right after the same sweep with them hidden (the peer:
+    the same window, under the same load)."""
+    on_ms: list[float] = []
+    off_ms: list[float] = []
+    for k, name in enumerate(PARAMS):
+        for shown, into in ((False, off_ms), (True, on_ms)):
+            win.plots.set_lanes(v=shown, a=shown)
+            win.plots.set_landmarks(shown)
+            rest(app)
+            into += sweep(app, win, phoneme, channel, name, steps, 20_000 + 2 * k + shown)[0]
+    win.plots.set_lanes(v=False, a=False)
+    win.plots.set_landmarks(False)
+    return {"median_ms": float(np.median(on_ms)), "p95_ms": float(np.percentile(on_ms, 95)),
+            "off_median_ms": float(np.median(off_ms)),
+            "off_p95_ms": float(np.percentile(off_ms, 95)),
+            "lanes": len(win.plots.plots) * 2,
+            "ratio": float(np.median(on_ms) / np.median(off_ms))}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("session", nargs="?", help="session file (default: the demo session)")
     ap.add_argument("--steps", type=int, default=120, help="slider steps per parameter")
     ap.add_argument("--passes", type=int, default=5, help="passes of the zoom and pan")
+    ap.add_argument("--lanes", action="store_true",
+                    help="also time the slider steps with the velocity and acceleration "
+                         "lanes and the gesture landmarks shown")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
 
-    from PySide6 import QtCore, QtWidgets
+    from PySide6 import QtWidgets
 
     from bench._merged_peer import MergedPeer
     from bench._window import offscreen_window
@@ -137,31 +198,9 @@ def main(argv: list[str] | None = None) -> int:
     per_cpu: dict[str, list[float]] = {}
     peer_ms: list[float] = []
     for name in PARAMS:
-        slider = win.panel.rows[name].slider
-        lo, hi = slider.minimum(), slider.maximum()
-        start = slider.value()
-        path = np.clip(start + np.round(40 * np.sin(np.linspace(0, 4 * np.pi, args.steps))),
-                       lo, hi).astype(int)
-        slider.setSliderDown(True)  # a drag: one undo step
-        win.panel.rows[name].stroke = 10_000 + len(per)
-        times = []
-        cpu = []
         before = doc.preset.copy()  # the peer replays the sweep's values from here
-        values = []
-        for k, pos in enumerate(path):
-            if pos == slider.value():
-                pos = pos + (1 if pos < hi else -1)
-            t0 = time.perf_counter()
-            c0 = time.thread_time()
-            slider.setValue(int(pos))
-            app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents)
-            dt = time.perf_counter() - t0
-            if k >= 3:  # the first steps warm caches
-                times.append(dt * 1000)
-                cpu.append((time.thread_time() - c0) * 1000)
-            values.append(doc.value(phoneme, channel, name))
-        slider.setSliderDown(False)
-        rest(app)  # what the window deferred (the preview, the error tables) runs now
+        times, cpu, values = sweep(app, win, phoneme, channel, name, args.steps,
+                                   10_000 + len(per))
         for k, v in enumerate(values):  # the same steps, drawn the plain way
             before.set(phoneme, channel, name, v)
             t1 = time.perf_counter()
@@ -188,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
     out["meets_target"] = out["median_ms"] <= MEDIAN_MS and out["p95_ms"] <= P95_MS
     out["peer_ratio"] = out["median_ms"] / out["peer_median_ms"]
     peer.close()
+    if args.lanes:
+        out["with_lanes"] = lanes_latency(app, win, phoneme, channel, args.steps)
     out["acoustic_panes"] = win.plots.acoustic is not None and win.plots.acoustic.has_audio()
     # zoom and pan of a 30 s recording (the real one tiled), the acoustic panes shown
     doc.undo_stack.setClean()
@@ -238,6 +279,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  peer (plain pyqtgraph, merged items, the same steps): median "
               f"{out['peer_median_ms']:.2f} ms, p95 {out['peer_p95_ms']:.2f} ms; ratio of the "
               f"medians {out['peer_ratio']:.2f}")
+        if "with_lanes" in out:
+            w = out["with_lanes"]
+            print(f"  with velocity and acceleration lanes ({w['lanes']}) and the landmarks "
+                  f"shown: median {w['median_ms']:.2f} ms, p95 {w['p95_ms']:.2f} ms; the same "
+                  f"sweeps without them: median {w['off_median_ms']:.2f} ms, p95 "
+                  f"{w['off_p95_ms']:.2f} ms; ratio of the medians {w['ratio']:.2f}")
         z = out["zoom_pan"]
         print(f"zoom/pan of a {z['duration_s']:.1f} s recording with waveform and spectrogram "
               f"({len(heights)} channel plots of {z['plot_px'][0]} x {z['plot_px'][1]} px), "

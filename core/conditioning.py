@@ -118,10 +118,11 @@ def lowpass_series(x: np.ndarray, rate: float, lowpass: LowPass) -> tuple[np.nda
 
 def filtered_recording(recording: Any, lowpass: LowPass | None) -> Any:
     """A copy of ``recording`` whose channels and sensors are filtered with ``lowpass``
-    (None: the raw recording; a raw one is returned itself). The copy keeps the raw one as ``raw`` and the filter as
-    ``lowpass``; filtering a filtered recording starts again from the raw. Runs too short
-    for the filter stay raw, and the copy's warnings say how many. ValueError (naming the
-    rate; the caller names the recording) when the cutoff is not below its Nyquist frequency."""
+    (None: the raw recording; a raw one is returned itself). The copy keeps the raw one as
+    ``raw`` and the filter as ``lowpass``; filtering a filtered recording starts again from
+    the raw. Runs too short for the filter stay raw, and the copy's warnings say how many.
+    ValueError (naming the rate; the caller names the recording) when the cutoff is not
+    below its Nyquist frequency."""
     raw = getattr(recording, "raw", None) or recording
     if lowpass is None:
         if raw is recording:  # raw already (or a recording-like object without a filter)

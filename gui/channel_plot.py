@@ -66,11 +66,8 @@ class ChannelPlot(QtCore.QObject):
         self.observed = TimeCurve(DATA_PEN)
         self.model = TimeCurve(MODEL_PEN)
         self.proposal = TimeCurve(PROPOSAL_PEN)
-        #: the raw data under the filtered (where the session filters), on demand
-        self.raw = TimeCurve(RAW_PEN)
-        self.raw.setZValue(9)
-        self.raw.setVisible(False)
-        self.plot.addItem(self.raw)
+        #: the raw data under the filtered (where the session filters), made on demand
+        self.raw: TimeCurve | None = None
         self.show_raw = False
         for item in (self.dominance, self.rd, self.selected_dom):
             self.plot.addItem(item, ignoreBounds=True)  # the range follows data and model
@@ -214,8 +211,13 @@ class ChannelPlot(QtCore.QObject):
         before = getattr(rec, "raw", None)  # the recording before the session's filter
         raw = before.channels.get(self.channel) if before is not None else None
         shown = self.show_raw and raw is not None
-        self.raw.setData(rec.times, raw) if shown else self.raw.setData([], [])
-        self.raw.setVisible(shown)
+        if shown and self.raw is None:
+            self.raw = TimeCurve(RAW_PEN)
+            self.raw.setZValue(9)
+            self.plot.addItem(self.raw)
+        if self.raw is not None:
+            self.raw.setData(rec.times, raw) if shown else self.raw.setData([], [])
+            self.raw.setVisible(shown)
 
     def set_raw_shown(self, on: bool) -> None:
         """Draw the raw data, faint, under the filtered data (where the session filters)."""

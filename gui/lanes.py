@@ -59,6 +59,9 @@ class ChannelLanes:
     def __init__(self, doc: Document, channel: str, kinds: Sequence[str]) -> None:
         self.doc, self.channel = doc, channel
         self.plots: dict[str, pg.PlotItem] = {}
+        #: the model's velocity and acceleration drawn (the landmarks reuse them)
+        self.model_v: np.ndarray | None = None
+        self.model_a: np.ndarray | None = None
         self.data: dict[str, TimeCurve] = {}
         self.model: dict[str, TimeCurve] = {}
         for k in kinds:
@@ -79,6 +82,7 @@ class ChannelLanes:
         if rec is None or self.channel not in rec.channels:
             for c in (*self.data.values(), *self.model.values()):
                 c.setData([], [])
+            self.model_v = self.model_a = None
             return
         t = rec.times
         if structure:
@@ -89,10 +93,12 @@ class ChannelLanes:
             for k, c in self.data.items():
                 c.setData(t, derivs[k])
         _, v, a = kinematics.model_kinematics(self.doc.preset, rec, self.channel)
+        self.model_v, self.model_a = v, a
         for k, c in self.model.items():
             c.setData(t, v if k == "v" else a)
-        for plot in self.plots.values():
-            plot.getViewBox().fit_y()
+        for plot in self.plots.values():  # refit the values only when the curves leave them
+            vb = plot.getViewBox()
+            vb.fit_y() if structure else vb.keep_in_view()
 
 
 class SpeedLane:
@@ -141,7 +147,8 @@ def gesture_span(rec: Recording, seg: Segment) -> tuple[float, float]:
 
 class GestureMarks:
     """The landmarks of the data's and the model's gesture on one channel plot: a marker
-    and a label (onset, pv, max, release, offset) at each landmark found."""
+    and a label (onset, pv, max, release, offset) at each landmark found. Its items are
+    made when landmarks are first shown: a plot without them carries none."""
 
     PENS = {"data": DATA_PEN, "model": MODEL_PEN}
 
@@ -149,15 +156,27 @@ class GestureMarks:
         self.plot = plot
         self.scatter: dict[str, pg.ScatterPlotItem] = {}
         self.labels: dict[str, list[pg.TextItem]] = {"data": [], "model": []}
-        for who, pen in self.PENS.items():
+        self.gestures: dict[str, kinematics.Gesture] = {}
+
+    def _scatter(self, who: str) -> pg.ScatterPlotItem:
+        if who not in self.scatter:
+            pen = self.PENS[who]
             s = pg.ScatterPlotItem(symbol="t" if who == "data" else "o", size=9,
                                    pen=pen, brush=pg.mkBrush(pen.color()))
             s.setZValue(20)
-            plot.addItem(s, ignoreBounds=True)
+            self.plot.addItem(s, ignoreBounds=True)
             self.scatter[who] = s
-        self.gestures: dict[str, kinematics.Gesture] = {}
+        return self.scatter[who]
+
+    def points(self, who: str) -> np.ndarray:
+        """The times (s) of the ``who`` (data, model) landmarks drawn."""
+        s = self.scatter.get(who)
+        x = None if s is None else s.getData()[0]
+        return np.zeros(0) if x is None else np.asarray(x, dtype=float)
 
     def clear(self) -> None:
+        if not self.gestures:
+            return
         for s in self.scatter.values():
             s.setData([], [])
         for items in self.labels.values():
@@ -176,7 +195,7 @@ class GestureMarks:
                                                 strict=True) if t is not None]
             ts = np.asarray([t for _, t in found], dtype=float)
             ys = np.interp(ts, times, x) if ts.size else ts
-            self.scatter[who].setData(ts, ys)
+            self._scatter(who).setData(ts, ys)
             items = self.labels[who]
             while len(items) < len(found):
                 item = pg.TextItem(color=self.PENS[who].color(),

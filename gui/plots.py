@@ -333,7 +333,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
             curves = {}
             if cp.curves.observed is not None:
                 curves["data"] = (cp.curves.observed, kinematics.velocity(t, cp.curves.observed))
-            _, v, _ = kinematics.model_kinematics(doc.preset, rec, doc.channel)
+            lanes = self.lanes.get(doc.channel)  # what the velocity lane drew, else anew
+            v = lanes.model_v if lanes is not None and lanes.model_v is not None else \
+                kinematics.model_kinematics(doc.preset, rec, doc.channel)[1]
             curves["model"] = (cp.curves.model, v)
             gestures = cp.marks.show(t, curves, span, self.landmark_share)
             self.landmarks_message = landmarks_text(seg.label, span, doc.channel, gestures,

@@ -67,14 +67,14 @@ def test_signal_filter_is_one_undo_step_and_everything_follows(qtbot):
     rmse, _, _ = win.error_table.channel_error("LO")
     assert rmse == pytest.approx(np.sqrt(np.mean((cp.curves.model - want) ** 2)))
     # the raw data on demand, faint, under the filtered
-    assert not cp.raw.isVisible()
+    assert cp.raw is None or not cp.raw.isVisible()
     win.action_set["show_raw"].trigger()
     assert cp.raw.isVisible() and np.array_equal(cp.raw.yData, raw_lo)
     win.undo()
     cp = win.plots.plots["LO"]
     assert doc.session.lowpass is None and np.array_equal(cp.observed.yData, raw_lo)
     assert win.errors.data_label.text() == "Data: raw"
-    assert not cp.raw.isVisible()  # nothing else to draw: the data are raw
+    assert cp.raw is None or not cp.raw.isVisible()  # nothing else to draw: the data are raw
 
 
 def _drag_target(win, cp, k: int, dy_px: float) -> None:
@@ -144,8 +144,7 @@ def _click_phone(win, cp, seg) -> None:
 
 
 def _marks(cp, who: str) -> np.ndarray:
-    x, _ = cp.marks.scatter[who].getData()
-    return np.asarray(x, dtype=float)
+    return cp.marks.points(who)
 
 
 def test_gesture_landmarks_of_a_clicked_phone_for_data_and_model(qtbot):
