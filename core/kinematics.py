@@ -26,6 +26,7 @@ import numpy as np
 from . import model
 from .conditioning import finite_runs
 from .metrics import recording_rate
+from .preset import Preset
 from .synthesis import FAST_PATH_PAIRS, segment_arrays
 
 #: a span whose peak speed is below this (mm/s) holds no movement: no landmarks
@@ -215,7 +216,8 @@ def _padded(n: int, step: int = 256) -> int:
     return max(step, -(-n // step) * step)
 
 
-def model_kinematics(preset, recording, channel: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def model_kinematics(preset: Preset, recording: Any, channel: str
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The model's trajectory, velocity and acceleration on the recording's frame times,
     differentiated exactly from the model's equations (not finite differences).
 

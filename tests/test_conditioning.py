@@ -146,3 +146,5 @@ def test_evaluate_lowpass(capsys):
     assert HPRC.name in err and "cutoff 60 Hz" in err and "100 Hz sampling" in err
     assert main(base + ["--lowpass", "12", "--order", "20"]) == 2
     assert "order must be a whole number from 1 to 8, not 20" in capsys.readouterr().err
+    assert main(base + ["--order", "2"]) == 2
+    assert "give --lowpass HZ" in capsys.readouterr().err

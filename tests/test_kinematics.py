@@ -69,6 +69,16 @@ def test_model_trajectory_is_the_drawn_one(demo_preset, hprc_recording, lo_kinem
     assert np.abs(v).max() > 50 and np.isfinite(a).all()
 
 
+def test_speaker_profile_scales_the_derivatives(demo_preset, hprc_recording, lo_kinematics):
+    from core.preset import SpeakerChannel
+
+    preset = demo_preset.copy()
+    preset.speaker = {"LO": SpeakerChannel(offset_mm=1.5, gain=1.3)}
+    f, v, a = kinematics.model_kinematics(preset, hprc_recording, "LO")
+    assert np.allclose(f, metrics.predicted_channel(preset, hprc_recording, "LO"))
+    assert np.allclose(v, 1.3 * lo_kinematics[1]) and np.allclose(a, 1.3 * lo_kinematics[2])
+
+
 def test_model_velocity_is_exact_where_the_drawn_curve_is_not(demo_preset, hprc_recording,
                                                             lo_kinematics):
     rec = hprc_recording

@@ -51,7 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lowpass", type=float, metavar="HZ",
                         help="compare with the data through a zero-phase Butterworth "
                              "low-pass of this cutoff (default: the raw data)")
-    parser.add_argument("--order", type=int, default=4, metavar="N",
+    parser.add_argument("--order", type=int, metavar="N",
                         help="the low-pass filter's order (default 4; with --lowpass)")
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
 
@@ -60,9 +60,11 @@ def lowpass_arg(args: argparse.Namespace) -> LowPass | None:
     """The filter ``--lowpass HZ --order N`` asks for (None without ``--lowpass``);
     UserError for a cutoff or an order out of range."""
     if args.lowpass is None:
+        if args.order is not None:
+            raise UserError("--order is the order of the --lowpass filter: give --lowpass HZ")
         return None
     try:
-        return LowPass(args.lowpass, args.order)
+        return LowPass(args.lowpass, 4 if args.order is None else args.order)
     except ValueError as exc:
         raise UserError(f"--lowpass/--order: {exc}") from None
 
