@@ -216,6 +216,29 @@ def _padded(n: int, step: int = 256) -> int:
     return max(step, -(-n // step) * step)
 
 
+#: how far (s) past the last target the padding targets of a window lie
+_FAR_S = 1e3
+
+
+def _window_targets(t_i: np.ndarray, h_bw: np.ndarray, h_fw: np.ndarray,
+                    p: dict[str, np.ndarray], j0: int, j1: int) -> tuple:
+    """Targets ``j0:j1`` padded to a multiple of 32 (so that windows share their compiled
+    function): the padding targets lie :data:`_FAR_S` past the last one, with the least
+    magnitude ``a`` and shape off, so their weight is nil and its derivatives finite."""
+    n = j1 - j0
+    size = _padded(n, 32)
+    pad = size - n
+
+    def grow(v: np.ndarray, fill: float | None) -> np.ndarray:
+        tail = np.full(pad, v[j1 - 1] if fill is None else fill)
+        return np.concatenate([v[j0:j1], tail])
+
+    last = float(t_i[j1 - 1])
+    fills = {"a": 1e-300, "b_bw": 0.0, "b_fw": 0.0}
+    return (grow(t_i, last + _FAR_S), grow(h_bw, np.inf), grow(h_fw, np.inf),
+            {k: grow(v, fills.get(k)) for k, v in p.items()})
+
+
 def model_kinematics(preset: Preset, recording: Any, channel: str
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The model's trajectory, velocity and acceleration on the recording's frame times,
@@ -251,8 +274,7 @@ def model_kinematics(preset: Preset, recording: Any, channel: str
         size = _padded(b - a)
         tt = np.full(size, times[b - 1])
         tt[:b - a] = times[a:b]
-        res = fn(tt, t_i[j0:j1], h_bw[j0:j1], h_fw[j0:j1],
-                 {k: val[j0:j1] for k, val in p.items()})
+        res = fn(tt, *_window_targets(t_i, h_bw, h_fw, p, j0, j1))
         out[:, a:b] = np.asarray(res)[:, :b - a]
     f, v, acc = out
     return profile.apply(f) + rest, profile.gain * v, profile.gain * acc
