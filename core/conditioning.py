@@ -145,3 +145,17 @@ def filtered_recording(recording: Any, lowpass: LowPass | None) -> Any:
                         "short for the filter are left raw")
     return dataclasses.replace(recording, channels=channels, sensors=sensors,
                                load_warnings=warnings, lowpass=lowpass, raw=raw)
+
+
+def conditioned(recording: Any, lowpass: LowPass | None) -> tuple[Any, str]:
+    """:func:`filtered_recording`, or, where the filter cannot apply (a cutoff not below
+    the recording's Nyquist frequency), the raw recording with the reason among its
+    warnings; and that reason ("" when filtered as asked)."""
+    try:
+        return filtered_recording(recording, lowpass), ""
+    except ValueError as exc:
+        why = f"{exc}; its data stay raw"
+        raw = filtered_recording(recording, None)
+        if why in raw.load_warnings:
+            return raw, why
+        return dataclasses.replace(raw, load_warnings=[*raw.load_warnings, why]), why

@@ -33,7 +33,7 @@ from .bounds import (
     default_bound,
     default_trust,
 )
-from .conditioning import LowPass, filtered_recording
+from .conditioning import LowPass, conditioned
 from .errors import FormatError, UserError, shown
 from .files import check_regular, os_reason
 from .history import HistoryEntry, now_iso
@@ -279,10 +279,9 @@ class Session:
             except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the session
                 problems.append(f"{ref.path}: cannot be read ({type(exc).__name__}: {exc})")
                 continue
-            try:
-                rec = filtered_recording(rec, self.lowpass)
-            except ValueError as exc:  # kept raw (rec.lowpass is None), and said
-                problems.append(f"{ref.path}: {exc}; its data stay raw")
+            rec, why = conditioned(rec, self.lowpass)  # raw where it cannot be filtered
+            if why:
+                problems.append(f"{ref.path}: {why}")
             pairs.append((ref, rec))
         return with_speaker_rest(pairs), problems
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui
 
-from core.conditioning import LowPass, filtered_recording
+from core.conditioning import LowPass, conditioned
 from core.options import RefineOptions
 from core.params import CHANNELS, PARAM_NAMES
 from core.preset import Preset
@@ -363,9 +363,10 @@ class Document(QtCore.QObject):
 
     def apply_lowpass(self, lowpass: LowPass | None) -> None:
         """Filter every loaded recording with the session's new low-pass (None: raw again);
-        check it first with :meth:`lowpass_problem`."""
+        check it first with :meth:`lowpass_problem` (a recording it cannot filter stays
+        raw, with the reason among its warnings)."""
         self.session.lowpass = lowpass
-        self._loaded = {k: filtered_recording(rec, lowpass) for k, rec in self._loaded.items()}
+        self._loaded = {k: conditioned(rec, lowpass)[0] for k, rec in self._loaded.items()}
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
 
@@ -394,7 +395,9 @@ class Document(QtCore.QObject):
         pairs = self.pairs
         at = self._session_index(pairs[index][0]) if index < len(pairs) else None
         self.session.add(ref, at)  # an id taken meanwhile gets a suffix
-        self._loaded[ref.id] = recording
+        # through the session's filter (raw, with the reason among its warnings, where the
+        # filter cannot apply)
+        self._loaded[ref.id] = conditioned(recording, self.session.lowpass)[0]
         if not pairs:
             self.current = 0
             self.phoneme = ""  # the first recording: select its first phoneme

@@ -183,3 +183,32 @@ def test_gesture_landmarks_of_a_clicked_phone_for_data_and_model(qtbot):
     assert np.allclose(_marks(cp, "data"), found)
     win.action_set["show_landmarks"].trigger()
     assert _marks(cp, "data").size == 0 and _marks(cp, "model").size == 0
+
+
+def test_a_recording_added_under_a_filter_it_cannot_take_stays_raw_and_says_so(qtbot):
+    from gui.commands import AddRecording
+    from tests.gui_support import hprc_recording, mocha_recording
+
+    win = make_window(qtbot, recordings=[mocha_recording()])
+    doc = win.doc
+    doc.undo_stack.push(SetLowPass(doc, None, LowPass(60, 4)))  # 500 Hz MOCHA takes it
+    assert doc.recordings[0].lowpass == LowPass(60, 4)
+    ref, rec = doc.session.open_recording(hprc_recording().path)
+    doc.undo_stack.push(AddRecording(doc, ref, rec))
+    added = doc.recordings[1]
+    assert added.lowpass is None and np.array_equal(added.channels["LO"], rec.channels["LO"])
+    assert any("cutoff 60 Hz" in w and "stay raw" in w for w in added.warnings)
+    doc.set_current(1)
+    qtbot.waitUntil(lambda: "cutoff 60 Hz" in win.status.currentMessage(), timeout=2000)
+    win.undo()  # the recording goes
+    win.undo()  # the filter goes
+    win.undo(redo=True)
+    win.undo(redo=True)  # both again: the filter where it applies, raw where it does not
+    assert [r.lowpass for r in doc.recordings] == [LowPass(60, 4), None]
+    assert sum("cutoff 60 Hz" in w for w in doc.recordings[1].warnings) == 1
+    # the dialog refuses a filter the recordings cannot all take
+    dlg = _filter_dialog(qtbot, win)
+    _type(qtbot, dlg.cutoff, "55")
+    dlg.accept()
+    assert dlg.isVisible() and ref.id in dlg.problem.text()
+    assert doc.session.lowpass == LowPass(60, 4)
