@@ -27,11 +27,12 @@ from . import model
 from .conditioning import finite_runs
 from .metrics import recording_rate
 from .preset import Preset
-from .synthesis import FAST_PATH_PAIRS, segment_arrays
+from .synthesis import segment_arrays
 
 #: a span whose peak speed is below this (mm/s) holds no movement: no landmarks
 MIN_PEAK_SPEED = 1.0
-#: frames per window when a long recording's model is differentiated
+#: frames per window when the model is differentiated (a longer recording is cut into
+#: windows of this many frames, each with the targets near it: memory stays bounded)
 WINDOW_FRAMES = 1024
 #: targets of context on each side of a window of frames (as the fit's windows)
 CONTEXT = 12
@@ -222,11 +223,11 @@ _FAR_S = 1e3
 
 def _window_targets(t_i: np.ndarray, h_bw: np.ndarray, h_fw: np.ndarray,
                     p: dict[str, np.ndarray], j0: int, j1: int) -> tuple:
-    """Targets ``j0:j1`` padded to a multiple of 32 (so that windows share their compiled
+    """Targets ``j0:j1`` padded to a multiple of 64 (so that windows share their compiled
     function): the padding targets lie :data:`_FAR_S` past the last one, with the least
     magnitude ``a`` and shape off, so their weight is nil and its derivatives finite."""
     n = j1 - j0
-    size = _padded(n, 32)
+    size = _padded(n, 64)
     pad = size - n
 
     def grow(v: np.ndarray, fill: float | None) -> np.ndarray:
@@ -261,7 +262,7 @@ def model_kinematics(preset: Preset, recording: Any, channel: str
     fn = _derivatives_fn()
     n = t_i.size
     out = np.empty((3, n_frames))
-    if n * n_frames <= FAST_PATH_PAIRS:
+    if n_frames <= WINDOW_FRAMES:  # one window, every target
         chunks = [(0, n_frames, 0, n)]
     else:
         chunks = []
@@ -270,8 +271,8 @@ def model_kinematics(preset: Preset, recording: Any, channel: str
             j0 = int(np.searchsorted(t_i, times[a], side="left")) - CONTEXT
             j1 = int(np.searchsorted(t_i, times[b - 1], side="right")) + CONTEXT
             chunks.append((a, b, max(j0, 0), min(j1, n)))
-    for a, b, j0, j1 in chunks:
-        size = _padded(b - a)
+    for a, b, j0, j1 in chunks:  # every window as long as the longest: one compiled shape
+        size = _padded(b - a) if len(chunks) == 1 else WINDOW_FRAMES
         tt = np.full(size, times[b - 1])
         tt[:b - a] = times[a:b]
         res = fn(tt, *_window_targets(t_i, h_bw, h_fw, p, j0, j1))

@@ -101,8 +101,8 @@ def test_model_velocity_is_exact_where_the_drawn_curve_is_not(demo_preset, hprc_
 
 def test_long_recording_in_windows_equals_one_piece(demo_preset, hprc_recording, monkeypatch):
     rec = tiled_recording(hprc_recording, 6)
+    monkeypatch.setattr(kinematics, "WINDOW_FRAMES", rec.n_frames)
     whole = kinematics.model_kinematics(demo_preset, rec, "LO")
-    monkeypatch.setattr(kinematics, "FAST_PATH_PAIRS", 1000)
     monkeypatch.setattr(kinematics, "WINDOW_FRAMES", 512)
     windowed = kinematics.model_kinematics(demo_preset, rec, "LO")
     for w, o in zip(windowed, whole, strict=True):
