@@ -42,7 +42,8 @@ figures: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/model_scaling.py
 	$(BIN)/python bench/fit.py
-	QT_QPA_PLATFORM=offscreen $(BIN)/python bench/gui_latency.py
+	QT_QPA_PLATFORM=offscreen $(BIN)/python bench/gui_latency.py --lanes
+	$(BIN)/python bench/kinematics.py
 	QT_QPA_PLATFORM=offscreen $(BIN)/python bench/gui_soak.py
 	$(BIN)/python bench/long_csv.py
 	$(BIN)/python bench/generalise.py
