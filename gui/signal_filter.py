@@ -39,6 +39,7 @@ class FilterDialog(QtWidgets.QDialog):
         self.doc = doc
         self.setObjectName("signal_filter")
         self.setWindowTitle("Signal filter")
+        self.setMinimumWidth(460)  # the notes wrap in lines of a readable length
         lp = doc.session.lowpass
         self.enabled = QtWidgets.QCheckBox("Low-pass filter the data (zero phase)")
         self.enabled.setChecked(lp is not None)
