@@ -123,15 +123,15 @@ class SpeedLane:
 
 def gesture_segment(doc: Document, picked: int | None) -> tuple[int, Segment] | None:
     """The phone whose gesture is looked for: the one picked (a target pressed, a phone
-    clicked on the tier) while it is of the selected phoneme, else the selected phoneme's
-    phone at the cursor, else its first."""
+    clicked on a tier or a band: see :meth:`gui.plots.PlotStack.on_selection`, which
+    forgets it when another phoneme is selected), else the selected phoneme's phone at the
+    cursor, else its first."""
     rec = doc.recording
     if rec is None:
         return None
     phones = rec.phones
     name = doc.preset.name_of
-    if picked is not None and 0 <= picked < len(phones) \
-            and name(phones[picked].label) == doc.phoneme:
+    if picked is not None and 0 <= picked < len(phones):
         return picked, phones[picked]
     mine = [(k, s) for k, s in enumerate(phones) if name(s.label) == doc.phoneme]
     at = [(k, s) for k, s in mine if s.start <= doc.cursor_time < s.end]

@@ -280,6 +280,11 @@ class PlotStack(pg.GraphicsLayoutWidget):
     def on_selection(self, phoneme: str, channel: str) -> None:
         for cp in self.plots.values():
             cp.update_selection()
+        rec = self.doc.recording
+        if self.picked is not None and (rec is None or self.picked >= len(rec.phones) or
+                                        self.doc.preset.name_of(
+                                            rec.phones[self.picked].label) != phoneme):
+            self.picked = None  # another phoneme chosen (not by a pick): its own phone
         self._update_landmarks()
 
     # -- optional lanes, the raw data, gesture landmarks (View menu) ----------------------

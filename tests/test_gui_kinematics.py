@@ -181,6 +181,20 @@ def test_gesture_landmarks_of_a_clicked_phone_for_data_and_model(qtbot):
     assert g.missing and g.missing in win.status.currentMessage()
     found = [m for m in g.landmarks().values() if m is not None]
     assert np.allclose(_marks(cp, "data"), found)
+    # a phone clicked on the tier pane is the chosen one, whatever phoneme is selected
+    k = next(k for k, s in enumerate(rec.phones) if s.label == "P")
+    tiers = win.plots.acoustic.plots[-1]
+    y = float(np.mean(tiers.getViewBox().viewRange()[1]))
+    send_at = view_to_widget(win.plots, tiers, rec.phones[k].mid, y)
+    for kind, buttons in ((QtCore.QEvent.Type.MouseButtonPress, QtCore.Qt.MouseButton.LeftButton),
+                          (QtCore.QEvent.Type.MouseButtonRelease,
+                           QtCore.Qt.MouseButton.NoButton)):
+        send_mouse(win.plots.viewport(), kind, send_at, buttons)
+    QtWidgets.QApplication.processEvents()
+    assert win.plots.picked == k and "landmarks of P" in win.status.currentMessage()
+    # another phoneme selected (the Parameters panel): its own phone
+    doc.select("M", "LO")
+    assert "landmarks of M" in win.status.currentMessage()
     win.action_set["show_landmarks"].trigger()
     assert _marks(cp, "data").size == 0 and _marks(cp, "model").size == 0
 
