@@ -10,7 +10,8 @@ the span around the chosen phone, drawn on a channel plot for data and model, wi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pyqtgraph as pg
@@ -209,6 +210,38 @@ class GestureMarks:
                 item.setPos(t, y)
                 item.setVisible(True)
         return self.gestures
+
+
+def show_landmarks(doc: Document, plots: Mapping[str, Any],
+                   lanes: Mapping[str, ChannelLanes], picked: int | None, share: float,
+                   shown: bool = True) -> str:
+    """Draw the landmarks of the chosen phone (:func:`gesture_segment`; ``shown`` False:
+    none) on the selected channel's plot (``plots``: channel -> its
+    :class:`gui.channel_plot.ChannelPlot`), clear the others', and say in words what its
+    data and model miss ("" when none are shown). The model's velocity is the one its
+    velocity lane drew, where it has one."""
+    rec = doc.recording
+    chosen = gesture_segment(doc, picked) if shown else None
+    cp = plots.get(doc.channel)
+    for ch, other in plots.items():
+        if ch != doc.channel or chosen is None:
+            other.marks.clear()
+    if not shown:
+        return ""
+    if chosen is None or rec is None or cp is None or cp.curves is None:
+        return f"landmarks: no phone of {doc.phoneme or '-'} on {doc.channel} here"
+    _, seg = chosen
+    span = gesture_span(rec, seg)
+    t = rec.times
+    curves = {}
+    if cp.curves.observed is not None:
+        curves["data"] = (cp.curves.observed, kinematics.velocity(t, cp.curves.observed))
+    lane = lanes.get(doc.channel)
+    v = lane.model_v if lane is not None and lane.model_v is not None else \
+        kinematics.model_kinematics(doc.preset, rec, doc.channel)[1]
+    curves["model"] = (cp.curves.model, v)
+    gestures = cp.marks.show(t, curves, span, share)
+    return landmarks_text(seg.label, span, doc.channel, gestures, share)
 
 
 def landmarks_text(phone: str, span: tuple[float, float], channel: str,

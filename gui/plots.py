@@ -11,15 +11,13 @@ import pyqtgraph as pg
 from pyqtgraph.GraphicsScene.mouseEvents import MouseClickEvent
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from core import kinematics
-
 from .acoustic import AcousticPanes
 from .channel_plot import ChannelPlot
 from .commands import MoveTarget
 from .cursor import CursorLine
 from .curves import segment_arrays, segments_of
 from .document import ALL, Document
-from .lanes import ChannelLanes, SpeedLane, gesture_segment, gesture_span, landmarks_text
+from .lanes import ChannelLanes, SpeedLane, show_landmarks
 from .plot_items import BACKGROUND
 
 TITLE_PT = 10.0
@@ -319,32 +317,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
         """Find and draw the landmarks on the selected channel's plot (when ``channel``,
         what changed, is it or None); :attr:`landmarks_message` and the status line are
         told what its data and model miss."""
-        doc = self.doc
-        rec = doc.recording
-        chosen = gesture_segment(doc, self.picked) if self.show_landmarks else None
-        cp = self.plots.get(doc.channel)
-        for ch, other in self.plots.items():
-            if ch != doc.channel or chosen is None:
-                other.marks.clear()
-        if channel is not None and channel != doc.channel:
+        if channel is not None and channel != self.doc.channel:
             return
-        if chosen is None or rec is None or cp is None or cp.curves is None:
-            self.landmarks_message = "" if not self.show_landmarks else (
-                f"landmarks: no phone of {doc.phoneme or '-'} on {doc.channel} here")
-        else:
-            _, seg = chosen
-            span = gesture_span(rec, seg)
-            t = rec.times
-            curves = {}
-            if cp.curves.observed is not None:
-                curves["data"] = (cp.curves.observed, kinematics.velocity(t, cp.curves.observed))
-            lanes = self.lanes.get(doc.channel)  # what the velocity lane drew, else anew
-            v = lanes.model_v if lanes is not None and lanes.model_v is not None else \
-                kinematics.model_kinematics(doc.preset, rec, doc.channel)[1]
-            curves["model"] = (cp.curves.model, v)
-            gestures = cp.marks.show(t, curves, span, self.landmark_share)
-            self.landmarks_message = landmarks_text(seg.label, span, doc.channel, gestures,
-                                                    self.landmark_share)
+        self.landmarks_message = show_landmarks(self.doc, self.plots, self.lanes, self.picked,
+                                                self.landmark_share, self.show_landmarks)
         if self.landmarks_message:
             self.landmarksChanged.emit(self.landmarks_message)
 
