@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui
 
+from core.conditioning import LowPass, conditioned
 from core.options import RefineOptions
 from core.params import CHANNELS, PARAM_NAMES
 from core.preset import Preset
@@ -360,6 +361,26 @@ class Document(QtCore.QObject):
             self.session.reject(entry)
         self.historyChanged.emit()
 
+    def apply_lowpass(self, lowpass: LowPass | None) -> None:
+        """Filter every loaded recording with the session's new low-pass (None: raw again);
+        check it first with :meth:`lowpass_problem` (a recording it cannot filter stays
+        raw, with the reason among its warnings)."""
+        self.session.lowpass = lowpass
+        self._loaded = {k: conditioned(rec, lowpass)[0] for k, rec in self._loaded.items()}
+        self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
+
+    def lowpass_problem(self, lowpass: LowPass | None) -> str:
+        """Why ``lowpass`` cannot filter the loaded recordings ("" when it can): the cutoff
+        and the first recording whose Nyquist frequency it is not below."""
+        for ref, rec in self.pairs:
+            try:
+                if lowpass is not None:
+                    lowpass.check(rec.rate)
+            except ValueError as exc:
+                return f"{ref.id}: {exc}"
+        return ""
+
     def apply_history(self, entries: list[HistoryEntry]) -> None:
         self.session.history[:] = entries
         self.historyChanged.emit()
@@ -374,7 +395,9 @@ class Document(QtCore.QObject):
         pairs = self.pairs
         at = self._session_index(pairs[index][0]) if index < len(pairs) else None
         self.session.add(ref, at)  # an id taken meanwhile gets a suffix
-        self._loaded[ref.id] = recording
+        # through the session's filter (raw, with the reason among its warnings, where the
+        # filter cannot apply)
+        self._loaded[ref.id] = conditioned(recording, self.session.lowpass)[0]
         if not pairs:
             self.current = 0
             self.phoneme = ""  # the first recording: select its first phoneme
