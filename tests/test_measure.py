@@ -146,3 +146,19 @@ def test_an_unwritable_output_is_reported_and_nothing_is_left(tmp_path, capsys):
     assert main(["measure", str(DEMO), "--phones", "M", "--out", str(folder)]) == 2
     assert "is a folder" in capsys.readouterr().err
     assert folder.is_dir() and list(folder.iterdir()) == []
+
+
+def test_the_command_measures_the_filtered_data_of_a_filtered_session(tmp_path, capsys, rows):
+    from core.conditioning import LowPass
+
+    session = Session.load(DEMO)
+    session.lowpass = LowPass(6, 4)
+    session.save(tmp_path / "filtered.json")
+    out = tmp_path / "m.csv"
+    assert main(["measure", str(tmp_path / "filtered.json"), "--phones", "B", "P", "M",
+                 "--out", str(out)]) == 0
+    assert "data: filtered 6 Hz, order 4" in capsys.readouterr().out
+    with open(out, newline="", encoding="utf-8") as fh:
+        got = list(csv.DictReader(fh))
+    data = [(a, b) for a, b in zip(got, rows, strict=True) if a["source"] == "data"]
+    assert data and any(a["peak_velocity_mm_s"] != b["peak_velocity_mm_s"] for a, b in data)

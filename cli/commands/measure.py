@@ -31,6 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from core.conditioning import data_text
     from core.errors import UserError, shown
     from core.measure import measure, write_csv
     from core.session import Session
@@ -49,5 +50,5 @@ def run(args: argparse.Namespace) -> int:
     tokens = {(r["query"], r["recording"], r["token"]) for r in rows}
     complete = sum(not r["missing"] for r in rows)
     print(f"wrote {shown(args.out)}: {len(tokens)} tokens, {len(rows)} rows "
-          f"({complete} with every landmark found)")
+          f"({complete} with every landmark found); data: {data_text(session.lowpass)}")
     return 0
