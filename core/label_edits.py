@@ -141,6 +141,20 @@ def tiers_from_json(data: Any, start: float, end: float, where: str) -> Tiers:
     return Tiers(tuple(out[PHONES]), tuple(out[WORDS]), float(start), float(end))
 
 
+def with_edited_labels(rec: Recording, ref: Any) -> Recording:
+    """``rec`` with the labels its session reference ``ref`` holds as edited
+    (``ref.edited_labels``; ``rec`` itself when there are none). UserError naming the
+    recording when they do not fit its signal."""
+    if ref.edited_labels is None:
+        return rec
+    try:
+        tiers = tiers_from_json(ref.edited_labels, rec.t0, rec.end, "edited_labels")
+    except ValueError as exc:
+        raise UserError(f"the session's edited labels do not fit the recording ({exc})",
+                        ref.path) from None
+    return tiers.apply(rec)
+
+
 # -- moving a boundary ----------------------------------------------------------------------
 def _ends_starts(segs: Sequence[Segment], t: float) -> tuple[int | None, int | None]:
     """(the segment ending at ``t``, the segment starting at ``t``), each or None."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .bounds import finite_number
+from .label_edits import tiers_from_json
 from .recording import Recording, Segment, check_speech_rate
 
 #: a recording's role in a session: fitted by the refinement, or only judging it
@@ -43,7 +45,10 @@ class RecordingRef:
     model takes instead of the rate of its labels (None = from the labels). ``speaker``: who
     speaks (None = the recording is a speaker of its own, named by its id): the recordings of
     one speaker share a rest value, an offset in speaker-adaptive fitting, and a profile in the
-    preset (:mod:`core.speakers`).
+    preset (:mod:`core.speakers`). ``edited_labels``: the recording's phones and words as
+    edited in the session (:meth:`core.label_edits.Tiers.to_json`), which replace those of
+    its label file when it is loaded (None = the file's, unedited); the label file itself is
+    never written.
     """
 
     path: str
@@ -58,6 +63,7 @@ class RecordingRef:
     phones: list[Segment] | None = None
     rate_override: float | None = None
     speaker: str | None = None
+    edited_labels: dict[str, Any] | None = None
 
     @property
     def name(self) -> str:
@@ -79,6 +85,8 @@ class RecordingRef:
             out["rate_override"] = self.rate_override
         if self.speaker is not None:  # optional: absent = a speaker of its own
             out["speaker"] = self.speaker
+        if self.edited_labels is not None:  # optional: absent = the label file's
+            out["edited_labels"] = json.loads(json.dumps(self.edited_labels))
         return out
 
     @classmethod
@@ -124,6 +132,10 @@ class RecordingRef:
         if speaker is not None and (not isinstance(speaker, str) or not speaker.strip()
                                     or len(speaker) > 200):
             raise ValueError(f"{where}.speaker must be a name (a non-empty string) or null")
+        edited = data.get("edited_labels")
+        if edited is not None:  # checked against the signal when the recording is loaded
+            edited = tiers_from_json(edited, -math.inf, math.inf,
+                                     f"{where}.edited_labels").to_json()
         rate = data.get("rate_override")
         if rate is not None:
             try:
@@ -137,6 +149,7 @@ class RecordingRef:
                            for k, v in rest.items()},
             labels=data.get("labels"), id=rid, role=role, fit_span=span, phones=phones,
             rate_override=rate, speaker=None if speaker is None else speaker.strip(),
+            edited_labels=edited,
         )
 
 

@@ -37,6 +37,7 @@ from .errors import FormatError, UserError, shown
 from .files import check_regular, os_reason
 from .history import HistoryEntry, now_iso
 from .jsonio import read_json_file, write_json_atomic
+from .label_edits import with_edited_labels
 from .labels import LabelMap
 from .loaders import load_recording
 from .mapping import ChannelMapping
@@ -224,7 +225,8 @@ class Session:
         """Load one referenced recording; UserError says what is wrong (missing, changed,
         unreadable), naming the file."""
         if ref.phones is not None:
-            return phones_recording(ref.phones, ref.path).with_rate(ref.rate_override)
+            rec = phones_recording(ref.phones, ref.path).with_rate(ref.rate_override)
+            return with_edited_labels(rec, ref)
         path = self.resolve(ref.path)
         labels = None if not ref.labels else self.resolve(ref.labels)
         if not os.path.lexists(path):
@@ -255,7 +257,7 @@ class Session:
             rec = rec.with_rest(dict(ref.rest_override))
         if ref.rate_override is not None:
             rec = rec.with_rate(ref.rate_override)
-        return rec
+        return with_edited_labels(rec, ref)
 
     def load_all(self, *, accept_changed: bool = False
                  ) -> tuple[list[tuple[RecordingRef, Recording]], list[str]]:

@@ -7,7 +7,9 @@ Each recording is compared with the model's trajectory plus that recording's own
 preset is applied; the adapted offset and gain are then on top of it. ``--speaker NAME``
 applies that speaker's profile of the preset instead (the speakers a fit saw), with the
 speaker's rest, estimated over all their fitted recordings, in place of each recording's
-own. Channels default to those both the preset and the recording have. The text table ends
+own. ``--session S`` evaluates the session's recordings as it holds them (its edited
+labels, mappings and rest values), under its preset unless ``--preset`` is given. Channels
+default to those both the preset and the recording have. The text table ends
 with a pooled row per channel: the figures over the frames of all recordings together (one
 offset and gain for all, as ``coartic adapt`` fits them). With ``--json`` prints one JSON
 object:
@@ -30,14 +32,19 @@ from core.errors import UserError
 from core.metrics import ChannelSamples, ErrorStats, channel_samples, pooled_figures
 from core.params import CHANNELS
 from core.preset import Preset
+from core.recording import Recording
 
 NAME = "evaluate"
 HELP = "per-channel RMSE, MAE, r, rest baseline and adapted errors (mm) of a preset"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", required=True, metavar="PRESET", help="the preset (.json)")
-    parser.add_argument("recordings", nargs="+", metavar="RECORDING", help="recording files")
+    parser.add_argument("--preset", metavar="PRESET",
+                        help="the preset (.json); default with --session: the session's")
+    parser.add_argument("recordings", nargs="*", metavar="RECORDING", help="recording files")
+    parser.add_argument("--session", metavar="SESSION",
+                        help="evaluate this session's recordings as it holds them (with its "
+                             "edited labels, mappings and rest values), instead of files")
     parser.add_argument("--channels", nargs="+", metavar="CH",
                         help=f"channels to compare (known: {' '.join(CHANNELS)})")
     parser.add_argument("--speaker", metavar="NAME",
@@ -73,16 +80,38 @@ def check_channels(channels: Sequence[str] | None) -> None:
 
 def compare(preset: Preset, paths: Sequence[str], channels: Sequence[str] | None,
             notes: list[str]) -> list[Compared]:
-    """Load each recording (under the preset's label map) and compute, per channel, the data
-    and the model's ``rest + trajectory``; what is odd goes to ``notes``. Channels: those
-    given, else every channel both the preset and the recording have."""
+    """Load each recording file (under the preset's label map) and compare it
+    (:func:`compare_recordings`)."""
     from core.loaders import load_recording
 
+    named = [(str(p), load_recording(p, label_map=preset.label_map)) for p in paths]
+    return compare_recordings(preset, named, channels, notes)
+
+
+def session_recordings(path: str) -> tuple[Any, list[tuple[str, Recording]], list[str]]:
+    """A session file, its recordings as it holds them (named by their ids; those with data
+    and phones, :func:`core.recording_refs.takes_part`) and one message per recording it
+    could not load or leaves out."""
+    from core.recording_refs import takes_part
+    from core.session import Session
+
+    session = Session.load(path)
+    pairs, problems = session.load_all()
+    named = [(ref.id, rec) for ref, rec in pairs if takes_part(rec)]
+    problems += [f"{ref.id}: no phone labels or no data; left out" for ref, rec in pairs
+                 if not takes_part(rec)]
+    return session, named, problems
+
+
+def compare_recordings(preset: Preset, named: Sequence[tuple[str, Recording]],
+                       channels: Sequence[str] | None, notes: list[str]) -> list[Compared]:
+    """Compute, per channel of each named recording, the data and the model's ``rest +
+    trajectory``; what is odd goes to ``notes``. Channels: those given, else every channel
+    both the preset and the recording have."""
     in_preset = {c for chs in preset.phonemes.values() for c in chs}
     out = []
     rest = {c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
-    for path in paths:
-        rec = load_recording(path, label_map=preset.label_map)
+    for path, rec in named:
         if rest:  # the speaker's rest, not the recording's own
             rec = rec.with_rest({**rec.rest_override, **rest})
         if channels:
@@ -145,10 +174,22 @@ def table_header(w: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
     check_channels(args.channels)
     notes: list[str] = []
-    compared = compare(preset, args.recordings, args.channels, notes)
+    if args.session is not None:
+        if args.recordings:
+            raise UserError("give recording files or --session, not both")
+        session, named, notes = session_recordings(args.session)
+        if not named:
+            raise UserError("no recording of the session can be evaluated", args.session)
+        base = Preset.load(args.preset) if args.preset else session.preset
+        preset = speaker_preset(base, args.speaker, args.preset or args.session)
+        compared = compare_recordings(preset, named, args.channels, notes)
+    else:
+        if not args.recordings or not args.preset:
+            raise UserError("give --preset and recording files, or --session")
+        preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
+        compared = compare(preset, args.recordings, args.channels, notes)
     per_rec = [(r.path, {c: s.figures() for c, s in r.samples.items()}) for r in compared]
     pool = pooled(compared)
     if args.json:

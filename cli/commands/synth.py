@@ -2,7 +2,9 @@
 
 The phones come from --labels (an MBROLA .pho file, a Praat TextGrid whose phone tier is
 chosen by name or given with --tier, or a .lab file in seconds or HTK 100 ns units) or from
---phones, a typed string of NAME:MS items ("_:200 b:80 a:120 _:200").
+--phones, a typed string of NAME:MS items ("_:200 b:80 a:120 _:200"), or from a session's
+recording (--session S --recording ID), with its labels as edited in the session (and the
+session's preset unless --preset is given).
 
 --format csv (default): time_s and one column per channel, the model's displacements from
 rest in mm (absolute positions with --rest, or with --speaker from the speaker's rest).
@@ -21,6 +23,7 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from cli.commands.evaluate import speaker_preset
 from core import animation
@@ -36,11 +39,17 @@ HELP = "animate a phone sequence under a preset: CSV, MPEG-4 FAP or Live Link Fa
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", required=True, help="preset JSON file")
+    parser.add_argument("--preset", help="preset JSON file (default with --session: the "
+                        "session's preset)")
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--labels", help=".pho, TextGrid or .lab file of the phones")
     src.add_argument("--phones", metavar="'NAME:MS ...'",
                      help="typed phones with durations in ms: '_:200 b:80 a:120 _:200'")
+    src.add_argument("--session", metavar="SESSION",
+                     help="the phones of a session's recording (--recording), as the session "
+                          "holds them (with its edited labels)")
+    parser.add_argument("--recording", metavar="ID",
+                        help="with --session: the recording's id in the session")
     parser.add_argument("--out", required=True, help="file to write ('-' for stdout)")
     parser.add_argument("--format", choices=animation.FORMATS, default="csv",
                         help="csv (mm), fap (MPEG-4 FAP file) or livelink (ARKit blendshapes)")
@@ -78,10 +87,28 @@ def _rest_values(items: list[str]) -> dict[str, float]:
     return out
 
 
-def _phones(args: argparse.Namespace) -> tuple[str, list[Segment], list[str]]:
+def _phones(args: argparse.Namespace, session: Any) -> tuple[str, list[Segment], list[str]]:
     if args.phones is not None:
         return "--phones", *phones_from_string(args.phones)
+    if session is not None:
+        return _session_phones(session, args.recording, args.session)
     return args.labels, *read_phones(Path(args.labels), tier=args.tier)
+
+
+def _session_phones(session: Any, rid: str | None, where: str
+                    ) -> tuple[str, list[Segment], list[str]]:
+    """The phones of the session's recording ``rid``, as the session holds them."""
+    ids = [r.id for r in session.recordings]
+    if rid is None:
+        raise UserError(f"--session needs --recording ID (its recordings: {', '.join(ids)})")
+    ref = next((r for r in session.recordings if r.id == rid), None)
+    if ref is None:
+        raise UserError(f"no recording {rid!r} in the session (its recordings: "
+                        f"{', '.join(ids)})", where)
+    rec = session.load_recording(ref)
+    if not rec.phones:
+        raise UserError(f"recording {rid!r} has no phone labels to animate", where)
+    return f"{where} ({rid})", list(rec.phones), []
 
 
 def run(args: argparse.Namespace) -> int:
@@ -90,10 +117,20 @@ def run(args: argparse.Namespace) -> int:
                         f"not {args.fps}")
     if not (math.isfinite(args.rate_scale) and args.rate_scale > 0):
         raise UserError(f"--rate-scale must be a positive number, not {args.rate_scale}")
-    preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
+    session = None
+    if args.session is not None:
+        from core.session import Session
+
+        session = Session.load(args.session)
+    elif args.recording is not None:
+        raise UserError("--recording picks a recording of --session, which is not given")
+    if args.preset is None and session is None:
+        raise UserError("give --preset (or --session, whose preset is then used)")
+    base = Preset.load(args.preset) if args.preset else session.preset
+    preset = speaker_preset(base, args.speaker, args.preset or args.session)
     rest = {**({c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
                if args.speaker else {}), **_rest_values(args.rest)}
-    where, phones, warnings = _phones(args)
+    where, phones, warnings = _phones(args, session)
     if args.rate_scale != 1.0:
         phones = scale_rate(phones, args.rate_scale)
     name = "coartic" if args.out == "-" else Path(args.out).stem
@@ -112,11 +149,12 @@ def run(args: argparse.Namespace) -> int:
     labels = [s.label for s in phones]
     missing = [m for m in preset.missing(labels) if m != REST]
     if missing:
-        print(f"warning: {args.preset}: no entry or class for {', '.join(missing)}; "
+        print(f"warning: {args.preset or args.session}: no entry or class for "
+              f"{', '.join(missing)}; "
               "their segments use the default parameters", file=sys.stderr)
     borrowed = preset.from_classes(labels)
     if borrowed:
-        print(f"note: {args.preset}: values from classes: "
+        print(f"note: {args.preset or args.session}: values from classes: "
               f"{'; '.join(r.describe() for r in borrowed)}", file=sys.stderr)
     for w in out_warnings:
         print(f"warning: {args.format}: {w}", file=sys.stderr)
