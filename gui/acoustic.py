@@ -51,7 +51,8 @@ def _pane(label: str, height: int, edges: bool = True) -> tuple[pg.PlotItem, Plo
 class AcousticPanes(QtCore.QObject):
     """Waveform, spectrogram and tiers of the current recording (one set per rebuild)."""
 
-    def __init__(self, recording: Recording | None, label_map: object = None) -> None:
+    def __init__(self, recording: Recording | None, label_map: object = None,
+                 tiers: TierItem | None = None) -> None:
         super().__init__()
         self.recording = recording
         self.wave_plot, wave = _pane("audio", 90)
@@ -73,7 +74,7 @@ class AcousticPanes(QtCore.QObject):
         self.spec_plot.addItem(self.image)
         self.spec_plot.getAxis("left").setTicks(
             [[(f * 1000.0, f"{f:g}") for f in (0, 2, 4, 6, 8)]])
-        self.tiers = TierItem()
+        self.tiers = TierItem() if tiers is None else tiers
         self.tier_plot.addItem(self.tiers)
         self.message = pg.TextItem("", color=(110, 110, 110), anchor=(0.5, 0.5))
         self.spec_plot.addItem(self.message, ignoreBounds=True)
@@ -98,11 +99,7 @@ class AcousticPanes(QtCore.QObject):
     def _set_recording(self, rec: Recording | None, label_map: object) -> None:
         if rec is None:
             return
-        lm = label_map if callable(label_map) else None
-        self.tiers.set_tiers(
-            [(w.start, w.end, w.label) for w in rec.words],
-            [(s.start, s.end, s.label) for s in rec.phones],
-            lambda lab: lm(lab) == "#" if lm is not None else not lab.strip())
+        self.show_labels(rec, label_map)
         top = acoustics.MAX_FREQ
         if self.has_audio():
             top = min(top, float(rec.audio_rate) / 2)
@@ -122,6 +119,15 @@ class AcousticPanes(QtCore.QObject):
         self.spec_plot.setLimits(yMin=0, yMax=top)
         self.wave_plot.setMouseEnabled(x=True, y=False)
         self.spec_plot.setMouseEnabled(x=True, y=False)
+
+    def show_labels(self, rec: Recording, label_map: object = None) -> None:
+        """The recording's words and phones on the tiers (again, after an edit)."""
+        self.recording = rec
+        lm = label_map if callable(label_map) else None
+        self.tiers.set_tiers(
+            [(w.start, w.end, w.label) for w in rec.words],
+            [(s.start, s.end, s.label) for s in rec.phones],
+            lambda lab: lm(lab) == "#" if lm is not None else not lab.strip())
 
     def _place_notes(self, t: float) -> None:
         """The "no audio" notes at time ``t`` (the middle of the view)."""

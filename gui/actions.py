@@ -93,6 +93,14 @@ ACTIONS: tuple[Action, ...] = (
            enabled=lambda w: w.doc.undo_stack.canUndo()),
     Action("redo", "&Redo", "&Edit", 0, lambda w: w.undo(redo=True), shortcut=K.Redo,
            enabled=lambda w: w.doc.undo_stack.canRedo()),
+    Action("insert_phone_boundary", "Insert Phone &Boundary at Cursor", "&Edit", 1,
+           lambda w: w.plots.labels.insert_at_cursor("phones"), shortcut="Ctrl+B",
+           tip="split the phone under the time cursor there, and name the new part",
+           enabled=lambda w: w.doc.recording is not None),
+    Action("insert_word_boundary", "Insert &Word Boundary at Cursor", "&Edit", 1,
+           lambda w: w.plots.labels.insert_at_cursor("words"), shortcut="Ctrl+Shift+B",
+           tip="split the word under the time cursor there (and the phone under it)",
+           enabled=lambda w: w.doc.recording is not None),
     Action("show_targets", "Show &Targets", "&View", 0, checked=True, shortcut="Ctrl+T",
            toggled=lambda w, on: w.plots.set_visibility(targets=on)),
     Action("show_dominance", "Show &Dominances (T\u00b7D)", "&View", 0, checked=True,
@@ -229,7 +237,8 @@ class ActionSet:
                 "phoneme and move the time cursor (drag the red line too); double-click a phone "
                 "to zoom to it and its neighbours; wheel zooms the time, Ctrl+wheel the "
                 "values; Shift+drag zooms to a rubber band; left-drag on the background "
-                "pans.</p>")
+                "pans. On the tiers: drag a boundary (Shift: no snapping), double-click a "
+                "segment to rename it, right-click to insert, delete or split.</p>")
 
 
 def follow_undo_stack(actions: ActionSet, stack: QtGui.QUndoStack) -> None:

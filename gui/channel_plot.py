@@ -162,6 +162,13 @@ class ChannelPlot(QtCore.QObject):
         self.redraw_overlays()
         self.reset_view()
 
+    def redraw_labels(self) -> None:
+        """The curves and the segmentation again, after the labels were edited."""
+        self.redraw()
+        rec = self.doc.recording
+        if rec is not None and self.curves is not None:
+            self.bands.set_segments(*segment_arrays(rec), self._selected_mask(self.curves))
+
     def redraw_overlays(self) -> None:
         doc = self.doc
         rec = doc.recording

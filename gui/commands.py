@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from PySide6 import QtGui
 
 from core import units
+from core.label_edits import Tiers
 from core.options import RefineOptions
 from core.preset import Preset
 from core.recording import Recording
@@ -229,3 +230,20 @@ class SetSettings(QtGui.QUndoCommand):
 
     def undo(self) -> None:
         self.doc.apply_settings(self.old)
+
+
+class SetLabels(QtGui.QUndoCommand):
+    """Edit the labels of a recording (a boundary moved, inserted or deleted, a segment
+    renamed, a word split): its tiers before and after, stored in its session reference as
+    edited labels (undo restores what the reference held)."""
+
+    def __init__(self, doc: Document, index: int, old: Tiers, new: Tiers, text: str) -> None:
+        super().__init__(text)
+        self.doc, self.index, self.old, self.new = doc, index, old, new
+        self.old_stored = doc.pairs[index][0].edited_labels
+
+    def redo(self) -> None:
+        self.doc.apply_labels(self.index, self.new, self.new.to_json())
+
+    def undo(self) -> None:
+        self.doc.apply_labels(self.index, self.old, self.old_stored)

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from PySide6 import QtCore, QtGui
 
+from core.label_edits import Tiers
 from core.options import RefineOptions
 from core.params import CHANNELS, PARAM_NAMES
 from core.preset import Preset
@@ -99,6 +100,8 @@ class Document(QtCore.QObject):
     cursorMoved = QtCore.Signal(float)
     #: parameter editing was locked (a refinement runs) or unlocked
     lockChanged = QtCore.Signal(bool)
+    #: the labels of the recording at this index changed (an edit, its preview, its undo)
+    labelsChanged = QtCore.Signal(int)
 
     def __init__(self, session: Session,
                  pairs: list[tuple[RecordingRef, Recording]] | None = None,
@@ -292,6 +295,25 @@ class Document(QtCore.QObject):
         self._loaded[old.id] = dataclasses.replace(rec, rate_override=rate)
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
+
+    def preview_labels(self, index: int, tiers: Tiers) -> None:
+        """Show the recording at ``index`` with the labels ``tiers`` (a boundary being
+        dragged): its tiers and curves follow, the session is not changed yet."""
+        ref, rec = self.pairs[index]
+        self._loaded[ref.id] = tiers.apply(rec)
+        self.labelsChanged.emit(index)
+
+    def apply_labels(self, index: int, tiers: Tiers, stored: dict | None) -> None:
+        """Give the recording at ``index`` the labels ``tiers``, stored in its session
+        reference as ``stored`` (its ``edited_labels``; None: the label file's)."""
+        self.preview_labels(index, tiers)
+        old = self.pairs[index][0]
+        self.session.recordings[self._session_index(old)] = dataclasses.replace(
+            old, edited_labels=stored)
+        self._reset_selection()
+        self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
+        self.selectionChanged.emit(self.phoneme, self.channel)
 
     def set_current(self, index: int) -> None:
         if index != self.current and 0 <= index < len(self.recordings):

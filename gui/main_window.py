@@ -152,6 +152,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.aboutToReset.connect(self.clock.stop)
         self.panel.refused.connect(lambda why: self.status.showMessage(f"not set: {why}", 8000))
         self.param_table.refused.connect(lambda why: self.status.showMessage(why, 15000))
+        self.plots.labels.message.connect(lambda text: self.status.showMessage(text, 10000))
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
         doc.undo_stack.indexChanged.connect(self._update_title)

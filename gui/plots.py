@@ -18,6 +18,7 @@ from .cursor import CursorLine
 from .curves import segment_arrays, segments_of
 from .document import ALL, Document
 from .plot_items import BACKGROUND
+from .tier_editing import LabelEditor
 
 TITLE_PT = 10.0
 #: the least height (px) of a channel plot's data area: lower, its value ticks run into each
@@ -49,6 +50,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.show_dominance = True
         self.show_rd = False
         self._drag_old: tuple[str, str, float, float] | None = None
+        #: the edits of the tier pane (:mod:`gui.tier_editing`)
+        self.labels = LabelEditor(doc, self)
+        doc.labelsChanged.connect(self._on_labels)
         self.scene().sigMouseClicked.connect(self._on_click)
         self.selectRequested.connect(lambda ph, ch: self.doc.select(ph, ch))
         doc.changed.connect(self.on_changed)
@@ -105,7 +109,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.acoustic = None
         top = 0
         if self.show_acoustic and rec is not None:
-            self.acoustic = AcousticPanes(rec, self.doc.preset.label_map)
+            self.acoustic = AcousticPanes(rec, self.doc.preset.label_map,
+                                          tiers=self.labels.make_item())
             for k, p in enumerate(self.acoustic.plots):
                 self.addItem(p, row=k, col=0)
             for edges in self.acoustic.edges:
@@ -235,6 +240,22 @@ class PlotStack(pg.GraphicsLayoutWidget):
             cp.redraw()
             if len(self.doc.shown_recordings()) > 1:
                 cp.redraw_overlays()
+
+    def _on_labels(self, index: int) -> None:
+        """The current recording's labels were edited (or an edit previewed): its tiers,
+        the boundaries across the panes, the bands and the curves follow, with no
+        rebuild."""
+        if index != self.doc.current or self.doc.recording is None:
+            return
+        rec = self.doc.recording
+        if self.acoustic is not None:
+            self.acoustic.show_labels(rec, self.doc.preset.label_map)
+            for edges in self.acoustic.edges:
+                edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
+        for cp in self.plots.values():
+            cp.redraw_labels()
+        self._built_from = self._structure()
+        self._show_title()
 
     def on_selection(self, phoneme: str, channel: str) -> None:
         for cp in self.plots.values():
