@@ -15,6 +15,7 @@ from PySide6 import QtGui, QtWidgets
 
 from .document import Document
 from .files import Files
+from .label_files import LabelFiles
 from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
@@ -28,6 +29,7 @@ class Workbench(Protocol):
 
     doc: Document
     files: Files
+    label_files: LabelFiles
     plots: PlotStack
     recordings: RecordingsPanel
     refinement: RefinePanel
@@ -72,6 +74,10 @@ ACTIONS: tuple[Action, ...] = (
            tip="save the session"),
     Action("save_as", "Save &As\u2026", "&File", 1, lambda w: w.files.save_as(),
            shortcut=K.SaveAs, tip="save the session under a new name"),
+    Action("save_labels_as", "Save &Labels As\u2026", "&File", 1,
+           lambda w: w.label_files.save_as_dialog(), shortcut="Ctrl+Shift+L",
+           tip="the current recording's labels, as edited, to a TextGrid or a .lab file",
+           enabled=lambda w: w.doc.recording is not None),
     Action("synthesise", "S&ynthesise from Phones\u2026", "&File", 0,
            lambda w: w.synthesise(), shortcut="Ctrl+Shift+Y",
            tip="a .pho, TextGrid or .lab file, or typed phones, as a recording without data"),

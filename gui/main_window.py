@@ -25,6 +25,7 @@ from .document import Document
 from .error_panel import ErrorPanel
 from .export_dialog import ExportDialog, open_export_dialog
 from .files import Files
+from .label_files import LabelFiles
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
 from .mouth_preview import MouthPreview
@@ -71,6 +72,7 @@ class MainWindow(QtWidgets.QMainWindow):
             ch: cp.curves.model for ch, cp in self.plots.plots.items() if cp.curves is not None})
         self.files = Files(self, self.doc, self.messages, self.plots, autosave=autosave,
                            interactive=interactive)
+        self.label_files = LabelFiles(self, self.doc, self.messages)
         self.setCentralWidget(self._central())
         self.recordings = RecordingsPanel(self.doc)
         self.recordings.addRequested.connect(self.files.open_recordings_dialog)

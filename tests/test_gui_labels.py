@@ -228,3 +228,44 @@ def test_context_menu_deletes_a_boundary_and_splits_a_word(qtbot, monkeypatch):
     doc.undo_stack.undo()
     doc.undo_stack.undo()
     assert doc.recording.phones == rec.phones
+
+
+def test_save_labels_as_asks_before_the_original_and_reports_failures(qtbot, tmp_path):
+    import shutil
+
+    from core.loaders import load_recording
+    from core.loaders.labelfiles import read_labels
+    from tests.paths import MOCHA
+
+    for f in MOCHA.parent.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    rec = load_recording(tmp_path / MOCHA.name)
+    original = tmp_path / "fsew0_001.lab"
+    assert rec.labels_path == original
+    text = original.read_text()
+    win = make_window(qtbot, recordings=[rec])
+    doc = win.doc
+    win.plots.labels.rename(PHONES, 3, "D")
+    # a new file: written at once, both tiers
+    out = tmp_path / "edited.TextGrid"
+    assert win.label_files.save(out)
+    assert read_labels(out).phones[3].label == "D"
+    assert "labels written" in win.status.currentMessage()
+    # the original label file: a question first, nothing written until it is answered
+    assert not win.label_files.save(original)
+    box = win.messages.last
+    assert box.isVisible() and "original" in box.text()
+    assert original.read_text() == text
+    box.reject()
+    assert original.read_text() == text
+    assert not win.label_files.save(original)
+    yes = next(b for b in win.messages.last.buttons() if b.text() == "Overwrite")
+    yes.click()
+    assert read_labels(original).phones[3].label == "D"
+    # a file that cannot be written: an error naming it; the labels stay edited
+    bad = tmp_path / "missing" / "x.lab"
+    assert not win.label_files.save(bad)
+    assert "x.lab" in win.messages.last.informativeText()
+    assert "does not exist" in win.messages.last.informativeText()
+    assert doc.recording.phones[3].label == "D"
+    assert win.action_set["save_labels_as"].isEnabled()
