@@ -193,12 +193,15 @@ class SegmentBands:
 
     def set_segments(self, starts: np.ndarray, ends: np.ndarray, labels: list[str],
                      selected: np.ndarray) -> None:
+        same_labels = labels == self.labels  # a boundary dragged: the labels stay laid out
         self.starts, self.ends, self.labels = starts, ends, labels
         self._content = hash((np.asarray(starts, dtype=float).tobytes(),
                               np.asarray(ends, dtype=float).tobytes()))
-        fm = QtGui.QFontMetricsF(self.font)
-        self._texts = [static_text(lab, self.font) for lab in labels]
-        self._widths = np.asarray([fm.horizontalAdvance(lab) for lab in labels], dtype=float)
+        if not same_labels or len(self._texts) != len(labels):
+            fm = QtGui.QFontMetricsF(self.font)
+            self._texts = [static_text(lab, self.font) for lab in labels]
+            self._widths = np.asarray([fm.horizontalAdvance(lab) for lab in labels],
+                                      dtype=float)
         self.selected = selected
         self.on_change()
 

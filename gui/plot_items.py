@@ -51,10 +51,21 @@ def quiet_axes(plot: pg.PlotItem) -> None:
         axis.setStyle(maxTickLevel=1)
 
 
+#: the labels laid out so far, by (text, font): an edited tier lays out again the labels
+#: of every segment, which were laid out before
+_STATIC_TEXTS: dict[tuple[str, str], QtGui.QStaticText] = {}
+_MAX_STATIC_TEXTS = 20_000
+
+
 def static_text(text: str, font: QtGui.QFont) -> QtGui.QStaticText:
     """``text`` laid out once in ``font``, to be drawn as often as it is shown."""
-    st = QtGui.QStaticText(text)
-    st.prepare(QtGui.QTransform(), font)
+    key = (text, font.key())
+    st = _STATIC_TEXTS.get(key)
+    if st is None:
+        if len(_STATIC_TEXTS) >= _MAX_STATIC_TEXTS:
+            _STATIC_TEXTS.clear()
+        st = _STATIC_TEXTS[key] = QtGui.QStaticText(text)
+        st.prepare(QtGui.QTransform(), font)
     return st
 
 
