@@ -163,3 +163,54 @@ def test_the_label_sidecar_is_never_written(tmp_path):
     (loaded,), _ = Session.load(tmp_path / "s.json").load_recordings()
     assert [p.label for p in loaded.phones] == ["s", "p", "a", "l", "a"]
     assert sidecar.read_text() == text
+
+
+AG501_SESSION = DATA.parent / "sessions" / "ag501_segmented.json"
+
+
+def test_the_shipped_ag501_session_holds_the_segmented_words():
+    import importlib.util
+
+    session = Session.load(AG501_SESSION)
+    (ref,) = session.recordings
+    (rec,), problems = session.load_recordings()
+    assert problems == []
+    spoken = [p for p in rec.phones if p.label != "#"]
+    assert [p.label for p in spoken] == list("spala") + list("skavi")
+    for w in rec.words:  # each word's edges are phone boundaries
+        inside = [p for p in spoken if w.start - 1e-9 <= p.start < w.end]
+        assert inside[0].start == w.start and inside[-1].end == w.end
+    assert rec.phones[0].start == 0.0 and rec.phones[-1].end == rec.end
+    assert ref.fit_span == (rec.words[0].start, rec.words[0].end)
+    assert "labels segmented in coartic" in session.extras["notes"]
+    # the sweep's own labels file has words only, as it came
+    assert "phones" not in json.loads(AG501_LABELS.read_text())
+    # the session holds what its script computes from the traces
+    spec = importlib.util.spec_from_file_location(
+        "make_ag501", DATA.parent / "sessions" / "make_ag501_segmented.py")
+    make = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make)
+    from core.loaders import load_recording
+
+    assert make.segmented(load_recording(DATA / "ag501" / "0021.pos")).to_json() == \
+        ref.edited_labels
+
+
+def test_coartic_fit_runs_on_the_segmented_sweep_and_not_without_its_labels(tmp_path,
+                                                                            capsys):
+    data = json.loads(AG501_SESSION.read_text())
+    data["recordings"][0]["path"] = str((DATA / "ag501" / "0021.pos").resolve())
+    bare = dict(data, recordings=[{k: v for k, v in data["recordings"][0].items()
+                                   if k != "edited_labels"}])
+    (tmp_path / "bare.json").write_text(json.dumps(bare))
+    assert main(["fit", str(tmp_path / "bare.json")]) != 0
+    assert "no fit recording has phone labels" in capsys.readouterr().err
+    code, out = _run(["fit", str(AG501_SESSION), "--json", "--max-iter", "3"])
+    assert code == 0
+    result = json.loads(out)
+    before = result["before"]["recordings"][0]["channels"]
+    after = result["after"]["recordings"][0]["channels"]
+    assert result["status"] in ("converged", "max_iter")
+    for ch in ("LO", "JO"):
+        assert after[ch]["rmse_mm"] < before[ch]["rmse_mm"]
+        assert before[ch]["n"] == round((7.382 - 6.455) * 250)  # the frames of "spala"
