@@ -11,6 +11,7 @@ import pytest
 from PySide6 import QtCore, QtWidgets
 
 from core.label_edits import PHONES, WORDS
+from gui.messages import fmt_mm
 from tests.gui_support import (
     make_window,
     mouse_drag,
@@ -85,6 +86,7 @@ def test_dragging_a_phone_boundary_moves_it_the_model_and_is_one_undo_step(qtbot
     assert item.hot == (PHONES, pytest.approx(x))
     assert item.cursor().shape() == QtCore.Qt.CursorShape.SizeHorCursor
     before = _model(win)
+    errors_before = win.error_table.channel_error("LO")[0]
     px = (win.plots.acoustic.tier_plot.getViewBox().viewRange()[0][1] - 0.1) / \
         win.plots.acoustic.tier_plot.getViewBox().width()
     mid = []
@@ -99,6 +101,12 @@ def test_dragging_a_phone_boundary_moves_it_the_model_and_is_one_undo_step(qtbot
     assert doc.session.recordings[0].edited_labels["phones"][4][1] == new
     after = _model(win)
     assert after.shape == before.shape and np.max(np.abs(after - before)) > 0.05
+    # the error table follows: its LO row is the error of the curve drawn now
+    row = [win.error_table.item(r, 0).text() for r in range(win.error_table.rowCount())]
+    lo = row.index("LO")
+    rmse, _, _ = win.error_table.channel_error("LO")
+    assert win.error_table.item(lo, 1).text() == fmt_mm(rmse)
+    assert rmse != pytest.approx(errors_before, abs=1e-6)
     doc.undo_stack.undo()
     assert doc.recording.phones[4].start == x
     assert doc.session.recordings[0].edited_labels is None
@@ -106,23 +114,28 @@ def test_dragging_a_phone_boundary_moves_it_the_model_and_is_one_undo_step(qtbot
 
 
 def test_a_drag_snaps_and_stops_at_the_neighbour(qtbot):
-    from core.label_edits import SNAP_S, zero_crossings
+    from core.label_edits import SNAP_S, snap_time
 
     win = make_window(qtbot)
     doc = win.doc
     rec = doc.recording
     x = rec.phones[4].start
-    _zoom(win, x - 0.03, x + 0.03)  # a few ms a few pixels: snapping can be seen
-    start = _tier_pos(win, x, PHONES)
-    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(37, 0))
-    t = doc.recording.phones[4].start
-    zc = zero_crossings(rec.audio, rec.audio_rate, rec.t0, t - 1e-9, t + 1e-9)
+    _zoom(win, x - 0.03, x + 0.03)  # 60 ms across the plot: snapping is many pixels
     vb = win.plots.acoustic.tier_plot.getViewBox()
-    aimed = vb.mapSceneToView(win.plots.mapToScene(
-        (start + QtCore.QPointF(37, 0)).toPoint())).x()
-    assert abs(t - aimed) <= SNAP_S
-    assert zc.size or "velocity minimum" in win.status.currentMessage()
-    assert "snapped to" in win.status.currentMessage() or doc.undo_stack.count() == 1
+    start = _tier_pos(win, x, PHONES)
+    end = start + QtCore.QPointF(37, 0)
+    aimed = vb.mapSceneToView(win.plots.mapToScene(end.toPoint())).x()
+    want, what = snap_time(rec, aimed, doc.channel)
+    assert what is not None and want != pytest.approx(aimed, abs=1e-5)
+    mouse_drag(win.plots.viewport(), start, end)
+    assert doc.recording.phones[4].start == pytest.approx(want, abs=1e-9)
+    assert abs(want - aimed) <= SNAP_S
+    assert f"snapped to {what}" in win.status.currentMessage()
+    # with Shift, where the mouse is
+    doc.undo_stack.undo()
+    mouse_drag(win.plots.viewport(), start, end,
+               modifiers=QtCore.Qt.KeyboardModifier.ShiftModifier)
+    assert doc.recording.phones[4].start == pytest.approx(aimed, abs=1e-4)
     # dragged far past ER1's end: it stops 1 ms short of it, with a message
     doc.undo_stack.undo()
     _zoom(win, 0.1, 0.8)
@@ -130,8 +143,9 @@ def test_a_drag_snaps_and_stops_at_the_neighbour(qtbot):
     start = _tier_pos(win, x, PHONES)
     mouse_drag(win.plots.viewport(), start, _tier_pos(win, 0.75, PHONES))
     assert doc.recording.phones[4].start == pytest.approx(er_end - 0.001)
-    assert "stopped" in win.status.currentMessage()
+    assert "stopped" in win.status.currentMessage() and "ER1" in win.status.currentMessage()
     assert [p.label for p in doc.recording.phones] == [p.label for p in rec.phones]
+    assert doc.undo_stack.count() == 1
 
 
 def test_a_word_boundary_moves_the_phone_boundary_with_it(qtbot):
