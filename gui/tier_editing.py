@@ -164,6 +164,8 @@ class LabelEditor(QtCore.QObject):
         if old is None:
             self.message.emit("no recording to edit the labels of")
             return False
+        if self.refused_while_locked():
+            return False
         try:
             new = edit(old)
         except LabelEditError as exc:
@@ -172,6 +174,14 @@ class LabelEditor(QtCore.QObject):
         self.doc.undo_stack.push(SetLabels(self.doc, self.doc.current, old, new, text))
         self.message.emit(text)
         return True
+
+    def refused_while_locked(self) -> bool:
+        """Whether a refinement runs (on these labels): then no edit, and the status line
+        says why."""
+        if self.doc.locked:
+            self.message.emit("the labels cannot be edited while the refinement runs on "
+                              "them; cancel it or wait for its proposal")
+        return self.doc.locked
 
     def insert_at_cursor(self, tier: str = PHONES) -> bool:
         """A boundary on ``tier`` at the time cursor; the new right part's label is then
@@ -226,6 +236,9 @@ class LabelEditor(QtCore.QObject):
             rec = self.doc.recording
             if hit is None or rec is None:
                 ev.ignore()  # the view pans
+                return
+            if self.refused_while_locked():
+                ev.accept()  # neither a pan nor a move
                 return
             self._drag = (hit[0], hit[1], Tiers.of(rec), self.doc.current)
         if self._drag is None:

@@ -283,3 +283,22 @@ def test_save_labels_as_asks_before_the_original_and_reports_failures(qtbot, tmp
     assert "does not exist" in win.messages.last.informativeText()
     assert doc.recording.phones[3].label == "D"
     assert win.action_set["save_labels_as"].isEnabled()
+
+
+def test_no_label_edit_while_a_refinement_runs(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    rec = doc.recording
+    _zoom(win, 0.1, 0.8)
+    doc.set_locked(True)  # what a running refinement does
+    x = rec.phones[4].start
+    start = _tier_pos(win, x, PHONES)
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(30, 0))
+    assert doc.recording.phones[4].start == x
+    assert "while the refinement runs" in win.status.currentMessage()
+    doc.set_cursor(0.42)
+    win.action_set["insert_phone_boundary"].trigger()
+    assert doc.recording.phones == rec.phones and doc.undo_stack.count() == 0
+    doc.set_locked(False)
+    win.action_set["insert_phone_boundary"].trigger()
+    assert len(doc.recording.phones) == len(rec.phones) + 1
