@@ -138,7 +138,7 @@ def test_fit_uses_the_edited_labels(tmp_path, hprc_session, hprc_recording):
     edited, _ = _edited_session(tmp_path, hprc_session, hprc_recording, shift=0.06)
     plain = tmp_path / "plain.json"
     Session.from_json(hprc_session.to_json(), path=HPRC_SESSION).save(plain)
-    code, out = _run(["fit", str(edited), "--channels", "LO", "--json", "--max-iter", "1"])
+    code, out = _run(["fit", str(edited), "--channels", "LO", "--json"])  # as test_cli_fit
     assert code == 0
     before = json.loads(out)["before"]["recordings"][0]["channels"]["LO"]
     ev = {}
