@@ -15,6 +15,7 @@ from PySide6 import QtGui, QtWidgets
 
 from .document import Document
 from .files import Files
+from .label_files import LabelFiles
 from .plots import PlotStack
 from .recordings_panel import RecordingsPanel
 from .refine_panel import RefinePanel
@@ -30,6 +31,7 @@ class Workbench(Protocol):
 
     doc: Document
     files: Files
+    label_files: LabelFiles
     plots: PlotStack
     recordings: RecordingsPanel
     refinement: RefinePanel
@@ -74,6 +76,10 @@ ACTIONS: tuple[Action, ...] = (
            tip="save the session"),
     Action("save_as", "Save &As\u2026", "&File", 1, lambda w: w.files.save_as(),
            shortcut=K.SaveAs, tip="save the session under a new name"),
+    Action("save_labels_as", "Save &Labels As\u2026", "&File", 1,
+           lambda w: w.label_files.save_as_dialog(), shortcut="Ctrl+Shift+L",
+           tip="the current recording's labels, as edited, to a TextGrid or a .lab file",
+           enabled=lambda w: w.doc.recording is not None),
     Action("synthesise", "S&ynthesise from Phones\u2026", "&File", 0,
            lambda w: w.synthesise(), shortcut="Ctrl+Shift+Y",
            tip="a .pho, TextGrid or .lab file, or typed phones, as a recording without data"),
@@ -95,6 +101,14 @@ ACTIONS: tuple[Action, ...] = (
            enabled=lambda w: w.doc.undo_stack.canUndo()),
     Action("redo", "&Redo", "&Edit", 0, lambda w: w.undo(redo=True), shortcut=K.Redo,
            enabled=lambda w: w.doc.undo_stack.canRedo()),
+    Action("insert_phone_boundary", "Insert Phone &Boundary at Cursor", "&Edit", 1,
+           lambda w: w.plots.labels.insert_at_cursor("phones"), shortcut="Ctrl+B",
+           tip="split the phone under the time cursor there, and name the new part",
+           enabled=lambda w: w.doc.recording is not None),
+    Action("insert_word_boundary", "Insert &Word Boundary at Cursor", "&Edit", 1,
+           lambda w: w.plots.labels.insert_at_cursor("words"), shortcut="Ctrl+Shift+B",
+           tip="split the word under the time cursor there (and the phone under it)",
+           enabled=lambda w: w.doc.recording is not None),
     Action("show_targets", "Show &Targets", "&View", 0, checked=True, shortcut="Ctrl+T",
            toggled=lambda w, on: w.plots.set_visibility(targets=on)),
     Action("show_dominance", "Show &Dominances (T\u00b7D)", "&View", 0, checked=True,
@@ -257,7 +271,8 @@ class ActionSet:
                 "phoneme and move the time cursor (drag the red line too); double-click a phone "
                 "to zoom to it and its neighbours; wheel zooms the time, Ctrl+wheel the "
                 "values; Shift+drag zooms to a rubber band; left-drag on the background "
-                "pans.</p>")
+                "pans. On the tiers: drag a boundary (Shift: no snapping), double-click a "
+                "segment to rename it, right-click to insert, delete or split.</p>")
 
 
 def follow_undo_stack(actions: ActionSet, stack: QtGui.QUndoStack) -> None:

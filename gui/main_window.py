@@ -25,6 +25,7 @@ from .document import Document
 from .error_panel import ErrorPanel
 from .export_dialog import ExportDialog, open_export_dialog
 from .files import Files
+from .label_files import LabelFiles
 from .main_thread import collect_garbage_on_the_main_thread
 from .messages import Messages
 from .mouth_preview import MouthPreview
@@ -72,6 +73,7 @@ class MainWindow(QtWidgets.QMainWindow):
             ch: cp.curves.model for ch, cp in self.plots.plots.items() if cp.curves is not None})
         self.files = Files(self, self.doc, self.messages, self.plots, autosave=autosave,
                            interactive=interactive)
+        self.label_files = LabelFiles(self, self.doc, self.messages)
         self.setCentralWidget(self._central())
         self.recordings = RecordingsPanel(self.doc)
         self.recordings.addRequested.connect(self.files.open_recordings_dialog)
@@ -154,6 +156,7 @@ class MainWindow(QtWidgets.QMainWindow):
         doc.aboutToReset.connect(self.clock.stop)
         self.panel.refused.connect(lambda why: self.status.showMessage(f"not set: {why}", 8000))
         self.param_table.refused.connect(lambda why: self.status.showMessage(why, 15000))
+        self.plots.labels.message.connect(lambda text: self.status.showMessage(text, 10000))
         doc.pathChanged.connect(self._update_title)
         doc.undo_stack.cleanChanged.connect(self._update_title)
         doc.undo_stack.indexChanged.connect(self._update_title)

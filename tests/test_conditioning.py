@@ -148,3 +148,22 @@ def test_evaluate_lowpass(capsys):
     assert "order must be a whole number from 1 to 8, not 20" in capsys.readouterr().err
     assert main(base + ["--order", "2"]) == 2
     assert "give --lowpass HZ" in capsys.readouterr().err
+
+
+def test_evaluate_session_compares_the_sessions_filtered_data(tmp_path):
+    """``evaluate --session`` of a filtered session compares the data the fit does, says so,
+    and ``--lowpass`` takes the filter's place."""
+    path = _session_with(tmp_path, LowPass(12, 4))
+    session = Session.load(path)
+    (ref,) = session.recordings
+    base = ["evaluate", "--session", str(path), "--channels", "LO", "--json"]
+    code, own = _run(base)
+    code2, files = _run(["evaluate", "--preset", str(DEMO_PRESET), str(session.resolve(ref)),
+                         "--channels", "LO", "--lowpass", "12", "--json"])
+    code3, other = _run(base + ["--lowpass", "6"])
+    assert code == code2 == code3 == 0
+    own, files, other = json.loads(own), json.loads(files), json.loads(other)
+    assert own["data"] == "filtered 12 Hz, order 4" and other["data"] == "filtered 6 Hz, order 4"
+    lo = own["recordings"][0]["channels"]["LO"]
+    assert lo["n"] == files["recordings"][0]["channels"]["LO"]["n"]
+    assert lo["rmse_mm"] != other["recordings"][0]["channels"]["LO"]["rmse_mm"]
