@@ -65,16 +65,6 @@ class TierItem(pg.GraphicsObject):
         hit = np.nonzero((starts <= x) & (x < ends))[0]
         return (float(starts[hit[0]]), float(ends[hit[0]]), labels[hit[0]]) if hit.size else None
 
-    def label_fits(self, x: float, y: float) -> bool:
-        seg = self.segment_at(x, y)
-        if seg is None:
-            return True
-        tr = self.deviceTransform()
-        if tr is None:
-            return True
-        w = abs(tr.m11()) * (seg[1] - seg[0])
-        return self._fm.horizontalAdvance(seg[2]) + 4 <= w
-
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
         tr = p.transform()
         p.save()
