@@ -23,11 +23,12 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import FormatError, UserError, shown
+from .errors import Cancelled, FormatError, Progress, UserError, shown
 from .files import MAX_JSON_BYTES, read_bounded
 from .loaders import detect_format
 from .preset import Preset
-from .recording_refs import FIT, ROLES
+from .recording import Recording
+from .recording_refs import FIT, ROLES, RecordingRef, unique_name
 from .session import Session
 
 #: the suffix of an EMU database's config, session folders and bundle folders
@@ -195,7 +196,7 @@ def compile_pattern(text: str) -> re.Pattern[str]:
     try:
         return re.compile(text)
     except re.error as exc:
-        raise UserError(f"--speaker-pattern '{text}' is not a regular expression ({exc})"
+        raise UserError(f"the speaker pattern '{text}' is not a regular expression ({exc})"
                         ) from None
 
 
@@ -217,38 +218,64 @@ def _pattern_problems(sources: list[Source], pattern: re.Pattern[str]) -> list[s
         return []
     asked = [s for s in sources if not s.speaker]
     if len(misses) == len(asked):
-        return [f"--speaker-pattern '{pattern.pattern}' matches no file name (e.g. "
+        return [f"the speaker pattern '{pattern.pattern}' matches no file name (e.g. "
                 f"{shown(misses[0])}): no speaker taken from it"]
-    return [f"--speaker-pattern '{pattern.pattern}' does not match {len(misses)} of "
+    return [f"the speaker pattern '{pattern.pattern}' does not match {len(misses)} of "
             f"{len(asked)} file names (e.g. {shown(misses[0])}): their speaker is not set "
             "by it"]
 
 
-def build_session(sources: list[Source], preset: Preset, out: str | Path,
-                  pattern: re.Pattern[str] | None = None) -> tuple[Session, list[str]]:
-    """A session (to be saved at ``out``, not written) starting from ``preset`` with every
-    source that loads, in the order given, with its role and speaker; one problem a
-    recording that does not load, and one a file given more than once (taken once)."""
-    session = Session.new(preset)
-    session.path = Path(out).resolve()
+def open_sources(session: Session, sources: list[Source],
+                 pattern: re.Pattern[str] | None = None, progress: Progress | None = None
+                 ) -> tuple[list[tuple[RecordingRef, Recording]], list[str]]:
+    """Read every source as ``session`` would hold it, in the order given, with its role and
+    speaker; nothing is added to the session. One problem a recording that does not load,
+    one a file given more than once or already in the session (taken once), and one for a
+    pattern that misses file names. The ids are unique among the session's and the batch's.
+    ``progress(done, total)`` after each source; True from it stops (:class:`Cancelled`)."""
     problems = [] if pattern is None or not sources else _pattern_problems(sources, pattern)
+    held = {session.resolve(r): r.id for r in session.recordings if r.phones is None}
     seen: dict[Path, Source] = {}
-    for src in sources:
+    pairs: list[tuple[RecordingRef, Recording]] = []
+    taken = {r.id for r in session.recordings}
+    for k, src in enumerate(sources):
+        if progress is not None and progress(k, len(sources)):
+            raise Cancelled("stopped")
         key = src.path.resolve()
+        if key in held:
+            problems.append(f"{shown(src.path)}: already in the session (as {held[key]}): "
+                            "not added again")
+            continue
         if key in seen:
             problems.append(f"{shown(src.path)}: given more than once; taken once (as "
                             f"{seen[key].role})")
             continue
         seen[key] = src
         try:
-            ref, _ = session.open_recording(src.path)
+            ref, rec = session.open_recording(src.path)
         except UserError as exc:
             problems.append(str(exc))
             continue
         except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the corpus
             problems.append(f"{shown(src.path)}: cannot be read ({type(exc).__name__}: {exc})")
             continue
+        ref.id = unique_name(ref.id, taken)
+        taken.add(ref.id)
         ref.role, ref.speaker = src.role, speaker_of(src, pattern)
+        pairs.append((ref, rec))
+    if progress is not None:
+        progress(len(sources), len(sources))
+    return pairs, problems
+
+
+def build_session(sources: list[Source], preset: Preset, out: str | Path,
+                  pattern: re.Pattern[str] | None = None) -> tuple[Session, list[str]]:
+    """A session (to be saved at ``out``, not written) starting from ``preset`` with every
+    source that loads (:func:`open_sources`)."""
+    session = Session.new(preset)
+    session.path = Path(out).resolve()
+    pairs, problems = open_sources(session, sources, pattern)
+    for ref, _ in pairs:
         session.add(ref)
     return session, problems
 

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
+
+#: a long task's report: ``progress(done, total)`` after each step; True from it stops the
+#: task (it raises :class:`Cancelled`)
+Progress = Callable[[int, int], bool]
 
 
 def shown(path: str | Path | bytes) -> str:
@@ -54,3 +59,7 @@ class UserError(Exception):
 
 class FormatError(UserError):
     """A file that cannot be read as the format it claims (or any format we know)."""
+
+
+class Cancelled(Exception):
+    """A long task stopped because its :data:`Progress` callback asked it to."""

@@ -33,7 +33,7 @@ from .bounds import (
     default_bound,
     default_trust,
 )
-from .errors import FormatError, UserError, shown
+from .errors import Cancelled, FormatError, Progress, UserError, shown
 from .files import check_regular, os_reason
 from .history import HistoryEntry, now_iso
 from .jsonio import read_json_file, write_json_atomic
@@ -257,21 +257,26 @@ class Session:
             rec = rec.with_rate(ref.rate_override)
         return rec
 
-    def load_all(self, *, accept_changed: bool = False
+    def load_all(self, *, accept_changed: bool = False, progress: Progress | None = None
                  ) -> tuple[list[tuple[RecordingRef, Recording]], list[str]]:
         """Every recording that loads, with its reference, and one message per recording
         that does not (missing, changed, unreadable). Never raises for one bad recording. The
         recordings of a speaker who has several share the speaker's rest
-        (:func:`core.speakers.with_speaker_rest`)."""
+        (:func:`core.speakers.with_speaker_rest`). ``progress(done, total)`` before each
+        recording and at the end; True from it stops the load (:class:`Cancelled`)."""
         pairs: list[tuple[RecordingRef, Recording]] = []
         problems: list[str] = []
-        for ref in self.recordings:
+        for k, ref in enumerate(self.recordings):
+            if progress is not None and progress(k, len(self.recordings)):
+                raise Cancelled("stopped")
             try:
                 pairs.append((ref, self.load_recording(ref, accept_changed=accept_changed)))
             except UserError as exc:
                 problems.append(str(exc))
             except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the session
                 problems.append(f"{ref.path}: cannot be read ({type(exc).__name__}: {exc})")
+        if progress is not None:
+            progress(len(self.recordings), len(self.recordings))
         return with_speaker_rest(pairs), problems
 
     def load_recordings(self, *, accept_changed: bool = False

@@ -170,6 +170,22 @@ class AddRecording(QtGui.QUndoCommand):
         self.ref, self.recording = self.doc.remove_recording(self.index)
 
 
+class AddRecordings(QtGui.QUndoCommand):
+    """Add many recordings at once (a folder, an EMU database) as one step."""
+
+    def __init__(self, doc: Document, pairs: list[tuple[RecordingRef, Recording]],
+                 text: str) -> None:
+        super().__init__(text)
+        self.doc, self.pairs = doc, list(pairs)
+        self.index = len(doc.pairs)
+
+    def redo(self) -> None:
+        self.doc.insert_recordings(self.index, self.pairs)
+
+    def undo(self) -> None:
+        self.pairs = self.doc.remove_recordings(self.index, len(self.pairs))
+
+
 class RemoveRecording(QtGui.QUndoCommand):
     def __init__(self, doc: Document, index: int) -> None:
         self.doc, self.index = doc, index

@@ -130,6 +130,12 @@ class Document(QtCore.QObject):
         starts modified)."""
         session = Session.load(path)
         pairs, problems = session.load_all()
+        self.adopt(session, pairs, problems, as_path=as_path)
+
+    def adopt(self, session: Session, pairs: list[tuple[RecordingRef, Recording]],
+              problems: list[str], *, as_path: Path | None = None) -> None:
+        """Edit a session read from a file, with its loaded recordings (:meth:`load`, once
+        its recordings are read); ``as_path`` as there."""
         if as_path is not None:
             session.path = Path(as_path)
         self.reset(session, pairs, problems)
@@ -371,11 +377,18 @@ class Document(QtCore.QObject):
     def insert_recording(self, index: int, ref: RecordingRef, recording: Recording) -> None:
         """Put a recording and its reference at ``index`` of the list (and before the
         reference now there in the session, or last)."""
-        pairs = self.pairs
-        at = self._session_index(pairs[index][0]) if index < len(pairs) else None
-        self.session.add(ref, at)  # an id taken meanwhile gets a suffix
-        self._loaded[ref.id] = recording
-        if not pairs:
+        self.insert_recordings(index, [(ref, recording)])
+
+    def insert_recordings(self, index: int,
+                          pairs: list[tuple[RecordingRef, Recording]]) -> None:
+        """Put recordings and their references at ``index`` of the list, in order (a folder
+        added at once: the widgets hear of it once)."""
+        before = self.pairs
+        at = self._session_index(before[index][0]) if index < len(before) else None
+        for k, (ref, recording) in enumerate(pairs):
+            self.session.add(ref, None if at is None else at + k)  # a taken id: a suffix
+            self._loaded[ref.id] = recording
+        if not before and pairs:
             self.current = 0
             self.phoneme = ""  # the first recording: select its first phoneme
         self._reset_selection()
@@ -384,15 +397,23 @@ class Document(QtCore.QObject):
 
     def remove_recording(self, index: int) -> tuple[RecordingRef, Recording]:
         """Take the recording at ``index`` out of the list and of the session."""
-        ref, rec = self.pairs[index]
-        del self.session.recordings[self._session_index(ref)]
-        del self._loaded[ref.id]
-        self.overlays = {i - (i > index) for i in self.overlays if i != index}
+        return self.remove_recordings(index, 1)[0]
+
+    def remove_recordings(self, index: int, count: int
+                          ) -> list[tuple[RecordingRef, Recording]]:
+        """Take ``count`` recordings from ``index`` on out of the list and of the session."""
+        gone = self.pairs[index:index + count]
+        for ref, _ in gone:
+            del self.session.recordings[self._session_index(ref)]
+            del self._loaded[ref.id]
+        end = index + len(gone)
+        self.overlays = {i - len(gone) * (i >= end) for i in self.overlays
+                         if not index <= i < end}
         self.current = min(self.current, max(0, len(self.recordings) - 1))
         self._reset_selection()
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
-        return ref, rec
+        return gone
 
     # -- proposal ---------------------------------------------------------------------
     def proposal_edits(self, phoneme: str = ALL, channel: str = ALL) -> Edits:

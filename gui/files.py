@@ -19,9 +19,11 @@ from core.errors import UserError
 from core.files import DEFAULT_PRESET, bundled
 from core.jsonio import write_json_atomic
 from core.preset import Preset
+from core.session import Session
 from core.session import export_preset as session_preset
 
 from .commands import AddRecording, ReplacePreset
+from .corpus_files import CorpusFiles
 from .document import Document
 from .messages import Messages
 from .plot_export import export_figure
@@ -85,6 +87,7 @@ class Files(QtCore.QObject):
         self.autosave_timer.timeout.connect(self.autosave)
         if autosave and interactive:
             self.autosave_timer.start()
+        self.corpus = CorpusFiles(self)
 
     def is_modified(self) -> bool:
         return not self.doc.undo_stack.isClean()
@@ -133,27 +136,34 @@ class Files(QtCore.QObject):
 
     def open_session(self, path: str | Path) -> bool:
         """Open a session file; a bad file gives a dialog and leaves the current one as is."""
+        if self.corpus.loads.running():
+            self.messages.status("recordings are being loaded: wait, or Cancel it", 8000)
+            return False
         if not self.confirm_discard():
             return False
         path = Path(path)
         recover = self._recover_from(path)
         try:
-            if recover is None:
-                self.doc.load(path)
-            else:
-                self.doc.load(recover, as_path=path)
+            session = Session.load(path if recover is None else recover)
+            if self.corpus.open_in_background(session, path, recover is not None):
+                return True  # the session opens when its recordings are read
+            self.doc.adopt(session, *session.load_all(),
+                           as_path=None if recover is None else path)
         except UserError as exc:
             self.messages.error("Cannot open the session", str(exc))
             return False
         except Exception as exc:  # an unexpected problem must not kill the window
             self.messages.error("Cannot open the session", f"{path}: {exc}")
             return False
+        self.opened(path)
+        return True
+
+    def opened(self, path: Path) -> None:
+        """A session file was opened: a recent file, the status line, its problems."""
         self.add_recent(path)
         self.messages.status(f"opened {path}")
         if self.doc.problems:
-            self.messages.error("Some recordings could not be opened",
-                                "\n".join(self.doc.problems))
-        return True
+            self.corpus.show_problems("Some recordings could not be opened", self.doc.problems)
 
     def save(self) -> bool:
         if self.doc.path is None:
