@@ -2,8 +2,8 @@
 
 Opening a session of many recordings, *Add Folder…* and *Open EMU Database…* read their
 recordings in a worker thread (:class:`gui.refine_worker.RefineWorker`, which never touches
-Qt off the main thread). The status bar shows "loading recordings: n of N" and a Cancel
-button; Cancel stops the load between two recordings, and then nothing it read is used: the
+Qt off the main thread). The status bar says what is loaded, with a bar of "n of N" and a
+Cancel button; Cancel stops the load between two recordings, and then nothing it read is used: the
 session stays as it was. One load runs at a time.
 """
 
@@ -88,7 +88,7 @@ class LoadProgress(QtCore.QObject):
         if total:
             self.bar.setRange(0, total)
             self.bar.setValue(done)
-            self.label.setText(f"{self._what}: {done} of {total}")
+            self.label.setText(f"{self._what}\u2026")  # the bar says n of N
         else:  # still looking for the files: a busy bar
             self.bar.setRange(0, 0)
             self.label.setText(f"{self._what}: looking for recordings\u2026")

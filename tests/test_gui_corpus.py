@@ -166,7 +166,7 @@ def test_a_big_session_loads_in_the_background_and_cancel_keeps_the_open_one(
     assert win.files.open_session(big_session)
     assert loads.running() and loads.cancel_btn.isVisible()
     qtbot.waitUntil(lambda: loads.bar.value() >= 3, timeout=30_000)
-    assert loads.bar.maximum() == 120 and "of 120" in loads.label.text()
+    assert loads.bar.maximum() == 120 and loads.bar.text().endswith("of 120")
     qtbot.mouseClick(loads.cancel_btn, LEFT)
     _wait_loaded(qtbot, win)
     assert [r.id for r in win.doc.refs] == before and win.doc.path is None
