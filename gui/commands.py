@@ -216,6 +216,21 @@ class SetRecordingRef(QtGui.QUndoCommand):
         self.doc.apply_ref(self.index, *self.old)
 
 
+class SetRecordingSpeaker(QtGui.QUndoCommand):
+    """Name who speaks in a recording (None: a speaker of its own)."""
+
+    def __init__(self, doc: Document, index: int, speaker: str | None, text: str) -> None:
+        super().__init__(text)
+        self.doc, self.index = doc, index
+        self.old, self.new = doc.pairs[index][0].speaker, speaker
+
+    def redo(self) -> None:
+        self.doc.apply_speaker(self.index, self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_speaker(self.index, self.old)
+
+
 class SetRecordingRate(QtGui.QUndoCommand):
     """Set the speech rate the model takes for a recording (None: from its labels)."""
 

@@ -289,6 +289,13 @@ class Document(QtCore.QObject):
             old, role=role, fit_span=fit_span)
         self.recordingsChanged.emit()
 
+    def apply_speaker(self, index: int, speaker: str | None) -> None:
+        """Name the speaker of the recording at ``index`` (None: a speaker of its own)."""
+        old = self.pairs[index][0]
+        self.session.recordings[self._session_index(old)] = dataclasses.replace(
+            old, speaker=speaker)
+        self.recordingsChanged.emit()
+
     def apply_rate(self, index: int, rate: float | None) -> None:
         """Set the speech rate (phones/s; None = from the labels) the model takes for the
         recording at ``index``: in its session reference and in the loaded recording."""

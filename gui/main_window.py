@@ -184,7 +184,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 self.tab_side_panels()
             else:
                 QtCore.QTimer.singleShot(0, self, lambda: self.resizeDocks(
-                    self._side_docks, [300, 500], QtCore.Qt.Orientation.Horizontal))
+                    self._side_docks, [340, 500], QtCore.Qt.Orientation.Horizontal))
 
     # ================================================================ side panels
     def tab_side_panels(self) -> None:

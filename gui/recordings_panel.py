@@ -1,5 +1,6 @@
-"""The Recordings panel: the session's recordings (the selected one, the overlays) and the
-phone at which overlays are aligned."""
+"""The Recordings panel: the session's recordings as a table (the selected one, the
+overlays, speakers, roles, durations, RMSE, warnings; filtered and sorted), the selected
+recording's role, fit span and speech rate, and the phone at which overlays are aligned."""
 
 from __future__ import annotations
 
@@ -7,19 +8,32 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from core.recording import MAX_SPEECH_RATE, Recording, check_speech_rate, speech_rate
 from core.recording_refs import takes_part
-from core.session import FIT, ROLES, VALIDATE, RecordingRef
+from core.session import FIT, ROLES
 
 from .commands import RemoveRecording, SetRecordingRate, SetRecordingRef
 from .curves import segments_of
 from .document import Document
-from .messages import warnings_line
+from .recordings_model import (
+    DURATION,
+    NAME,
+    RMSE,
+    ROLE,
+    SPEAKER,
+    RecordingsFilter,
+    RecordingsModel,
+    fit_span,
+    no_part,
+    role_text,
+    span_percent,
+)
 
 _ROLE_TIP = ("fit: the refinement fits this recording (or the part of it set on the right); "
              "validate: it only judges the refinement")
 
 
 class RecordingsPanel(QtWidgets.QWidget):
-    """Select a recording to tune on; tick others to overlay them."""
+    """Select a recording to tune on; tick others to overlay them; type speakers; filter
+    and sort the table (:mod:`gui.recordings_model`)."""
 
     #: the user asked to add recording files (the window's files open the dialog)
     addRequested = QtCore.Signal()
@@ -27,15 +41,15 @@ class RecordingsPanel(QtWidgets.QWidget):
     def __init__(self, doc: Document, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.doc = doc
-        self._warning_icon: QtGui.QIcon = self.style().standardIcon(
-            QtWidgets.QStyle.StandardPixmap.SP_MessageBoxWarning)
-        self.rec_list = QtWidgets.QListWidget()
-        self.rec_list.setObjectName("recordings_list")
-        self.rec_list.setWordWrap(True)  # a load warning is a line under the name
-        self.rec_list.setToolTip("Recordings of the session. Select one to tune on it; tick "
-                                 "others to overlay them (aligned at the phone chosen below).")
-        self.rec_list.currentRowChanged.connect(self._on_row)
-        self.rec_list.itemChanged.connect(self._on_item)
+        self.model = RecordingsModel(doc, self)
+        self.proxy = RecordingsFilter(self)
+        self.proxy.setSourceModel(self.model)
+        self.filter = QtWidgets.QLineEdit()
+        self.filter.setObjectName("recordings_filter")
+        self.filter.setPlaceholderText("filter by name, speaker or role")
+        self.filter.setClearButtonEnabled(True)
+        self.filter.textChanged.connect(self._on_filter)
+        self.table = self._table()
         self.align = QtWidgets.QComboBox()
         self.align.setObjectName("align_combo")
         self.align.setToolTip("overlaid recordings are shifted in time so that this phone "
@@ -49,7 +63,8 @@ class RecordingsPanel(QtWidgets.QWidget):
         remove.clicked.connect(self.remove_current)
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(4, 4, 4, 4)
-        lay.addWidget(self.rec_list, 1)
+        lay.addWidget(self.filter)
+        lay.addWidget(self.table, 1)
         row = QtWidgets.QHBoxLayout()
         row.addWidget(add)
         row.addWidget(remove)
@@ -63,29 +78,40 @@ class RecordingsPanel(QtWidgets.QWidget):
         doc.changed.connect(self._show_rate_hint)  # a new preset: maybe a new label map
         self.refresh()
 
+    def _table(self) -> QtWidgets.QTableView:
+        table = QtWidgets.QTableView()
+        table.setObjectName("recordings_table")
+        table.setModel(self.proxy)
+        table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
+        table.setSelectionMode(QtWidgets.QAbstractItemView.SelectionMode.SingleSelection)
+        table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.DoubleClicked
+                              | QtWidgets.QAbstractItemView.EditTrigger.EditKeyPressed)
+        table.setWordWrap(False)
+        table.verticalHeader().setVisible(False)
+        table.verticalHeader().setDefaultSectionSize(table.fontMetrics().height() + 6)
+        header = table.horizontalHeader()
+        header.setSortIndicator(-1, QtCore.Qt.SortOrder.AscendingOrder)  # the session's order
+        header.setSortIndicatorShown(True)
+        header.setSectionsClickable(True)
+        header.sectionClicked.connect(self._on_header)
+        header.setStretchLastSection(True)
+        header.setSectionResizeMode(NAME, QtWidgets.QHeaderView.ResizeMode.Interactive)
+        table.setTextElideMode(QtCore.Qt.TextElideMode.ElideMiddle)  # F01_B0…R01_N.mat
+        table.setColumnWidth(NAME, 110)  # the RMSE in view in a 340 px panel
+        for col, px in ((SPEAKER, 50), (ROLE, 46), (DURATION, 36), (RMSE, 42)):
+            table.setColumnWidth(col, px)
+        table.setToolTip("Recordings of the session. Select one to tune on it; tick others to "
+                         "overlay them (aligned at the phone chosen below); double-click a "
+                         "speaker to type it; click a header to sort by it (again: the other "
+                         "way, a third time: the session's order).")
+        table.selectionModel().currentRowChanged.connect(self._on_row)
+        return table
+
     def refresh(self) -> None:
         d = self.doc
-        with QtCore.QSignalBlocker(self.rec_list):
-            self.rec_list.clear()
-            for k, rec in enumerate(d.recordings):
-                ref = d.pairs[k][0]
-                text = rec.path.name + role_mark(ref, rec)
-                tip = (f"{rec.path}\n{rec.format}, {rec.rate:g} Hz, {rec.duration:.2f} s, "
-                       f"{len(segments_of(rec))} phones; channels {', '.join(rec.channels)}\n"
-                       f"{role_text(ref, rec)}")
-                if rec.warnings:
-                    text += f"\n\u26a0 {warnings_line(rec.warnings, 48, 'hover')}"
-                    tip += "\n\nWhen it was loaded:\n" + "\n".join(
-                        f"\u2022 {w}" for w in rec.warnings)
-                item = QtWidgets.QListWidgetItem(text)
-                if rec.warnings:
-                    item.setIcon(self._warning_icon)
-                item.setToolTip(tip)
-                item.setFlags(item.flags() | QtCore.Qt.ItemFlag.ItemIsUserCheckable)
-                item.setCheckState(QtCore.Qt.CheckState.Checked if k in d.overlays
-                                   else QtCore.Qt.CheckState.Unchecked)
-                self.rec_list.addItem(item)
-            self.rec_list.setCurrentRow(d.current if d.recordings else -1)
+        with QtCore.QSignalBlocker(self.table.selectionModel()):
+            self.model.refresh()
+        self._select_current()
         with QtCore.QSignalBlocker(self.align):
             self.align.clear()
             self.align.addItem("start of the recording", None)
@@ -98,13 +124,52 @@ class RecordingsPanel(QtWidgets.QWidget):
         self._show_role()
         self._show_rate()
 
-    def _on_row(self, row: int) -> None:
-        if row >= 0:
-            self.doc.set_current(row)
+    def _select_current(self) -> None:
+        """The document's current recording is the table's current row (none when the
+        filter hides it)."""
+        d, sel = self.doc, self.table.selectionModel()
+        at = (self.proxy.mapFromSource(self.model.index(d.current, NAME))
+              if d.recordings else QtCore.QModelIndex())
+        if at == sel.currentIndex() and (not at.isValid() or sel.isRowSelected(at.row())):
+            return
+        with QtCore.QSignalBlocker(sel):
+            if at.isValid():
+                sel.setCurrentIndex(at, QtCore.QItemSelectionModel.SelectionFlag.ClearAndSelect
+                                    | QtCore.QItemSelectionModel.SelectionFlag.Rows)
+                self.table.scrollTo(at)
+            else:
+                sel.clear()
+        self.table.viewport().update()
 
-    def _on_item(self, item: QtWidgets.QListWidgetItem) -> None:
-        row = self.rec_list.row(item)
-        self.doc.set_overlay(row, item.checkState() == QtCore.Qt.CheckState.Checked)
+    def row_of(self, index: int) -> int:
+        """The table row (as shown: filtered and sorted) of the document's recording
+        ``index``; -1 when the filter hides it."""
+        return self.proxy.mapFromSource(self.model.index(index, NAME)).row()
+
+    def _on_row(self, current: QtCore.QModelIndex, _previous: QtCore.QModelIndex) -> None:
+        if current.isValid():
+            self.doc.set_current(self.proxy.mapToSource(current).row())
+
+    def _on_filter(self, text: str) -> None:
+        # the current row may go: the document hears nothing of it while the rows change
+        with QtCore.QSignalBlocker(self.table.selectionModel()):
+            self.proxy.set_text(text)
+        self._select_current()
+
+    def _on_header(self, col: int) -> None:
+        """Sort by a column: ascending, descending, then back to the session's order."""
+        header = self.table.horizontalHeader()
+        with QtCore.QSignalBlocker(self.table.selectionModel()):
+            if self.proxy.sortColumn() == col and self.proxy.sortOrder() == \
+                    QtCore.Qt.SortOrder.DescendingOrder:
+                self.proxy.sort(-1)
+                header.setSortIndicator(-1, QtCore.Qt.SortOrder.AscendingOrder)
+            else:
+                order = (QtCore.Qt.SortOrder.DescendingOrder if self.proxy.sortColumn() == col
+                         else QtCore.Qt.SortOrder.AscendingOrder)
+                self.proxy.sort(col, order)
+                header.setSortIndicator(col, order)
+        self._select_current()
 
     def _on_align(self, index: int) -> None:
         self.doc.set_align_phone(self.align.itemData(index))
@@ -276,52 +341,3 @@ class RateValidator(QtGui.QDoubleValidator):
 
     def fixup(self, text: str) -> str:  # Qt's drops "," as a group separator
         return text.replace(",", ".")
-
-
-def fit_span(rec: Recording, percent: int) -> tuple[float, float] | None:
-    """The fit span of the first ``percent`` % of a recording (None for all of it)."""
-    if percent >= 100:
-        return None
-    t0, t1 = float(rec.times[0]), float(rec.times[-1])
-    return (t0, t0 + (t1 - t0) * percent / 100)
-
-
-def span_percent(ref: RecordingRef, rec: Recording) -> int:
-    """The share of a recording its fit span covers, in % (100 without a span)."""
-    if ref.fit_span is None:
-        return 100
-    t0, t1 = float(rec.times[0]), float(rec.times[-1])
-    return round(100 * (ref.fit_span[1] - t0) / (t1 - t0)) if t1 > t0 else 100
-
-
-def no_part(rec: Recording) -> str:
-    """Why a recording takes no part in fitting ("" when it does)."""
-    if not rec.phones:
-        return "no phones"
-    return "" if takes_part(rec) else "no data"
-
-
-def role_mark(ref: RecordingRef, rec: Recording) -> str:
-    """What the list shows after a recording's name when it is not simply fitted whole."""
-    why = no_part(rec)
-    if why:
-        return f"  [{why}: shown only]"
-    if ref.role == VALIDATE:
-        return "  [validate]"
-    return "" if ref.fit_span is None else f"  [fit {span_percent(ref, rec)} %]"
-
-
-def role_text(ref: RecordingRef, rec: Recording) -> str:
-    if not rec.phones:
-        return ("no phone labels: the model has nothing to place, so the refinement neither "
-                "fits nor validates on it (it is shown, and its words if it has any)")
-    if not takes_part(rec):
-        return ("no recorded data (synthesised from phones): the refinement neither fits nor "
-                "validates on it; its model curves are shown and tuned like any other's")
-    if ref.role == VALIDATE:
-        return "validates the refinement (not fitted)"
-    if ref.fit_span is None:
-        return "fitted by the refinement"
-    return (f"fitted from {ref.fit_span[0]:.2f} to {ref.fit_span[1]:.2f} s; the rest "
-            "validates")
-

@@ -226,3 +226,22 @@ def shown_text(label: QtWidgets.QLabel) -> str:
     doc = QtGui.QTextDocument()
     doc.setHtml(label.text())
     return doc.toPlainText().replace("\u2028", "\n")
+
+
+# -- the Recordings table -------------------------------------------------------------------
+def recording_cell(panel: Any, row: int, column: str,
+                   role: QtCore.Qt.ItemDataRole = QtCore.Qt.ItemDataRole.DisplayRole) -> Any:
+    """What the Recordings table shows in ``row`` (as shown: filtered, sorted) under the
+    header ``column`` (a tooltip, an icon with ``role``)."""
+    from gui.recordings_model import COLUMNS
+
+    return panel.proxy.index(row, COLUMNS.index(column)).data(role)
+
+
+def click_recording(qtbot: Any, panel: Any, row: int, column: str = "name") -> None:
+    """Click the Recordings table's ``row`` (as shown) in ``column``."""
+    from gui.recordings_model import COLUMNS
+
+    table = panel.table
+    rect = table.visualRect(panel.proxy.index(row, COLUMNS.index(column)))
+    qtbot.mouseClick(table.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=rect.center())

@@ -26,6 +26,7 @@ from tests.gui_support import (  # noqa: E402
     make_window,
     mocha_recording,
     mouse_drag,
+    recording_cell,
     synthetic_on_hprc,
     view_to_widget,
 )
@@ -564,7 +565,9 @@ def test_overlay_of_two_real_recordings_aligned_at_a_shared_phone(qtbot):
                                            mocha.format))
     win = make_window(qtbot, recordings=[hprc, mocha], session=session)
     doc = win.doc
-    win.recordings.rec_list.item(1).setCheckState(QtCore.Qt.CheckState.Checked)
+    win.recordings.proxy.setData(win.recordings.proxy.index(1, 0),
+                                 QtCore.Qt.CheckState.Checked,
+                                 QtCore.Qt.ItemDataRole.CheckStateRole)
     assert doc.shown_recordings() == [0, 1]
     cp = win.plots.plots["LO"]
     d, m = cp.overlay_items[0]
@@ -662,8 +665,8 @@ def test_drop_recording_files_on_the_window(qtbot):
                           QtCore.Qt.MouseButton.LeftButton, QtCore.Qt.KeyboardModifier.NoModifier)
     win.dropEvent(ev)
     assert len(win.doc.recordings) == 1
-    assert (win.recordings.rec_list.count() == 1
-            and win.recordings.rec_list.item(0).text().splitlines()[0] == "fsew0_001.ema")
+    assert (win.recordings.proxy.rowCount() == 1
+            and recording_cell(win.recordings, 0, "name") == "fsew0_001.ema")
     assert list(win.plots.plots) == list(mocha.channels)
     np.testing.assert_array_equal(win.plots.plots["LO"].observed.yData, mocha.channels["LO"])
     win.doc.undo_stack.undo()

@@ -12,6 +12,7 @@ from tests.gui_support import (
     hprc_recording,
     make_window,
     mouse_drag,
+    recording_cell,
     settle,
     view_to_widget,
 )
@@ -509,8 +510,9 @@ def test_load_warnings_show_on_the_recording(qtbot):
     mocha = load_recording(MOCHA)
     assert mocha.warnings
     win = make_window(qtbot, recordings=[mocha])
-    item = win.recordings.rec_list.item(0)
-    assert mocha.warnings[0] in item.toolTip() and not item.icon().isNull()
+    tip = recording_cell(win.recordings, 0, "name", QtCore.Qt.ItemDataRole.ToolTipRole)
+    icon = recording_cell(win.recordings, 0, "name", QtCore.Qt.ItemDataRole.DecorationRole)
+    assert mocha.warnings[0] in tip and not icon.isNull()
     assert mocha.warnings[0] in win.status.currentMessage() or win.doc.recording is mocha
 
 

@@ -17,7 +17,7 @@ from PySide6 import QtCore, QtGui  # noqa: E402
 
 from core import metrics, report  # noqa: E402
 from core.session import HELD_OUT, VALIDATE, Session  # noqa: E402
-from tests.gui_support import make_window, shown_text  # noqa: E402
+from tests.gui_support import make_window, recording_cell, shown_text  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
 
@@ -59,7 +59,7 @@ def test_role_set_through_the_widget_is_undoable_and_saved(qtbot, tmp_path):
     assert doc.session.recordings[0].role == VALIDATE
     assert not win.refinement.select_btn.isEnabled()  # nothing to fit
     assert doc.pairs[0][0] is doc.session.recordings[0]
-    assert panel.rec_list.item(0).text().endswith("[validate]")
+    assert recording_cell(panel, 0, "role") == "validate"
     assert not panel.span.isEnabled() and panel.span.text() == "all of it validates"
     doc.undo_stack.undo()
     assert doc.session.recordings[0] == ref0 and ref0.role == "fit"
@@ -410,8 +410,9 @@ def test_a_recording_without_phones_says_it_is_shown_only(qtbot):
     win = make_window(qtbot, recordings=[ag])
     panel = win.recordings
     # the name's line says so; the next one is what its loading noticed
-    assert panel.rec_list.item(0).text().splitlines()[0].endswith("[no phones: shown only]")
-    assert "neither fits nor validates" in panel.rec_list.item(0).toolTip()
+    assert recording_cell(panel, 0, "role") == "shown only (no phones)"
+    assert "neither fits nor validates" in recording_cell(
+        panel, 0, "name", QtCore.Qt.ItemDataRole.ToolTipRole)
     assert not panel.role.isEnabled() and not panel.span.isEnabled()
 
 

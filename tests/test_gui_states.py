@@ -21,7 +21,7 @@ from core import metrics, report  # noqa: E402
 from core.loaders import load_recording  # noqa: E402
 from core.preset import Preset  # noqa: E402
 from core.session import Session, fit_and_validation  # noqa: E402
-from tests.gui_support import make_window, settle, shown_text  # noqa: E402
+from tests.gui_support import click_recording, make_window, recording_cell, settle, shown_text  # noqa: E402
 from tests.paths import DATA, DEMO_PRESET, EMU, HPRC, MOCHA, SESSIONS  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
@@ -30,11 +30,6 @@ pytestmark = pytest.mark.usefixtures("isolated_settings")
 def _wait_status(qtbot, win, text: str) -> str:
     qtbot.waitUntil(lambda: text in win.status.currentMessage(), timeout=3000)
     return win.status.currentMessage()
-
-
-def _click_item(qtbot, widget, item) -> None:
-    rect = widget.visualItemRect(item)
-    qtbot.mouseClick(widget.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=rect.center())
 
 
 def _type(qtbot, spin, text: str) -> None:
@@ -126,10 +121,10 @@ def test_a_synthesised_recording_has_no_role_in_fitting_and_says_so(qtbot):
     dialog.buttons.button(QtWidgets.QDialogButtonBox.StandardButton.Ok).click()
     assert not dialog.isVisible(), dialog.message.text()
     assert doc.current == 1 and doc.recording.phones
-    item = panel.rec_list.item(1)
-    assert item.text().splitlines()[0].endswith("[no data: shown only]")
-    assert "no recorded data" in item.toolTip()
-    assert "fitted by the refinement" not in item.toolTip()
+    tip = recording_cell(panel, 1, "name", QtCore.Qt.ItemDataRole.ToolTipRole)
+    assert recording_cell(panel, 1, "role") == "shown only (no data)"
+    assert "no recorded data" in tip
+    assert "fitted by the refinement" not in tip
     assert not panel.role.isEnabled() and panel.role.currentText() == ""
     assert "no recorded data" in panel.role.toolTip()
     assert not panel.span.isEnabled() and "no data" in panel.span.text()
@@ -138,7 +133,7 @@ def test_a_synthesised_recording_has_no_role_in_fitting_and_says_so(qtbot):
     assert [n for n, _ in fit] == [doc.session.recordings[0].id] and not val
     assert win.refinement.refine_btn.isEnabled()
     # back on the real recording, its role is there again
-    _click_item(qtbot, panel.rec_list, panel.rec_list.item(0))
+    click_recording(qtbot, panel, 0)
     assert doc.current == 0 and panel.role.isEnabled() and panel.role.currentText() == "fit"
 
 
@@ -179,16 +174,18 @@ def test_load_warnings_show_in_the_status_line_and_the_recordings_list(qtbot):
     assert len(emu.warnings) == 2 and "zeros" in emu.warnings[0]
     status = _wait_status(qtbot, win, emu.warnings[0])
     assert f"{EMU.name}: \u26a0 {emu.warnings[0]} (+1 more" in status
-    lines = panel.rec_list.item(0).text().splitlines()
-    assert lines[0] == EMU.name and lines[1].startswith("\u26a0 ")
-    assert lines[1][2:30] == emu.warnings[0][:28] and lines[1].endswith("(+1 more: hover)")
-    assert all(w in panel.rec_list.item(0).toolTip() for w in emu.warnings)
+    name, said = recording_cell(panel, 0, "name"), recording_cell(panel, 0, "warnings")
+    assert name == EMU.name and said.startswith("\u26a0 ")
+    assert said[2:30] == emu.warnings[0][:28] and said.endswith("(+1 more: hover)")
+    tip = recording_cell(panel, 0, "name", QtCore.Qt.ItemDataRole.ToolTipRole)
+    assert all(w in tip for w in emu.warnings)
     # a recording without warnings selected, then the EMU sentence again: they come back
     assert win.files.add_recordings([HPRC]) == 1
-    assert panel.rec_list.item(1).text() == HPRC.name  # nothing noticed there
+    assert recording_cell(panel, 1, "name") == HPRC.name  # nothing noticed there
+    assert recording_cell(panel, 1, "warnings") == ""
     qtbot.waitUntil(lambda: emu.warnings[0] not in win.status.currentMessage(),
                     timeout=3000)
-    _click_item(qtbot, panel.rec_list, panel.rec_list.item(0))
+    click_recording(qtbot, panel, 0)
     assert win.doc.recording is emu
     _wait_status(qtbot, win, emu.warnings[0])
     # MOCHA's labels run past the end of its signal: one warning, on opening too
