@@ -74,7 +74,7 @@ class RecordingsModel(QtCore.QAbstractTableModel):
         self.rmse_timer = QtCore.QTimer(self)
         self.rmse_timer.setSingleShot(True)
         self.rmse_timer.setInterval(RMSE_DELAY_MS)
-        self.rmse_timer.timeout.connect(self._recompute)
+        self.rmse_timer.timeout.connect(self.recompute)
         doc.changed.connect(lambda *_: self.rmse_timer.start())
         doc.settingsChanged.connect(self.rmse_timer.start)  # other fit channels
 
@@ -94,7 +94,7 @@ class RecordingsModel(QtCore.QAbstractTableModel):
         self._rmse = {k: v for k, v in self._rmse.items() if k in keep}
         self.endResetModel()
 
-    def _recompute(self) -> None:
+    def recompute(self) -> None:
         """The values have rested: forget the RMSE figures; the shown rows ask again."""
         self._rmse.clear()
         if self.pairs:
