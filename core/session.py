@@ -173,6 +173,13 @@ class Session:
         to the session's folder (:func:`core.session_paths.resolve_stored`)."""
         return resolve_stored(ref.path if isinstance(ref, RecordingRef) else ref, self.folder)
 
+    def stored(self, path: str | Path) -> str:
+        """How this session stores the path of a file (absolute ``path``): relative to its
+        folder where that works once it has a file (:func:`core.session_paths.stored_path`),
+        absolute before."""
+        p = Path(path)
+        return stored_path(p, self.folder) if self.path else p.as_posix()
+
     def open_recording(self, path: str | Path, *, format: str | None = None,
                        mapping: ChannelMapping | None = None,
                        labels: str | Path | None = None) -> tuple[RecordingRef, Recording]:
@@ -183,14 +190,10 @@ class Session:
         rec = load_recording(path, format=format, mapping=mapping,
                              labels=None if labels is None else Path(labels),
                              label_map=self.label_map)
-
-        def stored(p: Path) -> str:
-            return stored_path(p, self.folder) if self.path else p.as_posix()
-
         ref = RecordingRef(
-            path=stored(path), sha256=file_checksum(path), format=rec.format,
+            path=self.stored(path), sha256=file_checksum(path), format=rec.format,
             mapping=rec.mapping.to_json(),
-            labels=None if labels is None else stored(Path(labels).resolve()),
+            labels=None if labels is None else self.stored(Path(labels).resolve()),
             id=unique_name(path.name, (r.id for r in self.recordings)),
         )
         return ref, rec

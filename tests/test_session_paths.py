@@ -78,3 +78,61 @@ def test_a_recording_with_only_the_root_in_common_is_stored_absolute(tmp_path):
     assert stored == stored_path(HPRC, tmp_path)
     recs, problems = Session.load(s.path).load_recordings()
     assert problems == [] and recs[0].path == HPRC
+
+
+# -- relink: the data moved -----------------------------------------------------------------
+def _moved_study(tmp_path):
+    """The study of :func:`_study` with its ``ema`` folder moved to ``elsewhere/data/ema``."""
+    ema, path = _study(tmp_path)
+    moved = tmp_path / "elsewhere" / "data" / "ema"
+    moved.parent.mkdir(parents=True)
+    shutil.move(ema, moved)
+    return moved, path
+
+
+def test_relink_finds_moved_recordings_by_name_and_checksum(tmp_path):
+    from core.relink import missing, relinked
+
+    moved, path = _moved_study(tmp_path)
+    s = Session.load(path)
+    assert [r.name for r in missing(s)] == [HPRC.name, MOCHA.name]
+    (moved.parent / "decoy").mkdir()  # a file of the same name, another content: not taken
+    shutil.copy(MOCHA, moved.parent / "decoy" / HPRC.name)
+    refs, problems = relinked(s, tmp_path / "elsewhere")
+    assert problems == []
+    assert [(r.id, r.path) for r in refs] == [
+        (HPRC.name, f"../../elsewhere/data/ema/{HPRC.name}"),
+        (MOCHA.name, f"../../elsewhere/data/ema/{MOCHA.name}")]
+    assert [r.sha256 for r in refs] == [r.sha256 for r in s.recordings]
+    assert s.recordings[0].path == f"../ema/{HPRC.name}"  # nothing changed in the session
+    s.recordings = refs
+    assert missing(s) == [] and s.load_all()[1] == []
+
+
+def test_relink_names_what_it_does_not_find_and_keeps_the_rest(tmp_path):
+    from core.relink import relinked
+
+    moved, path = _moved_study(tmp_path)
+    (moved / MOCHA.name).write_bytes(HPRC.read_bytes())  # changed: the checksum differs
+    s = Session.load(path)
+    refs, problems = relinked(s, moved.parent)
+    assert [r.name for r in refs] == [HPRC.name]
+    assert len(problems) == 1 and MOCHA.name in problems[0] and "checksum" in problems[0]
+    refs, problems = relinked(s, tmp_path / "study")  # nothing there any more
+    assert refs == [] and [p.split(":")[0] for p in problems] == [HPRC.name, MOCHA.name]
+    assert all("not found under" in p for p in problems)
+
+
+def test_find_again_without_a_checksum_takes_only_a_single_file_of_the_name(tmp_path):
+    from core.session_paths import find_again
+
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        shutil.copy(MOCHA, tmp_path / sub / MOCHA.name)
+    shutil.copy(MOCHA.with_suffix(".lab"), tmp_path / "b" / "fsew0_001.lab")
+    found, problems = find_again([("m", f"old/{MOCHA.name}", None, None)], tmp_path)
+    assert found == {} and "to tell apart" in problems[0]
+    found, problems = find_again([("m", f"old/{MOCHA.name}", None, "old/fsew0_001.lab")],
+                                 tmp_path / "b")
+    assert problems == [] and found["m"].path == tmp_path / "b" / MOCHA.name
+    assert found["m"].labels == tmp_path / "b" / "fsew0_001.lab"
