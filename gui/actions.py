@@ -74,6 +74,9 @@ ACTIONS: tuple[Action, ...] = (
     Action("open_emu", "Open E&MU Database\u2026", "&File", 0,
            lambda w: w.files.corpus.add_folder_dialog(emu=True),
            tip="add the bundles of an EMU database; its sessions name the speakers"),
+    Action("relink", "Re&link\u2026", "&File", 0, lambda w: w.files.corpus.relink_dialog(),
+           tip="find the session's missing recordings again under a folder (the data "
+               "moved)"),
     Action("save", "&Save", "&File", 1, lambda w: w.files.save(), shortcut=K.Save,
            tip="save the session"),
     Action("save_as", "Save &As\u2026", "&File", 1, lambda w: w.files.save_as(),

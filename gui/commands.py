@@ -186,6 +186,25 @@ class AddRecordings(QtGui.QUndoCommand):
         self.pairs = self.doc.remove_recordings(self.index, len(self.pairs))
 
 
+class RelinkRecordings(QtGui.QUndoCommand):
+    """Recordings found again where their data moved: their new paths, loaded (undo: the
+    old paths, not loaded, as before)."""
+
+    def __init__(self, doc: Document, pairs: list[tuple[RecordingRef, Recording]],
+                 text: str) -> None:
+        super().__init__(text)
+        self.doc, self.pairs = doc, list(pairs)
+        ids = {ref.id for ref, _ in pairs}
+        self.old = [r for r in doc.session.recordings if r.id in ids]
+
+    def redo(self) -> None:
+        self.doc.apply_relink([ref for ref, _ in self.pairs],
+                              {ref.id: rec for ref, rec in self.pairs})
+
+    def undo(self) -> None:
+        self.doc.apply_relink(self.old, {ref.id: None for ref in self.old})
+
+
 class RemoveRecording(QtGui.QUndoCommand):
     def __init__(self, doc: Document, index: int) -> None:
         self.doc, self.index = doc, index

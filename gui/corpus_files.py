@@ -1,5 +1,5 @@
-"""Corpora into the window: *Add Folder…*, *Open EMU Database…*, and sessions of many
-recordings opened in the background.
+"""Corpora into the window: *Add Folder…*, *Open EMU Database…*, sessions of many
+recordings opened in the background, and *Relink…* when the data has moved.
 
 The recordings are found and read as ``coartic session new`` does (:mod:`core.corpus`), in
 a worker thread with a progress bar and Cancel (:mod:`gui.load_progress`). What was read is
@@ -18,13 +18,15 @@ from typing import TYPE_CHECKING
 from PySide6 import QtCore, QtWidgets
 
 from core.corpus import expand, open_sources
-from core.errors import Progress, shown
+from core.errors import Cancelled, Progress, UserError, shown
+from core.preset import Preset
 from core.recording import Recording
 from core.recording_refs import RecordingRef
+from core.relink import missing, relinked
 from core.session import Session
 from core.speakers import with_speaker_rest
 
-from .commands import AddRecordings, ReplacePreset
+from .commands import AddRecordings, RelinkRecordings, ReplacePreset
 from .corpus_dialog import CorpusDialog
 from .load_progress import LoadProgress
 
@@ -73,23 +75,25 @@ class CorpusFiles(QtCore.QObject):
             self.messages.status("recordings are being loaded: wait, or Cancel it", 8000)
             return False
         start = self.files.default_start()
-        preset = start[0] if start is not None and start[0] is not None else self.doc.preset
-        # what the worker reads: a copy, so that edits meanwhile cannot change under it
-        snapshot = dataclasses.replace(self.doc.session, preset=preset.copy(),
-                                       recordings=list(self.doc.session.recordings))
+        snapshot = self._snapshot(start[0] if start is not None else None)
         existing = self.doc.pairs
 
         def job(progress: Progress) -> tuple[Pairs, list[str], int]:
             found = expand(folder, role)
             pairs, problems = open_sources(snapshot, found.sources, pattern, progress)
-            # a speaker's recordings share its rest, as when the session is opened again
-            pairs = with_speaker_rest(existing + pairs)[len(existing):]
-            return pairs, found.problems + problems, found.skipped
+            return shared_rest(existing, pairs), found.problems + problems, found.skipped
 
         self._adding = self.loads.start(
             f"adding recordings from {folder.name}", job,
             lambda out: self._add(folder, start, *out), self._failed)
         return self._adding
+
+    def _snapshot(self, preset: Preset | None = None) -> Session:
+        """What a worker reads of the session: a copy (``preset``: in place of its own), so
+        that edits meanwhile cannot change under it."""
+        own = self.doc.preset if preset is None else preset
+        return dataclasses.replace(self.doc.session, preset=own.copy(),
+                                   recordings=list(self.doc.session.recordings))
 
     def _failed(self, text: str) -> None:
         self._adding = False
@@ -142,3 +146,60 @@ class CorpusFiles(QtCore.QObject):
                                 lambda progress: session.load_all(progress=progress), done,
                                 lambda text: self.messages.error("Cannot open the session",
                                                                  f"{shown(path)}: {text}"))
+
+    # -- Relink ----------------------------------------------------------------------------
+    def relink_dialog(self) -> None:
+        """*File → Relink…*: the folder to find the missing recordings under."""
+        lost = missing(self.doc.session)
+        if not lost:
+            self.messages.status("every recording of the session is where it expects it: "
+                                 "nothing to relink", 8000)
+            return
+        folder = QtWidgets.QFileDialog.getExistingDirectory(
+            self.files.window, f"Relink: the folder to find {len(lost)} missing "
+            "recording(s) under", str(self.doc.session.folder))
+        if folder:
+            self.relink(folder)
+
+    def relink(self, folder: str | Path) -> bool:
+        """Find the missing recordings under ``folder`` (by file name, checked by checksum)
+        and load them, in the background; their new paths are one undo step, and what is
+        not found is named. False when nothing is missing or another load runs."""
+        folder = Path(folder)
+        if self.loads.running():
+            self.messages.status("recordings are being loaded: wait, or Cancel it", 8000)
+            return False
+        snapshot, existing = self._snapshot(), self.doc.pairs
+        if not missing(snapshot):
+            return False
+
+        def job(progress: Progress) -> tuple[Pairs, list[str]]:
+            refs, problems = relinked(snapshot, folder)
+            pairs = []
+            for k, ref in enumerate(refs):
+                if progress(k, len(refs)):
+                    raise Cancelled("stopped")
+                try:
+                    pairs.append((ref, snapshot.load_recording(ref)))
+                except UserError as exc:
+                    problems.append(str(exc))
+            return shared_rest(existing, pairs), problems
+
+        return self.loads.start(f"relinking under {folder.name}", job,
+                                lambda out: self._relinked(folder, *out), self._failed)
+
+    def _relinked(self, folder: Path, pairs: Pairs, problems: list[str]) -> None:
+        if pairs:
+            self.doc.undo_stack.push(RelinkRecordings(
+                self.doc, pairs, f"relink {len(pairs)} recording(s) under {folder.name}"))
+            self.messages.status(f"found {len(pairs)} recording(s) again under "
+                                 f"{shown(folder)}", 15000)
+        if problems:
+            self.show_problems("Some recordings were not found again" if pairs
+                               else "No recording found again", problems)
+
+
+def shared_rest(existing: Pairs, pairs: Pairs) -> Pairs:
+    """``pairs`` with the rest of their speakers, shared with the ``existing`` recordings of
+    each (:func:`core.speakers.with_speaker_rest`), as when the session is opened again."""
+    return with_speaker_rest(existing + pairs)[len(existing):]

@@ -296,6 +296,25 @@ class Document(QtCore.QObject):
             old, speaker=speaker)
         self.recordingsChanged.emit()
 
+    def apply_relink(self, refs: list[RecordingRef],
+                     loaded: dict[str, Recording | None]) -> None:
+        """Put references with new paths in place of those of their ids, and load (or, None:
+        unload) the recordings of ``loaded``; the current recording stays selected, the
+        overlays go (their rows moved)."""
+        current = self.recording
+        by_id = {r.id: r for r in refs}
+        self.session.recordings[:] = [by_id.get(r.id, r) for r in self.session.recordings]
+        for rid, rec in loaded.items():
+            if rec is None:
+                self._loaded.pop(rid, None)
+            else:
+                self._loaded[rid] = rec
+        self.overlays = set()
+        self.current = next((k for k, r in enumerate(self.recordings) if r is current), 0)
+        self._reset_selection()
+        self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
+
     def apply_rate(self, index: int, rate: float | None) -> None:
         """Set the speech rate (phones/s; None = from the labels) the model takes for the
         recording at ``index``: in its session reference and in the loaded recording."""

@@ -194,3 +194,33 @@ def test_add_folder_of_many_recordings_cancelled_adds_nothing(qtbot, tmp_path):
     qtbot.mouseClick(loads.cancel_btn, LEFT)
     _wait_loaded(qtbot, win)
     assert [r.id for r in win.doc.refs] == before and win.doc.undo_stack.count() == steps
+
+
+def test_relink_finds_the_moved_recordings_as_one_undo_step_and_names_the_rest(qtbot,
+                                                                                tmp_path):
+    from tests.test_session_paths import _moved_study
+
+    moved, path = _moved_study(tmp_path)
+    (moved / MOCHA.name).write_bytes(b"changed")  # not the recording the session holds
+    win = make_window(qtbot)
+    win.action_set["relink"].trigger()  # nothing missing: said, nothing asked
+    assert "nothing to relink" in win.statusBar().currentMessage()
+    assert win.files.open_session(path)
+    assert win.doc.recordings == [] and len(win.doc.problems) == 2
+    assert win.files.corpus.relink(tmp_path / "elsewhere")
+    _wait_loaded(qtbot, win)
+    assert [r.name for r in win.doc.refs] == [HPRC.name]
+    assert win.doc.refs[0].path == f"../../elsewhere/data/ema/{HPRC.name}"
+    box = win.messages.last
+    assert box.text() == "Some recordings were not found again"
+    assert MOCHA.name in box.informativeText() and "checksum" in box.informativeText()
+    assert win.doc.undo_stack.count() == 1 and win.files.is_modified()
+    rows = win.recordings.proxy.rowCount()
+    win.doc.undo_stack.undo()
+    assert win.doc.recordings == [] and win.recordings.proxy.rowCount() == 0
+    assert win.doc.session.recordings[0].path == f"../ema/{HPRC.name}"
+    win.doc.undo_stack.redo()
+    assert len(win.doc.recordings) == rows == 1
+    # saved and opened again: it is found where it was relinked to
+    assert win.files.save()
+    assert Session.load(path).load_all()[0][0][0].path.endswith(f"data/ema/{HPRC.name}")
