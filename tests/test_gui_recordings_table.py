@@ -1,8 +1,9 @@
-"""The Recordings panel as a table of many rows: filter by name, speaker or role, sort by
+"""The Recordings panel as a table of 500 rows: filter by name, speaker or role, sort by
 any column, the speaker typed in the table (undoable), the RMSE of each recording under the
-current values (not recomputed on every slider step), the plots on the selected row.
+current values (not recomputed on every slider step); in the window, the plots on the
+selected row.
 
-On the real HPRC and MOCHA sentences, each referenced 60 times (the loaded recordings
+On the real HPRC and MOCHA sentences, each referenced 250 times (the loaded recordings
 shared read-only), HPRC's rows spoken by F01 and M02, MOCHA's by none."""
 
 from __future__ import annotations
@@ -27,23 +28,41 @@ from tests.gui_support import (  # noqa: E402
     mocha_recording,
     recording_cell,
 )
+from tests.paths import MOCHA  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("isolated_settings")
-ROWS = 120  # the benchmark (bench/recordings_table.py) takes 500
+ROWS = 500
 
 
-def _big_window(qtbot):
+def _session(rows):
+    """``rows`` references alternating HPRC and MOCHA (every tenth one validates), HPRC's
+    spoken by F01 and M02 in turn, MOCHA's by none; and the recordings, in that order."""
     hprc, mocha = hprc_recording(), mocha_recording()
     session = Session.new(demo_preset())
     recs = []
-    for k in range(ROWS):
+    for k in range(rows):
         rec = hprc if k % 2 == 0 else mocha
         speaker = None if rec is mocha else ("F01" if k % 4 == 0 else "M02")
         session.add(RecordingRef(rec.path.as_posix(), id=f"{k:03d}_{rec.path.name}",
                                  speaker=speaker, role="validate" if k % 10 == 9 else "fit"))
         recs.append(rec)
-    win = make_window(qtbot, recordings=recs, session=session)
-    return win, win.recordings
+    return session, recs
+
+
+def _big_panel(qtbot):
+    """The Recordings panel alone on a document of :data:`ROWS` recordings, shown at the
+    width of its side panel (the window's other panels have benchmarks of their own)."""
+    from gui.document import Document
+    from gui.recordings_panel import RecordingsPanel
+
+    session, recs = _session(ROWS)
+    doc = Document(session, list(zip(session.recordings, recs, strict=True)))
+    panel = RecordingsPanel(doc)
+    qtbot.addWidget(panel)
+    panel.resize(340, 600)
+    panel.show()
+    qtbot.waitExposed(panel)
+    return doc, panel
 
 
 def _shown(panel, column):
@@ -57,31 +76,45 @@ def _pooled_rmse(preset, rec, channels):
     return math.sqrt(sum(e.n * e.rmse_mm ** 2 for e in errs) / n)
 
 
-def test_the_filter_box_keeps_the_rows_naming_its_text_and_the_plots_follow_a_click(qtbot):
-    win, panel = _big_window(qtbot)
+def test_the_filter_box_keeps_the_rows_naming_its_text(qtbot):
+    doc, panel = _big_panel(qtbot)
     assert panel.proxy.rowCount() == ROWS
     qtbot.keyClicks(panel.filter, "m02")
     assert panel.proxy.rowCount() == ROWS // 4
     assert set(_shown(panel, "speaker")) == {"M02"}
     click_recording(qtbot, panel, 3)
-    picked = panel.proxy.mapToSource(panel.proxy.index(3, 0)).row()
-    assert picked == 4 * 3 + 2 and win.doc.current == picked
-    np.testing.assert_array_equal(win.plots.plots["LO"].observed.yData,
-                                  hprc_recording().channels["LO"])
+    assert doc.current == 4 * 3 + 2
     # a role: the validate rows of MOCHA (every tenth row, odd)
     panel.filter.clear()
     qtbot.keyClicks(panel.filter, "valid")
     assert set(_shown(panel, "role")) == {"validate"} and panel.proxy.rowCount() == ROWS // 10
-    click_recording(qtbot, panel, 0)
-    assert win.doc.current == 9 and "LO" in win.plots.plots
+    assert set(_shown(panel, "name")) == {MOCHA.name}
+    click_recording(qtbot, panel, 2)
+    assert doc.current == 29
+    panel.filter.clear()
+    assert panel.proxy.rowCount() == ROWS and panel.row_of(29) == 29
+    assert panel.table.currentIndex().row() == 29  # the selected recording stays selected
+
+
+def test_the_plots_show_the_recording_selected_in_the_filtered_table(qtbot):
+    session, recs = _session(6)
+    win = make_window(qtbot, recordings=recs, session=session)
+    panel = win.recordings
+    qtbot.keyClicks(panel.filter, "fsew")
+    assert _shown(panel, "name") == [MOCHA.name] * 3
+    click_recording(qtbot, panel, 1)
+    assert win.doc.current == 3 and win.doc.recording is mocha_recording()
     np.testing.assert_array_equal(win.plots.plots["LO"].observed.yData,
                                   mocha_recording().channels["LO"])
     panel.filter.clear()
-    assert panel.proxy.rowCount() == ROWS and panel.row_of(9) == 9
+    click_recording(qtbot, panel, 4)
+    np.testing.assert_array_equal(win.plots.plots["LO"].observed.yData,
+                                  hprc_recording().channels["LO"])
 
 
 def test_a_header_click_sorts_by_that_column_then_back_to_the_sessions_order(qtbot):
-    win, panel = _big_window(qtbot)
+    doc, panel = _big_panel(qtbot)
+    click_recording(qtbot, panel, 1)  # a MOCHA row: its RMSE is not HPRC's
     header = panel.table.horizontalHeader()
     from gui.recordings_model import COLUMNS
 
@@ -94,16 +127,14 @@ def test_a_header_click_sorts_by_that_column_then_back_to_the_sessions_order(qtb
                      pos=QtCore.QPoint(header.sectionViewportPosition(col) + 5, 5))
     assert [float(v) for v in _shown(panel, "RMSE")] == sorted(values, reverse=True)
     # the selected recording stays selected, wherever its row went
-    current = win.doc.current
-    assert panel.table.currentIndex().row() == panel.row_of(current)
+    assert panel.table.currentIndex().row() == panel.row_of(doc.current) != doc.current
     qtbot.mouseClick(header.viewport(), QtCore.Qt.MouseButton.LeftButton,
                      pos=QtCore.QPoint(header.sectionViewportPosition(col) + 5, 5))
-    assert _shown(panel, "name") == [rec.path.name for rec in win.doc.recordings]
+    assert _shown(panel, "name") == [rec.path.name for rec in doc.recordings]
 
 
 def test_a_speaker_typed_in_the_table_is_stored_in_the_session_and_undoable(qtbot):
-    win, panel = _big_window(qtbot)
-    doc = win.doc
+    doc, panel = _big_panel(qtbot)
     steps = doc.undo_stack.count()
     table = panel.table
     rect = table.visualRect(panel.proxy.index(1, 1))
@@ -122,8 +153,10 @@ def test_a_speaker_typed_in_the_table_is_stored_in_the_session_and_undoable(qtbo
 
 
 def test_the_rmse_column_waits_for_the_values_to_rest_then_follows_them(qtbot):
-    win, panel = _big_window(qtbot)
-    doc, model = win.doc, panel.model
+    from gui.commands import SetParam
+
+    doc, panel = _big_panel(qtbot)
+    model = panel.model
     hprc = hprc_recording()
     channels = doc.fit_channels()
     qtbot.waitUntil(lambda: model.computed > 0)  # the rows shown, painted
@@ -131,18 +164,18 @@ def test_the_rmse_column_waits_for_the_values_to_rest_then_follows_them(qtbot):
     assert before == pytest.approx(_pooled_rmse(doc.preset, hprc, channels), abs=0.006)
     computed = model.computed
     assert computed < 60  # only the rows shown (and not 500)
-    spin = win.panel.rows["T"].spin
-    doc.select("AH", "LO")
-    start = spin.value()
-    # steps of a drag, each drawn: the column is left as it was (a longer rest than the
-    # window's, so that a slow step on a busy machine is no rest)
-    model.rmse_timer.setInterval(4000)
+    # the steps of a slider drag, each drawn: the column is left as it was (a longer rest
+    # than the window's, so that a slow step on a busy machine is no rest)
+    model.rmse_timer.setInterval(1500)
+    start = doc.value("AH", "LO", "T")
     for k in range(1, 9):
-        spin.setValue(start + k)
+        doc.undo_stack.push(SetParam(doc, "AH", "LO", "T", start + k - 1, start + k,
+                                     stroke=1))
         QtWidgets.QApplication.processEvents()
         assert model.computed == computed
     assert float(recording_cell(panel, 0, "RMSE")) == before
     qtbot.waitUntil(lambda: model.computed > computed, timeout=20_000)
+    assert model.computed - computed < 60
     after = float(recording_cell(panel, 0, "RMSE"))
     assert after != before
     assert after == pytest.approx(_pooled_rmse(doc.preset, hprc, channels), abs=0.006)
