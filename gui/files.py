@@ -396,7 +396,8 @@ class Files(QtCore.QObject):
             pass
 
     def close(self) -> None:
-        """The window closes (its changes saved or discarded)."""
+        """The window closes (its changes saved or discarded); a load running stops."""
         self.autosave_timer.stop()
+        self.corpus.loads.cancel()
         if not self.is_modified():
             self._remove_autosave(self.doc.path)
