@@ -19,6 +19,7 @@ from .recordings_model import (
     RMSE,
     ROLE,
     SPEAKER,
+    WARNINGS,
     RecordingsFilter,
     RecordingsModel,
     fit_span,
@@ -79,7 +80,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         self.refresh()
 
     def _table(self) -> QtWidgets.QTableView:
-        table = QtWidgets.QTableView()
+        table = RecordingsTable()
         table.setObjectName("recordings_table")
         table.setModel(self.proxy)
         table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
@@ -97,9 +98,9 @@ class RecordingsPanel(QtWidgets.QWidget):
         header.setStretchLastSection(True)
         header.setSectionResizeMode(NAME, QtWidgets.QHeaderView.ResizeMode.Interactive)
         table.setTextElideMode(QtCore.Qt.TextElideMode.ElideMiddle)  # F01_B0…R01_N.mat
-        table.setColumnWidth(NAME, 110)  # the RMSE in view in a 340 px panel
-        for col, px in ((SPEAKER, 50), (ROLE, 46), (DURATION, 36), (RMSE, 42)):
+        for col, px in _WIDTHS.items():
             table.setColumnWidth(col, px)
+        table.setItemDelegateForColumn(WARNINGS, _ElideRight(table))
         table.setToolTip("Recordings of the session. Select one to tune on it; tick others to "
                          "overlay them (aligned at the phone chosen below); double-click a "
                          "speaker to type it; click a header to sort by it (again: the other "
@@ -321,6 +322,31 @@ class RecordingsPanel(QtWidgets.QWidget):
             shown = "from the labels" if rate is None else f"{rate:g} phones/s"
             d.undo_stack.push(SetRecordingRate(d, d.current, rate,
                                                f"speech rate of {ref.id}: {shown}"))
+
+
+#: the columns' widths (px): in a 340 px panel the RMSE is in view; the name column takes
+#: what a wider panel has to spare, the warnings keeping :data:`_WARNINGS_PX`
+_WIDTHS = {NAME: 110, SPEAKER: 58, ROLE: 56, DURATION: 36, RMSE: 42}
+_WARNINGS_PX = 140
+
+
+class RecordingsTable(QtWidgets.QTableView):
+    """The table of recordings; its name column widens with the panel."""
+
+    def resizeEvent(self, ev: QtGui.QResizeEvent) -> None:  # noqa: N802 (Qt API)
+        super().resizeEvent(ev)
+        rest = sum(px for col, px in _WIDTHS.items() if col != NAME)
+        self.setColumnWidth(NAME, max(_WIDTHS[NAME],
+                                      self.viewport().width() - rest - _WARNINGS_PX))
+
+
+class _ElideRight(QtWidgets.QStyledItemDelegate):
+    """A column cut at its end (a warning reads from its start), not in its middle."""
+
+    def initStyleOption(self, option: QtWidgets.QStyleOptionViewItem,  # noqa: N802
+                        index: QtCore.QModelIndex) -> None:
+        super().initStyleOption(option, index)
+        option.textElideMode = QtCore.Qt.TextElideMode.ElideRight
 
 
 class RateValidator(QtGui.QDoubleValidator):
