@@ -261,13 +261,18 @@ class Files(QtCore.QObject):
         return added
 
     def open_paths(self, paths: list[str | Path]) -> None:
-        """Files dropped or given on the command line: a session opens, the rest are added."""
+        """Files dropped or given on the command line: a session opens, a folder is added as
+        *Add Folder…* adds it (one at a time), the rest are added."""
         sessions = [p for p in paths if _looks_like_session(p)]
-        others = [p for p in paths if p not in sessions]
+        folders = [p for p in paths if Path(p).is_dir()]
+        others = [p for p in paths if p not in sessions and p not in folders]
         if sessions:
             self.open_session(sessions[0])
         if others:
             self.add_recordings(others)
+        if folders and self.corpus.add_folder(folders[0]) and len(folders) > 1:
+            self.messages.status(f"one folder at a time: {Path(folders[0]).name} is being "
+                                 "added, drop the others when it is done", 10000)
 
     # ---- presets
     def import_preset_dialog(self) -> None:

@@ -224,3 +224,18 @@ def test_relink_finds_the_moved_recordings_as_one_undo_step_and_names_the_rest(q
     # saved and opened again: it is found where it was relinked to
     assert win.files.save()
     assert Session.load(path).load_all()[0][0][0].path.endswith(f"data/ema/{HPRC.name}")
+
+
+def test_a_folder_dropped_on_the_window_is_added_as_add_folder_adds_it(qtbot, tmp_path):
+    from PySide6 import QtGui
+
+    folder = _hprc_copies(tmp_path / "dropped", ["F05_B01_S01_R01_N.mat"])
+    win = make_window(qtbot, recordings=[])
+    mime = QtCore.QMimeData()
+    mime.setUrls([QtCore.QUrl.fromLocalFile(str(folder))])
+    win.dropEvent(QtGui.QDropEvent(QtCore.QPointF(win.rect().center()),
+                                   QtCore.Qt.DropAction.CopyAction, mime, LEFT,
+                                   QtCore.Qt.KeyboardModifier.NoModifier))
+    _wait_loaded(qtbot, win)
+    assert [r.name for r in win.doc.refs] == ["F05_B01_S01_R01_N.mat"]
+    assert win.doc.undo_stack.count() == 1
