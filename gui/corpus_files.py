@@ -47,7 +47,7 @@ class CorpusFiles(QtCore.QObject):
     def __init__(self, files: Files) -> None:
         super().__init__(files)
         self.files, self.doc, self.messages = files, files.doc, files.messages
-        self.loads = LoadProgress(files.window, files.doc)
+        self.loads = LoadProgress(files.window, files.doc, background=files.interactive)
         self.dialog: CorpusDialog | None = None
         self._adding = False
         self.doc.aboutToReset.connect(self._on_reset)
@@ -83,10 +83,10 @@ class CorpusFiles(QtCore.QObject):
             pairs, problems = open_sources(snapshot, found.sources, pattern, progress)
             return shared_rest(existing, pairs), found.problems + problems, found.skipped
 
-        self._adding = self.loads.start(
-            f"adding recordings from {folder.name}", job,
-            lambda out: self._add(folder, start, *out), self._failed)
-        return self._adding
+        started = self.loads.start(f"adding recordings from {folder.name}", job,
+                                   lambda out: self._add(folder, start, *out), self._failed)
+        self._adding = self.loads.running()  # not when it ran at once
+        return started
 
     def _snapshot(self, preset: Preset | None = None) -> Session:
         """What a worker reads of the session: a copy (``preset``: in place of its own), so
@@ -133,9 +133,9 @@ class CorpusFiles(QtCore.QObject):
     def open_in_background(self, session: Session, path: Path, recovered: bool) -> bool:
         """Read the recordings of a session of :data:`BACKGROUND_FROM` or more in the
         background, then edit it (the one being edited stays until then, and after a
-        Cancel). False when the session is small or the window not interactive (the caller
-        reads it at once)."""
-        if len(session.recordings) < BACKGROUND_FROM or not self.files.interactive:
+        Cancel). False when the session is small or the window does not interact (the
+        caller reads it at once)."""
+        if len(session.recordings) < BACKGROUND_FROM or not self.loads.background:
             return False
 
         def done(out: tuple[Pairs, list[str]]) -> None:

@@ -4,7 +4,8 @@ Opening a session of many recordings, *Add Folder…* and *Open EMU Database…*
 recordings in a worker thread (:class:`gui.refine_worker.RefineWorker`, which never touches
 Qt off the main thread). The status bar says what is loaded, with a bar of "n of N" and a
 Cancel button; Cancel stops the load between two recordings, and then nothing it read is used: the
-session stays as it was. One load runs at a time.
+session stays as it was. One load runs at a time. A window that does not interact (a
+screenshot, a benchmark) loads at once instead, so that what it shows is complete.
 """
 
 from __future__ import annotations
@@ -30,9 +31,12 @@ class LoadProgress(QtCore.QObject):
     #: a load ended: True when it was completed, False when cancelled or failed
     ended = QtCore.Signal(bool)
 
-    def __init__(self, window: QtWidgets.QMainWindow, doc: Document) -> None:
+    def __init__(self, window: QtWidgets.QMainWindow, doc: Document,
+                 background: bool = True) -> None:
         super().__init__(window)
         self.doc = doc
+        #: False (a screenshot, a benchmark): a load runs at once, on this thread
+        self.background = background
         self.worker: RefineWorker | None = None
         self.label = QtWidgets.QLabel()
         self.bar = QtWidgets.QProgressBar()
@@ -59,6 +63,15 @@ class LoadProgress(QtCore.QObject):
         runs) while another load runs."""
         if self.worker is not None:
             return False
+        if not self.background:
+            try:
+                result = job(lambda _done, _total: False)
+            except Exception as exc:  # reported in a dialog; never kills the window
+                on_failed(f"{type(exc).__name__}: {exc}")
+            else:
+                on_done(result)
+            self.ended.emit(True)
+            return True
         self._what, self._on_done, self._on_failed = what, on_done, on_failed
         worker = RefineWorker(lambda report, _cancel: job(
             lambda done, total: report({"done": done, "total": total})), self.doc.session, self)

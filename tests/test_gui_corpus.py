@@ -239,3 +239,14 @@ def test_a_folder_dropped_on_the_window_is_added_as_add_folder_adds_it(qtbot, tm
     _wait_loaded(qtbot, win)
     assert [r.name for r in win.doc.refs] == ["F05_B01_S01_R01_N.mat"]
     assert win.doc.undo_stack.count() == 1
+
+
+def test_a_window_that_does_not_interact_adds_a_folder_at_once(qtbot, tmp_path):
+    from gui.app import build_window
+
+    folder = _hprc_copies(tmp_path / "shot", ["F06_B01_S01_R01_N.mat", "F06_B01_S01_R02_N.mat"])
+    win = build_window([folder], autosave=False)  # as --screenshot opens it
+    qtbot.addWidget(win)
+    assert sorted(r.name for r in win.doc.refs) == ["F06_B01_S01_R01_N.mat",
+                                                    "F06_B01_S01_R02_N.mat"]
+    assert not win.files.corpus.loads.running() and not win.files.corpus.loads.bar.isVisible()
