@@ -138,7 +138,14 @@ class CorpusFiles(QtCore.QObject):
         if len(session.recordings) < BACKGROUND_FROM or not self.loads.background:
             return False
 
+        stack = self.doc.undo_stack
+        at = stack.index()
+
         def done(out: tuple[Pairs, list[str]]) -> None:
+            if stack.index() != at and not self.files.confirm_discard():  # edited meanwhile
+                self.messages.status(f"{path.name} not opened: the session being edited "
+                                     "stays", 10000)
+                return
             self.doc.adopt(session, *out, as_path=path if recovered else None)
             self.files.opened(path)
 

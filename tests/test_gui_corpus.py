@@ -250,3 +250,23 @@ def test_a_window_that_does_not_interact_adds_a_folder_at_once(qtbot, tmp_path):
     assert sorted(r.name for r in win.doc.refs) == ["F06_B01_S01_R01_N.mat",
                                                     "F06_B01_S01_R02_N.mat"]
     assert not win.files.corpus.loads.running() and not win.files.corpus.loads.bar.isVisible()
+
+
+def test_an_edit_made_while_a_session_loads_is_not_lost_without_asking(qtbot, big_session,
+                                                                       monkeypatch):
+    asked = []
+
+    def question(*args, **kwargs):
+        asked.append(args[1])
+        return QtWidgets.QMessageBox.StandardButton.Cancel
+
+    monkeypatch.setattr(QtWidgets.QMessageBox, "question", question)
+    win = make_window(qtbot)
+    assert win.files.open_session(big_session) and asked == []  # nothing changed yet
+    win.doc.select("AH", "LO")
+    win.panel.rows["T"].spin.setValue(win.doc.value("AH", "LO", "T") + 1.5)
+    edited = win.doc.value("AH", "LO", "T")
+    _wait_loaded(qtbot, win)
+    assert asked == ["Unsaved changes"]  # Cancel: the session being edited stays
+    assert win.doc.path is None and win.doc.value("AH", "LO", "T") == edited
+    assert "not opened" in win.statusBar().currentMessage()
