@@ -21,7 +21,7 @@ from core.corpus import expand, open_sources
 from core.errors import Cancelled, Progress, UserError, shown
 from core.preset import Preset
 from core.recording import Recording
-from core.recording_refs import RecordingRef
+from core.recording_refs import FIT, RecordingRef
 from core.relink import missing, relinked
 from core.session import Session
 from core.speakers import with_speaker_rest
@@ -65,7 +65,7 @@ class CorpusFiles(QtCore.QObject):
         self.dialog.open()
         return self.dialog
 
-    def add_folder(self, folder: str | Path, role: str = "fit",
+    def add_folder(self, folder: str | Path, role: str = FIT,
                    pattern: re.Pattern[str] | None = None) -> bool:
         """Add every recording under ``folder`` (a folder or an EMU database) with ``role``
         and the speaker from ``pattern`` or the EMU session, read in the background; False
@@ -99,8 +99,8 @@ class CorpusFiles(QtCore.QObject):
         self._adding = False
         self.messages.error("Cannot load the recordings", text)
 
-    def _add(self, folder: Path, start: tuple | None, pairs: Pairs, problems: list[str],
-             skipped: int) -> None:
+    def _add(self, folder: Path, start: tuple[Preset | None, str] | None, pairs: Pairs,
+             problems: list[str], skipped: int) -> None:
         self._adding = False
         stack = self.doc.undo_stack
         if pairs:
