@@ -265,10 +265,10 @@ def tooltip(ref: RecordingRef, rec: Recording) -> str:
 
 
 def role_cell(ref: RecordingRef, rec: Recording) -> str:
-    """The role column: ``fit``, ``fit 60 %``, ``validate``, or why it is only shown."""
-    why = no_part(rec)
-    if why:
-        return f"shown only ({why})"
+    """The role column: ``fit``, ``fit 60 %``, ``validate``, or ``none`` (no phones or no
+    data: only shown; the tooltip says which), as the role box says."""
+    if no_part(rec):
+        return "none"
     if ref.role == VALIDATE or ref.fit_span is None:
         return ref.role
     return f"fit {span_percent(ref, rec)} %"

@@ -79,7 +79,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         doc.changed.connect(self._show_rate_hint)  # a new preset: maybe a new label map
         self.refresh()
 
-    def _table(self) -> QtWidgets.QTableView:
+    def _table(self) -> RecordingsTable:
         table = RecordingsTable()
         table.setObjectName("recordings_table")
         table.setModel(self.proxy)
@@ -98,8 +98,7 @@ class RecordingsPanel(QtWidgets.QWidget):
         header.setStretchLastSection(True)
         header.setSectionResizeMode(NAME, QtWidgets.QHeaderView.ResizeMode.Interactive)
         table.setTextElideMode(QtCore.Qt.TextElideMode.ElideMiddle)  # F01_B0…R01_N.mat
-        for col, px in _WIDTHS.items():
-            table.setColumnWidth(col, px)
+        table.fit_columns()
         table.setItemDelegateForColumn(WARNINGS, _ElideRight(table))
         table.setToolTip("Recordings of the session. Select one to tune on it; tick others to "
                          "overlay them (aligned at the phone chosen below); double-click a "
@@ -324,20 +323,27 @@ class RecordingsPanel(QtWidgets.QWidget):
                                                f"speech rate of {ref.id}: {shown}"))
 
 
-#: the columns' widths (px): in a 340 px panel the RMSE is in view; the name column takes
-#: what a wider panel has to spare, the warnings keeping :data:`_WARNINGS_PX`
-_WIDTHS = {NAME: 110, SPEAKER: 58, ROLE: 56, DURATION: 36, RMSE: 42}
-_WARNINGS_PX = 140
+#: what each narrow column must show whole (its width follows the font); the name column
+#: takes what the panel has beside them, from :data:`_NAME_PX` to :data:`_NAME_MAX_PX` (the
+#: warnings get what is left, else the table scrolls)
+_SAMPLES = {SPEAKER: "speaker", ROLE: "validate", DURATION: "20.08", RMSE: "RMSE"}
+_NAME_PX, _NAME_MAX_PX = 80, 220
 
 
 class RecordingsTable(QtWidgets.QTableView):
     """The table of recordings; its name column widens with the panel."""
 
+    def fit_columns(self) -> None:
+        """The narrow columns as wide as their samples, the name column the rest."""
+        fm = self.fontMetrics()
+        for col, sample in _SAMPLES.items():
+            self.setColumnWidth(col, fm.horizontalAdvance(sample) + 10)
+        room = self.viewport().width() - sum(self.columnWidth(c) for c in _SAMPLES)
+        self.setColumnWidth(NAME, min(max(room, _NAME_PX), _NAME_MAX_PX))
+
     def resizeEvent(self, ev: QtGui.QResizeEvent) -> None:  # noqa: N802 (Qt API)
         super().resizeEvent(ev)
-        rest = sum(px for col, px in _WIDTHS.items() if col != NAME)
-        self.setColumnWidth(NAME, max(_WIDTHS[NAME],
-                                      self.viewport().width() - rest - _WARNINGS_PX))
+        self.fit_columns()
 
 
 class _ElideRight(QtWidgets.QStyledItemDelegate):

@@ -410,7 +410,7 @@ def test_a_recording_without_phones_says_it_is_shown_only(qtbot):
     win = make_window(qtbot, recordings=[ag])
     panel = win.recordings
     # the name's line says so; the next one is what its loading noticed
-    assert recording_cell(panel, 0, "role") == "shown only (no phones)"
+    assert recording_cell(panel, 0, "role") == "none"
     assert "neither fits nor validates" in recording_cell(
         panel, 0, "name", QtCore.Qt.ItemDataRole.ToolTipRole)
     assert not panel.role.isEnabled() and not panel.span.isEnabled()

@@ -122,7 +122,7 @@ def test_a_synthesised_recording_has_no_role_in_fitting_and_says_so(qtbot):
     assert not dialog.isVisible(), dialog.message.text()
     assert doc.current == 1 and doc.recording.phones
     tip = recording_cell(panel, 1, "name", QtCore.Qt.ItemDataRole.ToolTipRole)
-    assert recording_cell(panel, 1, "role") == "shown only (no data)"
+    assert recording_cell(panel, 1, "role") == "none"
     assert "no recorded data" in tip
     assert "fitted by the refinement" not in tip
     assert not panel.role.isEnabled() and panel.role.currentText() == ""
