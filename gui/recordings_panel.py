@@ -151,9 +151,15 @@ class RecordingsPanel(QtWidgets.QWidget):
             self.doc.set_current(self.proxy.mapToSource(current).row())
 
     def _on_filter(self, text: str) -> None:
+        """Show the rows holding ``text``; when the selected recording is not among them,
+        the first that is becomes the selected one (what the plots show, what Remove
+        takes)."""
         # the current row may go: the document hears nothing of it while the rows change
         with QtCore.QSignalBlocker(self.table.selectionModel()):
             self.proxy.set_text(text)
+        if self.doc.recordings and self.row_of(self.doc.current) < 0 \
+                and self.proxy.rowCount():
+            self.doc.set_current(self.proxy.mapToSource(self.proxy.index(0, NAME)).row())
         self._select_current()
 
     def _on_header(self, col: int) -> None:

@@ -82,6 +82,8 @@ def test_the_filter_box_keeps_the_rows_naming_its_text(qtbot):
     qtbot.keyClicks(panel.filter, "m02")
     assert panel.proxy.rowCount() == ROWS // 4
     assert set(_shown(panel, "speaker")) == {"M02"}
+    # the selected recording (the first, F01's) is filtered out: the first shown is selected
+    assert doc.current == 2 and panel.table.currentIndex().row() == 0
     click_recording(qtbot, panel, 3)
     assert doc.current == 4 * 3 + 2
     # a role: the validate rows of MOCHA (every tenth row, odd)
