@@ -34,7 +34,7 @@ from .bounds import (
     default_trust,
 )
 from .conditioning import LowPass, conditioned
-from .errors import FormatError, UserError, shown
+from .errors import Cancelled, FormatError, Progress, UserError, shown
 from .files import check_regular, os_reason
 from .history import HistoryEntry, now_iso
 from .jsonio import read_json_file, write_json_atomic
@@ -177,6 +177,13 @@ class Session:
         to the session's folder (:func:`core.session_paths.resolve_stored`)."""
         return resolve_stored(ref.path if isinstance(ref, RecordingRef) else ref, self.folder)
 
+    def stored(self, path: str | Path) -> str:
+        """How this session stores the path of a file (absolute ``path``): relative to its
+        folder where that works once it has a file (:func:`core.session_paths.stored_path`),
+        absolute before."""
+        p = Path(path)
+        return stored_path(p, self.folder) if self.path else p.as_posix()
+
     def open_recording(self, path: str | Path, *, format: str | None = None,
                        mapping: ChannelMapping | None = None,
                        labels: str | Path | None = None) -> tuple[RecordingRef, Recording]:
@@ -187,14 +194,10 @@ class Session:
         rec = load_recording(path, format=format, mapping=mapping,
                              labels=None if labels is None else Path(labels),
                              label_map=self.label_map)
-
-        def stored(p: Path) -> str:
-            return stored_path(p, self.folder) if self.path else p.as_posix()
-
         ref = RecordingRef(
-            path=stored(path), sha256=file_checksum(path), format=rec.format,
+            path=self.stored(path), sha256=file_checksum(path), format=rec.format,
             mapping=rec.mapping.to_json(),
-            labels=None if labels is None else stored(Path(labels).resolve()),
+            labels=None if labels is None else self.stored(Path(labels).resolve()),
             id=unique_name(path.name, (r.id for r in self.recordings)),
         )
         return ref, rec
@@ -262,17 +265,20 @@ class Session:
             rec = rec.with_rate(ref.rate_override)
         return with_edited_labels(rec, ref)
 
-    def load_all(self, *, accept_changed: bool = False
+    def load_all(self, *, accept_changed: bool = False, progress: Progress | None = None
                  ) -> tuple[list[tuple[RecordingRef, Recording]], list[str]]:
         """Every recording that loads, with its reference, and one message per recording
         that does not (missing, changed, unreadable). Never raises for one bad recording. The
         session's :attr:`lowpass` is applied (a recording it cannot apply to stays raw, with
         a message). The
         recordings of a speaker who has several share the speaker's rest
-        (:func:`core.speakers.with_speaker_rest`)."""
+        (:func:`core.speakers.with_speaker_rest`). ``progress(done, total)`` before each
+        recording and at the end; True from it stops the load (:class:`Cancelled`)."""
         pairs: list[tuple[RecordingRef, Recording]] = []
         problems: list[str] = []
-        for ref in self.recordings:
+        for k, ref in enumerate(self.recordings):
+            if progress is not None and progress(k, len(self.recordings)):
+                raise Cancelled("stopped")
             try:
                 rec = self.load_recording(ref, accept_changed=accept_changed)
             except UserError as exc:
@@ -285,6 +291,8 @@ class Session:
             if why:
                 problems.append(f"{ref.path}: {why}")
             pairs.append((ref, rec))
+        if progress is not None:
+            progress(len(self.recordings), len(self.recordings))
         return with_speaker_rest(pairs), problems
 
     def load_recordings(self, *, accept_changed: bool = False

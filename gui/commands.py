@@ -171,6 +171,41 @@ class AddRecording(QtGui.QUndoCommand):
         self.ref, self.recording = self.doc.remove_recording(self.index)
 
 
+class AddRecordings(QtGui.QUndoCommand):
+    """Add many recordings at once (a folder, an EMU database) as one step."""
+
+    def __init__(self, doc: Document, pairs: list[tuple[RecordingRef, Recording]],
+                 text: str) -> None:
+        super().__init__(text)
+        self.doc, self.pairs = doc, list(pairs)
+        self.index = len(doc.pairs)
+
+    def redo(self) -> None:
+        self.doc.insert_recordings(self.index, self.pairs)
+
+    def undo(self) -> None:
+        self.pairs = self.doc.remove_recordings(self.index, len(self.pairs))
+
+
+class RelinkRecordings(QtGui.QUndoCommand):
+    """Recordings found again where their data moved: their new paths, loaded (undo: the
+    old paths, not loaded, as before)."""
+
+    def __init__(self, doc: Document, pairs: list[tuple[RecordingRef, Recording]],
+                 text: str) -> None:
+        super().__init__(text)
+        self.doc, self.pairs = doc, list(pairs)
+        ids = {ref.id for ref, _ in pairs}
+        self.old = [r for r in doc.session.recordings if r.id in ids]
+
+    def redo(self) -> None:
+        self.doc.apply_relink([ref for ref, _ in self.pairs],
+                              {ref.id: rec for ref, rec in self.pairs})
+
+    def undo(self) -> None:
+        self.doc.apply_relink(self.old, {ref.id: None for ref in self.old})
+
+
 class RemoveRecording(QtGui.QUndoCommand):
     def __init__(self, doc: Document, index: int) -> None:
         self.doc, self.index = doc, index
@@ -199,6 +234,21 @@ class SetRecordingRef(QtGui.QUndoCommand):
 
     def undo(self) -> None:
         self.doc.apply_ref(self.index, *self.old)
+
+
+class SetRecordingSpeaker(QtGui.QUndoCommand):
+    """Name who speaks in a recording (None: a speaker of its own)."""
+
+    def __init__(self, doc: Document, index: int, speaker: str | None, text: str) -> None:
+        super().__init__(text)
+        self.doc, self.index = doc, index
+        self.old, self.new = doc.pairs[index][0].speaker, speaker
+
+    def redo(self) -> None:
+        self.doc.apply_speaker(self.index, self.new)
+
+    def undo(self) -> None:
+        self.doc.apply_speaker(self.index, self.old)
 
 
 class SetRecordingRate(QtGui.QUndoCommand):

@@ -134,6 +134,12 @@ class Document(QtCore.QObject):
         starts modified)."""
         session = Session.load(path)
         pairs, problems = session.load_all()
+        self.adopt(session, pairs, problems, as_path=as_path)
+
+    def adopt(self, session: Session, pairs: list[tuple[RecordingRef, Recording]],
+              problems: list[str], *, as_path: Path | None = None) -> None:
+        """Edit a session read from a file, with its loaded recordings (:meth:`load`, once
+        its recordings are read); ``as_path`` as there."""
         if as_path is not None:
             session.path = Path(as_path)
         self.reset(session, pairs, problems)
@@ -287,6 +293,32 @@ class Document(QtCore.QObject):
             old, role=role, fit_span=fit_span)
         self.recordingsChanged.emit()
 
+    def apply_speaker(self, index: int, speaker: str | None) -> None:
+        """Name the speaker of the recording at ``index`` (None: a speaker of its own)."""
+        old = self.pairs[index][0]
+        self.session.recordings[self._session_index(old)] = dataclasses.replace(
+            old, speaker=speaker)
+        self.recordingsChanged.emit()
+
+    def apply_relink(self, refs: list[RecordingRef],
+                     loaded: dict[str, Recording | None]) -> None:
+        """Put references with new paths in place of those of their ids, and load (or, None:
+        unload) the recordings of ``loaded``; the current recording stays selected, the
+        overlays go (their rows moved)."""
+        current = self.recording
+        by_id = {r.id: r for r in refs}
+        self.session.recordings[:] = [by_id.get(r.id, r) for r in self.session.recordings]
+        for rid, rec in loaded.items():
+            if rec is None:
+                self._loaded.pop(rid, None)
+            else:
+                self._loaded[rid] = rec
+        self.overlays = set()
+        self.current = next((k for k, r in enumerate(self.recordings) if r is current), 0)
+        self._reset_selection()
+        self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
+
     def apply_rate(self, index: int, rate: float | None) -> None:
         """Set the speech rate (phones/s; None = from the labels) the model takes for the
         recording at ``index``: in its session reference and in the loaded recording."""
@@ -414,13 +446,20 @@ class Document(QtCore.QObject):
     def insert_recording(self, index: int, ref: RecordingRef, recording: Recording) -> None:
         """Put a recording and its reference at ``index`` of the list (and before the
         reference now there in the session, or last)."""
-        pairs = self.pairs
-        at = self._session_index(pairs[index][0]) if index < len(pairs) else None
-        self.session.add(ref, at)  # an id taken meanwhile gets a suffix
-        # through the session's filter (raw, with the reason among its warnings, where the
-        # filter cannot apply)
-        self._loaded[ref.id] = conditioned(recording, self.session.lowpass)[0]
-        if not pairs:
+        self.insert_recordings(index, [(ref, recording)])
+
+    def insert_recordings(self, index: int,
+                          pairs: list[tuple[RecordingRef, Recording]]) -> None:
+        """Put recordings and their references at ``index`` of the list, in order (a folder
+        added at once: the widgets hear of it once)."""
+        before = self.pairs
+        at = self._session_index(before[index][0]) if index < len(before) else None
+        for k, (ref, recording) in enumerate(pairs):
+            self.session.add(ref, None if at is None else at + k)  # a taken id: a suffix
+            # through the session's filter (raw, with the reason among its warnings, where
+            # the filter cannot apply)
+            self._loaded[ref.id] = conditioned(recording, self.session.lowpass)[0]
+        if not before and pairs:
             self.current = 0
             self.phoneme = ""  # the first recording: select its first phoneme
         self._reset_selection()
@@ -429,15 +468,23 @@ class Document(QtCore.QObject):
 
     def remove_recording(self, index: int) -> tuple[RecordingRef, Recording]:
         """Take the recording at ``index`` out of the list and of the session."""
-        ref, rec = self.pairs[index]
-        del self.session.recordings[self._session_index(ref)]
-        del self._loaded[ref.id]
-        self.overlays = {i - (i > index) for i in self.overlays if i != index}
+        return self.remove_recordings(index, 1)[0]
+
+    def remove_recordings(self, index: int, count: int
+                          ) -> list[tuple[RecordingRef, Recording]]:
+        """Take ``count`` recordings from ``index`` on out of the list and of the session."""
+        gone = self.pairs[index:index + count]
+        for ref, _ in gone:
+            del self.session.recordings[self._session_index(ref)]
+            del self._loaded[ref.id]
+        end = index + len(gone)
+        self.overlays = {i - len(gone) * (i >= end) for i in self.overlays
+                         if not index <= i < end}
         self.current = min(self.current, max(0, len(self.recordings) - 1))
         self._reset_selection()
         self.recordingsChanged.emit()
         self.changed.emit(ALL, ALL)
-        return ref, rec
+        return gone
 
     # -- proposal ---------------------------------------------------------------------
     def proposal_edits(self, phoneme: str = ALL, channel: str = ALL) -> Edits:

@@ -19,9 +19,11 @@ from core.errors import UserError
 from core.files import DEFAULT_PRESET, bundled
 from core.jsonio import write_json_atomic
 from core.preset import Preset
+from core.session import Session
 from core.session import export_preset as session_preset
 
 from .commands import AddRecording, ReplacePreset
+from .corpus_files import CorpusFiles
 from .document import Document
 from .messages import Messages
 from .plot_export import export_figure
@@ -85,6 +87,7 @@ class Files(QtCore.QObject):
         self.autosave_timer.timeout.connect(self.autosave)
         if autosave and interactive:
             self.autosave_timer.start()
+        self.corpus = CorpusFiles(self)
 
     def is_modified(self) -> bool:
         return not self.doc.undo_stack.isClean()
@@ -133,27 +136,34 @@ class Files(QtCore.QObject):
 
     def open_session(self, path: str | Path) -> bool:
         """Open a session file; a bad file gives a dialog and leaves the current one as is."""
+        if self.corpus.loads.running():
+            self.messages.status("recordings are being loaded: wait, or Cancel it", 8000)
+            return False
         if not self.confirm_discard():
             return False
         path = Path(path)
         recover = self._recover_from(path)
         try:
-            if recover is None:
-                self.doc.load(path)
-            else:
-                self.doc.load(recover, as_path=path)
+            session = Session.load(path if recover is None else recover)
+            if self.corpus.open_in_background(session, path, recover is not None):
+                return True  # the session opens when its recordings are read
+            self.doc.adopt(session, *session.load_all(),
+                           as_path=None if recover is None else path)
         except UserError as exc:
             self.messages.error("Cannot open the session", str(exc))
             return False
         except Exception as exc:  # an unexpected problem must not kill the window
             self.messages.error("Cannot open the session", f"{path}: {exc}")
             return False
+        self.opened(path)
+        return True
+
+    def opened(self, path: Path) -> None:
+        """A session file was opened: a recent file, the status line, its problems."""
         self.add_recent(path)
         self.messages.status(f"opened {path}")
         if self.doc.problems:
-            self.messages.error("Some recordings could not be opened",
-                                "\n".join(self.doc.problems))
-        return True
+            self.corpus.show_problems("Some recordings could not be opened", self.doc.problems)
 
     def save(self) -> bool:
         if self.doc.path is None:
@@ -251,13 +261,18 @@ class Files(QtCore.QObject):
         return added
 
     def open_paths(self, paths: list[str | Path]) -> None:
-        """Files dropped or given on the command line: a session opens, the rest are added."""
+        """Files dropped or given on the command line: a session opens, a folder is added as
+        *Add Folder…* adds it (one at a time), the rest are added."""
         sessions = [p for p in paths if _looks_like_session(p)]
-        others = [p for p in paths if p not in sessions]
+        folders = [p for p in paths if Path(p).is_dir()]
+        others = [p for p in paths if p not in sessions and p not in folders]
         if sessions:
             self.open_session(sessions[0])
         if others:
             self.add_recordings(others)
+        if folders and self.corpus.add_folder(folders[0]) and len(folders) > 1:
+            self.messages.status(f"one folder at a time: {Path(folders[0]).name} is being "
+                                 "added, drop the others when it is done", 10000)
 
     # ---- presets
     def import_preset_dialog(self) -> None:
@@ -386,7 +401,8 @@ class Files(QtCore.QObject):
             pass
 
     def close(self) -> None:
-        """The window closes (its changes saved or discarded)."""
+        """The window closes (its changes saved or discarded); a load running stops."""
         self.autosave_timer.stop()
+        self.corpus.loads.cancel()
         if not self.is_modified():
             self._remove_autosave(self.doc.path)
