@@ -204,7 +204,8 @@ def test_evaluate_text_has_the_new_columns_and_a_pooled_row():
     code, out, _ = _run(["evaluate", "--preset", PRESET, HPRC, MOCHA, "--channels", "LO"])
     assert code == 0
     lines = out.splitlines()
-    assert all(w in lines[0] for w in ("RMSE", "MAE", "r", "baseline", "adapted", "gain"))
+    assert lines[0] == "data: raw"  # what the figures compare (no --lowpass)
+    assert all(w in lines[1] for w in ("RMSE", "MAE", "r", "baseline", "adapted", "gain"))
     pooled_row = [ln for ln in lines if ln.startswith("pooled (2)")][0].split()
     assert pooled_row[2] == "LO"
     # the summary: one channel (not one per recording), its MAE over both recordings' frames
