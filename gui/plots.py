@@ -239,6 +239,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
         shown = fm.elidedText(words, QtCore.Qt.TextElideMode.ElideRight, max(room, 40.0))
         extra = f" \u2014 \u201c{shown}\u201d" if words else ""
         text = f"{name}{extra}{over}"
+        width = max(self.viewport().width() - 100.0, 40.0)
+        if fm.horizontalAdvance(text) > width:  # a narrow view: the name is cut too
+            text = fm.elidedText(text, QtCore.Qt.TextElideMode.ElideRight, width)
         if plot.titleLabel.text != text:
             plot.setTitle(text, size=f"{TITLE_PT:g}pt")
             full = f" \u2014 \u201c{words}\u201d" if words else ""

@@ -72,8 +72,10 @@ class RecordingsPanel(QtWidgets.QWidget):
         lay.addLayout(row)
         lay.addLayout(self._role_row())
         lay.addLayout(self._rate_row())
-        lay.addWidget(QtWidgets.QLabel("Align overlays at phone:"))
-        lay.addWidget(self.align)
+        align = QtWidgets.QHBoxLayout()  # one row: the panel fits a laptop's screen tabbed
+        align.addWidget(QtWidgets.QLabel("Align overlays at:"))
+        align.addWidget(self.align, 1)
+        lay.addLayout(align)
         doc.recordingsChanged.connect(self.refresh)
         doc.lockChanged.connect(lambda _locked: (self._show_role(), self._show_rate()))
         doc.changed.connect(self._show_rate_hint)  # a new preset: maybe a new label map
