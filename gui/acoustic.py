@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
+import shiboken6
 from PySide6 import QtCore, QtWidgets
 
 from core import acoustics
@@ -144,7 +145,11 @@ class AcousticPanes(QtCore.QObject):
         return max(16, int(self.spec_plot.getViewBox().width()) // 2)
 
     def _when_idle(self) -> None:
-        """Recompute once the mouse is up: changing the scene under a drag would disturb it."""
+        """Recompute once the mouse is up: changing the scene under a drag would disturb it.
+        Not once the panes' plots are gone (the stack rebuilt while the timer ran)."""
+        if not shiboken6.isValid(self.spec_plot) or not shiboken6.isValid(
+                self.spec_plot.getViewBox()):
+            return
         if QtWidgets.QApplication.mouseButtons() != QtCore.Qt.MouseButton.NoButton:
             self._timer.start()
             return

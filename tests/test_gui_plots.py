@@ -292,3 +292,22 @@ def test_a_hovered_cross_is_taken_by_a_drag_whose_first_move_leaves_the_plot(qtb
     mouse_drag(win.plots.viewport(), on, on + QtCore.QPointF(0, -40), steps=1)  # a flick
     assert doc.value(ph, "LO", "T") > T0 + 1.0
     assert doc.undo_stack.count() == 1
+
+
+def test_acoustic_panes_of_a_closed_window_do_not_recompute(qtbot):
+    """A window closed while its acoustic panes' recompute timer ran: when the timer fired,
+    their deleted view box raised in the Qt event loop (seen between two GUI tests)."""
+    import shiboken6
+
+    class Unowned:  # a window the test deletes itself, not pytest-qt at its end
+        addWidget = staticmethod(lambda w: None)  # noqa: N815 (pytest-qt's name)
+        waitExposed = staticmethod(qtbot.waitExposed)  # noqa: N815
+
+    win = make_window(Unowned())
+    panes = win.plots.acoustic
+    assert panes is not None and panes.has_audio()
+    panes._timer.start()
+    win.close()
+    shiboken6.delete(win)  # the window and its scene are gone, the panes' object is not
+    assert not shiboken6.isValid(panes.spec_plot)
+    panes._when_idle()  # the timer firing now: nothing happens, nothing raises
