@@ -151,3 +151,27 @@ def default_trust(name: str, scale: float = 1.0) -> float:
     return t ** scale if PARAM_SPECS[name].log_scale else t * scale
 
 
+
+
+def bounds_to_json(bounds: Mapping[BoundKey, ParamBound]) -> list[dict[str, Any]]:
+    """A session's explicit bounds as its JSON list of ``{phoneme, channel, param, ...}``."""
+    return [{"phoneme": ph, "channel": ch, "param": n, **b.to_json()}
+            for (ph, ch, n), b in sorted(bounds.items())]
+
+
+def bounds_from_json(data: Any) -> dict[BoundKey, ParamBound]:
+    """Read a session's ``bounds`` list back; ValueError names the entry that is wrong."""
+    if not isinstance(data, list):
+        raise ValueError("bounds must be a list of {phoneme, channel, param, ...}")
+    bounds: dict[BoundKey, ParamBound] = {}
+    for i, b in enumerate(data):
+        where = f"bounds[{i}]"
+        if not isinstance(b, Mapping):
+            raise ValueError(f"{where} must be an object")
+        ph, ch, n = b.get("phoneme"), b.get("channel"), b.get("param")
+        if not all(isinstance(v, str) for v in (ph, ch, n)):
+            raise ValueError(f"{where} needs phoneme, channel and param strings")
+        if n not in PARAM_SPECS:
+            raise ValueError(f"{where}: unknown parameter {n!r}")
+        bounds[(ph, ch, n)] = ParamBound.from_json(b, where)
+    return bounds

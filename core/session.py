@@ -29,6 +29,8 @@ from .bounds import (
     WILDCARD,
     BoundKey,
     ParamBound,
+    bounds_from_json,
+    bounds_to_json,
     check_bound,
     default_bound,
     default_trust,
@@ -337,10 +339,6 @@ class Session:
     # -- JSON -------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
         """The session as a JSON object (recording paths as stored)."""
-        bounds = [
-            {"phoneme": ph, "channel": ch, "param": n, **b.to_json()}
-            for (ph, ch, n), b in sorted(self.bounds.items())
-        ]
         out: dict[str, Any] = {
             "format": FORMAT,
             "schema_version": SCHEMA_VERSION,
@@ -348,7 +346,7 @@ class Session:
             "label_map": self.preset.label_map.to_json(),
             "recordings": [r.to_json() for r in self.recordings],
             "preset": self.preset.to_json(),
-            "bounds": bounds,
+            "bounds": bounds_to_json(self.bounds),
             "fit_channels": list(self.fit_channels),
             "settings": {k: v for k, v in self.settings.to_json().items() if k != "channels"},
             "history": [h.to_json() for h in self.history],
@@ -388,20 +386,7 @@ class Session:
         if not isinstance(recs, list):
             raise ValueError("recordings must be a list")
         recordings = [RecordingRef.from_json(r, f"recordings[{i}]") for i, r in enumerate(recs)]
-        bl = data.get("bounds", [])
-        if not isinstance(bl, list):
-            raise ValueError("bounds must be a list of {phoneme, channel, param, ...}")
-        bounds: dict[BoundKey, ParamBound] = {}
-        for i, b in enumerate(bl):
-            where = f"bounds[{i}]"
-            if not isinstance(b, Mapping):
-                raise ValueError(f"{where} must be an object")
-            ph, ch, n = b.get("phoneme"), b.get("channel"), b.get("param")
-            if not all(isinstance(v, str) for v in (ph, ch, n)):
-                raise ValueError(f"{where} needs phoneme, channel and param strings")
-            if n not in PARAM_SPECS:
-                raise ValueError(f"{where}: unknown parameter {n!r}")
-            bounds[(ph, ch, n)] = ParamBound.from_json(b, where)
+        bounds = bounds_from_json(data.get("bounds", []))
         fc = data.get("fit_channels", ["LO"])
         if not isinstance(fc, list) or not all(isinstance(c, str) for c in fc):
             raise ValueError("fit_channels must be a list of channel names")
@@ -489,7 +474,6 @@ def export_preset(session: Session) -> Preset:
     })
     preset.provenance = prov
     return preset
-
 
 
 __all__ = [

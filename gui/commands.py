@@ -19,7 +19,8 @@ from core.preset import Preset
 from core.recording import Recording
 from core.session import ParamBound, RecordingRef
 
-from .document import Document, Edits
+from .document import Document
+from .proposal_edits import Edits
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult

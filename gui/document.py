@@ -18,63 +18,18 @@ from PySide6 import QtCore, QtGui
 from core.conditioning import LowPass, conditioned
 from core.label_edits import Tiers
 from core.options import RefineOptions
-from core.params import CHANNELS, PARAM_NAMES
+from core.params import CHANNELS
 from core.preset import Preset
 from core.recording import Recording
 from core.session import HistoryEntry, ParamBound, RecordingRef, Session
 
 from .curves import channels_of, segments_of
+from .proposal_edits import Edits, Key, edited_since
 
 if TYPE_CHECKING:  # jax loads with core.refine: only when a refinement runs
     from core.refine import RefineResult
 
 ALL = ""
-
-#: one parameter: (phoneme, channel, name)
-Key = tuple[str, str, str]
-
-
-def edited_since(seed: Preset, current: Preset,
-                 only: tuple[str, str] | None = None) -> dict[Key, float]:
-    """The parameters whose value in ``current`` differs from ``seed`` (what was edited since
-    a refinement started from ``seed``), with their current values; ``only``: of that one
-    (phoneme, channel)."""
-    out: dict[Key, float] = {}
-    phonemes = [only[0]] if only else sorted({*seed.phonemes, *current.phonemes})
-    for ph in phonemes:
-        channels = [only[1]] if only else sorted({*seed.phonemes.get(ph, {}),
-                                                  *current.phonemes.get(ph, {})})
-        for ch in channels:
-            was, now = seed.params(ph, ch), current.params(ph, ch)
-            out.update({(ph, ch, n): now[n] for n in PARAM_NAMES if now[n] != was[n]})
-    return out
-
-
-def key_names(keys: list[Key], most: int = 6) -> str:
-    """``B/LO/T, AH/LO/q_bw`` (the first ``most``, then how many more)."""
-    names = ["/".join(k) for k in keys]
-    more = len(names) - most
-    return ", ".join(names[:most]) + (f" and {more} more" if more > 0 else "")
-
-
-@dataclasses.dataclass(frozen=True)
-class Edits:
-    """What was edited since a proposal's refinement started from its seed: parameter
-    values, and the model variant (None: the seed's)."""
-
-    values: dict[Key, float] = dataclasses.field(default_factory=dict)
-    variant: str | None = None
-
-    def __bool__(self) -> bool:
-        return bool(self.values) or self.variant is not None
-
-    def names(self) -> str:
-        """``B/LO/T, the model variant (printed)``."""
-        bits = [key_names(sorted(self.values))] if self.values else []
-        if self.variant is not None:
-            bits.append(f"the model variant ({self.variant})")
-        return ", ".join(bits)
-
 
 class Document(QtCore.QObject):
     """The session being edited, as the widgets see it."""
