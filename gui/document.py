@@ -21,6 +21,7 @@ from core.options import RefineOptions
 from core.params import CHANNELS
 from core.preset import Preset
 from core.recording import Recording
+from core.samples_cache import SamplesCache
 from core.session import HistoryEntry, ParamBound, RecordingRef, Session
 
 from .curves import channels_of, segments_of
@@ -74,6 +75,9 @@ class Document(QtCore.QObject):
         #: the proposal the edits were last compared for, and the edited values
         self._edits: tuple[object, dict[Key, float]] = (None, {})
         self.undo_stack = QtGui.QUndoStack(self)
+        #: the figures' samples of each recording and channel, computed again only where
+        #: the model's inputs changed (the error tables and the Recordings table share it)
+        self.samples = SamplesCache()
         self.phoneme = ""
         self.channel = ""
         self._cursor = 0.0

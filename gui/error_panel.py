@@ -13,6 +13,7 @@ from core.metrics import ErrorStats
 from core.params import CHANNELS
 from core.preset import Preset
 from core.recording import Recording
+from core.samples_cache import SamplesCache
 from core.session import fit_and_validation
 
 from .curves import channels_of
@@ -83,12 +84,14 @@ _FIGURES = (("RMSE", lambda e: e.rmse_mm), ("r", lambda e: e.corr),
             ("adapt", lambda e: math.nan if e.adapted is None else e.adapted.rmse_mm))
 
 
-def part_figures(preset: Preset, parts: list[tuple[str, Recording]], channel: str
-                 ) -> ErrorStats | None:
+def part_figures(preset: Preset, parts: list[tuple[str, Recording]], channel: str,
+                 cache: SamplesCache | None = None) -> ErrorStats | None:
     """The figures of ``preset`` on one channel pooled over the frames of ``parts`` (None
-    when no part has the channel)."""
-    samples = [s for _, rec in parts
-               if (s := metrics.channel_samples(preset, rec, channel)) is not None]
+    when no part has the channel); the samples from ``cache`` when given."""
+    recs = [rec for _, rec in parts]
+    found = ([metrics.channel_samples(preset, rec, channel) for rec in recs] if cache is None
+             else cache.samples_of(preset, recs, channel))
+    samples = [s for s in found if s is not None]
     return metrics.pooled_figures(samples) if samples else None
 
 
@@ -186,7 +189,8 @@ class PartsTable(QtWidgets.QTableWidget):
         """(fit, validation) figures of the current values on ``channel``."""
         preset = self.doc.preset
         fit, val = self._parts()
-        return part_figures(preset, fit, channel), part_figures(preset, val, channel)
+        return (part_figures(preset, fit, channel, self.doc.samples),
+                part_figures(preset, val, channel, self.doc.samples))
 
     def _update(self) -> None:
         if self._resplit:

@@ -20,6 +20,7 @@ from core import metrics
 from core.preset import Preset
 from core.recording import Recording
 from core.recording_refs import VALIDATE, RecordingRef, takes_part
+from core.samples_cache import SamplesCache
 
 from .commands import SetRecordingSpeaker
 from .curves import segments_of
@@ -48,13 +49,16 @@ _TIPS = {NAME: "the recording's file (ticked: overlaid on the selected one)",
          WARNINGS: "what its loading noticed (hover the name for all of it)"}
 
 
-def fit_rmse(preset: Preset, rec: Recording, channels: list[str]) -> float:
+def fit_rmse(preset: Preset, rec: Recording, channels: list[str],
+             cache: SamplesCache | None = None) -> float:
     """The RMSE (mm) of ``preset`` on ``rec`` pooled over the frames of ``channels`` (NaN
-    when it has none of them, or takes no part in fitting)."""
+    when it has none of them, or takes no part in fitting); the samples from ``cache`` when
+    given."""
     if not takes_part(rec):
         return math.nan
+    get = metrics.channel_samples if cache is None else cache.samples
     stats = [metrics.channel_errors(s.observed, s.predicted) for ch in channels
-             if (s := metrics.channel_samples(preset, rec, ch)) is not None]
+             if (s := get(preset, rec, ch)) is not None]
     pooled = metrics.pooled_errors(stats)
     return math.nan if pooled is None else pooled.rmse_mm
 
@@ -106,7 +110,8 @@ class RecordingsModel(QtCore.QAbstractTableModel):
         ref, rec = self.pairs[row]
         key = (ref.id, id(rec))
         if key not in self._rmse:
-            self._rmse[key] = fit_rmse(self.doc.preset, rec, self.doc.fit_channels())
+            self._rmse[key] = fit_rmse(self.doc.preset, rec, self.doc.fit_channels(),
+                                      self.doc.samples)
             self.computed += 1
         return self._rmse[key]
 
