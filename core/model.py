@@ -237,22 +237,24 @@ def components(
     times: np.ndarray, start: np.ndarray, end: np.ndarray, p: Mapping[str, np.ndarray],
     variant: str = DEFAULT_VARIANT,
 ) -> dict[str, np.ndarray]:
-    """Per-segment curves for drawing (numpy, one channel): each (n, N).
+    """Per-segment curves for drawing (numpy): each (..., n, N) for parameters (..., n)
+    (leading axes: channels, computed together).
 
     ``D`` dominance, ``R`` resistance, ``S`` shape, ``RD`` their product, ``t_i``, ``h_bw``,
-    ``h_fw`` (n,), and ``F`` the trajectory (N,).
+    ``h_fw`` (..., n), and ``F`` the trajectory (..., N).
     """
     t_i, h_bw, h_fw = prepare(start, end, p, variant, np)
-    tau = times[None, :] - t_i[:, None]
-    pc = {k: np.asarray(v)[:, None] for k, v in p.items()}
+    tau = times - t_i[..., None]
+    pc = {k: np.asarray(v)[..., None] for k, v in p.items()}
+    swap = lambda a: np.swapaxes(a, -1, -2)  # (..., N, n): _combine sums the targets  # noqa: E731
     with np.errstate(over="ignore", under="ignore"):
-        log_d, x = log_weight_terms(np, tau, pc, h_bw[:, None], h_fw[:, None], False)
+        log_d, x = log_weight_terms(np, tau, pc, h_bw[..., None], h_fw[..., None], False)
         x2 = x * x
         log_r = -6.0 * x2 * x2
         s = shape_term(np, tau, x, pc)
         d = np.exp(log_d)
         r = np.exp(log_r)
-        f = _combine(np, pc["T"].T, s.T, (log_d + log_r).T)
+        f = _combine(np, swap(pc["T"]), swap(s), swap(log_d + log_r))
     return {"D": d, "R": r, "S": s, "RD": r * d, "t_i": t_i, "h_bw": h_bw, "h_fw": h_fw,
             "F": f}
 

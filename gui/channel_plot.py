@@ -104,9 +104,12 @@ class ChannelPlot(QtCore.QObject):
             axis.setLabel(text)
 
     # -- drawing ------------------------------------------------------------------------
-    def redraw(self, structure: bool = False) -> None:
-        """Recompute this channel's curves from the document; ``structure`` also resets the
-        segmentation, the overlays and the view range."""
+    def redraw(self, structure: bool = False, curves: ChannelCurves | None = None,
+               labels_only: bool = False) -> None:
+        """Recompute this channel's curves from the document (or draw ``curves``, computed
+        with the other channels' by :func:`gui.curves.channels_curves`); ``structure`` also
+        resets the segmentation, the overlays and the view range; ``labels_only``: only the
+        labels changed since the last redraw (no value, bound or selection)."""
         doc = self.doc
         rec = doc.recording
         if rec is None:
@@ -117,8 +120,8 @@ class ChannelPlot(QtCore.QObject):
             self.bands.set_segments(np.zeros(0), np.zeros(0), [], np.zeros(0, bool))
             self.crosses.clear()
             return
-        c = channel_curves(doc.preset, rec, self.channel, selected=doc.phoneme,
-                           with_rd=self.show_rd)
+        c = curves if curves is not None else channel_curves(
+            doc.preset, rec, self.channel, selected=doc.phoneme, with_rd=self.show_rd)
         self.curves = c
         if structure:
             if c.observed is not None:
@@ -136,7 +139,7 @@ class ChannelPlot(QtCore.QObject):
         if self.show_rd:
             self.runs["rd"].set_data(c.dom_x, c.rd_y, view)
         self.backdrop.set_rest(c.rest)
-        self.crosses.place(c)
+        self.crosses.place(c, same_values=labels_only)
         if structure:
             self._draw_structure(rec, c)
         if structure or doc.proposal_preset is not None:
@@ -169,9 +172,10 @@ class ChannelPlot(QtCore.QObject):
         self.redraw_overlays()
         self.reset_view()
 
-    def redraw_labels(self) -> None:
-        """The curves and the segmentation again, after the labels were edited."""
-        self.redraw()
+    def redraw_labels(self, curves: ChannelCurves | None = None) -> None:
+        """The curves (``curves``, or recomputed) and the segmentation again, after the
+        labels were edited."""
+        self.redraw(curves=curves, labels_only=True)
         rec = self.doc.recording
         if rec is not None and self.curves is not None:
             self.bands.set_segments(*segment_arrays(rec), self._selected_mask(self.curves))

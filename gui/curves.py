@@ -74,48 +74,69 @@ def channel_curves(
     ``offset`` (s) shifts every time (overlay alignment). ``preset_only`` skips the dominance
     packing (the proposal curve and overlays need the model curve alone).
     """
+    return channels_curves(preset, recording, [channel], selected=selected, offset=offset,
+                           preset_only=preset_only, with_rd=with_rd)[channel]
+
+
+def channels_curves(
+    preset: Preset, recording: Recording, channels: Sequence[str], *,
+    selected: str | None = None, offset: float = 0.0, preset_only: bool = False,
+    with_rd: bool = True,
+) -> dict[str, ChannelCurves]:
+    """:func:`channel_curves` of several channels, computed together: the labels looked up
+    once, the model evaluated once for all of them (a label edit redraws every channel)."""
     times = np.asarray(recording.times, dtype=float)
     segs = segments_of(recording)
-    rest = rest_value(recording, channel)
-    obs = recording.channels.get(channel)
-    obs = None if obs is None else np.asarray(obs, dtype=float)
     shifted = times + offset
     empty = np.zeros(0)
-    if not segs:
-        return ChannelCurves(shifted, obs, np.full_like(times, rest), empty, empty, empty, empty,
-                             empty, empty, empty, [], rest)
+    rests = {ch: rest_value(recording, ch) for ch in channels}
+
+    def observed(ch: str) -> np.ndarray | None:
+        obs = recording.channels.get(ch)
+        return None if obs is None else np.asarray(obs, dtype=float)
+
+    if not segs or not channels:
+        return {ch: ChannelCurves(shifted, observed(ch), np.full_like(times, rests[ch]),
+                                  empty, empty, empty, empty, empty, empty, empty, [],
+                                  rests[ch]) for ch in channels}
     labels = [s.label for s in segs]
     start = np.asarray([s.start for s in segs], dtype=float)
     end = np.asarray([s.end for s in segs], dtype=float)
-    p = preset.segment_params(labels, channel, metrics.recording_rate(recording, preset))
+    p = preset.channels_segment_params(labels, list(channels),
+                                       metrics.recording_rate(recording, preset))
     phon = preset.names_of(labels)
     if preset_only:
         f = model.evaluate(times, start, end, p, preset.variant)
-        return ChannelCurves(shifted, obs, f + rest, empty, empty, empty, empty, empty,
-                             empty, empty, phon, rest)
-    c = model.components(times, start, end, p, preset.variant)
-    T = np.asarray(p["T"], dtype=float)
-    n, N = c["D"].shape
-    sep = np.full((n, 1), np.nan)
-    xs = np.hstack([np.broadcast_to(shifted, (n, N)), sep])
-    dom = np.hstack([T[:, None] * c["D"] + rest, sep])
-    rd = np.hstack([T[:, None] * c["RD"] + rest, sep]) if with_rd else None
-    # only where a dominance matters (> 1 % of full) and moves the curve (T != 0): a flat line
-    # on the rest value says nothing, and fewer points draw faster
-    show = np.hstack([(c["D"] > DOMINANCE_SHOWN) & (T[:, None] != 0.0),
-                      np.zeros((n, 1), dtype=bool)])
+        return {ch: ChannelCurves(shifted, observed(ch), f[k] + rests[ch], empty, empty, empty,
+                                  empty, empty, empty, empty, phon, rests[ch])
+                for k, ch in enumerate(channels)}
+    comp = model.components(times, start, end, p, preset.variant)
     mask = np.asarray([ph == selected for ph in phon], dtype=bool)
-    if with_rd:
-        dom_x, dom_y, rd_y = _pack(xs, show, dom, rd)
-    else:
-        dom_x, dom_y = _pack(xs, show, dom)
-        rd_y = empty
-    sel_x, sel_y = _pack(xs[mask], show[mask], dom[mask])
-    return ChannelCurves(
-        times=shifted, observed=obs, model=c["F"] + rest,
-        dom_x=dom_x, dom_y=dom_y, rd_y=rd_y, sel_x=sel_x, sel_y=sel_y,
-        t_i=c["t_i"] + offset, targets=T + rest, phonemes=phon, rest=rest,
-    )
+    out = {}
+    for k, ch in enumerate(channels):
+        c = {name: v[k] for name, v in comp.items()}
+        T, rest = np.asarray(p["T"][k], dtype=float), rests[ch]
+        n, N = c["D"].shape
+        sep = np.full((n, 1), np.nan)
+        xs = np.hstack([np.broadcast_to(shifted, (n, N)), sep])
+        dom = np.hstack([T[:, None] * c["D"] + rest, sep])
+        rd = np.hstack([T[:, None] * c["RD"] + rest, sep]) if with_rd else None
+        # only where a dominance matters (> 1 % of full) and moves the curve (T != 0): a flat
+        # line on the rest value says nothing, and fewer points draw faster
+        show = np.hstack([(c["D"] > DOMINANCE_SHOWN) & (T[:, None] != 0.0),
+                          np.zeros((n, 1), dtype=bool)])
+        if with_rd:
+            dom_x, dom_y, rd_y = _pack(xs, show, dom, rd)
+        else:
+            dom_x, dom_y = _pack(xs, show, dom)
+            rd_y = empty
+        sel_x, sel_y = _pack(xs[mask], show[mask], dom[mask])
+        out[ch] = ChannelCurves(
+            times=shifted, observed=observed(ch), model=c["F"] + rest,
+            dom_x=dom_x, dom_y=dom_y, rd_y=rd_y, sel_x=sel_x, sel_y=sel_y,
+            t_i=c["t_i"] + offset, targets=T + rest, phonemes=phon, rest=rest,
+        )
+    return out
 
 
 def _pack(xs: np.ndarray, show: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:

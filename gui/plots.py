@@ -15,7 +15,7 @@ from .acoustic import AcousticPanes
 from .channel_plot import ChannelPlot
 from .commands import MoveTarget
 from .cursor import CursorLine
-from .curves import segment_arrays, segments_of
+from .curves import channels_curves, segment_arrays, segments_of
 from .document import ALL, Document
 from .lanes import ChannelLanes, SpeedLane, show_landmarks
 from .plot_items import BACKGROUND
@@ -291,8 +291,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
             self.acoustic.show_labels(rec, self.doc.preset.label_map)
             for edges in self.acoustic.edges:
                 edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
-        for cp in self.plots.values():
-            cp.redraw_labels()
+        curves = channels_curves(self.doc.preset, rec, list(self.plots),
+                                 selected=self.doc.phoneme, with_rd=self.show_rd)
+        for ch, cp in self.plots.items():
+            cp.redraw_labels(curves[ch])
         self._built_from = self._structure()
         self._show_title()
 

@@ -357,6 +357,7 @@ class TargetCrosses(QtCore.QObject):
         #: a target is being dragged (the value range holds still under the mouse)
         self.dragging = False
         self._outside: list[str] = []  # per cross: why its target is outside its bounds
+        self._why: dict[str, str] = {}  # the same per phoneme
         self._placed: tuple[np.ndarray, np.ndarray] | None = None
         self._styles: list[tuple[bool, bool]] = []
         doc.boundChanged.connect(self._on_bound_changed)
@@ -383,12 +384,16 @@ class TargetCrosses(QtCore.QObject):
         self.shown = shown
         self.item.setVisible(shown)
 
-    def place(self, c: ChannelCurves) -> None:
+    def place(self, c: ChannelCurves, same_values: bool = False) -> None:
         """Put the crosses on ``c``'s targets, each in its pen; a cross being dragged stays
-        under the mouse."""
+        under the mouse. ``same_values``: no value or bound changed since the last placing
+        (only the labels did), so what it found outside its bounds still holds."""
         self.curves = c
         sel = self.doc.phoneme
-        why = {ph: outside_bounds(self.doc, ph, self.channel) for ph in set(c.phonemes)}
+        known = self._why if same_values else {}
+        why = {ph: known[ph] if ph in known else outside_bounds(self.doc, ph, self.channel)
+               for ph in set(c.phonemes)}
+        self._why = why
         self._outside = [why[ph] for ph in c.phonemes]
         styles = [(ph == sel, bool(why[ph])) for ph in c.phonemes]
         item = self.item

@@ -290,9 +290,13 @@ class InViewRuns:
         self.x, self.y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
         self._run, first, _ = runs_of(self.x)
         finite = np.isfinite(self.x)
-        self._lo, self._hi = np.full(first.size, np.inf), np.full(first.size, -np.inf)
-        np.minimum.at(self._lo, self._run[finite], self.x[finite])
-        np.maximum.at(self._hi, self._run[finite], self.x[finite])
+        # a run's points are consecutive: its span is a reduction from its first point to
+        # the next run's (the gaps between count for nothing)
+        if first.size:
+            self._lo = np.minimum.reduceat(np.where(finite, self.x, np.inf), first)
+            self._hi = np.maximum.reduceat(np.where(finite, self.x, -np.inf), first)
+        else:
+            self._lo, self._hi = np.zeros(0), np.zeros(0)
         self._shown = None
         self.window = None
         self.show(*view)

@@ -1,0 +1,110 @@
+"""A boundary drag redraws every channel from one computation: the curves of all channels
+computed together are those computed one channel at a time, number for number; what the
+plots show mid-drag and after the release is the full recompute of the labels then; the
+crosses keep saying which targets lie outside their bounds."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from PySide6 import QtCore
+
+from core import metrics, model
+from core.bounds import ParamBound
+from gui.curves import channel_curves, channels_curves
+from gui.targets import target_pen
+from gui.time_curve import InViewRuns, TimeCurve
+from tests.gui_support import make_window, mouse_drag, settle, view_to_widget
+
+
+@pytest.fixture(autouse=True)
+def _settings(isolated_settings):
+    return isolated_settings
+
+
+def _same(a: object, b: object) -> None:
+    """Two ChannelCurves equal field by field (arrays exactly, NaNs where NaNs are)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            assert x is not None and y is not None, f.name
+            assert np.array_equal(x, y, equal_nan=True), f.name
+        else:
+            assert x == y, f.name
+
+
+def test_all_channels_at_once_equal_one_at_a_time(hprc_session, hprc_recording):
+    preset, rec = hprc_session.preset, hprc_recording
+    chans = list(rec.channels)
+    assert len(chans) > 2
+    selected = preset.name_of(rec.phones[4].label)
+    for kw in ({"selected": selected}, {"selected": selected, "with_rd": False},
+               {"preset_only": True, "offset": 0.25}):
+        together = channels_curves(preset, rec, chans, **kw)
+        assert list(together) == chans
+        for ch in chans:
+            _same(together[ch], channel_curves(preset, rec, ch, **kw))
+    # the model's components of (channels, n) parameters are each channel's own
+    start = np.asarray([s.start for s in rec.phones])
+    end = np.asarray([s.end for s in rec.phones])
+    labels = [s.label for s in rec.phones]
+    rate = metrics.recording_rate(rec, preset)
+    p = preset.channels_segment_params(labels, chans, rate)
+    comp = model.components(rec.times, start, end, p, preset.variant)
+    for k, ch in enumerate(chans):
+        one = model.components(rec.times, start, end, preset.segment_params(labels, ch, rate),
+                               preset.variant)
+        for name, v in one.items():
+            assert np.array_equal(comp[name][k], v), (ch, name)
+
+
+def test_in_view_runs_span_each_run(hprc_session, hprc_recording):
+    c = channel_curves(hprc_session.preset, hprc_recording, "LO")
+    runs = InViewRuns(TimeCurve(QtCore.Qt.GlobalColor.black))
+    runs.set_data(c.dom_x, c.dom_y, (float(c.times[0]), float(c.times[-1])))
+    pieces = [p for p in np.split(c.dom_x, np.flatnonzero(np.isnan(c.dom_x))) if
+              np.isfinite(p).any()]
+    assert len(pieces) == len(runs._lo) > 5
+    assert np.array_equal(runs._lo, [np.nanmin(p) for p in pieces])
+    assert np.array_equal(runs._hi, [np.nanmax(p) for p in pieces])
+
+
+def test_a_drag_shows_the_full_recompute_mid_drag_and_after(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    x = doc.recording.phones[4].start
+    for cp in win.plots.plots.values():
+        cp.plot.getViewBox().setXRange(0.1, 0.8, padding=0)
+    settle()
+    # one phoneme's target outside its bounds: its crosses are drawn red, and stay so
+    ph = doc.preset.name_of(doc.recording.phones[4].label)
+    T = doc.value(ph, "LO", "T")
+    doc.apply_bound(ph, "LO", "T", ParamBound(T + 1.0, T + 2.0, True))
+    lo = win.plots.plots["LO"]
+    out = [k for k, p in enumerate(lo.curves.phonemes) if p == ph]
+    selected = [p == doc.phoneme for p in lo.curves.phonemes]
+    assert all(lo.crosses.pen(k) == target_pen(selected[k], True) for k in out)
+
+    def full_recompute(k: int) -> None:
+        rec = doc.recording
+        for ch, cp in win.plots.plots.items():
+            c = channel_curves(doc.preset, rec, ch, selected=doc.phoneme, with_rd=cp.show_rd)
+            assert np.array_equal(cp.model.yData, c.model), (k, ch)
+            assert np.array_equal(cp.crosses.item.xs, c.t_i), (k, ch)
+            assert np.array_equal(cp.runs["dominance"].x, c.dom_x, equal_nan=True), (k, ch)
+        assert all(lo.crosses.pen(j) == target_pen(selected[j], True) for j in out)
+        seen.append(rec.phones[4].start)
+
+    seen: list[float] = []
+    plot = win.plots.acoustic.tier_plot
+    start = view_to_widget(win.plots, plot, x, 0.5)
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(30, 0), steps=5,
+               between=full_recompute, modifiers=QtCore.Qt.KeyboardModifier.ShiftModifier)
+    assert len(set(seen)) == 5 and seen[0] > x  # it moved at every step
+    full_recompute(-1)  # released: one undo step, drawn as a full recompute
+    assert doc.undo_stack.count() == 1 and doc.recording.phones[4].start == seen[-1]
+    # a bound changed after the drag: the crosses follow it (nothing stale kept)
+    doc.apply_bound(ph, "LO", "T", ParamBound(T - 1.0, T + 1.0, True))
+    assert all(lo.crosses.pen(k) == target_pen(selected[k], False) for k in out)
