@@ -84,9 +84,14 @@ class EnsembleItems:
         for item in (self.tokens, self.band, self.mean):
             plot.addItem(item)
         self.band.setZValue(-5)
+        #: while a target is dragged the tokens are drawn without antialiasing: of 200
+        #: curves it is the dearer half of each step, and the eye follows the mean then
+        self.dragging = False
 
     def show(self, times: np.ndarray, curves: np.ndarray, mean: np.ndarray,
              sd: np.ndarray) -> None:
+        # PlotDataItem.setData takes no antialias: it hands its curve the item's options
+        self.tokens.opts["antialias"] = not self.dragging
         self.tokens.setData(*joined(times, curves))
         self.mean.setData(times, mean, connect="finite")
         ok = np.isfinite(mean) & np.isfinite(sd)
@@ -191,6 +196,12 @@ class TokensView(QtWidgets.QWidget):
         bar.addStretch(1)
         self.graphics = pg.GraphicsLayoutWidget()
         self.graphics.setBackground(BACKGROUND)
+        # a drag step dirties the target line, the model's tokens, mean and band: repainted
+        # as the one rectangle around them, not clipped to their union (the raster engine
+        # strokes the 200 antialiased token curves through a many-piece clip five times
+        # slower)
+        self.graphics.setViewportUpdateMode(
+            QtWidgets.QGraphicsView.ViewportUpdateMode.BoundingRectViewportUpdate)
         lay = QtWidgets.QVBoxLayout(self)
         lay.addLayout(bar)
         lay.addWidget(key)
@@ -413,6 +424,7 @@ class TokensView(QtWidgets.QWidget):
                 self._fast = (channel, self._drag_old[2],
                               *self.tokens.target_response(d.preset, ph, channel))
             self.plots[channel].plot.disableAutoRange()  # the values hold still under the mouse
+            self.plots[channel].model.dragging = True
             d.select(ph, channel)
         d.apply_params(ph, channel, {"T": T})
 
@@ -424,6 +436,7 @@ class TokensView(QtWidgets.QWidget):
         self._drag_old = None
         self._fast = None
         self.plots[channel].plot.enableAutoRange()
+        self.plots[channel].model.dragging = False
         d = self.doc
         new = (d.value(ph, ch, "T"), d.value(ph, ch, "dt"))
         if new != (T0, dt0):

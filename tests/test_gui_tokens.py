@@ -241,3 +241,38 @@ def test_the_phoneme_box_offers_its_tokens(qtbot):
     win.doc.select("M", "LO")
     right_click_and_take_first()
     assert win.tokens_view.query.currentText() == "M"  # the same view, on the new phoneme
+
+
+def test_a_target_drag_draws_cheaply_then_exactly_on_release(qtbot, view):
+    from PySide6 import QtWidgets
+
+    _type_query(qtbot, view, "B")
+    doc, ct = view.doc, view.plots["LO"]
+    T0 = doc.value("B", "LO", "T")
+    # a step repaints the one rectangle around what moved, not a many-piece clip of it
+    assert view.graphics.viewportUpdateMode() == \
+        QtWidgets.QGraphicsView.ViewportUpdateMode.BoundingRectViewportUpdate
+    assert ct.model.tokens.curve.opts["antialias"]
+    start = view_to_widget(view.graphics, ct.plot, 0.1, T0)
+    end = view_to_widget(view.graphics, ct.plot, 0.1, T0 + 4.0)
+    seen = []
+
+    def during(_k: int) -> None:  # mid-drag: no antialiasing, every token the model's
+        if view._drag_old is None:
+            return  # the drag has not started yet (pyqtgraph starts it past a few px)
+        seen.append(doc.value("B", "LO", "T"))
+        assert not ct.model.tokens.curve.opts["antialias"]
+        want = _core_curves(view, "LO").model
+        drawn = _curves(ct.model.tokens)
+        assert len(drawn) == len(want) >= 2
+        for d, w in zip(drawn, want, strict=True):
+            assert np.allclose(d[np.isfinite(d)], w[np.isfinite(w)], atol=1e-9, rtol=0)
+
+    mouse_drag(view.graphics.viewport(), start, end, steps=6, between=during)
+    assert len(set(seen)) > 3 and doc.undo_stack.count() == 1
+    # released: antialiased again, the model evaluated afresh (not the drag's linear step)
+    assert ct.model.tokens.curve.opts["antialias"]
+    want = _core_curves(view, "LO")
+    for d, w in zip(_curves(ct.model.tokens), want.model, strict=True):
+        assert np.array_equal(d[np.isfinite(d)], w[np.isfinite(w)])
+    assert np.array_equal(ct.model.mean.getData()[1], want.model_band.mean, equal_nan=True)
