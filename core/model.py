@@ -235,28 +235,49 @@ def evaluate_prepared(
 
 def components(
     times: np.ndarray, start: np.ndarray, end: np.ndarray, p: Mapping[str, np.ndarray],
-    variant: str = DEFAULT_VARIANT,
+    variant: str = DEFAULT_VARIANT, previous: Mapping[str, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """Per-segment curves for drawing (numpy): each (..., n, N) for parameters (..., n)
     (leading axes: channels, computed together).
 
     ``D`` dominance, ``R`` resistance, ``S`` shape, ``RD`` their product, ``t_i``, ``h_bw``,
-    ``h_fw`` (..., n), and ``F`` the trajectory (..., N).
+    ``h_fw`` (..., n), and ``F`` the trajectory (..., N); ``log_w`` (log R D) and ``inputs``
+    (each segment's target time, extents and parameters) serve ``previous``.
+
+    ``previous``: an earlier result at the same ``times``: a segment whose target time,
+    extents and parameters are those it had there keeps its curves from it (a moved
+    boundary changes two or three segments of a recording), only F is summed again.
     """
     t_i, h_bw, h_fw = prepare(start, end, p, variant, np)
-    tau = times - t_i[..., None]
-    pc = {k: np.asarray(v)[..., None] for k, v in p.items()}
-    swap = lambda a: np.swapaxes(a, -1, -2)  # (..., N, n): _combine sums the targets  # noqa: E731
+    names = sorted(p)
+    inputs = np.stack([t_i, h_bw, h_fw, *(np.broadcast_to(p[k], t_i.shape) for k in names)])
+    rows = np.ones(t_i.shape, dtype=bool)  # the segments to compute
+    if previous is not None and previous["inputs"].shape == inputs.shape and \
+            np.array_equal(previous["times"], times):
+        rows = np.any(previous["inputs"] != inputs, axis=0)
+    at = np.nonzero(rows)
+    tau = times - t_i[at][:, None]
+    pc = {k: np.broadcast_to(p[k], t_i.shape)[at][:, None] for k in names}
     with np.errstate(over="ignore", under="ignore"):
-        log_d, x = log_weight_terms(np, tau, pc, h_bw[..., None], h_fw[..., None], False)
+        log_d, x = log_weight_terms(np, tau, pc, h_bw[at][:, None], h_fw[at][:, None], False)
         x2 = x * x
         log_r = -6.0 * x2 * x2
-        s = shape_term(np, tau, x, pc)
-        d = np.exp(log_d)
-        r = np.exp(log_r)
-        f = _combine(np, swap(pc["T"]), swap(s), swap(log_d + log_r))
-    return {"D": d, "R": r, "S": s, "RD": r * d, "t_i": t_i, "h_bw": h_bw, "h_fw": h_fw,
-            "F": f}
+        new = {"S": shape_term(np, tau, x, pc), "D": np.exp(log_d), "R": np.exp(log_r),
+               "log_w": log_d + log_r}
+        new["RD"] = new["R"] * new["D"]
+        out: dict[str, np.ndarray] = {}
+        for k, v in new.items():
+            if rows.all():
+                out[k] = v.reshape(t_i.shape + times.shape)
+            else:
+                out[k] = previous[k].copy()
+                out[k][at] = v
+        swap = lambda a: np.swapaxes(a, -1, -2)  # (..., N, n): _combine sums the targets  # noqa: E731
+        T = np.broadcast_to(p["T"], t_i.shape)[..., None]
+        f = _combine(np, swap(T), swap(out["S"]), swap(out["log_w"]))
+    out.update({"t_i": t_i, "h_bw": h_bw, "h_fw": h_fw, "F": f, "inputs": inputs,
+                "times": times})
+    return out
 
 
 # ---------------------------------------------------------------------------------------

@@ -81,10 +81,14 @@ def channel_curves(
 def channels_curves(
     preset: Preset, recording: Recording, channels: Sequence[str], *,
     selected: str | None = None, offset: float = 0.0, preset_only: bool = False,
-    with_rd: bool = True,
+    with_rd: bool = True, cache: dict | None = None,
 ) -> dict[str, ChannelCurves]:
     """:func:`channel_curves` of several channels, computed together: the labels looked up
-    once, the model evaluated once for all of them (a label edit redraws every channel)."""
+    once, the model evaluated once for all of them (a label edit redraws every channel).
+
+    ``cache``: a dict kept by the caller between calls (the previews of a boundary drag):
+    the segments whose inputs did not change keep their curves from the last call
+    (``previous`` of :func:`core.model.components`)."""
     times = np.asarray(recording.times, dtype=float)
     segs = segments_of(recording)
     shifted = times + offset
@@ -110,7 +114,12 @@ def channels_curves(
         return {ch: ChannelCurves(shifted, observed(ch), f[k] + rests[ch], empty, empty, empty,
                                   empty, empty, empty, empty, phon, rests[ch])
                 for k, ch in enumerate(channels)}
-    comp = model.components(times, start, end, p, preset.variant)
+    key = (tuple(channels), preset.variant)
+    previous = cache.get(key) if cache is not None else None
+    comp = model.components(times, start, end, p, preset.variant, previous)
+    if cache is not None:
+        cache.clear()
+        cache[key] = comp
     mask = np.asarray([ph == selected for ph in phon], dtype=bool)
     out = {}
     for k, ch in enumerate(channels):

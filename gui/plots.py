@@ -65,6 +65,9 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.lanes: dict[str, ChannelLanes] = {}
         self.speed_lanes: list[SpeedLane] = []
         self._drag_old: tuple[str, str, float, float] | None = None
+        #: the model's per-segment curves of the last label edit or preview, reused for
+        #: the segments the next one leaves as they were (see gui.curves.channels_curves)
+        self._label_cache: dict = {}
         #: the edits of the tier pane (:mod:`gui.tier_editing`)
         self.labels = LabelEditor(doc, self)
         doc.labelsChanged.connect(self._on_labels)
@@ -292,7 +295,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
             for edges in self.acoustic.edges:
                 edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
         curves = channels_curves(self.doc.preset, rec, list(self.plots),
-                                 selected=self.doc.phoneme, with_rd=self.show_rd)
+                                 selected=self.doc.phoneme, with_rd=self.show_rd,
+                                 cache=self._label_cache)
         for ch, cp in self.plots.items():
             cp.redraw_labels(curves[ch])
         self._built_from = self._structure()

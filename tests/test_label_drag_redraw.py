@@ -56,8 +56,49 @@ def test_all_channels_at_once_equal_one_at_a_time(hprc_session, hprc_recording):
     for k, ch in enumerate(chans):
         one = model.components(rec.times, start, end, preset.segment_params(labels, ch, rate),
                                preset.variant)
-        for name, v in one.items():
-            assert np.array_equal(comp[name][k], v), (ch, name)
+        for name in ("D", "R", "S", "RD", "log_w", "t_i", "h_bw", "h_fw", "F"):
+            assert np.array_equal(comp[name][k], one[name]), (ch, name)
+
+
+def test_moved_boundaries_recompute_only_their_segments_and_match_a_full_recompute(
+        hprc_session, hprc_recording):
+    from core.label_edits import PHONES, Tiers, move_boundary
+
+    preset, rec = hprc_session.preset, hprc_recording
+    chans = list(rec.channels)
+    cache: dict = {}
+    channels_curves(preset, rec, chans, selected="AH", cache=cache)
+    tiers = Tiers.of(rec)
+    calls, rows = [], []
+    real = model.log_weight_terms
+
+    def counting(xp, tau, *a, **k):  # noqa: ANN001, ANN002, ANN003
+        calls.append(tau.shape[0])
+        return real(xp, tau, *a, **k)
+
+    model.log_weight_terms = counting
+    try:
+        for j, dx in ((3, 0.012), (3, -0.02), (10, 0.015)):  # as a drag's previews
+            t = tiers.boundaries(PHONES)[1:-1][j]
+            tiers = move_boundary(tiers, PHONES, t, t + dx, clamp=True)
+            moved = tiers.apply(rec)
+            got = channels_curves(preset, moved, chans, selected="AH", cache=cache)
+            # a boundary moves the targets of the two phones around it (and the extents
+            # of their neighbours up to the next blocking phone), not all of them
+            assert 0 < calls[-1] < len(chans) * len(rec.phones)
+            rows.append(calls[-1])
+            for ch in chans:
+                want = channel_curves(preset, moved, ch, selected="AH")
+                for name in ("model", "dom_x", "dom_y", "rd_y", "sel_x", "sel_y", "t_i"):
+                    a, b = getattr(got[ch], name), getattr(want, name)
+                    assert a.shape == b.shape, (ch, name)
+                    assert np.allclose(a, b, rtol=0, atol=1e-12, equal_nan=True), (ch, name)
+        assert min(rows) <= 3 * len(chans)  # the last: two phones' on each channel
+        # the same labels again: nothing to compute but F
+        channels_curves(preset, moved, chans, selected="AH", cache=cache)
+        assert calls[-1] == 0
+    finally:
+        model.log_weight_terms = real
 
 
 def test_in_view_runs_span_each_run(hprc_session, hprc_recording):
@@ -91,9 +132,14 @@ def test_a_drag_shows_the_full_recompute_mid_drag_and_after(qtbot):
         rec = doc.recording
         for ch, cp in win.plots.plots.items():
             c = channel_curves(doc.preset, rec, ch, selected=doc.phoneme, with_rd=cp.show_rd)
-            assert np.array_equal(cp.model.yData, c.model), (k, ch)
-            assert np.array_equal(cp.crosses.item.xs, c.t_i), (k, ch)
-            assert np.array_equal(cp.runs["dominance"].x, c.dom_x, equal_nan=True), (k, ch)
+            # mid-drag the unchanged segments' curves are reused: the same to 1e-12 mm
+            # (after the release, exactly: every curve computed afresh)
+            exact = k < 0
+            for a, b in ((cp.model.yData, c.model), (cp.crosses.item.xs, c.t_i),
+                         (cp.runs["dominance"].x, c.dom_x), (cp.runs["dominance"].y, c.dom_y)):
+                assert a.shape == b.shape, (k, ch)
+                assert (np.array_equal(a, b, equal_nan=True) if exact else
+                        np.allclose(a, b, rtol=0, atol=1e-12, equal_nan=True)), (k, ch)
         assert all(lo.crosses.pen(j) == target_pen(selected[j], True) for j in out)
         seen.append(rec.phones[4].start)
 
