@@ -143,12 +143,15 @@ class LabelEditor(QtCore.QObject):
         self.open_menu: QtWidgets.QMenu | None = None
         #: a drag under way: (tier, the boundary's time at the start, the tiers then, index)
         self._drag: tuple[str, float, Tiers, int] | None = None
+        #: the view's update mode before the drag under way (see _hold_view)
+        self._mode: QtWidgets.QGraphicsView.ViewportUpdateMode | None = None
         doc.aboutToReset.connect(self.close_line)
 
     def make_item(self) -> EditableTiers:
         """A new tier item for the pane (the plots are being rebuilt)."""
         self.close_line()
         self._drag = None
+        self._hold_view(False)
         self.item = EditableTiers(self)
         return self.item
 
@@ -241,6 +244,7 @@ class LabelEditor(QtCore.QObject):
                 ev.accept()  # neither a pan nor a move
                 return
             self._drag = (hit[0], hit[1], Tiers.of(rec), self.doc.current)
+            self._hold_view(True)
         if self._drag is None:
             ev.ignore()
             return
@@ -251,6 +255,7 @@ class LabelEditor(QtCore.QObject):
         self.doc.preview_labels(index, new)
         if ev.isFinish():
             self._drag = None
+            self._hold_view(False)
             if new != old:
                 text = (f"move the {_singular(tier)} boundary at {t:.3f} s to "
                         f"{new_time(old, new, tier, t):.3f} s")
@@ -260,6 +265,18 @@ class LabelEditor(QtCore.QObject):
                 self.doc.preview_labels(index, old)
         if note:
             self.message.emit(note)
+
+    def _hold_view(self, dragging: bool) -> None:
+        """While a boundary is dragged every channel's model changes: the view repaints the
+        one rectangle around what changed rather than clipping each item to the many pieces
+        of it (the raster engine strokes through a many-piece clip much slower)."""
+        if dragging and self._mode is None:
+            self._mode = self.view.viewportUpdateMode()
+            self.view.setViewportUpdateMode(
+                QtWidgets.QGraphicsView.ViewportUpdateMode.BoundingRectViewportUpdate)
+        elif not dragging and self._mode is not None:
+            self.view.setViewportUpdateMode(self._mode)
+            self._mode = None
 
     def moved(self, old: Tiers, tier: str, t: float, x: float, snap: bool
               ) -> tuple[Tiers, str]:

@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from PySide6 import QtCore
+from PySide6 import QtCore, QtWidgets
 
 from core import metrics, model
 from core.bounds import ParamBound
@@ -128,8 +128,14 @@ def test_a_drag_shows_the_full_recompute_mid_drag_and_after(qtbot):
     selected = [p == doc.phoneme for p in lo.curves.phonemes]
     assert all(lo.crosses.pen(k) == target_pen(selected[k], True) for k in out)
 
+    modes = QtWidgets.QGraphicsView.ViewportUpdateMode
+    before = win.plots.viewportUpdateMode()
+
     def full_recompute(k: int) -> None:
         rec = doc.recording
+        # mid-drag the view repaints one rectangle around what changed; after, as before
+        assert win.plots.viewportUpdateMode() == (
+            modes.BoundingRectViewportUpdate if k >= 0 else before)
         for ch, cp in win.plots.plots.items():
             c = channel_curves(doc.preset, rec, ch, selected=doc.phoneme, with_rd=cp.show_rd)
             # mid-drag the unchanged segments' curves are reused: the same to 1e-12 mm
