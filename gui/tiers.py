@@ -32,6 +32,9 @@ class TierItem(pg.GraphicsObject):
         self.font.setPointSizeF(9.0)
         self._fm = QtGui.QFontMetricsF(self.font)
         self._texts: list[list[QtGui.QStaticText]] = []  # per row, its labels laid out once
+        #: every label's width (px) measured so far: a drag's previews set the tiers again
+        #: and again with the same labels (their laid-out texts are kept by static_text)
+        self._widths: dict[str, float] = {}
         self.setAcceptHoverEvents(True)
 
     def set_tiers(self, words: list[Interval], phones: list[Interval],
@@ -43,11 +46,18 @@ class TierItem(pg.GraphicsObject):
             starts = np.asarray([a for a, _, _ in tier], dtype=float)
             ends = np.asarray([b for _, b, _ in tier], dtype=float)
             labels = [lab for _, _, lab in tier]
-            widths = np.asarray([self._fm.horizontalAdvance(lab) for lab in labels], dtype=float)
+            widths = np.asarray([self._width(lab) for lab in labels], dtype=float)
             self.rows.append((starts, ends, labels, widths))
         self._texts = [[static_text(lab, self.font) for lab in row[2]] for row in self.rows]
         self._pause = [[is_pause(lab) for lab in row[2]] for row in self.rows]
         self.update()
+
+    def _width(self, label: str) -> float:
+        """``label``'s width (px) in the tiers' font."""
+        w = self._widths.get(label)
+        if w is None:
+            w = self._widths[label] = self._fm.horizontalAdvance(label)
+        return w
 
     def boundingRect(self) -> QtCore.QRectF:  # noqa: N802 (Qt API)
         ends = [r[1][-1] for r in self.rows if len(r[1])]

@@ -13,6 +13,7 @@ from PySide6 import QtCore, QtWidgets
 
 from core import metrics, model
 from core.bounds import ParamBound
+from core.label_edits import PHONES
 from gui.curves import channel_curves, channels_curves
 from gui.targets import target_pen
 from gui.time_curve import InViewRuns, TimeCurve
@@ -62,7 +63,7 @@ def test_all_channels_at_once_equal_one_at_a_time(hprc_session, hprc_recording):
 
 def test_moved_boundaries_recompute_only_their_segments_and_match_a_full_recompute(
         hprc_session, hprc_recording):
-    from core.label_edits import PHONES, Tiers, move_boundary
+    from core.label_edits import Tiers, move_boundary
 
     preset, rec = hprc_session.preset, hprc_recording
     chans = list(rec.channels)
@@ -157,6 +158,13 @@ def test_a_drag_shows_the_full_recompute_mid_drag_and_after(qtbot):
     assert len(set(seen)) == 5 and seen[0] > x  # it moved at every step
     full_recompute(-1)  # released: one undo step, drawn as a full recompute
     assert doc.undo_stack.count() == 1 and doc.recording.phones[4].start == seen[-1]
+    # the tiers measure each label once; a renamed segment is measured anew
+    tiers_item = win.plots.labels.item
+    assert win.plots.labels.rename(PHONES, 4, "ERRR")
+    for _, _, labels, widths in tiers_item.rows:
+        assert list(widths) == [tiers_item._fm.horizontalAdvance(lab) for lab in labels]
+    assert "ERRR" in tiers_item.rows[0][2]
+    doc.undo_stack.undo()
     # a bound changed after the drag: the crosses follow it (nothing stale kept)
     doc.apply_bound(ph, "LO", "T", ParamBound(T - 1.0, T + 1.0, True))
     assert all(lo.crosses.pen(k) == target_pen(selected[k], False) for k in out)
