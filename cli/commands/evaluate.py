@@ -14,6 +14,10 @@ object:
 ``{"recordings": [{"path": ..., "channels": {"LO": {"rmse_mm", "mae_mm", "n", "corr",
 "baseline_rmse_mm", "adapted": {"rmse_mm", "mae_mm", "offset_mm", "gain"}}}}],
 "pooled": {"LO": {...}}}``, plus ``"speaker"`` (the preset's profile) when it has one.
+
+``--workers N`` compares the recordings on a local Dask cluster of N processes,
+``--scheduler ADDRESS`` on an existing one (the same figures). Progress (a bar on stderr:
+recordings done, rate, ETA) shows when stderr is a terminal, or always with ``--progress``.
 """
 
 from __future__ import annotations
@@ -22,14 +26,19 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from functools import partial
+from typing import TYPE_CHECKING, Any
 
+from cli import running
 from core.errors import UserError
 from core.metrics import ChannelSamples, ErrorStats, channel_samples, pooled_figures
 from core.params import CHANNELS
 from core.preset import Preset
+
+if TYPE_CHECKING:
+    from core.parallel import Mapper
 
 NAME = "evaluate"
 HELP = "per-channel RMSE, MAE, r, rest baseline and adapted errors (mm) of a preset"
@@ -44,6 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="apply this speaker's profile of the preset (its offset and gain, "
                              "and its rest instead of each recording's own)")
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
+    running.add_arguments(parser, "the recordings' comparisons")
 
 
 def speaker_preset(preset: Preset, name: str | None, where: str) -> Preset:
@@ -72,42 +82,57 @@ def check_channels(channels: Sequence[str] | None) -> None:
 
 
 def compare(preset: Preset, paths: Sequence[str], channels: Sequence[str] | None,
-            notes: list[str]) -> list[Compared]:
+            notes: list[str], mapper: Mapper | None = None,
+            done: Callable[[int, int], Any] | None = None) -> list[Compared]:
     """Load each recording (under the preset's label map) and compute, per channel, the data
     and the model's ``rest + trajectory``; what is odd goes to ``notes``. Channels: those
-    given, else every channel both the preset and the recording have."""
+    given, else every channel both the preset and the recording have. ``mapper``
+    (:mod:`core.parallel`): where the recordings are compared (default: here, in turn);
+    ``done(n, total)`` after each."""
+    from core.parallel import InProcess
+
+    found = (mapper or InProcess()).map(partial(compare_one, preset, channels), list(paths),
+                                        done)
+    out = []
+    for one, said in found:
+        out.append(one)
+        notes.extend(said)
+    return out
+
+
+def compare_one(preset: Preset, channels: Sequence[str] | None, path: str
+                ) -> tuple[Compared, list[str]]:
+    """One recording of :func:`compare`, and the notes on it."""
     from core.loaders import load_recording
 
     in_preset = {c for chs in preset.phonemes.values() for c in chs}
-    out = []
     rest = {c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
-    for path in paths:
-        rec = load_recording(path, label_map=preset.label_map)
-        if rest:  # the speaker's rest, not the recording's own
-            rec = rec.with_rest({**rec.rest_override, **rest})
-        if channels:
-            chans = [c for c in channels if c in rec.channels]
-            notes.extend(f"{path}: no {c} channel" for c in channels if c not in rec.channels)
-        else:
-            chans = [c for c in CHANNELS if c in rec.channels and c in in_preset]
-        if not rec.phones:
-            notes.append(f"{path}: no phone labels; the model stays at rest")
-        labels = [s.label for s in rec.phones]
-        missing = preset.missing(labels)
-        if missing:
-            notes.append(f"{path}: the preset has no entry or class for {', '.join(missing)} "
-                         "(defaults used)")
-        borrowed = preset.from_classes(labels)
-        if borrowed:
-            notes.append(f"{path}: values from classes: "
-                         f"{'; '.join(r.describe() for r in borrowed)}")
-        samples = {}
-        for c in chans:
-            s = channel_samples(preset, rec, c)
-            if s is not None:
-                samples[c] = s
-        out.append(Compared(str(path), samples))
-    return out
+    notes: list[str] = []
+    rec = load_recording(path, label_map=preset.label_map)
+    if rest:  # the speaker's rest, not the recording's own
+        rec = rec.with_rest({**rec.rest_override, **rest})
+    if channels:
+        chans = [c for c in channels if c in rec.channels]
+        notes.extend(f"{path}: no {c} channel" for c in channels if c not in rec.channels)
+    else:
+        chans = [c for c in CHANNELS if c in rec.channels and c in in_preset]
+    if not rec.phones:
+        notes.append(f"{path}: no phone labels; the model stays at rest")
+    labels = [s.label for s in rec.phones]
+    missing = preset.missing(labels)
+    if missing:
+        notes.append(f"{path}: the preset has no entry or class for {', '.join(missing)} "
+                     "(defaults used)")
+    borrowed = preset.from_classes(labels)
+    if borrowed:
+        notes.append(f"{path}: values from classes: "
+                     f"{'; '.join(r.describe() for r in borrowed)}")
+    samples = {}
+    for c in chans:
+        s = channel_samples(preset, rec, c)
+        if s is not None:
+            samples[c] = s
+    return Compared(str(path), samples), notes
 
 
 def pooled(compared: Sequence[Compared]) -> dict[str, ErrorStats]:
@@ -148,7 +173,10 @@ def run(args: argparse.Namespace) -> int:
     preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
     check_channels(args.channels)
     notes: list[str] = []
-    compared = compare(preset, args.recordings, args.channels, notes)
+    with running.engine(args) as mapper, \
+            running.bar(args, "evaluate", "rec", len(args.recordings)) as update:
+        compared = compare(preset, args.recordings, args.channels, notes, mapper,
+                           lambda n, total: update(n, total))
     per_rec = [(r.path, {c: s.figures() for c, s in r.samples.items()}) for r in compared]
     pool = pooled(compared)
     if args.json:

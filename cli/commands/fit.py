@@ -21,6 +21,10 @@ the written session's values are the proposal and its history holds the seed and
 proposal (accepted). ``--out`` may be the session itself. Options not given come from the
 session's ``settings``. With ``--json`` prints one JSON object: ``{"before": {"recordings":
 [...]}, "after": {...}, "validation": {"before": {...}, "after": {...}}, "status": ...}``.
+``--workers N`` runs ``--select``'s folds on a local Dask cluster of N processes,
+``--scheduler ADDRESS`` on an existing one (the figures are the same as in this process).
+Progress (a bar on stderr: fits or iterations done, rate, ETA) shows when stderr is a
+terminal, or always with ``--progress``; never on stdout.
 Exit status: 0 for a usable fit, 1 when the fit failed (nothing is written), 2 for bad input.
 """
 
@@ -31,6 +35,7 @@ import json
 import sys
 from typing import Any
 
+from cli import running
 from cli.commands.evaluate import check_channels
 from core.errors import UserError
 from core.metrics import ErrorStats
@@ -75,6 +80,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, metavar="N", help="random seed of the multi-start")
     parser.add_argument("--accept-changed", action="store_true",
                         help="use recordings whose checksum differs from the session's")
+    running.add_arguments(parser, "--select's folds")
 
 
 def errors_json(table: dict[str, dict[str, ErrorStats]], paths: dict[str, str]
@@ -107,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--max-time must be positive")
     if args.reg_lambda is not None and not args.reg_lambda >= 0:
         raise UserError("--lambda must be >= 0")
+    if (args.workers is not None or args.scheduler) and not args.select:
+        raise UserError("--workers and --scheduler run --select's folds: give --select too")
     try:
         options = RefineOptions.from_settings(
             session.settings, channels, backend=args.backend, max_iter=args.max_iter,
@@ -120,16 +128,20 @@ def run(args: argparse.Namespace) -> int:
     speakers = part_speakers(pairs)
     if not any(rec.phones for _, rec in fit):
         raise UserError("nothing to fit: no fit recording has phone labels", args.session)
-    if args.select:
-        from core.selection import select
+    with running.engine(args) as mapper, \
+            running.fit_progress(args, args.select, options.max_iter) as progress:
+        if args.select:
+            from core.selection import select
 
-        result = select(session, fit, validation, options, speakers=speakers,
-                        by_speaker=args.folds == "speaker")
-    else:
-        from core.refine import refine
+            result = select(session, fit, validation, options, speakers=speakers,
+                            by_speaker=args.folds == "speaker", progress=progress,
+                            mapper=mapper)
+        else:
+            from core.refine import refine
 
-        result = refine([r for _, r in fit], session.preset, session, options,
-                        names=[n for n, _ in fit], validation=validation, speakers=speakers)
+            result = refine([r for _, r in fit], session.preset, session, options,
+                            names=[n for n, _ in fit], validation=validation,
+                            speakers=speakers, progress=progress)
     written = entry_id = None
     if args.out and result.ok:
         entry = session.accept(result.history_entry())

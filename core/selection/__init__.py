@@ -40,10 +40,12 @@ import threading
 import time
 from collections.abc import Sequence
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
 from ..options import RefineOptions
+from ..parallel import InProcess, Mapper
 from ..refine import RefineResult, Status, with_rate_reference
 from ..session import Session
 from .grid import (
@@ -64,7 +66,16 @@ from .grid import (
     start_of,
 )
 from .outcome import combined_result, seed_kept, too_few
-from .path import CandidateRow, FitPath, Sums, clean, estimate_noise, kind_of, num
+from .path import (
+    CandidateRow,
+    FitPath,
+    Sums,
+    clean,
+    estimate_noise,
+    fold_fits,
+    kind_of,
+    num,
+)
 
 
 def select(
@@ -80,6 +91,7 @@ def select(
     speakers: dict[str, str] | None = None,
     by_speaker: bool = False,
     min_groups: int = MIN_GROUPS,
+    mapper: Mapper | None = None,
 ) -> RefineResult:
     """Choose per channel the candidate of ``grid`` with the lowest RMSE cross-validated over
     the utterances of ``fit``, refit it on all of them, and judge the result on
@@ -87,8 +99,11 @@ def select(
     not set (channels, backend, offsets, noise, the validation guard). ``groups``: one name
     per fit part that folds keep together (default: each part its own, an utterance).
     ``progress`` gets the refinement's reports with ``stage`` (``"fold 2 of 5"``,
-    ``"refit"``), ``candidate``, ``of`` and ``label``. With fewer than :data:`MIN_GROUPS`
-    groups the seed is kept and ``result.selection["method"]`` says ``"none"`` and why."""
+    ``"refit"``), ``candidate``, ``of`` and ``label``, and ``done`` of ``total``: the
+    candidates' fits done of all (folds and refit). ``mapper`` (:mod:`core.parallel`) runs
+    the folds' fits, one task per fold (default: in this process, one after the other); the
+    figures are the same whichever runs them. With fewer than :data:`MIN_GROUPS` groups the
+    seed is kept and ``result.selection["method"]`` says ``"none"`` and why."""
     t0 = time.perf_counter()
     channels = list(options.channels)
     seed = with_rate_reference(session.preset, [r for _, r in fit], options)
@@ -111,22 +126,29 @@ def select(
     sums = [Sums(channels) for _ in grid]
     seed_sums = Sums(channels)
     seed_folds: dict[str, list[float]] = {c: [] for c in channels}
-    for k, (held, train) in enumerate(zip(parts, trains, strict=True)):
+    mapper = mapper or InProcess()
+    task = partial(fold_fits, path if mapper.local else path.detached(), grid, len(parts))
+
+    def folds_done(n: int, total: int) -> None:
+        if progress is not None and not mapper.local:  # in process, the fits report
+            progress({"stage": f"fold {n} of {total} done", "done": n * len(grid),
+                      "total": (total + 1) * len(grid)})
+
+    found = mapper.map(task, list(enumerate(trains)), folds_done, cancel)
+    for held, fold in zip(parts, found, strict=True):
+        if fold is None or (cancel is not None and cancel.is_set()):
+            break
         test = [fit[i] for i in held]
         for c, v in seed_sums.add(seed, test).items():
             seed_folds[c].append(v)
-        t1 = time.perf_counter()
-        presets = path.fits(train, grid, len(grid) - 1, f"fold {k + 1} of {len(parts)}",
-                            "fit")
+        presets, seconds = fold
         for j, preset in enumerate(presets):
             per = sums[j].add(seed if preset is None else preset, test)
             for c, v in per.items():
                 rows[j].fold_rmse.setdefault(c, []).append(v)
-        share = (time.perf_counter() - t1) / max(len(presets), 1)
+        share = seconds / max(len(presets), 1)
         for row in rows:
             row.elapsed_s += share
-        if cancel is not None and cancel.is_set():
-            break
     if cancel is not None and cancel.is_set():
         return seed_kept(session, seed, fit, validation, options, len(set(groups)),
                          "speaker" if by_speaker else "utterance", speakers, t0,
@@ -144,7 +166,8 @@ def select(
         if j is not None:
             chosen[c] = j
     upto = max(chosen.values(), default=-1)
-    refit = path.fits(fit, grid, upto, "refit", "fit", validation) if upto >= 0 else []
+    refit = (path.fits(fit, grid, upto, "refit", "fit", validation,
+                       (len(parts), len(parts) + 1, len(grid))) if upto >= 0 else [])
     results: dict[str, RefineResult] = {}
     for c, j in list(chosen.items()):
         if j < len(refit) and refit[j] is not None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -134,13 +135,19 @@ class FitPath:
                                names, anchor=self.seed, shape=shape,
                                speakers=speakers_list(names, self.speakers))
 
+    def detached(self) -> FitPath:
+        """This path without cancel and progress, to be sent to another process."""
+        return replace(self, cancel=None, progress=None)
+
     def fits(self, parts: Sequence[Named], grid: Sequence[Candidate], upto: int, what: str,
-             role: str, validation: Sequence[Named] | None = None
-             ) -> list[Preset | RefineResult | None]:
+             role: str, validation: Sequence[Named] | None = None,
+             step: tuple[int, int, int] = (0, 1, 0)) -> list[Preset | RefineResult | None]:
         """Each candidate of ``grid[:upto + 1]`` fitted on ``parts`` along the path (None
         where a fit failed: the path goes on from the seed); ``role`` names the shape its
         problems are padded to. Without ``validation``, each fit's proposal alone (a fold
-        needs no more); with it, each fit's whole :class:`RefineResult`, judged on it."""
+        needs no more); with it, each fit's whole :class:`RefineResult`, judged on it.
+        ``step``: (this run's number, the number of runs, the candidates per run) for the
+        progress reports' ``done`` and ``total`` (candidates' fits)."""
         recs, names = [r for _, r in parts], [n for n, _ in parts]
         solver = self.options.solver()
         out: list[Preset | RefineResult | None] = []
@@ -154,7 +161,8 @@ class FitPath:
             def report(info: dict[str, Any], k: int = k, cand: Candidate = cand) -> None:
                 if self.progress is not None:
                     self.progress({**info, "stage": what, "candidate": k + 1,
-                                   "of": len(grid), "label": cand.label})
+                                   "of": len(grid), "label": cand.label,
+                                   "done": step[0] * step[2] + k, "total": step[1] * step[2]})
 
             opts = self.options_of(cand)
             if j is not None and proposals[j] is not None and "T" in grid[j].free:
@@ -182,6 +190,18 @@ class FitPath:
                        tie_level=cand.tie_level, guard_validation=False, max_time_s=None,
                        ftol=max(self.options.ftol, FTOL),
                        max_iter=min(self.options.max_iter, MAX_ITER))
+
+def fold_fits(path: FitPath, grid: Sequence[Candidate], n_folds: int,
+              fold: tuple[int, Sequence[Named]]) -> tuple[list[Preset | None], float]:
+    """The selection's task for one fold ``(k, its training parts)``: every candidate of
+    ``grid`` fitted along the path (their proposals), and the seconds that took."""
+    k, train = fold
+    t0 = time.perf_counter()
+    presets = path.fits(train, grid, len(grid) - 1, f"fold {k + 1} of {n_folds}", "fit",
+                        step=(k, n_folds + 1, len(grid)))
+    return [p if isinstance(p, Preset) or p is None else p.proposal for p in presets], \
+        time.perf_counter() - t0
+
 
 def kind_of(cand: Candidate) -> tuple[Any, ...]:
     """What of a candidate decides its problem's shape."""
