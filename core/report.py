@@ -385,6 +385,18 @@ def progress_line(info: Mapping[str, Any]) -> str:
     return ", ".join(parts)
 
 
+def progress_steps(info: Mapping[str, Any], max_iter: int) -> tuple[int, int, str] | None:
+    """(done, of, what) for a progress bar from a report of the refinement or the
+    selection: the selection's candidates' fits done of all its folds' and its refit's
+    (``"fits"``), else a solve's iterations of ``max_iter`` (``"iterations"``); None for a
+    report with neither."""
+    if "done" in info and "total" in info:
+        return int(info["done"]), max(int(info["total"]), 1), "fits"
+    if "iteration" in info:
+        return int(info["iteration"]), max(max_iter, 1), "iterations"
+    return None
+
+
 def _when(entry: HistoryEntry) -> str:
     when = entry.time.replace("T", " ").replace("+00:00", " UTC")
     head, sep, zone = when.partition(" UTC")

@@ -118,8 +118,11 @@ class RefinePanel(QtWidgets.QWidget):
         self.cancel_btn = _button("Cancel", "cancel_button", "stop the running refinement (Esc)")
         self.cancel_btn.setEnabled(False)
         self.progress = QtWidgets.QProgressBar()
-        self.progress.setRange(0, 0)
+        self.progress.setObjectName("refine_progress")
+        self.progress.setRange(0, 0)  # busy until the first report (the compile)
         self.progress.setVisible(False)
+        self._max_iter = 1
+        self._what = "Refining"
         self.refine_status = _label(REFINE_HINT)
         self.blocked = _label("")
         self.blocked.setObjectName("refine_blocked")
@@ -316,7 +319,9 @@ class RefinePanel(QtWidgets.QWidget):
         self.worker = w
         self.doc.set_locked(True)  # an edit now would be lost on Accept
         self._t0 = time.monotonic()
-        what = "Cross-validating" if selection else "Refining"
+        self._what = what = "Cross-validating" if selection else "Refining"
+        self._max_iter = options.max_iter
+        self.progress.setRange(0, 0)
         self.refine_status.setText(f"{what}\u2026 (the first run compiles the model, which "
                                    "takes a few seconds)")
         self._update_buttons()
@@ -348,8 +353,14 @@ class RefinePanel(QtWidgets.QWidget):
     def _on_progress(self, info: Mapping[str, Any]) -> None:
         if self._current():
             el = time.monotonic() - self._t0
-            self.refine_status.setText(f"Refining\u2026 {el:.0f} s  "
+            self.refine_status.setText(f"{self._what}\u2026 {el:.0f} s  "
                                        f"{report.progress_line(info)}")
+            steps = report.progress_steps(info, self._max_iter)
+            if steps is not None:
+                done, total, unit = steps
+                self.progress.setRange(0, total)
+                self.progress.setValue(min(done, total))
+                self.progress.setFormat(f"%v of %m {unit}")
 
     def _on_done(self, result: RefineResult) -> None:
         if self._current():

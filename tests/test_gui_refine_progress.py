@@ -1,0 +1,72 @@
+"""The Refinement panel's progress bar: a selection counts its candidates' fits done of all
+its folds' and its refit's, a refinement its iterations; Cancel stops either cleanly and
+leaves the document as it was. SYNTHETIC utterances (cross-validation needs five; the
+bundle has three), lip opening only, two candidates: a small problem."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("PySide6")
+pytest.importorskip("pytestqt")
+
+from PySide6 import QtCore  # noqa: E402
+
+from core.session import Session  # noqa: E402
+from tests.gui_support import make_window  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("isolated_settings")
+
+
+def _window(qtbot, tmp_path, max_iter=15):
+    from bench.synthetic_corpus import CorpusSpec, make_corpus
+    from core.options import RefineOptions
+    from core.preset import Preset
+    from core.selection import TARGETS, Candidate
+    from tests.paths import DEMO_PRESET
+
+    seed = Preset.load(DEMO_PRESET)
+    corpus = make_corpus(tmp_path / "SYNTHETIC-corpus", seed,
+                         CorpusSpec(n_utterances=6, channels=("LO",), words=(3, 5), seed=5))
+    session = Session.new(seed.copy())
+    session.path = corpus.folder / "SYNTHETIC-session.json"
+    recs = [session.add_recording(p) for p in corpus.paths]
+    win = make_window(qtbot, recordings=recs, session=session)
+    panel = win.refinement
+    panel.refine_options = lambda: RefineOptions(channels=["LO"], max_iter=max_iter)
+    panel.selection_grid = [Candidate(1e4, "phoneme", TARGETS),
+                            Candidate(1e2, "phoneme", TARGETS)]
+    return win, panel
+
+
+def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtbot, tmp_path):
+    from core.solvers import Status
+
+    win, panel = _window(qtbot, tmp_path)
+    before = win.doc.session.preset.to_json()
+    undo = win.doc.undo_stack.count()
+    qtbot.mouseClick(panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
+    assert panel.progress.isVisible() and panel.cancel_btn.isEnabled()
+    # five folds and the refit, two candidates each: 12 fits; wait for the third fold
+    qtbot.waitUntil(lambda: panel.progress.maximum() == 12 and panel.progress.value() >= 4,
+                    timeout=180_000)
+    assert panel.progress.text() == f"{panel.progress.value()} of 12 fits"
+    assert "Cross-validating" in panel.refine_status.text()
+    qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: panel.worker is None, timeout=60_000)
+    res = win.doc.proposal
+    assert res is not None and res.status is Status.CANCELLED
+    assert res.proposal.to_json()["phonemes"] == before["phonemes"]  # the seed
+    assert win.doc.session.preset.to_json() == before and win.doc.undo_stack.count() == undo
+    assert not panel.progress.isVisible() and panel.select_btn.isEnabled()
+
+
+def test_a_refinement_shows_its_iterations_of_the_cap(qtbot, tmp_path):
+    win, panel = _window(qtbot, tmp_path, max_iter=200)
+    seen = []
+    panel.progress.valueChanged.connect(lambda v: seen.append((v, panel.progress.maximum())))
+    qtbot.mouseClick(panel.refine_btn, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: panel.worker is None, timeout=180_000)
+    assert win.doc.proposal is not None and win.doc.proposal.ok
+    assert seen and all(m == 200 for _, m in seen) and max(v for v, _ in seen) >= 2
+    assert panel.progress.format() == "%v of %m iterations"
