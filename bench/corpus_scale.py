@@ -24,6 +24,7 @@ cluster of N worker processes and prints both times and their ratio (the same gr
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -58,13 +59,25 @@ def child(argv: list[str]) -> tuple[float, float, str]:
     return seconds, usage.ru_maxrss / 1024, text
 
 
+def figures(out: str) -> dict:
+    """A fit's JSON less its timings: what must be the same wherever it ran."""
+    fit = json.loads(out)
+    for row in (fit.get("selection") or {}).get("candidates", []):
+        row.pop("elapsed_s", None)
+    fit.pop("elapsed_s", None)
+    return fit
+
+
 def coartic(*args: str) -> list[str]:
     return [sys.executable, "-m", "cli.main", *args]
 
 
 def line(what: str, seconds: float, peak_mb: float, limit_s: float | None,
-         limit_mb: float | None = None) -> None:
+         limit_mb: float | None = None, out: str = "") -> None:
     verdict = []
+    if out.startswith("{"):  # a fit's JSON: how it ended
+        fit = json.loads(out)
+        verdict.append(f"{fit['status']}, {fit['n_evals']} evaluations")
     if limit_s is not None:
         verdict.append(f"{'ok' if seconds <= limit_s else 'OVER'} (target <= {limit_s:g} s)")
     if limit_mb is not None:
@@ -104,15 +117,18 @@ def main() -> int:
               f"{minutes:.1f} min of speech", flush=True)
         session = session_for(folder, args.n, corpus.paths, seed)
         if "plain" in args.only:
-            s, mb, _ = child(coartic("fit", str(session), "--json"))
-            line(f"fit, {args.n} utterances x {len(CHANNELS)} channels", s, mb, 30)
+            s, mb, out = child(coartic("fit", str(session), "--json"))
+            line(f"fit, {args.n} utterances x {len(CHANNELS)} channels", s, mb, 30, out=out)
         if "select" in args.only:
-            s, mb, _ = child(coartic("fit", str(session), "--select", "--json"))
-            line(f"fit --select, {args.n} utterances", s, mb, 120)
+            s, mb, out = child(coartic("fit", str(session), "--select", "--json"))
+            line(f"fit --select, {args.n} utterances", s, mb, 120, out=out)
             if "cluster" in args.only and args.workers:
-                s2, mb2, _ = child(coartic("fit", str(session), "--select", "--json",
-                                           "--workers", str(args.workers)))
-                line(f"fit --select --workers {args.workers} (local cluster)", s2, mb2, 120)
+                s2, mb2, out2 = child(coartic("fit", str(session), "--select", "--json",
+                                              "--workers", str(args.workers)))
+                line(f"fit --select --workers {args.workers} (local cluster)", s2, mb2, 120,
+                     out=out2)
+                same = figures(out) == figures(out2)
+                print(f"{'':<44} the same selection figures: {same}", flush=True)
                 print(f"{'':<44} in-process / cluster: {s / s2:.2f}x", flush=True)
         if "evaluate" in args.only:
             paths = [str(p) for p in corpus.paths[: args.evaluate]]
@@ -120,8 +136,8 @@ def main() -> int:
             line(f"evaluate, {len(paths)} utterances", s, mb, 30)
         if args.big:
             big = session_for(folder, args.big, corpus.paths, seed)
-            s, mb, _ = child(coartic("fit", str(big), "--select", "--json"))
-            line(f"fit --select, {args.big} utterances", s, mb, 600, 1.5 * GB)
+            s, mb, out = child(coartic("fit", str(big), "--select", "--json"))
+            line(f"fit --select, {args.big} utterances", s, mb, 600, 1.5 * GB, out)
     if args.long:
         s, mb, _ = child([sys.executable, str(ROOT / "bench" / "long_fit.py"),
                           "--one", str(args.long)])
