@@ -129,9 +129,35 @@ def frame_step(recording: Any, max_rate_hz: float | None) -> int:
     return max(1, int(math.floor(rate / max_rate_hz + 1e-9)))
 
 
+#: recordings (or windows of a long one) evaluated together; more are taken in turn, in
+#: groups of about this many, so that memory is bounded by a group and not by the recording
+#: count
+RECORDINGS_AT_ONCE = 8
+
+
+def at_once(n: int) -> int:
+    """How many of ``n`` (more than :data:`RECORDINGS_AT_ONCE`) recordings are evaluated
+    together: the group size from 5 to :data:`RECORDINGS_AT_ONCE` that needs the fewest
+    padding recordings to fill the last group (the largest of those)."""
+    return min(range(RECORDINGS_AT_ONCE, 4, -1), key=lambda b: -n % b)
+
+
+def padded_count(n: int) -> int:
+    """The recordings a bucket of ``n`` is padded to: ``n`` when they are evaluated all at
+    once, else a multiple of :func:`at_once`."""
+    if n <= RECORDINGS_AT_ONCE:
+        return n
+    b = at_once(n)
+    return -(-n // b) * b
+
+
 #: at most this many buckets of recordings of similar length; a bucket of fewer than
-#: :data:`BUCKET_SIZE` recordings is not worth its own compiled loop
-MAX_BUCKETS = 4
+#: :data:`BUCKET_SIZE` recordings is not worth its own compiled loop. Each bucket is one
+#: more copy of the model in every compiled function, and the compile time grows with them:
+#: on 50 SYNTHETIC utterances (bench/corpus_scale.py's) the solver's two functions took
+#: 98 s to compile with 4 buckets and 28 s with 1; on 100, within the same time cap, 2 buckets
+#: did 92 evaluations, 4 did 68 and 1 did 62 (a short utterance padded to the longest)
+MAX_BUCKETS = 2
 BUCKET_SIZE = 12
 
 
@@ -172,7 +198,7 @@ def segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
         def at_least(sizes: tuple[int, ...], b: int = b) -> int:
             return sizes[b] if b < len(sizes) else 1
 
-        R = max(len(members), at_least(shape.recordings))
+        R = padded_count(max(len(members), at_least(shape.recordings)))
         n_max = max([len(recs[i].phones) for i in members] + [at_least(shape.segments)])
         N_max = max([frames[i].size for i in members] + [at_least(shape.frames)])
         start, end = np.zeros((R, n_max)), np.zeros((R, n_max))

@@ -22,6 +22,7 @@ import numpy as np
 
 from .. import model
 from ..params import PARAM_NAMES, PARAM_SPECS
+from .frames import RECORDINGS_AT_ONCE, at_once
 from .problem import IDX, Batched, K, Problem, Shared
 
 jax.config.update("jax_enable_x64", True)
@@ -76,17 +77,15 @@ def _rec_segments(table, ph, valid):
     return jnp.where(valid[None, :], seg, jnp.asarray(_PAD)[:, None])
 
 
-#: recordings (or windows of a long one) evaluated together; more are taken in turn, in
-#: groups of this many, so that memory is bounded by a group and not by the recording count
-RECORDINGS_AT_ONCE = 8
-
-
 def _over_recordings(fn, *args):
     """``fn`` mapped over the leading (recording) axis of ``args``: all at once (vmap) for a
-    few recordings, in groups of :data:`RECORDINGS_AT_ONCE` for many."""
-    if args[0].shape[0] <= RECORDINGS_AT_ONCE:
+    few recordings, in groups of :func:`~.frames.at_once` for many (the buckets are padded
+    to a multiple of it, so that the model is compiled once, with no second copy for a
+    remainder)."""
+    R = args[0].shape[0]
+    if R <= RECORDINGS_AT_ONCE:
         return jax.vmap(fn)(*args)
-    return jax.lax.map(lambda a: fn(*a), args, batch_size=RECORDINGS_AT_ONCE)
+    return jax.lax.map(lambda a: fn(*a), args, batch_size=at_once(R))
 
 
 def _project(xs, b, s):
