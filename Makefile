@@ -48,6 +48,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/generalise.py
 	$(BIN)/python bench/learning_curve.py
 	$(BIN)/python bench/long_fit.py
+	$(BIN)/python bench/corpus_scale.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache
