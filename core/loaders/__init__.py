@@ -14,6 +14,7 @@ Formats (``Recording.format``): ``mview`` (MATLAB struct .mat), ``emu`` (EMU bun
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -71,6 +72,11 @@ def _head_text(head: bytes) -> str | None:
     return None
 
 
+#: a control character no text table has (any below a space but tab, newline, form feed
+#: and carriage return)
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0e-\x1f]")
+
+
 def detect_format(path: str | Path) -> str:
     """The format name of a recording file, from its content (FormatError if unknown)."""
     path = Path(path)
@@ -103,7 +109,7 @@ def detect_format(path: str | Path) -> str:
         if pstart + 4 <= len(head) and head[pstart + 3] in (84, 85, 86):
             return c3d.FORMAT
     text = _head_text(head)
-    if text is None or any(c < " " and c not in "\t\r\n\f" for c in text[:4096]):
+    if text is None or _CONTROL.search(text, 0, 4096):
         raise FormatError(f"not a recording format coartic reads ({_KNOWN})", path)
     stripped = text.lstrip()
     if stripped.startswith("{"):

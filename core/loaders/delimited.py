@@ -92,10 +92,11 @@ def _header(path: Path, lines: list[str]) -> tuple[int, float | None]:
     return i, comment_rate
 
 
-def _fast_table(path: Path, skip: int, delim: str | None, width: int) -> np.ndarray | None:
-    """The table's numbers read by numpy in C (no row-by-row Python), or None when the table
-    has anything numpy does not read (missing cells, ragged rows): then the careful reader
-    says what is wrong."""
+def _fast_table(path: Path | list[str], skip: int, delim: str | None, width: int
+                ) -> np.ndarray | None:
+    """The table's numbers read by numpy in C (no row-by-row Python), from its file or its
+    decoded lines, or None when the table has anything numpy does not read (missing cells,
+    ragged rows): then the careful reader says what is wrong."""
     import warnings
 
     try:
@@ -164,6 +165,8 @@ def read(path: Path, *, rate: float | None = None, **_: Any) -> RawRecording:
     if len(set(header)) != len(header):
         dup = sorted({h for h in header if header.count(h) > 1})
         raise fail(path, f"the header repeats column(s) {', '.join(excerpt(d) for d in dup)}")
+    if data is None and head is not None and i < len(lines) - 1:
+        data = _fast_table(lines, i + 1, delim, len(header))  # a small table: numpy too
     if data is None:
         data = _slow_table(path, lines, i, delim, header)
     names_units = [_split_unit(h) for h in header]
