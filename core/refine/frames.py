@@ -133,21 +133,32 @@ def frame_step(recording: Any, max_rate_hz: float | None) -> int:
 #: groups of about this many, so that memory is bounded by a group and not by the recording
 #: count
 RECORDINGS_AT_ONCE = 8
+#: ... and at most this many frames x segments in a group (each of the model's (frames,
+#: segments) arrays of a group is then at most 16 MB): a long recording's windows, of
+#: thousands of frames each, go two at a time, short utterances eight
+CELLS_AT_ONCE = 1 << 21
 
 
-def at_once(n: int) -> int:
-    """How many of ``n`` (more than :data:`RECORDINGS_AT_ONCE`) recordings are evaluated
-    together: the group size from 5 to :data:`RECORDINGS_AT_ONCE` that needs the fewest
-    padding recordings to fill the last group (the largest of those)."""
-    return min(range(RECORDINGS_AT_ONCE, 4, -1), key=lambda b: -n % b)
+def group_limit(cells: int) -> int:
+    """The most recordings of ``cells`` frames x segments each evaluated together."""
+    return max(1, min(RECORDINGS_AT_ONCE, CELLS_AT_ONCE // max(cells, 1)))
 
 
-def padded_count(n: int) -> int:
+def at_once(n: int, cells: int = 0) -> int:
+    """How many of ``n`` recordings of ``cells`` frames x segments each are evaluated
+    together: all of them up to :func:`group_limit`, else the group size from the limit
+    down to 5/8 of it that needs the fewest padding recordings to fill the last group (the
+    largest of those)."""
+    most = group_limit(cells)
+    if n <= most:
+        return n
+    return min(range(most, (most * 5 - 1) // 8, -1), key=lambda b: -n % b)
+
+
+def padded_count(n: int, cells: int = 0) -> int:
     """The recordings a bucket of ``n`` is padded to: ``n`` when they are evaluated all at
     once, else a multiple of :func:`at_once`."""
-    if n <= RECORDINGS_AT_ONCE:
-        return n
-    b = at_once(n)
+    b = at_once(n, cells)
     return -(-n // b) * b
 
 
@@ -198,9 +209,9 @@ def segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
         def at_least(sizes: tuple[int, ...], b: int = b) -> int:
             return sizes[b] if b < len(sizes) else 1
 
-        R = padded_count(max(len(members), at_least(shape.recordings)))
         n_max = max([len(recs[i].phones) for i in members] + [at_least(shape.segments)])
         N_max = max([frames[i].size for i in members] + [at_least(shape.frames)])
+        R = padded_count(max(len(members), at_least(shape.recordings)), N_max * n_max)
         start, end = np.zeros((R, n_max)), np.zeros((R, n_max))
         ph = np.zeros((R, n_max), np.int64)
         valid = np.zeros((R, n_max), bool)

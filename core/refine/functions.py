@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import model
 from ..params import PARAM_NAMES, PARAM_SPECS
-from .frames import RECORDINGS_AT_ONCE, at_once
+from .frames import at_once
 from .problem import IDX, Batched, K, Problem, Shared
 
 jax.config.update("jax_enable_x64", True)
@@ -79,13 +79,14 @@ def _rec_segments(table, ph, valid):
 
 def _over_recordings(fn, *args):
     """``fn`` mapped over the leading (recording) axis of ``args``: all at once (vmap) for a
-    few recordings, in groups of :func:`~.frames.at_once` for many (the buckets are padded
-    to a multiple of it, so that the model is compiled once, with no second copy for a
-    remainder)."""
-    R = args[0].shape[0]
-    if R <= RECORDINGS_AT_ONCE:
+    few recordings, in groups of :func:`~.frames.at_once` for many or long ones (the buckets
+    are padded to a multiple of it, so that the model is compiled once, with no second copy
+    for a remainder)."""
+    (R, N), n = args[0].shape, args[1].shape[1]  # times (R, N), start (R, n)
+    b = at_once(R, N * n)
+    if b == R:
         return jax.vmap(fn)(*args)
-    return jax.lax.map(lambda a: fn(*a), args, batch_size=at_once(R))
+    return jax.lax.map(lambda a: fn(*a), args, batch_size=b)
 
 
 def _project(xs, b, s):
