@@ -21,6 +21,10 @@ object:
 "baseline_rmse_mm", "adapted": {"rmse_mm", "mae_mm", "offset_mm", "gain"}}}}],
 "pooled": {"LO": {...}}, "data": "raw"}``, plus ``"speaker"`` (the preset's profile) when it
 has one.
+
+``--workers N`` compares the recordings on a local Dask cluster of N processes,
+``--scheduler ADDRESS`` on an existing one (the same figures). Progress (a bar on stderr:
+recordings done, rate, ETA) shows when stderr is a terminal, or always with ``--progress``.
 """
 
 from __future__ import annotations
@@ -29,16 +33,21 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from functools import partial
+from typing import TYPE_CHECKING, Any
 
+from cli import running
 from core.conditioning import LowPass, data_text, filtered_recording
 from core.errors import UserError
 from core.metrics import ChannelSamples, ErrorStats, channel_samples, pooled_figures
 from core.params import CHANNELS
 from core.preset import Preset
 from core.recording import Recording
+
+if TYPE_CHECKING:
+    from core.parallel import Mapper
 
 NAME = "evaluate"
 HELP = "per-channel RMSE, MAE, r, rest baseline and adapted errors (mm) of a preset"
@@ -62,6 +71,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--order", type=int, metavar="N",
                         help="the low-pass filter's order (default 4; with --lowpass)")
     parser.add_argument("--json", action="store_true", help="print one JSON object only")
+    running.add_arguments(parser, "the recordings' comparisons")
 
 
 def lowpass_arg(args: argparse.Namespace) -> LowPass | None:
@@ -103,13 +113,26 @@ def check_channels(channels: Sequence[str] | None) -> None:
 
 
 def compare(preset: Preset, paths: Sequence[str], channels: Sequence[str] | None,
-            notes: list[str], lowpass: LowPass | None = None) -> list[Compared]:
+            notes: list[str], lowpass: LowPass | None = None, mapper: Mapper | None = None,
+            done: Callable[[int, int], Any] | None = None) -> list[Compared]:
     """Load each recording file (under the preset's label map) and compare it
-    (:func:`compare_recordings`), filtered with ``lowpass`` if given."""
+    (:func:`compare_one`), filtered with ``lowpass`` if given; what is odd goes to
+    ``notes``. ``mapper`` (:mod:`core.parallel`): where the recordings are compared
+    (default: here, in turn); ``done(n, total)`` after each."""
+    from core.parallel import InProcess
+
+    found = (mapper or InProcess()).map(partial(compare_file, preset, channels, lowpass),
+                                        [str(p) for p in paths], done)
+    return _gathered(found, notes)
+
+
+def compare_file(preset: Preset, channels: Sequence[str] | None, lowpass: LowPass | None,
+                 path: str) -> tuple[Compared, list[str]]:
+    """One recording file of :func:`compare`, read where the task runs, and its notes."""
     from core.loaders import load_recording
 
-    named = [(str(p), load_recording(p, label_map=preset.label_map)) for p in paths]
-    return compare_recordings(preset, named, channels, notes, lowpass)
+    rec = load_recording(path, label_map=preset.label_map)
+    return compare_one(preset, channels, lowpass, (path, rec))
 
 
 def session_recordings(path: str) -> tuple[Any, list[tuple[str, Recording]], list[str]]:
@@ -129,47 +152,66 @@ def session_recordings(path: str) -> tuple[Any, list[tuple[str, Recording]], lis
 
 def compare_recordings(preset: Preset, named: Sequence[tuple[str, Recording]],
                        channels: Sequence[str] | None, notes: list[str],
-                       lowpass: LowPass | None = None) -> list[Compared]:
-    """Compute, per channel of each named recording (filtered with ``lowpass`` if given:
-    UserError naming the recording when the cutoff is not below its Nyquist frequency), the
-    data and the model's ``rest + trajectory``; what is odd goes to ``notes``. Channels:
-    those given, else every channel both the preset and the recording have."""
-    in_preset = {c for chs in preset.phonemes.values() for c in chs}
+                       lowpass: LowPass | None = None, mapper: Mapper | None = None,
+                       done: Callable[[int, int], Any] | None = None) -> list[Compared]:
+    """:func:`compare_one` of each named recording (already loaded); as :func:`compare`."""
+    from core.parallel import InProcess
+
+    found = (mapper or InProcess()).map(partial(compare_one, preset, channels, lowpass),
+                                        list(named), done)
+    return _gathered(found, notes)
+
+
+def _gathered(found: Sequence[tuple[Compared, list[str]]], notes: list[str]
+              ) -> list[Compared]:
     out = []
-    rest = {c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
-    for path, rec in named:
-        if lowpass is not None:
-            try:
-                rec = filtered_recording(rec, lowpass)
-            except ValueError as exc:
-                raise UserError(str(exc), path) from None
-            notes.extend(f"{path}: {w}" for w in rec.load_warnings
-                         if w.startswith(lowpass.describe()))
-        if rest:  # the speaker's rest, not the recording's own
-            rec = rec.with_rest({**rec.rest_override, **rest})
-        if channels:
-            chans = [c for c in channels if c in rec.channels]
-            notes.extend(f"{path}: no {c} channel" for c in channels if c not in rec.channels)
-        else:
-            chans = [c for c in CHANNELS if c in rec.channels and c in in_preset]
-        if not rec.phones:
-            notes.append(f"{path}: no phone labels; the model stays at rest")
-        labels = [s.label for s in rec.phones]
-        missing = preset.missing(labels)
-        if missing:
-            notes.append(f"{path}: the preset has no entry or class for {', '.join(missing)} "
-                         "(defaults used)")
-        borrowed = preset.from_classes(labels)
-        if borrowed:
-            notes.append(f"{path}: values from classes: "
-                         f"{'; '.join(r.describe() for r in borrowed)}")
-        samples = {}
-        for c in chans:
-            s = channel_samples(preset, rec, c)
-            if s is not None:
-                samples[c] = s
-        out.append(Compared(str(path), samples))
+    for one, said in found:
+        out.append(one)
+        notes.extend(said)
     return out
+
+
+def compare_one(preset: Preset, channels: Sequence[str] | None, lowpass: LowPass | None,
+                named: tuple[str, Recording]) -> tuple[Compared, list[str]]:
+    """Per channel of one named recording (filtered with ``lowpass`` if given: UserError
+    naming the recording when the cutoff is not below its Nyquist frequency), the data and
+    the model's ``rest + trajectory``, and the notes on what is odd. Channels: those given,
+    else every channel both the preset and the recording have."""
+    path, rec = named
+    in_preset = {c for chs in preset.phonemes.values() for c in chs}
+    rest = {c: p.rest_mm for c, p in preset.speaker.items() if p.rest_mm is not None}
+    notes: list[str] = []
+    if lowpass is not None:
+        try:
+            rec = filtered_recording(rec, lowpass)
+        except ValueError as exc:
+            raise UserError(str(exc), path) from None
+        notes.extend(f"{path}: {w}" for w in rec.load_warnings
+                     if w.startswith(lowpass.describe()))
+    if rest:  # the speaker's rest, not the recording's own
+        rec = rec.with_rest({**rec.rest_override, **rest})
+    if channels:
+        chans = [c for c in channels if c in rec.channels]
+        notes.extend(f"{path}: no {c} channel" for c in channels if c not in rec.channels)
+    else:
+        chans = [c for c in CHANNELS if c in rec.channels and c in in_preset]
+    if not rec.phones:
+        notes.append(f"{path}: no phone labels; the model stays at rest")
+    labels = [s.label for s in rec.phones]
+    missing = preset.missing(labels)
+    if missing:
+        notes.append(f"{path}: the preset has no entry or class for {', '.join(missing)} "
+                     "(defaults used)")
+    borrowed = preset.from_classes(labels)
+    if borrowed:
+        notes.append(f"{path}: values from classes: "
+                     f"{'; '.join(r.describe() for r in borrowed)}")
+    samples = {}
+    for c in chans:
+        s = channel_samples(preset, rec, c)
+        if s is not None:
+            samples[c] = s
+    return Compared(str(path), samples), notes
 
 
 def pooled(compared: Sequence[Compared]) -> dict[str, ErrorStats]:
@@ -218,16 +260,22 @@ def run(args: argparse.Namespace) -> int:
             raise UserError("no recording of the session can be evaluated", args.session)
         base = Preset.load(args.preset) if args.preset else session.preset
         preset = speaker_preset(base, args.speaker, args.preset or args.session)
-        if lowpass is None:
-            lowpass = session.lowpass  # already applied by the session's loading
-            compared = compare_recordings(preset, named, args.channels, notes)
-        else:
-            compared = compare_recordings(preset, named, args.channels, notes, lowpass)
+        own = lowpass is None  # the session's filter, already applied by its loading
+        with running.engine(args) as mapper, \
+                running.bar(args, "evaluate", "rec", len(named)) as update:
+            compared = compare_recordings(preset, named, args.channels, notes,
+                                          None if own else lowpass, mapper,
+                                          lambda n, total: update(n, total))
+        if own:
+            lowpass = session.lowpass
     else:
         if not args.recordings or not args.preset:
             raise UserError("give --preset and recording files, or --session")
         preset = speaker_preset(Preset.load(args.preset), args.speaker, args.preset)
-        compared = compare(preset, args.recordings, args.channels, notes, lowpass)
+        with running.engine(args) as mapper, \
+                running.bar(args, "evaluate", "rec", len(args.recordings)) as update:
+            compared = compare(preset, args.recordings, args.channels, notes, lowpass, mapper,
+                               lambda n, total: update(n, total))
     per_rec = [(r.path, {c: s.figures() for c, s in r.samples.items()}) for r in compared]
     pool = pooled(compared)
     if args.json:

@@ -24,6 +24,10 @@ session's ``settings``. With ``--json`` prints one JSON object: ``{"before": {"r
 The data are those of the session, through its low-pass filter if it sets one (``lowpass``,
 docs/formats.md); the report's first line and the JSON's ``"data"`` say which: ``"raw"`` or
 ``"filtered 12 Hz, order 4"``.
+``--workers N`` runs ``--select``'s folds on a local Dask cluster of N processes,
+``--scheduler ADDRESS`` on an existing one (the figures are the same as in this process).
+Progress (a bar on stderr: fits or iterations done, rate, ETA) shows when stderr is a
+terminal, or always with ``--progress``; never on stdout.
 Exit status: 0 for a usable fit, 1 when the fit failed (nothing is written), 2 for bad input.
 """
 
@@ -34,6 +38,7 @@ import json
 import sys
 from typing import Any
 
+from cli import running
 from cli.commands.evaluate import check_channels
 from core.errors import UserError
 from core.metrics import ErrorStats
@@ -78,6 +83,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, metavar="N", help="random seed of the multi-start")
     parser.add_argument("--accept-changed", action="store_true",
                         help="use recordings whose checksum differs from the session's")
+    running.add_arguments(parser, "--select's folds")
 
 
 def errors_json(table: dict[str, dict[str, ErrorStats]], paths: dict[str, str]
@@ -117,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--max-time must be positive")
     if args.reg_lambda is not None and not args.reg_lambda >= 0:
         raise UserError("--lambda must be >= 0")
+    if (args.workers is not None or args.scheduler) and not args.select:
+        raise UserError("--workers and --scheduler run --select's folds: give --select too")
     try:
         options = RefineOptions.from_settings(
             session.settings, channels, backend=args.backend, max_iter=args.max_iter,
@@ -130,16 +138,20 @@ def run(args: argparse.Namespace) -> int:
     speakers = part_speakers(pairs)
     if not any(rec.phones for _, rec in fit):
         raise UserError("nothing to fit: no fit recording has phone labels", args.session)
-    if args.select:
-        from core.selection import select
+    with running.engine(args) as mapper, \
+            running.fit_progress(args, args.select, options.max_iter) as progress:
+        if args.select:
+            from core.selection import select
 
-        result = select(session, fit, validation, options, speakers=speakers,
-                        by_speaker=args.folds == "speaker")
-    else:
-        from core.refine import refine
+            result = select(session, fit, validation, options, speakers=speakers,
+                            by_speaker=args.folds == "speaker", progress=progress,
+                            mapper=mapper)
+        else:
+            from core.refine import refine
 
-        result = refine([r for _, r in fit], session.preset, session, options,
-                        names=[n for n, _ in fit], validation=validation, speakers=speakers)
+            result = refine([r for _, r in fit], session.preset, session, options,
+                            names=[n for n, _ in fit], validation=validation,
+                            speakers=speakers, progress=progress)
     written = entry_id = None
     if args.out and result.ok:
         entry = session.accept(result.history_entry())
