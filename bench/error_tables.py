@@ -19,7 +19,6 @@ figures on LO again after one value was edited:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import statistics
 import sys
@@ -30,34 +29,18 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def _document(rows: int):  # noqa: ANN202 - a gui.document.Document
-    from core.loaders import load_recording
-    from core.preset import Preset
-    from core.session import RecordingRef, Session
-    from gui.document import Document
-    from tests.paths import DEMO_PRESET, HPRC, MOCHA
-
-    recs = [load_recording(HPRC), load_recording(MOCHA)]
-    session = Session.new(Preset.load(DEMO_PRESET))
-    pairs = []
-    for k in range(rows):
-        rec = dataclasses.replace(recs[k % 2])  # a recording of its own
-        ref = session.add(RecordingRef(rec.path.as_posix(), id=f"{k:03d}_{rec.path.name}"))
-        pairs.append((ref, rec))
-    return Document(session, pairs)
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
 
+    from bench.recordings_table import _document
     from gui.app import application
     from gui.error_panel import PartsTable, part_figures
 
     application()
-    doc = _document(args.rows)
+    doc = _document(args.rows, own=True)
     table = PartsTable(doc)
     preset = doc.preset
     hprc, mocha = doc.recordings[0], doc.recordings[1]

@@ -28,7 +28,11 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def _document(rows: int):  # noqa: ANN202 - a gui.document.Document
+def _document(rows: int, own: bool = False):  # noqa: ANN202 - a gui.document.Document
+    """A document of ``rows`` recordings: the HPRC and MOCHA sentences in turn, the loaded
+    recordings shared (``own``: each row a recording of its own, its samples its own)."""
+    import dataclasses
+
     from core.loaders import load_recording
     from core.preset import Preset
     from core.session import RecordingRef, Session
@@ -39,7 +43,7 @@ def _document(rows: int):  # noqa: ANN202 - a gui.document.Document
     session = Session.new(Preset.load(DEMO_PRESET))
     pairs = []
     for k in range(rows):
-        rec = recs[k % 2]
+        rec = dataclasses.replace(recs[k % 2]) if own else recs[k % 2]
         ref = session.add(RecordingRef(rec.path.as_posix(), id=f"{k:03d}_{rec.path.name}",
                                        speaker=f"S{k % 8}" if k % 2 == 0 else None))
         pairs.append((ref, rec))

@@ -245,3 +245,21 @@ def click_recording(qtbot: Any, panel: Any, row: int, column: str = "name") -> N
     table = panel.table
     rect = table.visualRect(panel.proxy.index(row, COLUMNS.index(column)))
     qtbot.mouseClick(table.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=rect.center())
+
+
+def synthetic_corpus_window(qtbot: Any, tmp_path: Any) -> tuple[Any, Any]:
+    """A shown window over a SYNTHETIC corpus of six utterances of LO made from the demo
+    preset (cross-validation needs five; the bundle has three), and that preset (the truth
+    and the seed)."""
+    from bench.synthetic_corpus import CorpusSpec, make_corpus
+    from core.preset import Preset
+    from core.session import Session
+    from tests.paths import DEMO_PRESET
+
+    seed = Preset.load(DEMO_PRESET)
+    corpus = make_corpus(tmp_path / "SYNTHETIC-corpus", seed,
+                         CorpusSpec(n_utterances=6, channels=("LO",), words=(3, 5), seed=5))
+    session = Session.new(seed.copy())
+    session.path = corpus.folder / "SYNTHETIC-session.json"
+    recs = [session.add_recording(p) for p in corpus.paths]
+    return make_window(qtbot, recordings=recs, session=session), seed

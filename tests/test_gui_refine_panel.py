@@ -231,19 +231,11 @@ def test_cross_validate_from_the_panel_says_what_it_kept_and_on_what_evidence(
     utterances of a known truth. Cross-validate holds each out in turn, keeps the better
     candidate, refits on all, and the panel says in words what it kept, the error to expect
     on new speech with its spread, the noise, the prior and the tokens."""
-    from bench.synthetic_corpus import CorpusSpec, make_corpus
     from core.options import RefineOptions
-    from core.preset import Preset
     from core.selection import TARGETS, Candidate
-    from tests.paths import DEMO_PRESET
+    from tests.gui_support import synthetic_corpus_window
 
-    seed = Preset.load(DEMO_PRESET)
-    corpus = make_corpus(tmp_path / "SYNTHETIC-corpus", seed,
-                         CorpusSpec(n_utterances=6, channels=("LO",), words=(3, 5), seed=5))
-    session = Session.new(seed.copy())
-    session.path = corpus.folder / "SYNTHETIC-session.json"
-    recs = [session.add_recording(p) for p in corpus.paths]
-    win = make_window(qtbot, recordings=recs, session=session)
+    win, _ = synthetic_corpus_window(qtbot, tmp_path)
     ref_panel = win.refinement
     ref_panel.refine_options = lambda: RefineOptions(channels=["LO"], max_iter=15)
     ref_panel.selection_grid = [Candidate(1e4, "phoneme", TARGETS),

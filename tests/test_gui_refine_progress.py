@@ -12,26 +12,15 @@ pytest.importorskip("pytestqt")
 
 from PySide6 import QtCore  # noqa: E402
 
-from core.session import Session  # noqa: E402
-from tests.gui_support import make_window  # noqa: E402
-
 pytestmark = pytest.mark.usefixtures("isolated_settings")
 
 
 def _window(qtbot, tmp_path, max_iter=15):
-    from bench.synthetic_corpus import CorpusSpec, make_corpus
     from core.options import RefineOptions
-    from core.preset import Preset
     from core.selection import TARGETS, Candidate
-    from tests.paths import DEMO_PRESET
+    from tests.gui_support import synthetic_corpus_window
 
-    seed = Preset.load(DEMO_PRESET)
-    corpus = make_corpus(tmp_path / "SYNTHETIC-corpus", seed,
-                         CorpusSpec(n_utterances=6, channels=("LO",), words=(3, 5), seed=5))
-    session = Session.new(seed.copy())
-    session.path = corpus.folder / "SYNTHETIC-session.json"
-    recs = [session.add_recording(p) for p in corpus.paths]
-    win = make_window(qtbot, recordings=recs, session=session)
+    win, _ = synthetic_corpus_window(qtbot, tmp_path)
     panel = win.refinement
     panel.refine_options = lambda: RefineOptions(channels=["LO"], max_iter=max_iter)
     panel.selection_grid = [Candidate(1e4, "phoneme", TARGETS),
