@@ -335,7 +335,7 @@ class RecordingsPanel(QtWidgets.QWidget):
 #: takes what the panel has beside them, from :data:`_NAME_PX` to :data:`_NAME_MAX_PX` (the
 #: warnings get what is left, else the table scrolls)
 _SAMPLES = {SPEAKER: "speaker", ROLE: "validate", DURATION: "20.08", RMSE: "RMSE"}
-_NAME_PX, _NAME_MAX_PX = 80, 220
+_NAME_PX, _NAME_MAX_PX = 120, 220
 
 
 class RecordingsTable(QtWidgets.QTableView):
