@@ -23,7 +23,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import Cancelled, FormatError, Progress, UserError, shown
+from .errors import Cancelled, FormatError, Progress, UserError, read_or_why, shown
 from .files import MAX_JSON_BYTES, read_bounded
 from .loaders import detect_format
 from .preset import Preset
@@ -251,14 +251,12 @@ def open_sources(session: Session, sources: list[Source],
                             f"{seen[key].role})")
             continue
         seen[key] = src
-        try:
-            ref, rec = session.open_recording(src.path)
-        except UserError as exc:
-            problems.append(str(exc))
+        opened, why = read_or_why(lambda src=src: session.open_recording(src.path),
+                                  shown(src.path))
+        if opened is None:
+            problems.append(why)
             continue
-        except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the corpus
-            problems.append(f"{shown(src.path)}: cannot be read ({type(exc).__name__}: {exc})")
-            continue
+        ref, rec = opened
         ref.id = unique_name(ref.id, taken)
         taken.add(ref.id)
         ref.role, ref.speaker = src.role, speaker_of(src, pattern)

@@ -6,6 +6,9 @@ import os
 import re
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
+
+T = TypeVar("T")
 
 #: a long task's report: ``progress(done, total)`` after each step; True from it stops the
 #: task (it raises :class:`Cancelled`)
@@ -63,3 +66,15 @@ class FormatError(UserError):
 
 class Cancelled(Exception):
     """A long task stopped because its :data:`Progress` callback asked it to."""
+
+
+def read_or_why(read: Callable[[], T], name: str) -> tuple[T | None, str]:
+    """``read()`` and "", or None and the one line saying why it failed: a
+    :class:`UserError`'s own message, any other exception (a loader's bug) with the file's
+    ``name``; so that one recording that cannot be read never loses the others."""
+    try:
+        return read(), ""
+    except UserError as exc:
+        return None, str(exc)
+    except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the rest
+        return None, f"{name}: cannot be read ({type(exc).__name__}: {exc})"

@@ -36,7 +36,7 @@ from .bounds import (
     default_trust,
 )
 from .conditioning import LowPass, conditioned
-from .errors import Cancelled, FormatError, Progress, UserError, shown
+from .errors import Cancelled, FormatError, Progress, UserError, read_or_why, shown
 from .files import check_regular, os_reason
 from .history import HistoryEntry, now_iso
 from .jsonio import read_json_file, write_json_atomic
@@ -281,13 +281,11 @@ class Session:
         for k, ref in enumerate(self.recordings):
             if progress is not None and progress(k, len(self.recordings)):
                 raise Cancelled("stopped")
-            try:
-                rec = self.load_recording(ref, accept_changed=accept_changed)
-            except UserError as exc:
-                problems.append(str(exc))
-                continue
-            except Exception as exc:  # noqa: BLE001 - a loader bug must not lose the session
-                problems.append(f"{ref.path}: cannot be read ({type(exc).__name__}: {exc})")
+            rec, why = read_or_why(
+                lambda ref=ref: self.load_recording(ref, accept_changed=accept_changed),
+                ref.path)
+            if rec is None:
+                problems.append(why)
                 continue
             rec, why = conditioned(rec, self.lowpass)  # raw where it cannot be filtered
             if why:
