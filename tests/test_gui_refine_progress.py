@@ -34,15 +34,25 @@ def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtb
     win, panel = _window(qtbot, tmp_path)
     before = win.doc.session.preset.to_json()
     undo = win.doc.undo_stack.count()
+    seen: list[tuple[str, str]] = []
+
+    def cancel_in_the_third_fold(value: int) -> None:
+        # Cancel is pressed as the bar reaches 4 of 12, not when a poll next sees it: on a
+        # loaded machine a poll came as late as the refit, whose cancelled proposal is not
+        # the seed
+        if value >= 4 and not seen:
+            seen.append((panel.progress.text(), panel.refine_status.text()))
+            qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
+
+    panel.progress.valueChanged.connect(cancel_in_the_third_fold)
     qtbot.mouseClick(panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
     assert panel.progress.isVisible() and panel.cancel_btn.isEnabled()
-    # five folds and the refit, two candidates each: 12 fits; wait for the third fold
-    qtbot.waitUntil(lambda: panel.progress.maximum() == 12 and panel.progress.value() >= 4,
-                    timeout=180_000)
-    assert panel.progress.text() == f"{panel.progress.value()} of 12 fits"
-    assert "Cross-validating" in panel.refine_status.text()
-    qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
-    qtbot.waitUntil(lambda: panel.worker is None, timeout=60_000)
+    # five folds and the refit, two candidates each: 12 fits; cancelled in the third fold
+    qtbot.waitUntil(lambda: panel.worker is None, timeout=180_000)
+    assert panel.progress.maximum() == 12 and seen
+    text, status = seen[0]
+    assert text == f"{int(text.split()[0])} of 12 fits" and int(text.split()[0]) >= 4
+    assert "Cross-validating" in status
     res = win.doc.proposal
     assert res is not None and res.status is Status.CANCELLED
     assert res.proposal.to_json()["phonemes"] == before["phonemes"]  # the seed
