@@ -178,10 +178,11 @@ class PlaybackClock(QtCore.QObject):
         self.stateChanged.emit(True)
 
     def position(self) -> float:
-        """The playhead (s): the audio's position, or the elapsed time without audio."""
+        """The playhead (s): the audio's position, or the elapsed time without audio; never
+        past the end of what is played (where a late tick puts the cursor)."""
         if self.with_audio and self.player.playing():
-            return self.player.position()
-        return self.start + self._elapsed.elapsed() / 1000.0
+            return min(self.player.position(), self.end)
+        return min(self.start + self._elapsed.elapsed() / 1000.0, self.end)
 
     def _tick(self) -> None:
         t = self.position()
