@@ -35,14 +35,19 @@ def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtb
     before = win.doc.session.preset.to_json()
     undo = win.doc.undo_stack.count()
     seen: list[tuple[str, str]] = []
+    armed: list[int] = []
 
     def cancel_in_the_third_fold(value: int) -> None:
         # Cancel is pressed as the bar reaches 4 of 12, not when a poll next sees it: on a
         # loaded machine a poll came as late as the refit, whose cancelled proposal is not
         # the seed
-        if value >= 4 and not seen:
-            seen.append((panel.progress.text(), panel.refine_status.text()))
-            qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
+        if value >= 4 and not armed:
+            armed.append(value)
+            QtCore.QTimer.singleShot(0, press)  # once the panel has said what the bar counts
+
+    def press() -> None:
+        seen.append((panel.progress.text(), panel.refine_status.text()))
+        qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
 
     panel.progress.valueChanged.connect(cancel_in_the_third_fold)
     qtbot.mouseClick(panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
