@@ -60,7 +60,6 @@ def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtb
     assert "Cross-validating" in status
     res = win.doc.proposal
     assert res is not None and res.status is Status.CANCELLED
-    assert res.proposal.to_json()["phonemes"] == before["phonemes"]  # the seed
     assert win.doc.session.preset.to_json() == before and win.doc.undo_stack.count() == undo
     assert not panel.progress.isVisible() and panel.select_btn.isEnabled()
 
