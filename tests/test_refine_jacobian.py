@@ -21,6 +21,7 @@ from core.refine import (
     batch_arrays,
     prepare_problem,
     problem_functions,
+    solver_functions,
     shared_arrays,
 )
 from core.session import ParamBound, Session
@@ -126,3 +127,32 @@ def test_padding_the_recordings_changes_no_residual(demo):
         np.testing.assert_allclose(r_joint[offset: offset + r1.size], r1, rtol=0, atol=1e-12)
         offset += r1.size
     assert offset == r_joint.size
+
+
+@pytest.mark.parametrize("adapt", [True, False])
+def test_the_solvers_square_root_form_gives_the_per_frame_sums(demo, adapt):
+    """What the solvers are given, (c, A) of 2 P + 1 rows, has the cost, gradient and
+    Gauss-Newton matrix of the per-frame residuals and Jacobian, offsets projected out or
+    not, at a point away from the seed with every kind free."""
+    session, recs = demo
+    opts = RefineOptions(channels=["LO", "LW"], tie="shift", tie_level="broad",
+                         adapt_offset=adapt)
+    problem = prepare_problem(recs, session.preset, _bounds(session), opts)
+    assert {"dt", "k_R", "b_fw", "p_fw"} <= set(problem.kinds)
+    res, jac = _functions(problem)
+    pair = jax.jit(jax.vmap(solver_functions(problem.variant, problem.use_shape,
+                                             problem.kinds).fn, in_axes=(0, 0, None)))
+    b, s = batch_arrays(problem, 1), shared_arrays(problem)
+    g = jnp.asarray(_inside(problem, seed=3))
+    r, J = np.asarray(res(g, b, s)), np.asarray(jac(g, b, s))
+    c, A = (np.asarray(a) for a in pair(g, b, s))
+    P = problem.n_params
+    assert c.shape[1] == 2 * P + 1 and A.shape[1:] == (2 * P + 1, P)
+    for ch in range(len(problem.channels)):
+        jtj = J[ch].T @ J[ch]
+        assert np.isclose(c[ch] @ c[ch], r[ch] @ r[ch], rtol=1e-10)
+        assert np.allclose(A[ch].T @ c[ch], J[ch].T @ r[ch], rtol=1e-8,
+                           atol=1e-9 * np.abs(J[ch].T @ r[ch]).max())
+        assert np.allclose(A[ch].T @ A[ch], jtj, rtol=1e-8, atol=1e-9 * np.abs(jtj).max())
+        # the prior's rows are the same rows in both forms
+        assert np.array_equal(c[ch, -P:], r[ch, -P:])

@@ -27,7 +27,10 @@ Speed (:mod:`.functions`, :mod:`core.solvers`)
     Parameters are optimised in internal coordinates (log for ``q``) through a bound
     transform. The Jacobian is exact and cheap (see :mod:`.functions`). Recordings are padded
     to common segment and frame counts and mapped over, so the model is compiled once however
-    many recordings there are. Compiled functions are cached by problem structure.
+    many recordings there are. Compiled functions are cached by problem structure. The
+    solver is given the problem in square-root form (:mod:`.normal`): the sums a
+    Gauss-Newton step needs, added up recording by recording, so that memory does not grow
+    with the frames, and computed once per step for the residuals and the Jacobian together.
 
 The steps of :func:`refine`: prepare the problem, draw the starts, solve (the targets first,
 then everything), keep each channel's best start, then report (:mod:`.result`).
@@ -52,7 +55,7 @@ from ..options import RefineOptions
 from ..preset import Preset
 from ..recording import Recording
 from ..solvers import Solution, Solver, Status
-from .functions import batch_arrays, problem_functions, shared_arrays
+from .functions import batch_arrays, problem_functions, shared_arrays, solver_functions
 from .params import FreeParam, ParamKey
 from .problem import (
     MIN_NOISE_MM,
@@ -72,7 +75,8 @@ __all__ = [
     "ProblemShape", "channel_statistics",
     "RefineOptions", "RefineResult", "Shared", "Status", "batch_arrays", "errors_on",
     "prepare_problem", "problem_functions", "proposal_of", "refine", "residual_noise",
-    "shared_arrays", "solve_problem", "with_rate_reference", "worse_on_validation",
+    "shared_arrays", "solve_problem", "solver_functions", "with_rate_reference",
+    "worse_on_validation",
 ]
 
 ProgressFn = Callable[[dict[str, Any]], Any]
@@ -269,7 +273,7 @@ def _solve(problem: Problem, options: RefineOptions, solver: Solver, t0: float,
     """Solve every channel x start: first the targets alone (if asked and useful), then
     everything free from there. The counts of the two stages are added up. ``start``: (C *
     S, P) where to start instead (a fit that goes on: no targets-first stage)."""
-    res_fn, jac_fn = problem_functions(problem.variant, problem.use_shape, problem.kinds)
+    res_fn = solver_functions(problem.variant, problem.use_shape, problem.kinds)
     S = options.n_starts
     x0 = _starts(problem, options) if start is None else np.array(start, float)
     lo = np.repeat(problem.lo, S, axis=0)
@@ -280,7 +284,7 @@ def _solve(problem: Problem, options: RefineOptions, solver: Solver, t0: float,
             return None
         return max(options.max_time_s - (time.perf_counter() - t0), 1e-3)
 
-    common = dict(jac_fn=jac_fn, batched=batch_arrays(problem, S),
+    common = dict(batched=batch_arrays(problem, S),
                   shared=shared_arrays(problem), cancel=cancel, progress=progress)
     is_T = np.array([[k.name == "T" for k in ks] + [False] * (problem.n_params - len(ks))
                      for ks in problem.keys])

@@ -8,6 +8,11 @@ reverse pass of the summed trajectory gives dF(t)/d(segment parameter) for all f
 segments at once; ``dt`` and ``k_R``, which act through the target times and extents alone,
 are chained through the small per-recording Jacobian of :func:`core.model.prepare`; a
 segment sum then gathers everything into the free parameters.
+
+The solvers get both in square-root form (:func:`solver_functions`, :mod:`.normal`): per
+recording, the residuals and their Jacobian rows are made and at once added into the sums a
+Gauss-Newton step needs, so no array of the corpus's frames is held;
+:func:`problem_functions` keeps the per-frame rows for the tests and the statistics' checks.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ import numpy as np
 
 from .. import model
 from ..params import PARAM_NAMES, PARAM_SPECS
+from ..solvers import Joint
+from . import normal
 from .frames import at_once
 from .problem import IDX, Batched, K, Problem, Shared
 
@@ -183,17 +190,68 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
     via_pre = [i for i in kind_idx if PARAM_NAMES[i] in _PREPARED]
     analytic = not use_shape and set(kinds) <= ANALYTIC
 
+    def rec_model(table, times, start, end, ph, valid, drate):
+        """F(t) of one recording."""
+        p = _seg_params(_rec_segments(table, ph, valid), drate)
+        return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
+
+    def rec_rows(table, dv_dg, P, b, times, start, end, ph, valid, drate, mask):
+        """(N, P) the Jacobian rows of one recording's (weighted, masked) residuals."""
+        N, n = times.shape[0], ph.shape[0]
+        seg = _rec_segments(table, ph, valid)  # (K, n)
+        if analytic:
+            Gk = _analytic_rows(times, start, end, seg, drate, variant, kind_idx)
+            return (mask * b.wdata)[:, None] * _gather(Gk, dv_dg, P, b, ph, valid, N)
+        p = _seg_params(seg, drate)
+        pre = model.prepare(start, end, p, variant, jnp)
+
+        def f_rows(sp, pr):
+            full = [jnp.broadcast_to(seg[i][None, :], (N, n)) for i in range(K)]
+            for j, i in enumerate(direct):
+                full[int(i)] = sp[j]
+            return _rows_eval(times, start, end, _seg_params(full, drate), variant,
+                              use_shape, pr)
+
+        spread = jnp.broadcast_to(seg[np.array(direct, np.int64)][:, None, :],
+                                  (len(direct), N, n))
+        ones = jnp.ones((N,), times.dtype)
+        grads = {}
+        if via_pre:
+            pre_rows = tuple(jnp.broadcast_to(v[None, :], (N, n)) for v in pre)
+            _, vjp = jax.vjp(f_rows, spread, pre_rows)
+            G, G_pre = vjp(ones)  # (k, N, n) and 3 x (N, n)
+            for i in via_pre:
+                name = PARAM_NAMES[i]
+
+                def prep(v, name=name):
+                    return model.prepare(start, end, {**p, name: v}, variant, jnp)
+
+                M = jax.jacfwd(prep)(p[name])  # 3 x (n, n): d(t_i, h_bw, h_fw) / d v_j
+                grads[int(i)] = sum(
+                    jnp.where(jnp.isfinite(gp), gp, 0.0) @ jnp.where(jnp.isfinite(m), m, 0.0)
+                    for gp, m in zip(G_pre, M, strict=True))
+        else:
+            _, vjp = jax.vjp(lambda sp: f_rows(sp, pre), spread)
+            (G,) = vjp(ones)
+        for j, i in enumerate(direct):
+            grads[int(i)] = G[j]
+        Gk = jnp.stack([grads[int(i)] for i in kind_idx])  # (k, N, n): dF_t / d(segment)
+        return (mask * b.wdata)[:, None] * _gather(Gk, dv_dg, P, b, ph, valid, N)
+
+    def _gather(Gk, dv_dg, P, b, ph, valid, N):
+        """(N, P): each segment's value chained to its vector entry, the per-segment
+        derivatives summed into the free parameters (index P = fixed; padding is fixed)."""
+        Gk = Gk * dv_dg[kind_idx][:, ph][:, None, :]
+        sel = jnp.where(valid[None, :], b.fidx[kind_idx][:, ph], P).reshape(-1)
+        cols = jnp.transpose(Gk, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
+        return jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T
+
     def residual(g, b, s):
         table, _ = _table(g, b)
-
-        def one(times, start, end, ph, valid, drate):
-            p = _seg_params(_rec_segments(table, ph, valid), drate)
-            return model.evaluate(times, start, end, p, variant, shape=use_shape, xp=jnp)
-
         parts = []
         for k in range(len(s.times)):
-            f = _over_recordings(one, s.times[k], s.start[k], s.end[k], s.ph[k], s.valid[k],
-                                 s.drate[k])
+            f = _over_recordings(lambda *a: rec_model(table, *a), s.times[k], s.start[k],
+                                 s.end[k], s.ph[k], s.valid[k], s.drate[k])
             parts.append(b.mask[k] * (f + b.rest[k][:, None] - b.obs[k]) * b.wdata)
         rows = _flat_rows(_project(parts, b, s))
         return jnp.concatenate([rows, b.regw * (g - b.g0)])
@@ -201,79 +259,74 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
     def jacobian(g, b, s):
         table, dv_dg = _table(g, b)
         P = g.shape[0]
-
-        def one(times, start, end, ph, valid, drate, mask):
-            N, n = times.shape[0], ph.shape[0]
-            seg = _rec_segments(table, ph, valid)  # (K, n)
-            if analytic:
-                Gk = _analytic_rows(times, start, end, seg, drate, variant, kind_idx)
-                return (mask * b.wdata)[:, None] * _gather(Gk, ph, valid, N)
-            p = _seg_params(seg, drate)
-            pre = model.prepare(start, end, p, variant, jnp)
-
-            def f_rows(sp, pr):
-                full = [jnp.broadcast_to(seg[i][None, :], (N, n)) for i in range(K)]
-                for j, i in enumerate(direct):
-                    full[int(i)] = sp[j]
-                return _rows_eval(times, start, end, _seg_params(full, drate), variant,
-                                  use_shape, pr)
-
-            spread = jnp.broadcast_to(seg[np.array(direct, np.int64)][:, None, :],
-                                      (len(direct), N, n))
-            ones = jnp.ones((N,), g.dtype)
-            grads = {}
-            if via_pre:
-                pre_rows = tuple(jnp.broadcast_to(v[None, :], (N, n)) for v in pre)
-                _, vjp = jax.vjp(f_rows, spread, pre_rows)
-                G, G_pre = vjp(ones)  # (k, N, n) and 3 x (N, n)
-                for i in via_pre:
-                    name = PARAM_NAMES[i]
-
-                    def prep(v, name=name):
-                        return model.prepare(start, end, {**p, name: v}, variant, jnp)
-
-                    M = jax.jacfwd(prep)(p[name])  # 3 x (n, n): d(t_i, h_bw, h_fw) / d v_j
-                    grads[int(i)] = sum(
-                        jnp.where(jnp.isfinite(gp), gp, 0.0) @ jnp.where(jnp.isfinite(m), m, 0.0)
-                        for gp, m in zip(G_pre, M, strict=True))
-            else:
-                _, vjp = jax.vjp(lambda sp: f_rows(sp, pre), spread)
-                (G,) = vjp(ones)
-            for j, i in enumerate(direct):
-                grads[int(i)] = G[j]
-            Gk = jnp.stack([grads[int(i)] for i in kind_idx])  # (k, N, n): dF_t / d(segment)
-            return (mask * b.wdata)[:, None] * _gather(Gk, ph, valid, N)
-
-        def _gather(Gk, ph, valid, N):
-            """(N, P): each segment's value chained to its vector entry, the per-segment
-            derivatives summed into the free parameters (index P = fixed; padding is
-            fixed)."""
-            Gk = Gk * dv_dg[kind_idx][:, ph][:, None, :]
-            sel = jnp.where(valid[None, :], b.fidx[kind_idx][:, ph], P).reshape(-1)
-            cols = jnp.transpose(Gk, (0, 2, 1)).reshape(-1, N)  # (k * n, N)
-            return jax.ops.segment_sum(cols, sel, num_segments=P + 1)[:P].T
-
-        parts = [_over_recordings(one, s.times[k], s.start[k], s.end[k], s.ph[k], s.valid[k],
-                                  s.drate[k], b.mask[k]) for k in range(len(s.times))]
+        parts = [_over_recordings(lambda *a: rec_rows(table, dv_dg, P, b, *a), s.times[k],
+                                  s.start[k], s.end[k], s.ph[k], s.valid[k], s.drate[k],
+                                  b.mask[k]) for k in range(len(s.times))]
         rows = _flat_rows(_project(parts, b, s), P)
         return jnp.concatenate([rows, jnp.diag(b.regw)], axis=0)
 
-    return residual, jacobian
+    def square_root(g, b, s):
+        """(c, A): the residuals and Jacobian in square-root form (:mod:`.normal`)."""
+        table, dv_dg = _table(g, b)
+        P = g.shape[0]
+
+        def one(times, start, end, ph, valid, drate, mask, rest, obs):
+            x = mask * (rec_model(table, times, start, end, ph, valid, drate) + rest
+                        - obs) * b.wdata
+            J = rec_rows(table, dv_dg, P, b, times, start, end, ph, valid, drate, mask)
+            return x, J, mask
+
+        jtj, jtr, rr = jnp.zeros((P, P)), jnp.zeros(P), jnp.zeros(())
+        col, res, n = [], [], []
+        for k in range(len(s.times)):
+            (R, N), m = s.times[k].shape, s.start[k].shape[1]
+            a, bb, cc, co, re, nn = normal.summed_over_recordings(
+                one, at_once(R, N * m), s.times[k], s.start[k], s.end[k], s.ph[k],
+                s.valid[k], s.drate[k], b.mask[k], b.rest[k], b.obs[k])
+            jtj, jtr, rr = jtj + a, jtr + bb, rr + cc
+            col.append(co)
+            res.append(re)
+            n.append(nn)
+        jtj, jtr, rr = normal.without_offsets(
+            jtj, jtr, rr, jnp.concatenate(s.speaker), jnp.concatenate(col), jnp.concatenate(res),
+            jnp.concatenate(n), b.adapt)
+        c, A = normal.square_root_form(jtj, jtr, rr)
+        return (jnp.concatenate([c, b.regw * (g - b.g0)]),
+                jnp.concatenate([A, jnp.diag(b.regw)], axis=0))
+
+    return residual, jacobian, square_root
 
 
-_FNS: dict[tuple, tuple[ResidualFn, ResidualFn]] = {}
+_FNS: dict[tuple, tuple[ResidualFn, ResidualFn, Joint]] = {}
 _FNS_LOCK = threading.Lock()
+
+
+def _functions(variant: str, use_shape: bool, kinds: tuple[str, ...]
+               ) -> tuple[ResidualFn, ResidualFn, Joint]:
+    """(residual, jacobian, both in square-root form), built once per problem structure so
+    that each compiles once."""
+    key = (variant, use_shape, tuple(kinds))
+    with _FNS_LOCK:
+        if key not in _FNS:
+            residual, jacobian, square_root = _make_fns(variant, use_shape, tuple(kinds))
+            _FNS[key] = (residual, jacobian, Joint(square_root))
+        return _FNS[key]
 
 
 def problem_functions(variant: str, use_shape: bool, kinds: tuple[str, ...] = PARAM_NAMES
                       ) -> tuple[ResidualFn, ResidualFn]:
     """The (residual, jacobian) functions for a model variant and set of free parameter
-    names (cached, so each problem structure compiles once)."""
-    key = (variant, use_shape, tuple(kinds))
-    with _FNS_LOCK:
-        if key not in _FNS:
-            _FNS[key] = _make_fns(variant, use_shape, tuple(kinds))
-        return _FNS[key]
+    names, frame by frame: residual rows ``(R_b * N_b per bucket) + P``."""
+    return _functions(variant, use_shape, kinds)[:2]
+
+
+def solver_functions(variant: str, use_shape: bool, kinds: tuple[str, ...] = PARAM_NAMES
+                     ) -> Joint:
+    """The same problem in square-root form (:mod:`.normal`), what the solvers are given:
+    ``(c, A)`` of ``2 P + 1`` rows, the data's ``P + 1`` first and the prior's ``P`` last,
+    with the cost, gradient and Gauss-Newton matrix of :func:`problem_functions`'s but
+    summed over the recordings, never held frame by frame, from one computation."""
+    return _functions(variant, use_shape, kinds)[2]
 
 
 def batch_arrays(problem: Problem, n_starts: int) -> Batched:
