@@ -23,6 +23,7 @@ from core.preset import Preset
 from core.recording import Recording
 from core.samples_cache import SamplesCache
 from core.session import HistoryEntry, ParamBound, RecordingRef, Session
+from core.speakers import with_speaker_rest
 
 from .curves import channels_of, segments_of
 from .proposal_edits import Edits, Key, edited_since
@@ -253,11 +254,19 @@ class Document(QtCore.QObject):
         self.recordingsChanged.emit()
 
     def apply_speaker(self, index: int, speaker: str | None) -> None:
-        """Name the speaker of the recording at ``index`` (None: a speaker of its own)."""
+        """Name the speaker of the recording at ``index`` (None: a speaker of its own). The
+        recordings of the speaker it leaves and of the one it joins take their speaker's
+        shared rest again at once, as when the session is opened again."""
         old = self.pairs[index][0]
-        self.session.recordings[self._session_index(old)] = dataclasses.replace(
-            old, speaker=speaker)
+        new = dataclasses.replace(old, speaker=speaker)
+        self.session.recordings[self._session_index(old)] = new
+        names = {old.speaker_name, new.speaker_name}
+        own = [(ref, rec.with_rest(ref.rest_override)) for ref, rec in self.pairs
+               if ref.speaker_name in names]
+        for ref, rec in with_speaker_rest(own):
+            self._loaded[ref.id] = rec
         self.recordingsChanged.emit()
+        self.changed.emit(ALL, ALL)
 
     def apply_relink(self, refs: list[RecordingRef],
                      loaded: dict[str, Recording | None]) -> None:

@@ -181,3 +181,46 @@ def test_the_rmse_column_waits_for_the_values_to_rest_then_follows_them(qtbot):
     after = float(recording_cell(panel, 0, "RMSE"))
     assert after != before
     assert after == pytest.approx(_pooled_rmse(doc.preset, hprc, channels), abs=0.006)
+
+
+def test_a_speaker_typed_in_the_table_shares_the_speakers_rest_at_once(qtbot):
+    """Typing a recording's speaker gives it, and the speaker's other recordings, the
+    speaker's shared rest at once (not only when the session is opened again); undoing it
+    gives each its own rest back."""
+    from core.speakers import speaker_rest
+    from gui.document import Document
+    from gui.recordings_panel import RecordingsPanel
+
+    hprc, mocha = hprc_recording(), mocha_recording()
+    session = Session.new(demo_preset())
+    session.add(RecordingRef(hprc.path.as_posix(), id="a", speaker="S1"))
+    session.add(RecordingRef(mocha.path.as_posix(), id="b"))
+    doc = Document(session, list(zip(session.recordings, [hprc, mocha], strict=True)))
+    panel = RecordingsPanel(doc)
+    qtbot.addWidget(panel)
+    panel.resize(340, 300)
+    panel.show()
+    qtbot.waitExposed(panel)
+    own = [dict(r.rest) for r in doc.recordings]
+    shared = speaker_rest([hprc, mocha])
+    moved = [c for c in shared if c in own[0] and c in own[1]
+             and abs(own[0][c] - own[1][c]) > 0.1]
+    assert moved  # the two readers rest differently on some channel
+    changes = []
+    doc.changed.connect(lambda *a: changes.append(a))
+    row = panel.row_of(1)
+    rect = panel.table.visualRect(panel.proxy.index(row, 1))
+    for click in (qtbot.mouseClick, qtbot.mouseDClick):
+        click(panel.table.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=rect.center())
+    editor = panel.table.findChild(QtWidgets.QLineEdit)
+    qtbot.keyClicks(editor, "S1")
+    qtbot.keyClick(editor, QtCore.Qt.Key.Key_Return)
+    qtbot.waitUntil(lambda: doc.session.recordings[1].speaker == "S1", timeout=3000)
+    assert changes  # the curves and figures follow
+    for k in (0, 1):
+        for c in moved:
+            assert doc.recordings[k].rest[c] == pytest.approx(shared[c])
+    doc.undo_stack.undo()
+    for k in (0, 1):
+        for c in moved:
+            assert doc.recordings[k].rest[c] == pytest.approx(own[k][c])

@@ -21,8 +21,8 @@ from core.refine import (
     batch_arrays,
     prepare_problem,
     problem_functions,
-    solver_functions,
     shared_arrays,
+    solver_functions,
 )
 from core.session import ParamBound, Session
 

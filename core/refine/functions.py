@@ -12,7 +12,7 @@ segment sum then gathers everything into the free parameters.
 The solvers get both in square-root form (:func:`solver_functions`, :mod:`.normal`): per
 recording, the residuals and their Jacobian rows are made and at once added into the sums a
 Gauss-Newton step needs, so no array of the corpus's frames is held;
-:func:`problem_functions` keeps the per-frame rows for the tests and the statistics' checks.
+:func:`problem_functions` keeps the per-frame rows, against which the tests check them.
 """
 
 from __future__ import annotations
