@@ -93,7 +93,15 @@ def _is_recording(path: Path, found: Gathered) -> bool:
     return False
 
 
-def _emu_database(folder: Path, role: str, speaker: str | None) -> Gathered:
+def _stop_if_asked(progress: Progress | None, found: Gathered) -> None:
+    """Cancelled when ``progress`` (told the recordings found so far, of a total not yet
+    known) asks to stop."""
+    if progress is not None and progress(len(found.sources), 0):
+        raise Cancelled("stopped")
+
+
+def _emu_database(folder: Path, role: str, speaker: str | None,
+                  progress: Progress | None = None) -> Gathered:
     """The bundles of an EMU database's sessions; a bundle folder without its bundle file is
     listed as a problem."""
     found = Gathered()
@@ -102,6 +110,7 @@ def _emu_database(folder: Path, role: str, speaker: str | None) -> Gathered:
     for ses in sessions:
         for bndl in sorted(p for p in ses.iterdir() if p.is_dir()
                            and p.name.endswith(BUNDLE_SUFFIX)):
+            _stop_if_asked(progress, found)
             files = sorted(p for p in bndl.glob(f"*{BUNDLE_SUFFIX}.json") if p.is_file())
             if not files:
                 found.problems.append(f"{shown(bndl)}: an EMU bundle folder without its "
@@ -113,11 +122,13 @@ def _emu_database(folder: Path, role: str, speaker: str | None) -> Gathered:
     return found
 
 
-def _folder(folder: Path, role: str, speaker: str | None) -> Gathered:
+def _folder(folder: Path, role: str, speaker: str | None,
+            progress: Progress | None = None) -> Gathered:
     """Every recording under ``folder`` (hidden folders and files left out), in name order."""
     found = Gathered()
     for root, dirs, files in os.walk(folder, onerror=lambda exc: found.problems.append(
             f"{shown(exc.filename or folder)}: cannot be listed ({exc.strerror or exc})")):
+        _stop_if_asked(progress, found)
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
         for name in sorted(files):
             path = Path(root) / name
@@ -129,13 +140,17 @@ def _folder(folder: Path, role: str, speaker: str | None) -> Gathered:
     return found
 
 
-def expand(path: str | Path, role: str = FIT, speaker: str | None = None) -> Gathered:
-    """The recording files of one source (a file, a folder, an EMU database)."""
+def expand(path: str | Path, role: str = FIT, speaker: str | None = None,
+           progress: Progress | None = None) -> Gathered:
+    """The recording files of one source (a file, a folder, an EMU database). ``progress``
+    is told the recordings found so far (of a total of 0: not known yet) at each folder
+    listed; when it returns True, the listing stops (:class:`~core.errors.Cancelled`)."""
     path = Path(path).expanduser()
     if not os.path.lexists(path):
         return Gathered(problems=[f"{shown(path)}: not found"])
     if path.is_dir():
-        return (_emu_database if is_emu_database(path) else _folder)(path, role, speaker)
+        return (_emu_database if is_emu_database(path) else _folder)(path, role, speaker,
+                                                                     progress)
     return Gathered(sources=[Source(path, role, speaker)])
 
 

@@ -14,6 +14,7 @@ import dataclasses
 import os
 from pathlib import Path
 
+from .errors import Progress
 from .recording_refs import RecordingRef
 from .session import Session
 from .session_paths import find_again
@@ -25,11 +26,14 @@ def missing(session: Session) -> list[RecordingRef]:
             if r.phones is None and not os.path.lexists(session.resolve(r))]
 
 
-def relinked(session: Session, folder: str | Path) -> tuple[list[RecordingRef], list[str]]:
+def relinked(session: Session, folder: str | Path, progress: Progress | None = None
+             ) -> tuple[list[RecordingRef], list[str]]:
     """The :func:`missing` recordings found again under ``folder`` as new references with
-    their new paths (the same ids), and one problem a recording not found."""
+    their new paths (the same ids), and one problem a recording not found. ``progress``:
+    see :func:`core.session_paths.find_again` (True stops the search)."""
     lost = missing(session)
-    found, problems = find_again(((r.id, r.path, r.sha256, r.labels) for r in lost), folder)
+    found, problems = find_again(((r.id, r.path, r.sha256, r.labels) for r in lost), folder,
+                                 progress)
     refs = []
     for r in lost:
         hit = found.get(r.id)

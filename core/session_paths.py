@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from .errors import UserError, shown
+from .errors import Cancelled, Progress, UserError, shown
 from .recording import file_checksum
 
 
@@ -55,11 +55,15 @@ class Found:
     labels: Path | None = None
 
 
-def files_by_name(folder: str | Path) -> dict[str, list[Path]]:
+def files_by_name(folder: str | Path, progress: Progress | None = None
+                  ) -> dict[str, list[Path]]:
     """Every file under ``folder`` (at any depth; hidden folders left out) by its name, in
-    path order. A folder that cannot be listed is skipped."""
+    path order. A folder that cannot be listed is skipped. ``progress(0, 0)`` at each
+    folder: True stops the listing (:class:`~core.errors.Cancelled`)."""
     out: dict[str, list[Path]] = {}
     for root, dirs, files in os.walk(folder):
+        if progress is not None and progress(0, 0):
+            raise Cancelled("stopped")
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
         for name in sorted(files):
             out.setdefault(name, []).append(Path(root) / name)
@@ -67,14 +71,16 @@ def files_by_name(folder: str | Path) -> dict[str, list[Path]]:
 
 
 def find_again(wanted: Iterable[tuple[str, str, str | None, str | None]],
-               folder: str | Path) -> tuple[dict[str, Found], list[str]]:
+               folder: str | Path, progress: Progress | None = None
+               ) -> tuple[dict[str, Found], list[str]]:
     """Recordings that moved, found again under ``folder`` by their file name and checked by
     their checksum: ``wanted`` is ``(key, stored path, sha256 or None, stored labels path or
     None)`` a recording. Returns the recordings found by key, and one problem a recording
     not found (none of that name, or none with its checksum: changed, or several without a
     checksum to tell them apart). A labels file is looked for beside the recording found,
-    else by its name under ``folder`` (it has no checksum: one of that name, or none)."""
-    index = files_by_name(folder)
+    else by its name under ``folder`` (it has no checksum: one of that name, or none).
+    ``progress`` as for :func:`files_by_name`, and before each checksum."""
+    index = files_by_name(folder, progress)
     found: dict[str, Found] = {}
     problems: list[str] = []
     where = shown(folder)
@@ -83,6 +89,8 @@ def find_again(wanted: Iterable[tuple[str, str, str | None, str | None]],
         candidates = index.get(name, [])
         if sha256:
             def same(p: Path, want: str = sha256) -> bool:
+                if progress is not None and progress(0, 0):
+                    raise Cancelled("stopped")
                 try:
                     return file_checksum(p) == want
                 except (OSError, UserError):  # unreadable, a FIFO, too large

@@ -79,7 +79,7 @@ class CorpusFiles(QtCore.QObject):
         existing = self.doc.pairs
 
         def job(progress: Progress) -> tuple[Pairs, list[str], int]:
-            found = expand(folder, role)
+            found = expand(folder, role, progress=progress)
             pairs, problems = open_sources(snapshot, found.sources, pattern, progress)
             return shared_rest(existing, pairs), found.problems + problems, found.skipped
 
@@ -181,7 +181,7 @@ class CorpusFiles(QtCore.QObject):
             return False
 
         def job(progress: Progress) -> tuple[Pairs, list[str]]:
-            refs, problems = relinked(snapshot, folder)
+            refs, problems = relinked(snapshot, folder, progress)
             pairs = []
             for k, ref in enumerate(refs):
                 if progress(k, len(refs)):

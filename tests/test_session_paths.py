@@ -136,3 +136,39 @@ def test_find_again_without_a_checksum_takes_only_a_single_file_of_the_name(tmp_
                                  tmp_path / "b")
     assert problems == [] and found["m"].path == tmp_path / "b" / MOCHA.name
     assert found["m"].labels == tmp_path / "b" / "fsew0_001.lab"
+
+
+def test_relink_and_a_folder_listing_stop_when_their_progress_asks(tmp_path):
+    """The search under a folder (Relink) and the listing of a folder (Add Folder) ask their
+    progress at each folder and before each checksum, and stop when it says so; asked to go
+    on, they are seen to be asked."""
+    import pytest
+
+    from core.corpus import expand
+    from core.errors import Cancelled
+    from core.relink import relinked
+
+    moved, path = _moved_study(tmp_path)
+    s = Session.load(path)
+    asked = []
+
+    def go_on(done, total):
+        asked.append((done, total))
+        return False
+
+    refs, problems = relinked(s, tmp_path / "elsewhere", go_on)
+    assert len(refs) == 2 and not problems and len(asked) >= 4  # folders and checksums
+    for stop_at in (1, len(asked)):  # the first folder, the last checksum
+        calls = []
+
+        def stop(done, total, calls=calls, stop_at=stop_at):
+            calls.append(1)
+            return len(calls) >= stop_at
+
+        with pytest.raises(Cancelled):
+            relinked(s, tmp_path / "elsewhere", stop)
+    found = []
+    assert len(expand(moved, progress=lambda d, t: found.append((d, t)) or False).sources) == 2
+    assert found and all(t == 0 for _, t in found)
+    with pytest.raises(Cancelled):
+        expand(moved, progress=lambda d, t: True)
