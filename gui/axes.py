@@ -36,6 +36,15 @@ class ValueAxis(pg.AxisItem):
         no_line = (QtGui.QPen(QtCore.Qt.PenStyle.NoPen),) + tuple(axisSpec[1:])
         super().drawPicture(p, no_line, [], textSpecs)
 
+    def fit_title(self, full: str, short: str, room: float) -> None:
+        """Title the axis ``full`` ("LO v (mm/s)") where the rotated text fits in ``room``
+        px (its plot's height), else ``short`` ("LO v"): the titles of a small window's
+        plots ran into each other."""
+        fits = QtGui.QFontMetricsF(self.label.font()).horizontalAdvance(full) + 4 <= room
+        text = full if fits else short
+        if text != self.labelText:
+            self.setLabel(text)
+
     def tick_levels(self, y0: float, y1: float, height: float) -> list[np.ndarray]:
         """The values ticked, coarsest level first: the fixed ticks if the plot set them
         (:meth:`setTicks`), else those pyqtgraph chooses for the range y0..y1."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtGui
+from PySide6 import QtCore
 
 from core.params import CHANNELS
 from core.recording import Recording
@@ -50,7 +50,6 @@ class ChannelPlot(QtCore.QObject):
                                 axisItems={"left": ValueAxis(), "bottom": TimeAxis()})
         self.plot.setMenuEnabled(True)
         self.plot.setLabel("left", f"{channel} (mm)")
-        self._label = ""
         self.plot.getViewBox().sigResized.connect(lambda *_: self._fit_label())
         self.plot.getAxis("left").setWidth(58)
         self.plot.getAxis("left").setToolTip(CHANNELS.get(channel, channel))
@@ -91,17 +90,9 @@ class ChannelPlot(QtCore.QObject):
         self.rd.setVisible(False)
 
     def _fit_label(self) -> None:
-        """The value axis's title, "LO (mm)", or "LO" where the plot is too low for it (the
-        titles of a small window's plots ran into each other)."""
-        axis = self.plot.getAxis("left")
-        full = f"{self.channel} (mm)"
-        font = axis.label.font()
-        room = self.plot.getViewBox().height()
-        text = full if QtGui.QFontMetricsF(font).horizontalAdvance(full) + 4 <= room \
-            else self.channel
-        if text != self._label:
-            self._label = text
-            axis.setLabel(text)
+        """The value axis's title, "LO (mm)", or "LO" where the plot is too low for it."""
+        self.plot.getAxis("left").fit_title(f"{self.channel} (mm)", self.channel,
+                                            self.plot.getViewBox().height())
 
     # -- drawing ------------------------------------------------------------------------
     def redraw(self, structure: bool = False, curves: ChannelCurves | None = None,

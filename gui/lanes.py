@@ -40,11 +40,16 @@ _UNITS = {"v": "mm/s", "a": "mm/s\u00b2"}
 _NAMES = {"v": "velocity", "a": "acceleration"}
 
 
-def lane_plot(label: str, tip: str) -> pg.PlotItem:
-    """An empty lane on the time axis of the channel plots, its value axis titled."""
+def lane_plot(label: str, unit: str, tip: str) -> pg.PlotItem:
+    """An empty lane on the time axis of the channel plots, its value axis titled
+    "``label`` (``unit``)", or ``label`` alone where the lane is too low for it."""
     plot = pg.PlotItem(viewBox=TimeViewBox(), axisItems={"left": ValueAxis(),
                                                          "bottom": TimeAxis()})
-    plot.setLabel("left", label)
+    full = f"{label} ({unit})"
+    plot.setLabel("left", full)
+    axis = plot.getAxis("left")
+    plot.getViewBox().sigResized.connect(
+        lambda *_: axis.fit_title(full, label, plot.getViewBox().height()))
     plot.getAxis("left").setWidth(58)
     plot.getAxis("left").setToolTip(tip)
     plot.hideButtons()
@@ -66,7 +71,7 @@ class ChannelLanes:
         self.data: dict[str, TimeCurve] = {}
         self.model: dict[str, TimeCurve] = {}
         for k in kinds:
-            plot = lane_plot(f"{channel} {k}",
+            plot = lane_plot(f"{channel} {k}", _UNITS[k],
                              f"{channel}: {_NAMES[k]} ({_UNITS[k]}) of the data (black) and "
                              "of the model (blue, its exact derivative)")
             self.data[k], self.model[k] = TimeCurve(DATA_PEN), TimeCurve(MODEL_PEN)
@@ -107,8 +112,9 @@ class SpeedLane:
 
     def __init__(self, doc: Document, sensor: str) -> None:
         self.doc, self.sensor = doc, sensor
-        self.plot = lane_plot(f"{sensor} speed", f"tangential velocity of sensor {sensor} "
-                                                 "(mm/s): the speed of its movement in space")
+        self.plot = lane_plot(f"{sensor} speed", "mm/s",
+                              f"tangential velocity of sensor {sensor} (mm/s): the speed "
+                              "of its movement in space")
         self.curve = TimeCurve(DATA_PEN)
         self.plot.addItem(self.curve)
         self.plot.getViewBox().fit_items = [self.curve]

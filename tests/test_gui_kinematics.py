@@ -117,6 +117,31 @@ def test_velocity_and_acceleration_lanes_show_data_and_the_exact_model(qtbot):
     assert win.plots.lane_plots() == []
 
 
+def test_lane_titles_carry_their_units_where_the_lane_has_the_room(qtbot):
+    win = make_window(qtbot)
+    win.resize(1600, 1600)
+    for name in ("show_velocity", "show_acceleration", "show_speed"):
+        win.action_set[name].trigger()
+    settle()
+    lanes = win.plots.lanes["LO"]
+    speed = win.plots.speed_lanes[0]
+    titles = {lanes.plots["v"]: ("LO v (mm/s)", "LO v"),
+              lanes.plots["a"]: ("LO a (mm/s\u00b2)", "LO a"),
+              speed.plot: (f"{speed.sensor} speed (mm/s)", f"{speed.sensor} speed")}
+    for plot, (full, short) in titles.items():
+        axis = plot.getAxis("left")
+        height = plot.getViewBox().height()
+        assert axis.label.toPlainText().strip() in (full, short)
+        # the rotated title is no longer than its lane is high
+        assert axis.label.boundingRect().width() <= height + 8, (full, height)
+        # given the room, the unit is there; without it, the short title
+        plot.getViewBox().setMinimumHeight(300)
+        settle()
+        assert axis.label.toPlainText().strip() == full, plot.getViewBox().height()
+        axis.fit_title(full, short, 20.0)
+        assert axis.label.toPlainText().strip() == short
+
+
 def test_sensor_speed_lanes(qtbot):
     win = make_window(qtbot)
     win.action_set["show_speed"].trigger()
