@@ -82,6 +82,9 @@ class Document(QtCore.QObject):
         self.channel = ""
         self._cursor = 0.0
         self.locked = False
+        #: the index of the recording whose labels :meth:`apply_labels` is telling the
+        #: widgets of (None the rest of the time)
+        self.relabelled: int | None = None
         self._reset_selection()
 
     # -- another session, in place ----------------------------------------------------
@@ -297,15 +300,28 @@ class Document(QtCore.QObject):
 
     def apply_labels(self, index: int, tiers: Tiers, stored: dict | None) -> None:
         """Give the recording at ``index`` the labels ``tiers``, stored in its session
-        reference as ``stored`` (its ``edited_labels``; None: the label file's)."""
-        self.preview_labels(index, tiers)
-        old = self.pairs[index][0]
-        self.session.recordings[self._session_index(old)] = dataclasses.replace(
-            old, edited_labels=stored)
-        self._reset_selection()
-        self.recordingsChanged.emit()
-        self.changed.emit(ALL, ALL)
-        self.selectionChanged.emit(self.phoneme, self.channel)
+        reference as ``stored`` (its ``edited_labels``; None: the label file's).
+
+        :attr:`labelsChanged` comes first, then what every other widget follows
+        (:attr:`recordingsChanged`, :attr:`changed`, :attr:`selectionChanged` if the
+        selection had to change), with
+        :attr:`relabelled` set to ``index`` meanwhile: the plots, drawn anew on the first,
+        leave the others (one redraw for an edit, its undo and its redo)."""
+        ref, rec = self.pairs[index]
+        self._loaded[ref.id] = tiers.apply(rec)
+        self.session.recordings[self._session_index(ref)] = dataclasses.replace(
+            ref, edited_labels=stored)
+        selected = (self.phoneme, self.channel)
+        self._reset_selection()  # a phoneme renamed away
+        self.relabelled = index
+        try:
+            self.labelsChanged.emit(index)
+            self.recordingsChanged.emit()
+            self.changed.emit(ALL, ALL)
+            if (self.phoneme, self.channel) != selected:
+                self.selectionChanged.emit(self.phoneme, self.channel)
+        finally:
+            self.relabelled = None
 
     def set_current(self, index: int) -> None:
         if index != self.current and 0 <= index < len(self.recordings):

@@ -270,6 +270,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
 
     # -- document events ---------------------------------------------------------------
     def on_changed(self, phoneme: str, channel: str) -> None:
+        if self._relabelled():
+            return  # drawn on labelsChanged
         if channel == ALL:
             for cp in self.plots.values():
                 cp.redraw()
@@ -286,10 +288,16 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if self.show_landmarks:
             self._update_landmarks(None if channel == ALL else channel)
 
+    def _relabelled(self) -> bool:
+        """Whether the document is telling of the current recording's labels edit, which
+        :meth:`_on_labels` has drawn already."""
+        current = self.doc.relabelled
+        return current is not None and current == self.doc.current
+
     def _on_labels(self, index: int) -> None:
         """The current recording's labels were edited (or an edit previewed): its tiers,
-        the boundaries across the panes, the bands and the curves follow, with no
-        rebuild."""
+        the boundaries across the panes, the bands and every curve the model draws follow,
+        with no rebuild."""
         if index != self.doc.current or self.doc.recording is None:
             return
         rec = self.doc.recording
@@ -300,14 +308,22 @@ class PlotStack(pg.GraphicsLayoutWidget):
         curves = channels_curves(self.doc.preset, rec, list(self.plots),
                                  selected=self.doc.phoneme, with_rd=self.show_rd,
                                  cache=self._label_cache)
+        overlays = len(self.doc.shown_recordings()) > 1  # aligned on the current's phones
         for ch, cp in self.plots.items():
             cp.redraw_labels(curves[ch])
+            if overlays:
+                cp.redraw_overlays()
+        for lanes in self.lanes.values():
+            lanes.redraw()
+        if self.show_landmarks:
+            self._update_landmarks()
         self._built_from = self._structure()
         self._show_title()
 
     def on_selection(self, phoneme: str, channel: str) -> None:
-        for cp in self.plots.values():
-            cp.update_selection()
+        if not self._relabelled():  # else drawn with this selection on labelsChanged
+            for cp in self.plots.values():
+                cp.update_selection()
         rec = self.doc.recording
         if self.picked is not None and (rec is None or self.picked >= len(rec.phones) or
                                         self.doc.preset.name_of(

@@ -252,8 +252,9 @@ class LabelEditor(QtCore.QObject):
         tier, t, old, index = self._drag
         snap = not ev.modifiers() & QtCore.Qt.KeyboardModifier.ShiftModifier
         new, note = self.moved(old, tier, t, ev.pos().x(), snap)
-        self.doc.preview_labels(index, new)
-        if ev.isFinish():
+        if not ev.isFinish():
+            self.doc.preview_labels(index, new)
+        else:  # drawn once: by the undo step's first redo, or back as it was
             self._drag = None
             self._hold_view(False)
             if new != old:

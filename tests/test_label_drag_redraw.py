@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from core import metrics, model
+from core import kinematics, metrics, model
 from core.bounds import ParamBound
 from core.label_edits import PHONES
 from gui.curves import channel_curves, channels_curves
@@ -168,3 +168,85 @@ def test_a_drag_shows_the_full_recompute_mid_drag_and_after(qtbot):
     # a bound changed after the drag: the crosses follow it (nothing stale kept)
     doc.apply_bound(ph, "LO", "T", ParamBound(T - 1.0, T + 1.0, True))
     assert all(lo.crosses.pen(k) == target_pen(selected[k], False) for k in out)
+
+
+def _drawn_as_recomputed(win) -> None:
+    """Every channel plot shows the full recompute of the document's labels, exactly."""
+    doc = win.doc
+    for ch, cp in win.plots.plots.items():
+        c = channel_curves(doc.preset, doc.recording, ch, selected=doc.phoneme,
+                           with_rd=cp.show_rd)
+        for a, b in ((cp.model.yData, c.model), (cp.crosses.item.xs, c.t_i),
+                     (cp.runs["dominance"].x, c.dom_x), (cp.runs["dominance"].y, c.dom_y),
+                     (cp.bands.starts, [s.start for s in doc.recording.phones])):
+            assert np.array_equal(a, b, equal_nan=True), ch
+
+
+def test_a_release_draws_the_plots_once_as_do_its_undo_and_redo(qtbot, monkeypatch):
+    win = make_window(qtbot)
+    doc = win.doc
+    x = doc.recording.phones[4].start
+    settle()
+    models = {cp.model: ch for ch, cp in win.plots.plots.items()}
+    drawn: list[str] = []  # the channel plots whose model curve was set, in order
+    computed: list[int] = []  # the model's evaluations (of every channel at once or one)
+    set_data, components = TimeCurve.setData, model.components
+
+    def counting_set(self, *a, **k):  # noqa: ANN001, ANN002, ANN003
+        if self in models:
+            drawn.append(models[self])
+        return set_data(self, *a, **k)
+
+    def counting_components(*a, **k):  # noqa: ANN002, ANN003
+        computed.append(1)
+        return components(*a, **k)
+
+    monkeypatch.setattr(TimeCurve, "setData", counting_set)
+    monkeypatch.setattr(model, "components", counting_components)
+
+    def before_release(k: int) -> None:
+        assert drawn and computed  # each move draws the preview
+        if k == 5:
+            drawn.clear()
+            computed.clear()
+
+    plot = win.plots.acoustic.tier_plot
+    start = view_to_widget(win.plots, plot, x, 0.5)
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(30, 0), steps=5,
+               between=before_release, modifiers=QtCore.Qt.KeyboardModifier.ShiftModifier)
+    assert doc.undo_stack.count() == 1 and doc.recording.phones[4].start > x
+    # released: the curves of every channel computed once and each plot drawn once
+    assert sorted(drawn) == sorted(models.values()) and len(computed) == 1
+    _drawn_as_recomputed(win)
+    for step in (doc.undo_stack.undo, doc.undo_stack.redo):
+        drawn.clear()
+        computed.clear()
+        step()
+        assert sorted(drawn) == sorted(models.values()) and len(computed) == 1
+        _drawn_as_recomputed(win)
+    doc.undo_stack.undo()
+    assert doc.recording.phones[4].start == x
+    _drawn_as_recomputed(win)
+
+
+def test_the_velocity_lanes_follow_a_boundary_mid_drag(qtbot):
+    win = make_window(qtbot)
+    doc = win.doc
+    win.action_set["show_velocity"].trigger()
+    settle()
+    x = doc.recording.phones[4].start
+    plot = win.plots.acoustic.tier_plot
+    start = view_to_widget(win.plots, plot, x, 0.5)
+    seen: list[float] = []
+
+    def lanes_follow(k: int) -> None:  # noqa: ARG001
+        rec = doc.recording
+        seen.append(rec.phones[4].start)
+        for ch, lanes in win.plots.lanes.items():
+            _, v, _ = kinematics.model_kinematics(doc.preset, rec, ch)
+            assert np.array_equal(lanes.model["v"].yData, v), ch
+
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(30, 0), steps=3,
+               between=lanes_follow, modifiers=QtCore.Qt.KeyboardModifier.ShiftModifier)
+    assert len(set(seen)) == 3 and seen[0] > x
+    lanes_follow(0)
