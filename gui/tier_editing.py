@@ -253,6 +253,7 @@ class LabelEditor(QtCore.QObject):
         snap = not ev.modifiers() & QtCore.Qt.KeyboardModifier.ShiftModifier
         new, note = self.moved(old, tier, t, ev.pos().x(), snap)
         if not ev.isFinish():
+            item.hot = (tier, new_time(old, new, tier, t))  # drawn with the preview
             self.doc.preview_labels(index, new)
         else:  # drawn once: by the undo step's first redo, or back as it was
             self._drag = None
@@ -270,14 +271,20 @@ class LabelEditor(QtCore.QObject):
     def _hold_view(self, dragging: bool) -> None:
         """While a boundary is dragged every channel's model changes: the view repaints the
         one rectangle around what changed rather than clipping each item to the many pieces
-        of it (the raster engine strokes through a many-piece clip much slower)."""
+        of it (the raster engine strokes through a many-piece clip much slower). And the
+        scene looks for no items to hover over: mid-drag none may take the hover (pyqtgraph's
+        rule), the tiers highlight the boundary dragged, and the search for the items under
+        the pointer took a tenth of each move; the release hovers again."""
+        scene = self.view.scene()
         if dragging and self._mode is None:
             self._mode = self.view.viewportUpdateMode()
             self.view.setViewportUpdateMode(
                 QtWidgets.QGraphicsView.ViewportUpdateMode.BoundingRectViewportUpdate)
+            scene.sendHoverEvents = _no_hover
         elif not dragging and self._mode is not None:
             self.view.setViewportUpdateMode(self._mode)
             self._mode = None
+            scene.__dict__.pop("sendHoverEvents", None)
 
     def moved(self, old: Tiers, tier: str, t: float, x: float, snap: bool
               ) -> tuple[Tiers, str]:
@@ -360,6 +367,10 @@ class LabelEditor(QtCore.QObject):
             self.line.hide()
             self.line.deleteLater()
             self.line = None
+
+
+def _no_hover(ev: object, exitOnly: bool = False) -> None:  # noqa: ARG001, N803 (pyqtgraph's)
+    """The scene's hover pass while a boundary is dragged (:meth:`LabelEditor._hold_view`)."""
 
 
 def new_time(old: Tiers, new: Tiers, tier: str, t: float) -> float:

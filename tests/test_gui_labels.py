@@ -90,8 +90,12 @@ def test_dragging_a_phone_boundary_moves_it_the_model_and_is_one_undo_step(qtbot
     px = (win.plots.acoustic.tier_plot.getViewBox().viewRange()[0][1] - 0.1) / \
         win.plots.acoustic.tier_plot.getViewBox().width()
     mid = []
-    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(40, 0),
-               between=lambda k: mid.append(doc.recording.phones[4].start),
+
+    def moved(k: int) -> None:  # noqa: ARG001
+        mid.append(doc.recording.phones[4].start)
+        assert item.hot == (PHONES, mid[-1])  # the boundary dragged stays highlighted
+
+    mouse_drag(win.plots.viewport(), start, start + QtCore.QPointF(40, 0), between=moved,
                modifiers=QtCore.Qt.KeyboardModifier.ShiftModifier)  # no snapping
     new = doc.recording.phones[4].start
     assert new == pytest.approx(x + 40 * px, abs=2 * px)
@@ -111,6 +115,13 @@ def test_dragging_a_phone_boundary_moves_it_the_model_and_is_one_undo_step(qtbot
     assert doc.recording.phones[4].start == x
     assert doc.session.recordings[0].edited_labels is None
     assert np.allclose(_model(win), before)
+    # the drag over, the pointer finds the boundaries again
+    for at, hot in ((start + QtCore.QPointF(20, 0), None), (start, (PHONES, x))):
+        time.sleep(mouse_move_gap_s())
+        send_mouse(win.plots.viewport(), QtCore.QEvent.Type.MouseMove, at,
+                   QtCore.Qt.MouseButton.NoButton)
+        QtWidgets.QApplication.processEvents()
+        assert item.hot == (None if hot is None else (PHONES, pytest.approx(x)))
 
 
 def test_a_drag_snaps_and_stops_at_the_neighbour(qtbot):
