@@ -85,6 +85,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.setToolTip("")
         #: what the plots were built from (see :meth:`_structure`)
         self._built_from: list[object] | None = None
+        #: what the title was last made from (see :meth:`_show_title`)
+        self._title_key: tuple | None = None
         self.rebuild()
 
     def _structure(self) -> list[object]:
@@ -234,6 +236,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if plot is None:
             return False
         name, words, over = self._title()
+        key = (plot, name, words, over, self.viewport().width())
+        if key == self._title_key:  # a boundary dragged: the same words
+            return False
+        self._title_key = key
         font = QtGui.QFont()
         font.setPointSizeF(TITLE_PT)
         fm = QtGui.QFontMetricsF(font)

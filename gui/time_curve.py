@@ -287,7 +287,12 @@ class InViewRuns:
         self.window: tuple[float, float] | None = None  # the span they were chosen for
 
     def set_data(self, x: np.ndarray, y: np.ndarray, view: tuple[float, float]) -> None:
-        self.x, self.y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if x.shape == self.x.shape and y.shape == self.y.shape and np.array_equal(
+                x, self.x, equal_nan=True) and np.array_equal(y, self.y, equal_nan=True):
+            self.show(*view)  # the same runs (a boundary moved far from them): kept drawn
+            return
+        self.x, self.y = x, y
         self._run, first, _ = runs_of(self.x)
         finite = np.isfinite(self.x)
         # a run's points are consecutive: its span is a reduction from its first point to
