@@ -236,6 +236,7 @@ def evaluate_prepared(
 def components(
     times: np.ndarray, start: np.ndarray, end: np.ndarray, p: Mapping[str, np.ndarray],
     variant: str = DEFAULT_VARIANT, previous: Mapping[str, np.ndarray] | None = None,
+    overwrite: bool = False,
 ) -> dict[str, np.ndarray]:
     """Per-segment curves for drawing (numpy): each (..., n, N) for parameters (..., n)
     (leading axes: channels, computed together).
@@ -247,6 +248,8 @@ def components(
     ``previous``: an earlier result at the same ``times``: a segment whose target time,
     extents and parameters are those it had there keeps its curves from it (a moved
     boundary changes two or three segments of a recording), only F is summed again.
+    ``overwrite``: ``previous``'s arrays may be written over and returned (its caller keeps
+    only the new result), rather than copied.
     """
     t_i, h_bw, h_fw = prepare(start, end, p, variant, np)
     names = sorted(p)
@@ -270,7 +273,7 @@ def components(
             if rows.all():
                 out[k] = v.reshape(t_i.shape + times.shape)
             else:
-                out[k] = previous[k].copy()
+                out[k] = previous[k] if overwrite else previous[k].copy()
                 out[k][at] = v
         swap = lambda a: np.swapaxes(a, -1, -2)  # (..., N, n): _combine sums the targets  # noqa: E731
         T = np.broadcast_to(p["T"], t_i.shape)[..., None]

@@ -116,46 +116,66 @@ def channels_curves(
                 for k, ch in enumerate(channels)}
     key = (tuple(channels), preset.variant)
     previous = cache.get(key) if cache is not None else None
-    comp = model.components(times, start, end, p, preset.variant, previous)
     if cache is not None:
-        cache.clear()
+        cache.clear()  # the previous result is written over (overwrite=True)
+    comp = model.components(times, start, end, p, preset.variant, previous,
+                            overwrite=cache is not None)
+    if cache is not None:
         cache[key] = comp
     mask = np.asarray([ph == selected for ph in phon], dtype=bool)
+    T = np.asarray(p["T"], dtype=float)  # (channels, n)
+    rest = np.asarray([rests[ch] for ch in channels], dtype=float)
+    D = comp["D"]  # (channels, n, N)
+    C, n, N = D.shape
+    # every segment's curve and a NaN after it, flattened: (channels, n * (N + 1))
+    xs = np.concatenate([np.broadcast_to(shifted, (n, N)), np.full((n, 1), np.nan)],
+                        axis=1).ravel()
+
+    def rows(a: np.ndarray) -> np.ndarray:
+        out = np.empty((C, n, N + 1))
+        out[:, :, :N] = a
+        out[:, :, N] = np.nan
+        return out.reshape(C, -1)
+
+    dom = rows(T[:, :, None] * D + rest[:, None, None])
+    rd = rows(T[:, :, None] * comp["RD"] + rest[:, None, None]) if with_rd else None
+    # only where a dominance matters (> 1 % of full) and moves the curve (T != 0): a flat
+    # line on the rest value says nothing, and fewer points draw faster
+    show = np.zeros((C, n, N + 1), dtype=bool)
+    np.greater(D, DOMINANCE_SHOWN, out=show[:, :, :N])
+    show[:, :, :N] &= (T != 0.0)[:, :, None]
+    show = show.reshape(C, -1)
+    sel_show = show & np.repeat(mask, N + 1)[None, :]
+    dom_xs, sel_xs = _pack(xs, show), _pack(xs, sel_show)
     out = {}
     for k, ch in enumerate(channels):
-        c = {name: v[k] for name, v in comp.items()}
-        T, rest = np.asarray(p["T"][k], dtype=float), rests[ch]
-        n, N = c["D"].shape
-        sep = np.full((n, 1), np.nan)
-        xs = np.hstack([np.broadcast_to(shifted, (n, N)), sep])
-        dom = np.hstack([T[:, None] * c["D"] + rest, sep])
-        rd = np.hstack([T[:, None] * c["RD"] + rest, sep]) if with_rd else None
-        # only where a dominance matters (> 1 % of full) and moves the curve (T != 0): a flat
-        # line on the rest value says nothing, and fewer points draw faster
-        show = np.hstack([(c["D"] > DOMINANCE_SHOWN) & (T[:, None] != 0.0),
-                          np.zeros((n, 1), dtype=bool)])
-        if with_rd:
-            dom_x, dom_y, rd_y = _pack(xs, show, dom, rd)
-        else:
-            dom_x, dom_y = _pack(xs, show, dom)
-            rd_y = empty
-        sel_x, sel_y = _pack(xs[mask], show[mask], dom[mask])
+        keep, x = dom_xs[k]
+        sel_keep, sel_x = sel_xs[k]
         out[ch] = ChannelCurves(
-            times=shifted, observed=observed(ch), model=c["F"] + rest,
-            dom_x=dom_x, dom_y=dom_y, rd_y=rd_y, sel_x=sel_x, sel_y=sel_y,
-            t_i=c["t_i"] + offset, targets=T + rest, phonemes=phon, rest=rest,
+            times=shifted, observed=observed(ch), model=comp["F"][k] + rest[k],
+            dom_x=x, dom_y=_packed(dom[k], show[k], keep), sel_x=sel_x,
+            sel_y=_packed(dom[k], sel_show[k], sel_keep),
+            rd_y=_packed(rd[k], show[k], keep) if with_rd else empty,
+            t_i=comp["t_i"][k] + offset, targets=T[k] + rest[k], phonemes=phon,
+            rest=float(rest[k]),
         )
     return out
 
 
-def _pack(xs: np.ndarray, show: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Flatten (n, N) curves, keeping the shown points and one NaN between runs."""
-    x = xs.ravel()
-    keep_pt = show.ravel()
-    prev = np.concatenate([[False], keep_pt[:-1]])
-    keep = keep_pt | prev  # a shown point, or the NaN gap right after a run
-    out_x = np.where(keep_pt, x, np.nan)[keep]
-    return (out_x, *(np.where(keep_pt, y.ravel(), np.nan)[keep] for y in ys))
+def _pack(x: np.ndarray, show: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per row of ``show`` (channels, L) over the flattened curves ``x`` (L,): which points
+    are kept (the shown points, and one NaN right after each run of them), and ``x`` there
+    (NaN at the gaps)."""
+    prev = np.zeros_like(show)
+    prev[:, 1:] = show[:, :-1]
+    keep = show | prev  # a shown point, or the NaN gap right after a run
+    xs = np.where(show, x[None, :], np.nan)
+    return [(keep[k], xs[k][keep[k]]) for k in range(show.shape[0])]
+
+
+def _packed(y: np.ndarray, show: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """``y`` at the points :func:`_pack` kept, NaN at its gaps."""
+    return np.where(show, y, np.nan)[keep]
 
 
 def align_offset(reference: Recording, other: Recording, phone_index: int | None,
