@@ -68,6 +68,10 @@ class TimeAxis(pg.AxisItem):
         #: the labels laid out (in the font of :attr:`_font_key`), by their text
         self._texts: dict[str, tuple[QtGui.QStaticText, QtCore.QRectF]] = {}
         self._font_key = ""
+        #: what :meth:`_drawn` last made, and what for
+        self._drawn_key: tuple | None = None
+        self._drawn_value: tuple[list[QtGui.QPainterPath], list[tuple[QtCore.QRectF, str]]] \
+            = ([], [])
 
     def _text(self, s: str, font: QtGui.QFont) -> tuple[QtGui.QStaticText, QtCore.QRectF]:
         """The label ``s`` laid out in ``font``, and its rect as pyqtgraph measures it."""
@@ -122,24 +126,46 @@ class TimeAxis(pg.AxisItem):
         self._updateMaxTextSize(tallest)
         return ticks, labels
 
+    def _drawn(self, bounds: QtCore.QRectF,
+               ) -> tuple[list[QtGui.QPainterPath], list[tuple[QtCore.QRectF, str]]]:
+        """:meth:`layout`, the tick marks as one path per level: kept while what it reads is
+        as it was (the range, the geometry and the bounding rect the labels must fit in, the
+        font, the style, the tick spacing and density, the scale, the log mode), remade when
+        any of it changes (a boundary or a target dragged repaints the axis with the plots
+        over it, on the same range)."""
+        st = self.style
+        font = st["tickFont"] or QtGui.QFont()
+        key = (tuple(self.range), bounds.getRect(), self.boundingRect().getRect(), font.key(),
+               st["tickLength"], tuple(st["tickTextOffset"]), st["maxTickLevel"],
+               st["maxTextLevel"], st["showValues"], tuple(map(tuple, st["textFillLimits"])),
+               self.scale, self.autoSIPrefixScale, self.logMode, repr(self._tickSpacing),
+               self._tickDensity)
+        if key != self._drawn_key:
+            ticks, labels = self.layout()
+            top = bounds.top()
+            marks = [line_pairs(xs, top, xs, top + st["tickLength"] / (i * 0.5 + 1))
+                     for i, xs in enumerate(ticks)]
+            self._drawn_key, self._drawn_value = key, (marks, labels)
+        return self._drawn_value
+
     def paint(self, p: QtGui.QPainter, *args: object) -> None:
         if self._tickLevels is not None:  # fixed ticks (setTicks): pyqtgraph's own way
             super().paint(p, *args)
             return
-        ticks, labels = self.layout()
         bounds = self.mapRectFromParent(self.geometry())
         top = bounds.top()
+        marks, labels = self._drawn(bounds)
         p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
         p.setRenderHint(QtGui.QPainter.RenderHint.TextAntialiasing, True)
         p.setPen(self.pen())
         p.drawLine(QtCore.QLineF(bounds.left() - 1, top + 1, bounds.right() + 1, top + 1))
-        for i, xs in enumerate(ticks):  # pointing into the plot, fainter per level
+        for i, path in enumerate(marks):  # pointing into the plot, fainter per level
             pen = QtGui.QPen(self.tickPen())
             colour = QtGui.QColor(pen.color())
             colour.setAlpha(int(255 / (i + 1)))
             pen.setColor(colour)
             p.setPen(pen)
-            p.drawPath(line_pairs(xs, top, xs, top + self.style["tickLength"] / (i * 0.5 + 1)))
+            p.drawPath(path)
         if labels:
             font = self.style["tickFont"] or QtGui.QFont()
             p.setFont(font)

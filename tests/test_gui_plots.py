@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from tests.gui_support import (
     hprc_recording,
@@ -240,6 +240,50 @@ def test_at_1366_by_768_every_plot_is_readable_or_the_stack_scrolls_and_a_resize
         assert stack.visible_span() == pytest.approx((1.0, 1.6)), size
         for cp in stack.plots.values():
             assert cp.plot.getViewBox().viewRange()[0] == pytest.approx([1.0, 1.6])
+
+
+def _time_axis_drawn(axis) -> tuple[list, list]:
+    """What the time axis draws (its cached tick paths, as x per level, and its labels) and
+    what its layout makes afresh, for the same state."""
+    marks, labels = axis._drawn(axis.mapRectFromParent(axis.geometry()))
+    ticks, want = axis.layout()
+    drawn_x = [[path.elementAt(i).x for i in range(0, path.elementCount(), 2)]
+               for path in marks]
+    assert len(drawn_x) == len(ticks)
+    for got, xs in zip(drawn_x, ticks, strict=True):
+        assert got == pytest.approx(list(xs), abs=1e-6)
+    assert [(r.getRect(), s) for r, s in labels] == [(r.getRect(), s) for r, s in want]
+    return drawn_x, [(r.getRect(), s) for r, s in labels]
+
+
+def test_the_time_axis_draws_anew_whatever_changes_what_it_draws(qtbot):
+    """The time axis keeps its ticks and labels between paints: a range, an overlap rule, a
+    size, a label fill limit, a font, a tick spacing or density changed, it draws what its
+    layout makes for the new state (each change here changes it)."""
+    win = make_window(qtbot)
+    _shown_at(win, 1366, 768)
+    axis = list(win.plots.plots.values())[-1].plot.getAxis("bottom")
+    vb = win.plots.plots["LO"].plot.getViewBox()
+    big = QtGui.QFont()
+    big.setPointSizeF(big.pointSizeF() * 2)
+    changes = [
+        ("range", lambda: vb.setXRange(0.6, 1.4, padding=0)),  # major ticks at the ends
+        # the labels may reach 15 px past the ends: those of the ticks at the ends are drawn
+        ("overlap", lambda: axis.setStyle(hideOverlappingLabels=False)),
+        ("width", lambda: _shown_at(win, 1100, 768)),
+        ("fill", lambda: axis.setStyle(textFillLimits=[(0, 5.0)])),  # every level labelled
+        ("font", lambda: axis.setStyle(tickFont=big)),
+        ("spacing", lambda: axis.setTickSpacing(0.2, 0.05)),
+        ("automatic spacing", lambda: axis.setTickSpacing()),
+        ("density", lambda: axis.setTickDensity(3.0)),
+    ]
+    before = _time_axis_drawn(axis)
+    for name, change in changes:
+        change()
+        settle()
+        after = _time_axis_drawn(axis)
+        assert after != before, name
+        before = after
 
 
 def test_a_window_made_narrower_shows_its_plots_whole(qtbot):
