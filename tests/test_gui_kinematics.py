@@ -7,11 +7,11 @@ import time
 
 import numpy as np
 import pytest
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from core import kinematics
 from core.conditioning import LowPass, filtered_recording
-from gui.lanes import gesture_span
+from gui.lanes import MIN_LANE_PX, gesture_span
 from gui.signal_filter import FilterDialog, SetLowPass
 from tests.gui_support import (
     make_window,
@@ -140,6 +140,55 @@ def test_lane_titles_carry_their_units_where_the_lane_has_the_room(qtbot):
         assert axis.label.toPlainText().strip() == full, plot.getViewBox().height()
         axis.fit_title(full, short, 20.0)
         assert axis.label.toPlainText().strip() == short
+
+
+def _lane_titles(win) -> dict:
+    """Each lane shown, with its value axis's title with the unit and without."""
+    titles = {}
+    for ch, lanes in win.plots.lanes.items():
+        for k, plot in lanes.plots.items():
+            unit = "mm/s" if k == "v" else "mm/s\u00b2"
+            titles[plot] = (f"{ch} {k} ({unit})", f"{ch} {k}")
+    for lane in win.plots.speed_lanes:
+        titles[lane.plot] = (f"{lane.sensor} speed (mm/s)", f"{lane.sensor} speed")
+    return titles
+
+
+def _shown_titles(win, width: int, height: int) -> dict:
+    """The window resized to ``width`` x ``height``: each lane's title shown (the title
+    item's text, as drawn), its bare form, its lane's height and the room its title with the
+    unit takes (rotated, with :meth:`gui.axes.ValueAxis.fit_title`'s margin)."""
+    win.resize(width, height)
+    for _ in range(3):
+        settle()
+    assert (win.width(), win.height()) == (width, height)
+    shown = {}
+    for plot, (full, short) in _lane_titles(win).items():
+        axis = plot.getAxis("left")
+        room = plot.getViewBox().height()
+        need = QtGui.QFontMetricsF(axis.label.font()).horizontalAdvance(full) + 4
+        shown[full] = (axis.label.toPlainText().strip(), short, room, need)
+    return shown
+
+
+@pytest.mark.parametrize("kinds", [("show_velocity", "show_acceleration"), ("show_speed",)])
+def test_lane_titles_follow_the_window_height_units_given_room_else_the_bare_name(
+        qtbot, kinds):
+    """Only the window resized: tall, every lane is titled with its unit ("LO v (mm/s)",
+    "LO a (mm/s\u00b2)", "TR speed (mm/s)"); at 1366 x 768 the lanes are at their least
+    height, too low for that, and show the bare name ("LO v"); tall again, the units are
+    back."""
+    win = make_window(qtbot)
+    for name in kinds:
+        win.action_set[name].trigger()
+    assert _lane_titles(win)
+    for size, with_units in (((1600, 3000), True), ((1366, 768), False),
+                             ((1600, 3000), True)):
+        for full, (text, short, room, need) in _shown_titles(win, *size).items():
+            assert (need <= room) == with_units, (size, full, room, need)
+            assert text == (full if with_units else short), (size, room)
+            if not with_units:
+                assert room == pytest.approx(MIN_LANE_PX), (size, full)
 
 
 def test_sensor_speed_lanes(qtbot):
