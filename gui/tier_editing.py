@@ -374,6 +374,11 @@ def _no_hover(ev: object, exitOnly: bool = False) -> None:  # noqa: ARG001, N803
 
 
 def new_time(old: Tiers, new: Tiers, tier: str, t: float) -> float:
-    """Where the boundary that was at ``t`` on ``tier`` is in ``new``."""
-    moved = [b for b in new.boundaries(tier) if not old.has_boundary(tier, b)]
-    return float(moved[0]) if moved else t
+    """Where the boundary that was at ``t`` on ``tier`` is in ``new``: the first of
+    ``new``'s boundaries that ``old`` has none at (:meth:`Tiers.has_boundary`, for all of
+    them at once: one by one, each looking the old boundaries up again, they took most of a
+    millisecond of each move of a drag)."""
+    before, after = old.boundaries(tier), new.boundaries(tier)
+    if before.size and after.size:
+        after = after[np.min(np.abs(after[:, None] - before[None, :]), axis=1) > le.SAME_S]
+    return float(after[0]) if after.size else t
