@@ -25,9 +25,13 @@ from .plot_items import (
     static_text,
 )
 
-#: band images by (segmentation, selection, kind, time scale, columns): the channel
-#: plots show the same bands, so one image serves them all (see SegmentBands._image)
+#: band images by (segmentation, selection, kind, time scale, columns, rows): the channel
+#: plots show the same bands at the same height, so one image serves them all (see
+#: SegmentBands._image)
 _BAND_IMAGES: dict[tuple, tuple[QtGui.QImage, np.ndarray]] = {}
+#: a band image is its row repeated down the plot up to this many pixels (more: the row,
+#: stretched when drawn)
+FULL_IMAGE_PX = 1 << 20
 
 
 def _premultiplied(colour: QtGui.QColor) -> int:
@@ -214,21 +218,27 @@ class SegmentBands:
         hit = np.nonzero((self.starts <= x) & (x < self.ends))[0]
         return int(hit[0]) if hit.size else None
 
-    def _image(self, scale: float, offset: float, c0: int, c1: int) -> QtGui.QImage:
-        """The strip of columns c0..c1 as an image one row high, drawn stretched down the
-        plot (cached by its contents: the plots that show the same segmentation at the same
-        time scale share it)."""
-        key = (self._content, self.selected.tobytes(), self.edges_only, scale, offset, c0, c1)
+    def _image(self, scale: float, offset: float, c0: int, c1: int, rows: int,
+               ) -> QtGui.QImage:
+        """The strip of columns c0..c1 as an image ``rows`` high (its one row repeated), or
+        one row high (drawn stretched down the plot) where that would exceed
+        :data:`FULL_IMAGE_PX`: stretching the row cost the raster engine about five times
+        copying the whole image. Cached by its contents: the plots that show the same
+        segmentation at the same time scale and height share it."""
+        rows = rows if rows * (c1 - c0) <= FULL_IMAGE_PX else 1
+        key = (self._content, self.selected.tobytes(), self.edges_only, scale, offset, c0, c1,
+               rows)
         got = _BAND_IMAGES.get(key)
         if got is None:
-            row = np.ascontiguousarray(self.strip(scale, offset, c0, c1))
+            row = self.strip(scale, offset, c0, c1)
+            pixels = np.ascontiguousarray(np.broadcast_to(row, (rows, row.size)))
             # an opaque strip is copied, not blended: a fifth of the time
             fmt = QtGui.QImage.Format.Format_ARGB32_Premultiplied if self.edges_only \
                 else QtGui.QImage.Format.Format_RGB32
-            img = QtGui.QImage(row.data, row.size, 1, 4 * row.size, fmt)
+            img = QtGui.QImage(pixels.data, row.size, rows, 4 * row.size, fmt)
             if len(_BAND_IMAGES) >= 16:
                 _BAND_IMAGES.clear()
-            got = _BAND_IMAGES[key] = (img, row)  # the image draws from the array
+            got = _BAND_IMAGES[key] = (img, pixels)  # the image draws from the array
         return got[0]
 
     def strip(self, scale: float, offset: float, c0: int, c1: int) -> np.ndarray:
@@ -261,7 +271,7 @@ class SegmentBands:
         tr = p.transform()
         # the bands and edges are vertical: one row of pixels repeated down the plot (drawn
         # as rectangles and lines they cost a third of each frame), shared by the plots
-        # that show the same segmentation at the same time scale
+        # that show the same segmentation at the same time scale and height
         # in the device's own pixels (two per logical pixel on a HiDPI screen)
         ratio = p.device().devicePixelRatioF() if p.device() is not None else 1.0
         scale, offset = tr.m11() * ratio, tr.m31() * ratio
@@ -272,7 +282,7 @@ class SegmentBands:
         r0, r1 = int(round(y0 * ratio)), int(round(y1 * ratio))
         if c1 <= c0 or r1 <= r0 or scale == 0:
             return
-        img = self._image(scale, offset, c0, c1)
+        img = self._image(scale, offset, c0, c1, r1 - r0)
         p.save()
         p.resetTransform()
         p.drawImage(QtCore.QRectF(c0 / ratio, r0 / ratio, (c1 - c0) / ratio, (r1 - r0) / ratio),
