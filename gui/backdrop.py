@@ -29,6 +29,8 @@ from .plot_items import (
 #: plots show the same bands at the same height, so one image serves them all (see
 #: SegmentBands._image)
 _BAND_IMAGES: dict[tuple, tuple[QtGui.QImage, np.ndarray]] = {}
+#: their rows of pixels, by the same key but the rows: panes of other heights share them
+_BAND_ROWS: dict[tuple, np.ndarray] = {}
 #: a band image is its row repeated down the plot up to this many pixels (more: the row,
 #: stretched when drawn)
 FULL_IMAGE_PX = 1 << 20
@@ -224,13 +226,19 @@ class SegmentBands:
         one row high (drawn stretched down the plot) where that would exceed
         :data:`FULL_IMAGE_PX`: stretching the row cost the raster engine about five times
         copying the whole image. Cached by its contents: the plots that show the same
-        segmentation at the same time scale and height share it."""
+        segmentation at the same time scale and height share it, and those of other heights
+        its row."""
         rows = rows if rows * (c1 - c0) <= FULL_IMAGE_PX else 1
-        key = (self._content, self.selected.tobytes(), self.edges_only, scale, offset, c0, c1,
-               rows)
+        of_row = (self._content, self.selected.tobytes(), self.edges_only, scale, offset, c0,
+                  c1)
+        key = (*of_row, rows)
         got = _BAND_IMAGES.get(key)
         if got is None:
-            row = self.strip(scale, offset, c0, c1)
+            row = _BAND_ROWS.get(of_row)
+            if row is None:
+                if len(_BAND_ROWS) >= 16:
+                    _BAND_ROWS.clear()
+                row = _BAND_ROWS[of_row] = self.strip(scale, offset, c0, c1)
             pixels = np.ascontiguousarray(np.broadcast_to(row, (rows, row.size)))
             # an opaque strip is copied, not blended: a fifth of the time
             fmt = QtGui.QImage.Format.Format_ARGB32_Premultiplied if self.edges_only \
