@@ -288,8 +288,11 @@ class InViewRuns:
 
     def set_data(self, x: np.ndarray, y: np.ndarray, view: tuple[float, float]) -> None:
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        if x.shape == self.x.shape and y.shape == self.y.shape and np.array_equal(
-                x, self.x, equal_nan=True) and np.array_equal(y, self.y, equal_nan=True):
+        # compared bit for bit (the gaps are the same NaN): a tenth of the time of
+        # np.array_equal(..., equal_nan=True), called for every dominance curve of every
+        # plot on every move of a boundary's drag; a -0.0 for a 0.0 only draws them again
+        if x.shape == self.x.shape and y.shape == self.y.shape and \
+                x.tobytes() == self.x.tobytes() and y.tobytes() == self.y.tobytes():
             self.show(*view)  # the same runs (a boundary moved far from them): kept drawn
             return
         self.x, self.y = x, y
