@@ -32,7 +32,7 @@ _BAND_IMAGES: dict[tuple, tuple[QtGui.QImage, np.ndarray]] = {}
 #: their rows of pixels, by the same key but the rows: panes of other heights share them
 _BAND_ROWS: dict[tuple, np.ndarray] = {}
 #: a band image is its row repeated down the plot up to this many pixels (more: the row,
-#: stretched when drawn)
+#: stretched when drawn); the images kept hold at most 4 times as many (16 MB)
 FULL_IMAGE_PX = 1 << 20
 
 
@@ -244,7 +244,8 @@ class SegmentBands:
             fmt = QtGui.QImage.Format.Format_ARGB32_Premultiplied if self.edges_only \
                 else QtGui.QImage.Format.Format_RGB32
             img = QtGui.QImage(pixels.data, row.size, rows, 4 * row.size, fmt)
-            if len(_BAND_IMAGES) >= 16:
+            if len(_BAND_IMAGES) >= 16 or pixels.size + sum(
+                    a.size for _, a in _BAND_IMAGES.values()) > 4 * FULL_IMAGE_PX:
                 _BAND_IMAGES.clear()
             got = _BAND_IMAGES[key] = (img, pixels)  # the image draws from the array
         return got[0]
