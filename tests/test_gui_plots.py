@@ -258,8 +258,8 @@ def _time_axis_drawn(axis) -> tuple[list, list]:
 
 def test_the_time_axis_draws_anew_whatever_changes_what_it_draws(qtbot):
     """The time axis keeps its ticks and labels between paints: a range, an overlap rule, a
-    size, a label fill limit, a font, a tick spacing or density changed, it draws what its
-    layout makes for the new state (each change here changes it)."""
+    size, a label fill limit, a font, a tick spacing or density, a unit changed, it draws
+    what its layout makes for the new state (each change here changes it)."""
     win = make_window(qtbot)
     _shown_at(win, 1366, 768)
     axis = list(win.plots.plots.values())[-1].plot.getAxis("bottom")
@@ -276,6 +276,9 @@ def test_the_time_axis_draws_anew_whatever_changes_what_it_draws(qtbot):
         ("spacing", lambda: axis.setTickSpacing(0.2, 0.05)),
         ("automatic spacing", lambda: axis.setTickSpacing()),
         ("density", lambda: axis.setTickDensity(3.0)),
+        ("short range", lambda: vb.setXRange(0.6, 0.64, padding=0)),
+        # a unit and pyqtgraph's SI prefix (the window's axes have none): the values in ms
+        ("units", lambda: (axis.enableAutoSIPrefix(True), axis.setLabel("time", units="s"))),
     ]
     before = _time_axis_drawn(axis)
     for name, change in changes:
