@@ -85,6 +85,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
         self.setToolTip("")
         #: what the plots were built from (see :meth:`_structure`)
         self._built_from: list[object] | None = None
+        #: what the title was last made from (see :meth:`_show_title`)
+        self._title_key: tuple | None = None
         self.rebuild()
 
     def _structure(self) -> list[object]:
@@ -234,6 +236,10 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if plot is None:
             return False
         name, words, over = self._title()
+        key = (plot, name, words, over, self.viewport().width())
+        if key == self._title_key:  # a boundary dragged: the same words
+            return False
+        self._title_key = key
         font = QtGui.QFont()
         font.setPointSizeF(TITLE_PT)
         fm = QtGui.QFontMetricsF(font)
@@ -270,6 +276,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
 
     # -- document events ---------------------------------------------------------------
     def on_changed(self, phoneme: str, channel: str) -> None:
+        if self._relabelled():
+            return  # drawn on labelsChanged
         if channel == ALL:
             for cp in self.plots.values():
                 cp.redraw()
@@ -286,10 +294,16 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if self.show_landmarks:
             self._update_landmarks(None if channel == ALL else channel)
 
+    def _relabelled(self) -> bool:
+        """Whether the document is telling of the current recording's labels edit, which
+        :meth:`_on_labels` has drawn already."""
+        current = self.doc.relabelled
+        return current is not None and current == self.doc.current
+
     def _on_labels(self, index: int) -> None:
         """The current recording's labels were edited (or an edit previewed): its tiers,
-        the boundaries across the panes, the bands and the curves follow, with no
-        rebuild."""
+        the boundaries across the panes, the bands and every curve the model draws follow,
+        with no rebuild."""
         if index != self.doc.current or self.doc.recording is None:
             return
         rec = self.doc.recording
@@ -300,14 +314,22 @@ class PlotStack(pg.GraphicsLayoutWidget):
         curves = channels_curves(self.doc.preset, rec, list(self.plots),
                                  selected=self.doc.phoneme, with_rd=self.show_rd,
                                  cache=self._label_cache)
+        overlays = len(self.doc.shown_recordings()) > 1  # aligned on the current's phones
         for ch, cp in self.plots.items():
             cp.redraw_labels(curves[ch])
+            if overlays:
+                cp.redraw_overlays()
+        for lanes in self.lanes.values():
+            lanes.redraw()
+        if self.show_landmarks:
+            self._update_landmarks()
         self._built_from = self._structure()
         self._show_title()
 
     def on_selection(self, phoneme: str, channel: str) -> None:
-        for cp in self.plots.values():
-            cp.update_selection()
+        if not self._relabelled():  # else drawn with this selection on labelsChanged
+            for cp in self.plots.values():
+                cp.update_selection()
         rec = self.doc.recording
         if self.picked is not None and (rec is None or self.picked >= len(rec.phones) or
                                         self.doc.preset.name_of(

@@ -252,8 +252,10 @@ class LabelEditor(QtCore.QObject):
         tier, t, old, index = self._drag
         snap = not ev.modifiers() & QtCore.Qt.KeyboardModifier.ShiftModifier
         new, note = self.moved(old, tier, t, ev.pos().x(), snap)
-        self.doc.preview_labels(index, new)
-        if ev.isFinish():
+        if not ev.isFinish():
+            item.hot = (tier, new_time(old, new, tier, t))  # drawn with the preview
+            self.doc.preview_labels(index, new)
+        else:  # drawn once: by the undo step's first redo, or back as it was
             self._drag = None
             self._hold_view(False)
             if new != old:
@@ -269,14 +271,20 @@ class LabelEditor(QtCore.QObject):
     def _hold_view(self, dragging: bool) -> None:
         """While a boundary is dragged every channel's model changes: the view repaints the
         one rectangle around what changed rather than clipping each item to the many pieces
-        of it (the raster engine strokes through a many-piece clip much slower)."""
+        of it (the raster engine strokes through a many-piece clip much slower). And the
+        scene looks for no items to hover over: mid-drag none may take the hover (pyqtgraph's
+        rule), the tiers highlight the boundary dragged, and the search for the items under
+        the pointer took a tenth of each move; the release hovers again."""
+        scene = self.view.scene()
         if dragging and self._mode is None:
             self._mode = self.view.viewportUpdateMode()
             self.view.setViewportUpdateMode(
                 QtWidgets.QGraphicsView.ViewportUpdateMode.BoundingRectViewportUpdate)
+            scene.sendHoverEvents = _no_hover
         elif not dragging and self._mode is not None:
             self.view.setViewportUpdateMode(self._mode)
             self._mode = None
+            scene.__dict__.pop("sendHoverEvents", None)
 
     def moved(self, old: Tiers, tier: str, t: float, x: float, snap: bool
               ) -> tuple[Tiers, str]:
@@ -361,7 +369,16 @@ class LabelEditor(QtCore.QObject):
             self.line = None
 
 
+def _no_hover(ev: object, exitOnly: bool = False) -> None:  # noqa: ARG001, N803 (pyqtgraph's)
+    """The scene's hover pass while a boundary is dragged (:meth:`LabelEditor._hold_view`)."""
+
+
 def new_time(old: Tiers, new: Tiers, tier: str, t: float) -> float:
-    """Where the boundary that was at ``t`` on ``tier`` is in ``new``."""
-    moved = [b for b in new.boundaries(tier) if not old.has_boundary(tier, b)]
-    return float(moved[0]) if moved else t
+    """Where the boundary that was at ``t`` on ``tier`` is in ``new``: the first of
+    ``new``'s boundaries that ``old`` has none at (:meth:`Tiers.has_boundary`, for all of
+    them at once: one by one, each looking the old boundaries up again, they took most of a
+    millisecond of each move of a drag)."""
+    before, after = old.boundaries(tier), new.boundaries(tier)
+    if before.size and after.size:
+        after = after[np.min(np.abs(after[:, None] - before[None, :]), axis=1) > le.SAME_S]
+    return float(after[0]) if after.size else t

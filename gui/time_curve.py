@@ -287,7 +287,15 @@ class InViewRuns:
         self.window: tuple[float, float] | None = None  # the span they were chosen for
 
     def set_data(self, x: np.ndarray, y: np.ndarray, view: tuple[float, float]) -> None:
-        self.x, self.y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        # compared bit for bit (the gaps are the same NaN): a tenth of the time of
+        # np.array_equal(..., equal_nan=True), called for every dominance curve of every
+        # plot on every move of a boundary's drag; a -0.0 for a 0.0 only draws them again
+        if x.shape == self.x.shape and y.shape == self.y.shape and \
+                x.tobytes() == self.x.tobytes() and y.tobytes() == self.y.tobytes():
+            self.show(*view)  # the same runs (a boundary moved far from them): kept drawn
+            return
+        self.x, self.y = x, y
         self._run, first, _ = runs_of(self.x)
         finite = np.isfinite(self.x)
         # a run's points are consecutive: its span is a reduction from its first point to
