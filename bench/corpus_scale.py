@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -66,6 +67,25 @@ def figures(out: str) -> dict:
         row.pop("elapsed_s", None)
     fit.pop("elapsed_s", None)
     return fit
+
+
+def largest_difference(a: object, b: object) -> float:
+    """The largest relative difference between the numbers of two JSON values of one
+    structure (inf where the structure or a non-number differs)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return math.inf
+        return max((largest_difference(a[k], b[k]) for k in a), default=0.0)
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return math.inf
+        return max((largest_difference(x, y) for x, y in zip(a, b, strict=True)), default=0.0)
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) \
+            and not isinstance(a, bool) and not isinstance(b, bool):
+        if a == b:
+            return 0.0
+        return abs(a - b) / max(abs(a), abs(b))
+    return 0.0 if a == b else math.inf
 
 
 def coartic(*args: str) -> list[str]:
@@ -127,8 +147,12 @@ def main() -> int:
                                               "--workers", str(args.workers)))
                 line(f"fit --select --workers {args.workers} (local cluster)", s2, mb2, 120,
                      out=out2)
-                same = figures(out) == figures(out2)
-                print(f"{'':<44} the same selection figures: {same}", flush=True)
+                one, two = figures(out), figures(out2)
+                same = one["selection"] == two["selection"]
+                print(f"{'':<44} the same selection (every fold's figures, the choice): "
+                      f"{same}", flush=True)
+                print(f"{'':<44} the refit, the same to a relative "
+                      f"{largest_difference(one, two):.1e}", flush=True)
                 print(f"{'':<44} in-process / cluster: {s / s2:.2f}x", flush=True)
         if "evaluate" in args.only:
             paths = [str(p) for p in corpus.paths[: args.evaluate]]
