@@ -6,7 +6,8 @@ The box ``lower <= x <= upper`` becomes unconstrained coordinates ``z`` with
 box, and a bound is a smooth stationary point, so a parameter that wants to go past its
 bound converges onto it. One jitted LM step over the batch (elements in turn, a finished
 one skipped) is driven from a Python loop, which is where time caps, cancellation and
-progress reports are checked.
+progress reports are checked. The state at the seed is made by that step too (from a state
+that moves nowhere), so the model's pass is compiled once per problem structure.
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ def _to_z(x: np.ndarray, lo: np.ndarray, width: np.ndarray) -> np.ndarray:
 
 
 def _jaxopt_fns(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None) -> Any:
-    """(init, step) jitted and batched over the leading axis, in coordinates ``y = z * scale``.
+    """(start, step), batched over the leading axis, in coordinates ``y = z * scale``: the
+    step jitted, the start (the state at the seed) made by it.
 
     ``scale`` is all ones: scaling by the Jacobian's column norms (Marquardt's diagonal) was
     measured to converge worse on the model's problems, whose weakly determined directions
@@ -122,7 +124,28 @@ def _build_jaxopt(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None) ->
 
         return jax.lax.map(one, (y, st, done, lo, width, scale, b))
 
-    return jax.jit(tracing(init)), jax.jit(tracing(step))
+    step = jax.jit(tracing(step))
+    shapes: dict[Any, Any] = {}
+
+    def start(y, lo, width, scale, damping, b, s):
+        # What ``init`` gives, made by the step itself (one compiled model pass, not two): a
+        # step from a state without gradient moves nowhere and, its gain infinite, takes the
+        # residuals, Jacobian, J^T J and gradient at ``y`` as jaxopt's init_state does
+        args = (y, lo, width, scale, damping, b, s)
+        key = tuple((a.shape, a.dtype) for a in jax.tree.leaves(args)), \
+            jax.tree.structure(args)
+        if key not in shapes:  # traced, never compiled
+            shapes[key] = jax.eval_shape(tracing(init), *args)
+        blank = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes[key])
+        blank = blank._replace(value=jnp.full_like(blank.value, jnp.inf),
+                               damping_factor=jnp.ones_like(blank.damping_factor),
+                               increase_factor=jnp.full_like(blank.increase_factor, 2.0))
+        _, st = step(y, blank, jnp.zeros(y.shape[0], bool), lo, width, scale, b, s)
+        top = jnp.max(jnp.diagonal(st.jtj, axis1=1, axis2=2), axis=1)
+        return st._replace(damping_factor=top * damping, iter_num=jnp.zeros_like(st.iter_num),
+                           delta=jnp.zeros_like(st.delta))
+
+    return start, step
 
 
 def solve(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None, x0: np.ndarray,
@@ -133,7 +156,7 @@ def solve(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None, x0: np.nda
     relative to the largest diagonal entry of J^T J."""
     t0 = time.perf_counter()
     B, P = x0.shape
-    init, step = _jaxopt_fns(residual_fn, jac_fn)
+    start, step = _jaxopt_fns(residual_fn, jac_fn)
     width = upper - lower
     z0 = _to_z(x0, lower, width)
     lo_j, w_j = jnp.asarray(lower), jnp.asarray(width)
@@ -150,7 +173,7 @@ def solve(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None, x0: np.nda
     try:
         scale = jnp.ones_like(jnp.asarray(z0))
         y = jnp.asarray(z0) * scale
-        state = init(y, lo_j, w_j, scale, jnp.full((B,), float(damping)), batched, shared)
+        state = start(y, lo_j, w_j, scale, jnp.full((B,), float(damping)), batched, shared)
         value = np.asarray(state.value, dtype=float)
     except Exception as exc:  # noqa: BLE001 - reported, never raised
         nan = np.full(B, np.nan)
