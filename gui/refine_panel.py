@@ -362,9 +362,9 @@ class RefinePanel(QtWidgets.QWidget):
             steps = report.progress_steps(info, self._max_iter)
             if steps is not None:
                 done, total, unit = steps
+                self.progress.setFormat(f"%v of %m {unit}")  # before the value it counts
                 self.progress.setRange(0, total)
                 self.progress.setValue(min(done, total))
-                self.progress.setFormat(f"%v of %m {unit}")
 
     def _on_done(self, result: RefineResult) -> None:
         if self._current():

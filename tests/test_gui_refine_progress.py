@@ -38,16 +38,15 @@ def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtb
     armed: list[int] = []
 
     def cancel_in_the_third_fold(value: int) -> None:
-        # Cancel is pressed as the bar reaches 4 of 12, not when a poll next sees it: on a
+        # Cancel is pressed as the bar reaches 4 of 12, not when a poll next sees it (on a
         # loaded machine a poll came as late as the refit, whose cancelled proposal is not
-        # the seed
+        # the seed), nor once the events queued meanwhile were handled (the fits are fast
+        # enough to have all ended by then); the panel says what the bar counts before it
+        # sets the value
         if value >= 4 and not armed:
             armed.append(value)
-            QtCore.QTimer.singleShot(0, press)  # once the panel has said what the bar counts
-
-    def press() -> None:
-        seen.append((panel.progress.text(), panel.refine_status.text()))
-        qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
+            seen.append((panel.progress.text(), panel.refine_status.text()))
+            qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
 
     panel.progress.valueChanged.connect(cancel_in_the_third_fold)
     qtbot.mouseClick(panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
