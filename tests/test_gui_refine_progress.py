@@ -28,9 +28,26 @@ def _window(qtbot, tmp_path, max_iter=15):
     return win, panel
 
 
-def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtbot, tmp_path):
-    from core.solvers import Status
+def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtbot, tmp_path,
+                                                                              monkeypatch):
+    import threading
 
+    from core.solvers import Status
+    from gui.refine_worker import RefineWorker
+
+    # The worker waits at its report of the fourth fit until Cancel was pressed: the fits
+    # are fast enough to end the whole selection between two of the window's polls
+    pressed = threading.Event()
+    report = RefineWorker._progress
+
+    def held(self, info):
+        stop = report(self, info)  # the window's next poll shows it
+        if info.get("total") == 12 and info.get("done", 0) >= 4:
+            pressed.wait(60)
+            stop = self.cancel_event.is_set()
+        return stop
+
+    monkeypatch.setattr(RefineWorker, "_progress", held)
     win, panel = _window(qtbot, tmp_path)
     before = win.doc.session.preset.to_json()
     undo = win.doc.undo_stack.count()
@@ -38,15 +55,13 @@ def test_cross_validation_shows_its_fits_done_and_cancel_leaves_the_document(qtb
     armed: list[int] = []
 
     def cancel_in_the_third_fold(value: int) -> None:
-        # Cancel is pressed as the bar reaches 4 of 12, not when a poll next sees it (on a
-        # loaded machine a poll came as late as the refit, whose cancelled proposal is not
-        # the seed), nor once the events queued meanwhile were handled (the fits are fast
-        # enough to have all ended by then); the panel says what the bar counts before it
-        # sets the value
+        # Cancel is pressed as the bar reaches 4 of 12 (the panel says what the bar counts
+        # before it sets the value), then the worker goes on
         if value >= 4 and not armed:
             armed.append(value)
             seen.append((panel.progress.text(), panel.refine_status.text()))
             qtbot.mouseClick(panel.cancel_btn, QtCore.Qt.MouseButton.LeftButton)
+            pressed.set()
 
     panel.progress.valueChanged.connect(cancel_in_the_third_fold)
     qtbot.mouseClick(panel.select_btn, QtCore.Qt.MouseButton.LeftButton)
