@@ -44,6 +44,7 @@ class ValueAxis(pg.AxisItem):
         text = full if fits else short
         if text != self.labelText:
             self.setLabel(text)
+            self.resizeEvent()  # centred again: pyqtgraph places it for the text it had
 
     def tick_levels(self, y0: float, y1: float, height: float) -> list[np.ndarray]:
         """The values ticked, coarsest level first: the fixed ticks if the plot set them
