@@ -23,7 +23,14 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import Cancelled, FormatError, Progress, UserError, read_or_why, shown
+from .errors import (
+    FormatError,
+    Progress,
+    UserError,
+    read_or_why,
+    shown,
+    stop_if_asked,
+)
 from .files import MAX_JSON_BYTES, read_bounded
 from .loaders import detect_format
 from .preset import Preset
@@ -93,13 +100,6 @@ def _is_recording(path: Path, found: Gathered) -> bool:
     return False
 
 
-def _stop_if_asked(progress: Progress | None, found: Gathered) -> None:
-    """Cancelled when ``progress`` (told the recordings found so far, of a total not yet
-    known) asks to stop."""
-    if progress is not None and progress(len(found.sources), 0):
-        raise Cancelled("stopped")
-
-
 def _emu_database(folder: Path, role: str, speaker: str | None,
                   progress: Progress | None = None) -> Gathered:
     """The bundles of an EMU database's sessions; a bundle folder without its bundle file is
@@ -110,7 +110,7 @@ def _emu_database(folder: Path, role: str, speaker: str | None,
     for ses in sessions:
         for bndl in sorted(p for p in ses.iterdir() if p.is_dir()
                            and p.name.endswith(BUNDLE_SUFFIX)):
-            _stop_if_asked(progress, found)
+            stop_if_asked(progress, len(found.sources))
             files = sorted(p for p in bndl.glob(f"*{BUNDLE_SUFFIX}.json") if p.is_file())
             if not files:
                 found.problems.append(f"{shown(bndl)}: an EMU bundle folder without its "
@@ -128,7 +128,7 @@ def _folder(folder: Path, role: str, speaker: str | None,
     found = Gathered()
     for root, dirs, files in os.walk(folder, onerror=lambda exc: found.problems.append(
             f"{shown(exc.filename or folder)}: cannot be listed ({exc.strerror or exc})")):
-        _stop_if_asked(progress, found)
+        stop_if_asked(progress, len(found.sources))
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
         for name in sorted(files):
             path = Path(root) / name
@@ -254,8 +254,7 @@ def open_sources(session: Session, sources: list[Source],
     pairs: list[tuple[RecordingRef, Recording]] = []
     taken = {r.id for r in session.recordings}
     for k, src in enumerate(sources):
-        if progress is not None and progress(k, len(sources)):
-            raise Cancelled("stopped")
+        stop_if_asked(progress, k, len(sources))
         key = src.path.resolve()
         if key in held:
             problems.append(f"{shown(src.path)}: already in the session (as {held[key]}): "

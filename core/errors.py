@@ -68,6 +68,13 @@ class Cancelled(Exception):
     """A long task stopped because its :data:`Progress` callback asked it to."""
 
 
+def stop_if_asked(progress: Progress | None, done: int = 0, total: int = 0) -> None:
+    """:class:`Cancelled` when ``progress(done, total)`` asks to stop (``total`` 0: not
+    known yet)."""
+    if progress is not None and progress(done, total):
+        raise Cancelled("stopped")
+
+
 def read_or_why(read: Callable[[], T], name: str) -> tuple[T | None, str]:
     """``read()`` and "", or None and the one line saying why it failed: a
     :class:`UserError`'s own message, any other exception (a loader's bug) with the file's

@@ -36,7 +36,7 @@ from .bounds import (
     default_trust,
 )
 from .conditioning import LowPass, conditioned
-from .errors import Cancelled, FormatError, Progress, UserError, read_or_why, shown
+from .errors import FormatError, Progress, UserError, read_or_why, shown, stop_if_asked
 from .files import check_regular, os_reason
 from .history import HistoryEntry, now_iso
 from .jsonio import read_json_file, write_json_atomic
@@ -279,8 +279,7 @@ class Session:
         pairs: list[tuple[RecordingRef, Recording]] = []
         problems: list[str] = []
         for k, ref in enumerate(self.recordings):
-            if progress is not None and progress(k, len(self.recordings)):
-                raise Cancelled("stopped")
+            stop_if_asked(progress, k, len(self.recordings))
             rec, why = read_or_why(
                 lambda ref=ref: self.load_recording(ref, accept_changed=accept_changed),
                 ref.path)

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from .errors import Cancelled, Progress, UserError, shown
+from .errors import Progress, UserError, shown, stop_if_asked
 from .recording import file_checksum
 
 
@@ -62,8 +62,7 @@ def files_by_name(folder: str | Path, progress: Progress | None = None
     folder: True stops the listing (:class:`~core.errors.Cancelled`)."""
     out: dict[str, list[Path]] = {}
     for root, dirs, files in os.walk(folder):
-        if progress is not None and progress(0, 0):
-            raise Cancelled("stopped")
+        stop_if_asked(progress)
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
         for name in sorted(files):
             out.setdefault(name, []).append(Path(root) / name)
@@ -89,8 +88,7 @@ def find_again(wanted: Iterable[tuple[str, str, str | None, str | None]],
         candidates = index.get(name, [])
         if sha256:
             def same(p: Path, want: str = sha256) -> bool:
-                if progress is not None and progress(0, 0):
-                    raise Cancelled("stopped")
+                stop_if_asked(progress)
                 try:
                     return file_checksum(p) == want
                 except (OSError, UserError):  # unreadable, a FIFO, too large

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 from PySide6 import QtCore, QtWidgets
 
 from core.corpus import expand, open_sources
-from core.errors import Cancelled, Progress, UserError, shown
+from core.errors import Progress, UserError, shown, stop_if_asked
 from core.preset import Preset
 from core.recording import Recording
 from core.recording_refs import FIT, RecordingRef
@@ -184,8 +184,7 @@ class CorpusFiles(QtCore.QObject):
             refs, problems = relinked(snapshot, folder, progress)
             pairs = []
             for k, ref in enumerate(refs):
-                if progress(k, len(refs)):
-                    raise Cancelled("stopped")
+                stop_if_asked(progress, k, len(refs))
                 try:
                     pairs.append((ref, snapshot.load_recording(ref)))
                 except UserError as exc:

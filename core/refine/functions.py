@@ -281,7 +281,7 @@ def _make_fns(variant: str, use_shape: bool, kinds: tuple[str, ...]):
         for k in range(len(s.times)):
             (R, N), m = s.times[k].shape, s.start[k].shape[1]
             a, bb, cc, co, re, nn = normal.summed_over_recordings(
-                one, at_once(R, N * m), s.times[k], s.start[k], s.end[k], s.ph[k],
+                one, at_once(R, N * m), P, s.times[k], s.start[k], s.end[k], s.ph[k],
                 s.valid[k], s.drate[k], b.mask[k], b.rest[k], b.obs[k])
             jtj, jtr, rr = jtj + a, jtr + bb, rr + cc
             col.append(co)

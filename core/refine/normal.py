@@ -31,11 +31,13 @@ jax.config.update("jax_enable_x64", True)
 RCOND = 1e-13
 
 
-def summed_over_recordings(fn: Any, group: int, *args: Any) -> tuple[Any, ...]:
+def summed_over_recordings(fn: Any, group: int, n_params: int, *args: Any
+                           ) -> tuple[Any, ...]:
     """The three sums over recordings (the leading axis of ``args``), and what
     :func:`without_offsets` needs of each. ``fn`` gives a recording's weighted residuals
     (N,), their Jacobian rows (N, P) and its frames' mask (N,); the recordings are taken
-    ``group`` at a time (a divisor of their number), each group's rows in one product.
+    ``group`` at a time (a divisor of their number), each group's rows in one product;
+    ``n_params``: P.
     Returns ``(J^T J, J^T r, r.r, col, res, n)``: ``col`` (R, P) each recording's Jacobian
     rows summed, ``res`` (R,) its residuals summed, ``n`` (R,) its frames."""
     R = args[0].shape[0]
@@ -49,7 +51,7 @@ def summed_over_recordings(fn: Any, group: int, *args: Any) -> tuple[Any, ...]:
         total = (jtj + rows.T @ rows, jtr + rows.T @ xs, rr + xs @ xs)
         return total, (J.sum(axis=1), x.sum(axis=1), m.sum(axis=1))
 
-    P = jax.eval_shape(lambda *a: fn(*a)[1], *jax.tree.map(lambda a: a[0], args)).shape[-1]
+    P = n_params
     dtype = args[0].dtype
     zero = (jnp.zeros((P, P), dtype), jnp.zeros((P,), dtype), jnp.zeros((), dtype))
     (jtj, jtr, rr), per = jax.lax.scan(body, zero, chunks)

@@ -107,10 +107,8 @@ def _build_jaxopt(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None) ->
     # element's Jacobian intermediates then stay in cache (measured ~2.5x faster on the demo
     # session's seven channels), the body still compiles once, and an element that is done
     # skips its update altogether (a real branch, which under vmap would be a select).
-    def init(y, lo, width, scale, damping, b, s):
-        st = jax.lax.map(lambda a: typed(solver.init_state(*a, s)), (y, lo, width, scale, b))
-        # the initial damping is damping * max(diag(J^T J)) (an argument: no recompile)
-        return st._replace(damping_factor=st.damping_factor * damping)
+    def init(y, lo, width, scale, b, s):  # jaxopt's start state: only its shapes are taken
+        return jax.lax.map(lambda a: typed(solver.init_state(*a, s)), (y, lo, width, scale, b))
 
     def step(y, st, done, lo, width, scale, b, s):
         def one(a):
@@ -135,7 +133,7 @@ def _build_jaxopt(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None) ->
         key = tuple((a.shape, a.dtype) for a in jax.tree.leaves(args)), \
             jax.tree.structure(args)
         if key not in shapes:  # traced, never compiled
-            shapes[key] = jax.eval_shape(tracing(init), *args)
+            shapes[key] = jax.eval_shape(tracing(init), y, lo, width, scale, b, s)
         blank = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes[key])
         blank = blank._replace(value=jnp.full_like(blank.value, jnp.inf),
                                damping_factor=jnp.ones_like(blank.damping_factor),
