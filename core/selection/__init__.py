@@ -167,7 +167,8 @@ def select(
             chosen[c] = j
     upto = max(chosen.values(), default=-1)
     refit = (path.fits(fit, grid, upto, "refit", "fit", validation,
-                       (len(parts), len(parts) + 1, len(grid))) if upto >= 0 else [])
+                       (len(parts), len(parts) + 1, len(grid)), frozenset(chosen.values()))
+             if upto >= 0 else [])
     results: dict[str, RefineResult] = {}
     for c, j in list(chosen.items()):
         if j < len(refit) and refit[j] is not None:

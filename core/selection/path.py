@@ -141,13 +141,14 @@ class FitPath:
 
     def fits(self, parts: Sequence[Named], grid: Sequence[Candidate], upto: int, what: str,
              role: str, validation: Sequence[Named] | None = None,
-             step: tuple[int, int, int] = (0, 1, 0)) -> list[Preset | RefineResult | None]:
+             step: tuple[int, int, int] = (0, 1, 0), judged: frozenset[int] = frozenset()
+             ) -> list[Preset | RefineResult | None]:
         """Each candidate of ``grid[:upto + 1]`` fitted on ``parts`` along the path (None
         where a fit failed: the path goes on from the seed); ``role`` names the shape its
-        problems are padded to. Without ``validation``, each fit's proposal alone (a fold
-        needs no more); with it, each fit's whole :class:`RefineResult`, judged on it.
-        ``step``: (this run's number, the number of runs, the candidates per run) for the
-        progress reports' ``done`` and ``total`` (candidates' fits)."""
+        problems are padded to. Each fit's proposal alone (a fold needs no more), but for
+        the candidates ``judged``: their whole :class:`RefineResult`, judged on
+        ``validation``. ``step``: (this run's number, the number of runs, the candidates per
+        run) for the progress reports' ``done`` and ``total`` (candidates' fits)."""
         recs, names = [r for _, r in parts], [n for n, _ in parts]
         solver = self.options.solver()
         out: list[Preset | RefineResult | None] = []
@@ -169,10 +170,10 @@ class FitPath:
                 opts = replace(opts, t_first=False)  # its targets were fitted already
             problem = self.problem(parts, cand, current, role)
             found: Preset | RefineResult | None = None
-            if validation is not None:
+            if k in judged:
                 res = refine(recs, current, bounds_for(self.session, cand.free), opts,
                              progress=report, cancel=self.cancel, problem=problem,
-                             solver=solver, names=names, validation=validation,
+                             solver=solver, names=names, validation=validation or (),
                              anchor=self.seed, speakers=self.speakers)
                 if res.ok and res.status != Status.CANCELLED:
                     found = res
