@@ -121,7 +121,9 @@ class ChannelPlot(QtCore.QObject):
                 self.observed.setData([], [])
             self._draw_raw(rec)
         self.model.setData(c.times, c.model)
-        if not structure and not self.crosses.dragging:
+        # the value range holds still while a target or a boundary is dragged (the
+        # boundary's release redraws, and refits what left the range)
+        if not structure and not self.crosses.dragging and doc.previewing is None:
             self.plot.getViewBox().keep_in_view()
         view = self.plot.getViewBox().viewRange()[0]
         if self.show_dominance:
@@ -163,13 +165,17 @@ class ChannelPlot(QtCore.QObject):
         self.redraw_overlays()
         self.reset_view()
 
-    def redraw_labels(self, curves: ChannelCurves | None = None) -> None:
+    def redraw_labels(self, curves: ChannelCurves | None = None,
+                      segments: tuple[np.ndarray, np.ndarray, list[str]] | None = None,
+                      ) -> None:
         """The curves (``curves``, or recomputed) and the segmentation again, after the
-        labels were edited."""
+        labels were edited; ``segments``: the recording's :func:`gui.curves.segment_arrays`
+        (each channel plot shows the same)."""
         self.redraw(curves=curves, labels_only=True)
         rec = self.doc.recording
         if rec is not None and self.curves is not None:
-            self.bands.set_segments(*segment_arrays(rec), self._selected_mask(self.curves))
+            self.bands.set_segments(*(segments or segment_arrays(rec)),
+                                    self._selected_mask(self.curves))
 
     def redraw_overlays(self) -> None:
         doc = self.doc

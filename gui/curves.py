@@ -88,7 +88,9 @@ def channels_curves(
 
     ``cache``: a dict kept by the caller between calls (the previews of a boundary drag):
     the segments whose inputs did not change keep their curves from the last call
-    (``previous`` of :func:`core.model.components`)."""
+    (``previous`` of :func:`core.model.components`), and the same labels, channels and
+    speech rate under the same preset take the last call's parameters: the caller drops
+    them (``cache.pop("params")``) whenever the preset's values may have changed."""
     times = np.asarray(recording.times, dtype=float)
     segs = segments_of(recording)
     shifted = times + offset
@@ -106,18 +108,25 @@ def channels_curves(
     labels = [s.label for s in segs]
     start = np.asarray([s.start for s in segs], dtype=float)
     end = np.asarray([s.end for s in segs], dtype=float)
-    p = preset.channels_segment_params(labels, list(channels),
-                                       metrics.recording_rate(recording, preset))
-    phon = preset.names_of(labels)
+    rate = metrics.recording_rate(recording, preset)
+    known = (id(preset), labels, list(channels), rate)
+    if cache is not None and cache.get("params", (None,))[0] == known:
+        p, phon = cache["params"][1:]
+    else:
+        p = preset.channels_segment_params(labels, list(channels), rate)
+        phon = preset.names_of(labels)
+        if cache is not None:
+            cache["params"] = (known, p, phon)
     if preset_only:
         f = model.evaluate(times, start, end, p, preset.variant)
         return {ch: ChannelCurves(shifted, observed(ch), f[k] + rests[ch], empty, empty, empty,
                                   empty, empty, empty, empty, phon, rests[ch])
                 for k, ch in enumerate(channels)}
     key = (tuple(channels), preset.variant)
-    previous = cache.get(key) if cache is not None else None
-    if cache is not None:
-        cache.clear()  # the previous result is written over (overwrite=True)
+    previous = cache.pop(key, None) if cache is not None else None
+    if cache is not None:  # the previous result is written over (overwrite=True)
+        for k in [k for k in cache if k != "params"]:
+            del cache[k]
     comp = model.components(times, start, end, p, preset.variant, previous,
                             overwrite=cache is not None)
     if cache is not None:

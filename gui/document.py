@@ -86,6 +86,10 @@ class Document(QtCore.QObject):
         #: the index of the recording whose labels :meth:`apply_labels` is telling the
         #: widgets of (None the rest of the time)
         self.relabelled: int | None = None
+        #: the index of the recording whose labels :meth:`preview_labels` is showing (a
+        #: boundary being dragged; None the rest of the time): what only the release needs
+        #: may wait for it
+        self.previewing: int | None = None
         self._reset_selection()
 
     # -- another session, in place ----------------------------------------------------
@@ -302,10 +306,15 @@ class Document(QtCore.QObject):
 
     def preview_labels(self, index: int, tiers: Tiers) -> None:
         """Show the recording at ``index`` with the labels ``tiers`` (a boundary being
-        dragged): its tiers and curves follow, the session is not changed yet."""
+        dragged): its tiers and curves follow, the session is not changed yet;
+        :attr:`previewing` is ``index`` meanwhile."""
         ref, rec = self.pairs[index]
         self._loaded[ref.id] = tiers.apply(rec)
-        self.labelsChanged.emit(index)
+        self.previewing = index
+        try:
+            self.labelsChanged.emit(index)
+        finally:
+            self.previewing = None
 
     def apply_labels(self, index: int, tiers: Tiers, stored: dict | None) -> None:
         """Give the recording at ``index`` the labels ``tiers``, stored in its session

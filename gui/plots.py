@@ -276,6 +276,7 @@ class PlotStack(pg.GraphicsLayoutWidget):
 
     # -- document events ---------------------------------------------------------------
     def on_changed(self, phoneme: str, channel: str) -> None:
+        self._label_cache.pop("params", None)  # see gui.curves.channels_curves
         if self._relabelled():
             return  # drawn on labelsChanged
         if channel == ALL:
@@ -307,16 +308,20 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if index != self.doc.current or self.doc.recording is None:
             return
         rec = self.doc.recording
+        preview = self.doc.previewing is not None
+        if not preview:  # the preset may have changed since the last preview
+            self._label_cache.pop("params", None)
+        segments = segment_arrays(rec)
         if self.acoustic is not None:
             self.acoustic.show_labels(rec, self.doc.preset.label_map)
             for edges in self.acoustic.edges:
-                edges.set_segments(*segment_arrays(rec), np.zeros(0, bool))
+                edges.set_segments(*segments, np.zeros(0, bool))
         curves = channels_curves(self.doc.preset, rec, list(self.plots),
                                  selected=self.doc.phoneme, with_rd=self.show_rd,
                                  cache=self._label_cache)
         overlays = len(self.doc.shown_recordings()) > 1  # aligned on the current's phones
         for ch, cp in self.plots.items():
-            cp.redraw_labels(curves[ch])
+            cp.redraw_labels(curves[ch], segments)
             if overlays:
                 cp.redraw_overlays()
         for lanes in self.lanes.values():
@@ -324,7 +329,8 @@ class PlotStack(pg.GraphicsLayoutWidget):
         if self.show_landmarks:
             self._update_landmarks()
         self._built_from = self._structure()
-        self._show_title()
+        if not preview:  # a boundary moved: the same words (the release lays them out)
+            self._show_title()
 
     def on_selection(self, phoneme: str, channel: str) -> None:
         if not self._relabelled():  # else drawn with this selection on labelsChanged
