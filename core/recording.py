@@ -342,13 +342,22 @@ def compute_rest(
     overridden = set(overridden)
     mask = np.zeros(times.shape, dtype=bool)
     n_rest = 0
+    rest_label: dict[str, bool] = {}  # each distinct label looked up once
     for seg in phones:
-        if is_rest(seg.label, label_map):
+        known = rest_label.get(seg.label)
+        if known is None:
+            known = rest_label[seg.label] = is_rest(seg.label, label_map)
+        if known:
             n_rest += 1
             mask |= (times >= seg.start - 1e-9) & (times < seg.end - 1e-9)
     out: dict[str, float] = {}
     warnings: list[str] = []
     fallback: list[str] = []
+    if n_rest and channels:  # the usual case, every channel's median at once
+        inside = np.stack([np.asarray(a)[mask] for a in channels.values()])
+        if inside.shape[1] and np.isfinite(inside).all():
+            medians = np.median(inside, axis=1)
+            return {c: float(m) for c, m in zip(channels, medians, strict=True)}, warnings
     for c, a in channels.items():
         vals = a[mask] if n_rest else a[:0]
         vals = vals[np.isfinite(vals)]
