@@ -146,6 +146,23 @@ def _build_jaxopt(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None) ->
     return start, step
 
 
+def remaining_decrease(jtj: np.ndarray, gradient: np.ndarray) -> np.ndarray:
+    """(B,) the cost decrease a full Gauss-Newton step would still give at each point,
+    ``g^T (J^T J)^+ g / 2`` (the Newton decrement; directions J^T J does not determine give
+    none): below the convergence tolerance, no step can gain more than that, whether the
+    last one was taken or not (a point at its minimum has its steps rejected for rounding
+    alone)."""
+    out = np.empty(jtj.shape[0])
+    for b in range(jtj.shape[0]):
+        g = gradient[b]
+        if not (np.all(np.isfinite(jtj[b])) and np.all(np.isfinite(g))):
+            out[b] = np.inf
+            continue
+        step = np.linalg.lstsq(jtj[b], g, rcond=1e-13)[0]
+        out[b] = 0.5 * float(g @ step)
+    return out
+
+
 def solve(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None, x0: np.ndarray,
           lower: np.ndarray, upper: np.ndarray, batched: Any, shared: Any, max_iter: int,
           max_time_s: float | None, ftol: float, cancel: Any, progress: Any,
@@ -214,8 +231,10 @@ def solve(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None, x0: np.nda
         if len(hist) > window:
             old = hist[-window - 1]
             slow = (old - v_new) <= window_ftol * np.maximum(v_new, 1e-300)
-        conv = active & ((accepted & (rel < ftol)) | (rejected >= 12) | (v_new <= 1e-30)
-                         | slow)
+        left = remaining_decrease(np.asarray(state_new.jtj, dtype=float),
+                                  np.asarray(state_new.gradient, dtype=float))
+        conv = active & ((accepted & (rel < ftol)) | (left <= ftol * v_new) | (rejected >= 12)
+                         | (v_new <= 1e-30) | slow)
         for b in np.flatnonzero(conv):
             statuses[b] = Status.CONVERGED
         done |= conv
