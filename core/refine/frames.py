@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
+from itertools import pairwise
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -172,12 +173,14 @@ MAX_BUCKETS = 2
 BUCKET_SIZE = 12
 
 
-def buckets(frames: Sequence[int], edges: Sequence[int] = ()) -> list[list[int]]:
+def buckets(frames: Sequence[int], edges: Sequence[int] = (),
+            segments: Sequence[int] | None = None) -> list[list[int]]:
     """The indices of pieces with ``frames`` frames, sorted into buckets of similar length:
     with ``edges``, each into the first bucket with at least that many frames (the last
-    bucket takes the rest); else into equal shares of the pieces sorted by length, as many
-    as :data:`MAX_BUCKETS` and :data:`BUCKET_SIZE` allow. Within a bucket the pieces keep
-    their order."""
+    bucket takes the rest); else as many as :data:`MAX_BUCKETS` and :data:`BUCKET_SIZE`
+    allow, the pieces sorted by length and cut where the buckets' padded cells (pieces x
+    the most frames x the most ``segments`` of a bucket, what the model evaluates) are
+    fewest (:func:`_cut`). Within a bucket the pieces keep their order."""
     order = sorted(range(len(frames)), key=lambda i: (frames[i], i))
     if edges:
         out: list[list[int]] = [[] for _ in edges]
@@ -186,8 +189,31 @@ def buckets(frames: Sequence[int], edges: Sequence[int] = ()) -> list[list[int]]
             out[b].append(i)
     else:
         n = max(1, min(MAX_BUCKETS, len(order) // BUCKET_SIZE))
-        out = [order[k * len(order) // n:(k + 1) * len(order) // n] for k in range(n)]
+        sizes = np.asarray([frames[i] for i in order], float)
+        segs = sizes if segments is None else np.asarray([segments[i] for i in order], float)
+        cuts = [0, len(order)]
+        while len(cuts) - 1 < n:  # cut the bucket whose cut saves the most
+            found = [(*_cut(sizes[a:b], segs[a:b]), a) for a, b in pairwise(cuts)]
+            _saved, at, a = max(found, key=lambda f: f[0])
+            if at is None:
+                break
+            cuts = sorted([*cuts, a + at])
+        out = [order[a:b] for a, b in pairwise(cuts)]
     return [sorted(members) for members in out]  # each in the recordings' order
+
+
+def _cut(frames: np.ndarray, segments: np.ndarray) -> tuple[float, int | None]:
+    """Where to cut pieces sorted by ``frames`` in two (each side at least
+    :data:`BUCKET_SIZE`) for the fewest padded cells, and the cells saved (None: no cut)."""
+    R = frames.size
+    if R < 2 * BUCKET_SIZE:
+        return -1.0, None
+    k = np.arange(BUCKET_SIZE, R - BUCKET_SIZE + 1)
+    head = np.maximum.accumulate(segments)  # the most segments of pieces [0, k)
+    tail = np.maximum.accumulate(segments[::-1])[::-1]  # ... of pieces [k, R)
+    cells = k * frames[k - 1] * head[k - 1] + (R - k) * frames[-1] * tail[k]
+    best = int(np.argmin(cells))
+    return float(R * frames[-1] * head[-1] - cells[best]), int(k[best])
 
 
 def segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
@@ -200,7 +226,7 @@ def segments(recs: Sequence[Any], phon_lists: Sequence[Sequence[str]],
     residual rows of the frames that exist."""
     steps = [frame_step(r, options.max_rate_hz) for r in recs]
     frames = [np.asarray(r.times, float)[::k] for r, k in zip(recs, steps, strict=True)]
-    groups = buckets([f.size for f in frames], shape.frames)
+    groups = buckets([f.size for f in frames], shape.frames, [len(r.phones) for r in recs])
     names = list(dict.fromkeys(speakers))
     n_spk = max(len(names), shape.speakers)
     fields: dict[str, list[np.ndarray]] = {k: [] for k in Shared._fields if k != "rows"}
