@@ -291,7 +291,7 @@ def _solve(problem: Problem, options: RefineOptions, solver: Solver, t0: float,
     is_T = np.repeat(is_T, S, axis=0)
     stage1 = None
     if (start is None and options.t_first and is_T.any()
-            and not is_T[np.isfinite(lo)].all()):
+            and not is_T[lo < hi].all()):  # more than the targets free (padding is fixed)
         # stage 1: the targets alone (same shapes: the others get an empty box)
         ftol = options.ftol
         if isinstance(solver, solvers.LevenbergMarquardt):

@@ -119,7 +119,7 @@ def select(
     trains = [[p for i, p in enumerate(fit) if i not in set(held)] for held in parts]
     noise_kind = Candidate(NOISE_PRIOR, "phoneme", TARGETS)
     path.plan([noise_kind, *grid], {"fit": [*trains, fit]})
-    noise = estimate_noise(session, fit, options, cancel, speakers,
+    noise = estimate_noise(session, seed, fit, options, cancel, speakers,
                            path.shapes[(kind_of(noise_kind), "fit")])
     path.options = replace(options, noise_mm=noise)
     rows = [CandidateRow(c) for c in grid]

@@ -113,14 +113,18 @@ class FitPath:
              ) -> None:
         """The shapes of ``grid``'s kinds of candidate over each role's sets of parts: the
         buckets of the largest set, each as large as any set needs."""
+        planned = set()
         for cand in grid:
             for role, sets in roles.items():
+                if (cand.free, cand.tie, cand.tie_level, role) in planned:
+                    continue  # a prior's strength changes no size
+                planned.add((cand.free, cand.tie, cand.tie_level, role))
                 key = (kind_of(cand), role)
-                if key in self.shapes:
-                    continue
+                known = self.shapes.get(key)  # another tie of the same parameters
                 largest = max(sets, key=len)
-                edges = ProblemShape(frames=self.problem(largest, cand, self.seed).shape.frames)
-                shape = edges
+                edges = ProblemShape(frames=known.frames if known is not None else
+                                     self.problem(largest, cand, self.seed).shape.frames)
+                shape = edges if known is None else known
                 for parts in sets:
                     shape = shape.cover(self.problem(parts, cand, self.seed, shape=edges).shape)
                 self.shapes[key] = shape
@@ -204,22 +208,26 @@ def fold_fits(path: FitPath, grid: Sequence[Candidate], n_folds: int,
         time.perf_counter() - t0
 
 
-def kind_of(cand: Candidate) -> tuple[Any, ...]:
-    """What of a candidate decides its problem's shape."""
-    return (cand.free, cand.tie, cand.tie_level)
+def kind_of(cand: Candidate) -> tuple[str, ...]:
+    """What of a candidate decides its compiled functions, and so the shape its problems
+    share: the parameters it frees (its ties only change how many vector entries they take,
+    padded to the most)."""
+    return cand.free
 
 
-def estimate_noise(session: Session, fit: Sequence[Named], options: RefineOptions,
-                   cancel: threading.Event | None = None,
+def estimate_noise(session: Session, seed: Preset, fit: Sequence[Named],
+                   options: RefineOptions, cancel: threading.Event | None = None,
                    speakers: dict[str, str] | None = None,
                    shape: ProblemShape | None = None) -> dict[str, float]:
-    """Per channel the noise sd (mm) a targets-only fit on ``fit`` leaves (its residuals'
-    RMS over the frames less its parameters), or the one ``options`` sets. ``shape``: pad
-    the problem so (to share the compiled functions of the selection's fits)."""
+    """Per channel the noise sd (mm) a targets-only fit from ``seed`` on ``fit`` leaves (its
+    residuals' RMS over the frames less its parameters), or the one ``options`` sets: the
+    targets as the selection's fits free them (with their rate slopes where those are
+    fitted). ``shape``: pad the problem so (to share the compiled functions of the
+    selection's fits)."""
     opts = replace(options, reg_lambda=NOISE_PRIOR, tie="phoneme", tie_level="narrow",
                    guard_validation=False, max_time_s=None, ftol=max(options.ftol, FTOL))
     recs, names = [r for _, r in fit], [n for n, _ in fit]
-    problem = prepare_problem(recs, session.preset, bounds_for(session, TARGETS), opts, names,
+    problem = prepare_problem(recs, seed, bounds_for(session, TARGETS), opts, names,
                               speakers=speakers_list(names, speakers), shape=shape)
     out = {ch: float(v) for ch, v in zip(problem.channels, problem.noise, strict=True)}
     if problem.free and problem.noise_estimated:
