@@ -87,9 +87,13 @@ MAX_FOLDS = 5
 MIN_GROUPS = 5
 
 #: the relative cost decrease at which a fit of the selection counts as converged, and its
-#: iteration cap: each candidate goes on from the one before, so that the last digits of a
-#: cost (its changes are in units of the noise variance) decide nothing
-FTOL = 1e-6
+#: iteration cap. The cost is the squared residuals over the noise variance (about half the
+#: frames at the minimum) plus the prior's: a relative decrease of 1e-5 changes the
+#: residuals' mean square by about as much, three orders below the 2 % (:data:`MARGIN`) a
+#: choice needs; and each candidate goes on from the one before, so that the last digits of
+#: a cost decide nothing (100 synthetic utterances, bench/corpus_scale.py: against 1e-6 the
+#: same choices, every cross-validated RMSE within 3e-4 mm, a third less time)
+FTOL = 1e-5
 MAX_ITER = 40
 
 #: the prior's strength of the targets-only fit that estimates the noise sd
