@@ -340,24 +340,17 @@ def compute_rest(
     the median over the whole recording when there are none (with a warning, except for the
     ``overridden`` channels, whose rest the user set)."""
     overridden = set(overridden)
+    phones = list(phones)
+    rest = {lab: is_rest(lab, label_map) for lab in {s.label for s in phones}}  # once each
     mask = np.zeros(times.shape, dtype=bool)
     n_rest = 0
-    rest_label: dict[str, bool] = {}  # each distinct label looked up once
     for seg in phones:
-        known = rest_label.get(seg.label)
-        if known is None:
-            known = rest_label[seg.label] = is_rest(seg.label, label_map)
-        if known:
+        if rest[seg.label]:
             n_rest += 1
             mask |= (times >= seg.start - 1e-9) & (times < seg.end - 1e-9)
     out: dict[str, float] = {}
     warnings: list[str] = []
     fallback: list[str] = []
-    if n_rest and channels:  # the usual case, every channel's median at once
-        inside = np.stack([np.asarray(a)[mask] for a in channels.values()])
-        if inside.shape[1] and np.isfinite(inside).all():
-            medians = np.median(inside, axis=1)
-            return {c: float(m) for c, m in zip(channels, medians, strict=True)}, warnings
     for c, a in channels.items():
         vals = a[mask] if n_rest else a[:0]
         vals = vals[np.isfinite(vals)]

@@ -49,9 +49,8 @@ class TierItem(pg.GraphicsObject):
             widths = np.asarray([self._width(lab) for lab in labels], dtype=float)
             self.rows.append((starts, ends, labels, widths))
         self._texts = [[static_text(lab, self.font) for lab in row[2]] for row in self.rows]
-        pause: dict[str, bool] = {}  # each distinct label asked once
-        self._pause = [[pause[lab] if lab in pause else pause.setdefault(lab, is_pause(lab))
-                        for lab in row[2]] for row in self.rows]
+        pause = {lab: is_pause(lab) for row in self.rows for lab in set(row[2])}  # once each
+        self._pause = [[pause[lab] for lab in row[2]] for row in self.rows]
         self.update()
 
     def _width(self, label: str) -> float:

@@ -116,9 +116,10 @@ class FitPath:
         planned = set()
         for cand in grid:
             for role, sets in roles.items():
-                if (cand.free, cand.tie, cand.tie_level, role) in planned:
+                structure = (cand.free, cand.tie, cand.tie_level, role)
+                if structure in planned:
                     continue  # a prior's strength changes no size
-                planned.add((cand.free, cand.tie, cand.tie_level, role))
+                planned.add(structure)
                 key = (kind_of(cand), role)
                 known = self.shapes.get(key)  # another tie of the same parameters
                 largest = max(sets, key=len)

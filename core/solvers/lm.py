@@ -146,18 +146,18 @@ def _build_jaxopt(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None) ->
     return start, step
 
 
-def remaining_decrease(jtj: np.ndarray, gradient: np.ndarray) -> np.ndarray:
+def remaining_decrease(jtj: np.ndarray, gradient: np.ndarray,
+                       which: np.ndarray | None = None) -> np.ndarray:
     """(B,) the cost decrease a full Gauss-Newton step would still give at each point,
     ``g^T (J^T J)^+ g / 2`` (the Newton decrement; directions J^T J does not determine give
     none): below the convergence tolerance, no step can gain more than that, whether the
     last one was taken or not (a point at its minimum has its steps rejected for rounding
-    alone)."""
-    out = np.empty(jtj.shape[0])
-    for b in range(jtj.shape[0]):
+    alone). ``which``: (B,) the points to work it out for (default all; the others inf)."""
+    out = np.full(jtj.shape[0], np.inf)
+    for b in range(jtj.shape[0]) if which is None else np.flatnonzero(which):
         g = gradient[b]
         if not (np.all(np.isfinite(jtj[b])) and np.all(np.isfinite(g))):
-            out[b] = np.inf
-            continue
+            continue  # inf
         step = np.linalg.lstsq(jtj[b], g, rcond=1e-13)[0]
         out[b] = 0.5 * float(g @ step)
     return out
@@ -232,7 +232,7 @@ def solve(residual_fn: ResidualFn | Joint, jac_fn: ResidualFn | None, x0: np.nda
             old = hist[-window - 1]
             slow = (old - v_new) <= window_ftol * np.maximum(v_new, 1e-300)
         left = remaining_decrease(np.asarray(state_new.jtj, dtype=float),
-                                  np.asarray(state_new.gradient, dtype=float))
+                                  np.asarray(state_new.gradient, dtype=float), active)
         conv = active & ((accepted & (rel < ftol)) | (left <= ftol * v_new) | (rejected >= 12)
                          | (v_new <= 1e-30) | slow)
         for b in np.flatnonzero(conv):
